@@ -34,3 +34,25 @@ def non_negative(name: str, value: Any) -> float:
     if x < 0.0:
         raise ValueError(f"{name} must be >= 0 (allowed range [0, inf)), got {x!r}")
     return x
+
+
+def merge_dataclass(obj: Any, changes: dict[str, Any]) -> Any:
+    """Recursive ``dataclasses.replace``: nested dataclasses take dicts; unknown keys raise.
+
+    ``merge_dataclass(cfg, {"road": {"road_class": "D"}})`` changes one nested field and
+    keeps every other default (a shallow ``dict.update`` would drop them).
+    """
+    from dataclasses import fields, is_dataclass, replace
+
+    names = {f.name for f in fields(obj)}
+    updates: dict[str, Any] = {}
+    for key, value in changes.items():
+        if key not in names:
+            raise ValueError(
+                f"{type(obj).__name__} has no field {key!r}; known fields: {sorted(names)}")
+        current = getattr(obj, key)
+        if isinstance(value, dict) and is_dataclass(current):
+            updates[key] = merge_dataclass(current, value)
+        else:
+            updates[key] = value
+    return replace(obj, **updates)

@@ -12,6 +12,12 @@ unpacks, ``dydt`` is written in place).  A ``project(y, args) -> int`` function 
 after each accepted substep (used to clamp pressures at the saturation pressure and flag
 cavitation) and returns a bit mask of events that happened.
 
+:func:`ros2_advance` is compiled ``inline="always"``: each model writes a small cached
+kernel that calls it with its own global ``rhs`` and ``project``.  A cached numba function
+must not take functions as *arguments*: its on-disk index would hold references to
+dispatchers of a past process, and saving a new signature then fails with
+"underlying object has vanished".
+
 Method (Verwer, Spee, Blom, Hundsdorfer, SIAM J. Sci. Comput. 20(4), 1999, eq. 2.3)::
 
     W = I - gamma h J,  gamma = 1 + 1/sqrt(2)
@@ -97,7 +103,7 @@ def _lu_solve(a: np.ndarray, piv: np.ndarray, b: np.ndarray) -> None:
         b[i] = s / a[i, i]
 
 
-@numba.njit(cache=True)
+@numba.njit(inline="always")
 def _jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp) -> None:
     """Forward-difference Jacobian ``jac[i, j] = d f_i / d y_j``."""
     n = y.shape[0]
@@ -121,7 +127,7 @@ def _all_finite(v: np.ndarray) -> bool:
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(inline="always")
 def ros2_advance(rhs, project, t0, y, duration, h_max, args, yscale, atol, rtol, jac_max_age,
                  stats):
     """Advance ``y`` in place from ``t0`` over ``duration`` with adaptive ROS2 substeps.

@@ -791,12 +791,22 @@ def valve_project(y, args):
 
 
 @numba.njit(cache=True)
-def valve_run(rhs, project, y, t0, dt, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf,
-              yscale, h_max, atol, rtol, jac_max_age, out_states, out_aux, stats):
+def valve_run(y, t0, dt, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, yscale, h_max,
+              atol, rtol, jac_max_age, out_states, out_aux, stats):
+    """Flow-bench run of :func:`valve_rhs` (see :func:`_valve_run`)."""
+    return _valve_run(valve_rhs, valve_project, y, t0, dt, i_cmd, q_in, p_out, p, px, ptab,
+                      mx, mtab, si, sf, yscale, h_max, atol, rtol, jac_max_age, out_states,
+                      out_aux, stats)
+
+
+@numba.njit(inline="always")
+def _valve_run(rhs, project, y, t0, dt, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf,
+               yscale, h_max, atol, rtol, jac_max_age, out_states, out_aux, stats):
     """Advance the valve over ``len(i_cmd)`` control periods of ``dt`` (inputs held).
 
-    ``rhs`` and ``project`` are :func:`valve_rhs` and :func:`valve_project` (passed in, so
-    that numba can cache this function).  Writes the state and the diagnostics at the end
+    ``rhs`` and ``project`` are :func:`valve_rhs` and :func:`valve_project`; this body is
+    inlined into the cached :func:`valve_run` (a cached function must not take functions
+    as arguments, see :mod:`ces_env.integrator`).  Writes the state and the diagnostics at the end
     of each period to ``out_states`` and ``out_aux``.  Returns ``(status, t_fail, k)``:
     k is the number of periods completed.
     """
@@ -1022,8 +1032,8 @@ class ValveModel:
         out_aux = np.zeros((n, N_AUX))
         stats = np.zeros(4, dtype=np.int64)
         nu = self.params.numerics
-        status, t_fail, k = valve_run(valve_rhs, valve_project, y, 0.0, dt_s, i_cmd, q_in,
-                                      p_out, *self.arrays, self.yscale, nu.max_substep_s,
+        status, t_fail, k = valve_run(y, 0.0, dt_s, i_cmd, q_in, p_out, *self.arrays,
+                                      self.yscale, nu.max_substep_s,
                                       nu.atol, nu.rtol, nu.jacobian_max_age, out_states,
                                       out_aux, stats)
         check_status(status, t_fail, y, STATE_NAMES)

@@ -1,0 +1,328 @@
+"""Triple-tube (uniflow) damper around the CES valve (physics.md §3).
+
+Flow routing, for a piston velocity ``v`` (positive in extension / rebound):
+
+=============  ============  ==========  ====================================
+stroke         piston check  base check  flow through the external CES valve
+=============  ============  ==========  ====================================
+rebound v > 0  closed        open        ``Q = (A_p - A_r) v`` (annulus)
+compression    open          closed      ``Q = A_r |v|`` (rod volume)
+=============  ============  ==========  ====================================
+
+The rebound chamber is joined to the valve inlet by the intermediate tube, so the
+rebound-chamber pressure *is* the valve inlet pressure.  The compression chamber is at the
+reservoir pressure less the base-check drop in rebound, and at the rebound-chamber pressure
+plus the piston-check drop in compression.  The rod force that resists extension is then
+(physics.md §3, gauge pressures against the atmosphere outside the rod seal)::
+
+    F = (p_reb - p_atm)(A_p - A_r) - (p_comp - p_atm) A_p
+
+which gives the two lines of physics.md §3: ``dp_v (A_p - A_r) + dp_bc A_p - p_g A_r`` in
+rebound and ``-(dp_v A_r + dp_pc A_p) - p_g A_r`` in compression.  The reservoir gas is a
+polytropic spring compressed by the rod volume.  The two regimes are blended by
+``w = (1 + tanh(v / v_blend)) / 2`` so that one smooth right-hand side serves the stiff
+integrator; ``v_blend`` is 1 mm/s, far below any ride velocity.
+
+Three fidelities share this routing (they differ only in how ``p_reb`` is found):
+``dynamic`` (the valve ODE of :mod:`ces_env.valve`, its inlet fed by the kinematic flow),
+``map`` (the steady map p(Q, i) of :func:`ces_env.bench.steady_map` read at a lagged
+current) and ``linear`` (a viscous ``c(i) v`` fitted to the map force).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from typing import Any, Literal
+
+import numba
+import numpy as np
+
+from ._validation import finite, non_negative, positive
+
+P_ATM_PA = 101325.0  #: atmosphere outside the rod seal [std]
+
+Fidelity = Literal["dynamic", "map", "linear"]
+FIDELITIES: tuple[str, ...] = ("dynamic", "map", "linear")
+
+
+@dataclass(frozen=True)
+class DamperParams:
+    """Geometry and passive elements of the triple-tube damper (physics.md §3).
+
+    Attributes
+    ----------
+    piston_diameter_m : float
+        36 mm [est: a strut-size triple-tube CES damper, 32-40 mm].
+    rod_diameter_m : float
+        20 mm [est: strut rod, 18-22 mm]; rebound/compression area ratio 2.2.
+    gas_pressure_pa : float
+        Reservoir gas pressure at the static ride height, gauge, 4 bar [est: low-pressure
+        twin/triple-tube dampers run 2-8 bar].
+    gas_volume_m3 : float
+        Reservoir gas volume at the static ride height, 150 cm^3 [est].
+    gas_polytropic_index : float
+        1.1 [est: between isothermal (1.0) for slow strokes and adiabatic (1.4)].
+    base_check_cracking_pa, piston_check_cracking_pa : float
+        Cracking pressures of the base (reservoir -> compression chamber) and piston
+        (compression -> rebound chamber) check valves, 0.3 and 0.2 bar [est].
+    base_check_diameter_m, piston_check_diameter_m : float
+        Equivalent orifice diameter of each check valve fully open, 8 mm [est]; with the
+        discharge coefficient 0.7 the base check drops 1.4 bar at 0.5 m/s.
+    check_discharge_coefficient : float
+        0.7 [std: sharp-edged orifice 0.6-0.8].
+    parallel_valve_diameter_m : float
+        Optional passive orifice in parallel with the CES valve (inlet -> reservoir);
+        0 = none (default).  Real units often add passive valving (physics.md §3).
+    parallel_valve_discharge_coefficient : float
+        0.7 [std].
+    chamber_compressibility : bool
+        False (default): the chambers are rigid and incompressible, the valve inlet sees
+        exactly the kinematic flow.  True: the chamber oil volumes add to the valve inlet
+        capacitance (hydraulic stiffness ``beta A^2 / V`` of 1-10 MN/m, physics.md §3),
+        which adds lag and hysteresis; ``dynamic`` fidelity only.
+    rebound_chamber_volume_m3, compression_chamber_volume_m3 : float
+        Oil volumes at static ride height (with the intermediate tube in the first),
+        100 and 120 cm^3 [est].
+    bump_clearance_m, rebound_clearance_m : float
+        Free travel from the static ride height to the bump (compression) and rebound
+        rubbers, 60 and 70 mm [est].
+    stop_rate_n_per_m : float
+        Initial rate of the end-stop rubbers, 50 kN/m [est].
+    stop_progression_m : float
+        Progressive rubber: ``F = k pen (1 + (pen / progression)^2)``; 10 mm [est]: 5 kN
+        at 20 mm penetration.
+    stop_damping_n_s_per_m : float
+        Damping of the rubbers while in contact, 1000 N s/m [est], faded in over the
+        first millimetre of penetration so the force stays continuous.
+    blend_velocity_m_s : float
+        Rebound/compression blending velocity, 1 mm/s [numerical].
+    """
+
+    piston_diameter_m: float = 36.0e-3
+    rod_diameter_m: float = 20.0e-3
+    gas_pressure_pa: float = 4.0e5
+    gas_volume_m3: float = 150.0e-6
+    gas_polytropic_index: float = 1.1
+    base_check_cracking_pa: float = 0.3e5
+    piston_check_cracking_pa: float = 0.2e5
+    base_check_diameter_m: float = 8.0e-3
+    piston_check_diameter_m: float = 8.0e-3
+    check_discharge_coefficient: float = 0.7
+    parallel_valve_diameter_m: float = 0.0
+    parallel_valve_discharge_coefficient: float = 0.7
+    chamber_compressibility: bool = False
+    rebound_chamber_volume_m3: float = 100.0e-6
+    compression_chamber_volume_m3: float = 120.0e-6
+    bump_clearance_m: float = 0.060
+    rebound_clearance_m: float = 0.070
+    stop_rate_n_per_m: float = 50.0e3
+    stop_progression_m: float = 0.010
+    stop_damping_n_s_per_m: float = 1000.0
+    blend_velocity_m_s: float = 1.0e-3
+
+    def __post_init__(self) -> None:
+        cls = "DamperParams"
+        ranges = {
+            "piston_diameter_m": (5e-3, 0.1), "rod_diameter_m": (2e-3, 0.08),
+            "gas_pressure_pa": (0.0, 5e6), "gas_volume_m3": (1e-6, 5e-3),
+            "gas_polytropic_index": (1.0, 1.67),
+            "base_check_cracking_pa": (0.0, 1e6), "piston_check_cracking_pa": (0.0, 1e6),
+            "base_check_diameter_m": (1e-3, 0.05), "piston_check_diameter_m": (1e-3, 0.05),
+            "check_discharge_coefficient": (0.1, 1.0),
+            "parallel_valve_diameter_m": (0.0, 0.01),
+            "parallel_valve_discharge_coefficient": (0.1, 1.0),
+            "rebound_chamber_volume_m3": (1e-6, 5e-3),
+            "compression_chamber_volume_m3": (1e-6, 5e-3),
+            "bump_clearance_m": (1e-3, 0.5), "rebound_clearance_m": (1e-3, 0.5),
+            "stop_rate_n_per_m": (1e3, 1e8), "stop_progression_m": (1e-4, 0.1),
+            "stop_damping_n_s_per_m": (0.0, 1e6), "blend_velocity_m_s": (1e-6, 0.05),
+        }
+        for name, (lo, hi) in ranges.items():
+            x = finite(f"{cls}.{name}", getattr(self, name))
+            if not lo <= x <= hi:
+                raise ValueError(
+                    f"{cls}.{name} = {x!r} is outside the allowed range [{lo}, {hi}]")
+        if self.rod_diameter_m >= 0.9 * self.piston_diameter_m:
+            raise ValueError(
+                f"{cls}.rod_diameter_m = {self.rod_diameter_m} must be below 0.9 x "
+                f"piston_diameter_m = {self.piston_diameter_m}")
+        if not isinstance(self.chamber_compressibility, bool):
+            raise ValueError(f"{cls}.chamber_compressibility must be a bool, got "
+                             f"{self.chamber_compressibility!r}")
+
+    # -- derived areas and forces -------------------------------------------------
+    @property
+    def piston_area_m2(self) -> float:
+        """A_p [m^2]."""
+        return math.pi / 4 * self.piston_diameter_m**2
+
+    @property
+    def rod_area_m2(self) -> float:
+        """A_r [m^2]."""
+        return math.pi / 4 * self.rod_diameter_m**2
+
+    @property
+    def annulus_area_m2(self) -> float:
+        """A_p - A_r: the rebound displacement area [m^2]."""
+        return self.piston_area_m2 - self.rod_area_m2
+
+    @property
+    def static_gas_force_n(self) -> float:
+        """Gas force pushing the rod out at the static ride height, p_g A_r [N]."""
+        return self.gas_pressure_pa * self.rod_area_m2
+
+    @property
+    def gas_stiffness_n_per_m(self) -> float:
+        """Linearised gas-spring rate at static height, n p_abs A_r^2 / V [N/m]."""
+        p_abs = self.gas_pressure_pa + P_ATM_PA
+        return self.gas_polytropic_index * p_abs * self.rod_area_m2**2 / self.gas_volume_m3
+
+    def replace(self, **changes: Any) -> DamperParams:
+        """A copy with some fields changed; unknown names raise ValueError."""
+        known = {f.name for f in fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise ValueError(f"unknown DamperParams field(s) {unknown}; known: {sorted(known)}")
+        return replace(self, **changes)
+
+
+def check_fidelity(fidelity: str) -> str:
+    """Validate a fidelity name."""
+    if fidelity not in FIDELITIES:
+        raise ValueError(f"fidelity = {fidelity!r} is not one of {FIDELITIES}")
+    return fidelity
+
+
+# ------------------------------------------------------------------------------------
+# Compiled pieces (scalar in, scalar out), used by ces_env.system
+# ------------------------------------------------------------------------------------
+@numba.njit(cache=True)
+def rebound_weight(v, v_blend):
+    """Weight of the rebound regime, (1 + tanh(v / v_blend)) / 2."""
+    return 0.5 * (1.0 + math.tanh(v / v_blend))
+
+
+@numba.njit(cache=True)
+def valve_flow(v, a_ann, a_rod, w):
+    """Kinematic flow through the CES valve (always one way, >= 0) [m^3/s], physics.md §3.
+
+    ``w`` is :func:`rebound_weight`; the blend keeps the flow continuous through v = 0.
+    """
+    return w * a_ann * max(v, 0.0) + (1.0 - w) * a_rod * max(-v, 0.0)
+
+
+@numba.njit(cache=True)
+def check_drop(q, cracking, k_orifice, w_open):
+    """Pressure drop of a check valve passing ``q >= 0`` [Pa]: cracking plus orifice.
+
+    ``w_open`` (0-1) fades the cracking pressure in with the regime weight so the drop is
+    continuous through v = 0.
+    """
+    return w_open * cracking + (q / k_orifice) ** 2
+
+
+@numba.njit(cache=True)
+def gas_pressure_abs(deflection, p_g0_abs, v_g0, n_poly, a_rod):
+    """Absolute reservoir gas pressure at a deflection from static height [Pa].
+
+    The rod enters (deflection < 0) and compresses the gas: V = V0 + A_r deflection.
+    """
+    vol = max(v_g0 + a_rod * deflection, 0.05 * v_g0)
+    return p_g0_abs * (v_g0 / vol) ** n_poly
+
+
+@numba.njit(cache=True)
+def end_stop_force(deflection, rate, bump_clear, reb_clear, k_stop, prog, c_stop):
+    """Force of the bump and rebound rubbers, positive resisting extension [N]."""
+    delta = 1.0e-3
+    if deflection < -bump_clear:
+        pen = -bump_clear - deflection
+        f = k_stop * pen * (1.0 + (pen / prog) ** 2) - c_stop * rate * min(pen / delta, 1.0)
+        return -max(f, 0.0)
+    if deflection > reb_clear:
+        pen = deflection - reb_clear
+        f = k_stop * pen * (1.0 + (pen / prog) ** 2) + c_stop * rate * min(pen / delta, 1.0)
+        return max(f, 0.0)
+    return 0.0
+
+
+@numba.njit(cache=True)
+def map_pressure_drop(q, current, map_i, map_q, map_dp):
+    """Steady valve drop from the map p(Q, i) [Pa]: bilinear on the grid.
+
+    Currents are held to the grid (the valve's range).  Beyond the largest mapped flow
+    the drop is extended as ``dp_last (Q / Q_last)^2``: a fully open main stage is a
+    turbulent orifice.  Negative flows (not reached: the valve is uniflow) mirror.
+    """
+    sign = 1.0
+    if q < 0.0:
+        q = -q
+        sign = -1.0
+    ni = map_i.shape[0]
+    nq = map_q.shape[0]
+    c = min(max(current, map_i[0]), map_i[ni - 1])
+    a = 0
+    while a < ni - 2 and map_i[a + 1] <= c:
+        a += 1
+    wa = (c - map_i[a]) / (map_i[a + 1] - map_i[a])
+    qmax = map_q[nq - 1]
+    if q >= qmax:
+        d0 = map_dp[a, nq - 1]
+        d1 = map_dp[a + 1, nq - 1]
+        r = q / qmax
+        return sign * (d0 + wa * (d1 - d0)) * r * r
+    lo = 0
+    hi = nq - 1
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if map_q[mid] <= q:
+            lo = mid
+        else:
+            hi = mid
+    wq = (q - map_q[lo]) / (map_q[hi] - map_q[lo])
+    d00 = map_dp[a, lo]
+    d01 = map_dp[a, hi]
+    d10 = map_dp[a + 1, lo]
+    d11 = map_dp[a + 1, hi]
+    d0 = d00 + wq * (d01 - d00)
+    d1 = d10 + wq * (d11 - d10)
+    return sign * (d0 + wa * (d1 - d0))
+
+
+@numba.njit(cache=True)
+def parallel_split_drop(q_total, current, map_i, map_q, map_dp, k_par):
+    """Drop across the CES valve with a passive orifice in parallel [Pa].
+
+    Solves ``Q_valve(dp) + k_par sqrt(dp) = q_total`` for dp by bisection on the map
+    (``k_par = 0``: the map alone).
+    """
+    if k_par <= 0.0 or q_total <= 0.0:
+        return map_pressure_drop(q_total, current, map_i, map_q, map_dp)
+    hi = map_pressure_drop(q_total, current, map_i, map_q, map_dp)  # all flow in the valve
+    lo = 0.0
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        q_par = k_par * math.sqrt(mid)
+        dp_valve = map_pressure_drop(max(q_total - q_par, 0.0), current, map_i, map_q, map_dp)
+        if dp_valve > mid:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1.0:
+            break
+    return 0.5 * (lo + hi)
+
+
+def orifice_coefficient(diameter_m: float, discharge_coefficient: float,
+                        density_kg_m3: float) -> float:
+    """``K`` of ``Q = K sqrt(dp)`` for a sharp-edged orifice [m^3/s/Pa^0.5]."""
+    non_negative("diameter_m", diameter_m)
+    positive("density_kg_m3", density_kg_m3)
+    return discharge_coefficient * math.pi / 4 * diameter_m**2 * math.sqrt(2 / density_kg_m3)
+
+
+def kinematic_valve_flow(params: DamperParams, velocity_m_s) -> np.ndarray:
+    """Valve flow of a rigid uniflow damper for piston velocities [m^3/s] (no blending)."""
+    v = np.asarray(velocity_m_s, float)
+    return np.where(v > 0, params.annulus_area_m2 * v, params.rod_area_m2 * np.abs(v))

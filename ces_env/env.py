@@ -1,0 +1,415 @@
+"""Gymnasium environment: a quarter car whose CES damper valve current is the action.
+
+The environment is a thin stateful shell (style.md): the physics lives in
+:mod:`ces_env.system` (one compiled kernel for single and batched environments), the
+road in :mod:`ces_env.roads`, the comfort filter in :mod:`ces_env.metrics`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from . import roads as _roads
+from .config import SENSORS, EnvConfig, RoadConfig
+from .integrator import IntegrationError
+from .metrics import WeightingFilter
+from .system import (
+    EV_BUMP_STOP,
+    EV_CAVITATION,
+    EV_LIFTOFF,
+    EV_REBOUND_STOP,
+    F_CMD,
+    I_EVENTS,
+    I_STATUS,
+    O_AS,
+    O_CUR,
+    O_DEFL,
+    O_FTDYN,
+    O_S,
+    O_ZR,
+    O_ZS,
+    O_ZU,
+    OUTPUT_NAMES,
+    QuarterCarSystem,
+    SystemNumerics,
+)
+
+#: Where each sensor's true value comes from in the system outputs.
+_SENSOR_SOURCE = {
+    "body_acceleration": "body_acceleration_m_s2",
+    "wheel_acceleration": "wheel_acceleration_m_s2",
+    "deflection": "deflection_m",
+    "deflection_rate": "deflection_rate_m_s",
+    "deflection_rate_estimate": "deflection_m",
+    "current": "current_a",
+    "body_velocity": "body_velocity_m_s",
+    "wheel_velocity": "wheel_velocity_m_s",
+    "tyre_force_dynamic": "tyre_force_dynamic_n",
+    "road_height": "road_height_m",
+}
+_VALVE_INTERNALS = ("pilot_lift_m", "main_lift_m", "toroid_pressure_pa",
+                    "pilot_chamber_pressure_pa")
+_STOP_CRUSH_M = 0.04  # [est] end-stop rubber fully crushed: the damper is damaged
+
+
+def build_road(cfg: RoadConfig, length_m: float, rng: np.random.Generator) -> _roads.RoadProfile:
+    """The road profile of one episode (random roads drawn from ``rng``)."""
+    k = cfg.kind
+    total = max(length_m, 20.0)
+    if k == "iso8608":
+        gd = cfg.gd_n0_m3
+        # at least 100 m so the road holds the longest wavelength of the ISO band
+        return _roads.iso8608_road(None if gd else cfg.road_class, gd_n0_m3=gd,
+                                   waviness=cfg.waviness, length_m=max(total, 100.0),
+                                   dx_m=cfg.dx_m,
+                                   fade_in_m=cfg.fade_in_m, rng=rng)
+    if k == "flat":
+        n = int(math.ceil(total / cfg.dx_m)) + 1
+        return _roads.RoadProfile("flat", 0.0, cfg.dx_m, np.zeros(n))
+    if k == "bump":
+        return _roads.cosine_bump(cfg.event_height_m, cfg.event_length_m,
+                                  total_length_m=total, dx_m=cfg.dx_m)
+    if k == "pothole":
+        return _roads.pothole(abs(cfg.event_height_m), cfg.event_length_m,
+                              total_length_m=total, dx_m=cfg.dx_m)
+    if k == "step":
+        return _roads.step(cfg.event_height_m, cfg.event_length_m, total_length_m=total,
+                           dx_m=cfg.dx_m)
+    if k == "sine":
+        return _roads.sine_road(cfg.sine_amplitude_m, cfg.sine_wavelength_m,
+                                total_length_m=total, dx_m=cfg.dx_m)
+    if k == "chirp":
+        lead = _roads.DEFAULT_LEAD_IN_M
+        return _roads.log_chirp(cfg.sine_amplitude_m, cfg.chirp_wavelength_start_m,
+                                cfg.chirp_wavelength_end_m,
+                                sweep_length_m=max(total - lead, 1.0), dx_m=cfg.dx_m)
+    return _roads.road_from_csv(cfg.csv_path)  # "csv"
+
+
+class SemiActiveQuarterCarEnv(gym.Env):
+    """Quarter car with a triple-tube damper and a CES-class two-stage solenoid valve.
+
+    Description
+    -----------
+    A quarter car (physics.md §4) drives at constant speed over a road (ISO 8608 random,
+    discrete events, sines, chirps or a measured profile; physics.md §5).  Its uniflow
+    damper (§3) is throttled by a pilot-operated CES valve (§2) whose solenoid current is
+    the action.  Three fidelities share the API: ``dynamic`` (the full valve ODE),
+    ``map`` (steady valve map plus identified lag) and ``linear`` (viscous c(i)).
+
+    Action space
+    ------------
+    ========================  ==========================  ============================
+    ``action_mode``           space                       meaning
+    ========================  ==========================  ============================
+    ``"normalised"`` default  Box(-1, 1, (1,), float32)   ``i = i_min + (a + 1)/2 (i_max - i_min)``
+    ``"amperes"``             Box(i_min, i_max, (1,))     current command [A]
+    ========================  ==========================  ============================
+
+    Defaults i_min = 0.3 A (softest), i_max = 1.6 A (hardest).  Actions outside the box
+    are clipped to it (documented; ``info["current_command_a"]`` shows what was used);
+    NaN or inf raises ValueError.  The command is held for one control period.
+
+    Observation space
+    -----------------
+    Box(float32) of the configured sensors (``SensorConfig.names``), in order, then the
+    road preview.  Default (a production CES car):
+
+    ============================  =======  ===========  ===================================
+    sensor                        unit     range        source
+    ============================  =======  ===========  ===================================
+    ``body_acceleration``         m/s^2    +-50         body accelerometer
+    ``wheel_acceleration``        m/s^2    +-500        wheel accelerometer
+    ``deflection``                m        +-0.25       ride-height sensor (+ = extension)
+    ``deflection_rate_estimate``  m/s      +-5          differentiated deflection, 1st
+                                                        order filtered (30 Hz)
+    ``current``                   A        0-2          delivered solenoid current
+    ============================  =======  ===========  ===================================
+
+    Also available: ``deflection_rate``, ``body_velocity``, ``wheel_velocity``,
+    ``tyre_force_dynamic`` (N, +-5e4), ``road_height`` (m, +-1), and preview heights ahead
+    relative to the wheel (m, +-1).  Noise, bias, delay and quantisation are configurable;
+    readings saturate at the sensor range.  ``env.observation_names`` lists the order.
+
+    Rewards
+    -------
+    ``r = r_comfort + r_road_holding + r_travel + r_end_stop + r_effort`` (all <= 0):
+    ``-w_c (a_w / a_ref)^2`` with a_w the Wk-weighted body acceleration (ISO 2631-1,
+    filtered online), ``-w_rh (F_dyn / F_static)^2``, ``-w_t (deflection / bump
+    clearance)^2``, ``-w_s`` per period in an end stop, ``-w_e (i / i_max)^2``.  Each term
+    is in ``info["rewards"]``.  Weights in :class:`ces_env.config.RewardConfig`.
+
+    Starting state
+    --------------
+    Static equilibrium (gravity, spring preload, static gas force) at the height where
+    the road starts, at rest; valve at rest at the reservoir pressure; current
+    ``initial_current_a`` (default mid-range).  A seeded reset draws a new random road.
+
+    Episode end
+    -----------
+    Truncated after ``episode_duration_s`` (10 s).  Terminated only on physical failure:
+    an end-stop rubber crushed by more than 40 mm, or an integration that diverged
+    (``info["failure"]`` says which; the last finite state is kept).
+
+    Arguments
+    ---------
+    ``SemiActiveQuarterCarEnv(config=None, render_mode=None, **overrides)``:
+    ``config`` an :class:`ces_env.config.EnvConfig`; ``overrides`` its fields, nested
+    ones as dicts (``road={"road_class": "D"}``); unknown keys raise ValueError.
+    ``reset(options=...)`` accepts ``road`` (a RoadProfile or a road kind),
+    ``road_class``, ``speed_m_s`` and ``current_a`` for that episode.
+
+    ``info`` carries the truth at the end of the step: every name of
+    :data:`ces_env.system.OUTPUT_NAMES` (valve lifts and internal pressures for
+    ``dynamic`` only), ``weighted_body_acceleration_m_s2``, ``current_command_a``,
+    ``time_s``, the flags ``cavitation``, ``bump_stop``, ``rebound_stop``,
+    ``tyre_liftoff``, ``rewards`` and ``failure``.
+
+    Version history
+    ---------------
+    v0: first release.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(self, config: EnvConfig | None = None, render_mode: str | None = None,
+                 *, _system: QuarterCarSystem | None = None, _index: int = 0,
+                 **overrides: Any) -> None:
+        cfg = config or EnvConfig()
+        if overrides:
+            cfg = cfg.replace(**overrides)
+        self.config = cfg
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode = {render_mode!r} is not one of "
+                             f"{self.metadata['render_modes']} or None")
+        self.render_mode = render_mode
+        self._j = _index
+        if _system is None:
+            _system = QuarterCarSystem(
+                cfg.car_params, cfg.damper, cfg.valve, cfg.fidelity, cfg.control_period_s,
+                1, SystemNumerics(physics_substep_s=cfg.physics_substep_s),
+                cfg.map_cache_dir)
+        self.system = _system
+        self.dt = cfg.control_period_s
+        self.n_steps = int(round(cfg.episode_duration_s / self.dt))
+        lo, hi = self.system.current_range_a
+        self.current_range_a = (lo, hi)
+        if cfg.action_mode == "normalised":
+            self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        else:
+            self.action_space = spaces.Box(np.float32(lo), np.float32(hi), (1,), np.float32)
+        s = cfg.sensors
+        names = list(s.names) + [f"preview_{d:g}m" for d in s.preview_distances_m]
+        self.observation_names: tuple[str, ...] = tuple(names)
+        low = [SENSORS[n][1] for n in s.names] + [-1.0] * len(s.preview_distances_m)
+        high = [SENSORS[n][2] for n in s.names] + [1.0] * len(s.preview_distances_m)
+        self._low = np.array(low)
+        self._high = np.array(high)
+        self._low_l = [float(x) for x in low]
+        self._high_l = [float(x) for x in high]
+        self.observation_space = spaces.Box(self._low.astype(np.float32),
+                                            self._high.astype(np.float32), dtype=np.float32)
+        self._src = [OUTPUT_NAMES.index(_SENSOR_SOURCE[n]) for n in s.names]
+        self._rate_est_pos = (s.names.index("deflection_rate_estimate")
+                              if "deflection_rate_estimate" in s.names else -1)
+        self._defl_pos = s.names.index("deflection") if "deflection" in s.names else -1
+        self._noise = np.array([s.noise_std.get(n, 0.0) for n in s.names])
+        self._bias = np.array([s.bias.get(n, 0.0) for n in s.names])
+        self._quant = np.array([s.quantisation.get(n, 0.0) for n in s.names])
+        self._imperfect = bool(self._noise.any() or self._bias.any() or self._quant.any())
+        self._alpha = math.exp(-2 * math.pi * s.rate_cutoff_hz * self.dt)
+        self._preview = np.array(s.preview_distances_m)
+        keys = [n for n in OUTPUT_NAMES
+                if cfg.fidelity == "dynamic" or n not in _VALVE_INTERNALS]
+        self._info_keys = keys
+        self._info_idx = [OUTPUT_NAMES.index(n) for n in keys]
+        r = cfg.reward
+        car = cfg.car_params
+        self._w = (r.comfort_weight / r.comfort_ref_m_s2**2,
+                   r.road_holding_weight / car.static_tyre_load_n**2,
+                   r.travel_weight / cfg.damper.bump_clearance_m**2,
+                   r.end_stop_weight, r.effort_weight / hi**2)
+        self._wk = WeightingFilter("Wk", 1.0 / self.dt)
+        self._road: _roads.RoadProfile | None = None
+        self._k = 0
+        self._history: list[tuple[float, ...]] = []
+        self._delay_buf: list[np.ndarray] = []
+        self._last_obs = np.zeros(len(names), np.float32)
+        self._failed: str | None = None
+
+    # ------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        cfg = self.config
+        road_cfg = cfg.road
+        speed = road_cfg.speed_m_s
+        current = cfg.initial_current_a
+        road = None
+        opts = dict(options or {})
+        for key in opts:
+            if key not in ("road", "road_class", "speed_m_s", "current_a"):
+                raise ValueError(f"reset option {key!r} is not one of "
+                                 "('road', 'road_class', 'speed_m_s', 'current_a')")
+        if "speed_m_s" in opts:
+            road_cfg = cfg.road.__class__(**{**road_cfg.__dict__, "speed_m_s": opts["speed_m_s"]})
+            speed = road_cfg.speed_m_s
+        if "road_class" in opts:
+            road_cfg = road_cfg.__class__(**{**road_cfg.__dict__, "kind": "iso8608",
+                                             "road_class": opts["road_class"]})
+        if "road" in opts:
+            if isinstance(opts["road"], _roads.RoadProfile):
+                road = opts["road"]
+            else:
+                road_cfg = road_cfg.__class__(**{**road_cfg.__dict__, "kind": opts["road"]})
+        if "current_a" in opts:
+            current = opts["current_a"]
+        lo, hi = self.current_range_a
+        current = 0.5 * (lo + hi) if current is None else float(current)
+        length = speed * cfg.episode_duration_s + float(self._preview.max(initial=0.0)) + 5.0
+        if road is None:
+            road = build_road(road_cfg, length, self.np_random)
+        self._road = road
+        self._speed = speed
+        sysm = self.system
+        sysm.set_road(self._j, road.heights_m, road.start_m, road.dx_m)
+        sysm.reset(self._j, current, speed, road.start_m)
+        self._wk.reset()
+        self._k = 0
+        self._failed = None
+        self._prev_defl: float | None = None
+        self._rate_est = 0.0
+        self._history = []
+        self._delay_buf = []
+        outl = sysm.out[self._j].tolist()
+        obs = self._observe(outl)
+        info = self._info(outl, 0, 0.0, current, {})
+        return obs, info
+
+    # ------------------------------------------------------------------------------
+    def action_to_current(self, action) -> float:
+        """The current command [A] an action maps to (clipped into the range)."""
+        try:
+            a = float(action[0])
+        except (TypeError, IndexError):
+            a = float(np.asarray(action, dtype=float).reshape(-1)[0])
+        if not math.isfinite(a):
+            raise ValueError(f"action = {action!r} is not finite (NaN or inf)")
+        lo, hi = self.current_range_a
+        if self.config.action_mode == "normalised":
+            a = min(max(a, -1.0), 1.0)
+            return lo + 0.5 * (a + 1.0) * (hi - lo)
+        return min(max(a, lo), hi)
+
+    def step(self, action):
+        if self._road is None:
+            raise RuntimeError("call reset() before step()")
+        self.system.envf[self._j, F_CMD] = self.action_to_current(action)
+        if self._failed is None:
+            try:
+                self.system.step(self.system.envf[:, F_CMD])
+            except IntegrationError as e:
+                self._failed = f"integration: {e}"
+        return self._after_physics()
+
+    def _after_physics(self):
+        """Observation, reward and info once the physics has advanced (also vector env)."""
+        j = self._j
+        sysm = self.system
+        cmd = float(sysm.envf[j, F_CMD])
+        if self._failed is None and sysm.ints[j, I_STATUS] != 0:
+            self._failed = "integration: the state became non-finite or the step too small"
+        outl = sysm.out[j].tolist()
+        ev = int(sysm.ints[j, I_EVENTS])
+        self._k += 1
+        a_w = self._wk.step(outl[O_AS])
+        w = self._w
+        r_c = -w[0] * a_w * a_w
+        ftd = outl[O_FTDYN]
+        r_rh = -w[1] * ftd * ftd
+        d = outl[O_DEFL]
+        r_t = -w[2] * d * d
+        r_s = -w[3] if ev & (EV_BUMP_STOP | EV_REBOUND_STOP) else 0.0
+        cur = outl[O_CUR]
+        r_e = -w[4] * cur * cur
+        rewards = {"comfort": r_c, "road_holding": r_rh, "travel": r_t, "end_stop": r_s,
+                   "effort": r_e}
+        reward = r_c + r_rh + r_t + r_s + r_e
+        damper = self.config.damper
+        crushed = (d < -damper.bump_clearance_m - _STOP_CRUSH_M
+                   or d > damper.rebound_clearance_m + _STOP_CRUSH_M)
+        if crushed and self._failed is None:
+            self._failed = f"end stop crushed: deflection {d:.4f} m"
+        terminated = self._failed is not None
+        truncated = (not terminated) and self._k >= self.n_steps
+        obs = self._last_obs if terminated else self._observe(outl)
+        info = self._info(outl, ev, a_w, cmd, rewards)
+        if self.render_mode is not None:
+            self._history.append((outl[O_ZS], outl[O_ZU], outl[O_ZR], cur, outl[O_AS]))
+            if len(self._history) > 4000:
+                del self._history[:2000]
+        return obs, float(reward), terminated, truncated, info
+
+    def _observe(self, outl: list[float]) -> np.ndarray:
+        """Sensor readings: truth, then bias, noise, quantisation, saturation and delay."""
+        vals = [outl[k] for k in self._src]
+        if self._imperfect:
+            arr = np.array(vals) + self._bias
+            if self._noise.any():
+                arr = arr + self._noise * self.np_random.standard_normal(arr.size)
+            q = self._quant
+            if q.any():
+                nz = q > 0
+                arr[nz] = np.round(arr[nz] / q[nz]) * q[nz]
+            vals = arr.tolist()
+        if self._rate_est_pos >= 0:
+            defl = vals[self._defl_pos] if self._defl_pos >= 0 else outl[O_DEFL]
+            if self._prev_defl is not None:
+                raw = (defl - self._prev_defl) / self.dt
+                self._rate_est = self._alpha * self._rate_est + (1 - self._alpha) * raw
+            self._prev_defl = defl
+            vals[self._rate_est_pos] = self._rate_est
+        if self._preview.size:
+            road = self._road
+            s = outl[O_S]
+            xs = road.start_m + road.dx_m * np.arange(road.heights_m.size)
+            ahead = np.interp(s + self._preview, xs, road.heights_m) - np.interp(
+                s, xs, road.heights_m)
+            vals.extend(ahead.tolist())
+        # sensors saturate at their measurement range (documented in the class docstring)
+        obs = np.array([lo if v < lo else (hi if v > hi else v)
+                        for v, lo, hi in zip(vals, self._low_l, self._high_l, strict=True)],
+                       dtype=np.float32)
+        if self.config.sensors.delay_steps:
+            self._delay_buf.append(obs)
+            if len(self._delay_buf) > self.config.sensors.delay_steps:
+                obs = self._delay_buf.pop(0)
+            else:
+                obs = self._delay_buf[0]
+        self._last_obs = obs
+        return obs
+
+    def _info(self, outl, ev, a_w, cmd, rewards) -> dict[str, Any]:
+        info = dict(zip(self._info_keys, [outl[k] for k in self._info_idx], strict=True))
+        info["weighted_body_acceleration_m_s2"] = a_w
+        info["current_command_a"] = cmd
+        info["time_s"] = self._k * self.dt
+        info["cavitation"] = bool(ev & EV_CAVITATION)
+        info["bump_stop"] = bool(ev & EV_BUMP_STOP)
+        info["rebound_stop"] = bool(ev & EV_REBOUND_STOP)
+        info["tyre_liftoff"] = bool(ev & EV_LIFTOFF)
+        info["rewards"] = rewards
+        info["failure"] = self._failed
+        return info
+
+    # ------------------------------------------------------------------------------
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from ._render import render_frame
+
+        return render_frame(self._history, self.dt, self.config)

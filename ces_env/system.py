@@ -1,0 +1,868 @@
+"""The coupled quarter car, uniflow damper and CES valve: one physics for every env.
+
+State vector (deviations from static equilibrium on a flat road, physics.md §4)::
+
+    y[0:4] = z_s, z_s', z_u, z_u'                         [m, m/s, m, m/s]
+    dynamic:       y[4:12] = the 8 valve states of ces_env.valve (i, x_p, v_p, x_m, v_m,
+                             p_in, p_tor, p_pc) -- p_in is the rebound-chamber pressure
+    map / linear:  y[4]    = effective current i_eff [A], a first-order lag of the
+                             command (time constant identified from the valve step)
+
+The road height ``z_r(s)`` is read at the distance ``s = s0 + V t`` inside the
+right-hand side, so it is resolved within each control period.  All fidelities are
+advanced by the one compiled kernel :func:`step_batch` over a batch of N cars (N = 1 for
+the single environment), with the adaptive ROS2 integrator of
+:mod:`ces_env.integrator`.  Nothing here knows about Gymnasium.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from . import damper as _d
+from .car import QuarterCarParams
+from .damper import DamperParams, check_fidelity
+from .integrator import check_status, ros2_advance
+from .valve import (
+    EVENT_CAVITATION,
+    P_AI,
+    P_PSAT,
+    P_VIN,
+    S_I,
+    S_PIN,
+    S_PPC,
+    S_PTOR,
+    S_XM,
+    ValveModel,
+    ValveParams,
+    signed_sqrt,
+    valve_core,
+)
+from .valve import N_STATES as N_VALVE
+from .valve import STATE_NAMES as VALVE_STATE_NAMES
+
+# ------------------------------------------------------------------------------------
+# Layouts (kept in this file: numba's cache is keyed on it)
+# ------------------------------------------------------------------------------------
+CAR_STATE_NAMES = ("z_s", "v_s", "z_u", "v_u")
+N_CAR = 4
+N_DYNAMIC = N_CAR + N_VALVE
+N_REDUCED = N_CAR + 1
+
+(C_MS, C_MU, C_KS, C_KT, C_CT, C_UNI, C_LOAD0, C_AP, C_AR, C_AANN, C_PRES0, C_VG0, C_NPOLY,
+ C_CRACK_BC, C_K_BC, C_CRACK_PC, C_K_PC, C_K_PAR, C_VBLEND, C_BUMP, C_REB, C_KSTOP, C_PROG,
+ C_CSTOP, C_COMPRESS, C_VREB, C_VCOMP, C_TAU_LAG, C_FD0, C_PSAT, C_DYNO_AMP,
+ C_DYNO_OMEGA) = range(32)
+N_CP = 32
+
+#: Inputs read by the right-hand side, the first columns of ``envf`` (see F_*).
+(U_ICMD, U_S0, U_SPEED, U_RSTART, U_RDX) = range(5)
+N_U = 5
+
+#: Physical truth written by the right-hand side (one row per car and step).
+OUTPUT_NAMES: tuple[str, ...] = (
+    "body_acceleration_m_s2", "wheel_acceleration_m_s2", "road_height_m",
+    "road_velocity_m_s", "deflection_m", "deflection_rate_m_s", "damper_force_n",
+    "gas_force_n", "stop_force_n", "tyre_load_n", "tyre_force_dynamic_n",
+    "valve_flow_m3_s", "valve_pressure_drop_pa", "rebound_pressure_pa",
+    "compression_pressure_pa", "current_a", "damper_power_w", "tyre_damping_power_w",
+    "road_power_w", "pilot_lift_m", "main_lift_m", "toroid_pressure_pa",
+    "pilot_chamber_pressure_pa", "body_position_m", "body_velocity_m_s",
+    "wheel_position_m", "wheel_velocity_m_s", "distance_m",
+)
+N_OUT = len(OUTPUT_NAMES)
+(O_AS, O_AU, O_ZR, O_ZRD, O_DEFL, O_RATE, O_FD, O_FGAS, O_FSTOP, O_LOAD, O_FTDYN, O_Q, O_DP,
+ O_PREB, O_PCOMP, O_CUR, O_PDAMP, O_PTYRE, O_PROAD, O_XP, O_XM, O_PTOR, O_PPC, O_ZS, O_VS,
+ O_ZU, O_VU, O_S) = range(N_OUT)
+
+#: Event bits reported per step (bitwise OR over the substeps).
+EV_CAVITATION = EVENT_CAVITATION  # 1: a valve volume or the compression chamber at p_sat
+EV_BUMP_STOP = 2
+EV_REBOUND_STOP = 4
+EV_LIFTOFF = 8
+EVENT_NAMES = {EV_CAVITATION: "cavitation", EV_BUMP_STOP: "bump_stop",
+               EV_REBOUND_STOP: "rebound_stop", EV_LIFTOFF: "tyre_liftoff"}
+
+
+# ------------------------------------------------------------------------------------
+# Compiled physics
+# ------------------------------------------------------------------------------------
+@numba.njit(cache=True)
+def _road(t, u, road):
+    s = u[U_S0] + u[U_SPEED] * t
+    n = road.shape[0]
+    x = (s - u[U_RSTART]) / u[U_RDX]
+    if x <= 0.0:
+        return road[0], 0.0, s
+    if x >= n - 1.0:
+        return road[n - 1], 0.0, s
+    k = int(x)
+    dh = road[k + 1] - road[k]
+    return road[k] + (x - k) * dh, dh / u[U_RDX] * u[U_SPEED], s
+
+
+@numba.njit(cache=True)
+def damper_forces(defl, rate, p_reb, w, f_lin, linear, cp):
+    """Uniflow routing of physics.md §3 at a deflection, rate and rebound pressure.
+
+    Returns ``(f_hyd, f_gas, f_stop, p_res, p_reb, p_comp)``: the hydraulic rod force
+    (gas included; + resists extension), the gas part of it, the end-stop force [N], the
+    reservoir, rebound- and compression-chamber pressures [Pa abs].  ``linear``: the
+    viscous ``f_lin`` replaces the chambers.
+    """
+    p_res = _d.gas_pressure_abs(defl, cp[C_PRES0], cp[C_VG0], cp[C_NPOLY], cp[C_AR])
+    f_gas = -(p_res - _d.P_ATM_PA) * cp[C_AR]
+    ap = cp[C_AP]
+    if linear:
+        f_hyd = f_lin + f_gas
+        p_comp = p_res
+        p_r = p_res
+    else:
+        q_bc = w * ap * max(rate, 0.0)
+        q_pc = (1.0 - w) * ap * max(-rate, 0.0)
+        dp_bc = _d.check_drop(q_bc, cp[C_CRACK_BC], cp[C_K_BC], w)
+        dp_pc = _d.check_drop(q_pc, cp[C_CRACK_PC], cp[C_K_PC], 1.0 - w)
+        p_comp = w * (p_res - dp_bc) + (1.0 - w) * (p_reb + dp_pc)
+        if p_comp < cp[C_PSAT]:
+            p_comp = cp[C_PSAT]
+        p_r = p_reb
+        f_hyd = (p_r - _d.P_ATM_PA) * cp[C_AANN] - (p_comp - _d.P_ATM_PA) * ap
+    f_stop = _d.end_stop_force(defl, rate, cp[C_BUMP], cp[C_REB], cp[C_KSTOP], cp[C_PROG],
+                               cp[C_CSTOP])
+    return f_hyd, f_gas, f_stop, p_res, p_r, p_comp
+
+
+@numba.njit(cache=True)
+def _car(t, y, u, cp, road, p_reb, rate_w, f_lin, linear, dydt, aux):
+    """Car, tyre and damper routing shared by all fidelities (physics.md §3-4).
+
+    ``p_reb`` is the rebound-chamber pressure (valve inlet) for the hydraulic fidelities;
+    for ``linear`` the viscous force ``f_lin`` replaces the hydraulic routing.  Writes the
+    four car derivatives and the outputs; returns the reservoir pressure [Pa abs].
+    """
+    zr, zrd, s = _road(t, u, road)
+    zs = y[0]
+    vs = y[1]
+    zu = y[2]
+    vu = y[3]
+    defl = zs - zu
+    rate = vs - vu
+    w = rate_w
+    dyno = cp[C_DYNO_OMEGA] > 0.0
+    if dyno:  # damper dyno: the stroke is imposed, x = X sin(omega t), the car is held
+        om = cp[C_DYNO_OMEGA]
+        defl = cp[C_DYNO_AMP] * math.sin(om * t)
+        rate = cp[C_DYNO_AMP] * om * math.cos(om * t)
+    f_hyd, f_gas, f_stop, p_res, p_r, p_comp = damper_forces(defl, rate, p_reb, w, f_lin,
+                                                             linear, cp)
+    f_d = f_hyd + f_stop
+    f_susp = cp[C_KS] * defl + (f_d - cp[C_FD0])
+    f_t = cp[C_KT] * (zu - zr) + cp[C_CT] * (vu - zrd)
+    load0 = cp[C_LOAD0]
+    tyre_damp_power = cp[C_CT] * (vu - zrd) ** 2
+    if cp[C_UNI] != 0.0 and f_t > load0:
+        f_t = load0
+        tyre_damp_power = 0.0
+    a_s = -f_susp / cp[C_MS]
+    a_u = (f_susp - f_t) / cp[C_MU]
+    if dyno:
+        a_s = 0.0
+        a_u = 0.0
+        vs = 0.0
+        vu = 0.0
+    dydt[0] = vs
+    dydt[1] = a_s
+    dydt[2] = vu
+    dydt[3] = a_u
+    aux[O_AS] = a_s
+    aux[O_AU] = a_u
+    aux[O_ZR] = zr
+    aux[O_ZRD] = zrd
+    aux[O_DEFL] = defl
+    aux[O_RATE] = rate
+    aux[O_FD] = f_d
+    aux[O_FGAS] = f_gas
+    aux[O_FSTOP] = f_stop
+    aux[O_LOAD] = load0 - f_t
+    aux[O_FTDYN] = -f_t
+    aux[O_PREB] = p_r
+    aux[O_PCOMP] = p_comp
+    aux[O_DP] = p_r - p_res
+    aux[O_PDAMP] = (f_hyd - f_gas) * rate
+    aux[O_PTYRE] = tyre_damp_power
+    aux[O_PROAD] = -f_t * zrd
+    aux[O_ZS] = zs
+    aux[O_VS] = vs
+    aux[O_ZU] = zu
+    aux[O_VU] = vu
+    aux[O_S] = s
+    return p_res
+
+
+@numba.njit(cache=True)
+def _kinematics(t, y, cp):
+    """Deflection and its rate: from the car states, or imposed on the dyno."""
+    om = cp[C_DYNO_OMEGA]
+    if om > 0.0:
+        return cp[C_DYNO_AMP] * math.sin(om * t), cp[C_DYNO_AMP] * om * math.cos(om * t)
+    return y[0] - y[2], y[1] - y[3]
+
+
+@numba.njit(cache=True)
+def rhs_dynamic(t, y, args, dydt):
+    """Car + damper + the full valve ODE (physics.md §2-4)."""
+    u, cp, vp, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, road, vaux, aux = args
+    defl, rate = _kinematics(t, y, cp)
+    w = _d.rebound_weight(rate, cp[C_VBLEND])
+    p_reb = y[N_CAR + S_PIN]
+    p_res = _car(t, y, u, cp, road, p_reb, w, 0.0, False, dydt, aux)
+    q_kin = _d.valve_flow(rate, cp[C_AANN], cp[C_AR], w)
+    q_par = cp[C_K_PAR] * signed_sqrt(p_reb - p_res, 1.0e3)
+    valve_core(y, N_CAR, u[U_ICMD], q_kin - q_par, p_res, vp, px, ptab, mx, mtab, si, sf,
+               dydt, vaux)
+    if cp[C_COMPRESS] != 0.0:
+        v_valve = vp[P_VIN] + vp[P_AI] * y[N_CAR + S_XM]
+        v_ch = cp[C_VREB] + (1.0 - w) * cp[C_VCOMP]
+        dydt[N_CAR + S_PIN] *= v_valve / (v_valve + v_ch)
+    aux[O_Q] = q_kin
+    aux[O_CUR] = y[N_CAR + S_I]
+    aux[O_XP] = y[N_CAR + 1]
+    aux[O_XM] = y[N_CAR + S_XM]
+    aux[O_PTOR] = y[N_CAR + S_PTOR]
+    aux[O_PPC] = y[N_CAR + S_PPC]
+
+
+@numba.njit(cache=True)
+def rhs_map(t, y, args, dydt):
+    """Car + damper with the steady valve map at a lagged current."""
+    u, cp, vp, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, road, vaux, aux = args
+    defl, rate = _kinematics(t, y, cp)
+    w = _d.rebound_weight(rate, cp[C_VBLEND])
+    q_kin = _d.valve_flow(rate, cp[C_AANN], cp[C_AR], w)
+    i_eff = y[N_CAR]
+    dp = _d.parallel_split_drop(q_kin, i_eff, mi, mq, mdp, cp[C_K_PAR])
+    p_res = _d.gas_pressure_abs(defl, cp[C_PRES0], cp[C_VG0], cp[C_NPOLY], cp[C_AR])
+    _car(t, y, u, cp, road, p_res + dp, w, 0.0, False, dydt, aux)
+    dydt[N_CAR] = (u[U_ICMD] - i_eff) / cp[C_TAU_LAG]
+    aux[O_Q] = q_kin
+    aux[O_CUR] = i_eff
+
+
+@numba.njit(cache=True)
+def rhs_linear(t, y, args, dydt):
+    """Car with a viscous damper c(i_eff) v plus the gas spring (no hydraulics)."""
+    u, cp, vp, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, road, vaux, aux = args
+    defl, rate = _kinematics(t, y, cp)
+    i_eff = y[N_CAR]
+    c = _interp_clamped(i_eff, mi, lc)
+    _car(t, y, u, cp, road, 0.0, 0.5, c * rate, True, dydt, aux)
+    dydt[N_CAR] = (u[U_ICMD] - i_eff) / cp[C_TAU_LAG]
+    aux[O_Q] = _d.valve_flow(rate, cp[C_AANN], cp[C_AR], _d.rebound_weight(rate, cp[C_VBLEND]))
+    aux[O_CUR] = i_eff
+
+
+@numba.njit(cache=True)
+def _interp_clamped(x, grid, values):
+    n = grid.shape[0]
+    if x <= grid[0]:
+        return values[0]
+    if x >= grid[n - 1]:
+        return values[n - 1]
+    k = 0
+    while grid[k + 1] < x:
+        k += 1
+    return values[k] + (x - grid[k]) / (grid[k + 1] - grid[k]) * (values[k + 1] - values[k])
+
+
+@numba.njit(cache=True)
+def _flags(y, cp, aux):
+    ev = 0
+    defl = aux[O_DEFL]
+    if defl < -cp[C_BUMP]:
+        ev |= EV_BUMP_STOP
+    elif defl > cp[C_REB]:
+        ev |= EV_REBOUND_STOP
+    if cp[C_UNI] != 0.0 and aux[O_LOAD] <= 0.0:
+        ev |= EV_LIFTOFF
+    if aux[O_PCOMP] <= cp[C_PSAT]:
+        ev |= EV_CAVITATION
+    return ev
+
+
+@numba.njit(cache=True)
+def project_dynamic(y, args):
+    """Clamp the valve pressures at saturation and flag events (see EVENT_NAMES)."""
+    cp = args[1]
+    vp = args[2]
+    aux = args[15]
+    ev = _flags(y, cp, aux)
+    for k in (S_PIN, S_PTOR, S_PPC):
+        if y[N_CAR + k] < vp[P_PSAT]:
+            y[N_CAR + k] = vp[P_PSAT]
+            ev |= EV_CAVITATION
+    return ev
+
+
+@numba.njit(cache=True)
+def project_reduced(y, args):
+    """Flag events for the map and linear fidelities (nothing to clamp)."""
+    return _flags(y, args[1], args[15])
+
+
+#: Per-car float columns of the ``envf`` array (the first five are the rhs inputs ``u``).
+F_CMD, F_S0, F_SPEED, F_RSTART, F_RDX, F_T, F_TFAIL = range(7)
+N_F = 7
+#: Per-car integer columns of the ``ints`` array.
+I_EVENTS, I_STATUS, I_ACCEPTED, I_REJECTED, I_JACOBIANS = range(5)
+N_I = 5
+#: Entries of the ``num`` array.
+NUM_DT, NUM_HMAX, NUM_ATOL, NUM_RTOL, NUM_JAC_AGE = range(5)
+
+
+def pack_valve(arrays: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """Pack the valve arrays ``(p, px, ptab, mx, mtab, si, sf)`` into one buffer.
+
+    Returns ``(vbuf, vidx)``: the concatenated values and, per array, its start offset
+    followed by the row counts of the two tables (so the kernel call has few arguments:
+    numba's dispatch costs about 0.15 us per argument).
+    """
+    p, px, ptab, mx, mtab, si, sf = (np.ascontiguousarray(a, float) for a in arrays)
+    parts = (p, px, ptab.ravel(), mx, mtab.ravel(), si, sf)
+    offs = np.cumsum([0] + [a.size for a in parts])
+    vidx = np.concatenate((offs, [ptab.shape[0], mtab.shape[0]])).astype(np.int64)
+    return np.concatenate(parts), vidx
+
+
+def pack_maps(mi, mq, mdp, lc) -> tuple[np.ndarray, np.ndarray]:
+    """Pack the reduced-valve arrays (map currents, flows, drops, c(i)) like :func:`pack_valve`."""
+    parts = tuple(np.ascontiguousarray(a, float).ravel() for a in (mi, mq, mdp, lc))
+    offs = np.cumsum([0] + [a.size for a in parts])
+    return np.concatenate(parts), np.asarray(offs, np.int64)
+
+
+@numba.njit(inline="always")
+def _step_batch(rhs, project, y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale, num, out,
+               ints):
+    """Advance every car of the batch by one control period ``dt`` (inputs held).
+
+    ``rhs``/``project`` are one fidelity's pair (:func:`rhs_dynamic` and
+    :func:`project_dynamic`, ...).  This generic body is inlined into the three cached
+    kernels :func:`step_dynamic`, :func:`step_map`, :func:`step_linear`: a cached numba
+    function must not take functions as arguments (its on-disk index would hold
+    references to dispatchers of a past process, and saving a new signature then fails).
+    ``y`` (N, n) and ``envf`` (N, N_F: command, road position, speed, time) are updated
+    in place; ``out`` (N, N_OUT) receives the outputs at the end of the period, ``ints``
+    (N, N_I) the event bits during it, the status (non-zero: car j failed, its state is
+    the last finite one, the other cars are still advanced) and running substep counts.
+    Returns the number of cars that failed.
+    """
+    p = vbuf[vidx[0]:vidx[1]]
+    px = vbuf[vidx[1]:vidx[2]]
+    ptab = vbuf[vidx[2]:vidx[3]].reshape((vidx[8], px.shape[0]))
+    mx = vbuf[vidx[3]:vidx[4]]
+    mtab = vbuf[vidx[4]:vidx[5]].reshape((vidx[9], mx.shape[0]))
+    si = vbuf[vidx[5]:vidx[6]]
+    sf = vbuf[vidx[6]:vidx[7]]
+    mi = mbuf[midx[0]:midx[1]]
+    mq = mbuf[midx[1]:midx[2]]
+    mdp = mbuf[midx[2]:midx[3]].reshape((mi.shape[0], mq.shape[0]))
+    lc = mbuf[midx[3]:midx[4]]
+    dt = num[NUM_DT]
+    h_max = num[NUM_HMAX]
+    atol = num[NUM_ATOL]
+    rtol = num[NUM_RTOL]
+    jac_age = int(num[NUM_JAC_AGE])
+    n_env = y.shape[0]
+    n = y.shape[1]
+    dydt = np.zeros(n)
+    vaux = np.zeros(16)
+    stats = np.zeros(4, dtype=np.int64)
+    n_failed = 0
+    for j in range(n_env):
+        u = envf[j]
+        aux = out[j]
+        args = (u, cp[j], p, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, roads[j], vaux, aux)
+        for k in range(4):
+            stats[k] = 0
+        yj = y[j]
+        st, tf = ros2_advance(rhs, project, u[F_T], yj, dt, h_max, args, yscale, atol, rtol,
+                              jac_age, stats)
+        ints[j, I_STATUS] = st
+        if st != 0:
+            n_failed += 1
+        u[F_TFAIL] = tf
+        if st == 0:
+            u[F_T] = u[F_T] + dt
+            rhs(u[F_T], yj, args, dydt)
+            stats[3] |= project(yj, args)
+        ints[j, I_EVENTS] = stats[3]
+        ints[j, I_ACCEPTED] += stats[0]
+        ints[j, I_REJECTED] += stats[1]
+        ints[j, I_JACOBIANS] += stats[2]
+    return n_failed
+
+
+@numba.njit(cache=True)
+def step_dynamic(y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale, num, out, ints):
+    """One control period of the ``dynamic`` fidelity for a batch (see :func:`_step_batch`)."""
+    return _step_batch(rhs_dynamic, project_dynamic, y, envf, cp, vbuf, vidx, mbuf, midx,
+                       roads, yscale, num, out, ints)
+
+
+@numba.njit(cache=True)
+def step_map(y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale, num, out, ints):
+    """One control period of the ``map`` fidelity (see :func:`_step_batch`)."""
+    return _step_batch(rhs_map, project_reduced, y, envf, cp, vbuf, vidx, mbuf, midx,
+                       roads, yscale, num, out, ints)
+
+
+@numba.njit(cache=True)
+def step_linear(y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale, num, out, ints):
+    """One control period of the ``linear`` fidelity (see :func:`_step_batch`)."""
+    return _step_batch(rhs_linear, project_reduced, y, envf, cp, vbuf, vidx, mbuf, midx,
+                       roads, yscale, num, out, ints)
+
+
+# ------------------------------------------------------------------------------------
+# Python front end
+# ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SystemNumerics:
+    """Integration settings of the coupled system.
+
+    Attributes
+    ----------
+    physics_substep_s : float or None
+        Largest integrator substep [s]; the control period must be an integer multiple.
+        None: the valve's ``Numerics.max_substep_s`` (0.5 ms) for ``dynamic`` and 1 ms
+        (capped at the control period) for ``map`` and ``linear``.
+    rtol, atol : float or None
+        Error tolerances of the adaptive ROS2 (see :func:`ces_env.integrator.ros2_advance`);
+        None: the valve's (3e-3) for ``dynamic``, 1e-3 for ``map`` and ``linear``.
+    """
+
+    physics_substep_s: float | None = None
+    rtol: float | None = None
+    atol: float | None = None
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in (("physics_substep_s", 1e-6, 0.1), ("rtol", 1e-12, 0.1),
+                             ("atol", 1e-12, 0.1)):
+            val = getattr(self, name)
+            if val is not None and not (math.isfinite(val) and lo <= val <= hi):
+                raise ValueError(
+                    f"SystemNumerics.{name} = {val!r} is outside the allowed range [{lo}, {hi}]")
+
+
+@dataclass
+class ReducedValve:
+    """What the ``map`` and ``linear`` fidelities know of the valve.
+
+    Attributes
+    ----------
+    currents_a, q_m3_s, dp_pa : ndarray
+        The steady map p(Q, i) (:func:`ces_env.bench.steady_map`).
+    lag_time_constant_s : float
+        First-order lag of the effective current, the t63 of the valve's pressure step
+        response 0.3 -> 1.6 A at 10 L/min (:func:`ces_env.bench.step_response`).
+    damping_n_s_per_m : ndarray
+        ``c(i)`` of the ``linear`` fidelity: least-squares slope through the origin of the
+        ``map`` damper force (gas force removed) over piston velocities in
+        ``[-fit_velocity, +fit_velocity]``, per map current.
+    fit_velocity_m_s : float
+        0.5 m/s [est: the velocity at which physics.md §2.6 quotes damper forces].
+    """
+
+    currents_a: np.ndarray
+    q_m3_s: np.ndarray
+    dp_pa: np.ndarray
+    lag_time_constant_s: float
+    damping_n_s_per_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    fit_velocity_m_s: float = 0.5
+
+
+_REDUCED_CACHE: dict[tuple, ReducedValve] = {}
+
+
+def reduced_valve(valve_params: ValveParams, damper: DamperParams,
+                  cache_dir=None) -> ReducedValve:
+    """Steady map, identified lag and c(i) for a valve in a damper (memoised per process)."""
+    from .bench import params_hash, steady_map, step_response
+
+    key = (params_hash(valve_params), damper, str(cache_dir))
+    if key in _REDUCED_CACHE:
+        return _REDUCED_CACHE[key]
+    smap = steady_map(valve_params, cache_dir=cache_dir)
+    step = step_response(valve_params, i_from_a=float(smap.currents_a[0]),
+                         i_to_a=float(smap.currents_a[-1]), q_lpm=10.0)
+    if not math.isfinite(step.t63_s) or step.t63_s <= 0:
+        raise ValueError(f"valve step response has no finite t63 ({step.t63_s!r} s)")
+    red = ReducedValve(currents_a=np.ascontiguousarray(smap.currents_a, float),
+                       q_m3_s=np.ascontiguousarray(smap.q_m3_s, float),
+                       dp_pa=np.ascontiguousarray(smap.dp_pa, float),
+                       lag_time_constant_s=float(step.t63_s))
+    v = np.linspace(-red.fit_velocity_m_s, red.fit_velocity_m_s, 41)
+    c = np.empty(red.currents_a.size)
+    for k, cur in enumerate(red.currents_a):
+        f = map_damper_force(damper, red, v, float(cur))
+        c[k] = float(np.dot(f, v) / np.dot(v, v))
+    red.damping_n_s_per_m = c
+    _REDUCED_CACHE[key] = red
+    return red
+
+
+def map_damper_force(damper: DamperParams, reduced: ReducedValve, velocity_m_s,
+                     current_a: float, density_kg_m3: float = 870.0) -> np.ndarray:
+    """Steady (``map`` fidelity) damper force at static height, gas force removed [N].
+
+    Positive resists extension.  Evaluated by the same compiled routing as the
+    simulation (:func:`_car` through :func:`rhs_map` with the lag at rest).
+    """
+    v = np.atleast_1d(np.asarray(velocity_m_s, float))
+    cp = pack_car_damper(QuarterCarParams(), damper, reduced.lag_time_constant_s,
+                         density_kg_m3, unilateral=False)
+    vp = np.zeros(40)
+    u = np.zeros(N_U)
+    u[U_RDX] = 1.0
+    aux = np.zeros(N_OUT)
+    dydt = np.zeros(N_REDUCED)
+    road = np.zeros(2)
+    f = np.empty(v.size)
+    cp[C_FD0] = 0.0
+    empty2 = np.zeros((1, 1))
+    empty1 = np.zeros(1)
+    args = (u, cp, vp, empty1, empty2, empty1, empty2, empty1, empty1, reduced.currents_a,
+            reduced.q_m3_s, reduced.dp_pa, reduced.currents_a.copy(), road, np.zeros(16), aux)
+    for k, vk in enumerate(v):
+        y = np.array([0.0, vk, 0.0, 0.0, current_a])
+        rhs_map(0.0, y, args, dydt)
+        f[k] = aux[O_FD] - aux[O_FGAS]
+    return f
+
+
+def pack_car_damper(car: QuarterCarParams, damper: DamperParams, lag_s: float,
+                    density_kg_m3: float, psat_pa: float = 1.0e4,
+                    unilateral: bool | None = None) -> np.ndarray:
+    """The flat parameter vector of the car and damper read by the compiled code."""
+    cp = np.zeros(N_CP)
+    cp[C_MS] = car.sprung_mass_kg
+    cp[C_MU] = car.unsprung_mass_kg
+    cp[C_KS] = car.spring_rate_n_per_m
+    cp[C_KT] = car.tyre_rate_n_per_m
+    cp[C_CT] = car.tyre_damping_n_s_per_m
+    uni = car.unilateral_tyre if unilateral is None else unilateral
+    cp[C_UNI] = 1.0 if uni else 0.0
+    cp[C_LOAD0] = car.static_tyre_load_n
+    cp[C_AP] = damper.piston_area_m2
+    cp[C_AR] = damper.rod_area_m2
+    cp[C_AANN] = damper.annulus_area_m2
+    cp[C_PRES0] = damper.gas_pressure_pa + _d.P_ATM_PA
+    cp[C_VG0] = damper.gas_volume_m3
+    cp[C_NPOLY] = damper.gas_polytropic_index
+    cp[C_CRACK_BC] = damper.base_check_cracking_pa
+    cp[C_K_BC] = _d.orifice_coefficient(damper.base_check_diameter_m,
+                                        damper.check_discharge_coefficient, density_kg_m3)
+    cp[C_CRACK_PC] = damper.piston_check_cracking_pa
+    cp[C_K_PC] = _d.orifice_coefficient(damper.piston_check_diameter_m,
+                                        damper.check_discharge_coefficient, density_kg_m3)
+    cp[C_K_PAR] = _d.orifice_coefficient(damper.parallel_valve_diameter_m,
+                                         damper.parallel_valve_discharge_coefficient,
+                                         density_kg_m3)
+    cp[C_VBLEND] = damper.blend_velocity_m_s
+    cp[C_BUMP] = damper.bump_clearance_m
+    cp[C_REB] = damper.rebound_clearance_m
+    cp[C_KSTOP] = damper.stop_rate_n_per_m
+    cp[C_PROG] = damper.stop_progression_m
+    cp[C_CSTOP] = damper.stop_damping_n_s_per_m
+    cp[C_COMPRESS] = 1.0 if damper.chamber_compressibility else 0.0
+    cp[C_VREB] = damper.rebound_chamber_volume_m3
+    cp[C_VCOMP] = damper.compression_chamber_volume_m3
+    cp[C_TAU_LAG] = lag_s
+    cp[C_PSAT] = psat_pa
+    return cp
+
+
+def _entry_point(dispatcher, args: tuple):
+    """The compiled entry of ``dispatcher`` for exactly these argument types.
+
+    Calling a numba dispatcher from Python resolves the type of every argument (about
+    0.15 us each); the compiled overload's entry point skips that.  The arrays passed
+    later must keep the same dtypes and layouts (they are owned by
+    :class:`QuarterCarSystem`); falls back to the dispatcher.
+    """
+    sig = tuple(numba.typeof(a) for a in args)
+    cres = dispatcher.overloads.get(sig)
+    return dispatcher if cres is None else cres.entry_point
+
+
+class QuarterCarSystem:
+    """A batch of N quarter cars on their own roads, advanced one control period at a time.
+
+    Parameters
+    ----------
+    car, damper, valve : parameter dataclasses
+        Shared by the batch (defaults: the benchmark car, :class:`DamperParams`,
+        :class:`ValveParams`).
+    fidelity : {"dynamic", "map", "linear"}
+        How the valve is represented (module docstring).
+    control_period_s : float
+        Period over which the current command is held [s], in [1e-4, 0.1].
+    n_envs : int
+        Batch size.
+    numerics : SystemNumerics
+        Substep and tolerances.
+    map_cache_dir : path, optional
+        Where the steady valve map is cached (``map`` and ``linear``).
+
+    Notes
+    -----
+    Single and batched environments both hold one of these: one physics, one kernel.
+    """
+
+    def __init__(self, car: QuarterCarParams | None = None, damper: DamperParams | None = None,
+                 valve: ValveParams | None = None, fidelity: str = "dynamic",
+                 control_period_s: float = 1.0e-3, n_envs: int = 1,
+                 numerics: SystemNumerics | None = None, map_cache_dir=None) -> None:
+        self.car = car or QuarterCarParams()
+        self.damper = damper or DamperParams()
+        self.valve_params = valve or ValveParams()
+        self.fidelity = check_fidelity(fidelity)
+        if not (isinstance(n_envs, int | np.integer) and 1 <= n_envs <= 100000):
+            raise ValueError(f"n_envs = {n_envs!r} must be an integer in [1, 100000]")
+        dt = float(control_period_s)
+        if not (math.isfinite(dt) and 1.0e-4 <= dt <= 0.1):
+            raise ValueError(
+                f"control_period_s = {control_period_s!r} is outside the allowed range "
+                "[1e-4, 0.1] s")
+        self.dt = dt
+        self.n_envs = int(n_envs)
+        self.numerics = numerics or SystemNumerics()
+        vmodel = ValveModel(self.valve_params)
+        self.valve_model = vmodel
+        vnum = self.valve_params.numerics
+        dyn = self.fidelity == "dynamic"
+        sub = self.numerics.physics_substep_s
+        if sub is None:
+            sub = min(vnum.max_substep_s if dyn else 1.0e-3, dt)
+        ratio = dt / sub
+        if abs(ratio - round(ratio)) > 1e-6 * ratio or round(ratio) < 1:
+            raise ValueError(
+                f"control_period_s = {dt} must be an integer multiple (>= 1) of "
+                f"physics_substep_s = {sub}")
+        self.physics_substep_s = float(sub)
+        self.substeps_per_period = int(round(ratio))
+        self.rtol = self.numerics.rtol if self.numerics.rtol is not None else (
+            vnum.rtol if dyn else 1e-3)
+        self.atol = self.numerics.atol if self.numerics.atol is not None else (
+            vnum.atol if dyn else 1e-3)
+        self.jac_max_age = vnum.jacobian_max_age
+        s = self.valve_params.solenoid
+        self.current_range_a = (s.current_min_a, s.current_max_a)
+
+        if dyn:
+            self.reduced = None
+            lag = 1.0
+            mi = np.array([0.0, 1.0])
+            mq = np.array([0.0, 1.0])
+            mdp = np.zeros((2, 2))
+            lc = np.zeros(2)
+            self._rhs, self._kernel = rhs_dynamic, step_dynamic
+            self.n_states = N_DYNAMIC
+            self.state_names = CAR_STATE_NAMES + VALVE_STATE_NAMES
+            self.yscale = np.concatenate(([0.01, 0.1, 0.01, 0.1], vmodel.yscale))
+        else:
+            red = reduced_valve(self.valve_params, self.damper, map_cache_dir)
+            self.reduced = red
+            lag = red.lag_time_constant_s
+            mi, mq, mdp, lc = red.currents_a, red.q_m3_s, red.dp_pa, red.damping_n_s_per_m
+            if self.fidelity == "map":
+                self._rhs, self._kernel = rhs_map, step_map
+            else:
+                self._rhs, self._kernel = rhs_linear, step_linear
+            self.n_states = N_REDUCED
+            self.state_names = CAR_STATE_NAMES + ("i_eff",)
+            self.yscale = np.array([0.01, 0.1, 0.01, 0.1, 1.0])
+        self._maps = (np.ascontiguousarray(mi, float), np.ascontiguousarray(mq, float),
+                      np.ascontiguousarray(mdp, float), np.ascontiguousarray(lc, float))
+        self._vbuf, self._vidx = pack_valve(vmodel.arrays)
+        self._mbuf, self._midx = pack_maps(*self._maps)
+        self._num = np.array([dt, self.physics_substep_s, self.atol, self.rtol,
+                              float(self.jac_max_age)])
+        row = pack_car_damper(self.car, self.damper, lag, self.valve_params.oil.density_kg_m3,
+                              self.valve_params.oil.saturation_pressure_pa)
+        self.cp = np.tile(row, (self.n_envs, 1))
+        self.y = np.zeros((self.n_envs, self.n_states))
+        #: per-car floats (F_* columns): command, road position, speed, time
+        self.envf = np.zeros((self.n_envs, N_F))
+        self.envf[:, F_SPEED] = 20.0
+        self.envf[:, F_RDX] = 1.0
+        #: per-car integers (I_* columns): events, status, substep counts
+        self.ints = np.zeros((self.n_envs, N_I), dtype=np.int64)
+        self.out = np.zeros((self.n_envs, N_OUT))
+        self._roads = np.zeros((self.n_envs, 2))
+        self._entry = None
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_entry"] = None  # a compiled entry point does not pickle; found again
+        return state
+
+    @property
+    def t(self) -> np.ndarray:
+        """Time of each car since its reset [s] (a view)."""
+        return self.envf[:, F_T]
+
+    @property
+    def events(self) -> np.ndarray:
+        """Event bits of the last period per car (see :data:`EVENT_NAMES`), a view."""
+        return self.ints[:, I_EVENTS]
+
+    @property
+    def substeps(self) -> np.ndarray:
+        """Accepted integrator substeps per car since construction (a view)."""
+        return self.ints[:, I_ACCEPTED]
+
+    # -- set-up ---------------------------------------------------------------------
+    def set_roads(self, heights: list[np.ndarray], start_m, dx_m) -> None:
+        """Give each car its road (heights on a uniform distance grid) [m]."""
+        if len(heights) != self.n_envs:
+            raise ValueError(f"need {self.n_envs} road profiles, got {len(heights)}")
+        n = max(len(h) for h in heights)
+        roads = np.empty((self.n_envs, n))
+        for j, h in enumerate(heights):
+            h = np.asarray(h, float)
+            if h.ndim != 1 or h.size < 2 or not np.all(np.isfinite(h)):
+                raise ValueError(f"road {j} must be a 1-D finite array of >= 2 heights")
+            roads[j, :h.size] = h
+            roads[j, h.size:] = h[-1]
+        dx = np.broadcast_to(np.asarray(dx_m, float), self.n_envs)
+        if np.any(~np.isfinite(dx)) or np.any(dx <= 0):
+            raise ValueError(f"road dx_m = {dx_m!r} must be finite and > 0 [m]")
+        self._roads = roads
+        self._entry = None
+        self.envf[:, F_RSTART] = start_m
+        self.envf[:, F_RDX] = dx
+
+    def set_road(self, j: int, heights: np.ndarray, start_m: float, dx_m: float) -> None:
+        """Replace car j's road, keeping the others (pads or re-sizes the store)."""
+        h = np.asarray(heights, float)
+        if h.ndim != 1 or h.size < 2 or not np.all(np.isfinite(h)):
+            raise ValueError("road heights must be a 1-D finite array of >= 2 values [m]")
+        if not (math.isfinite(dx_m) and dx_m > 0):
+            raise ValueError(f"road dx_m = {dx_m!r} must be > 0")
+        n = self._roads.shape[1]
+        if h.size > n:
+            grown = np.empty((self.n_envs, h.size))
+            grown[:, :n] = self._roads
+            grown[:, n:] = self._roads[:, -1:]
+            self._roads = grown
+            self._entry = None
+            n = h.size
+        self._roads[j, :h.size] = h
+        self._roads[j, h.size:] = h[-1]
+        self.envf[j, F_RSTART] = start_m
+        self.envf[j, F_RDX] = dx_m
+
+    def set_dyno(self, j: int, amplitude_m: float, frequency_hz: float) -> None:
+        """Turn car j into a damper dyno: stroke ``X sin(2 pi f t)`` imposed, car held.
+
+        ``frequency_hz = 0`` returns it to a car.  The stroke is about the static ride
+        height; ``reset`` afterwards starts the valve at rest.
+        """
+        if not (math.isfinite(amplitude_m) and 0.0 <= amplitude_m <= 0.2):
+            raise ValueError(f"amplitude_m = {amplitude_m!r} is outside [0, 0.2] m")
+        if not (math.isfinite(frequency_hz) and 0.0 <= frequency_hz <= 100.0):
+            raise ValueError(f"frequency_hz = {frequency_hz!r} is outside [0, 100] Hz")
+        self.cp[j, C_DYNO_AMP] = amplitude_m
+        self.cp[j, C_DYNO_OMEGA] = 2 * math.pi * frequency_hz
+        self._entry = None
+
+    def static_damper_force(self) -> float:
+        """Damper force at rest at static height, F_d0 (static gas force) [N]."""
+        return float(self.cp[0, C_FD0])
+
+    def reset(self, j: int, current_a: float, speed_m_s: float, distance_m: float = 0.0) -> None:
+        """Put car j at static equilibrium on a flat road at distance 0 of its road.
+
+        The car starts at rest in its static equilibrium (gravity, spring preload and the
+        static gas force in balance); the valve at rest at the reservoir pressure, its
+        current at ``current_a``.  The road height at the start is taken as the datum.
+        """
+        lo, hi = self.current_range_a
+        if not (math.isfinite(current_a) and lo <= current_a <= hi):
+            raise ValueError(f"current_a = {current_a!r} is outside [{lo}, {hi}] A")
+        if not (math.isfinite(speed_m_s) and 0.0 <= speed_m_s <= 100.0):
+            raise ValueError(f"speed_m_s = {speed_m_s!r} is outside the allowed range [0, 100]")
+        self.envf[j, F_SPEED] = speed_m_s
+        self.envf[j, F_S0] = distance_m
+        self.envf[j, F_T] = 0.0
+        self.envf[j, F_CMD] = current_a
+        y = np.zeros(self.n_states)
+        p_res0 = self.cp[j, C_PRES0]
+        if self.fidelity == "dynamic":
+            y[N_CAR + S_I] = current_a
+            y[N_CAR + S_PIN] = y[N_CAR + S_PTOR] = y[N_CAR + S_PPC] = p_res0
+        else:
+            y[N_CAR] = current_a
+        # the static damper force: evaluate the routing at rest (flat road, zero speed)
+        self.cp[j, C_FD0] = 0.0
+        self.y[j] = y
+        self._evaluate(j)
+        self.cp[j, C_FD0] = self.out[j, O_FD]
+        # the car starts in static equilibrium on the road height where it starts
+        h = self._roads[j]
+        x = (distance_m - self.envf[j, F_RSTART]) / self.envf[j, F_RDX]
+        k = int(min(max(math.floor(x), 0), h.size - 2))
+        frac = min(max(x - k, 0.0), 1.0)
+        z0 = float(h[k] + frac * (h[k + 1] - h[k]))
+        self.y[j, 0] = self.y[j, 2] = z0
+        self._evaluate(j)
+
+    def _args(self, j: int):
+        v = self.valve_model.arrays
+        return (self.envf[j], self.cp[j], *v, *self._maps, self._roads[j], np.zeros(16),
+                self.out[j])
+
+    def _evaluate(self, j: int) -> None:
+        """Fill out[j] from the current state (no time advance)."""
+        dydt = np.zeros(self.n_states)
+        self._rhs(self.envf[j, F_T], self.y[j], self._args(j), dydt)
+
+    def derivatives(self, j: int = 0) -> np.ndarray:
+        """Right-hand side at car j's current state and command (for analysis)."""
+        dydt = np.zeros(self.n_states)
+        self._rhs(self.envf[j, F_T], self.y[j].copy(), self._args(j), dydt)
+        return dydt
+
+    # -- stepping -------------------------------------------------------------------
+    def step(self, current_cmd_a: np.ndarray, raise_on_failure: bool = True) -> int:
+        """Advance every car by one control period with the commands held [A].
+
+        Commands must already be finite and inside the current range (the env clips
+        and validates).  Returns the number of cars whose integration failed (their
+        ``ints[:, I_STATUS]`` is non-zero); with ``raise_on_failure`` the first failure
+        raises :class:`ces_env.integrator.IntegrationError` instead.
+        """
+        self.envf[:, F_CMD] = current_cmd_a
+        args = (self.y, self.envf, self.cp, self._vbuf, self._vidx, self._mbuf, self._midx,
+                self._roads, self.yscale, self._num, self.out, self.ints)
+        if self._entry is None:
+            n_failed = self._kernel(*args)
+            self._entry = _entry_point(self._kernel, args)
+        else:
+            n_failed = self._entry(*args)
+        if n_failed and raise_on_failure:
+            status = self.ints[:, I_STATUS]
+            j = int(np.flatnonzero(status)[0])
+            check_status(int(status[j]), float(self.envf[j, F_TFAIL]), self.y[j],
+                         self.state_names)
+        return int(n_failed)
+
+    def output(self, name: str) -> np.ndarray:
+        """One output column by name (:data:`OUTPUT_NAMES`), shape (N,)."""
+        return self.out[:, OUTPUT_NAMES.index(name)]
+

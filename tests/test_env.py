@@ -1,0 +1,212 @@
+"""The Gymnasium environment: API contract, determinism, configuration, batching."""
+
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ces_env
+from ces_env.config import EnvConfig
+from ces_env.roads import cosine_bump
+
+ENV_ID = "ces_env/SemiActiveQuarterCar-v0"
+
+
+def make(**kw):
+    kw.setdefault("fidelity", "map")
+    kw.setdefault("episode_duration_s", 0.2)
+    return gym.make(ENV_ID, **kw)
+
+
+def test_registered_under_both_ids_and_idempotent():
+    import importlib
+
+    importlib.reload(ces_env)  # registering twice must not raise or warn
+    assert ENV_ID in gym.registry
+    env = gym.make("ces_env:SemiActiveQuarterCar-v0", fidelity="linear",
+                   episode_duration_s=0.05)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+
+
+@pytest.mark.parametrize("fidelity", ["map", "dynamic", "linear"])
+def test_gymnasium_check_env(fidelity):
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(ENV_ID, fidelity=fidelity, episode_duration_s=0.1).unwrapped
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, skip_render_check=True)
+
+
+def test_stable_baselines3_check_env_without_warnings():
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    env = gym.make(ENV_ID, fidelity="map", episode_duration_s=0.1).unwrapped
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sb3_checker.check_env(env, warn=True)
+    msgs = [str(w.message) for w in caught]
+    assert not msgs, msgs
+
+
+def _rollout(env, seed, n=50):
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(123)
+    out = [obs]
+    rewards = []
+    for _ in range(n):
+        obs, r, *_ = env.step(rng.uniform(-1, 1, 1).astype(np.float32))
+        out.append(obs)
+        rewards.append(r)
+    return np.array(out), np.array(rewards)
+
+
+@pytest.mark.parametrize("fidelity", ["map", "dynamic"])
+def test_same_seed_same_episode_new_seed_new_road(fidelity):
+    a = _rollout(make(fidelity=fidelity), 7)
+    b = _rollout(make(fidelity=fidelity), 7)
+    c = _rollout(make(fidelity=fidelity), 8)
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
+    assert not np.array_equal(a[0], c[0])
+
+
+def test_pickle_round_trip_reproduces_reset_and_step():
+    env = make(fidelity="dynamic").unwrapped
+    env.reset(seed=3)
+    clone = pickle.loads(pickle.dumps(env))
+    a = np.array([0.3], np.float32)
+    o1, r1, *_ = env.step(a)
+    o2, r2, *_ = clone.step(a)
+    np.testing.assert_array_equal(o1, o2)
+    assert r1 == r2
+    np.testing.assert_array_equal(env.reset(seed=4)[0], clone.reset(seed=4)[0])
+
+
+def test_actions_are_clipped_and_nan_raises():
+    env = make().unwrapped
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([5.0], np.float32))
+    assert info["current_command_a"] == pytest.approx(1.6)
+    _, _, _, _, info = env.step(np.array([-5.0], np.float32))
+    assert info["current_command_a"] == pytest.approx(0.3)
+    _, _, _, _, info = env.step(np.array([0.0], np.float32))
+    assert info["current_command_a"] == pytest.approx(0.95)
+    for bad in (np.nan, np.inf):
+        with pytest.raises(ValueError, match="not finite"):
+            env.step(np.array([bad], np.float32))
+    amps = make(action_mode="amperes").unwrapped
+    amps.reset(seed=0)
+    assert amps.action_space.low[0] == pytest.approx(0.3)
+    _, _, _, _, info = amps.step(np.array([1.2], np.float32))
+    assert info["current_command_a"] == pytest.approx(1.2)
+    _, _, _, _, info = amps.step(np.array([9.0], np.float32))
+    assert info["current_command_a"] == pytest.approx(1.6)
+
+
+def test_unknown_and_bad_settings_raise():
+    with pytest.raises(ValueError, match="no field 'speed'"):
+        make(road={"speed": 10.0})
+    with pytest.raises(ValueError, match="no field 'fidelty'"):
+        make(fidelty="map")
+    with pytest.raises(ValueError, match=r"speed_m_s = 100.0 is outside .*\[0.5, 60.0\]"):
+        make(road={"speed_m_s": 100.0})
+    with pytest.raises(ValueError, match="road_class"):
+        make(road={"road_class": "Z"})
+    with pytest.raises(ValueError, match="SensorConfig.names item"):
+        make(sensors={"names": ("body_acceleration", "lidar")})
+    env = make().unwrapped
+    with pytest.raises(ValueError, match="reset option 'class'"):
+        env.reset(seed=0, options={"class": "D"})
+    # nested override keeps the other defaults
+    cfg = EnvConfig().replace(road={"road_class": "D"})
+    assert cfg.road.road_class == "D" and cfg.road.speed_m_s == 20.0
+    assert EnvConfig().sensors.noise_std is not EnvConfig().sensors.noise_std
+
+
+def test_truncation_termination_and_reward_terms():
+    env = make(episode_duration_s=0.05)
+    env.reset(seed=1)
+    for k in range(50):
+        obs, r, term, trunc, info = env.step(np.array([0.0], np.float32))
+        assert not term
+        assert trunc == (k == 49)
+        assert r == pytest.approx(sum(info["rewards"].values()))
+        assert all(v <= 0 for v in info["rewards"].values())
+    for key in ("damper_force_n", "tyre_load_n", "deflection_m", "current_a",
+                "valve_pressure_drop_pa", "cavitation", "bump_stop", "tyre_liftoff"):
+        assert key in info
+    assert info["failure"] is None
+
+
+def test_reset_options_pin_road_class_speed():
+    env = make(episode_duration_s=0.1).unwrapped
+    bump = cosine_bump(0.04, 0.5)
+    _, info = env.reset(seed=0, options={"road": bump, "speed_m_s": 10.0})
+    assert env._road is bump and env._speed == 10.0
+    env.reset(seed=0, options={"road_class": "E"})
+    rough = np.std(env._road.heights_m)
+    env.reset(seed=0, options={"road_class": "A"})
+    assert np.std(env._road.heights_m) < rough / 10  # 4 classes = 16x in PSD, 4x in std^2
+
+
+def test_dynamic_info_has_valve_internals_and_map_does_not():
+    dyn = make(fidelity="dynamic").unwrapped
+    _, info = dyn.reset(seed=0)
+    assert "main_lift_m" in info and "pilot_lift_m" in info
+    mp = make().unwrapped
+    _, info = mp.reset(seed=0)
+    assert "main_lift_m" not in info
+
+
+def test_sensor_options():
+    env = make(sensors={"names": ("body_acceleration", "deflection"),
+                        "noise_std": {"body_acceleration": 0.5},
+                        "quantisation": {"deflection": 1e-3},
+                        "preview_distances_m": (1.0, 2.0)}).unwrapped
+    obs, _ = env.reset(seed=0)
+    assert env.observation_names == ("body_acceleration", "deflection", "preview_1m",
+                                     "preview_2m")
+    obs, *_ = env.step(np.array([0.0], np.float32))
+    assert obs.shape == (4,)
+    assert abs(obs[1] / 1e-3 - round(obs[1] / 1e-3)) < 1e-3
+    delayed = make(sensors={"names": ("current",), "delay_steps": 5},
+                   initial_current_a=0.3).unwrapped
+    delayed.reset(seed=0)
+    seen = [delayed.step(np.array([1.0], np.float32))[0][0] for _ in range(8)]
+    assert seen[0] == pytest.approx(0.3)  # the delayed reading still shows the old current
+
+
+def test_render_rgb_array():
+    env = make(render_mode="rgb_array").unwrapped
+    env.reset(seed=0)
+    for _ in range(20):
+        env.step(np.array([0.0], np.float32))
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert frame.std() > 5  # not a blank picture
+
+
+def test_vector_env_equals_single_envs():
+    n = 3
+    vec = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point",
+                       fidelity="map", episode_duration_s=0.03)
+    singles = [make(episode_duration_s=0.03) for _ in range(n)]
+    obs, _ = vec.reset(seed=11)
+    ref = [s.reset(seed=11 + j)[0] for j, s in enumerate(singles)]
+    np.testing.assert_array_equal(obs, np.stack(ref))
+    rng = np.random.default_rng(0)
+    for k in range(45):
+        a = rng.uniform(-1, 1, (n, 1)).astype(np.float32)
+        obs, rew, term, trunc, _ = vec.step(a)
+        for j, s in enumerate(singles):
+            if k == 30:  # the step after truncation autoresets (NEXT_STEP mode)
+                o, _ = s.reset()
+                r = 0.0
+            else:
+                o, r, _, tr, _ = s.step(a[j])
+                assert tr == trunc[j]
+            np.testing.assert_array_equal(obs[j], o)
+            assert rew[j] == r

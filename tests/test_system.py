@@ -1,0 +1,196 @@
+"""Validation of the coupled car, damper and valve (issue 3 §5).
+
+References are independent of the code under test: python-control transfer functions,
+the kinematics of the uniflow routing, passivity, and an energy balance.
+"""
+
+import numpy as np
+import pytest
+
+from ces_env.car import QuarterCarParams, road_transmissibility
+from ces_env.damper import P_ATM_PA, DamperParams
+from ces_env.roads import iso8608_road
+from ces_env.system import OUTPUT_NAMES, QuarterCarSystem, SystemNumerics
+
+COL = {n: k for k, n in enumerate(OUTPUT_NAMES)}
+
+
+def drive(system, road, n, current=0.8, speed=20.0, switch_every=0):
+    system.set_roads([road.heights_m], road.start_m, road.dx_m)
+    system.reset(0, current, speed)
+    rec = np.zeros((n + 1, len(OUTPUT_NAMES)))
+    rec[0] = system.out[0]
+    for k in range(n):
+        cur = current
+        if switch_every:
+            cur = 0.3 if (k // switch_every) % 2 else 1.2
+        system.step(np.array([cur]))
+        rec[k + 1] = system.out[0]
+    return rec
+
+
+@pytest.fixture(scope="module")
+def class_c_road():
+    return iso8608_road("C", length_m=150.0, dx_m=0.01, rng=np.random.default_rng(3),
+                        fade_in_m=5.0)
+
+
+def _phasor(y, t, f):
+    """Complex amplitude of the f-Hz component of y by least squares."""
+    a = np.column_stack((np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t),
+                         np.ones_like(t)))
+    s, c, _ = np.linalg.lstsq(a, y, rcond=None)[0]
+    return c - 1j * s  # y = Re(X e^{j w t}) with X = c - j s
+
+
+@pytest.mark.parametrize("freq_hz", [1.0, 3.0, 8.0, 12.0])
+def test_linear_fidelity_matches_python_control(freq_hz):
+    """Steady sine response of the `linear` fidelity equals the transfer function."""
+    car = QuarterCarParams(unilateral_tyre=False, tyre_damping_n_s_per_m=200.0)
+    sysm = QuarterCarSystem(car=car, fidelity="linear",
+                            numerics=SystemNumerics(rtol=1e-7, atol=1e-7))
+    speed = 20.0
+    wavelength = speed / freq_hz
+    amp = 0.002
+    dx = wavelength / 400
+    s = np.arange(0.0, speed * 8.0, dx)
+    road = amp * np.sin(2 * np.pi * s / wavelength)
+    sysm.set_roads([road], 0.0, dx)
+    current = 0.8
+    sysm.reset(0, current, speed)
+    n = 8000
+    rec = np.zeros((n, len(OUTPUT_NAMES)))
+    for k in range(n):
+        sysm.step(np.array([current]))
+        rec[k] = sysm.out[0]
+    t = (np.arange(n) + 1) * sysm.dt
+    # an integer number of periods after 4 s of settling
+    periods = int((t[-1] - 4.0) * freq_hz)
+    sel = t > t[-1] - periods / freq_hz
+    c = float(np.interp(current, sysm.reduced.currents_a, sysm.reduced.damping_n_s_per_m))
+    h = road_transmissibility(car, freq_hz, c, DamperParams().gas_stiffness_n_per_m)
+    zr = _phasor(rec[sel, COL["road_height_m"]], t[sel], freq_hz)
+    for name in ("body_acceleration_m_s2", "tyre_force_dynamic_n", "deflection_m"):
+        got = _phasor(rec[sel, COL[name]], t[sel], freq_hz) / zr
+        want = h[name][0] * (-1.0 if name == "tyre_force_dynamic_n" else 1.0)
+        # tyre_force_dynamic_n is the load change (+ = more load) = -F_t of physics.md §4
+        assert abs(got - want) / abs(want) < 0.01, (name, got, want)
+
+
+@pytest.mark.parametrize("fidelity", ["map", "dynamic"])
+def test_uniflow_routing_and_passivity(fidelity, class_c_road):
+    """Valve flow = annulus x v in rebound, rod x |v| in compression; F v >= -p_g A_r |v|."""
+    sysm = QuarterCarSystem(fidelity=fidelity)
+    rec = drive(sysm, class_c_road, 3000, switch_every=150)
+    d = sysm.damper
+    v = rec[:, COL["deflection_rate_m_s"]]
+    q = rec[:, COL["valve_flow_m3_s"]]
+    fast = np.abs(v) > 0.01
+    want = np.where(v > 0, d.annulus_area_m2 * v, d.rod_area_m2 * np.abs(v))
+    np.testing.assert_allclose(q[fast], want[fast], rtol=1e-6)
+    assert np.all(q >= -1e-12)  # one direction only
+    f = rec[:, COL["damper_force_n"]] - rec[:, COL["stop_force_n"]]
+    p_gas = -rec[:, COL["gas_force_n"]] / d.rod_area_m2  # gauge [Pa]
+    power = f * v
+    bound = -p_gas * d.rod_area_m2 * np.abs(v)
+    assert np.all(power >= bound - 1e-6 * np.abs(bound) - 1e-3), np.min(power - bound)
+    assert (np.abs(v) > 0.05).mean() > 0.2  # the drive actually exercised the damper
+
+
+@pytest.mark.slow
+def test_map_agrees_with_dynamic_on_class_c(class_c_road):
+    """`map` reproduces the RMS ride figures of `dynamic` within 8 % (measured: 3-5 %).
+
+    Class C at 20 m/s, current switched 0.3 <-> 1.2 A every 0.2 s; the first second is
+    discarded.  Time-series NRMSE is larger (11-20 %), mostly phase from the valve's
+    pressure dynamics that a first-order lag does not capture.
+    """
+    recs = {}
+    for fid in ("dynamic", "map"):
+        recs[fid] = drive(QuarterCarSystem(fidelity=fid), class_c_road, 5000,
+                          switch_every=200)[1000:]
+    for name in ("body_acceleration_m_s2", "tyre_force_dynamic_n", "deflection_m",
+                 "damper_force_n"):
+        a = recs["dynamic"][:, COL[name]].std()
+        b = recs["map"][:, COL[name]].std()
+        assert abs(b / a - 1) < 0.08, (name, a, b)
+
+
+def _energy_residual(fidelity, road):
+    car = QuarterCarParams(unilateral_tyre=False, tyre_damping_n_s_per_m=300.0)
+    sysm = QuarterCarSystem(car=car, fidelity=fidelity, control_period_s=2.5e-4,
+                            numerics=SystemNumerics(physics_substep_s=2.5e-4, rtol=1e-5,
+                                                    atol=1e-5))
+    rec = drive(sysm, road, 12000)
+    dt = sysm.dt
+
+    def g(name):
+        return rec[:, COL[name]]
+
+    work = np.trapezoid(g("road_power_w"), dx=dt)
+    dissipated = (np.trapezoid(g("damper_power_w"), dx=dt)
+                  + np.trapezoid(g("tyre_damping_power_w"), dx=dt))
+    d = sysm.damper
+    p0 = d.gas_pressure_pa + P_ATM_PA
+    f_gas0 = -(p0 - P_ATM_PA) * d.rod_area_m2
+
+    def u_gas(x):  # potential of the gas spring about static height (polytropic law)
+        xs = np.linspace(0.0, x, 401)
+        pres = p0 * (d.gas_volume_m3 / (d.gas_volume_m3 + d.rod_area_m2 * xs)) ** (
+            d.gas_polytropic_index)
+        return np.trapezoid(-(pres - P_ATM_PA) * d.rod_area_m2 - f_gas0, xs)
+
+    offset = sysm.static_damper_force() - f_gas0  # static check-valve offset at rest
+
+    def energy(k):
+        defl = g("deflection_m")[k]
+        return (0.5 * car.sprung_mass_kg * g("body_velocity_m_s")[k] ** 2
+                + 0.5 * car.unsprung_mass_kg * g("wheel_velocity_m_s")[k] ** 2
+                + 0.5 * car.spring_rate_n_per_m * defl**2
+                + 0.5 * car.tyre_rate_n_per_m * (g("wheel_position_m")[k]
+                                                  - g("road_height_m")[k]) ** 2
+                + u_gas(defl) - offset * defl)
+
+    stored = energy(len(rec) - 1) - energy(0)
+    return work, dissipated, stored
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fidelity", ["linear", "dynamic"])
+def test_energy_balance(fidelity, class_c_road):
+    """Work done by the road = dissipated + stored, within 1 % (measured 0.5 %)."""
+    work, dissipated, stored = _energy_residual(fidelity, class_c_road)
+    assert work > 100.0
+    assert abs(work - dissipated - stored) < 0.01 * work, (work, dissipated, stored)
+
+
+def test_static_equilibrium_is_at_rest():
+    for fid in ("dynamic", "map", "linear"):
+        sysm = QuarterCarSystem(fidelity=fid)
+        sysm.set_roads([np.zeros(100)], 0.0, 1.0)
+        sysm.reset(0, 0.8, 0.0)
+        dydt = sysm.derivatives(0)
+        assert np.all(np.abs(dydt[:4]) < 1e-9), (fid, dydt[:4])
+        for _ in range(50):
+            sysm.step(np.array([0.8]))
+        assert abs(sysm.output("deflection_m")[0]) < 1e-9
+
+
+def test_bad_settings_raise_with_field_and_range():
+    with pytest.raises(ValueError, match="physics_substep_s"):
+        QuarterCarSystem(fidelity="map", control_period_s=1e-3,
+                         numerics=SystemNumerics(physics_substep_s=3e-4))
+    with pytest.raises(ValueError, match="control_period_s"):
+        QuarterCarSystem(fidelity="map", control_period_s=0.5)
+    with pytest.raises(ValueError, match="fidelity"):
+        QuarterCarSystem(fidelity="exact")
+    with pytest.raises(ValueError, match=r"piston_diameter_m = 0.5 .*\[0.005, 0.1\]"):
+        DamperParams(piston_diameter_m=0.5)
+    with pytest.raises(ValueError, match="unknown DamperParams field"):
+        DamperParams().replace(piston_diam=0.03)
+    sysm = QuarterCarSystem(fidelity="map")
+    sysm.set_roads([np.zeros(10)], 0.0, 1.0)
+    with pytest.raises(ValueError, match=r"current_a = 2.0 .*\[0.3, 1.6\]"):
+        sysm.reset(0, 2.0, 10.0)
+    with pytest.raises(ValueError, match="speed_m_s"):
+        sysm.reset(0, 0.8, -1.0)
