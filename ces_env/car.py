@@ -130,7 +130,9 @@ def quarter_car_matrices(car: QuarterCarParams, damping_n_s_per_m: float = 0.0,
     States ``x = [z_s - z_u, z_s', z_u - z_r, z_u']`` (:data:`LINEAR_STATES`); inputs
     ``u = [z_r', F_a]``: road vertical velocity [m/s] and an actuator force [N] acting
     like the damper force (positive resists extension: it pushes the body down and the
-    wheel up, physics.md §4); outputs :data:`LINEAR_OUTPUTS`.  The damper is ``c v``
+    wheel up, physics.md §4); outputs :data:`LINEAR_OUTPUTS`.  ``tyre_force_dynamic_n``
+    is the change of tyre *load* (+ = more load), ``-F_t`` in physics.md §4's sign, the
+    same convention as the simulation's output of that name.  The damper is ``c v``
     plus ``extra_stiffness`` (e.g. the gas spring) in parallel with the main spring.
 
     Road *velocity* is the input so that no derivative of ``z_r`` is needed with tyre
@@ -154,7 +156,7 @@ def quarter_car_matrices(car: QuarterCarParams, damping_n_s_per_m: float = 0.0,
     ])
     c_out = np.array([
         a[1],
-        [0.0, 0.0, kt, ct],
+        [0.0, 0.0, -kt, -ct],
         [1.0, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, -1.0],
         [0.0, 1.0, 0.0, 0.0],
@@ -162,7 +164,7 @@ def quarter_car_matrices(car: QuarterCarParams, damping_n_s_per_m: float = 0.0,
     ])
     d = np.array([
         b[1],
-        [-ct, 0.0],
+        [ct, 0.0],
         [0.0, 0.0],
         [0.0, 0.0],
         [0.0, 0.0],

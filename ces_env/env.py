@@ -26,6 +26,7 @@ from .system import (
     F_CMD,
     I_EVENTS,
     I_STATUS,
+    N_OUT_COMMON,
     O_AS,
     O_CUR,
     O_DEFL,
@@ -52,8 +53,6 @@ _SENSOR_SOURCE = {
     "tyre_force_dynamic": "tyre_force_dynamic_n",
     "road_height": "road_height_m",
 }
-_VALVE_INTERNALS = ("pilot_lift_m", "main_lift_m", "toroid_pressure_pa",
-                    "pilot_chamber_pressure_pa")
 _STOP_CRUSH_M = 0.04  # [est] end-stop rubber fully crushed: the damper is damaged
 
 
@@ -224,10 +223,9 @@ class SemiActiveQuarterCarEnv(gym.Env):
         self._imperfect = bool(self._noise.any() or self._bias.any() or self._quant.any())
         self._alpha = math.exp(-2 * math.pi * s.rate_cutoff_hz * self.dt)
         self._preview = np.array(s.preview_distances_m)
-        keys = [n for n in OUTPUT_NAMES
-                if cfg.fidelity == "dynamic" or n not in _VALVE_INTERNALS]
-        self._info_keys = keys
-        self._info_idx = [OUTPUT_NAMES.index(n) for n in keys]
+        # zip() below stops at the shorter: the valve internals come last in OUTPUT_NAMES
+        self._info_keys = OUTPUT_NAMES if cfg.fidelity == "dynamic" else OUTPUT_NAMES[
+            :N_OUT_COMMON]
         r = cfg.reward
         car = cfg.car_params
         self._w = (r.comfort_weight / r.comfort_ref_m_s2**2,
@@ -311,7 +309,7 @@ class SemiActiveQuarterCarEnv(gym.Env):
         self.system.envf[self._j, F_CMD] = self.action_to_current(action)
         if self._failed is None:
             try:
-                self.system.step(self.system.envf[:, F_CMD])
+                self.system.step(None)
             except IntegrationError as e:
                 self._failed = f"integration: {e}"
         return self._after_physics()
@@ -394,7 +392,7 @@ class SemiActiveQuarterCarEnv(gym.Env):
         return obs
 
     def _info(self, outl, ev, a_w, cmd, rewards) -> dict[str, Any]:
-        info = dict(zip(self._info_keys, [outl[k] for k in self._info_idx], strict=True))
+        info = dict(zip(self._info_keys, outl))  # noqa: B905 (truncation intended)
         info["weighted_body_acceleration_m_s2"] = a_w
         info["current_command_a"] = cmd
         info["time_s"] = self._k * self.dt

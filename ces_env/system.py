@@ -70,14 +70,17 @@ OUTPUT_NAMES: tuple[str, ...] = (
     "gas_force_n", "stop_force_n", "tyre_load_n", "tyre_force_dynamic_n",
     "valve_flow_m3_s", "valve_pressure_drop_pa", "rebound_pressure_pa",
     "compression_pressure_pa", "current_a", "damper_power_w", "tyre_damping_power_w",
-    "road_power_w", "pilot_lift_m", "main_lift_m", "toroid_pressure_pa",
-    "pilot_chamber_pressure_pa", "body_position_m", "body_velocity_m_s",
-    "wheel_position_m", "wheel_velocity_m_s", "distance_m",
+    "road_power_w", "body_position_m", "body_velocity_m_s", "wheel_position_m",
+    "wheel_velocity_m_s", "distance_m",
+    # valve internals, last: only the dynamic fidelity has them
+    "pilot_lift_m", "main_lift_m", "toroid_pressure_pa", "pilot_chamber_pressure_pa",
 )
 N_OUT = len(OUTPUT_NAMES)
+#: Number of outputs every fidelity has (the valve internals follow them).
+N_OUT_COMMON = N_OUT - 4
 (O_AS, O_AU, O_ZR, O_ZRD, O_DEFL, O_RATE, O_FD, O_FGAS, O_FSTOP, O_LOAD, O_FTDYN, O_Q, O_DP,
- O_PREB, O_PCOMP, O_CUR, O_PDAMP, O_PTYRE, O_PROAD, O_XP, O_XM, O_PTOR, O_PPC, O_ZS, O_VS,
- O_ZU, O_VU, O_S) = range(N_OUT)
+ O_PREB, O_PCOMP, O_CUR, O_PDAMP, O_PTYRE, O_PROAD, O_ZS, O_VS, O_ZU, O_VU, O_S, O_XP, O_XM,
+ O_PTOR, O_PPC) = range(N_OUT)
 
 #: Event bits reported per step (bitwise OR over the substeps).
 EV_CAVITATION = EVENT_CAVITATION  # 1: a valve volume or the compression chamber at p_sat
@@ -839,15 +842,17 @@ class QuarterCarSystem:
         return dydt
 
     # -- stepping -------------------------------------------------------------------
-    def step(self, current_cmd_a: np.ndarray, raise_on_failure: bool = True) -> int:
+    def step(self, current_cmd_a: np.ndarray | None, raise_on_failure: bool = True) -> int:
         """Advance every car by one control period with the commands held [A].
 
-        Commands must already be finite and inside the current range (the env clips
-        and validates).  Returns the number of cars whose integration failed (their
-        ``ints[:, I_STATUS]`` is non-zero); with ``raise_on_failure`` the first failure
-        raises :class:`ces_env.integrator.IntegrationError` instead.
+        ``None`` uses the commands already in ``envf[:, F_CMD]``.  Commands must
+        already be finite and inside the current range (the env clips and validates).
+        Returns the number of cars whose integration failed (their ``ints[:, I_STATUS]``
+        is non-zero); with ``raise_on_failure`` the first failure raises
+        :class:`ces_env.integrator.IntegrationError` instead.
         """
-        self.envf[:, F_CMD] = current_cmd_a
+        if current_cmd_a is not None:
+            self.envf[:, F_CMD] = current_cmd_a
         args = (self.y, self.envf, self.cp, self._vbuf, self._vidx, self._mbuf, self._midx,
                 self._roads, self.yscale, self._num, self.out, self.ints)
         if self._entry is None:

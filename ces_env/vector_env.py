@@ -84,7 +84,7 @@ class SemiActiveQuarterCarVectorEnv(VectorEnv):
         for j, env in enumerate(self.envs):
             if not self._autoreset[j]:
                 envf[j, F_CMD] = env.action_to_current(actions[j])
-        self.system.step(envf[:, F_CMD], raise_on_failure=False)
+        self.system.step(None, raise_on_failure=False)
         obs, infos = [], []
         rewards = np.zeros(self.num_envs)
         terms = np.zeros(self.num_envs, dtype=bool)

@@ -72,8 +72,7 @@ def test_linear_fidelity_matches_python_control(freq_hz):
     zr = _phasor(rec[sel, COL["road_height_m"]], t[sel], freq_hz)
     for name in ("body_acceleration_m_s2", "tyre_force_dynamic_n", "deflection_m"):
         got = _phasor(rec[sel, COL[name]], t[sel], freq_hz) / zr
-        want = h[name][0] * (-1.0 if name == "tyre_force_dynamic_n" else 1.0)
-        # tyre_force_dynamic_n is the load change (+ = more load) = -F_t of physics.md §4
+        want = h[name][0]
         assert abs(got - want) / abs(want) < 0.01, (name, got, want)
 
 

@@ -1,0 +1,146 @@
+"""Virtual damper dyno (issue 3 §1, §5): ordering, passivity, map vs dynamic, files, input."""
+
+import json
+
+import numpy as np
+import pytest
+
+from ces_env.cli import damper_main
+from ces_env.dyno import (
+    FV_COLUMNS,
+    FV_CSV,
+    LOOP_COLUMNS,
+    LOOPS_CSV,
+    read_dyno_csv,
+    run_dyno,
+    write_dyno,
+)
+
+#: Peak velocities above ~0.1 m/s, where a CES damper's force family is ordered by current.
+VELOCITIES = (0.13, 0.26, 0.52, 1.0)
+CURRENTS = (0.3, 0.6, 1.0, 1.6)
+
+
+@pytest.fixture(scope="module")
+def dyn():
+    """Dynamic-fidelity dyno, every control period kept (about 2 s)."""
+    return run_dyno(VELOCITIES, CURRENTS, fidelity="dynamic", max_samples_per_cycle=None)
+
+
+@pytest.fixture(scope="module")
+def mapped():
+    """Map-fidelity dyno at the same grid (about 0.5 s)."""
+    return run_dyno(VELOCITIES, CURRENTS, fidelity="map", max_samples_per_cycle=None)
+
+
+@pytest.mark.parametrize("fixture", ["dyn", "mapped"])
+def test_curves_ordered_by_current(fixture, request):
+    """At each peak velocity > 0.1 m/s, more current -> more force, rebound and compression."""
+    r = request.getfixturevalue(fixture)
+    reb = r.rebound_force_n
+    comp = r.compression_force_n
+    assert np.all(reb > 0) and np.all(comp < 0)
+    # a clear margin between neighbouring currents (>= 5 % of the softer force)
+    assert np.all(np.diff(reb, axis=0) > 0.05 * np.abs(reb[:-1])), reb
+    assert np.all(np.diff(-comp, axis=0) > 0.05 * np.abs(comp[:-1])), comp
+
+
+@pytest.mark.parametrize("fixture", ["dyn", "mapped"])
+def test_loops_passive(fixture, request):
+    """F v >= -p_gas A_r |v| at every sample (p_gas gauge, at the instantaneous stroke)."""
+    r = request.getfixturevalue(fixture)
+    for lp in r.loops:
+        p_gas_ar = -lp.gas_force_n  # p_g(x) A_r > 0
+        assert np.all(p_gas_ar > 0)
+        margin = lp.force_n * lp.velocity_m_s + p_gas_ar * np.abs(lp.velocity_m_s)
+        tol = 1e-6 * np.max(np.abs(lp.force_n * lp.velocity_m_s))  # rounding only [W]
+        assert margin.min() >= -tol, (lp.current_a, lp.peak_velocity_m_s, margin.min())
+        assert lp.dissipated_energy_j > 0
+
+
+def test_loop_kinematics_and_peak(dyn):
+    """The record is the imposed stroke; the peak force is the loop's value at x = 0, v > 0."""
+    lp = dyn.loop(1.0, 0.52)
+    x, w = lp.amplitude_m, 2 * np.pi * lp.frequency_hz
+    np.testing.assert_allclose(lp.displacement_m, x * np.sin(w * lp.time_s), atol=1e-9)
+    np.testing.assert_allclose(lp.velocity_m_s, x * w * np.cos(w * lp.time_s), atol=1e-7)
+    assert lp.peak_velocity_m_s == pytest.approx(x * w)
+    assert lp.force_n[-1] == pytest.approx(lp.rebound_force_n, rel=1e-3)  # <= dt from kT
+    # the gas force at mid-stroke is the static p_g0 A_r of the damper
+    from ces_env.damper import DamperParams
+
+    assert dyn.gas_force_at_peak_n == pytest.approx(-DamperParams().static_gas_force_n, rel=1e-6)
+
+
+def test_map_matches_dynamic_at_low_frequency(dyn, mapped):
+    """Peak forces of map and dynamic within 2 % at 0.26 and 0.52 m/s (1.7, 3.3 Hz).
+
+    Measured: at most 0.9 % (0.3 A, 0.52 m/s rebound); the map misses the valve's lag, which
+    grows with frequency (about 4 % at 1 m/s / 6.4 Hz, 0.3 A).
+    """
+    cols = [VELOCITIES.index(v) for v in (0.26, 0.52)]
+    for name in ("rebound_force_n", "compression_force_n"):
+        d = getattr(dyn, name)[:, cols]
+        m = getattr(mapped, name)[:, cols]
+        np.testing.assert_allclose(m, d, rtol=0.02, err_msg=name)
+
+
+def test_csv_roundtrip_and_files(tmp_path):
+    r = run_dyno((0.26, 0.52), (0.3, 1.6), fidelity="linear", settle_cycles=0)
+    out = tmp_path / "dyno"
+    paths = write_dyno(r, out)
+    assert {p.name for p in out.iterdir()} == {p.name for p in paths.values()}
+    assert not list(out.glob("*.part*"))
+    loops = read_dyno_csv(out / LOOPS_CSV)
+    assert tuple(loops) == LOOP_COLUMNS
+    assert loops["force_n"].size == sum(lp.force_n.size for lp in r.loops)
+    lp = r.loop(1.6, 0.52)
+    sel = (loops["current_a"] == 1.6) & (loops["peak_velocity_m_s"] == 0.52)
+    np.testing.assert_allclose(loops["force_n"][sel], lp.force_n, rtol=1e-5, atol=1e-3)
+    np.testing.assert_allclose(loops["displacement_m"][sel], lp.displacement_m, rtol=1e-5,
+                               atol=1e-9)
+    fv = read_dyno_csv(out / FV_CSV)
+    assert tuple(fv) == FV_COLUMNS
+    k = np.flatnonzero((fv["current_a"] == 0.3) & (fv["peak_velocity_m_s"] == 0.26))[0]
+    assert fv["rebound_force_n"][k] == pytest.approx(r.rebound_force_n[0, 0], rel=1e-5)
+    assert fv["compression_force_n"][k] == pytest.approx(r.compression_force_n[0, 0], rel=1e-5)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["fidelity"] == "linear" and summary["currents_a"] == [0.3, 1.6]
+    for png in out.glob("*.png"):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(FileExistsError, match="overwrite"):
+        write_dyno(r, out)
+    write_dyno(r, out, overwrite=True)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"velocities_m_s": (0.1, -0.2)}, r"velocities_m_s\[1\] = -0.2 m/s .*\(0, "),
+    ({"velocities_m_s": (0.0,)}, r"velocities_m_s\[0\] = 0.0 m/s"),
+    ({"velocities_m_s": (float("nan"),)}, r"velocities_m_s\[0\] = nan"),
+    ({"velocities_m_s": (9.0,)}, r"velocities_m_s\[0\] = 9.0 m/s .*range"),
+    ({"velocities_m_s": ()}, r"velocities_m_s is empty"),
+    ({"velocities_m_s": (0.2, 0.2)}, r"velocities_m_s .* duplicate"),
+    ({"currents_a": (0.3, 2.0)}, r"currents_a\[1\] = 2.0 A .*\[0.3, 1.6\] A"),
+    ({"currents_a": (0.1,)}, r"currents_a\[0\] = 0.1 A .*\[0.3, 1.6\]"),
+    ({"amplitude_m": -0.01}, r"amplitude_m = -0.01 m .*\(0, 0.2\]"),
+    ({"settle_cycles": 1.5}, r"settle_cycles = 1.5"),
+    ({"fidelity": "exact"}, r"fidelity = 'exact'"),
+])
+def test_bad_input_names_field_value_range(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        run_dyno(**kwargs)
+
+
+def test_cli(tmp_path, capsys):
+    out = tmp_path / "cli"
+    args = ["dyno", "--out", str(out), "--fidelity", "map", "--currents", "0.3", "1.6",
+            "--velocities", "0.52", "1.0", "--settle-cycles", "0"]
+    assert damper_main(args) == 0
+    text = capsys.readouterr().out
+    assert "rebound force [N]" in text and "1.60 A" in text and "0.52" in text
+    assert (out / LOOPS_CSV).exists() and (out / FV_CSV).exists()
+    assert damper_main(args) == 2  # exists, no --overwrite
+    assert "overwrite" in capsys.readouterr().err
+    assert damper_main(args + ["--overwrite"]) == 0
+    assert damper_main(["dyno", "--out", str(tmp_path / "x"), "--currents", "5"]) == 2
+    assert "currents_a[0] = 5.0 A" in capsys.readouterr().err
