@@ -1,1 +1,58 @@
-"""Semi-active control laws (controller issue): to come."""
+"""Semi-active controllers for the CES testbed (issue 4).
+
+* :mod:`controllers.base`: the :class:`Controller` interface (``oracle`` / ``sensors``
+  modes) and :class:`PolicyController` for trained policies;
+* :mod:`controllers.laws`: passive, skyhook, groundhook, hybrid, ADD, mixed SH-ADD and
+  force tracking; :mod:`controllers.lqr`: clipped-optimal LQR;
+* :mod:`controllers.inverse_map`: desired force and deflection rate to current;
+* :mod:`controllers.estimator`: the Kalman filter of ``sensors`` mode;
+* :mod:`controllers.harness`: :func:`evaluate` and :func:`best_constant_current`;
+* ``python -m controllers.compare``: the comparison table on the default scenario.
+
+Nothing here imports torch or stable-baselines3.
+"""
+
+from .base import MEASUREMENTS, Controller, PolicyController, as_controller, current_to_action
+from .estimator import QuarterCarKalmanFilter
+from .harness import (
+    DEFAULT_SCENARIO,
+    EvaluationResult,
+    MetricsTable,
+    RunFailure,
+    Scenario,
+    best_constant_current,
+    evaluate,
+    run_episode,
+)
+from .inverse_map import InverseValveMap
+from .laws import (
+    ADD,
+    ForceLaw,
+    ForceTracking,
+    GroundhookContinuous,
+    GroundhookOnOff,
+    HybridSkyGround,
+    MixedSHADD,
+    PassiveConstant,
+    SkyhookContinuous,
+    SkyhookOnOff,
+)
+from .lqr import ClippedLQR
+
+
+def default_laws(mode: str = "oracle") -> list[Controller]:
+    """One instance of every law with its default parameters (passive ends included)."""
+    return [PassiveConstant("softest"), PassiveConstant("hardest"), SkyhookOnOff(mode=mode),
+            SkyhookContinuous(mode=mode), GroundhookOnOff(mode=mode),
+            GroundhookContinuous(mode=mode), HybridSkyGround(mode=mode), ADD(mode=mode),
+            MixedSHADD(mode=mode), ClippedLQR(mode=mode)]
+
+
+__all__ = [
+    "ADD", "DEFAULT_SCENARIO", "MEASUREMENTS", "ClippedLQR", "Controller", "EvaluationResult",
+    "ForceLaw", "ForceTracking", "GroundhookContinuous", "GroundhookOnOff", "HybridSkyGround",
+    "InverseValveMap", "MetricsTable", "MixedSHADD", "PassiveConstant", "PolicyController",
+    "QuarterCarKalmanFilter", "RunFailure", "Scenario", "SkyhookContinuous", "SkyhookOnOff",
+    "as_controller", "best_constant_current", "current_to_action", "default_laws", "evaluate",
+    "run_episode",
+]

@@ -1,0 +1,289 @@
+"""The controller interface shared by every law, and the adapter for trained policies.
+
+A :class:`Controller` declares the measurements it needs (:attr:`Controller.needs`, names
+of :data:`MEASUREMENTS`), is bound to an environment (:meth:`Controller.bind`: car,
+valve, control period, current range and the derived default parameters), reset with a
+seed, and maps measurements to a solenoid current command [A]::
+
+    ctrl = Skyhook(mode="sensors").bind(env)
+    obs, info = env.reset(seed=0)
+    ctrl.reset(seed=0, obs=obs, info=info)
+    while True:
+        action = ctrl.action(obs, info)          # in the env's action space
+        obs, r, term, trunc, info = env.step(action)
+
+Two modes:
+
+``oracle``
+    The measurements are the true states from ``info`` (to study the law itself).
+``sensors``
+    Only the observation: a measurement the observation holds is read from it (e.g.
+    ``body_acceleration``), the others come from the Kalman filter of
+    :mod:`controllers.estimator`, fed by the body and wheel accelerometers and the
+    deflection sensor (what a production car can really do).
+
+A trained policy (anything with ``predict(obs, deterministic=True) -> (action, state)``,
+e.g. a stable-baselines3 model) is wrapped by :class:`PolicyController` and then runs
+through the same harness.  Nothing here imports torch or stable-baselines3.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+#: Measurements a law can ask for: name -> (unit, where ``oracle`` mode reads it).
+MEASUREMENTS: dict[str, tuple[str, str]] = {
+    "body_velocity": ("m/s", "body_velocity_m_s"),
+    "wheel_velocity": ("m/s", "wheel_velocity_m_s"),
+    "deflection_rate": ("m/s", "deflection_rate_m_s"),
+    "deflection": ("m", "deflection_m"),
+    "body_acceleration": ("m/s^2", "body_acceleration_m_s2"),
+    "wheel_acceleration": ("m/s^2", "wheel_acceleration_m_s2"),
+    "tyre_deflection": ("m", "wheel_position_m - road_height_m"),
+}
+
+#: Sensor names of the observation that measure a :data:`MEASUREMENTS` entry directly.
+_DIRECT_SENSORS = {
+    "body_velocity": "body_velocity", "wheel_velocity": "wheel_velocity",
+    "deflection_rate": "deflection_rate", "deflection": "deflection",
+    "body_acceleration": "body_acceleration", "wheel_acceleration": "wheel_acceleration",
+}
+MODES = ("oracle", "sensors")
+
+
+class Controller(ABC):
+    """Base class of the semi-active laws.
+
+    Parameters
+    ----------
+    mode : {"oracle", "sensors"}
+        Where measurements come from (module docstring).
+    name : str, optional
+        Label in the harness tables; default the class's :attr:`label`.
+
+    Attributes
+    ----------
+    needs : tuple of str
+        Measurements the law reads (keys of :data:`MEASUREMENTS`).
+    """
+
+    needs: tuple[str, ...] = ()
+    label: str = "controller"
+
+    def __init__(self, mode: str = "oracle", name: str | None = None) -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode = {mode!r} is not one of {MODES}")
+        for n in self.needs:
+            if n not in MEASUREMENTS:
+                raise ValueError(f"{type(self).__name__}.needs has unknown {n!r}")
+        self.mode = mode
+        self.name = name or (self.label if mode == "oracle" else f"{self.label}[sensors]")
+        self._env = None
+        self.estimator = None
+        self.current_range_a: tuple[float, float] = (0.3, 1.6)
+        self._obs_index: dict[str, int] = {}
+        self.rng = np.random.default_rng()
+
+    # -- binding ----------------------------------------------------------------------
+    def bind(self, env) -> Controller:
+        """Attach to an environment: read its parameters, derive defaults, build the
+        estimator in ``sensors`` mode.  Returns ``self``.
+
+        Parameters
+        ----------
+        env : gymnasium.Env
+            A ``ces_env`` environment, wrapped or not.
+        """
+        u = env.unwrapped
+        self._env = u
+        self.current_range_a = tuple(float(x) for x in u.current_range_a)
+        self.dt_s = float(u.dt)
+        self.car = u.config.car_params
+        self._obs_index = {n: k for k, n in enumerate(u.observation_names)}
+        self.estimator = None
+        if self.mode == "sensors":
+            missing = [n for n in self.needs if _DIRECT_SENSORS.get(n) not in self._obs_index]
+            if missing:
+                from .estimator import ESTIMATOR_SENSORS, QuarterCarKalmanFilter
+
+                lack = [s for s in ESTIMATOR_SENSORS if s not in self._obs_index]
+                if lack:
+                    raise ValueError(
+                        f"{self.name} needs {missing} in sensors mode: the estimator needs "
+                        f"the sensors {lack}, which the observation "
+                        f"{u.observation_names} lacks")
+                self.estimator = QuarterCarKalmanFilter.from_env(u)
+        self._setup(u)
+        return self
+
+    def _setup(self, env) -> None:  # noqa: B027 - optional hook
+        """Derive law parameters from the bound env (subclasses)."""
+
+    def _require_bound(self) -> None:
+        if self._env is None:
+            raise RuntimeError(f"{self.name}: call bind(env) before use")
+
+    # -- episode ----------------------------------------------------------------------
+    def reset(self, seed: int | None = None, obs=None, info: Mapping[str, Any] | None = None
+              ) -> None:
+        """Start an episode.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Seeds :attr:`rng` (for randomised laws; the classical ones are deterministic).
+        obs, info : optional
+            The env's reset output; the estimator starts from the measured deflection.
+        """
+        self._require_bound()
+        self.rng = np.random.default_rng(seed)
+        if self.estimator is not None:
+            d = 0.0
+            if obs is not None and "deflection" in self._obs_index:
+                d = float(obs[self._obs_index["deflection"]])
+            self.estimator.reset(d)
+        self._reset_law()
+
+    def _reset_law(self) -> None:  # noqa: B027 - optional hook
+        """Reset any internal state of the law (subclasses)."""
+
+    # -- measurement and command --------------------------------------------------------
+    def measure(self, obs, info: Mapping[str, Any] | None) -> dict[str, float]:
+        """The measurements of :attr:`needs`, from ``info`` or the observation.
+
+        Call once per control period (in ``sensors`` mode it advances the estimator).
+        """
+        if self.mode == "oracle":
+            if info is None:
+                raise ValueError(f"{self.name} is in oracle mode and needs info")
+            return {n: _from_info(n, info) for n in self.needs}
+        idx = self._obs_index
+        est = None
+        if self.estimator is not None:
+            est = self.estimator.update(float(obs[idx["body_acceleration"]]),
+                                        float(obs[idx["wheel_acceleration"]]),
+                                        float(obs[idx["deflection"]]))
+        out = {}
+        for n in self.needs:
+            s = _DIRECT_SENSORS.get(n)
+            if s in idx:
+                out[n] = float(obs[idx[s]])
+            else:
+                out[n] = est[n]
+        return out
+
+    @abstractmethod
+    def command(self, m: Mapping[str, float]) -> float:
+        """The law: measurements to a current command [A] (before clipping)."""
+
+    def __call__(self, obs, info: Mapping[str, Any] | None = None) -> float:
+        """Current command [A] for this period, inside :attr:`current_range_a`."""
+        self._require_bound()
+        i = float(self.command(self.measure(obs, info)))
+        if not np.isfinite(i):
+            raise ValueError(f"{self.name} produced a non-finite current {i!r}")
+        lo, hi = self.current_range_a
+        return min(max(i, lo), hi)
+
+    def action(self, obs, info: Mapping[str, Any] | None = None) -> np.ndarray:
+        """The command as an action of the bound env's action space (float32, (1,))."""
+        return current_to_action(self._env, self(obs, info))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r}, mode={self.mode!r})"
+
+
+def _from_info(name: str, info: Mapping[str, Any]) -> float:
+    if name == "tyre_deflection":
+        return float(info["wheel_position_m"]) - float(info["road_height_m"])
+    return float(info[MEASUREMENTS[name][1]])
+
+
+def current_to_action(env, current_a: float) -> np.ndarray:
+    """A current [A] as an action of ``env``'s action space (inverse of
+    ``env.action_to_current``)."""
+    u = env.unwrapped
+    lo, hi = u.current_range_a
+    if u.config.action_mode == "normalised":
+        a = 2.0 * (current_a - lo) / (hi - lo) - 1.0
+        return np.array([min(max(a, -1.0), 1.0)], np.float32)
+    return np.array([min(max(current_a, lo), hi)], np.float32)
+
+
+class PolicyController:
+    """Adapter: a trained policy behaves like a :class:`Controller` in the harness.
+
+    Parameters
+    ----------
+    policy : object
+        Anything with ``predict(obs, deterministic=True) -> (action, state)`` (a
+        stable-baselines3 model, or a plain object); its action lives in the env's
+        action space.
+    name : str, optional
+        Label in the harness tables; default the policy's class name.
+    deterministic : bool
+        Passed to ``predict``.
+
+    Notes
+    -----
+    Recurrent policies get their ``state`` back on the next call and
+    ``episode_start`` when the policy's ``predict`` accepts it.
+    """
+
+    mode = "sensors"
+    needs: tuple[str, ...] = ()
+
+    def __init__(self, policy: Any, name: str | None = None, deterministic: bool = True
+                 ) -> None:
+        if not callable(getattr(policy, "predict", None)):
+            raise TypeError(f"{policy!r} has no predict(obs, deterministic=...) method")
+        self.policy = policy
+        self.name = name or type(policy).__name__
+        self.deterministic = deterministic
+        self._env = None
+        self._state = None
+        self._start = True
+
+    def bind(self, env) -> PolicyController:
+        """Attach to an environment (returns ``self``)."""
+        self._env = env.unwrapped
+        self.current_range_a = tuple(float(x) for x in self._env.current_range_a)
+        return self
+
+    def reset(self, seed: int | None = None, obs=None, info=None) -> None:
+        """Start an episode (clears a recurrent state)."""
+        self._state = None
+        self._start = True
+
+    def action(self, obs, info=None) -> np.ndarray:
+        """The policy's action for ``obs`` (env action space)."""
+        try:
+            act, state = self.policy.predict(obs, state=self._state,
+                                             episode_start=np.array([self._start]),
+                                             deterministic=self.deterministic)
+        except TypeError:
+            act, state = self.policy.predict(obs, deterministic=self.deterministic)
+        self._state = state
+        self._start = False
+        return np.asarray(act, np.float32).reshape(-1)
+
+    def __call__(self, obs, info=None) -> float:
+        """The current [A] the policy's action maps to."""
+        return float(self._env.action_to_current(self.action(obs, info)))
+
+    def __repr__(self) -> str:
+        return f"PolicyController(name={self.name!r})"
+
+
+def as_controller(obj: Any) -> Controller | PolicyController:
+    """A :class:`Controller` as is; anything with ``predict`` wrapped in
+    :class:`PolicyController`."""
+    if isinstance(obj, Controller | PolicyController):
+        return obj
+    if callable(getattr(obj, "predict", None)):
+        return PolicyController(obj)
+    raise TypeError(f"{obj!r} is neither a Controller nor a policy with predict()")

@@ -1,0 +1,507 @@
+"""Evaluation harness: run controllers and policies over scenarios and seeds.
+
+:func:`evaluate` runs every (controller, scenario, seed) episode and returns an
+:class:`EvaluationResult`: the time series of each run and a tidy
+:class:`MetricsTable` (one row per run, the metrics of
+:func:`ces_env.metrics.ride_metrics` plus the episode return and its reward terms).
+
+* Common random numbers: a seed is a road realisation.  Every controller of one
+  comparison is run on the same environment with ``reset(seed=seed)``, so all of them
+  see the same road (the env draws the road from its seeded ``np_random``).
+* Controllers and policies are treated alike (:func:`controllers.base.as_controller`):
+  anything with ``predict(obs, deterministic=True)`` is a policy.
+* ``processes > 1`` runs the (scenario, seed) groups in worker processes (``fork``
+  where available, so compiled numba code and valve maps are inherited).
+* A run that raises is reported in :attr:`EvaluationResult.failures` with its
+  controller, scenario, seed and traceback, and as a row whose ``status`` starts with
+  ``error``; the other runs are kept.  A run the env terminates (physical failure) is a
+  row with ``status = "terminated: ..."`` and metrics over what was simulated.
+* ``progress=True`` prints one line per finished run to stderr; a callable
+  ``progress(done, total, row)`` is called instead.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ces_env.metrics import ride_metrics
+
+from .base import Controller, PolicyController, as_controller
+
+#: Columns of the time series of one run (all shape (n,), sampled each control period).
+SERIES_KEYS: dict[str, str] = {
+    "body_acceleration_m_s2": "body_acceleration_m_s2",
+    "weighted_body_acceleration_m_s2": "weighted_body_acceleration_m_s2",
+    "wheel_acceleration_m_s2": "wheel_acceleration_m_s2",
+    "tyre_load_n": "tyre_load_n",
+    "tyre_force_dynamic_n": "tyre_force_dynamic_n",
+    "deflection_m": "deflection_m",
+    "deflection_rate_m_s": "deflection_rate_m_s",
+    "damper_force_n": "damper_force_n",
+    "gas_force_n": "gas_force_n",
+    "current_a": "current_a",
+    "current_command_a": "current_command_a",
+    "body_velocity_m_s": "body_velocity_m_s",
+    "wheel_velocity_m_s": "wheel_velocity_m_s",
+    "road_height_m": "road_height_m",
+    "reward": "",
+}
+REWARD_TERMS = ("comfort", "road_holding", "travel", "end_stop", "effort")
+
+
+# ---------------------------------------------------------------------------------------
+# Scenarios
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """One driving condition of a comparison.
+
+    Attributes
+    ----------
+    name : str
+        Label in the tables.
+    fidelity : {"dynamic", "map", "linear"}
+        Valve representation (:class:`ces_env.config.EnvConfig`).
+    duration_s : float
+        Episode length [s].  ISO 8608 roads need ``speed * duration >= 45.5 m`` (the
+        longest ISO wavelength); shorter ones raise in ``ces_env``.
+    road : mapping
+        :class:`ces_env.config.RoadConfig` fields; default class C at 20 m/s.
+    env_kwargs : mapping
+        Further :class:`ces_env.config.EnvConfig` overrides (car, sensors, reward, ...).
+    discard_s : float
+        Start of each record left out of the metrics [s] (transient of the fade-in).
+    """
+
+    name: str = "C-20mps"
+    fidelity: str = "dynamic"
+    duration_s: float = 10.0
+    road: Mapping[str, Any] = field(default_factory=lambda: {
+        "kind": "iso8608", "road_class": "C", "speed_m_s": 20.0})
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    discard_s: float = 1.0
+
+    def make_env(self):
+        """A fresh (unwrapped) environment of this scenario, current in amperes."""
+        from ces_env.env import SemiActiveQuarterCarEnv
+
+        kw = {"fidelity": self.fidelity, "episode_duration_s": self.duration_s,
+              "road": dict(self.road), "action_mode": "amperes", **dict(self.env_kwargs)}
+        return SemiActiveQuarterCarEnv(**kw)
+
+
+#: The default scenario: dynamic valve, ISO 8608 class C road at 20 m/s, 10 s.
+DEFAULT_SCENARIO = Scenario()
+
+
+# ---------------------------------------------------------------------------------------
+# Tidy table
+# ---------------------------------------------------------------------------------------
+class MetricsTable:
+    """A tidy table: one dict per run (keys = columns), no pandas needed.
+
+    Parameters
+    ----------
+    rows : iterable of dict
+        The rows.
+    """
+
+    def __init__(self, rows: Iterable[Mapping[str, Any]] = ()) -> None:
+        self.rows: list[dict[str, Any]] = [dict(r) for r in rows]
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def __iter__(self):
+        return iter(self.rows)
+
+    @property
+    def columns(self) -> list[str]:
+        """All column names, in first-seen order."""
+        return list(dict.fromkeys(k for r in self.rows for k in r))
+
+    def column(self, name: str) -> np.ndarray:
+        """One column as an array (NaN / None where a row lacks it)."""
+        vals = [r.get(name, math.nan) for r in self.rows]
+        try:
+            return np.array(vals, float)
+        except (TypeError, ValueError):
+            return np.array(vals, object)
+
+    def where(self, **equal: Any) -> MetricsTable:
+        """Rows whose columns equal the given values."""
+        return MetricsTable(r for r in self.rows if all(r.get(k) == v for k, v in equal.items()))
+
+    def value(self, metric: str, **equal: Any) -> float:
+        """Mean of ``metric`` over the rows matching ``equal`` (e.g. over seeds)."""
+        x = self.where(**equal).column(metric)
+        return float(np.nanmean(x)) if x.size else math.nan
+
+    def summary(self, metric: str, by: Sequence[str] = ("controller", "scenario")
+                ) -> dict[tuple, float]:
+        """Mean of ``metric`` per group of ``by`` columns (over seeds)."""
+        groups: dict[tuple, list[float]] = {}
+        for r in self.rows:
+            groups.setdefault(tuple(r.get(k) for k in by), []).append(
+                float(r.get(metric, math.nan)))
+        return {k: float(np.nanmean(v)) if not all(map(math.isnan, v)) else math.nan
+                for k, v in groups.items()}
+
+    def to_csv(self, path) -> None:
+        """Write a CSV file with a header row."""
+        import csv
+
+        cols = self.columns
+        with open(path, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=cols)
+            w.writeheader()
+            for r in self.rows:
+                w.writerow(r)
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame`` (pandas imported only here)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.rows, columns=self.columns)
+
+    def format(self, metrics: Sequence[str] = ("awk_rms_m_s2", "tyre_load_rms_ratio",
+                                                "deflection_rms_m"),
+               by: Sequence[str] = ("controller", "scenario")) -> str:
+        """A plain-text table of the means over seeds."""
+        sums = [self.summary(m, by) for m in metrics]
+        keys = list(sums[0]) if sums else []
+        head = [*by, *metrics]
+        body = [[*map(str, k), *(f"{s[k]:.4g}" for s in sums)] for k in keys]
+        widths = [max(len(h), *(len(b[j]) for b in body)) if body else len(h)
+                  for j, h in enumerate(head)]
+        lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True))]
+        lines += ["  ".join(c.ljust(w) for c, w in zip(b, widths, strict=True)) for b in body]
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return f"MetricsTable({len(self.rows)} rows, columns={self.columns})"
+
+
+@dataclass
+class RunFailure:
+    """A run that raised: where, and why."""
+
+    controller: str
+    scenario: str
+    seed: int
+    error: str
+    traceback: str
+
+
+@dataclass
+class EvaluationResult:
+    """What :func:`evaluate` returns.
+
+    Attributes
+    ----------
+    table : MetricsTable
+        One row per (controller, scenario, seed).
+    series : dict
+        ``(controller, scenario, seed) -> {name: ndarray}`` (:data:`SERIES_KEYS`, plus
+        ``t_s``, ``end_stop`` and, in sensors mode, ``estimated_body_velocity_m_s`` and
+        ``estimated_wheel_velocity_m_s``); empty with ``keep_series=False``.
+    failures : list of RunFailure
+        Runs that raised.
+    wall_s : float
+        Wall time of the evaluation [s].
+    """
+
+    table: MetricsTable
+    series: dict[tuple[str, str, int], dict[str, np.ndarray]]
+    failures: list[RunFailure]
+    wall_s: float
+
+
+# ---------------------------------------------------------------------------------------
+# One episode
+# ---------------------------------------------------------------------------------------
+def run_episode(env, controller, seed: int, *, reset_options: Mapping[str, Any] | None = None,
+                bind: bool = True) -> tuple[dict[str, np.ndarray], str]:
+    """Run one episode; return its time series and status (``ok`` / ``terminated: ...``).
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        A ``ces_env`` environment (any action mode).
+    controller : Controller or PolicyController
+        Bound to ``env`` here when ``bind`` is true.
+    seed : int
+        ``env.reset(seed=seed)``: the road realisation.
+    reset_options : mapping, optional
+        ``env.reset(options=...)``.
+    """
+    u = env.unwrapped
+    if bind:
+        controller.bind(u)
+    obs, info = u.reset(seed=int(seed), options=dict(reset_options) if reset_options else None)
+    controller.reset(seed=int(seed), obs=obs, info=info)
+    n = u.n_steps
+    keys = [k for k, src in SERIES_KEYS.items() if src]
+    buf = np.full((len(keys), n), np.nan)
+    rew = np.zeros((len(REWARD_TERMS) + 1, n))
+    stop = np.zeros(n, bool)
+    est = getattr(controller, "estimator", None)
+    ebuf = np.full((2, n), np.nan) if est is not None else None
+    status = "ok"
+    k = 0
+    while k < n:
+        action = controller.action(obs, info)
+        obs, r, term, trunc, info = u.step(action)
+        for j, key in enumerate(keys):
+            buf[j, k] = info[key]
+        rw = info["rewards"]
+        rew[0, k] = r
+        for j, t in enumerate(REWARD_TERMS):
+            rew[j + 1, k] = rw.get(t, 0.0)
+        stop[k] = info["bump_stop"] or info["rebound_stop"]
+        if ebuf is not None:
+            e = est.estimate
+            ebuf[0, k] = e["body_velocity"]
+            ebuf[1, k] = e["wheel_velocity"]
+        k += 1
+        if term:
+            status = f"terminated: {info.get('failure')}"
+            break
+        if trunc:
+            break
+    out = {key: buf[j, :k].copy() for j, key in enumerate(keys)}
+    out["t_s"] = u.dt * np.arange(1, k + 1)
+    out["reward"] = rew[0, :k].copy()
+    for j, t in enumerate(REWARD_TERMS):
+        out[f"reward_{t}"] = rew[j + 1, :k].copy()
+    out["end_stop"] = stop[:k].copy()
+    if ebuf is not None:
+        out["estimated_body_velocity_m_s"] = ebuf[0, :k].copy()
+        out["estimated_wheel_velocity_m_s"] = ebuf[1, :k].copy()
+    return out, status
+
+
+def episode_metrics(series: Mapping[str, np.ndarray], env, discard_s: float = 0.0
+                    ) -> dict[str, float]:
+    """:func:`ces_env.metrics.ride_metrics` of one run plus return and reward terms.
+
+    The damper force passed on is the dissipative part (damper force less the gas
+    force), so ``damper_energy_j`` is the energy the valve and checks dissipate.
+    """
+    u = env.unwrapped
+    t = series["t_s"]
+    out: dict[str, float] = {"return": float(np.sum(series["reward"]))}
+    for term in REWARD_TERMS:
+        out[f"return_{term}"] = float(np.sum(series[f"reward_{term}"]))
+    if t.size * u.dt < discard_s + 1.0 + u.dt:
+        return out  # too short for the 1 s MTVV window: reward only
+    m = ride_metrics(
+        t, series["body_acceleration_m_s2"], series["tyre_load_n"], series["deflection_m"],
+        u.config.car_params.static_tyre_load_n,
+        damper_force=series["damper_force_n"] - series["gas_force_n"],
+        deflection_rate=series["deflection_rate_m_s"], current=series["current_a"],
+        resistance_ohm=u.config.valve.solenoid.resistance_ohm, end_stop=series["end_stop"],
+        discard_s=discard_s)
+    out.update(m)
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# The harness
+# ---------------------------------------------------------------------------------------
+def _named(controllers) -> dict[str, Controller | PolicyController]:
+    if isinstance(controllers, Mapping):
+        items = list(controllers.items())
+        out = {}
+        for name, c in items:
+            c = as_controller(c)
+            c.name = str(name)
+            out[str(name)] = c
+        return out
+    if isinstance(controllers, Controller | PolicyController) or callable(
+            getattr(controllers, "predict", None)):
+        controllers = [controllers]
+    out = {}
+    for c in controllers:
+        c = as_controller(c)
+        if c.name in out:
+            raise ValueError(f"two controllers are named {c.name!r}: pass a dict to name them")
+        out[c.name] = c
+    return out
+
+
+_WORKER_ENVS: dict[int, Any] = {}
+
+
+def _run_group(scenario: Scenario, seed: int, ctrls: dict[str, Any], keep_series: bool,
+               env=None) -> list[tuple[dict, dict | None, RunFailure | None]]:
+    """All controllers on one (scenario, seed): the same road for each (CRN)."""
+    results = []
+    try:
+        if env is None:
+            env = scenario.make_env()
+    except Exception as e:  # noqa: BLE001 - reported per run, never lost
+        tb = traceback.format_exc()
+        for name in ctrls:
+            results.append(_error_row(name, scenario, seed, e, tb))
+        return results
+    for name, ctrl in ctrls.items():
+        t0 = time.perf_counter()
+        try:
+            series, status = run_episode(env, ctrl, seed)
+            row = {"controller": name, "scenario": scenario.name, "seed": int(seed),
+                   "mode": getattr(ctrl, "mode", "policy"), "fidelity": scenario.fidelity,
+                   "status": status, "steps": int(series["t_s"].size)}
+            row.update(episode_metrics(series, env, scenario.discard_s))
+            row["wall_s"] = time.perf_counter() - t0
+            results.append((row, series if keep_series else None, None))
+        except Exception as e:  # noqa: BLE001 - crash isolation
+            results.append(_error_row(name, scenario, seed, e, traceback.format_exc()))
+    return results
+
+
+def _error_row(name, scenario, seed, exc, tb):
+    err = f"{type(exc).__name__}: {exc}"
+    row = {"controller": name, "scenario": scenario.name, "seed": int(seed),
+           "fidelity": scenario.fidelity, "status": f"error: {err}"}
+    return row, None, RunFailure(name, scenario.name, int(seed), err, tb)
+
+
+def _print_progress(done: int, total: int, row: Mapping[str, Any]) -> None:
+    awk = row.get("awk_rms_m_s2", math.nan)
+    print(f"[{done}/{total}] {row['controller']} | {row['scenario']} | seed {row['seed']}: "
+          f"{row['status']}, a_wk {awk:.3f} m/s^2", file=sys.stderr, flush=True)
+
+
+def evaluate(controllers, scenarios: Scenario | Sequence[Scenario] = DEFAULT_SCENARIO,
+             seeds: int | Sequence[int] = (0,), *, processes: int | None = None,
+             progress: bool | Callable[[int, int, dict], None] = False,
+             keep_series: bool = True) -> EvaluationResult:
+    """Run every (controller, scenario, seed) episode and tabulate the metrics.
+
+    Parameters
+    ----------
+    controllers : Controller, policy, sequence of them, or dict name -> one of them
+        Laws of :mod:`controllers` and/or objects with ``predict(obs, deterministic)``.
+    scenarios : Scenario or sequence of Scenario
+        Default :data:`DEFAULT_SCENARIO`.
+    seeds : int or sequence of int
+        Road realisations; every controller sees the same ones.  An int ``n`` means
+        ``range(n)``.
+    processes : int, optional
+        Worker processes for the (scenario, seed) groups; None or 1: in this process.
+    progress : bool or callable
+        True: a line per run on stderr; a callable gets ``(done, total, row)``.
+    keep_series : bool
+        Keep the time series of every run (about 1.4 MB per 10 s run at 1 kHz).
+
+    Returns
+    -------
+    EvaluationResult
+    """
+    t0 = time.perf_counter()
+    ctrls = _named(controllers)
+    scens = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
+    names = [s.name for s in scens]
+    if len(set(names)) != len(names):
+        raise ValueError(f"scenario names must be unique, got {names}")
+    seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
+    groups = [(s, seed) for s in scens for seed in seed_list]
+    total = len(groups) * len(ctrls)
+    report = _print_progress if progress is True else (progress or None)
+    rows: list[dict] = []
+    series: dict[tuple[str, str, int], dict[str, np.ndarray]] = {}
+    failures: list[RunFailure] = []
+    order = {(s.name, seed): k for k, (s, seed) in enumerate(groups)}
+
+    def collect(res):
+        for row, ser, fail in res:
+            rows.append(row)
+            if ser is not None:
+                series[(row["controller"], row["scenario"], row["seed"])] = ser
+            if fail is not None:
+                failures.append(fail)
+            if report:
+                report(len(rows), total, row)
+
+    if not processes or processes <= 1 or len(groups) == 1:
+        envs: dict[str, Any] = {}
+        for s, seed in groups:
+            env = envs.get(s.name)
+            if env is None:
+                try:
+                    env = envs[s.name] = s.make_env()
+                except Exception:  # noqa: BLE001 - reported by _run_group
+                    env = None
+            collect(_run_group(s, seed, ctrls, keep_series, env))
+    else:
+        method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+        with ProcessPoolExecutor(max_workers=int(processes),
+                                 mp_context=mp.get_context(method)) as pool:
+            futs = {pool.submit(_run_group, s, seed, ctrls, keep_series): (s, seed)
+                    for s, seed in groups}
+            for fut in as_completed(futs):
+                s, seed = futs[fut]
+                try:
+                    res = fut.result()
+                except Exception as e:  # noqa: BLE001 - a worker died: keep the others
+                    tb = traceback.format_exc()
+                    res = [_error_row(n, s, seed, e, tb) for n in ctrls]
+                collect(res)
+    cidx = {n: k for k, n in enumerate(ctrls)}
+    rows.sort(key=lambda r: (order[(r["scenario"], r["seed"])], cidx[r["controller"]]))
+    return EvaluationResult(MetricsTable(rows), series, failures, time.perf_counter() - t0)
+
+
+def best_constant_current(scenario: Scenario = DEFAULT_SCENARIO,
+                          seeds: int | Sequence[int] = (0,), *,
+                          objective: str = "awk_rms_m_s2",
+                          currents_a: Sequence[float] | None = None,
+                          processes: int | None = None) -> tuple[float, MetricsTable]:
+    """The constant current that minimises ``objective`` (mean over seeds).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Where to search.
+    seeds : int or sequence of int
+        Road realisations (the same for every current).
+    objective : str
+        A column of the metrics table to minimise (e.g. ``awk_rms_m_s2``,
+        ``tyre_load_rms_ratio``, or ``return`` negated by the caller).
+    currents_a : sequence of float, optional
+        Candidates [A]; default the steady-map current grid of the valve (0.3-1.6 A in
+        0.1 A steps for the default valve).
+    processes : int, optional
+        As :func:`evaluate`.
+
+    Returns
+    -------
+    best_current_a : float
+    table : MetricsTable
+        The rows of all candidates (controller names ``passive_<i>A``).
+    """
+    from .laws import PassiveConstant
+
+    if currents_a is None:
+        from ces_env.system import reduced_valve
+
+        cfg = scenario.make_env().config
+        currents_a = reduced_valve(cfg.valve, cfg.damper, cfg.map_cache_dir).currents_a
+    cands = [PassiveConstant(float(i)) for i in currents_a]
+    res = evaluate(cands, scenario, seeds, processes=processes, keep_series=False)
+    means = [res.table.value(objective, controller=c.name) for c in cands]
+    if all(math.isnan(m) for m in means):
+        raise RuntimeError(f"no candidate produced {objective!r}: {res.failures}")
+    k = int(np.nanargmin(means))
+    return float(cands[k].current_a), res.table

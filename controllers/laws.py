@@ -1,0 +1,341 @@
+"""The classical semi-active laws of physics.md §7 on the real CES valve.
+
+Notation: body velocity ``z_s'``, wheel velocity ``z_u'``, deflection rate
+``v = z_s' - z_u'`` (positive in extension), body acceleration ``z_s''``.  A damper force
+is positive when it resists extension, so a force is realisable only when ``F v > 0``.
+
+On-off laws choose between the softest and hardest currents (``c_min`` and ``c_max`` of
+physics.md §7 *are* ``i_min`` and ``i_max`` on this valve).  Continuous laws compute a
+desired force and go through the inverse valve map (:class:`ForceLaw`,
+:mod:`controllers.inverse_map`), which clips the request to what the valve can give at
+the current deflection rate: the reachable band ``[F(v, i_min), F(v, i_max)]`` replaces
+the viscous bounds ``[c_min v, c_max v]``, which on a pressure-control valve are far from
+the real limits (at 2 cm/s the softest setting already gives ~760 N, not
+``c_min v`` ~ 44 N).
+
+Default parameters, all derived from the car and valve the law is bound to:
+
+=================  ===========================================  ==========================
+parameter          default                                      reason
+=================  ===========================================  ==========================
+``c_sky``          ``2 sqrt(k_s m_s)`` (5.7 kN s/m benchmark)   critical damping of the
+                                                                body on an inertial
+                                                                reference [std: Karnopp]
+``c_gnd``          ``2 sqrt((k_s + k_t) m_u)`` (7.3 kN s/m)     critical damping of the
+                                                                wheel-hop mode [std]
+``alpha``          0.5                                          equal blend [std:
+                                                                Ahmadian's hybrid]
+``crossover``      ``sqrt(w_body w_hop)`` (22.6 rad/s)          geometric mean of the body
+                                                                and wheel-hop modes, where
+                                                                the SH and ADD responses
+                                                                cross [est]
+``c_min, c_max``   ends of ``ReducedValve.damping_n_s_per_m``   LS viscous fit of the map
+                                                                over +-0.5 m/s (2.2 and
+                                                                9.3 kN s/m): reported, and
+                                                                used by the LQR clip
+=================  ===========================================  ==========================
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+
+from .base import Controller
+from .inverse_map import InverseValveMap
+
+
+def body_critical_damping(car) -> float:
+    """``2 sqrt(k_s m_s)`` [N s/m]: critical damping of the body on the sky."""
+    return 2.0 * math.sqrt(car.spring_rate_n_per_m * car.sprung_mass_kg)
+
+
+def wheel_critical_damping(car) -> float:
+    """``2 sqrt((k_s + k_t) m_u)`` [N s/m]: critical damping of the wheel-hop mode."""
+    return 2.0 * math.sqrt((car.spring_rate_n_per_m + car.tyre_rate_n_per_m)
+                           * car.unsprung_mass_kg)
+
+
+def sh_add_crossover(car) -> float:
+    """``sqrt(w_body w_hop)`` [rad/s], the default SH-ADD crossover (module docstring)."""
+    return 2.0 * math.pi * math.sqrt(car.body_frequency_hz * car.wheel_hop_frequency_hz)
+
+
+# ---------------------------------------------------------------------------------------
+# Passive
+# ---------------------------------------------------------------------------------------
+class PassiveConstant(Controller):
+    """Constant current: the passive baselines.
+
+    Parameters
+    ----------
+    current_a : float or {"softest", "hardest"}
+        The current [A]; ``"softest"``/``"hardest"`` are the env's range ends.
+    mode, name : see :class:`~controllers.base.Controller`.
+    """
+
+    label = "passive"
+
+    def __init__(self, current_a: float | str = "softest", mode: str = "oracle",
+                 name: str | None = None) -> None:
+        if isinstance(current_a, str):
+            if current_a not in ("softest", "hardest"):
+                raise ValueError(f"current_a = {current_a!r}: a float, 'softest' or 'hardest'")
+            label = f"passive_{current_a}"
+        else:
+            if not math.isfinite(float(current_a)):
+                raise ValueError(f"current_a = {current_a!r} must be finite")
+            label = f"passive_{float(current_a):.2f}A"
+        self.label = label
+        self.current_a = current_a
+        super().__init__(mode, name)
+        self.estimator = None
+
+    def bind(self, env) -> PassiveConstant:
+        """Attach to an env (a passive law needs no estimator)."""
+        mode, self.mode = self.mode, "oracle"
+        try:
+            super().bind(env)
+        finally:
+            self.mode = mode
+        return self
+
+    def measure(self, obs, info) -> dict[str, float]:
+        """Nothing to measure."""
+        return {}
+
+    def command(self, m: Mapping[str, float]) -> float:
+        lo, hi = self.current_range_a
+        if self.current_a == "softest":
+            return lo
+        if self.current_a == "hardest":
+            return hi
+        return float(self.current_a)
+
+
+# ---------------------------------------------------------------------------------------
+# On-off laws
+# ---------------------------------------------------------------------------------------
+class _OnOff(Controller):
+    """``i_max`` when :meth:`switch` is true, else ``i_min``."""
+
+    def switch(self, m: Mapping[str, float]) -> bool:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def command(self, m: Mapping[str, float]) -> float:
+        lo, hi = self.current_range_a
+        return hi if self.switch(m) else lo
+
+
+class SkyhookOnOff(_OnOff):
+    """On-off skyhook (Karnopp 1974): hardest if ``z_s' v > 0`` else softest."""
+
+    label = "skyhook_onoff"
+    needs = ("body_velocity", "deflection_rate")
+
+    def switch(self, m: Mapping[str, float]) -> bool:
+        return m["body_velocity"] * m["deflection_rate"] > 0.0
+
+
+class GroundhookOnOff(_OnOff):
+    """On-off groundhook (Valasek 1997): hardest if ``-z_u' v > 0`` else softest."""
+
+    label = "groundhook_onoff"
+    needs = ("wheel_velocity", "deflection_rate")
+
+    def switch(self, m: Mapping[str, float]) -> bool:
+        return -m["wheel_velocity"] * m["deflection_rate"] > 0.0
+
+
+class ADD(_OnOff):
+    """Acceleration-driven damping (Savaresi 2005): hardest if ``z_s'' v > 0``.
+
+    ``z_s''`` is the measured acceleration of the previous sample (the observation or
+    ``info`` of the last step), which breaks the algebraic loop of physics.md §7.
+    """
+
+    label = "add"
+    needs = ("body_acceleration", "deflection_rate")
+
+    def switch(self, m: Mapping[str, float]) -> bool:
+        return m["body_acceleration"] * m["deflection_rate"] > 0.0
+
+
+class MixedSHADD(_OnOff):
+    """Mixed skyhook-ADD (Savaresi & Spelta 2007).
+
+    ADD where ``z_s''^2 - a^2 z_s'^2 > 0`` (above the crossover ``a``), skyhook otherwise.
+
+    Parameters
+    ----------
+    crossover_rad_s : float, optional
+        ``a`` [rad/s]; default :func:`sh_add_crossover` of the bound car.
+    """
+
+    label = "sh_add"
+    needs = ("body_acceleration", "body_velocity", "deflection_rate")
+
+    def __init__(self, crossover_rad_s: float | None = None, mode: str = "oracle",
+                 name: str | None = None) -> None:
+        super().__init__(mode, name)
+        self._crossover_arg = crossover_rad_s
+        self.crossover_rad_s = crossover_rad_s
+
+    def _setup(self, env) -> None:
+        a = self._crossover_arg
+        self.crossover_rad_s = sh_add_crossover(self.car) if a is None else float(a)
+
+    def switch(self, m: Mapping[str, float]) -> bool:
+        acc, vs, v = m["body_acceleration"], m["body_velocity"], m["deflection_rate"]
+        if acc * acc - (self.crossover_rad_s * vs) ** 2 > 0.0:
+            return acc * v > 0.0
+        return vs * v > 0.0
+
+
+# ---------------------------------------------------------------------------------------
+# Force laws through the inverse valve map
+# ---------------------------------------------------------------------------------------
+class ForceLaw(Controller):
+    """A law that yields a desired damper force [N], tracked through the inverse map.
+
+    Subclasses implement :meth:`desired_force`; the command is
+    ``InverseValveMap.current(F, v)`` at the measured deflection rate ``v`` (saturated to
+    the reachable band, softest for non-dissipative requests).
+    """
+
+    def _setup(self, env) -> None:
+        self.inverse_map = InverseValveMap.from_env(env)
+        self._setup_force(env)
+
+    def _setup_force(self, env) -> None:
+        """Derive the force law's parameters (subclasses)."""
+
+    def desired_force(self, m: Mapping[str, float]) -> float:  # pragma: no cover
+        """Desired damper force [N], positive resists extension."""
+        raise NotImplementedError
+
+    def command(self, m: Mapping[str, float]) -> float:
+        self.last_force_request_n = f = float(self.desired_force(m))
+        return self.inverse_map.current(f, m["deflection_rate"])
+
+
+class ForceTracking(ForceLaw):
+    """Any force law given as a function, tracked through the inverse valve map.
+
+    Parameters
+    ----------
+    force_fn : callable
+        ``force_fn(measurements) -> F`` [N], positive resists extension.
+    needs : sequence of str
+        Measurements ``force_fn`` reads (``deflection_rate`` is always added).
+    name : str
+        Label.
+    """
+
+    label = "force_tracking"
+
+    def __init__(self, force_fn: Callable[[Mapping[str, float]], float],
+                 needs: Sequence[str], mode: str = "oracle", name: str | None = None) -> None:
+        self.needs = tuple(dict.fromkeys((*needs, "deflection_rate")))
+        self.force_fn = force_fn
+        super().__init__(mode, name)
+
+    def desired_force(self, m: Mapping[str, float]) -> float:
+        return float(self.force_fn(m))
+
+
+class SkyhookContinuous(ForceLaw):
+    """Clipped (continuous) skyhook: ``F = c_sky z_s'`` when ``z_s' v > 0``, else softest.
+
+    Parameters
+    ----------
+    c_sky_n_s_per_m : float, optional
+        Skyhook gain [N s/m]; default :func:`body_critical_damping`.
+    """
+
+    label = "skyhook"
+    needs = ("body_velocity", "deflection_rate")
+
+    def __init__(self, c_sky_n_s_per_m: float | None = None, mode: str = "oracle",
+                 name: str | None = None) -> None:
+        super().__init__(mode, name)
+        self._c_arg = c_sky_n_s_per_m
+        self.c_sky_n_s_per_m = c_sky_n_s_per_m
+
+    def _setup_force(self, env) -> None:
+        c = self._c_arg
+        self.c_sky_n_s_per_m = body_critical_damping(self.car) if c is None else float(c)
+
+    def desired_force(self, m: Mapping[str, float]) -> float:
+        vs = m["body_velocity"]
+        return self.c_sky_n_s_per_m * vs if vs * m["deflection_rate"] > 0.0 else 0.0
+
+
+class GroundhookContinuous(ForceLaw):
+    """Continuous groundhook: ``F = -c_gnd z_u'`` when ``-z_u' v > 0``, else softest.
+
+    Parameters
+    ----------
+    c_gnd_n_s_per_m : float, optional
+        Groundhook gain [N s/m]; default :func:`wheel_critical_damping`.
+    """
+
+    label = "groundhook"
+    needs = ("wheel_velocity", "deflection_rate")
+
+    def __init__(self, c_gnd_n_s_per_m: float | None = None, mode: str = "oracle",
+                 name: str | None = None) -> None:
+        super().__init__(mode, name)
+        self._c_arg = c_gnd_n_s_per_m
+        self.c_gnd_n_s_per_m = c_gnd_n_s_per_m
+
+    def _setup_force(self, env) -> None:
+        c = self._c_arg
+        self.c_gnd_n_s_per_m = wheel_critical_damping(self.car) if c is None else float(c)
+
+    def desired_force(self, m: Mapping[str, float]) -> float:
+        vu = m["wheel_velocity"]
+        return -self.c_gnd_n_s_per_m * vu if -vu * m["deflection_rate"] > 0.0 else 0.0
+
+
+class HybridSkyGround(ForceLaw):
+    """Hybrid skyhook-groundhook (Ahmadian): ``F = alpha F_sky + (1 - alpha) F_gnd``.
+
+    ``F_sky = c_sky z_s'`` when ``z_s' v > 0`` else 0; ``F_gnd = -c_gnd z_u'`` when
+    ``-z_u' v > 0`` else 0 (each term is dissipative on its own, so their blend is too).
+
+    Parameters
+    ----------
+    alpha : float
+        Blend in [0, 1]: 1 = skyhook, 0 = groundhook; default 0.5.
+    c_sky_n_s_per_m, c_gnd_n_s_per_m : float, optional
+        Gains [N s/m]; defaults as :class:`SkyhookContinuous`, :class:`GroundhookContinuous`.
+    """
+
+    label = "hybrid"
+    needs = ("body_velocity", "wheel_velocity", "deflection_rate")
+
+    def __init__(self, alpha: float = 0.5, c_sky_n_s_per_m: float | None = None,
+                 c_gnd_n_s_per_m: float | None = None, mode: str = "oracle",
+                 name: str | None = None) -> None:
+        if not 0.0 <= alpha <= 1.0:
+            raise ValueError(f"alpha = {alpha!r} must be in [0, 1]")
+        self.alpha = float(alpha)
+        if name is None and alpha != 0.5:
+            name = f"hybrid_{alpha:g}" + ("" if mode == "oracle" else "[sensors]")
+        super().__init__(mode, name)
+        self._cs, self._cg = c_sky_n_s_per_m, c_gnd_n_s_per_m
+        self.c_sky_n_s_per_m = c_sky_n_s_per_m
+        self.c_gnd_n_s_per_m = c_gnd_n_s_per_m
+
+    def _setup_force(self, env) -> None:
+        self.c_sky_n_s_per_m = body_critical_damping(self.car) if self._cs is None else float(
+            self._cs)
+        self.c_gnd_n_s_per_m = wheel_critical_damping(self.car) if self._cg is None else float(
+            self._cg)
+
+    def desired_force(self, m: Mapping[str, float]) -> float:
+        vs, vu, v = m["body_velocity"], m["wheel_velocity"], m["deflection_rate"]
+        f_sky = self.c_sky_n_s_per_m * vs if vs * v > 0.0 else 0.0
+        f_gnd = -self.c_gnd_n_s_per_m * vu if -vu * v > 0.0 else 0.0
+        return self.alpha * f_sky + (1.0 - self.alpha) * f_gnd
