@@ -627,9 +627,33 @@ def interp1(x, grid, values):
 
 
 @numba.njit(cache=True)
+def interval(x, grid):
+    """Index ``lo`` and weight ``w`` of ``x`` on an increasing grid (constant beyond ends).
+
+    ``values[lo] + w * (values[lo + 1] - values[lo])`` equals :func:`interp1`; one search
+    serves every column of a table (the pilot and main tables have 3 and 4 columns over the
+    same lift).  Bisection: 6 probes on the 61-point default pilot grid, a few ns.
+    """
+    n = grid.shape[0]
+    if x <= grid[0]:
+        return 0, 0.0
+    if x >= grid[n - 1]:
+        return n - 2, 1.0
+    lo = 0
+    hi = n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if grid[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    return lo, (x - grid[lo]) / (grid[hi] - grid[lo])
+
+
+@numba.njit(cache=True)
 def signed_sqrt(dp, dp_t):
     """sign(dp) sqrt(|dp|), turned linear below ``dp_t`` (smooth, odd) [Pa^0.5]."""
-    return dp / (dp * dp + dp_t * dp_t) ** 0.25
+    return dp / math.sqrt(math.sqrt(dp * dp + dp_t * dp_t))
 
 
 @numba.njit(cache=True)
@@ -653,7 +677,13 @@ def stop_force(x, v, x_max, k_c, c_c, delta):
     return f
 
 
-@numba.njit(cache=True)
+# ``_nrt=False`` on the three hot functions below: they never allocate, and without numba's
+# runtime they skip the reference counting of their array arguments (an atomic
+# increment and decrement per array and call, which numba's pruning pass does not remove
+# in a function with this many branches).  That alone cut the right-hand side from about
+# 280 to 85 ns on the project's 2-core machine.  Adding an allocation here fails to
+# compile rather than misbehave.
+@numba.njit(cache=True, _nrt=False)
 def valve_core(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, dydt, aux):
     """Valve derivatives for the 8 states at ``y[off:off+8]``, written to ``dydt``.
 
@@ -689,9 +719,10 @@ def valve_core(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, dydt, 
     f_sol = interp1(i, si, sf) + p[P_SOL_GRAD] * xp_pos
 
     # --- pilot stage (tables over stroke)
-    q_ref = interp1(xp_pos, px, ptab[0])
-    n_pil = interp1(xp_pos, px, ptab[1])
-    a_eff = interp1(xp_pos, px, ptab[2])
+    jp, wp = interval(xp_pos, px)
+    q_ref = ptab[0, jp] + wp * (ptab[0, jp + 1] - ptab[0, jp])
+    n_pil = ptab[1, jp] + wp * (ptab[1, jp + 1] - ptab[1, jp])
+    a_eff = ptab[2, jp] + wp * (ptab[2, jp + 1] - ptab[2, jp])
     dp_pil = p_pc - p_out
     q_pilot = q_ref * signed_power(dp_pil / p[P_DPREF], n_pil, dpt / p[P_DPREF])
     f_press_pilot = dp_pil * a_eff
@@ -720,10 +751,11 @@ def valve_core(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, dydt, 
         # --- main stage
         xm_pos = min(max(xm, 0.0), p[P_MAIN_XMAX])
         blend = math.tanh(2.0 * xm_pos / p[P_XCRIT])
-        cq_i = interp1(xm_pos, mx, mtab[0]) * blend
-        cq_o = interp1(xm_pos, mx, mtab[1]) * blend
-        kf_i = interp1(xm_pos, mx, mtab[2])
-        kf_o = interp1(xm_pos, mx, mtab[3])
+        jm, wm = interval(xm_pos, mx)
+        cq_i = (mtab[0, jm] + wm * (mtab[0, jm + 1] - mtab[0, jm])) * blend
+        cq_o = (mtab[1, jm] + wm * (mtab[1, jm + 1] - mtab[1, jm])) * blend
+        kf_i = mtab[2, jm] + wm * (mtab[2, jm + 1] - mtab[2, jm])
+        kf_o = mtab[3, jm] + wm * (mtab[3, jm + 1] - mtab[3, jm])
         area_i = math.pi * p[P_DI] * xm_pos
         area_o = math.pi * p[P_DO] * xm_pos
         dp_i = p_in - p_tor
@@ -768,7 +800,7 @@ def valve_core(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, dydt, 
     aux[A_AEFF] = a_eff
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def valve_rhs(t, y, args, dydt):
     """Right-hand side of the valve on a flow bench; ``args`` from :class:`ValveModel`.
 
@@ -778,7 +810,7 @@ def valve_rhs(t, y, args, dydt):
     valve_core(y, 0, u[0], u[1], u[2], p, px, ptab, mx, mtab, si, sf, dydt, aux)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def valve_project(y, args):
     """Clamp the three pressures at saturation; returns EVENT_CAVITATION if any was."""
     p = args[1]
