@@ -12,8 +12,9 @@ unpacks, ``dydt`` is written in place).  A ``project(y, args) -> int`` function 
 after each accepted substep (used to clamp pressures at the saturation pressure and flag
 cavitation) and returns a bit mask of events that happened.
 
-:func:`ros2_advance` is compiled ``inline="always"``: each model writes a small cached
-kernel that calls it with its own global ``rhs`` and ``project``.  A cached numba function
+:func:`ros2_advance` and :func:`ros2_advance_ws` are compiled ``inline="always"``: each
+model writes a small cached kernel that calls them with its own global ``rhs`` and
+``project``.  A cached numba function
 must not take functions as *arguments*: its on-disk index would hold references to
 dispatchers of a past process, and saving a new signature then fails with
 "underlying object has vanished".
@@ -127,6 +128,27 @@ def _all_finite(v: np.ndarray) -> bool:
     return True
 
 
+#: Layout of the float workspace of :func:`ros2_advance_ws` (see :func:`ros2_workspace`).
+WS_H_NEXT = 0  # substep size to try first in the next call (0: start from h_max)
+WS_JAC_AGE = 1  # accepted substeps since the stored Jacobian was formed (>= max: stale)
+WS_H_LU = 2  # substep size of the stored LU factors of W (0: none)
+WS_HEADER = 3
+
+
+def ros2_workspace(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """A fresh workspace for :func:`ros2_advance_ws` on ``n`` states: ``(work, iwork)``.
+
+    ``work`` (float64) holds the step size carried from call to call, the Jacobian's age,
+    the Jacobian, the LU factors of ``W = I - gamma h J`` and scratch vectors; ``iwork``
+    (int64) the pivots.  A fresh workspace makes the next call behave exactly like
+    :func:`ros2_advance` (a Jacobian at the start, the first substep ``min(h_max,
+    duration)``).  Keep one workspace per independent trajectory.
+    """
+    work = np.zeros(WS_HEADER + 2 * n * n + 8 * n)
+    work[WS_JAC_AGE] = 1.0e18
+    return work, np.zeros(n, dtype=np.int64)
+
+
 @numba.njit(inline="always")
 def ros2_advance(rhs, project, t0, y, duration, h_max, args, yscale, atol, rtol, jac_max_age,
                  stats):
@@ -169,38 +191,84 @@ def ros2_advance(rhs, project, t0, y, duration, h_max, args, yscale, atol, rtol,
         Time reached [s] (``t0 + duration`` on success).
     """
     n = y.shape[0]
-    jac = np.empty((n, n))
-    w = np.empty((n, n))
-    piv = np.empty(n, dtype=np.int64)
-    f0 = np.empty(n)
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    ytmp = np.empty(n)
-    ftmp = np.empty(n)
-    ynew = np.empty(n)
+    work = np.zeros(WS_HEADER + 2 * n * n + 8 * n)
+    work[WS_JAC_AGE] = 1.0e18
+    iwork = np.zeros(n, dtype=np.int64)
+    return ros2_advance_ws(rhs, project, None, t0, y, duration, h_max, args, yscale,
+                           atol, rtol, jac_max_age, stats, work, iwork)
+
+
+@numba.njit(inline="always")
+def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale, atol, rtol,
+                    jac_max_age, stats, work, iwork):
+    """:func:`ros2_advance` with a persistent workspace and a pluggable Jacobian.
+
+    Same method, arguments, error control and return values as :func:`ros2_advance`, plus
+
+    jacobian : numba function or None
+        ``jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)`` writes
+        ``jac[i, j] = d f_i / d y_j`` at ``(t, y)`` (``f0 = f(t, y)`` is given; ``ytmp``
+        and ``ftmp`` are scratch vectors).  None selects the generic finite differences
+        of :func:`_jacobian` (8 right-hand sides for 8 states); a model may pass an
+        analytic one.
+    work, iwork : ndarray
+        From :func:`ros2_workspace`, kept by the caller between consecutive calls on the
+        same trajectory.  They carry over (i) the step size that the error control
+        proposed at the end of the previous call, so that an interval does not start with
+        a too-large substep that gets rejected, (ii) the Jacobian and its age, so that a
+        Jacobian is formed only every ``jac_max_age`` accepted substeps and after a
+        rejection, not at every interval start, and (iii) the LU factors of W, reused
+        while neither h nor J changed.  ROS2 is a W-method: any J keeps its second order,
+        and a rejection still refreshes J where the dynamics change fast.
+    """
+    n = y.shape[0]
+    o = WS_HEADER
+    jac = work[o:o + n * n].reshape((n, n))
+    o += n * n
+    w = work[o:o + n * n].reshape((n, n))
+    o += n * n
+    f0 = work[o:o + n]
+    k1 = work[o + n:o + 2 * n]
+    k2 = work[o + 2 * n:o + 3 * n]
+    ytmp = work[o + 3 * n:o + 4 * n]
+    ftmp = work[o + 4 * n:o + 5 * n]
+    ynew = work[o + 5 * n:o + 6 * n]
+    piv = iwork
     t = t0
     t_end = t0 + duration
-    h = min(h_max, duration)
+    h = work[WS_H_NEXT]
+    h = min(h_max, duration) if h <= 0.0 else min(h, h_max)
+    h_lu = work[WS_H_LU]
     h_min = 1.0e-12 + 1.0e-9 * duration
-    jac_age = jac_max_age  # force a Jacobian at the start of the interval
+    jac_age = work[WS_JAC_AGE]
     while t < t_end - 1.0e-15 * (1.0 + abs(t_end)):
-        if t + h > t_end:
+        h_free = h  # the controller's proposal before it is cut to hit t_end
+        cut = t + h > t_end
+        if cut:
             h = t_end - t
         rhs(t, y, args, f0)
         if not _all_finite(f0):
+            work[WS_H_LU] = 0.0
             return STATUS_NONFINITE, t
         if jac_age >= jac_max_age:
-            _jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
+            if jacobian is None:
+                _jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
+            else:
+                jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
             stats[2] += 1
             jac_age = 0
+            h_lu = 0.0
         accepted = False
         while not accepted:
-            for i in range(n):
-                for j in range(n):
-                    w[i, j] = -GAMMA * h * jac[i, j]
-                w[i, i] += 1.0
-            if not _lu_factor(w, piv):
-                return STATUS_NONFINITE, t
+            if h != h_lu:
+                for i in range(n):
+                    for j in range(n):
+                        w[i, j] = -GAMMA * h * jac[i, j]
+                    w[i, i] += 1.0
+                if not _lu_factor(w, piv):
+                    work[WS_H_LU] = 0.0
+                    return STATUS_NONFINITE, t
+                h_lu = h
             for i in range(n):
                 k1[i] = f0[i]
             _lu_solve(w, piv, k1)
@@ -221,6 +289,7 @@ def ros2_advance(rhs, project, t0, y, duration, h_max, args, yscale, atol, rtol,
             if err <= 1.0:
                 accepted = True
                 if not _all_finite(ynew):
+                    work[WS_H_LU] = 0.0
                     return STATUS_NONFINITE, t
                 for i in range(n):
                     y[i] = ynew[i]
@@ -230,16 +299,28 @@ def ros2_advance(rhs, project, t0, y, duration, h_max, args, yscale, atol, rtol,
                 stats[3] |= project(y, args)
                 # second-order controller, safety 0.8, growth at most 2x
                 fac = 0.8 / math.sqrt(max(err, 1.0e-4))
-                h = min(h_max, h * min(2.0, fac))
+                h_new = min(h_max, h * min(2.0, fac))
+                if cut and fac >= 1.0 and h_new < h_free:
+                    h_new = h_free  # a step cut short to hit t_end says nothing new
+                h = h_new
             else:
                 stats[1] += 1
+                cut = False
                 h = h * max(0.2, 0.8 / math.sqrt(err))
                 if h < h_min:
+                    work[WS_H_LU] = 0.0
                     return STATUS_STEP_TOO_SMALL, t
                 if jac_age > 0:  # retry with a Jacobian at this very point
-                    _jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
+                    if jacobian is None:
+                        _jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
+                    else:
+                        jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
                     stats[2] += 1
                     jac_age = 0
+                    h_lu = 0.0
+    work[WS_H_NEXT] = h
+    work[WS_JAC_AGE] = jac_age
+    work[WS_H_LU] = h_lu
     return STATUS_OK, t
 
 

@@ -41,7 +41,7 @@ import numba
 import numpy as np
 
 from . import tables as _tables
-from .integrator import check_status, ros2_advance
+from .integrator import WS_HEADER, WS_JAC_AGE, check_status, ros2_advance_ws
 
 # ------------------------------------------------------------------------------------
 # State, input and packed-parameter layout (kept in this file: numba's cache is keyed on
@@ -825,22 +825,29 @@ def valve_project(y, args):
 @numba.njit(cache=True)
 def valve_run(y, t0, dt, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, yscale, h_max,
               atol, rtol, jac_max_age, out_states, out_aux, stats):
-    """Flow-bench run of :func:`valve_rhs` (see :func:`_valve_run`)."""
-    return _valve_run(valve_rhs, valve_project, y, t0, dt, i_cmd, q_in, p_out, p, px, ptab,
-                      mx, mtab, si, sf, yscale, h_max, atol, rtol, jac_max_age, out_states,
-                      out_aux, stats)
+    """Flow-bench run of :func:`valve_rhs` (see :func:`_valve_run`), one fresh workspace."""
+    work = np.zeros(WS_HEADER + 2 * N_STATES * N_STATES + 8 * N_STATES)
+    work[WS_JAC_AGE] = 1.0e18
+    iwork = np.zeros(N_STATES, dtype=np.int64)
+    return _valve_run(valve_rhs, valve_project, None, y, t0, dt, i_cmd, q_in, p_out, p, px,
+                      ptab, mx, mtab, si, sf, yscale, h_max, atol, rtol, jac_max_age,
+                      out_states, out_aux, stats, work, iwork)
 
 
 @numba.njit(inline="always")
-def _valve_run(rhs, project, y, t0, dt, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf,
-               yscale, h_max, atol, rtol, jac_max_age, out_states, out_aux, stats):
+def _valve_run(rhs, project, jacobian, y, t0, dt, i_cmd, q_in, p_out, p, px, ptab, mx, mtab,
+               si, sf, yscale, h_max, atol, rtol, jac_max_age, out_states, out_aux, stats,
+               work, iwork):
     """Advance the valve over ``len(i_cmd)`` control periods of ``dt`` (inputs held).
 
-    ``rhs`` and ``project`` are :func:`valve_rhs` and :func:`valve_project`; this body is
-    inlined into the cached :func:`valve_run` (a cached function must not take functions
-    as arguments, see :mod:`ces_env.integrator`).  Writes the state and the diagnostics at the end
-    of each period to ``out_states`` and ``out_aux``.  Returns ``(status, t_fail, k)``:
-    k is the number of periods completed.
+    ``rhs``, ``project`` and ``jacobian`` are :func:`valve_rhs`, :func:`valve_project` and
+    the Jacobian routine of :func:`ces_env.integrator.ros2_advance_ws` (None: finite
+    differences); this body is inlined into the cached :func:`valve_run` (a cached
+    function must not take functions as arguments, see :mod:`ces_env.integrator`).
+    ``work, iwork`` (:func:`ces_env.integrator.ros2_workspace`) carry the substep size
+    and the Jacobian from one period to the next.  Writes the state and the diagnostics
+    at the end of each period to ``out_states`` and ``out_aux``.  Returns
+    ``(status, t_fail, k)``: k is the number of periods completed.
     """
     aux = np.zeros(N_AUX)
     u = np.zeros(3)
@@ -851,8 +858,8 @@ def _valve_run(rhs, project, y, t0, dt, i_cmd, q_in, p_out, p, px, ptab, mx, mta
         u[0] = i_cmd[k]
         u[1] = q_in[k]
         u[2] = p_out[k]
-        status, t_end = ros2_advance(rhs, project, t, y, dt, h_max, args,
-                                     yscale, atol, rtol, jac_max_age, stats)
+        status, t_end = ros2_advance_ws(rhs, project, jacobian, t, y, dt, h_max, args,
+                                        yscale, atol, rtol, jac_max_age, stats, work, iwork)
         if status != 0:
             return status, t_end, k
         t = t0 + (k + 1) * dt

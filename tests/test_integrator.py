@@ -7,10 +7,13 @@ from scipy.linalg import expm
 
 from ces_env.integrator import (
     IntegrationError,
+    _jacobian,
     _lu_factor,
     _lu_solve,
     check_status,
     ros2_advance,
+    ros2_advance_ws,
+    ros2_workspace,
 )
 
 
@@ -92,3 +95,49 @@ def test_small_lu_matches_numpy():
         _lu_solve(lu, piv, x)
         np.testing.assert_allclose(x, np.linalg.solve(a, b), rtol=1e-10)
     assert not _lu_factor(np.zeros((2, 2)), np.zeros(2, dtype=np.int64))
+
+
+def test_workspace_path_equals_ros2_advance_on_a_fresh_workspace():
+    a = np.array([[-1.0, 0.5], [0.0, -1.0e5]])
+    y1 = np.array([1.0, 1.0])
+    y2 = y1.copy()
+    _advance(linear_rhs, y1, 0.3, (a,), rtol=1e-6, jac_age=10)
+    work, iwork = ros2_workspace(2)
+    stats = np.zeros(4, dtype=np.int64)
+    status, t = ros2_advance_ws(linear_rhs, no_projection, _jacobian, 0.0, y2, 0.3, 1e-2,
+                                (a,), np.ones(2), 1e-6, 1e-6, 10, stats, work, iwork)
+    assert status == 0
+    np.testing.assert_array_equal(y1, y2)
+
+
+@numba.njit
+def linear_jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp):
+    jac[:, :] = args[0]
+
+
+@pytest.mark.parametrize("analytic", [False, True])
+def test_workspace_carries_step_and_jacobian_across_intervals(analytic):
+    # 200 control periods of 5 ms on a stiff damped oscillator: carrying the workspace
+    # from period to period keeps the accuracy with fewer Jacobians and rejected substeps
+    # than starting every period afresh (ros2_advance)
+    a = np.array([[0.0, 1.0, 0.0], [-400.0, -4.0, 1.0], [0.0, 0.0, -1.0e5]])
+    y0 = np.array([1.0, 0.0, 1.0])
+    exact = expm(a * 1.0) @ y0
+    y, y_fresh = y0.copy(), y0.copy()
+    work, iwork = ros2_workspace(3)
+    stats = np.zeros(4, dtype=np.int64)
+    stats_fresh = np.zeros(4, dtype=np.int64)
+    jac = linear_jacobian if analytic else None
+    for k in range(200):
+        opts = (1e-2, (a,), np.ones(3), 1e-5, 1e-5, 1000)
+        status, _ = ros2_advance_ws(linear_rhs, no_projection, jac, k * 5e-3, y, 5e-3, *opts,
+                                    stats, work, iwork)
+        assert status == 0
+        status, _ = ros2_advance(linear_rhs, no_projection, k * 5e-3, y_fresh, 5e-3, *opts,
+                                 stats_fresh)
+        assert status == 0
+    err = np.abs(y - exact).max()
+    assert err < 1e-3
+    assert err < 3.0 * np.abs(y_fresh - exact).max()
+    assert stats[2] < 0.5 * stats_fresh[2]
+    assert stats[1] <= stats_fresh[1]
