@@ -206,11 +206,9 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
     Same method, arguments, error control and return values as :func:`ros2_advance`, plus
 
     jacobian : numba function or None
-        ``jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)`` writes
-        ``jac[i, j] = d f_i / d y_j`` at ``(t, y)`` (``f0 = f(t, y)`` is given; ``ytmp``
-        and ``ftmp`` are scratch vectors).  None selects the generic finite differences
-        of :func:`_jacobian` (8 right-hand sides for 8 states); a model may pass an
-        analytic one.
+        ``jacobian(t, y, args, jac)`` writes ``jac[i, j] = d f_i / d y_j`` at ``(t, y)``
+        (an analytic Jacobian of ``rhs``, same ``args``).  None selects the generic
+        forward differences of :func:`_jacobian` (one ``rhs`` per state).
     work, iwork : ndarray
         From :func:`ros2_workspace`, kept by the caller between consecutive calls on the
         same trajectory.  They carry over (i) the step size that the error control
@@ -254,7 +252,7 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
             if jacobian is None:
                 _jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
             else:
-                jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
+                jacobian(t, y, args, jac)
             stats[2] += 1
             jac_age = 0
             h_lu = 0.0
@@ -314,7 +312,7 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
                     if jacobian is None:
                         _jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
                     else:
-                        jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
+                        jacobian(t, y, args, jac)
                     stats[2] += 1
                     jac_age = 0
                     h_lu = 0.0

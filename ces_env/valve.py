@@ -800,6 +800,224 @@ def valve_core(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, dydt, 
     aux[A_AEFF] = a_eff
 
 
+@numba.njit(cache=True)
+def interval_slope(x, grid):
+    """:func:`interval` plus ``1 / (grid[lo + 1] - grid[lo])`` inside the grid, 0 beyond.
+
+    The derivative of the interpolated column is ``(values[lo + 1] - values[lo]) * inv``
+    (zero beyond the ends, where the interpolation is constant).
+    """
+    n = grid.shape[0]
+    if x <= grid[0]:
+        return 0, 0.0, 0.0
+    if x >= grid[n - 1]:
+        return n - 2, 1.0, 0.0
+    lo, w = interval(x, grid)
+    return lo, w, 1.0 / (grid[lo + 1] - grid[lo])
+
+
+@numba.njit(cache=True)
+def signed_sqrt_slope(dp, dp_t):
+    """d/d(dp) of :func:`signed_sqrt`: ``(dp^2/2 + dp_t^2) / (dp^2 + dp_t^2)^(5/4)``."""
+    s = dp * dp + dp_t * dp_t
+    return (0.5 * dp * dp + dp_t * dp_t) / (s * math.sqrt(math.sqrt(s)))
+
+
+@numba.njit(cache=True)
+def stop_force_slopes(x, v, x_max, k_c, c_c, delta):
+    """Partial derivatives (d/dx, d/dv) of :func:`stop_force`."""
+    if x < 0.0:
+        pen = -x
+        m = min(pen / delta, 1.0)
+        if k_c * pen - c_c * v * m > 0.0:
+            dm = 1.0 / delta if pen < delta else 0.0
+            return -k_c + c_c * v * dm, -c_c * m
+    elif x > x_max:
+        pen = x - x_max
+        m = min(pen / delta, 1.0)
+        if k_c * pen + c_c * v * m > 0.0:
+            dm = 1.0 / delta if pen < delta else 0.0
+            return -(k_c + c_c * v * dm), -c_c * m
+    return 0.0, 0.0
+
+
+@numba.njit(cache=True, _nrt=False)
+def valve_core_jacobian(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, jac):
+    """Analytic Jacobian of :func:`valve_core`: ``jac[off + r, off + c] = d f_r / d y_c``.
+
+    Same arguments as :func:`valve_core` (without ``dydt`` and ``aux``); writes the 8 x 8
+    block of the valve's states (zeroing it first) and touches nothing else, so that a
+    model with more states (damper, car) fills its other entries itself.  Derived term by
+    term from the equations of :func:`valve_core`; clamped lifts, tables beyond their
+    ends and contacts out of touch contribute zero slope, and at a kink (a table node, a
+    seat) the slope of the side the state is on is used.  Tested against central finite
+    differences.  Costs about 1.5 right-hand sides instead of the 8 of forward
+    differences.
+    """
+    for r in range(N_STATES):
+        for c in range(N_STATES):
+            jac[off + r, off + c] = 0.0
+    i = y[off + S_I]
+    xp = y[off + S_XP]
+    vp = y[off + S_VP]
+    xm = y[off + S_XM]
+    vm = y[off + S_VM]
+    p_in = y[off + S_PIN]
+    p_tor = y[off + S_PTOR]
+    p_pc = y[off + S_PPC]
+    rho = p[P_RHO]
+    dpt = p[P_DPT]
+    beta = p[P_BETA]
+    k2r = math.sqrt(2.0 / rho)
+    ri = off + S_I
+    rxp = off + S_XP
+    rvp = off + S_VP
+    rxm = off + S_XM
+    rvm = off + S_VM
+    rpin = off + S_PIN
+    rptor = off + S_PTOR
+    rppc = off + S_PPC
+
+    # --- solenoid
+    jac[ri, ri] = -1.0 / p[P_TAU_I]
+    x_max_p = p[P_PIL_XMAX]
+    xp_pos = min(max(xp, 0.0), x_max_p)
+    dpos_p = 1.0 if 0.0 < xp < x_max_p else 0.0
+    js, ws, inv_s = interval_slope(i, si)
+    dfsol_di = (sf[js + 1] - sf[js]) * inv_s
+    dfsol_dxp = p[P_SOL_GRAD] * dpos_p
+
+    # --- pilot stage
+    jp, wp, inv_p = interval_slope(xp_pos, px)
+    q_ref = ptab[0, jp] + wp * (ptab[0, jp + 1] - ptab[0, jp])
+    n_pil = ptab[1, jp] + wp * (ptab[1, jp + 1] - ptab[1, jp])
+    a_eff = ptab[2, jp] + wp * (ptab[2, jp + 1] - ptab[2, jp])
+    dq_ref = (ptab[0, jp + 1] - ptab[0, jp]) * inv_p * dpos_p
+    dn_pil = (ptab[1, jp + 1] - ptab[1, jp]) * inv_p * dpos_p
+    da_eff = (ptab[2, jp + 1] - ptab[2, jp]) * inv_p * dpos_p
+    dp_pil = p_pc - p_out
+    dpref = p[P_DPREF]
+    r = dp_pil / dpref
+    rt = dpt / dpref
+    s2 = r * r + rt * rt
+    e = 0.5 * (n_pil - 1.0)
+    s2e = s2 ** e
+    sp = r * s2e
+    dsp_dr = s2e / s2 * (s2 + 2.0 * e * r * r)
+    dsp_dn = sp * 0.5 * math.log(s2)
+    dqpil_dppc = q_ref * dsp_dr / dpref
+    dqpil_dxp = dq_ref * sp + q_ref * dsp_dn * dn_pil
+    q_pilot = q_ref * sp
+    th = math.tanh(vp / p[P_VSTRIBECK])
+    dfric_p = p[P_FRICTION] * p[P_PIL_FC] * (1.0 - th * th) / p[P_VSTRIBECK]
+    dstop_px, dstop_pv = stop_force_slopes(xp, vp, x_max_p, p[P_KC], p[P_CC_PIL], p[P_DELTA_C])
+    inv_mp = 1.0 / p[P_PIL_M]
+    jac[rxp, rvp] = 1.0
+    jac[rvp, ri] = -dfsol_di * inv_mp
+    jac[rvp, rxp] = (dp_pil * da_eff - dfsol_dxp - p[P_PIL_K] + dstop_px) * inv_mp
+    jac[rvp, rvp] = (-p[P_PIL_C] - dfric_p + dstop_pv) * inv_mp
+    jac[rvp, rppc] = a_eff * inv_mp
+    a_disp = p[P_PIL_ADISP]
+
+    if p[P_PILOT_ONLY] != 0.0:
+        g = beta / p[P_VPC]
+        for (row, extra_col) in ((rppc, -1), (rpin, rpin), (rptor, rptor)):
+            jac[row, rxp] = -g * dqpil_dxp
+            jac[row, rvp] = -g * a_disp
+            jac[row, rppc] = -g * dqpil_dppc
+            if extra_col >= 0:
+                jac[row, rppc] += 1.0e4
+                jac[row, extra_col] -= 1.0e4
+        return
+
+    # --- main stage
+    x_max_m = p[P_MAIN_XMAX]
+    xm_pos = min(max(xm, 0.0), x_max_m)
+    dpos_m = 1.0 if 0.0 < xm < x_max_m else 0.0
+    x_crit = p[P_XCRIT]
+    blend = math.tanh(2.0 * xm_pos / x_crit)
+    dblend = (1.0 - blend * blend) * 2.0 / x_crit * dpos_m
+    jm, wm, inv_m = interval_slope(xm_pos, mx)
+    c_i = mtab[0, jm] + wm * (mtab[0, jm + 1] - mtab[0, jm])
+    c_o = mtab[1, jm] + wm * (mtab[1, jm + 1] - mtab[1, jm])
+    kf_i = mtab[2, jm] + wm * (mtab[2, jm + 1] - mtab[2, jm])
+    kf_o = mtab[3, jm] + wm * (mtab[3, jm + 1] - mtab[3, jm])
+    dc_i = (mtab[0, jm + 1] - mtab[0, jm]) * inv_m * dpos_m
+    dc_o = (mtab[1, jm + 1] - mtab[1, jm]) * inv_m * dpos_m
+    dkf_i = (mtab[2, jm + 1] - mtab[2, jm]) * inv_m * dpos_m
+    dkf_o = (mtab[3, jm + 1] - mtab[3, jm]) * inv_m * dpos_m
+    cq_i = c_i * blend
+    cq_o = c_o * blend
+    dcq_i = dc_i * blend + c_i * dblend
+    dcq_o = dc_o * blend + c_o * dblend
+    area_i = math.pi * p[P_DI] * xm_pos
+    area_o = math.pi * p[P_DO] * xm_pos
+    darea_i = math.pi * p[P_DI] * dpos_m
+    darea_o = math.pi * p[P_DO] * dpos_m
+    dp_i = p_in - p_tor
+    dp_o = p_tor - p_out
+    ss_i = signed_sqrt(dp_i, dpt)
+    ss_o = signed_sqrt(dp_o, dpt)
+    q_inner = cq_i * area_i * k2r * ss_i
+    q_outer = cq_o * area_o * k2r * ss_o
+    dqi_dxm = k2r * ss_i * (dcq_i * area_i + cq_i * darea_i)
+    dqo_dxm = k2r * ss_o * (dcq_o * area_o + cq_o * darea_o)
+    dqi_ddp = cq_i * area_i * k2r * signed_sqrt_slope(dp_i, dpt)
+    dqo_ddp = cq_o * area_o * k2r * signed_sqrt_slope(dp_o, dpt)
+    q_feed = p[P_FEED_K] * signed_sqrt(p_in - p_pc, dpt)
+    dqf = p[P_FEED_K] * signed_sqrt_slope(p_in - p_pc, dpt)
+    q_bleed = p[P_BLEED_K] * signed_sqrt(p_in - p_out, dpt)
+    dqb = p[P_BLEED_K] * signed_sqrt_slope(p_in - p_out, dpt)
+    dflow_dxm = (dkf_i * area_i + kf_i * darea_i) * dp_i + (dkf_o * area_o + kf_o * darea_o) * dp_o
+    a_i = p[P_AI]
+    a_o = p[P_AO]
+    a_pc = p[P_APC]
+    th = math.tanh(vm / p[P_VSTRIBECK])
+    dfric_m = p[P_FRICTION] * p[P_MAIN_FC] * (1.0 - th * th) / p[P_VSTRIBECK]
+    dstop_mx, dstop_mv = stop_force_slopes(xm, vm, x_max_m, p[P_KC], p[P_CC_MAIN],
+                                           p[P_DELTA_C])
+    inv_mm = 1.0 / p[P_MAIN_M]
+    jac[rxm, rvm] = 1.0
+    jac[rvm, rxm] = (-dflow_dxm - p[P_MAIN_K] + dstop_mx) * inv_mm
+    jac[rvm, rvm] = (-p[P_MAIN_C] - dfric_m + dstop_mv) * inv_mm
+    jac[rvm, rpin] = (a_i - kf_i * area_i) * inv_mm
+    jac[rvm, rptor] = (a_o - a_i + kf_i * area_i - kf_o * area_o) * inv_mm
+    jac[rvm, rppc] = -a_pc * inv_mm
+
+    # --- volumes
+    v_in = p[P_VIN] + a_i * xm
+    v_tor = p[P_VTOR] + (a_o - a_i) * xm
+    v_pc = p[P_VPC] - a_pc * xm + a_disp * xp
+    g_in = q_in - q_inner - q_feed - q_bleed - a_i * vm
+    g_tor = q_inner - q_outer - (a_o - a_i) * vm
+    g_pc = q_feed - q_pilot + a_pc * vm - a_disp * vp
+    b_in = beta / v_in
+    b_tor = beta / v_tor
+    b_pc = beta / v_pc
+    jac[rpin, rxm] = -b_in * a_i / v_in * g_in - b_in * dqi_dxm
+    jac[rpin, rvm] = -b_in * a_i
+    jac[rpin, rpin] = -b_in * (dqi_ddp + dqf + dqb)
+    jac[rpin, rptor] = b_in * dqi_ddp
+    jac[rpin, rppc] = b_in * dqf
+    jac[rptor, rxm] = -b_tor * (a_o - a_i) / v_tor * g_tor + b_tor * (dqi_dxm - dqo_dxm)
+    jac[rptor, rvm] = -b_tor * (a_o - a_i)
+    jac[rptor, rpin] = b_tor * dqi_ddp
+    jac[rptor, rptor] = -b_tor * (dqi_ddp + dqo_ddp)
+    jac[rppc, rxp] = -b_pc * a_disp / v_pc * g_pc - b_pc * dqpil_dxp
+    jac[rppc, rvp] = -b_pc * a_disp
+    jac[rppc, rxm] = b_pc * a_pc / v_pc * g_pc
+    jac[rppc, rvm] = b_pc * a_pc
+    jac[rppc, rpin] = b_pc * dqf
+    jac[rppc, rppc] = -b_pc * (dqf + dqpil_dppc)
+
+
+@numba.njit(cache=True, _nrt=False)
+def valve_jacobian(t, y, args, jac):
+    """Analytic Jacobian of :func:`valve_rhs` for :func:`ces_env.integrator.ros2_advance_ws`."""
+    u, p, px, ptab, mx, mtab, si, sf, aux = args
+    valve_core_jacobian(y, 0, u[0], u[1], u[2], p, px, ptab, mx, mtab, si, sf, jac)
+
+
 @numba.njit(cache=True, _nrt=False)
 def valve_rhs(t, y, args, dydt):
     """Right-hand side of the valve on a flow bench; ``args`` from :class:`ValveModel`.
@@ -825,13 +1043,14 @@ def valve_project(y, args):
 @numba.njit(cache=True)
 def valve_run(y, t0, dt, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, yscale, h_max,
               atol, rtol, jac_max_age, out_states, out_aux, stats):
-    """Flow-bench run of :func:`valve_rhs` (see :func:`_valve_run`), one fresh workspace."""
+    """Flow-bench run of :func:`valve_rhs` with the analytic :func:`valve_jacobian` (see
+    :func:`_valve_run`), on one fresh integrator workspace."""
     work = np.zeros(WS_HEADER + 2 * N_STATES * N_STATES + 8 * N_STATES)
     work[WS_JAC_AGE] = 1.0e18
     iwork = np.zeros(N_STATES, dtype=np.int64)
-    return _valve_run(valve_rhs, valve_project, None, y, t0, dt, i_cmd, q_in, p_out, p, px,
-                      ptab, mx, mtab, si, sf, yscale, h_max, atol, rtol, jac_max_age,
-                      out_states, out_aux, stats, work, iwork)
+    return _valve_run(valve_rhs, valve_project, valve_jacobian, y, t0, dt, i_cmd, q_in,
+                      p_out, p, px, ptab, mx, mtab, si, sf, yscale, h_max, atol, rtol,
+                      jac_max_age, out_states, out_aux, stats, work, iwork)
 
 
 @numba.njit(inline="always")
@@ -1005,6 +1224,10 @@ class ValveModel:
         p.setflags(write=False)
         return p
 
+    @cached_property
+    def _yscale(self) -> np.ndarray:
+        return self.yscale
+
     @property
     def yscale(self) -> np.ndarray:
         """Typical magnitude of each state, for error control and Jacobian increments."""
@@ -1017,9 +1240,11 @@ class ValveModel:
         """Raise ValueError unless every current is finite and inside the control range."""
         s = self.params.solenoid
         arr = np.asarray(current_a, dtype=float)
+        lo, hi = s.current_min_a, s.current_max_a
+        if arr.size and lo - 1e-12 <= arr.min() and arr.max() <= hi + 1e-12:
+            return  # the common case in two reductions (NaN fails both comparisons)
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"{name} contains NaN or inf")
-        lo, hi = s.current_min_a, s.current_max_a
         bad = (arr < lo - 1e-12) | (arr > hi + 1e-12)
         if np.any(bad):
             val = arr[bad].flat[0]
@@ -1072,7 +1297,7 @@ class ValveModel:
         stats = np.zeros(4, dtype=np.int64)
         nu = self.params.numerics
         status, t_fail, k = valve_run(y, 0.0, dt_s, i_cmd, q_in, p_out, *self.arrays,
-                                      self.yscale, nu.max_substep_s,
+                                      self._yscale, nu.max_substep_s,
                                       nu.atol, nu.rtol, nu.jacobian_max_age, out_states,
                                       out_aux, stats)
         check_status(status, t_fail, y, STATE_NAMES)
@@ -1126,13 +1351,18 @@ def _inputs(i_cmd_a, q_in_m3_s, p_out_pa) -> tuple[np.ndarray, np.ndarray, np.nd
     n = i_cmd.size
     out = [np.ascontiguousarray(i_cmd)]
     for name, val in (("q_in_m3_s", q_in_m3_s), ("p_out_pa", p_out_pa)):
+        if isinstance(val, float | int) and not isinstance(val, bool):
+            if not math.isfinite(val):
+                raise ValueError(f"{name} contains NaN or inf")
+            out.append(np.full(n, float(val)))
+            continue
         arr = np.asarray(val, dtype=float)
         arr = np.full(n, float(arr)) if arr.ndim == 0 else np.ascontiguousarray(arr)
         if arr.shape != (n,):
             raise ValueError(f"{name} must be a scalar or have shape ({n},), got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
+        if not np.isfinite(arr.sum()) and not np.all(np.isfinite(arr)):
             raise ValueError(f"{name} contains NaN or inf")
         out.append(arr)
-    if np.any(out[2] <= 0.0):
+    if out[2].min() <= 0.0:
         raise ValueError("p_out_pa must be positive (absolute pressure) [Pa]")
     return out[0], out[1], out[2]
