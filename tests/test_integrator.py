@@ -7,7 +7,6 @@ from scipy.linalg import expm
 
 from ces_env.integrator import (
     IntegrationError,
-    _jacobian,
     _lu_factor,
     _lu_solve,
     check_status,
@@ -104,7 +103,7 @@ def test_workspace_path_equals_ros2_advance_on_a_fresh_workspace():
     _advance(linear_rhs, y1, 0.3, (a,), rtol=1e-6, jac_age=10)
     work, iwork = ros2_workspace(2)
     stats = np.zeros(4, dtype=np.int64)
-    status, t = ros2_advance_ws(linear_rhs, no_projection, _jacobian, 0.0, y2, 0.3, 1e-2,
+    status, t = ros2_advance_ws(linear_rhs, no_projection, None, 0.0, y2, 0.3, 1e-2,
                                 (a,), np.ones(2), 1e-6, 1e-6, 10, stats, work, iwork)
     assert status == 0
     np.testing.assert_array_equal(y1, y2)
