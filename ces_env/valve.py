@@ -430,8 +430,10 @@ class Numerics:
         Below this pressure drop the orifice laws turn linear (laminar), 1e3 Pa [est];
         keeps dQ/d(dp) finite at zero drop.
     max_substep_s : float
-        Largest internal substep of the ROS2 integrator, 5e-4 s; the error control
-        shortens it wherever the dynamics need.
+        Largest internal substep of the ROS2 integrator, 1e-3 s (one control period); the
+        error control shortens it wherever the dynamics need.  At steady state one
+        substep per period suffices (L-stable ROS2 with the exact Jacobian); 5e-4 s gave
+        the same NRMSE against Radau and 13 % more substeps on a current step.
     rtol, atol : float
         Local error tolerance of the substep control (relative, and absolute in units of
         each state's typical magnitude), 3e-3: against a Radau reference at rtol 1e-9 this
@@ -439,8 +441,9 @@ class Numerics:
         test requires 1 %).
     jacobian_max_age : int
         Accepted substeps between Jacobian refreshes, 10 (see
-        :func:`ces_env.integrator.ros2_advance`): in practice one Jacobian per 1 ms
-        control period plus one after each rejected substep.
+        :func:`ces_env.integrator.ros2_advance_ws`, which carries the Jacobian from one
+        control period to the next): a fresh one after each rejected substep and at
+        least every 10 substeps.
     """
 
     contact_stiffness_n_per_m: float = 1.0e8
@@ -448,7 +451,7 @@ class Numerics:
     contact_damping_depth_m: float = 1.0e-7
     friction_velocity_m_s: float = 1.0e-3
     pressure_regularisation_pa: float = 1.0e3
-    max_substep_s: float = 5.0e-4
+    max_substep_s: float = 1.0e-3
     rtol: float = 3.0e-3
     atol: float = 3.0e-3
     jacobian_max_age: int = 10

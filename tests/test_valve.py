@@ -198,3 +198,30 @@ def test_bad_parameters_raise_naming_the_field(factory, match):
 
 def test_state_layout_documented():
     assert len(STATE_NAMES) == 8 and STATE_NAMES[5] == "p_in"
+
+
+@pytest.mark.parametrize("pilot_only, variant", [(False, "coupled"), (False, "standard"),
+                                                 (True, "coupled")])
+def test_analytic_jacobian_matches_central_differences(pilot_only, variant):
+    from ces_env.valve import valve_core_jacobian
+
+    model = ValveModel(ValveParams(variant=variant), pilot_only=pilot_only)
+    q_max = 3.0 if pilot_only else 30.0
+    i_cmd = np.r_[np.full(30, 0.35), np.full(30, 1.55), np.full(30, 0.85)]
+    q = np.r_[np.linspace(0.0, q_max, 60), np.full(30, q_max / 6)] * LPM
+    run = model.simulate(i_cmd, q)
+    sc = model.yscale
+    for k in range(2, 90, 4):
+        y, u = run.states[k], (i_cmd[k], q[k], 1e5)
+        jac = np.zeros((8, 8))
+        valve_core_jacobian(y, 0, *u, *model.arrays, jac)
+        num = np.zeros((8, 8))
+        for j in range(8):
+            d = 1e-6 * max(abs(y[j]), sc[j])
+            a, b = y.copy(), y.copy()
+            a[j] += d
+            b[j] -= d
+            num[:, j] = (model.derivatives(a, *u)[0] - model.derivatives(b, *u)[0]) / (2 * d)
+        scaled = np.outer(1 / sc, sc)  # compare in units of each state's typical size
+        err = np.abs((jac - num) * scaled) / (np.abs(num * scaled).max(axis=1)[:, None] + 1e-30)
+        assert err.max() < 1e-4, (k, np.unravel_index(np.argmax(err), err.shape))
