@@ -39,6 +39,7 @@ import numba
 import numpy as np
 
 from ._validation import finite, non_negative, positive
+from .valve import interval
 
 P_ATM_PA = 101325.0  #: atmosphere outside the rod seal [std]
 
@@ -259,32 +260,19 @@ def map_pressure_drop(q, current, map_i, map_q, map_dp):
     if q < 0.0:
         q = -q
         sign = -1.0
-    ni = map_i.shape[0]
     nq = map_q.shape[0]
-    c = min(max(current, map_i[0]), map_i[ni - 1])
-    a = 0
-    while a < ni - 2 and map_i[a + 1] <= c:
-        a += 1
-    wa = (c - map_i[a]) / (map_i[a + 1] - map_i[a])
+    a, wa = interval(current, map_i)  # currents held to the grid
     qmax = map_q[nq - 1]
     if q >= qmax:
         d0 = map_dp[a, nq - 1]
         d1 = map_dp[a + 1, nq - 1]
         r = q / qmax
         return sign * (d0 + wa * (d1 - d0)) * r * r
-    lo = 0
-    hi = nq - 1
-    while hi - lo > 1:
-        mid = (lo + hi) >> 1
-        if map_q[mid] <= q:
-            lo = mid
-        else:
-            hi = mid
-    wq = (q - map_q[lo]) / (map_q[hi] - map_q[lo])
+    lo, wq = interval(q, map_q)
     d00 = map_dp[a, lo]
-    d01 = map_dp[a, hi]
+    d01 = map_dp[a, lo + 1]
     d10 = map_dp[a + 1, lo]
-    d11 = map_dp[a + 1, hi]
+    d11 = map_dp[a + 1, lo + 1]
     d0 = d00 + wq * (d01 - d00)
     d1 = d10 + wq * (d11 - d10)
     return sign * (d0 + wa * (d1 - d0))

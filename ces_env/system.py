@@ -39,6 +39,7 @@ from .valve import (
     S_XM,
     ValveModel,
     ValveParams,
+    interp1,
     signed_sqrt,
     valve_core,
 )
@@ -261,24 +262,11 @@ def rhs_linear(t, y, args, dydt):
     u, cp, vp, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, road, vaux, aux = args
     defl, rate = _kinematics(t, y, cp)
     i_eff = y[N_CAR]
-    c = _interp_clamped(i_eff, mi, lc)
+    c = interp1(i_eff, mi, lc)
     _car(t, y, u, cp, road, 0.0, 0.5, c * rate, True, dydt, aux)
     dydt[N_CAR] = (u[U_ICMD] - i_eff) / cp[C_TAU_LAG]
     aux[O_Q] = _d.valve_flow(rate, cp[C_AANN], cp[C_AR], _d.rebound_weight(rate, cp[C_VBLEND]))
     aux[O_CUR] = i_eff
-
-
-@numba.njit(cache=True)
-def _interp_clamped(x, grid, values):
-    n = grid.shape[0]
-    if x <= grid[0]:
-        return values[0]
-    if x >= grid[n - 1]:
-        return values[n - 1]
-    k = 0
-    while grid[k + 1] < x:
-        k += 1
-    return values[k] + (x - grid[k]) / (grid[k + 1] - grid[k]) * (values[k + 1] - values[k])
 
 
 @numba.njit(cache=True)

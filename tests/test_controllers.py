@@ -212,6 +212,7 @@ def test_lqr_clips_non_dissipative_requests(env):
 
 
 def test_policy_adapter_and_no_torch_import(env):
+    import subprocess
     import sys
 
     class Const:
@@ -222,7 +223,10 @@ def test_policy_adapter_and_no_torch_import(env):
     obs, info = env.reset(seed=0)
     p.reset(seed=0)
     assert p(obs, info) == pytest.approx(1.2)
-    assert "torch" not in sys.modules and "stable_baselines3" not in sys.modules
+    # in a fresh interpreter: other tests of this session may import SB3 themselves
+    code = ("import sys, ces_env, controllers, controllers.harness; "
+            "sys.exit(int('torch' in sys.modules or 'stable_baselines3' in sys.modules))")
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
 
 
 # -- closed-loop claims on the dynamic valve (issue 4 §6) ----------------------------------
