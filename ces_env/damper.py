@@ -198,13 +198,13 @@ def check_fidelity(fidelity: str) -> str:
 # ------------------------------------------------------------------------------------
 # Compiled pieces (scalar in, scalar out), used by ces_env.system
 # ------------------------------------------------------------------------------------
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def rebound_weight(v, v_blend):
     """Weight of the rebound regime, (1 + tanh(v / v_blend)) / 2."""
     return 0.5 * (1.0 + math.tanh(v / v_blend))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def valve_flow(v, a_ann, a_rod, w):
     """Kinematic flow through the CES valve (always one way, >= 0) [m^3/s], physics.md §3.
 
@@ -213,7 +213,7 @@ def valve_flow(v, a_ann, a_rod, w):
     return w * a_ann * max(v, 0.0) + (1.0 - w) * a_rod * max(-v, 0.0)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def check_drop(q, cracking, k_orifice, w_open):
     """Pressure drop of a check valve passing ``q >= 0`` [Pa]: cracking plus orifice.
 
@@ -223,7 +223,7 @@ def check_drop(q, cracking, k_orifice, w_open):
     return w_open * cracking + (q / k_orifice) ** 2
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def gas_pressure_abs(deflection, p_g0_abs, v_g0, n_poly, a_rod):
     """Absolute reservoir gas pressure at a deflection from static height [Pa].
 
@@ -233,7 +233,7 @@ def gas_pressure_abs(deflection, p_g0_abs, v_g0, n_poly, a_rod):
     return p_g0_abs * (v_g0 / vol) ** n_poly
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def end_stop_force(deflection, rate, bump_clear, reb_clear, k_stop, prog, c_stop):
     """Force of the bump and rebound rubbers, positive resisting extension [N]."""
     delta = 1.0e-3
@@ -248,7 +248,7 @@ def end_stop_force(deflection, rate, bump_clear, reb_clear, k_stop, prog, c_stop
     return 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def map_pressure_drop(q, current, map_i, map_q, map_dp):
     """Steady valve drop from the map p(Q, i) [Pa]: bilinear on the grid.
 
@@ -278,7 +278,7 @@ def map_pressure_drop(q, current, map_i, map_q, map_dp):
     return sign * (d0 + wa * (d1 - d0))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def parallel_split_drop(q_total, current, map_i, map_q, map_dp, k_par):
     """Drop across the CES valve with a passive orifice in parallel [Pa].
 

@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from . import roads as _roads
+from ._shell import N_ST, N_TERMS, shell_step, sos_coefficients
 from .config import SENSORS, EnvConfig, RoadConfig
 from .integrator import IntegrationError
 from .metrics import WeightingFilter
@@ -38,6 +39,7 @@ from .system import (
     OUTPUT_NAMES,
     QuarterCarSystem,
     SystemNumerics,
+    _entry_point,
 )
 
 #: Where each sensor's true value comes from in the system outputs.
@@ -233,6 +235,24 @@ class SemiActiveQuarterCarEnv(gym.Env):
                    r.travel_weight / cfg.damper.bump_clearance_m**2,
                    r.end_stop_weight, r.effort_weight / hi**2)
         self._wk = WeightingFilter("Wk", 1.0 / self.dt)
+        damper = cfg.damper
+        self._crush_lo = -damper.bump_clearance_m - _STOP_CRUSH_M
+        self._crush_hi = damper.rebound_clearance_m + _STOP_CRUSH_M
+        # the compiled shell (Wk filter, reward terms, ideal sensors) and its buffers
+        self._fast_obs = not (self._imperfect or self._preview.size or s.delay_steps)
+        src = np.array([-1 if n == "deflection_rate_estimate" else k
+                        for n, k in zip(s.names, self._src, strict=True)]
+                       + [-1] * len(s.preview_distances_m), dtype=np.int64)
+        self._obs_buf = np.zeros(len(names), np.float32)
+        self._terms = np.zeros(N_TERMS)
+        self._zi = np.zeros((len(self._wk.design.sos), 2))
+        self._st = np.zeros(N_ST)
+        self._shell_args = [
+            np.zeros(len(OUTPUT_NAMES)), 0, EV_BUMP_STOP | EV_REBOUND_STOP, O_AS, O_FTDYN,
+            O_DEFL, O_CUR, np.array(self._w), sos_coefficients(self._wk.design.sos),
+            self._zi, self._st, src, self._low.copy(), self._high.copy(),
+            self._rate_est_pos, self._alpha, self.dt, self._obs_buf, self._terms]
+        self._shell = shell_step
         self._road: _roads.RoadProfile | None = None
         self._k = 0
         self._history: list[tuple[float, ...]] = []
@@ -276,7 +296,7 @@ class SemiActiveQuarterCarEnv(gym.Env):
         sysm = self.system
         sysm.set_road(self._j, road.heights_m, road.start_m, road.dx_m)
         sysm.reset(self._j, current, speed, road.start_m)
-        self._wk.reset()
+        self._zi[:] = 0.0
         self._k = 0
         self._failed = None
         self._prev_defl: float | None = None
@@ -285,6 +305,12 @@ class SemiActiveQuarterCarEnv(gym.Env):
         self._delay_buf = []
         outl = sysm.out[self._j].tolist()
         obs = self._observe(outl)
+        self._st[:] = (outl[O_DEFL], 0.0, 1.0)  # the compiled estimator starts the same way
+        self._shell_args[0] = sysm.out[self._j]
+        if self._shell is shell_step:  # bind the compiled entry once (see system._entry_point)
+            scratch = [a.copy() if isinstance(a, np.ndarray) else a for a in self._shell_args]
+            shell_step(*scratch)  # compiles (or loads) without touching the real buffers
+            self._shell = _entry_point(shell_step, tuple(self._shell_args))
         info = self._info(outl, 0, 0.0, current, {})
         return obs, info
 
@@ -318,39 +344,36 @@ class SemiActiveQuarterCarEnv(gym.Env):
         """Observation, reward and info once the physics has advanced (also vector env)."""
         j = self._j
         sysm = self.system
-        cmd = float(sysm.envf[j, F_CMD])
         if self._failed is None and sysm.ints[j, I_STATUS] != 0:
             self._failed = "integration: the state became non-finite or the step too small"
-        outl = sysm.out[j].tolist()
         ev = int(sysm.ints[j, I_EVENTS])
         self._k += 1
-        a_w = self._wk.step(outl[O_AS])
-        w = self._w
-        r_c = -w[0] * a_w * a_w
-        ftd = outl[O_FTDYN]
-        r_rh = -w[1] * ftd * ftd
-        d = outl[O_DEFL]
-        r_t = -w[2] * d * d
-        r_s = -w[3] if ev & (EV_BUMP_STOP | EV_REBOUND_STOP) else 0.0
-        cur = outl[O_CUR]
-        r_e = -w[4] * cur * cur
+        self._shell_args[0] = sysm.out[j]
+        self._shell_args[1] = ev
+        self._shell(*self._shell_args)
+        outl = sysm.out[j].tolist()
+        a_w, r_c, r_rh, r_t, r_s, r_e, reward = self._terms.tolist()
         rewards = {"comfort": r_c, "road_holding": r_rh, "travel": r_t, "end_stop": r_s,
                    "effort": r_e}
-        reward = r_c + r_rh + r_t + r_s + r_e
-        damper = self.config.damper
-        crushed = (d < -damper.bump_clearance_m - _STOP_CRUSH_M
-                   or d > damper.rebound_clearance_m + _STOP_CRUSH_M)
-        if crushed and self._failed is None:
+        d = outl[O_DEFL]
+        if (d < self._crush_lo or d > self._crush_hi) and self._failed is None:
             self._failed = f"end stop crushed: deflection {d:.4f} m"
         terminated = self._failed is not None
         truncated = (not terminated) and self._k >= self.n_steps
-        obs = self._last_obs if terminated else self._observe(outl)
-        info = self._info(outl, ev, a_w, cmd, rewards)
+        if terminated:
+            obs = self._last_obs
+        elif self._fast_obs:
+            obs = self._obs_buf.copy()
+            self._last_obs = obs
+        else:
+            obs = self._observe(outl)
+        info = self._info(outl, ev, a_w, float(sysm.envf[j, F_CMD]), rewards)
         if self.render_mode is not None:
-            self._history.append((outl[O_ZS], outl[O_ZU], outl[O_ZR], cur, outl[O_AS]))
+            self._history.append((outl[O_ZS], outl[O_ZU], outl[O_ZR], outl[O_CUR],
+                                  outl[O_AS]))
             if len(self._history) > 4000:
                 del self._history[:2000]
-        return obs, float(reward), terminated, truncated, info
+        return obs, reward, terminated, truncated, info
 
     def _observe(self, outl: list[float]) -> np.ndarray:
         """Sensor readings: truth, then bias, noise, quantisation, saturation and delay."""
@@ -403,6 +426,11 @@ class SemiActiveQuarterCarEnv(gym.Env):
         info["rewards"] = rewards
         info["failure"] = self._failed
         return info
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_shell"] = shell_step  # a compiled entry point does not pickle
+        return state
 
     # ------------------------------------------------------------------------------
     def render(self):

@@ -26,7 +26,14 @@ import numpy as np
 from . import damper as _d
 from .car import QuarterCarParams
 from .damper import DamperParams, check_fidelity
-from .integrator import check_status, ros2_advance
+from .integrator import (
+    WS_H_LU,
+    WS_H_NEXT,
+    WS_JAC_AGE,
+    check_status,
+    ros2_advance_ws,
+    ros2_workspace,
+)
 from .valve import (
     EVENT_CAVITATION,
     P_AI,
@@ -93,9 +100,11 @@ EVENT_NAMES = {EV_CAVITATION: "cavitation", EV_BUMP_STOP: "bump_stop",
 
 
 # ------------------------------------------------------------------------------------
-# Compiled physics
+# Compiled physics.  The right-hand sides and their helpers never allocate and are
+# compiled with ``_nrt=False`` (no reference counting of their many array arguments: see
+# the note in ces_env/valve.py); an allocation added to them fails at compile time.
 # ------------------------------------------------------------------------------------
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _road(t, u, road):
     s = u[U_S0] + u[U_SPEED] * t
     n = road.shape[0]
@@ -109,7 +118,7 @@ def _road(t, u, road):
     return road[k] + (x - k) * dh, dh / u[U_RDX] * u[U_SPEED], s
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def damper_forces(defl, rate, p_reb, w, f_lin, linear, cp):
     """Uniflow routing of physics.md §3 at a deflection, rate and rebound pressure.
 
@@ -140,7 +149,7 @@ def damper_forces(defl, rate, p_reb, w, f_lin, linear, cp):
     return f_hyd, f_gas, f_stop, p_res, p_r, p_comp
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _car(t, y, u, cp, road, p_reb, rate_w, f_lin, linear, dydt, aux):
     """Car, tyre and damper routing shared by all fidelities (physics.md §3-4).
 
@@ -207,7 +216,7 @@ def _car(t, y, u, cp, road, p_reb, rate_w, f_lin, linear, dydt, aux):
     return p_res
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _kinematics(t, y, cp):
     """Deflection and its rate: from the car states, or imposed on the dyno."""
     om = cp[C_DYNO_OMEGA]
@@ -216,7 +225,7 @@ def _kinematics(t, y, cp):
     return y[0] - y[2], y[1] - y[3]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def rhs_dynamic(t, y, args, dydt):
     """Car + damper + the full valve ODE (physics.md §2-4)."""
     u, cp, vp, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, road, vaux, aux = args
@@ -240,7 +249,7 @@ def rhs_dynamic(t, y, args, dydt):
     aux[O_PPC] = y[N_CAR + S_PPC]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def rhs_map(t, y, args, dydt):
     """Car + damper with the steady valve map at a lagged current."""
     u, cp, vp, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, road, vaux, aux = args
@@ -256,7 +265,7 @@ def rhs_map(t, y, args, dydt):
     aux[O_CUR] = i_eff
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def rhs_linear(t, y, args, dydt):
     """Car with a viscous damper c(i_eff) v plus the gas spring (no hydraulics)."""
     u, cp, vp, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, road, vaux, aux = args
@@ -269,7 +278,7 @@ def rhs_linear(t, y, args, dydt):
     aux[O_CUR] = i_eff
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _flags(y, cp, aux):
     ev = 0
     defl = aux[O_DEFL]
@@ -284,7 +293,7 @@ def _flags(y, cp, aux):
     return ev
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def project_dynamic(y, args):
     """Clamp the valve pressures at saturation and flag events (see EVENT_NAMES)."""
     cp = args[1]
@@ -298,7 +307,7 @@ def project_dynamic(y, args):
     return ev
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def project_reduced(y, args):
     """Flag events for the map and linear fidelities (nothing to clamp)."""
     return _flags(y, args[1], args[15])
@@ -337,7 +346,7 @@ def pack_maps(mi, mq, mdp, lc) -> tuple[np.ndarray, np.ndarray]:
 
 @numba.njit(inline="always")
 def _step_batch(rhs, project, y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale, num, out,
-               ints):
+               ints, work, iwork):
     """Advance every car of the batch by one control period ``dt`` (inputs held).
 
     ``rhs``/``project`` are one fidelity's pair (:func:`rhs_dynamic` and
@@ -380,8 +389,8 @@ def _step_batch(rhs, project, y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale
         for k in range(4):
             stats[k] = 0
         yj = y[j]
-        st, tf = ros2_advance(rhs, project, u[F_T], yj, dt, h_max, args, yscale, atol, rtol,
-                              jac_age, stats)
+        st, tf = ros2_advance_ws(rhs, project, None, u[F_T], yj, dt, h_max, args, yscale,
+                                 atol, rtol, jac_age, stats, work[j], iwork[j])
         ints[j, I_STATUS] = st
         if st != 0:
             n_failed += 1
@@ -398,24 +407,27 @@ def _step_batch(rhs, project, y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale
 
 
 @numba.njit(cache=True)
-def step_dynamic(y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale, num, out, ints):
+def step_dynamic(y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale, num, out, ints, work,
+                 iwork):
     """One control period of the ``dynamic`` fidelity for a batch (see :func:`_step_batch`)."""
     return _step_batch(rhs_dynamic, project_dynamic, y, envf, cp, vbuf, vidx, mbuf, midx,
-                       roads, yscale, num, out, ints)
+                       roads, yscale, num, out, ints, work, iwork)
 
 
 @numba.njit(cache=True)
-def step_map(y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale, num, out, ints):
+def step_map(y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale, num, out, ints, work,
+                 iwork):
     """One control period of the ``map`` fidelity (see :func:`_step_batch`)."""
     return _step_batch(rhs_map, project_reduced, y, envf, cp, vbuf, vidx, mbuf, midx,
-                       roads, yscale, num, out, ints)
+                       roads, yscale, num, out, ints, work, iwork)
 
 
 @numba.njit(cache=True)
-def step_linear(y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale, num, out, ints):
+def step_linear(y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale, num, out, ints, work,
+                 iwork):
     """One control period of the ``linear`` fidelity (see :func:`_step_batch`)."""
     return _step_batch(rhs_linear, project_reduced, y, envf, cp, vbuf, vidx, mbuf, midx,
-                       roads, yscale, num, out, ints)
+                       roads, yscale, num, out, ints, work, iwork)
 
 
 # ------------------------------------------------------------------------------------
@@ -695,6 +707,10 @@ class QuarterCarSystem:
         self.ints = np.zeros((self.n_envs, N_I), dtype=np.int64)
         self.out = np.zeros((self.n_envs, N_OUT))
         self._roads = np.zeros((self.n_envs, 2))
+        work, iwork = ros2_workspace(self.n_states)
+        #: per-car integrator workspaces (step size, Jacobian, LU carried across periods)
+        self.work = np.tile(work, (self.n_envs, 1))
+        self.iwork = np.tile(iwork, (self.n_envs, 1))
         self._entry = None
 
     def __getstate__(self) -> dict:
@@ -792,6 +808,9 @@ class QuarterCarSystem:
         self.envf[j, F_S0] = distance_m
         self.envf[j, F_T] = 0.0
         self.envf[j, F_CMD] = current_a
+        self.work[j, WS_H_NEXT] = 0.0  # a fresh workspace: the next period starts anew
+        self.work[j, WS_H_LU] = 0.0
+        self.work[j, WS_JAC_AGE] = 1.0e18
         y = np.zeros(self.n_states)
         p_res0 = self.cp[j, C_PRES0]
         if self.fidelity == "dynamic":
@@ -842,7 +861,8 @@ class QuarterCarSystem:
         if current_cmd_a is not None:
             self.envf[:, F_CMD] = current_cmd_a
         args = (self.y, self.envf, self.cp, self._vbuf, self._vidx, self._mbuf, self._midx,
-                self._roads, self.yscale, self._num, self.out, self.ints)
+                self._roads, self.yscale, self._num, self.out, self.ints, self.work,
+                self.iwork)
         if self._entry is None:
             n_failed = self._kernel(*args)
             self._entry = _entry_point(self._kernel, args)

@@ -210,3 +210,26 @@ def test_vector_env_equals_single_envs():
                 assert tr == trunc[j]
             np.testing.assert_array_equal(obs[j], o)
             assert rew[j] == r
+
+
+def test_compiled_shell_matches_python_reference():
+    """The compiled observation/filter/reward path equals the Python reference."""
+    from ces_env.metrics import weight_signal
+
+    fast = make(episode_duration_s=0.3).unwrapped
+    slow = make(episode_duration_s=0.3).unwrapped
+    slow._fast_obs = False  # the Python sensor path
+    fast.reset(seed=2)
+    slow.reset(seed=2)
+    rng = np.random.default_rng(1)
+    acc, a_w = [], []
+    for _ in range(300):
+        a = rng.uniform(-1, 1, 1).astype(np.float32)
+        o1, r1, *_, i1 = fast.step(a)
+        o2, r2, *_, i2 = slow.step(a)
+        np.testing.assert_allclose(o1, o2, rtol=1e-6, atol=1e-7)
+        assert r1 == r2
+        acc.append(i1["body_acceleration_m_s2"])
+        a_w.append(i1["weighted_body_acceleration_m_s2"])
+    np.testing.assert_allclose(a_w, weight_signal(np.array(acc), 1000.0, "Wk"), rtol=1e-9,
+                               atol=1e-12)
