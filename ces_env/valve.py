@@ -136,12 +136,19 @@ class Oil:
         return self.density_kg_m3 * self.kinematic_viscosity_m2_s
 
 
-#: Default solenoid force curve [est]: a proportional solenoid's force grows faster than
-#: linearly at low current and about linearly (then saturating) towards full current;
-#: 27 N at 1.6 A sits in the 10-60 N of physics.md §2.6.  With the default pilot this
-#: sets pilot pressures of about 6-45 bar over 0.3-1.6 A.
+#: Default solenoid force curve [est]: the net force of a proportional solenoid grows about
+#: as i^2 at low current (unsaturated magnetic circuit) and about linearly towards full
+#: current; 18.5 N at 1.6 A sits in the 10-60 N of physics.md §2.6.  The soft end is
+#: calibrated, not derived: 0.35 N at 0.3 A (below the pure-i^2 0.8 N, as if the armature
+#: carried a light return spring) leaves the softest setting to the shim and the main
+#: spring, so that it is a low, flow-dependent blow-off (about 4 bar at 2 L/min, 10 bar at
+#: 20 L/min) instead of a 13 bar pressure-control valve; 18.5 N at 1.6 A gives about
+#: 47 bar at 20 L/min, about 3400 N of rebound force at 0.5 m/s on the default damper
+#: (physics.md §2.6: 3000-4000 N hardest).  With the default pilot this sets pilot
+#: pressures of about 4-38 bar over 0.3-1.6 A.  (Before the calibration of the soft end:
+#: 3.2 N at 0.3 A, 26.8 N at 1.6 A, a flat 13-64 bar family.)
 _SOL_CURRENT_A = (0.0, 0.1, 0.2, 0.3, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0)
-_SOL_FORCE_N = (0.0, 0.6, 1.6, 3.2, 4.6, 7.6, 11.0, 14.8, 18.8, 22.8, 26.8, 30.0, 32.0)
+_SOL_FORCE_N = (0.0, 0.05, 0.15, 0.35, 1.2, 3.4, 6.0, 8.9, 12.0, 15.2, 18.5, 21.5, 23.5)
 
 
 @dataclass(frozen=True)
@@ -226,9 +233,15 @@ class PilotStage:
     moving_mass_kg : float
         Poppet + shim + armature, 8 g [est: 2-20 g].
     shim_rate_n_per_m : float
-        Shim spring rate, 20 N/mm [est: 5-50 N/mm].
+        Shim spring rate, 16 N/mm [est: 5-50 N/mm].  At the softest current the solenoid
+        force is small and the shim alone holds the pilot pressure (a shim relief valve
+        at about 0.1 mm of stroke), so its rate sets the soft-end pilot pressure: 16 N/mm
+        gives about 4 bar at the softest setting's pilot flow (20 N/mm: about 5 bar, and
+        0.05 m/s rebound forces above 250 N).
     shim_preload_n : float
-        Shim force at zero stroke, 0.5 N [est].
+        Shim force at zero stroke, 0.1 N [est]: a nearly flat, just-seated shim; it adds
+        to the solenoid force at every current, so a small value keeps the soft end low
+        (0.5 N before the soft-end calibration, about +1 bar at 0.3 A).
     viscous_damping_n_s_per_m : float
         Armature damping, 1000 N s/m [est]: the armature (about 10 mm diameter) moves in
         an oil-filled chamber whose exchange path, a 0.3 mm x 3 mm capillary, gives
@@ -253,8 +266,8 @@ class PilotStage:
     overlap_outer_radius_m: float = 1.6e-3
     max_stroke_m: float = 0.3e-3
     moving_mass_kg: float = 8.0e-3
-    shim_rate_n_per_m: float = 2.0e4
-    shim_preload_n: float = 0.5
+    shim_rate_n_per_m: float = 1.6e4
+    shim_preload_n: float = 0.1
     viscous_damping_n_s_per_m: float = 1000.0
     coulomb_friction_n: float = 0.15
     discharge_coefficient: float = 0.7
@@ -300,16 +313,28 @@ class MainStage:
         Diameter of the poppet's back face in the pilot chamber, 12 mm [est]; with the
         inner seat it sets the area ratio that amplifies the pilot pressure.
     max_lift_m : float
-        0.8 mm [est: 0.5-2 mm]; at the softest currents the poppet reaches it above
-        about 15 L/min and the valve turns into a fixed orifice (the rising tail of the
-        soft p-Q curve).
+        0.8 mm [est: 0.5-2 mm]; with the stiff default main spring the poppet stays below
+        it at every flow of the bench (about 0.65 mm at 0.3 A and 40 L/min).
     moving_mass_kg : float
         5 g [est: 2-15 g].
     spring_rate_n_per_m, spring_preload_n : float
-        Main spring, 10 N/mm with 20 N preload [est: 0.5-10 N/mm]; it closes the poppet
-        within about 10 ms when the flow stops (a damper stroke reversal).
+        Main spring, 100 N/mm with 2 N preload [est].  The rate is above the 0.5-10 N/mm
+        of a coil spring (physics.md §2.6) on purpose: it stands for a clamped disc (shim)
+        stack on the main poppet, as in damper valves, and it is what makes the soft end
+        rise with flow -- at 0.3 A the lift grows to about 0.4 mm at 20 L/min and the
+        spring adds about 40 N, 4-5 bar on the poppet, so the softest damper force grows
+        with velocity instead of blowing off flat.  With 10 N/mm the valve holds a nearly
+        constant pressure at every flow (a pressure-control valve).  The small preload
+        keeps the soft cracking pressure low (20 N before: 1.8 bar on the 12 mm poppet).
+        The spring seats the poppet within a few ms when the flow stops.
     viscous_damping_n_s_per_m : float
-        200 N s/m [est]: squeeze film and close guide clearance.
+        500 N s/m [est]: squeeze film under the poppet's back face and in the close
+        guide clearance; the squeeze film of a 12 mm disc, ``3 pi mu R^4 / (2 h^3)``, is
+        about 500 N s/m at a 55 um film (it grows as h^-3 towards the seat), modelled as
+        a constant.  With the default feed orifice it removes the pilot-main limit cycle
+        near cracking at high current (200 N s/m before: a 20-60 bar cycle at 1.6 A and
+        2-3 L/min); more damping slows the current step (t63 about 7 ms at 500 N s/m)
+        and raises its overshoot.
     coulomb_friction_n : float
         Guide friction, 0.3 N [est]; used when ``ValveParams.friction`` is True.
     x_crit_m : float
@@ -319,13 +344,22 @@ class MainStage:
     velocity_coefficient, jet_angle_deg : float
         Cv = 0.98 and 69 deg for the standard flow force [std].
     feed_orifice_diameter_m : float
-        Feed orifice from the inlet into the pilot chamber, 0.8 mm [est: 0.5-1.2 mm].
+        Feed orifice from the inlet into the pilot chamber, 1.0 mm [est: 0.5-1.2 mm].  A
+        larger feed stiffens the pilot chamber against the main poppet's motion: with
+        0.8-0.9 mm the valve falls into a pilot-main limit cycle at 1.6 A and 2-2.5 L/min
+        after a flow disturbance; a larger one raises the soft-end pressure (more pilot
+        flow through the shim).
     feed_discharge_coefficient : float
         0.7 [std].
     bleed_diameter_m : float
-        Fixed bleed from the inlet to the outlet in parallel with the main stage, 0.5 mm
+        Fixed bleed from the inlet to the outlet in parallel with the main stage, 0.6 mm
         [est]; 0 disables it.  It sets the valve's characteristic below the pilot's
-        cracking pressure.
+        cracking pressure, and it bypasses the low-flow cracking region: 0.5 mm leaves a
+        4 bar seat-chatter cycle of the main poppet at 1.6 A and 2.25 L/min, 0.6 mm none.
+        It cannot be much larger: at the hard currents it would carry the whole flow up
+        to 2-3 L/min, and the damper force at 0.1 m/s in compression (2 L/min) would no
+        longer be ordered by current.  The low-speed softness of the softest setting
+        comes from its low cracking pressure, not from the bleed.
     bleed_discharge_coefficient : float
         0.7 [std].
     """
@@ -335,17 +369,17 @@ class MainStage:
     back_diameter_m: float = 12.0e-3
     max_lift_m: float = 0.8e-3
     moving_mass_kg: float = 5.0e-3
-    spring_rate_n_per_m: float = 1.0e4
-    spring_preload_n: float = 20.0
-    viscous_damping_n_s_per_m: float = 200.0
+    spring_rate_n_per_m: float = 1.0e5
+    spring_preload_n: float = 2.0
+    viscous_damping_n_s_per_m: float = 500.0
     coulomb_friction_n: float = 0.3
     x_crit_m: float = 1.0e-6
     cq_inf: float = 0.7
     velocity_coefficient: float = 0.98
     jet_angle_deg: float = 69.0
-    feed_orifice_diameter_m: float = 0.8e-3
+    feed_orifice_diameter_m: float = 1.0e-3
     feed_discharge_coefficient: float = 0.7
-    bleed_diameter_m: float = 0.5e-3
+    bleed_diameter_m: float = 0.6e-3
     bleed_discharge_coefficient: float = 0.7
 
     def __post_init__(self) -> None:

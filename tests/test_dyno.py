@@ -73,16 +73,19 @@ def test_loop_kinematics_and_peak(dyn):
 
 
 def test_map_matches_dynamic_at_low_frequency(dyn, mapped):
-    """Peak forces of map and dynamic within 2 % at 0.26 and 0.52 m/s (1.7, 3.3 Hz).
+    """Peak forces of map and dynamic within 3 % at 0.26 and 0.52 m/s (1.7, 3.3 Hz).
 
-    Measured: at most 0.9 % (0.3 A, 0.52 m/s rebound); the map misses the valve's lag, which
-    grows with frequency (about 4 % at 1 m/s / 6.4 Hz, 0.3 A).
+    Measured: at most 2.5 % (0.3 A, 0.52 m/s rebound; 1 % at 0.26 m/s); the map misses the
+    valve's dynamics, whose effect grows with frequency (about 4 % at 1 m/s / 6.4 Hz, 0.3 A;
+    0.3 % at 0.52 m/s stroked at 0.8 Hz).  The bound was 2 % (measured 0.9 %) while the soft
+    end was a flat pressure-control valve; the calibrated soft end is a shim relief whose
+    pilot pressure follows the pilot flow, which adds dynamics the steady map cannot have.
     """
     cols = [VELOCITIES.index(v) for v in (0.26, 0.52)]
     for name in ("rebound_force_n", "compression_force_n"):
         d = getattr(dyn, name)[:, cols]
         m = getattr(mapped, name)[:, cols]
-        np.testing.assert_allclose(m, d, rtol=0.02, err_msg=name)
+        np.testing.assert_allclose(m, d, rtol=0.03, err_msg=name)
 
 
 def test_csv_roundtrip_and_files(tmp_path):

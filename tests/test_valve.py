@@ -46,13 +46,38 @@ def test_pq_curves_ordered_by_current_and_rising_with_flow(default_map):
     assert np.all(np.diff(dp[:, main_open], axis=1) > 0.0)
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: at 1.6 A and 3 L/min the valve falls "
-                   "into a pilot-main limit cycle (weakly damped 500 Hz mode) and the map "
-                   "records a low pressure; see README 'Known limitations'")
 def test_pq_ordered_in_the_low_flow_cracking_region(default_map):
+    """Ordered by current from 1 L/min on, where the main stage cracks.
+
+    This was a strict xfail before the soft-end calibration: at 1.6 A and 3 L/min the
+    valve fell into a pilot-main limit cycle (about 58 bar peak to peak) and the map
+    recorded a low pressure.  The 1.0 mm feed orifice, 500 N s/m main damping and 0.6 mm
+    bleed of the defaults remove it (see the disturbance test below).
+    """
     q_lpm = default_map.q_m3_s / LPM
     low = (q_lpm >= 1.0) & (q_lpm < 5.0)
     assert np.all(np.diff(default_map.dp_pa[:, low], axis=0) > 0.0)
+
+
+@pytest.mark.parametrize("current", [1.3, 1.6])
+def test_no_limit_cycle_after_flow_disturbances_in_the_cracking_region(valve, current):
+    """At high current and 1.5-5 L/min the valve settles after a flow step and a pulse.
+
+    Each point starts from rest, then the flow steps up by 1 L/min for 30 ms and back
+    (3 -> 4 -> 3 L/min at 3 L/min), then a 5 L/min pulse of 3 ms; the pressure over the
+    last 30 ms must be steady (under 0.2 bar peak to peak).  The former defaults cycled
+    by 20-60 bar here (1.6 A, 2-3 L/min).
+    """
+    dt = 1e-4
+    for q in np.arange(1.5, 5.01, 0.25):
+        run = valve.simulate(np.full(1500, current), q * LPM, 1e5, dt)
+        y = run.states[-1].copy()
+        for dq, n in ((1.0, 300), (5.0, 30)):
+            flow = np.concatenate((np.full(n, (q + dq) * LPM), np.full(1500, q * LPM)))
+            run = valve.simulate(np.full(flow.size, current), flow, 1e5, dt, y0=y)
+            y = run.states[-1].copy()
+            tail = run.pressure_drop_pa[-300:] / 1e5
+            assert np.ptp(tail) < 0.2, (current, q, dq, np.ptp(tail))
 
 
 def test_default_valve_lands_in_ces_ranges(default_map):
