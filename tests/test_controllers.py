@@ -250,10 +250,10 @@ def test_skyhook_beats_hardest_passive_on_comfort(dynamic_run):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
-    "measured, not met on this valve: the softest CES setting already blows off at ~900 N "
-    "and on-off groundhook's switches to ~4 kN raise the tyre load: rms(F_dyn)/F_static "
-    "0.393 vs 0.264 (softest), class C, 20 m/s, dynamic, seed 0, 3 s; continuous "
-    "groundhook at the default gain 0.284 (10 s, seeds 0-1: 0.276 vs 0.271)"))
+    "measured, not met on this valve: on-off groundhook's switches to the hardest setting "
+    "(about 3.4 kN at 0.5 m/s) raise the tyre load: rms(F_dyn)/F_static 0.328 vs 0.269 "
+    "(softest), class C, 20 m/s, dynamic, seed 0, 3 s; continuous groundhook at the "
+    "default gain does lower it (0.258 here; 10 s, seeds 0-2: 0.255 vs 0.260)"))
 def test_groundhook_vs_softest_on_tyre_load(dynamic_run):
     t = dynamic_run
     gnd = t.value("tyre_load_rms_ratio", controller="groundhook_onoff")
