@@ -10,8 +10,8 @@ desired force and go through the inverse valve map (:class:`ForceLaw`,
 :mod:`controllers.inverse_map`), which clips the request to what the valve can give at
 the current deflection rate: the reachable band ``[F(v, i_min), F(v, i_max)]`` replaces
 the viscous bounds ``[c_min v, c_max v]``, which on a pressure-control valve are far from
-the real limits (at 2 cm/s the softest setting already gives ~760 N, not
-``c_min v`` ~ 44 N).
+the real limits (at 2 cm/s the softest setting already gives ~310 N, not
+``c_min v`` ~ 28 N).
 
 Default parameters, all derived from the car and valve the law is bound to:
 
@@ -30,8 +30,8 @@ parameter          default                                      reason
                                                                 the SH and ADD responses
                                                                 cross [est]
 ``c_min, c_max``   ends of ``ReducedValve.damping_n_s_per_m``   LS viscous fit of the map
-                                                                over +-0.5 m/s (2.2 and
-                                                                9.3 kN s/m): reported, and
+                                                                over +-0.5 m/s (1.4 and
+                                                                6.9 kN s/m): reported, and
                                                                 used by the LQR clip
 =================  ===========================================  ==========================
 """
