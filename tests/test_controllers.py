@@ -234,7 +234,7 @@ def test_policy_adapter_and_no_torch_import(env):
 def dynamic_run():
     sc = Scenario(name="C-dyn", fidelity="dynamic", duration_s=3.0, discard_s=0.5)
     ctrls = [PassiveConstant("softest"), PassiveConstant("hardest"), SkyhookOnOff(),
-             GroundhookOnOff()]
+             GroundhookOnOff(), GroundhookContinuous()]
     res = evaluate(ctrls, sc, seeds=[0])
     assert not res.failures, res.failures
     return res.table
@@ -259,3 +259,12 @@ def test_groundhook_vs_softest_on_tyre_load(dynamic_run):
     gnd = t.value("tyre_load_rms_ratio", controller="groundhook_onoff")
     soft = t.value("tyre_load_rms_ratio", controller="passive_softest")
     assert gnd < soft
+
+
+@pytest.mark.slow
+def test_continuous_groundhook_beats_softest_on_tyre_load(dynamic_run):
+    """Issue 4 §6 with the continuous law (the on-off law does not meet it, see above)."""
+    t = dynamic_run
+    gnd = t.value("tyre_load_rms_ratio", controller="groundhook")
+    soft = t.value("tyre_load_rms_ratio", controller="passive_softest")
+    assert gnd < soft, (gnd, soft)
