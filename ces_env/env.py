@@ -17,7 +17,7 @@ from gymnasium import spaces
 from . import roads as _roads
 from ._shell import N_ST, N_TERMS, shell_step, sos_coefficients
 from .config import SENSORS, EnvConfig, RoadConfig
-from .integrator import IntegrationError
+from .integrator import IntegrationError, compiled_entry
 from .metrics import WeightingFilter
 from .system import (
     EV_BUMP_STOP,
@@ -39,7 +39,6 @@ from .system import (
     OUTPUT_NAMES,
     QuarterCarSystem,
     SystemNumerics,
-    _entry_point,
 )
 
 #: Where each sensor's true value comes from in the system outputs.
@@ -307,10 +306,10 @@ class SemiActiveQuarterCarEnv(gym.Env):
         obs = self._observe(outl)
         self._st[:] = (outl[O_DEFL], 0.0, 1.0)  # the compiled estimator starts the same way
         self._shell_args[0] = sysm.out[self._j]
-        if self._shell is shell_step:  # bind the compiled entry once (see system._entry_point)
+        if self._shell is shell_step:  # bind the compiled entry once (integrator.compiled_entry)
             scratch = [a.copy() if isinstance(a, np.ndarray) else a for a in self._shell_args]
             shell_step(*scratch)  # compiles (or loads) without touching the real buffers
-            self._shell = _entry_point(shell_step, tuple(self._shell_args))
+            self._shell = compiled_entry(shell_step, tuple(self._shell_args))
         info = self._info(outl, 0, 0.0, current, {})
         return obs, info
 

@@ -322,6 +322,20 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
     return STATUS_OK, t
 
 
+def compiled_entry(dispatcher, args: tuple):
+    """The compiled entry of a numba ``dispatcher`` for exactly these argument types.
+
+    Calling a dispatcher from Python resolves the type of every argument (about 0.15 us
+    each, several us for a kernel with twenty arguments); the compiled overload's entry
+    point skips that.  Later calls must pass arguments of the same types (the callers
+    own their arrays: float64, C-contiguous).  Falls back to the dispatcher when no
+    overload matches (call it once first so that one exists).
+    """
+    sig = tuple(numba.typeof(a) for a in args)
+    cres = dispatcher.overloads.get(sig)
+    return dispatcher if cres is None else cres.entry_point
+
+
 class IntegrationError(RuntimeError):
     """Raised when the integrator diverges; carries the time and the last state.
 

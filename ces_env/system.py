@@ -31,6 +31,7 @@ from .integrator import (
     WS_H_NEXT,
     WS_JAC_AGE,
     check_status,
+    compiled_entry,
     ros2_advance_ws,
     ros2_workspace,
 )
@@ -589,19 +590,6 @@ def pack_car_damper(car: QuarterCarParams, damper: DamperParams, lag_s: float,
     return cp
 
 
-def _entry_point(dispatcher, args: tuple):
-    """The compiled entry of ``dispatcher`` for exactly these argument types.
-
-    Calling a numba dispatcher from Python resolves the type of every argument (about
-    0.15 us each); the compiled overload's entry point skips that.  The arrays passed
-    later must keep the same dtypes and layouts (they are owned by
-    :class:`QuarterCarSystem`); falls back to the dispatcher.
-    """
-    sig = tuple(numba.typeof(a) for a in args)
-    cres = dispatcher.overloads.get(sig)
-    return dispatcher if cres is None else cres.entry_point
-
-
 class QuarterCarSystem:
     """A batch of N quarter cars on their own roads, advanced one control period at a time.
 
@@ -865,7 +853,7 @@ class QuarterCarSystem:
                 self.iwork)
         if self._entry is None:
             n_failed = self._kernel(*args)
-            self._entry = _entry_point(self._kernel, args)
+            self._entry = compiled_entry(self._kernel, args)
         else:
             n_failed = self._entry(*args)
         if n_failed and raise_on_failure:

@@ -41,7 +41,7 @@ import numba
 import numpy as np
 
 from . import tables as _tables
-from .integrator import WS_HEADER, WS_JAC_AGE, check_status, ros2_advance_ws
+from .integrator import WS_HEADER, WS_JAC_AGE, check_status, compiled_entry, ros2_advance_ws
 
 # ------------------------------------------------------------------------------------
 # State, input and packed-parameter layout (kept in this file: numba's cache is keyed on
@@ -1195,6 +1195,7 @@ class ValveModel:
     def __init__(self, params: ValveParams | None = None, pilot_only: bool = False) -> None:
         self.params = params or ValveParams()
         self.pilot_only = bool(pilot_only)
+        self._run_entry = None  # compiled entry of valve_run, bound on the first simulate
         pt, mt = self.params.tables()
         self.pilot_table = pt
         self.main_table = mt
@@ -1333,10 +1334,14 @@ class ValveModel:
         out_aux = np.zeros((n, N_AUX))
         stats = np.zeros(4, dtype=np.int64)
         nu = self.params.numerics
-        status, t_fail, k = valve_run(y, 0.0, dt_s, i_cmd, q_in, p_out, *self.arrays,
-                                      self._yscale, nu.max_substep_s,
-                                      nu.atol, nu.rtol, nu.jacobian_max_age, out_states,
-                                      out_aux, stats)
+        args = (y, 0.0, float(dt_s), i_cmd, q_in, p_out, *self.arrays, self._yscale,
+                float(nu.max_substep_s), float(nu.atol), float(nu.rtol),
+                int(nu.jacobian_max_age), out_states, out_aux, stats)
+        if self._run_entry is None:
+            status, t_fail, k = valve_run(*args)
+            self._run_entry = compiled_entry(valve_run, args)
+        else:
+            status, t_fail, k = self._run_entry(*args)
         check_status(status, t_fail, y, STATE_NAMES)
         return ValveRun(
             t_s=dt_s * np.arange(1, n + 1), states=out_states, aux=out_aux, i_cmd_a=i_cmd,
