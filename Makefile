@@ -1,4 +1,5 @@
-# Two commands on a fresh machine:  `make bench` (main job) and `make test` (tests).
+# Two commands on a fresh machine:  `make bench` (main job: the ces-bench report) and
+# `make test` (tests).
 # Both create the virtual environment .venv from this repo's own files when it is absent.
 PYTHON ?= python3
 VENV := .venv
@@ -10,10 +11,13 @@ $(BIN)/activate: pyproject.toml
 	$(BIN)/python -m pip install -q -e ".[dev]"
 	touch $(BIN)/activate
 
-.PHONY: venv bench test lint clean
+.PHONY: venv bench valve-bench test lint clean
 venv: $(BIN)/activate
 
 bench: venv
+	$(BIN)/ces-bench --out results/bench --overwrite
+
+valve-bench: venv
 	$(BIN)/ces-valve bench --out results/valve-bench --overwrite
 
 test: venv

@@ -1,4 +1,4 @@
-"""Command-line entry points (``ces-valve``, ``ces-damper``)."""
+"""Command-line entry points (``ces-valve``, ``ces-damper``, ``ces-bench``)."""
 
 from __future__ import annotations
 
@@ -105,6 +105,95 @@ def damper_main(argv: list[str] | None = None) -> int:
     print(f"force > 0 resists extension; gas force {res.gas_force_at_peak_n:.0f} N included;"
           f"  wall time {time.perf_counter() - t0:.1f} s")
     return 0
+
+
+def bench_main(argv: list[str] | None = None) -> int:
+    """``ces-bench [--config FILE] [--out DIR] [--overwrite] [--agent PATH ...]``.
+
+    Runs a scenario set against controllers and seeds and writes the report directory
+    (:mod:`ces_env.report`): ``index.html``, ``report.md``, ``metrics.csv``,
+    ``metrics.json``, ``config.json`` and the PNG figures; prints a progress bar and the
+    summary table.  Without ``--config`` it runs the shipped default set
+    (``ces_env/data/bench_default.yaml``).  Exit status 0 when the report is written,
+    1 when it is written but some runs raised, 2 on bad input or an existing output
+    directory (without ``--overwrite``), 130 when interrupted (nothing is left at
+    ``--out``).
+    """
+    from .report import DEFAULT_CONFIG_PATH, DEFAULT_OUT, known_controllers
+
+    parser = argparse.ArgumentParser(
+        prog="ces-bench",
+        description="Benchmark report: controllers x scenarios x seeds on the CES quarter car.",
+        epilog=f"known controllers: {', '.join(known_controllers())}",
+    )
+    parser.add_argument("--config", default=None, metavar="FILE",
+                        help="scenario set (.yaml, .toml or .json); default "
+                             f"{DEFAULT_CONFIG_PATH.name} (shipped)")
+    parser.add_argument("--out", default=DEFAULT_OUT, help="report directory")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an existing report directory")
+    parser.add_argument("--seeds", type=int, nargs="+", default=None, metavar="SEED",
+                        help="replace the configuration's seeds")
+    parser.add_argument("--controllers", nargs="+", default=None, metavar="NAME",
+                        help="replace the configuration's controllers by these laws")
+    parser.add_argument("--processes", type=int, default=None,
+                        help="worker processes (default: the configuration's)")
+    parser.add_argument("--agent", action="append", default=[], metavar="PATH",
+                        help="a trained stable-baselines3 agent (.zip); repeatable")
+    parser.add_argument("--agent-name", action="append", default=[], metavar="NAME",
+                        help="label of the matching --agent (default: the file name)")
+    parser.add_argument("--no-frequency", action="store_true",
+                        help="skip the variance-gain runs")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+
+    from .report import (
+        ConfigError,
+        ReportExistsError,
+        apply_overrides,
+        load_config,
+        run_and_write,
+    )
+
+    if len(args.agent_name) > len(args.agent):
+        print("ces-bench: more --agent-name than --agent", file=sys.stderr)
+        return 2
+    names = args.agent_name + [None] * (len(args.agent) - len(args.agent_name))
+    t0 = time.perf_counter()
+    try:
+        cfg = load_config(args.config)
+        if args.seeds or args.controllers or args.processes or args.agent or \
+                args.no_frequency:
+            cfg = apply_overrides(cfg, seeds=args.seeds, controllers=args.controllers,
+                                  processes=args.processes,
+                                  agents=list(zip(args.agent, names, strict=True)),
+                                  no_frequency=args.no_frequency)
+        result = run_and_write(cfg, args.out, overwrite=args.overwrite,
+                               progress=not args.no_progress,
+                               argv=["ces-bench", *(sys.argv[1:] if argv is None else argv)])
+    except (ConfigError, ReportExistsError) as exc:
+        print(f"ces-bench: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"\nces-bench: interrupted; nothing was written to {args.out}", file=sys.stderr)
+        return 130
+    scen = result.config.scenarios
+    print(f"{result.config.title}  ->  {args.out}/index.html")
+    print(f"{len(result.controller_names)} controllers + passive sweep "
+          f"{', '.join(f'{i:g}' for i in result.config.sweep_currents_a)} A on "
+          f"{len(scen)} scenarios ({', '.join(s.name for s in scen)}); "
+          f"{len(result.rows)} runs")
+    print(result.summary_text())
+    bad = [r for r in result.rows if r["status"] != "ok"]
+    for r in bad:
+        print(f"  not ok: {r['controller']} | {r['scenario']} | seed {r['seed']}: "
+              f"{r['status']}")
+    for n, e in result.frequency_errors.items():
+        print(f"  variance gain {n} failed: {e.splitlines()[0]}")
+    print(f"wall time {time.perf_counter() - t0:.1f} s (runs "
+          f"{result.meta['wall_s']['runs']:.1f} s, variance gain "
+          f"{result.meta['wall_s']['frequency']:.1f} s)")
+    return 1 if result.failures else 0
 
 
 if __name__ == "__main__":  # pragma: no cover

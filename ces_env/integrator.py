@@ -133,6 +133,9 @@ WS_H_NEXT = 0  # substep size to try first in the next call (0: start from h_max
 WS_JAC_AGE = 1  # accepted substeps since the stored Jacobian was formed (>= max: stale)
 WS_H_LU = 2  # substep size of the stored LU factors of W (0: none)
 WS_HEADER = 3
+#: Step-size hysteresis of :func:`ros2_advance_ws`: a proposed growth up to this factor
+#: keeps the step (and so the LU factors of W) unchanged.
+HOLD_FACTOR = 1.2
 
 
 def ros2_workspace(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -297,6 +300,8 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
                 stats[3] |= project(y, args)
                 # second-order controller, safety 0.8, growth at most 2x
                 fac = 0.8 / math.sqrt(max(err, 1.0e-4))
+                if 1.0 <= fac <= HOLD_FACTOR:
+                    fac = 1.0  # hold h: the LU factors of W stay valid
                 h_new = min(h_max, h * min(2.0, fac))
                 if cut and fac >= 1.0 and h_new < h_free:
                     h_new = h_free  # a step cut short to hit t_end says nothing new

@@ -446,8 +446,9 @@ def evaluate(controllers, scenarios: Scenario | Sequence[Scenario] = DEFAULT_SCE
             collect(_run_group(s, seed, ctrls, keep_series, env))
     else:
         method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-        with ProcessPoolExecutor(max_workers=int(processes),
-                                 mp_context=mp.get_context(method)) as pool:
+        pool = ProcessPoolExecutor(max_workers=int(processes),
+                                   mp_context=mp.get_context(method))
+        try:
             futs = {pool.submit(_run_group, s, seed, ctrls, keep_series): (s, seed)
                     for s, seed in groups}
             for fut in as_completed(futs):
@@ -458,6 +459,10 @@ def evaluate(controllers, scenarios: Scenario | Sequence[Scenario] = DEFAULT_SCE
                     tb = traceback.format_exc()
                     res = [_error_row(n, s, seed, e, tb) for n in ctrls]
                 collect(res)
+        except BaseException:  # Ctrl-C: drop the queued runs instead of finishing them
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
     cidx = {n: k for k, n in enumerate(ctrls)}
     rows.sort(key=lambda r: (order[(r["scenario"], r["seed"])], cidx[r["controller"]]))
     return EvaluationResult(MetricsTable(rows), series, failures, time.perf_counter() - t0)

@@ -116,14 +116,25 @@ class PassiveConstant(Controller):
 # ---------------------------------------------------------------------------------------
 # On-off laws
 # ---------------------------------------------------------------------------------------
+#: Deflection-rate dead band of the on-off laws [m/s]: below it they stay soft [est: the
+#: noise floor of an estimated deflection rate; without it a car at rest on a flat road
+#: makes the laws switch on the sign of round-off].
+ONOFF_DEADBAND_M_S = 1.0e-3
+
+
 class _OnOff(Controller):
-    """``i_max`` when :meth:`switch` is true, else ``i_min``."""
+    """``i_max`` when :meth:`switch` is true, else ``i_min``.
+
+    Within the dead band ``|v| < ONOFF_DEADBAND_M_S`` the law stays soft.
+    """
 
     def switch(self, m: Mapping[str, float]) -> bool:  # pragma: no cover - abstract
         raise NotImplementedError
 
     def command(self, m: Mapping[str, float]) -> float:
         lo, hi = self.current_range_a
+        if abs(m["deflection_rate"]) < ONOFF_DEADBAND_M_S:
+            return lo
         return hi if self.switch(m) else lo
 
 
