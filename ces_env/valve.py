@@ -646,21 +646,8 @@ def _merge(obj: object, changes: dict[str, object]) -> object:
 @numba.njit(cache=True)
 def interp1(x, grid, values):
     """Linear interpolation on an increasing grid, constant beyond its ends."""
-    n = grid.shape[0]
-    if x <= grid[0]:
-        return values[0]
-    if x >= grid[n - 1]:
-        return values[n - 1]
-    lo = 0
-    hi = n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) >> 1
-        if grid[mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    w = (x - grid[lo]) / (grid[hi] - grid[lo])
-    return values[lo] + w * (values[hi] - values[lo])
+    lo, w = interval(x, grid)
+    return values[lo] + w * (values[lo + 1] - values[lo])
 
 
 @numba.njit(cache=True)
