@@ -27,6 +27,7 @@ from .system import (
     F_CMD,
     I_EVENTS,
     I_STATUS,
+    N_OUT,
     N_OUT_COMMON,
     O_AS,
     O_CUR,
@@ -54,6 +55,13 @@ _SENSOR_SOURCE = {
     "tyre_force_dynamic": "tyre_force_dynamic_n",
     "road_height": "road_height_m",
 }
+#: info entries after the truth of OUTPUT_NAMES, in the order _info writes them.
+_INFO_EXTRA = ("weighted_body_acceleration_m_s2", "current_command_a", "time_s",
+               "cavitation", "bump_stop", "rebound_stop", "tyre_liftoff", "rewards",
+               "failure")
+#: (cavitation, bump_stop, rebound_stop, tyre_liftoff) for each 4-bit event mask.
+_FLAGS = tuple((bool(e & EV_CAVITATION), bool(e & EV_BUMP_STOP),
+                bool(e & EV_REBOUND_STOP), bool(e & EV_LIFTOFF)) for e in range(16))
 _STOP_CRUSH_M = 0.04  # [est] end-stop rubber fully crushed: the damper is damaged
 
 
@@ -224,9 +232,9 @@ class SemiActiveQuarterCarEnv(gym.Env):
         self._imperfect = bool(self._noise.any() or self._bias.any() or self._quant.any())
         self._alpha = math.exp(-2 * math.pi * s.rate_cutoff_hz * self.dt)
         self._preview = np.array(s.preview_distances_m)
-        # zip() below stops at the shorter: the valve internals come last in OUTPUT_NAMES
-        self._info_keys = OUTPUT_NAMES if cfg.fidelity == "dynamic" else OUTPUT_NAMES[
-            :N_OUT_COMMON]
+        # the valve internals come last in OUTPUT_NAMES: only `dynamic` reports them
+        self._n_truth = N_OUT if cfg.fidelity == "dynamic" else N_OUT_COMMON
+        self._info_keys = OUTPUT_NAMES[:self._n_truth] + _INFO_EXTRA
         r = cfg.reward
         car = cfg.car_params
         self._w = (r.comfort_weight / r.comfort_ref_m_s2**2,
@@ -414,17 +422,14 @@ class SemiActiveQuarterCarEnv(gym.Env):
         return obs
 
     def _info(self, outl, ev, a_w, cmd, rewards) -> dict[str, Any]:
-        info = dict(zip(self._info_keys, outl))  # noqa: B905 (truncation intended)
-        info["weighted_body_acceleration_m_s2"] = a_w
-        info["current_command_a"] = cmd
-        info["time_s"] = self._k * self.dt
-        info["cavitation"] = bool(ev & EV_CAVITATION)
-        info["bump_stop"] = bool(ev & EV_BUMP_STOP)
-        info["rebound_stop"] = bool(ev & EV_REBOUND_STOP)
-        info["tyre_liftoff"] = bool(ev & EV_LIFTOFF)
-        info["rewards"] = rewards
-        info["failure"] = self._failed
-        return info
+        """The info dict: the truth of :data:`OUTPUT_NAMES`, then the entries below."""
+        if len(outl) != self._n_truth:
+            outl = outl[:self._n_truth]
+        outl.extend((a_w, cmd, self._k * self.dt))
+        outl.extend(_FLAGS[ev & 15])
+        outl.append(rewards)
+        outl.append(self._failed)
+        return dict(zip(self._info_keys, outl, strict=True))
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()

@@ -322,6 +322,7 @@ I_EVENTS, I_STATUS, I_ACCEPTED, I_REJECTED, I_JACOBIANS = range(5)
 N_I = 5
 #: Entries of the ``num`` array.
 NUM_DT, NUM_HMAX, NUM_ATOL, NUM_RTOL, NUM_JAC_AGE = range(5)
+N_NUM = 5
 
 
 def pack_valve(arrays: tuple) -> tuple[np.ndarray, np.ndarray]:
@@ -345,9 +346,16 @@ def pack_maps(mi, mq, mdp, lc) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(parts), np.asarray(offs, np.int64)
 
 
+def pack_static(num, yscale, vbuf, vidx, mbuf, midx) -> np.ndarray:
+    """The read-only kernel data in one float buffer (layout read by :func:`_step_batch`)."""
+    if vidx.size != 10 or midx.size != 5 or num.size != N_NUM:
+        raise ValueError("pack_static: unexpected index layout")
+    return np.ascontiguousarray(np.concatenate(
+        (num, yscale, vidx.astype(float), midx.astype(float), vbuf, mbuf)))
+
+
 @numba.njit(inline="always")
-def _step_batch(rhs, project, y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale, num, out,
-               ints, work, iwork):
+def _step_batch(rhs, project, y, envf, cp, static, roads, out, ints, work, iwork):
     """Advance every car of the batch by one control period ``dt`` (inputs held).
 
     ``rhs``/``project`` are one fidelity's pair (:func:`rhs_dynamic` and
@@ -359,26 +367,48 @@ def _step_batch(rhs, project, y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale
     in place; ``out`` (N, N_OUT) receives the outputs at the end of the period, ``ints``
     (N, N_I) the event bits during it, the status (non-zero: car j failed, its state is
     the last finite one, the other cars are still advanced) and running substep counts.
-    Returns the number of cars that failed.
+    ``static`` is the read-only data of :func:`pack_static` (integration settings, state
+    scales, valve arrays, maps) in one buffer: every array argument costs numba about
+    50 ns to unbox per call.  Returns the number of cars that failed.
     """
-    p = vbuf[vidx[0]:vidx[1]]
-    px = vbuf[vidx[1]:vidx[2]]
-    ptab = vbuf[vidx[2]:vidx[3]].reshape((vidx[8], px.shape[0]))
-    mx = vbuf[vidx[3]:vidx[4]]
-    mtab = vbuf[vidx[4]:vidx[5]].reshape((vidx[9], mx.shape[0]))
-    si = vbuf[vidx[5]:vidx[6]]
-    sf = vbuf[vidx[6]:vidx[7]]
-    mi = mbuf[midx[0]:midx[1]]
-    mq = mbuf[midx[1]:midx[2]]
-    mdp = mbuf[midx[2]:midx[3]].reshape((mi.shape[0], mq.shape[0]))
-    lc = mbuf[midx[3]:midx[4]]
+    n = y.shape[1]
+    num = static[0:N_NUM]
+    yscale = static[N_NUM:N_NUM + n]
+    o = N_NUM + n
+    v0 = int(static[o])
+    v1 = int(static[o + 1])
+    v2 = int(static[o + 2])
+    v3 = int(static[o + 3])
+    v4 = int(static[o + 4])
+    v5 = int(static[o + 5])
+    v6 = int(static[o + 6])
+    v7 = int(static[o + 7])
+    n_ptab = int(static[o + 8])
+    n_mtab = int(static[o + 9])
+    m0 = int(static[o + 10])
+    m1 = int(static[o + 11])
+    m2 = int(static[o + 12])
+    m3 = int(static[o + 13])
+    m4 = int(static[o + 14])
+    vbuf = static[o + 15:o + 15 + v7]
+    mbuf = static[o + 15 + v7:]
+    p = vbuf[v0:v1]
+    px = vbuf[v1:v2]
+    ptab = vbuf[v2:v3].reshape((n_ptab, px.shape[0]))
+    mx = vbuf[v3:v4]
+    mtab = vbuf[v4:v5].reshape((n_mtab, mx.shape[0]))
+    si = vbuf[v5:v6]
+    sf = vbuf[v6:v7]
+    mi = mbuf[m0:m1]
+    mq = mbuf[m1:m2]
+    mdp = mbuf[m2:m3].reshape((mi.shape[0], mq.shape[0]))
+    lc = mbuf[m3:m4]
     dt = num[NUM_DT]
     h_max = num[NUM_HMAX]
     atol = num[NUM_ATOL]
     rtol = num[NUM_RTOL]
     jac_age = int(num[NUM_JAC_AGE])
     n_env = y.shape[0]
-    n = y.shape[1]
     dydt = np.zeros(n)
     vaux = np.zeros(16)
     stats = np.zeros(4, dtype=np.int64)
@@ -408,27 +438,24 @@ def _step_batch(rhs, project, y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale
 
 
 @numba.njit(cache=True)
-def step_dynamic(y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale, num, out, ints, work,
-                 iwork):
+def step_dynamic(y, envf, cp, static, roads, out, ints, work, iwork):
     """One control period of the ``dynamic`` fidelity for a batch (see :func:`_step_batch`)."""
-    return _step_batch(rhs_dynamic, project_dynamic, y, envf, cp, vbuf, vidx, mbuf, midx,
-                       roads, yscale, num, out, ints, work, iwork)
+    return _step_batch(rhs_dynamic, project_dynamic, y, envf, cp, static, roads, out, ints,
+                       work, iwork)
 
 
 @numba.njit(cache=True)
-def step_map(y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale, num, out, ints, work,
-                 iwork):
+def step_map(y, envf, cp, static, roads, out, ints, work, iwork):
     """One control period of the ``map`` fidelity (see :func:`_step_batch`)."""
-    return _step_batch(rhs_map, project_reduced, y, envf, cp, vbuf, vidx, mbuf, midx,
-                       roads, yscale, num, out, ints, work, iwork)
+    return _step_batch(rhs_map, project_reduced, y, envf, cp, static, roads, out, ints,
+                       work, iwork)
 
 
 @numba.njit(cache=True)
-def step_linear(y, envf, cp, vbuf, vidx, mbuf, midx, roads, yscale, num, out, ints, work,
-                 iwork):
+def step_linear(y, envf, cp, static, roads, out, ints, work, iwork):
     """One control period of the ``linear`` fidelity (see :func:`_step_batch`)."""
-    return _step_batch(rhs_linear, project_reduced, y, envf, cp, vbuf, vidx, mbuf, midx,
-                       roads, yscale, num, out, ints, work, iwork)
+    return _step_batch(rhs_linear, project_reduced, y, envf, cp, static, roads, out, ints,
+                       work, iwork)
 
 
 # ------------------------------------------------------------------------------------
@@ -683,6 +710,8 @@ class QuarterCarSystem:
         self._mbuf, self._midx = pack_maps(*self._maps)
         self._num = np.array([dt, self.physics_substep_s, self.atol, self.rtol,
                               float(self.jac_max_age)])
+        self._static = pack_static(self._num, self.yscale, self._vbuf, self._vidx,
+                                   self._mbuf, self._midx)
         row = pack_car_damper(self.car, self.damper, lag, self.valve_params.oil.density_kg_m3,
                               self.valve_params.oil.saturation_pressure_pa)
         self.cp = np.tile(row, (self.n_envs, 1))
@@ -848,9 +877,8 @@ class QuarterCarSystem:
         """
         if current_cmd_a is not None:
             self.envf[:, F_CMD] = current_cmd_a
-        args = (self.y, self.envf, self.cp, self._vbuf, self._vidx, self._mbuf, self._midx,
-                self._roads, self.yscale, self._num, self.out, self.ints, self.work,
-                self.iwork)
+        args = (self.y, self.envf, self.cp, self._static, self._roads, self.out, self.ints,
+                self.work, self.iwork)
         if self._entry is None:
             n_failed = self._kernel(*args)
             self._entry = compiled_entry(self._kernel, args)
