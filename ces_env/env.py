@@ -15,7 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from . import roads as _roads
-from ._shell import N_ST, N_TERMS, shell_step, sos_coefficients
+from ._shell import ShellBuffers, shell_step, sos_coefficients
 from .config import SENSORS, EnvConfig, RoadConfig
 from .integrator import IntegrationError, compiled_entry
 from .metrics import WeightingFilter
@@ -251,14 +251,10 @@ class SemiActiveQuarterCarEnv(gym.Env):
                         for n, k in zip(s.names, self._src, strict=True)]
                        + [-1] * len(s.preview_distances_m), dtype=np.int64)
         self._obs_buf = np.zeros(len(names), np.float32)
-        self._terms = np.zeros(N_TERMS)
-        self._zi = np.zeros((len(self._wk.design.sos), 2))
-        self._st = np.zeros(N_ST)
-        self._shell_args = [
-            np.zeros(len(OUTPUT_NAMES)), 0, EV_BUMP_STOP | EV_REBOUND_STOP, O_AS, O_FTDYN,
-            O_DEFL, O_CUR, np.array(self._w), sos_coefficients(self._wk.design.sos),
-            self._zi, self._st, src, self._low.copy(), self._high.copy(),
-            self._rate_est_pos, self._alpha, self.dt, self._obs_buf, self._terms]
+        self._sb = ShellBuffers(
+            self._j, sos_coefficients(self._wk.design.sos), self._w, src, self._low,
+            self._high, self._rate_est_pos, (O_AS, O_FTDYN, O_DEFL, O_CUR),
+            EV_BUMP_STOP | EV_REBOUND_STOP, self._alpha, self.dt)
         self._shell = shell_step
         self._road: _roads.RoadProfile | None = None
         self._k = 0
@@ -303,7 +299,7 @@ class SemiActiveQuarterCarEnv(gym.Env):
         sysm = self.system
         sysm.set_road(self._j, road.heights_m, road.start_m, road.dx_m)
         sysm.reset(self._j, current, speed, road.start_m)
-        self._zi[:] = 0.0
+        self._sb.zi[:] = 0.0
         self._k = 0
         self._failed = None
         self._prev_defl: float | None = None
@@ -312,12 +308,11 @@ class SemiActiveQuarterCarEnv(gym.Env):
         self._delay_buf = []
         outl = sysm.out[self._j].tolist()
         obs = self._observe(outl)
-        self._st[:] = (outl[O_DEFL], 0.0, 1.0)  # the compiled estimator starts the same way
-        self._shell_args[0] = sysm.out[self._j]
+        self._sb.st[:] = (outl[O_DEFL], 0.0, 1.0)  # the compiled estimator starts alike
         if self._shell is shell_step:  # bind the compiled entry once (integrator.compiled_entry)
-            scratch = [a.copy() if isinstance(a, np.ndarray) else a for a in self._shell_args]
-            shell_step(*scratch)  # compiles (or loads) without touching the real buffers
-            self._shell = compiled_entry(shell_step, tuple(self._shell_args))
+            args = (sysm.out, 0, self._sb.fbuf, self._sb.ibuf, self._obs_buf)
+            shell_step(sysm.out, 0, self._sb.fbuf.copy(), self._sb.ibuf, self._obs_buf.copy())
+            self._shell = compiled_entry(shell_step, args)
         info = self._info(outl, 0, 0.0, current, {})
         return obs, info
 
@@ -355,11 +350,9 @@ class SemiActiveQuarterCarEnv(gym.Env):
             self._failed = "integration: the state became non-finite or the step too small"
         ev = int(sysm.ints[j, I_EVENTS])
         self._k += 1
-        self._shell_args[0] = sysm.out[j]
-        self._shell_args[1] = ev
-        self._shell(*self._shell_args)
+        self._shell(sysm.out, ev, self._sb.fbuf, self._sb.ibuf, self._obs_buf)
         outl = sysm.out[j].tolist()
-        a_w, r_c, r_rh, r_t, r_s, r_e, reward = self._terms.tolist()
+        a_w, r_c, r_rh, r_t, r_s, r_e, reward = self._sb.terms.tolist()
         rewards = {"comfort": r_c, "road_holding": r_rh, "travel": r_t, "end_stop": r_s,
                    "effort": r_e}
         d = outl[O_DEFL]
