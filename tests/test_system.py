@@ -98,11 +98,11 @@ def test_uniflow_routing_and_passivity(fidelity, class_c_road):
 
 @pytest.mark.slow
 def test_map_agrees_with_dynamic_on_class_c(class_c_road):
-    """`map` reproduces the RMS ride figures of `dynamic` within 8 % (measured: 3-5 %).
+    """`map` reproduces the RMS ride figures of `dynamic` within 8 % (measured 0.5-7 %).
 
     Class C at 20 m/s, current switched 0.3 <-> 1.2 A every 0.2 s; the first second is
-    discarded.  Time-series NRMSE is larger (11-20 %), mostly phase from the valve's
-    pressure dynamics that a first-order lag does not capture.
+    discarded.  `map` is the lower: the dynamic valve overshoots when its main seat
+    reopens, which a steady map cannot.  Time-series NRMSE is larger (16-24 %).
     """
     recs = {}
     for fid in ("dynamic", "map"):
