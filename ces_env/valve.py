@@ -245,10 +245,11 @@ class PilotStage:
     viscous_damping_n_s_per_m : float
         Armature damping, 1000 N s/m [est]: the armature (about 10 mm diameter) moves in
         an oil-filled chamber whose exchange path, a 0.3 mm x 3 mm capillary, gives
-        ``c = A^2 * 128 mu L / (pi d^4)`` of about 1000 N s/m.  Much less (below about
-        400 N s/m) leaves the pilot-main pressure loop unstable at high current and low
-        flow (a 500-700 Hz mode); a test checks the linearised valve's eigenvalues over
-        the current-flow envelope.
+        ``c = A^2 * 128 mu L / (pi d^4)`` of about 1000 N s/m.  With the calibrated main
+        stage the pilot-main loop stays linearly stable down to at least 200 N s/m
+        (least damping ratio 0.15, 322 Hz, at 1.6 A and 5 L/min; it was unstable below
+        about 400 N s/m before the calibration); a test checks the linearised valve's
+        eigenvalues over the current-flow envelope at the default.
     coulomb_friction_n : float
         Coulomb friction of the armature guide, 0.15 N [est]; the paper names friction
         hysteresis as its remaining error.  Used when ``ValveParams.friction`` is True.
