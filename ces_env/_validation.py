@@ -36,6 +36,26 @@ def non_negative(name: str, value: Any) -> float:
     return x
 
 
+def in_range(name: str, value: Any, lo: float, hi: float) -> float:
+    """``value`` as a finite float in ``[lo, hi]``, or ValueError naming field and range."""
+    x = finite(name, value)
+    if not lo <= x <= hi:
+        raise ValueError(f"{name} = {x!r} is outside the allowed range [{lo}, {hi}]")
+    return x
+
+
+def replace_fields(obj: Any, changes: dict[str, Any]) -> Any:
+    """``dataclasses.replace`` of flat fields; unknown names raise ValueError listing them."""
+    from dataclasses import fields, replace
+
+    known = {f.name for f in fields(obj)}
+    unknown = sorted(set(changes) - known)
+    if unknown:
+        raise ValueError(f"unknown {type(obj).__name__} field(s) {unknown}; "
+                         f"known: {sorted(known)}")
+    return replace(obj, **changes)
+
+
 def merge_dataclass(obj: Any, changes: dict[str, Any]) -> Any:
     """Recursive ``dataclasses.replace``: nested dataclasses take dicts; unknown keys raise.
 

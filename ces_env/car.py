@@ -18,12 +18,12 @@ LQR designs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from ._validation import non_negative, positive
+from ._validation import non_negative, positive, replace_fields
 
 GRAVITY_M_S2 = 9.80665  #: standard gravity [std: ISO 80000-3]
 
@@ -88,11 +88,7 @@ class QuarterCarParams:
 
     def replace(self, **changes: Any) -> QuarterCarParams:
         """A copy with some fields changed; unknown names raise ValueError."""
-        known = {f.name for f in fields(self)}
-        unknown = sorted(set(changes) - known)
-        if unknown:
-            raise ValueError(f"unknown QuarterCarParams field(s) {unknown}; known: {sorted(known)}")
-        return replace(self, **changes)
+        return replace_fields(self, changes)
 
 
 #: Named parameter sets of physics.md §4.

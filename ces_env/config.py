@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from . import roads as _roads
-from ._validation import finite, merge_dataclass, non_negative, positive
+from ._validation import finite, in_range, merge_dataclass, non_negative, positive
 from .car import CAR_PRESETS, QuarterCarParams
 from .damper import FIDELITIES, DamperParams
 from .valve import ValveParams
@@ -24,13 +24,6 @@ def _choice(name: str, value: Any, allowed: tuple) -> Any:
     if value not in allowed:
         raise ValueError(f"{name} = {value!r} is not one of {allowed}")
     return value
-
-
-def _in_range(name: str, value: Any, lo: float, hi: float) -> float:
-    x = finite(name, value)
-    if not lo <= x <= hi:
-        raise ValueError(f"{name} = {x!r} is outside the allowed range [{lo}, {hi}]")
-    return x
 
 
 @dataclass(frozen=True)
@@ -84,17 +77,17 @@ class RoadConfig:
         _choice("RoadConfig.road_class", self.road_class, _roads.ISO8608_CLASSES)
         if self.gd_n0_m3 is not None:
             positive("RoadConfig.gd_n0_m3", self.gd_n0_m3)
-        _in_range("RoadConfig.waviness", self.waviness, 0.5, 4.0)
-        _in_range("RoadConfig.speed_m_s", self.speed_m_s, 0.5, 60.0)
-        _in_range("RoadConfig.dx_m", self.dx_m, 1e-3, 0.5)
+        in_range("RoadConfig.waviness", self.waviness, 0.5, 4.0)
+        in_range("RoadConfig.speed_m_s", self.speed_m_s, 0.5, 60.0)
+        in_range("RoadConfig.dx_m", self.dx_m, 1e-3, 0.5)
         non_negative("RoadConfig.fade_in_m", self.fade_in_m)
-        _in_range("RoadConfig.event_height_m", self.event_height_m, -0.3, 0.3)
-        _in_range("RoadConfig.event_length_m", self.event_length_m, 0.05, 20.0)
-        _in_range("RoadConfig.sine_amplitude_m", self.sine_amplitude_m, 0.0, 0.2)
-        _in_range("RoadConfig.sine_wavelength_m", self.sine_wavelength_m, 0.1, 1000.0)
-        _in_range("RoadConfig.chirp_wavelength_start_m", self.chirp_wavelength_start_m,
+        in_range("RoadConfig.event_height_m", self.event_height_m, -0.3, 0.3)
+        in_range("RoadConfig.event_length_m", self.event_length_m, 0.05, 20.0)
+        in_range("RoadConfig.sine_amplitude_m", self.sine_amplitude_m, 0.0, 0.2)
+        in_range("RoadConfig.sine_wavelength_m", self.sine_wavelength_m, 0.1, 1000.0)
+        in_range("RoadConfig.chirp_wavelength_start_m", self.chirp_wavelength_start_m,
                   0.1, 1000.0)
-        _in_range("RoadConfig.chirp_wavelength_end_m", self.chirp_wavelength_end_m, 0.05,
+        in_range("RoadConfig.chirp_wavelength_end_m", self.chirp_wavelength_end_m, 0.05,
                   1000.0)
         if self.kind == "csv" and not self.csv_path:
             raise ValueError("RoadConfig.csv_path is required when kind = 'csv'")
@@ -176,10 +169,10 @@ class SensorConfig:
         if not (isinstance(self.delay_steps, int) and 0 <= self.delay_steps <= 1000):
             raise ValueError(
                 f"SensorConfig.delay_steps = {self.delay_steps!r} must be an int in [0, 1000]")
-        _in_range("SensorConfig.rate_cutoff_hz", self.rate_cutoff_hz, 0.1, 1000.0)
+        in_range("SensorConfig.rate_cutoff_hz", self.rate_cutoff_hz, 0.1, 1000.0)
         prev = tuple(float(d) for d in self.preview_distances_m)
         for d in prev:
-            _in_range("SensorConfig.preview_distances_m item", d, 0.0, 100.0)
+            in_range("SensorConfig.preview_distances_m item", d, 0.0, 100.0)
         object.__setattr__(self, "preview_distances_m", prev)
 
 
@@ -216,7 +209,7 @@ class RewardConfig:
     def __post_init__(self) -> None:
         for name in ("comfort_weight", "road_holding_weight", "travel_weight",
                      "end_stop_weight", "effort_weight"):
-            _in_range(f"RewardConfig.{name}", getattr(self, name), 0.0, 1.0e6)
+            in_range(f"RewardConfig.{name}", getattr(self, name), 0.0, 1.0e6)
         positive("RewardConfig.comfort_ref_m_s2", self.comfort_ref_m_s2)
 
 
@@ -265,11 +258,11 @@ class EnvConfig:
 
     def __post_init__(self) -> None:
         _choice("EnvConfig.fidelity", self.fidelity, FIDELITIES)
-        _in_range("EnvConfig.control_period_s", self.control_period_s, 1e-4, 0.1)
+        in_range("EnvConfig.control_period_s", self.control_period_s, 1e-4, 0.1)
         if self.physics_substep_s is not None:
-            _in_range("EnvConfig.physics_substep_s", self.physics_substep_s, 1e-6,
+            in_range("EnvConfig.physics_substep_s", self.physics_substep_s, 1e-6,
                       self.control_period_s)
-        _in_range("EnvConfig.episode_duration_s", self.episode_duration_s,
+        in_range("EnvConfig.episode_duration_s", self.episode_duration_s,
                   self.control_period_s, 3600.0)
         _choice("EnvConfig.action_mode", self.action_mode, ("normalised", "amperes"))
         if isinstance(self.car, str):
@@ -286,7 +279,7 @@ class EnvConfig:
                                  "of its fields passed as an override)")
         if self.initial_current_a is not None:
             s = self.valve.solenoid
-            _in_range("EnvConfig.initial_current_a", self.initial_current_a,
+            in_range("EnvConfig.initial_current_a", self.initial_current_a,
                       s.current_min_a, s.current_max_a)
 
     @property
@@ -296,7 +289,4 @@ class EnvConfig:
 
     def replace(self, **changes: Any) -> EnvConfig:
         """A copy with fields changed; nested ones by dicts; unknown keys raise."""
-        if isinstance(changes.get("valve"), dict):
-            changes = dict(changes)
-            changes["valve"] = self.valve.replace(**changes["valve"])
         return merge_dataclass(self, changes)

@@ -32,13 +32,13 @@ current) and ``linear`` (a viscous ``c(i) v`` fitted to the map force).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numba
 import numpy as np
 
-from ._validation import finite, non_negative, positive
+from ._validation import in_range, non_negative, positive, replace_fields
 from .valve import interval
 
 P_ATM_PA = 101325.0  #: atmosphere outside the rod seal [std]
@@ -140,10 +140,7 @@ class DamperParams:
             "stop_damping_n_s_per_m": (0.0, 1e6), "blend_velocity_m_s": (1e-6, 0.05),
         }
         for name, (lo, hi) in ranges.items():
-            x = finite(f"{cls}.{name}", getattr(self, name))
-            if not lo <= x <= hi:
-                raise ValueError(
-                    f"{cls}.{name} = {x!r} is outside the allowed range [{lo}, {hi}]")
+            in_range(f"{cls}.{name}", getattr(self, name), lo, hi)
         if self.rod_diameter_m >= 0.9 * self.piston_diameter_m:
             raise ValueError(
                 f"{cls}.rod_diameter_m = {self.rod_diameter_m} must be below 0.9 x "
@@ -181,11 +178,7 @@ class DamperParams:
 
     def replace(self, **changes: Any) -> DamperParams:
         """A copy with some fields changed; unknown names raise ValueError."""
-        known = {f.name for f in fields(self)}
-        unknown = sorted(set(changes) - known)
-        if unknown:
-            raise ValueError(f"unknown DamperParams field(s) {unknown}; known: {sorted(known)}")
-        return replace(self, **changes)
+        return replace_fields(self, changes)
 
 
 def check_fidelity(fidelity: str) -> str:

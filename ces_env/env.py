@@ -8,6 +8,7 @@ road in :mod:`ces_env.roads`, the comfort filter in :mod:`ces_env.metrics`.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym
@@ -277,16 +278,15 @@ class SemiActiveQuarterCarEnv(gym.Env):
                 raise ValueError(f"reset option {key!r} is not one of "
                                  "('road', 'road_class', 'speed_m_s', 'current_a')")
         if "speed_m_s" in opts:
-            road_cfg = cfg.road.__class__(**{**road_cfg.__dict__, "speed_m_s": opts["speed_m_s"]})
+            road_cfg = replace(road_cfg, speed_m_s=opts["speed_m_s"])
             speed = road_cfg.speed_m_s
         if "road_class" in opts:
-            road_cfg = road_cfg.__class__(**{**road_cfg.__dict__, "kind": "iso8608",
-                                             "road_class": opts["road_class"]})
+            road_cfg = replace(road_cfg, kind="iso8608", road_class=opts["road_class"])
         if "road" in opts:
             if isinstance(opts["road"], _roads.RoadProfile):
                 road = opts["road"]
             else:
-                road_cfg = road_cfg.__class__(**{**road_cfg.__dict__, "kind": opts["road"]})
+                road_cfg = replace(road_cfg, kind=opts["road"])
         if "current_a" in opts:
             current = opts["current_a"]
         lo, hi = self.current_range_a

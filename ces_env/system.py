@@ -35,6 +35,7 @@ from .integrator import (
     ros2_advance_ws,
     ros2_workspace,
 )
+from .roads import road_height_and_slope
 from .valve import (
     EVENT_CAVITATION,
     P_AI,
@@ -107,16 +108,10 @@ EVENT_NAMES = {EV_CAVITATION: "cavitation", EV_BUMP_STOP: "bump_stop",
 # ------------------------------------------------------------------------------------
 @numba.njit(cache=True, _nrt=False)
 def _road(t, u, road):
+    """Road height [m], its time derivative [m/s] and the distance [m] at time t."""
     s = u[U_S0] + u[U_SPEED] * t
-    n = road.shape[0]
-    x = (s - u[U_RSTART]) / u[U_RDX]
-    if x <= 0.0:
-        return road[0], 0.0, s
-    if x >= n - 1.0:
-        return road[n - 1], 0.0, s
-    k = int(x)
-    dh = road[k + 1] - road[k]
-    return road[k] + (x - k) * dh, dh / u[U_RDX] * u[U_SPEED], s
+    h, slope = road_height_and_slope(s, u[U_RSTART], u[U_RDX], road)
+    return h, slope * u[U_SPEED], s
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -755,37 +750,27 @@ class QuarterCarSystem:
         """Give each car its road (heights on a uniform distance grid) [m]."""
         if len(heights) != self.n_envs:
             raise ValueError(f"need {self.n_envs} road profiles, got {len(heights)}")
-        n = max(len(h) for h in heights)
-        roads = np.empty((self.n_envs, n))
+        starts = np.broadcast_to(np.asarray(start_m, float), self.n_envs)
+        dxs = np.broadcast_to(np.asarray(dx_m, float), self.n_envs)
         for j, h in enumerate(heights):
-            h = np.asarray(h, float)
-            if h.ndim != 1 or h.size < 2 or not np.all(np.isfinite(h)):
-                raise ValueError(f"road {j} must be a 1-D finite array of >= 2 heights")
-            roads[j, :h.size] = h
-            roads[j, h.size:] = h[-1]
-        dx = np.broadcast_to(np.asarray(dx_m, float), self.n_envs)
-        if np.any(~np.isfinite(dx)) or np.any(dx <= 0):
-            raise ValueError(f"road dx_m = {dx_m!r} must be finite and > 0 [m]")
-        self._roads = roads
-        self._entry = None
-        self.envf[:, F_RSTART] = start_m
-        self.envf[:, F_RDX] = dx
+            self.set_road(j, h, float(starts[j]), float(dxs[j]))
 
     def set_road(self, j: int, heights: np.ndarray, start_m: float, dx_m: float) -> None:
-        """Replace car j's road, keeping the others (pads or re-sizes the store)."""
+        """Replace car j's road, keeping the others (pads or re-sizes the store).
+
+        Beyond its last sample a road holds its end height (the store is padded with it).
+        """
         h = np.asarray(heights, float)
         if h.ndim != 1 or h.size < 2 or not np.all(np.isfinite(h)):
-            raise ValueError("road heights must be a 1-D finite array of >= 2 values [m]")
+            raise ValueError(f"road {j} heights must be a 1-D finite array of >= 2 values [m]")
         if not (math.isfinite(dx_m) and dx_m > 0):
-            raise ValueError(f"road dx_m = {dx_m!r} must be > 0")
+            raise ValueError(f"road dx_m = {dx_m!r} must be finite and > 0 [m]")
         n = self._roads.shape[1]
         if h.size > n:
             grown = np.empty((self.n_envs, h.size))
             grown[:, :n] = self._roads
             grown[:, n:] = self._roads[:, -1:]
             self._roads = grown
-            self._entry = None
-            n = h.size
         self._roads[j, :h.size] = h
         self._roads[j, h.size:] = h[-1]
         self.envf[j, F_RSTART] = start_m
@@ -803,7 +788,6 @@ class QuarterCarSystem:
             raise ValueError(f"frequency_hz = {frequency_hz!r} is outside [0, 100] Hz")
         self.cp[j, C_DYNO_AMP] = amplitude_m
         self.cp[j, C_DYNO_OMEGA] = 2 * math.pi * frequency_hz
-        self._entry = None
 
     def static_damper_force(self) -> float:
         """Damper force at rest at static height, F_d0 (static gas force) [N]."""
@@ -841,11 +825,8 @@ class QuarterCarSystem:
         self._evaluate(j)
         self.cp[j, C_FD0] = self.out[j, O_FD]
         # the car starts in static equilibrium on the road height where it starts
-        h = self._roads[j]
-        x = (distance_m - self.envf[j, F_RSTART]) / self.envf[j, F_RDX]
-        k = int(min(max(math.floor(x), 0), h.size - 2))
-        frac = min(max(x - k, 0.0), 1.0)
-        z0 = float(h[k] + frac * (h[k + 1] - h[k]))
+        z0, _ = road_height_and_slope(distance_m, self.envf[j, F_RSTART],
+                                      self.envf[j, F_RDX], self._roads[j])
         self.y[j, 0] = self.y[j, 2] = z0
         self._evaluate(j)
 

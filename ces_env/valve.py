@@ -32,7 +32,7 @@ land where physics.md §2.6 puts CES-class valves; each says where it comes from
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 from functools import cached_property
 from pathlib import Path
 from typing import Literal
@@ -41,6 +41,7 @@ import numba
 import numpy as np
 
 from . import tables as _tables
+from ._validation import merge_dataclass
 from .integrator import WS_HEADER, WS_JAC_AGE, check_status, compiled_entry, ros2_advance_ws
 
 # ------------------------------------------------------------------------------------
@@ -588,7 +589,7 @@ class ValveParams:
 
         Unknown keys raise ValueError (no silently ignored settings).
         """
-        return _merge(self, changes)  # type: ignore[return-value]
+        return merge_dataclass(self, changes)
 
     def tables(self) -> tuple[_tables.LiftTable, _tables.LiftTable]:
         """The (pilot, main) tables the model uses for this variant."""
@@ -623,23 +624,6 @@ def _load_default(path: Path) -> _tables.LiftTable:
     if path not in _DEFAULT_CACHE:
         _DEFAULT_CACHE[path] = _tables.load_table(path)
     return _DEFAULT_CACHE[path]
-
-
-def _merge(obj: object, changes: dict[str, object]) -> object:
-    """Recursive dataclasses.replace that rejects unknown keys."""
-    names = {f.name: f for f in fields(obj)}  # type: ignore[arg-type]
-    updates: dict[str, object] = {}
-    for key, value in changes.items():
-        if key not in names:
-            raise ValueError(
-                f"{type(obj).__name__} has no field {key!r}; known fields: {sorted(names)}"
-            )
-        current = getattr(obj, key)
-        if isinstance(value, dict) and hasattr(current, "__dataclass_fields__"):
-            updates[key] = _merge(current, value)
-        else:
-            updates[key] = value
-    return replace(obj, **updates)  # type: ignore[type-var]
 
 
 # ------------------------------------------------------------------------------------
