@@ -117,6 +117,10 @@ def shell_step(out, ev, fbuf, ibuf, obs):
     c_comfort = -fbuf[o_w] * v * v
     f = out[j, ibuf[IB_FTDYN]]
     c_road = -fbuf[o_w + 1] * f * f
+    # Travel: -w_t (d / bump_clearance)^2 (the clearance is folded into the weight), d the
+    # deflection from the static ride height, not from the episode's mean: the end stops
+    # are fixed relative to the static height, a step cannot know the mean, and pack-down
+    # (a mean d < 0) uses up working space and must cost (env docstring, Rewards).
     d = out[j, ibuf[IB_DEFL]]
     c_travel = -fbuf[o_w + 2] * d * d
     c_stop = -fbuf[o_w + 3] if (ev & ibuf[IB_STOP_MASK]) != 0 else 0.0

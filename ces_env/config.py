@@ -192,7 +192,13 @@ class RewardConfig:
     road_holding_weight : float
         On ``(F_dyn / F_static)^2``, the dynamic tyre force over the static load.
     travel_weight : float
-        On ``(deflection / bump_clearance)^2``.
+        On ``(deflection / bump_clearance)^2`` each step, the deflection measured from
+        the static ride height (extension positive) and ``DamperParams.bump_clearance_m``
+        normalising both directions.  Not the dynamic travel about the episode's mean
+        (``travel_dynamic_rms_m`` of the report): the end stops are fixed relative to the
+        static ride height, so the working space left at a step is measured from there,
+        a step cannot know the episode's mean, and a law that packs the car down (a
+        negative ``ride_height_change_m``) is penalised for the travel it loses.
     end_stop_weight : float
         Per control period with a bump or rebound stop in contact.
     effort_weight : float

@@ -153,6 +153,19 @@ class SemiActiveQuarterCarEnv(gym.Env):
     clearance)^2``, ``-w_s`` per period in an end stop, ``-w_e (i / i_max)^2``.  Each term
     is in ``info["rewards"]``.  Weights in :class:`ces_env.config.RewardConfig`.
 
+    The travel term takes the deflection from the static ride height (extension positive,
+    as the ``deflection`` sensor; ``DamperParams.bump_clearance_m`` normalises both
+    directions), not the dynamic travel about the episode's mean that the ``ces-bench``
+    travel index uses (``travel_dynamic_rms_m``).  That is the right quantity for a
+    per-step reward: the working space is bounded by end stops fixed relative to the
+    static ride height (the bump stop ``bump_clearance_m`` below it, the rebound stop
+    ``rebound_clearance_m`` above), so the room left to a stop at each step is measured
+    from there; the episode's mean is not known at a step; and a law that packs the car
+    down loses working space and is penalised for it, which a mean-removed travel would
+    hide.  Summed over an episode of n steps the term is ``-w_t n rms(deflection)^2 /
+    bump_clearance^2`` with ``rms^2 = travel_dynamic_rms^2 + ride_height_change^2``
+    (:func:`ces_env.metrics.ride_metrics`): dynamic travel and pack-down both count.
+
     Starting state
     --------------
     Static equilibrium (gravity, spring preload, static gas force) at the height where

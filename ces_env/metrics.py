@@ -79,9 +79,10 @@ to 80 Hz: the filter is accurate at lower rates, the signal may not be (aliasing
 Scalars and conventions
 -----------------------
 Units are SI: acceleration m/s^2, VDV m/s^1.75, force N, deflection m, current A,
-power W, energy J, time s, frequency Hz. Arrays are 1-D and uniformly sampled. Bad
-input (wrong shape, NaN or inf, values out of range) raises ``ValueError`` naming the
-argument, its value and the allowed range.
+power W, energy J, time s, frequency Hz. Suspension deflection is measured from the
+static ride height, extension positive (compression, towards the bump stop, negative).
+Arrays are 1-D and uniformly sampled. Bad input (wrong shape, NaN or inf, values out of
+range) raises ``ValueError`` naming the argument, its value and the allowed range.
 """
 
 from __future__ import annotations
@@ -120,11 +121,15 @@ __all__ = [
     "end_stop_hits",
     "liftoff_events",
     "mtvv",
+    "ride_height_change",
     "ride_metrics",
     "rms",
     "running_rms",
     "solenoid_power",
     "time_share_below",
+    "travel_dynamic_rms",
+    "travel_peaks",
+    "travel_usage",
     "vdv",
     "weight_signal",
     "weighted_rms",
@@ -969,15 +974,114 @@ def deflection_rms_max(deflection: ArrayLike) -> tuple[float, float]:
     Parameters
     ----------
     deflection : array_like, shape (n,)
-        Suspension deflection from static equilibrium, m.
+        Suspension deflection from the static ride height, m (extension positive).
 
     Returns
     -------
     rms_m, max_m : float
-        ``rms(x)`` and ``max|x|``, m (physics.md §8, working space).
+        ``rms(x)`` and ``max|x|``, m (physics.md §8, working space). Both are measured
+        from the static ride height, so they mix the dynamic travel with any mean
+        ride-height change: ``rms(x)^2 = travel_dynamic_rms(x)^2 + ride_height_change(x)^2``.
+        Use :func:`travel_dynamic_rms` and :func:`ride_height_change` to separate them.
     """
     x = _array("deflection", deflection)
     return float(np.sqrt(np.mean(x * x))), float(np.max(np.abs(x)))
+
+
+def ride_height_change(deflection: ArrayLike) -> float:
+    """Mean ride-height change over the record (the pack-down when negative).
+
+    Parameters
+    ----------
+    deflection : array_like, shape (n,)
+        Suspension deflection from the static ride height, m (extension positive).
+
+    Returns
+    -------
+    float
+        ``mean(x)``, m: positive when the car rides above its static height on average,
+        negative when it is packed down (a damper that is harder in rebound than in
+        compression lets the wheel in faster than it lets it out).
+    """
+    x = _array("deflection", deflection)
+    return float(np.mean(x))
+
+
+def travel_dynamic_rms(deflection: ArrayLike) -> float:
+    """R.m.s. of the deflection about its own mean: the dynamic suspension travel.
+
+    Parameters
+    ----------
+    deflection : array_like, shape (n,)
+        Suspension deflection, m; any constant offset (static height, pack-down) drops
+        out.
+
+    Returns
+    -------
+    float
+        ``sqrt(mean((x - mean(x))^2))``, m: the population standard deviation of ``x``
+        (``numpy.std`` with ``ddof=0``), ``A / sqrt(2)`` for a sine of amplitude ``A``
+        over whole periods whatever its offset. With :func:`ride_height_change` it
+        splits the r.m.s. deflection: ``rms(x)^2 = std(x)^2 + mean(x)^2``.
+    """
+    x = _array("deflection", deflection)
+    d = x - np.mean(x)
+    return float(np.sqrt(np.mean(d * d)))
+
+
+def travel_peaks(deflection: ArrayLike) -> tuple[float, float]:
+    """Largest compression and largest extension from the static ride height.
+
+    Parameters
+    ----------
+    deflection : array_like, shape (n,)
+        Suspension deflection from the static ride height, m (extension positive, so
+        compression towards the bump stop is negative).
+
+    Returns
+    -------
+    bump_m, rebound_m : float
+        ``max(0, -min(x))`` and ``max(0, max(x))``, m, both >= 0: the peak travel
+        towards the bump stop and towards the rebound stop. A record that never goes
+        below (above) the static height has a peak bump (rebound) travel of 0.
+        ``max(bump_m, rebound_m)`` is ``max|x|`` of :func:`deflection_rms_max`.
+    """
+    x = _array("deflection", deflection)
+    return max(0.0, -float(np.min(x))), max(0.0, float(np.max(x)))
+
+
+def _clearance(name: str, value: Any) -> float:
+    """A free travel (clearance) as a finite float > 0 m, or ValueError naming it."""
+    try:
+        if isinstance(value, bool):
+            raise ValueError  # a flag is no length
+        return _positive(name, value)
+    except ValueError:
+        raise ValueError(f"{name} must be a finite real number of metres > 0 (allowed "
+                         f"range (0, inf) m), got {value!r}") from None
+
+
+def travel_usage(peak_m: float, clearance_m: float, name: str = "clearance_m") -> float:
+    """Share of a free travel (clearance to an end stop) used by the peak travel.
+
+    Parameters
+    ----------
+    peak_m : float
+        Peak travel towards the stop from the static ride height, m, >= 0 (one of
+        :func:`travel_peaks`).
+    clearance_m : float
+        Free travel from the static ride height to that stop, m, > 0 and finite (e.g.
+        ``DamperParams.bump_clearance_m``).
+    name : str, default "clearance_m"
+        Name of ``clearance_m`` in the error message.
+
+    Returns
+    -------
+    float
+        ``peak_m / clearance_m``, dimensionless: 1 at the stop, > 1 into the rubber.
+    """
+    c = _clearance(name, clearance_m)
+    return _non_negative("peak_m", peak_m) / c
 
 
 def end_stop_hits(flag_array: ArrayLike) -> int:
@@ -1086,6 +1190,8 @@ def ride_metrics(
     current: ArrayLike | None = None,
     resistance_ohm: float | None = None,
     end_stop: ArrayLike | None = None,
+    bump_clearance_m: float | None = None,
+    rebound_clearance_m: float | None = None,
     discard_s: float = 0.0,
     mtvv_window_s: float = 1.0,
 ) -> dict[str, float]:
@@ -1102,7 +1208,8 @@ def ride_metrics(
         Total tyre contact force, N (compression positive; 0 when the wheel is off the
         ground).
     deflection : array_like, shape (n,)
-        Suspension deflection from static equilibrium, m.
+        Suspension deflection from the static ride height (static equilibrium), m,
+        extension positive (compression towards the bump stop negative).
     static_load_n : float
         Static wheel load, N, > 0.
     damper_force, deflection_rate : array_like, shape (n,), optional
@@ -1114,6 +1221,10 @@ def ride_metrics(
         Solenoid resistance, ohm; needs ``current``.
     end_stop : array_like of bool, shape (n,), optional
         True while an end stop is in contact.
+    bump_clearance_m, rebound_clearance_m : float, optional
+        Free travel from the static ride height to the bump (compression) and to the
+        rebound stop, m, finite and > 0 (``DamperParams.bump_clearance_m`` and
+        ``rebound_clearance_m``); each gives its travel-usage metric.
     discard_s : float, default 0.0
         Start of the record left out of every metric, s. The Wk filter runs from the
         first sample, so its state is settled at the cut. Default 0: the whole record.
@@ -1137,11 +1248,26 @@ def ride_metrics(
         ``tyre_load_rms_ratio``    rms(F - F_static) / F_static
         ``tyre_share_below_10pct`` time share with F < 0.1 F_static
         ``liftoff_events``         number of intervals with F <= 0
-        ``deflection_rms_m``       r.m.s. deflection
-        ``deflection_max_m``       max ``|deflection|``
+        ``deflection_rms_m``       ``sqrt(mean(x^2))`` of the deflection ``x`` from the
+                                   static ride height, m: dynamic travel and ride-height
+                                   change together
+        ``deflection_max_m``       ``max|x|``, m
+        ``travel_dynamic_rms_m``   dynamic travel, ``sqrt(mean((x - mean(x))^2))``
+                                   (the standard deviation of ``x``), m
+        ``ride_height_change_m``   ``mean(x)``, m; negative: packed down below the
+                                   static ride height
+        ``travel_peak_bump_m``     largest compression, ``max(0, -min(x))``, m (>= 0)
+        ``travel_peak_rebound_m``  largest extension, ``max(0, max(x))``, m (>= 0)
         ========================== ===================================================
 
-        With the optional inputs: ``end_stop_hits``; ``damper_energy_j`` and
+        ``deflection_rms_m^2 = travel_dynamic_rms_m^2 + ride_height_change_m^2``, and
+        ``deflection_max_m = max(travel_peak_bump_m, travel_peak_rebound_m)``.
+
+        With the clearances: ``travel_bump_usage = travel_peak_bump_m /
+        bump_clearance_m`` and ``travel_rebound_usage = travel_peak_rebound_m /
+        rebound_clearance_m``, dimensionless (1 at the stop, > 1 into the rubber).
+
+        With the other optional inputs: ``end_stop_hits``; ``damper_energy_j`` and
         ``damper_power_mean_w`` (the energy over the ``(n - 1) dt`` it is integrated
         over); ``current_rms_a`` and ``current_rate_rms_a_s``; ``solenoid_power_mean_w``
         (mean ``i^2 R``).
@@ -1149,7 +1275,8 @@ def ride_metrics(
     Notes
     -----
     physics.md §8 lists these metrics; equations and sources are in the functions
-    called here.
+    called here. Every metric is over the evaluated record ``x[i0:]``, after
+    ``discard_s``; so is the mean that :func:`travel_dynamic_rms` removes.
     """
     # Validate everything first, then compute.
     tt = _array("t", t, min_size=2)
@@ -1188,6 +1315,9 @@ def ride_metrics(
     load = _positive("static_load_n", static_load_n)
     if resistance_ohm is not None:
         _positive("resistance_ohm", resistance_ohm)
+    clearances = {name: _clearance(name, value) for name, value in
+                  (("bump_clearance_m", bump_clearance_m),
+                   ("rebound_clearance_m", rebound_clearance_m)) if value is not None}
     i0 = _discard_index(discard_s, fs, tt.size)
     hits = None
     if end_stop is not None:
@@ -1218,7 +1348,18 @@ def ride_metrics(
         "tyre_share_below_10pct": time_share_below(f_tyre, load, 0.1),
         "liftoff_events": float(liftoff_events(f_tyre)),
     }
-    out["deflection_rms_m"], out["deflection_max_m"] = deflection_rms_max(arrays["deflection"][i0:])
+    x = arrays["deflection"][i0:]
+    out["deflection_rms_m"], out["deflection_max_m"] = deflection_rms_max(x)
+    out["travel_dynamic_rms_m"] = travel_dynamic_rms(x)
+    out["ride_height_change_m"] = ride_height_change(x)
+    bump, rebound = travel_peaks(x)
+    out["travel_peak_bump_m"], out["travel_peak_rebound_m"] = bump, rebound
+    if "bump_clearance_m" in clearances:
+        out["travel_bump_usage"] = travel_usage(bump, clearances["bump_clearance_m"],
+                                                "bump_clearance_m")
+    if "rebound_clearance_m" in clearances:
+        out["travel_rebound_usage"] = travel_usage(rebound, clearances["rebound_clearance_m"],
+                                                   "rebound_clearance_m")
     if hits is not None:
         out["end_stop_hits"] = float(hits)
     if damper_force is not None:

@@ -37,8 +37,8 @@ def main(argv: list[str] | None = None) -> int:
         best, _ = best_constant_current(sc, a.seeds, processes=a.processes)
         laws.insert(2, PassiveConstant(best, name=f"passive_best_{best:.1f}A"))
     res = evaluate(laws, sc, a.seeds, processes=a.processes, progress=True, keep_series=False)
-    print(res.table.format(("awk_rms_m_s2", "tyre_load_rms_ratio", "deflection_rms_m",
-                            "current_rms_a")))
+    print(res.table.format(("awk_rms_m_s2", "tyre_load_rms_ratio", "travel_dynamic_rms_m",
+                            "ride_height_change_m", "travel_bump_usage", "current_rms_a")))
     for f in res.failures:
         print(f"FAILED {f.controller} | {f.scenario} | seed {f.seed}: {f.error}")
     if a.csv:

@@ -175,7 +175,8 @@ class MetricsTable:
         return pd.DataFrame(self.rows, columns=self.columns)
 
     def format(self, metrics: Sequence[str] = ("awk_rms_m_s2", "tyre_load_rms_ratio",
-                                                "deflection_rms_m"),
+                                                "travel_dynamic_rms_m",
+                                                "ride_height_change_m"),
                by: Sequence[str] = ("controller", "scenario")) -> str:
         """A plain-text table of the means over seeds."""
         sums = [self.summary(m, by) for m in metrics]
@@ -296,7 +297,11 @@ def episode_metrics(series: Mapping[str, np.ndarray], env, discard_s: float = 0.
     """:func:`ces_env.metrics.ride_metrics` of one run plus return and reward terms.
 
     The damper force passed on is the dissipative part (damper force less the gas
-    force), so ``damper_energy_j`` is the energy the valve and checks dissipate.
+    force), so ``damper_energy_j`` is the energy the valve and checks dissipate.  The
+    bump and rebound clearances of the env's damper (``config.damper``) are passed on,
+    so every row with ride metrics has ``travel_bump_usage`` and ``travel_rebound_usage``
+    (peak travel over the free travel to that stop) beside the dynamic travel
+    ``travel_dynamic_rms_m`` and the ride-height change ``ride_height_change_m``.
     """
     u = env.unwrapped
     t = series["t_s"]
@@ -311,7 +316,8 @@ def episode_metrics(series: Mapping[str, np.ndarray], env, discard_s: float = 0.
         damper_force=series["damper_force_n"] - series["gas_force_n"],
         deflection_rate=series["deflection_rate_m_s"], current=series["current_a"],
         resistance_ohm=u.config.valve.solenoid.resistance_ohm, end_stop=series["end_stop"],
-        discard_s=discard_s)
+        bump_clearance_m=u.config.damper.bump_clearance_m,
+        rebound_clearance_m=u.config.damper.rebound_clearance_m, discard_s=discard_s)
     out.update(m)
     return out
 

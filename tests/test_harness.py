@@ -67,6 +67,27 @@ def test_table_is_tidy_and_complete(result):
     assert res.table.format()  # plain-text summary renders
 
 
+def test_rows_carry_dynamic_travel_ride_height_and_usage(result):
+    """The travel metrics of every row, recomputed from its series and the env's damper."""
+    res, _ = result
+    damper = SC.make_env().unwrapped.config.damper
+    for r in res.table:
+        if r["status"] != "ok":
+            continue
+        ser = res.series[(r["controller"], r["scenario"], r["seed"])]
+        i0 = int(round(SC.discard_s / (ser["t_s"][1] - ser["t_s"][0])))
+        x = ser["deflection_m"][i0:]
+        assert r["travel_dynamic_rms_m"] == pytest.approx(np.std(x), rel=1e-12)
+        assert r["ride_height_change_m"] == pytest.approx(np.mean(x), rel=1e-12)
+        assert r["travel_peak_bump_m"] == pytest.approx(max(0.0, -x.min()), rel=1e-12)
+        assert r["travel_peak_rebound_m"] == pytest.approx(max(0.0, x.max()), rel=1e-12)
+        assert r["travel_bump_usage"] == pytest.approx(
+            r["travel_peak_bump_m"] / damper.bump_clearance_m, rel=1e-12)
+        assert r["travel_rebound_usage"] == pytest.approx(
+            r["travel_peak_rebound_m"] / damper.rebound_clearance_m, rel=1e-12)
+        assert 0.0 < r["travel_bump_usage"] < 1.0  # class C at 2.5 s: well clear of the stop
+
+
 def test_crash_is_reported_and_others_kept(result):
     res, _ = result
     assert {(f.controller, f.scenario, f.seed) for f in res.failures} == {

@@ -8,6 +8,7 @@ here from the physics.md §6 table, and closed-form integrals.
 from __future__ import annotations
 
 import math
+import re
 
 import control
 import numpy as np
@@ -348,6 +349,88 @@ def test_end_stop_hits_and_deflection_crafted():
     r, mx = m.deflection_rms_max([0.03, -0.04])
     assert r == pytest.approx(math.sqrt((0.03**2 + 0.04**2) / 2))
     assert mx == pytest.approx(0.04)
+
+
+#: An offset sine ``x = C + A sin(2 pi f t)`` over whole periods, sampled at its crest and
+#: trough (500 samples per period): mean C, standard deviation A / sqrt(2), largest
+#: compression A - C, largest extension A + C.
+TRAVEL_FS, TRAVEL_F, TRAVEL_A, TRAVEL_C = 1000.0, 2.0, 0.030, -0.012
+
+
+def offset_sine(duration_s: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
+    t = np.arange(round(duration_s * TRAVEL_FS)) / TRAVEL_FS
+    return t, TRAVEL_C + TRAVEL_A * np.sin(2 * np.pi * TRAVEL_F * t)
+
+
+def test_travel_split_of_an_offset_sine_closed_form():
+    _, x = offset_sine()
+    a, c = TRAVEL_A, TRAVEL_C
+    assert m.ride_height_change(x) == pytest.approx(c, abs=1e-15)
+    assert m.travel_dynamic_rms(x) == pytest.approx(a / math.sqrt(2), rel=1e-12)
+    bump, rebound = m.travel_peaks(x)
+    assert bump == pytest.approx(a - c, rel=1e-12)  # 42 mm towards the bump stop
+    assert rebound == pytest.approx(a + c, rel=1e-12)  # 18 mm towards the rebound stop
+    # the r.m.s. about the static height mixes both: sqrt(A^2 / 2 + C^2)
+    r, mx = m.deflection_rms_max(x)
+    assert r == pytest.approx(math.sqrt(a**2 / 2 + c**2), rel=1e-12)
+    assert r > m.travel_dynamic_rms(x) * 1.1
+    assert mx == max(bump, rebound)
+    # a constant offset changes the ride height only
+    assert m.travel_dynamic_rms(x + 0.05) == pytest.approx(m.travel_dynamic_rms(x), rel=1e-12)
+    assert m.ride_height_change(x + 0.05) == pytest.approx(c + 0.05, rel=1e-12)
+
+
+def test_travel_peaks_are_clipped_at_the_static_height():
+    _, x = offset_sine()
+    # always extended (C > A): no compression at all; always compressed: no extension
+    assert m.travel_peaks(x + 0.05) == (0.0, pytest.approx(0.05 + TRAVEL_A + TRAVEL_C))
+    assert m.travel_peaks(x - 0.05) == (pytest.approx(0.05 + TRAVEL_A - TRAVEL_C), 0.0)
+    assert m.travel_peaks([0.0]) == (0.0, 0.0)
+    assert m.travel_peaks([-0.01, 0.02, -0.03]) == (0.03, 0.02)
+
+
+def test_travel_usage_is_peak_over_clearance():
+    assert m.travel_usage(0.042, 0.060) == pytest.approx(0.7)
+    assert m.travel_usage(0.060, 0.060) == 1.0  # at the stop
+    assert m.travel_usage(0.0, 0.070) == 0.0
+    assert m.travel_usage(0.09, 0.060) == pytest.approx(1.5)  # into the rubber
+
+
+def test_ride_metrics_travel_and_usage():
+    t, x = offset_sine(4.0)
+    x[:1000] = -0.05  # a first second packed down hard, then left out by discard_s
+    zeros, load = np.zeros(t.size), 3500.0
+    out = m.ride_metrics(t, zeros, np.full(t.size, load), x, load, discard_s=1.0,
+                         bump_clearance_m=0.060, rebound_clearance_m=0.072)
+    a, c = TRAVEL_A, TRAVEL_C
+    assert out["ride_height_change_m"] == pytest.approx(c, abs=1e-15)
+    assert out["travel_dynamic_rms_m"] == pytest.approx(a / math.sqrt(2), rel=1e-12)
+    assert out["travel_peak_bump_m"] == pytest.approx(a - c, rel=1e-12)
+    assert out["travel_peak_rebound_m"] == pytest.approx(a + c, rel=1e-12)
+    assert out["travel_bump_usage"] == pytest.approx((a - c) / 0.060, rel=1e-12)
+    assert out["travel_rebound_usage"] == pytest.approx((a + c) / 0.072, rel=1e-12)
+    assert out["deflection_rms_m"] ** 2 == pytest.approx(
+        out["travel_dynamic_rms_m"] ** 2 + out["ride_height_change_m"] ** 2, rel=1e-12)
+    assert out["deflection_max_m"] == max(out["travel_peak_bump_m"],
+                                          out["travel_peak_rebound_m"])
+    assert all(isinstance(v, float) for v in out.values())
+    # the usage metrics appear only with their clearance
+    bare = m.ride_metrics(t, zeros, np.full(t.size, load), x, load, discard_s=1.0)
+    assert "travel_bump_usage" not in bare and "travel_rebound_usage" not in bare
+    assert bare["travel_dynamic_rms_m"] == out["travel_dynamic_rms_m"]
+    one = m.ride_metrics(t, zeros, np.full(t.size, load), x, load, bump_clearance_m=0.06)
+    assert "travel_bump_usage" in one and "travel_rebound_usage" not in one
+
+
+@pytest.mark.parametrize("field", ["bump_clearance_m", "rebound_clearance_m"])
+@pytest.mark.parametrize("value", [0.0, -0.06, math.inf, math.nan, "60 mm", True, [0.06]])
+def test_ride_metrics_rejects_a_bad_clearance(field, value):
+    t, x = offset_sine(1.5)
+    with pytest.raises(ValueError, match=rf"{field} must be .*> 0 \(allowed range \(0, inf\) m\)"
+                                         rf", got {re.escape(repr(value))}"):
+        m.ride_metrics(t, x, x, x, 1.0, **{field: value})
+    with pytest.raises(ValueError, match="clearance_m"):
+        m.travel_usage(0.01, value)
 
 
 def test_dissipated_energy_of_linear_damper_closed_form():

@@ -87,7 +87,8 @@ def test_report_files_parse_back_and_agree(cli_report):
     pngs = sorted(out.glob("*.png"))
     names = {p.name for p in pngs}
     assert {"indices_table.png", "bars_indices.png", "bars_scenarios.png", "pareto.png",
-            "traces_C-25mps.png", "variance_gain.png", "valve_pq_map.png"} <= names
+            "pareto_travel.png", "traces_C-25mps.png", "variance_gain.png",
+            "valve_pq_map.png"} <= names
     for p in pngs:
         assert p.read_bytes()[:8] == PNG_MAGIC, p
     # no temporary directory is left beside the report
@@ -116,7 +117,7 @@ def test_report_files_parse_back_and_agree(cli_report):
     ref = by["sweep_0.30A"]
     for name in ("passive_softest", "sky4k", "sweep_1.60A"):
         for key, metric in (("comfort", "awk_rms_m_s2"), ("road_holding", "tyre_load_rms_ratio"),
-                            ("travel", "deflection_rms_m")):
+                            ("travel", "travel_dynamic_rms_m")):
             assert idx[name][key] == pytest.approx(by[name][metric] / ref[metric], rel=1e-12)
     assert idx["sweep_0.30A"]["J_comfort"] == pytest.approx(1.0)
     assert idx["passive_softest"]["J_road_holding"] == pytest.approx(1.0)
@@ -150,6 +151,57 @@ def test_report_files_parse_back_and_agree(cli_report):
     again = load_config(out / "config.json")
     assert again.raw == json.loads((out / "config.json").read_text())
     assert [c.name for c in again.controllers] == ["passive_softest", "sky4k"]
+
+
+def test_travel_index_is_the_dynamic_travel_ratio(cli_report, api_result):
+    """``travel`` is the ratio of the dynamic travels (RMS of the deflection about its own
+    mean), recomputed here from metrics.csv and from the kept time series."""
+    out, _, _ = cli_report
+    data = json.loads((out / "metrics.json").read_text())
+    rows = {r["controller"]: r for r in read_csv(out / "metrics.csv")}
+    ref = float(rows["sweep_0.30A"]["travel_dynamic_rms_m"])
+    for name in ("passive_softest", "sky4k", "sweep_1.60A"):
+        r = rows[name]
+        assert data["indices"][name]["travel"] == pytest.approx(
+            float(r["travel_dynamic_rms_m"]) / ref, rel=1e-12)
+        # the ride height, the peaks and the usage of the damper's clearances are saved
+        assert float(r["deflection_rms_m"]) ** 2 == pytest.approx(
+            float(r["travel_dynamic_rms_m"]) ** 2 + float(r["ride_height_change_m"]) ** 2,
+            rel=1e-9)
+        damper = data["scenarios"][0]["env_config"]["damper"]
+        assert float(r["travel_bump_usage"]) > 0.0
+        for side in ("bump", "rebound"):
+            assert float(r[f"travel_{side}_usage"]) == pytest.approx(
+                float(r[f"travel_peak_{side}_m"]) / damper[f"{side}_clearance_m"], rel=1e-12)
+        means = data["scenario_means"][name]["C-25mps"]
+        assert means["ride_height_change_m"] == pytest.approx(float(r["ride_height_change_m"]))
+        assert means["travel_bump_usage"] == pytest.approx(float(r["travel_bump_usage"]))
+    # the tables and the legend say what travel is
+    md = (out / "report.md").read_text()
+    for text in ("ride-height change [m]", "bump-travel usage [-]", "dyn. travel RMS [m]",
+                 "travel: dynamic travel, the RMS of the deflection about its own mean"):
+        assert text in md, text
+    assert "dynamic travel" in data["index_definitions"]["travel"]
+
+    # from the time series: std of the deflection over the evaluated record
+    res = api_result
+    scen = res.config.scenarios[0]
+    soft = res.series[("passive_softest", scen.name, 0)]
+    sky = res.series[("sky4k", scen.name, 0)]
+    i0 = int(round(scen.scenario.discard_s / (soft["t_s"][1] - soft["t_s"][0])))
+    by = {r["controller"]: r for r in res.rows}
+    # the softest law is the 0.3 A reference run (same road, same current)
+    assert by["passive_softest"]["deflection_rms_m"] == by["sweep_0.30A"]["deflection_rms_m"]
+    x_soft, x_sky = soft["deflection_m"][i0:], sky["deflection_m"][i0:]
+    std_soft = math.sqrt(np.mean((x_soft - x_soft.mean()) ** 2))
+    std_sky = math.sqrt(np.mean((x_sky - x_sky.mean()) ** 2))
+    assert by["sky4k"]["travel_dynamic_rms_m"] == pytest.approx(std_sky, rel=1e-12)
+    assert by["sky4k"]["ride_height_change_m"] == pytest.approx(x_sky.mean(), rel=1e-12)
+    travel = res.indices()["sky4k"]["travel"]
+    assert travel == pytest.approx(std_sky / std_soft, rel=1e-12)
+    # ... which is not the ratio of the RMS deflections about the static ride height
+    rms_ratio = math.sqrt(np.mean(x_sky**2) / np.mean(x_soft**2))
+    assert travel != pytest.approx(rms_ratio, rel=1e-9)
 
 
 def test_html_is_self_contained(cli_report):

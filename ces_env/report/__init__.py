@@ -10,8 +10,9 @@ report directory::
                     failures and everything needed to reproduce the run (``meta``)
     config.json     the resolved configuration: ``ces-bench --config config.json``
                     runs it again
-    *.png           indices table, bar charts, Pareto plot, event traces, variance
-                    gain, valve p-Q map
+    *.png           indices table, bar charts, Pareto plots (comfort vs road holding
+                    and vs dynamic travel, the passive sweep as a curve), event
+                    traces, variance gain, valve p-Q map
 
 Usage from Python::
 
@@ -30,7 +31,9 @@ What is computed
 * indices per controller (lower is better, the reference scores 1): ``comfort``, the
   mean over the random-road scenarios of the Wk-weighted RMS body acceleration over the
   reference's; ``road_holding``, the same for the RMS dynamic tyre load ratio;
-  ``travel``, for the RMS deflection; ``event_vdv``, for the VDV on the event scenarios
+  ``travel``, for the dynamic travel ``travel_dynamic_rms_m`` (the RMS of the deflection
+  about its own mean: the mean ride-height change ``ride_height_change_m``, which the
+  per-scenario tables show, is left out); ``event_vdv``, for the VDV on the event scenarios
   (bump, pothole, step); ``J_comfort`` and ``J_road_holding``, the band indices of the
   variance gain (:func:`ces_env.frequency.band_indices`, physics.md §8);
 * the variance gain of every controller on sine roads (:func:`ces_env.frequency.variance_gain`).

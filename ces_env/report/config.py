@@ -57,14 +57,20 @@ ALL_LAWS_ALIASES = ("default_laws", "all")
 INDEX_COLUMNS: dict[str, tuple[str, str]] = {
     "comfort": ("comfort", "Wk RMS / ref., random roads"),
     "road_holding": ("road hold.", "RMS F_dyn/F_st / ref., random roads"),
-    "travel": ("travel", "RMS deflection / ref., random roads"),
+    "travel": ("travel", "dynamic travel, the RMS of the deflection about its own mean "
+                         "(travel_dynamic_rms_m, ride-height change left out) / ref., "
+                         "random roads"),
     "event_vdv": ("event VDV", "VDV / ref., bump and pothole"),
     "J_comfort": ("J_comfort", "variance-gain band index 0.5-4 Hz"),
     "J_road_holding": ("J_road", "variance-gain band index 4-20 Hz"),
     "awk_rms_m_s2": ("a_wk [m/s^2]", "mean Wk RMS, random roads"),
     "current_rms_a": ("i_rms [A]", "mean RMS current, all scenarios"),
 }
-#: Columns of the per-scenario tables: metric -> heading.
+#: Columns of the per-scenario tables: metric -> heading (:func:`ces_env.metrics.ride_metrics`:
+#: ``deflection_rms_m`` is measured from the static ride height and so is
+#: ``sqrt(travel_dynamic_rms_m^2 + ride_height_change_m^2)``; ``ride_height_change_m`` is the
+#: mean deflection, negative when packed down; ``travel_bump_usage`` the peak compression
+#: over the bump clearance).
 SCENARIO_METRICS: dict[str, str] = {
     "awk_rms_m_s2": "a_wk RMS [m/s^2]",
     "vdv_m_s175": "VDV [m/s^1.75]",
@@ -73,14 +79,20 @@ SCENARIO_METRICS: dict[str, str] = {
     "tyre_share_below_10pct": "share F<0.1F_st [-]",
     "liftoff_events": "lift-offs",
     "deflection_rms_m": "defl. RMS [m]",
+    "travel_dynamic_rms_m": "dyn. travel RMS [m]",
+    "ride_height_change_m": "ride-height change [m]",
     "deflection_max_m": "defl. max [m]",
+    "travel_bump_usage": "bump-travel usage [-]",
     "end_stop_hits": "end-stop hits",
     "current_rms_a": "i RMS [A]",
     "solenoid_power_mean_w": "P_sol [W]",
     "damper_power_mean_w": "P_damper [W]",
 }
+#: Scenario-table metrics whose best is the lowest (``ride_height_change_m`` is signed: not
+#: ranked).
 _LOWER_IS_BETTER = ("awk_rms_m_s2", "vdv_m_s175", "acc_peak_m_s2", "tyre_load_rms_ratio",
-                    "tyre_share_below_10pct", "deflection_rms_m", "deflection_max_m")
+                    "tyre_share_below_10pct", "deflection_rms_m", "travel_dynamic_rms_m",
+                    "deflection_max_m", "travel_bump_usage")
 
 
 class ConfigError(ValueError):

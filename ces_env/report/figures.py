@@ -90,14 +90,16 @@ def plot_index_bars(result: BenchResult, path: Path) -> Path:
 
 
 def plot_scenario_bars(result: BenchResult, path: Path) -> Path:
-    """Grouped bars per scenario: Wk RMS, dynamic tyre load ratio, RMS deflection."""
+    """Grouped bars per scenario: Wk RMS, dynamic tyre load ratio, dynamic travel (RMS of
+    the deflection about its mean) and ride-height change (mean deflection)."""
     plt = _plt()
     names = result.controller_names
     scens = [s.name for s in result.config.scenarios]
     metrics = [("awk_rms_m_s2", "a_wk RMS [m/s^2]"),
                ("tyre_load_rms_ratio", "RMS F_dyn / F_static [-]"),
-               ("deflection_rms_m", "RMS deflection [m]")]
-    fig, axes = plt.subplots(len(metrics), 1, figsize=(max(8.0, 1.1 * len(scens) + 3), 8.5),
+               ("travel_dynamic_rms_m", "dyn. travel RMS\n(about the mean) [m]"),
+               ("ride_height_change_m", "ride-height change\n(mean defl., - = down) [m]")]
+    fig, axes = plt.subplots(len(metrics), 1, figsize=(max(8.0, 1.1 * len(scens) + 3), 10.5),
                              sharex=True)
     x = np.arange(len(scens))
     w = 0.8 / max(len(names), 1)
@@ -112,6 +114,8 @@ def plot_scenario_bars(result: BenchResult, path: Path) -> Path:
                   label=f"passive {result.config.reference_current_a:g} A (reference)")
         ax.set_ylabel(label, fontsize=8)
         ax.grid(True, axis="y", alpha=0.3)
+        if m == "ride_height_change_m":
+            ax.axhline(0.0, color="k", lw=0.6)
     np.atleast_1d(axes)[-1].set_xticks(x, scens, rotation=20, fontsize=8)
     np.atleast_1d(axes)[0].legend(fontsize=7, ncol=min(6, len(names) + 1), loc="upper left")
     fig.suptitle("Mean over seeds per scenario", fontsize=10)
@@ -119,17 +123,45 @@ def plot_scenario_bars(result: BenchResult, path: Path) -> Path:
     return _save(fig, path)
 
 
-def plot_pareto(result: BenchResult, path: Path) -> Path:
-    """Comfort vs road holding: controllers as points, the passive sweep as a curve.
+#: The two Pareto plots: ``against`` -> (index key, per-scenario metric, index-axis label,
+#: metric-axis label, title).
+PARETO_AXES: dict[str, tuple[str, str, str, str, str]] = {
+    "road_holding": ("road_holding", "tyre_load_rms_ratio", "road-holding index [-]",
+                     "RMS F_dyn / F_static [-]", "Comfort vs road holding"),
+    "travel": ("travel", "travel_dynamic_rms_m", "dynamic-travel index [-]",
+               "dynamic travel RMS, std of deflection [m]",
+               "Comfort vs dynamic travel (RMS of the deflection about its mean)"),
+}
 
+
+def plot_pareto(result: BenchResult, path: Path, against: str = "road_holding") -> Path:
+    """Comfort vs road holding or vs dynamic travel: the controllers as points against
+    the passive sweep drawn as a curve (its constant currents joined in current order).
+
+    Parameters
+    ----------
+    result : BenchResult
+    path : Path
+        The PNG written.
+    against : {"road_holding", "travel"}
+        The abscissa (:data:`PARETO_AXES`): the road-holding index and the RMS dynamic
+        tyre load ratio, or the travel index and the dynamic travel
+        ``travel_dynamic_rms_m`` (the RMS of the deflection about its own mean, so the
+        ride-height change is left out).
+
+    Notes
+    -----
     The first panel uses the indices over the random-road scenarios; one panel per
     scenario follows (absolute values, mean over seeds).
     """
+    if against not in PARETO_AXES:
+        raise ValueError(f"against must be one of {list(PARETO_AXES)}, got {against!r}")
+    key, metric, idx_label, metric_label, title_text = PARETO_AXES[against]
     plt = _plt()
     cfg = result.config
     idx = result.indices()
     names = result.controller_names
-    sweep = cfg.sweep_names
+    sweep = sorted(zip(cfg.sweep_currents_a, cfg.sweep_names, strict=True))
     panels: list[tuple[str, str | None]] = []
     if any(not s.is_event for s in cfg.scenarios):
         panels.append(("random roads (indices)", None))
@@ -140,27 +172,26 @@ def plot_pareto(result: BenchResult, path: Path) -> Path:
                              squeeze=False)
     cols = _colors(len(names))
     markers = "osD^v<>pPX*h"
-    for ax, (title, scen) in zip(axes.flat, panels, strict=False):
+
+    def xy(n: str, scen: str | None) -> tuple[float, float]:
+        """(abscissa, comfort) of run ``n``: indices, or means over seeds on ``scen``."""
         if scen is None:
-            xs = [idx[n]["road_holding"] for n in sweep]
-            ys = [idx[n]["comfort"] for n in sweep]
-            pts = [(idx[n]["road_holding"], idx[n]["comfort"]) for n in names]
-            ax.set_xlabel("road-holding index [-]", fontsize=8)
-            ax.set_ylabel("comfort index [-]", fontsize=8)
-        else:
-            xs = [result.mean("tyre_load_rms_ratio", n, scen) for n in sweep]
-            ys = [result.mean("awk_rms_m_s2", n, scen) for n in sweep]
-            pts = [(result.mean("tyre_load_rms_ratio", n, scen),
-                    result.mean("awk_rms_m_s2", n, scen)) for n in names]
-            ax.set_xlabel("RMS F_dyn / F_static [-]", fontsize=8)
-            ax.set_ylabel("a_wk RMS [m/s^2]", fontsize=8)
+            return idx[n][key], idx[n]["comfort"]
+        return result.mean(metric, n, scen), result.mean("awk_rms_m_s2", n, scen)
+
+    for ax, (title, scen) in zip(axes.flat, panels, strict=False):
+        ax.set_xlabel(idx_label if scen is None else metric_label, fontsize=8)
+        ax.set_ylabel("comfort index [-]" if scen is None else "a_wk RMS [m/s^2]", fontsize=8)
+        curve = [xy(n, scen) for _, n in sweep]
+        xs, ys = [p[0] for p in curve], [p[1] for p in curve]
         ax.plot(xs, ys, "-", color="0.45", lw=1.5, marker=".", ms=6, zorder=1,
-                label="passive sweep")
-        for i, xv, yv in zip(cfg.sweep_currents_a, xs, ys, strict=True):
+                label="passive sweep (constant currents)")
+        for (i, _), xv, yv in zip(sweep, xs, ys, strict=True):
             if math.isfinite(xv) and math.isfinite(yv):
                 ax.annotate(f"{i:g} A", (xv, yv), fontsize=6, color="0.35",
                             xytext=(3, 2), textcoords="offset points")
-        for k, (n, (xv, yv)) in enumerate(zip(names, pts, strict=True)):
+        for k, n in enumerate(names):
+            xv, yv = xy(n, scen)
             ax.plot(xv, yv, markers[k % len(markers)], color=cols[k], ms=7, zorder=3,
                     label=n, mec="k", mew=0.5)
         ax.set_title(title, fontsize=9)
@@ -170,9 +201,11 @@ def plot_pareto(result: BenchResult, path: Path) -> Path:
         ax.set_axis_off()
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(6, len(labels)), fontsize=7)
-    fig.suptitle("Comfort vs road holding (down-left is better); grey: constant currents",
-                 fontsize=10)
-    fig.tight_layout(rect=(0, 0.04 + 0.02 * math.ceil(len(labels) / 6), 1, 0.97))
+    fig.suptitle(f"{title_text}\ndown-left is better; grey curve: the passive sweep, its "
+                 "constant currents joined in current order", fontsize=10)
+    height = fig.get_figheight()
+    fig.tight_layout(rect=(0, 0.04 + 0.02 * math.ceil(len(labels) / 6), 1,
+                           1.0 - 0.5 / height))
     return _save(fig, path)
 
 
@@ -250,6 +283,8 @@ def make_figures(result: BenchResult, out: Path) -> dict[str, Path]:
     figs["Indices, bar chart"] = plot_index_bars(result, out / "bars_indices.png")
     figs["Metrics per scenario"] = plot_scenario_bars(result, out / "bars_scenarios.png")
     figs["Comfort vs road holding (Pareto)"] = plot_pareto(result, out / "pareto.png")
+    figs["Comfort vs dynamic travel (Pareto)"] = plot_pareto(result, out / "pareto_travel.png",
+                                                             against="travel")
     for s in result.config.scenarios:
         if s.traces and any(k[1] == s.name for k in result.series):
             figs[f"Time traces: {s.name}"] = plot_traces(result, s,

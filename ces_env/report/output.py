@@ -165,6 +165,10 @@ def _narrative(result: BenchResult) -> list[str]:
         f"({cfg.processes} process(es)).",
         f"Indices are relative to the passive run at {cfg.reference_current_a:.2f} A "
         "(= 1, lower is better) on the same roads (common random numbers).",
+        "Travel is the dynamic travel: the RMS of the suspension deflection about its own "
+        "mean (travel_dynamic_rms_m). The mean deflection from the static ride height "
+        "(ride_height_change_m, negative = packed down) and the peak compression over the "
+        "bump clearance (travel_bump_usage) are in the per-scenario tables.",
     ]
     idx = result.indices()
     best = best_of(idx, result.controller_names)

@@ -576,7 +576,7 @@ def compute_indices(result: BenchResult) -> dict[str, dict[str, float]]:
     for c in names:
         d = {"comfort": rel("awk_rms_m_s2", c, ride),
              "road_holding": rel("tyre_load_rms_ratio", c, ride),
-             "travel": rel("deflection_rms_m", c, ride),
+             "travel": rel("travel_dynamic_rms_m", c, ride),
              "event_vdv": rel("vdv_m_s175", c, events),
              "J_comfort": math.nan, "J_road_holding": math.nan,
              "awk_rms_m_s2": absmean("awk_rms_m_s2", c, ride),
