@@ -8,6 +8,8 @@
 * :mod:`controllers.estimator`: the Kalman filter of ``sensors`` mode;
 * :mod:`controllers.harness`: :func:`evaluate` and :func:`best_constant_current`;
 * ``python -m controllers.compare``: the comparison table on the default scenario.
+* ``python -m controllers.tune`` (:mod:`controllers.tune`): the gain search that
+  re-derives the laws' defaults on the valve, and the tuned-gains file.
 
 Nothing here imports torch or stable-baselines3.
 """

@@ -15,25 +15,27 @@ the real limits (at 2 cm/s the softest setting already gives ~310 N, not
 
 Default parameters, all derived from the car and valve the law is bound to:
 
-=================  ===========================================  ==========================
-parameter          default                                      reason
-=================  ===========================================  ==========================
-``c_sky``          ``2 sqrt(k_s m_s)`` (5.7 kN s/m benchmark)   critical damping of the
-                                                                body on an inertial
-                                                                reference [std: Karnopp]
-``c_gnd``          ``2 sqrt((k_s + k_t) m_u)`` (7.3 kN s/m)     critical damping of the
-                                                                wheel-hop mode [std]
-``alpha``          0.5                                          equal blend [std:
-                                                                Ahmadian's hybrid]
-``crossover``      ``sqrt(w_body w_hop)`` (22.6 rad/s)          geometric mean of the body
-                                                                and wheel-hop modes, where
-                                                                the SH and ADD responses
-                                                                cross [est]
-``c_min, c_max``   ends of ``ReducedValve.damping_n_s_per_m``   LS viscous fit of the map
-                                                                over +-0.5 m/s (1.4 and
-                                                                6.9 kN s/m): reported, and
-                                                                used by the LQR clip
-=================  ===========================================  ==========================
+==================  ===========================================  ==========================
+parameter           default                                      reason
+==================  ===========================================  ==========================
+``c_sky``           ``2 sqrt(k_s m_s)`` (5.7 kN s/m benchmark)   critical damping of the
+                                                                 body on an inertial
+                                                                 reference [std: Karnopp]
+``c_gnd``           ``2 sqrt((k_s + k_t) m_u)`` (7.3 kN s/m)     critical damping of the
+                                                                 wheel-hop mode [std]
+``alpha``           0.5                                          equal blend [std:
+                                                                 Ahmadian's hybrid]
+``crossover``       ``sqrt(w_body w_hop)`` (22.6 rad/s)          geometric mean of the body
+                                                                 and wheel-hop modes, where
+                                                                 the SH and ADD responses
+                                                                 cross [est]
+``low_current_a``   ``i_min`` (on-off laws)                      physics.md §7 [std]
+``high_current_a``  ``i_max`` (on-off laws)                      physics.md §7 [std]
+``c_min, c_max``    ends of ``ReducedValve.damping_n_s_per_m``   LS viscous fit of the map
+                                                                 over +-0.5 m/s (1.4 and
+                                                                 6.9 kN s/m): reported, and
+                                                                 used by the LQR clip
+==================  ===========================================  ==========================
 """
 
 from __future__ import annotations
@@ -123,19 +125,51 @@ ONOFF_DEADBAND_M_S = 1.0e-3
 
 
 class _OnOff(Controller):
-    """``i_max`` when :meth:`switch` is true, else ``i_min``.
+    """The "hard" current when :meth:`switch` is true, else the "soft" one.
 
     Within the dead band ``|v| < ONOFF_DEADBAND_M_S`` the law stays soft.
+
+    Parameters
+    ----------
+    mode, name : see :class:`~controllers.base.Controller`.
+    low_current_a, high_current_a : float, optional
+        The soft and hard currents [A]; default the ends ``i_min`` and ``i_max`` of the
+        bound env's current range (physics.md §7).  Given, they must lie in that range
+        with ``low < high`` (checked at :meth:`bind`).  A hard current below ``i_max``
+        gives up part of the valve's force range for smaller force steps at each switch
+        (:mod:`controllers.tune` searches it for ADD and SH-ADD).
     """
+
+    def __init__(self, mode: str = "oracle", name: str | None = None, *,
+                 low_current_a: float | None = None,
+                 high_current_a: float | None = None) -> None:
+        super().__init__(mode, name)
+        for key, val in (("low_current_a", low_current_a), ("high_current_a", high_current_a)):
+            if val is not None and not math.isfinite(float(val)):
+                raise ValueError(f"{type(self).__name__}: {key} = {val!r} must be finite")
+        self.low_current_a = low_current_a
+        self.high_current_a = high_current_a
+        self._levels = self.current_range_a
+
+    def _setup(self, env) -> None:
+        lo, hi = self.current_range_a
+        soft = lo if self.low_current_a is None else float(self.low_current_a)
+        hard = hi if self.high_current_a is None else float(self.high_current_a)
+        if not lo <= soft < hard <= hi:
+            raise ValueError(
+                f"{self.name}: need i_min <= low_current_a < high_current_a <= i_max, got "
+                f"low_current_a = {soft} A, high_current_a = {hard} A on the range "
+                f"[{lo}, {hi}] A")
+        self._levels = (soft, hard)
 
     def switch(self, m: Mapping[str, float]) -> bool:  # pragma: no cover - abstract
         raise NotImplementedError
 
     def command(self, m: Mapping[str, float]) -> float:
-        lo, hi = self.current_range_a
+        soft, hard = self._levels
         if abs(m["deflection_rate"]) < ONOFF_DEADBAND_M_S:
-            return lo
-        return hi if self.switch(m) else lo
+            return soft
+        return hard if self.switch(m) else soft
 
 
 class SkyhookOnOff(_OnOff):
@@ -163,6 +197,12 @@ class ADD(_OnOff):
 
     ``z_s''`` is the measured acceleration of the previous sample (the observation or
     ``info`` of the last step), which breaks the algebraic loop of physics.md §7.
+
+    Parameters
+    ----------
+    mode, name : see :class:`~controllers.base.Controller`.
+    low_current_a, high_current_a : float, optional
+        Soft and hard currents [A]; default ``i_min`` and ``i_max`` (as every on-off law).
     """
 
     label = "add"
@@ -181,18 +221,22 @@ class MixedSHADD(_OnOff):
     ----------
     crossover_rad_s : float, optional
         ``a`` [rad/s]; default :func:`sh_add_crossover` of the bound car.
+    mode, name, low_current_a, high_current_a : see :class:`ADD`.
     """
 
     label = "sh_add"
     needs = ("body_acceleration", "body_velocity", "deflection_rate")
 
     def __init__(self, crossover_rad_s: float | None = None, mode: str = "oracle",
-                 name: str | None = None) -> None:
-        super().__init__(mode, name)
+                 name: str | None = None, *, low_current_a: float | None = None,
+                 high_current_a: float | None = None) -> None:
+        super().__init__(mode, name, low_current_a=low_current_a,
+                         high_current_a=high_current_a)
         self._crossover_arg = crossover_rad_s
         self.crossover_rad_s = crossover_rad_s
 
     def _setup(self, env) -> None:
+        super()._setup(env)
         a = self._crossover_arg
         self.crossover_rad_s = sh_add_crossover(self.car) if a is None else float(a)
 
