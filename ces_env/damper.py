@@ -66,12 +66,21 @@ class DamperParams:
         1.1 [est: between isothermal (1.0) for slow strokes and adiabatic (1.4)].
     base_check_cracking_pa, piston_check_cracking_pa : float
         Cracking pressures of the base (reservoir -> compression chamber) and piston
-        (compression -> rebound chamber) check valves, 0.3 and 0.2 bar [est].
+        (compression -> rebound chamber) check valves, 0.1 bar each [est: light intake
+        discs; 0.3 and 0.2 bar before the soft-end calibration, which put a 20-30 N
+        friction-like floor under the softest force].
     base_check_diameter_m, piston_check_diameter_m : float
-        Equivalent orifice diameter of each check valve fully open, 8 mm [est]; with the
-        discharge coefficient 0.7 the base check drops 1.4 bar at 0.5 m/s.
+        Equivalent orifice diameter of each check valve fully open: base 10 mm (a
+        low-restriction intake valve, 0.37 bar at 0.5 m/s, so the compression chamber
+        does not cavitate in rebound), piston 9 mm (0.57 bar at 0.5 m/s, part of the
+        compression damping of a uniflow damper) [est; 8 mm each before].
     check_discharge_coefficient : float
         0.7 [std: sharp-edged orifice 0.6-0.8].
+    check_knee_velocity_m_s : float
+        Piston velocity below which a check valve's bleed notch carries the flow and its
+        drop is laminar, 0.02 m/s [est]: ``dp = p_c tanh(q / (A_p v_knee)) + (q/K)^2``
+        (:func:`check_drop`), so the checks add no friction-like floor at low speed
+        (physics.md §3, *Low-speed bleed*).
     parallel_valve_diameter_m : float
         Optional passive orifice in parallel with the CES valve (inlet -> reservoir);
         0 = none (default).  Real units often add passive valving (physics.md §3).
@@ -105,11 +114,12 @@ class DamperParams:
     gas_pressure_pa: float = 4.0e5
     gas_volume_m3: float = 150.0e-6
     gas_polytropic_index: float = 1.1
-    base_check_cracking_pa: float = 0.3e5
-    piston_check_cracking_pa: float = 0.2e5
-    base_check_diameter_m: float = 8.0e-3
-    piston_check_diameter_m: float = 8.0e-3
+    base_check_cracking_pa: float = 0.1e5
+    piston_check_cracking_pa: float = 0.1e5
+    base_check_diameter_m: float = 10.0e-3
+    piston_check_diameter_m: float = 9.0e-3
     check_discharge_coefficient: float = 0.7
+    check_knee_velocity_m_s: float = 0.02
     parallel_valve_diameter_m: float = 0.0
     parallel_valve_discharge_coefficient: float = 0.7
     chamber_compressibility: bool = False
@@ -131,6 +141,7 @@ class DamperParams:
             "base_check_cracking_pa": (0.0, 1e6), "piston_check_cracking_pa": (0.0, 1e6),
             "base_check_diameter_m": (1e-3, 0.05), "piston_check_diameter_m": (1e-3, 0.05),
             "check_discharge_coefficient": (0.1, 1.0),
+            "check_knee_velocity_m_s": (1e-4, 1.0),
             "parallel_valve_diameter_m": (0.0, 0.01),
             "parallel_valve_discharge_coefficient": (0.1, 1.0),
             "rebound_chamber_volume_m3": (1e-6, 5e-3),
@@ -207,13 +218,17 @@ def valve_flow(v, a_ann, a_rod, w):
 
 
 @numba.njit(cache=True, _nrt=False)
-def check_drop(q, cracking, k_orifice, w_open):
-    """Pressure drop of a check valve passing ``q >= 0`` [Pa]: cracking plus orifice.
+def check_drop(q, cracking, k_orifice, q_knee, w_open):
+    """Pressure drop of a check valve passing ``q >= 0`` [Pa] (physics.md §3).
 
-    ``w_open`` (0-1) fades the cracking pressure in with the regime weight so the drop is
-    continuous through v = 0.
+    ``dp = w_open p_c tanh(q / q_knee) + (q / K)^2``: below the knee flow ``q_knee`` the
+    disc's bleed notch carries the flow and the drop is laminar (``p_c q / q_knee``, no
+    friction-like floor at low speed, physics.md §3 *Low-speed bleed*); above it the disc
+    is off its seat, held open at its cracking pressure ``p_c``, and the open port adds a
+    sharp-edged orifice drop.  ``w_open`` (0-1), the regime weight, fades the cracking in
+    so the drop is continuous through v = 0.
     """
-    return w_open * cracking + (q / k_orifice) ** 2
+    return w_open * cracking * math.tanh(q / q_knee) + (q / k_orifice) ** 2
 
 
 @numba.njit(cache=True, _nrt=False)

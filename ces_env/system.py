@@ -66,8 +66,8 @@ N_REDUCED = N_CAR + 1
 (C_MS, C_MU, C_KS, C_KT, C_CT, C_UNI, C_LOAD0, C_AP, C_AR, C_AANN, C_PRES0, C_VG0, C_NPOLY,
  C_CRACK_BC, C_K_BC, C_CRACK_PC, C_K_PC, C_K_PAR, C_VBLEND, C_BUMP, C_REB, C_KSTOP, C_PROG,
  C_CSTOP, C_COMPRESS, C_VREB, C_VCOMP, C_TAU_LAG, C_FD0, C_PSAT, C_DYNO_AMP,
- C_DYNO_OMEGA) = range(32)
-N_CP = 32
+ C_DYNO_OMEGA, C_QKNEE) = range(33)
+N_CP = 33
 
 #: Inputs read by the right-hand side, the first columns of ``envf`` (see F_*).
 (U_ICMD, U_S0, U_SPEED, U_RSTART, U_RDX) = range(5)
@@ -133,8 +133,8 @@ def damper_forces(defl, rate, p_reb, w, f_lin, linear, cp):
     else:
         q_bc = w * ap * max(rate, 0.0)
         q_pc = (1.0 - w) * ap * max(-rate, 0.0)
-        dp_bc = _d.check_drop(q_bc, cp[C_CRACK_BC], cp[C_K_BC], w)
-        dp_pc = _d.check_drop(q_pc, cp[C_CRACK_PC], cp[C_K_PC], 1.0 - w)
+        dp_bc = _d.check_drop(q_bc, cp[C_CRACK_BC], cp[C_K_BC], cp[C_QKNEE], w)
+        dp_pc = _d.check_drop(q_pc, cp[C_CRACK_PC], cp[C_K_PC], cp[C_QKNEE], 1.0 - w)
         p_comp = w * (p_res - dp_bc) + (1.0 - w) * (p_reb + dp_pc)
         if p_comp < cp[C_PSAT]:
             p_comp = cp[C_PSAT]
@@ -593,6 +593,7 @@ def pack_car_damper(car: QuarterCarParams, damper: DamperParams, lag_s: float,
     cp[C_K_BC] = _d.orifice_coefficient(damper.base_check_diameter_m,
                                         damper.check_discharge_coefficient, density_kg_m3)
     cp[C_CRACK_PC] = damper.piston_check_cracking_pa
+    cp[C_QKNEE] = damper.piston_area_m2 * damper.check_knee_velocity_m_s
     cp[C_K_PC] = _d.orifice_coefficient(damper.piston_check_diameter_m,
                                         damper.check_discharge_coefficient, density_kg_m3)
     cp[C_K_PAR] = _d.orifice_coefficient(damper.parallel_valve_diameter_m,

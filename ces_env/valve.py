@@ -67,8 +67,8 @@ N_AUX = len(AUX_NAMES)
  P_MAIN_M, P_MAIN_K, P_MAIN_PRE, P_MAIN_C, P_MAIN_FC, P_MAIN_XMAX,
  P_AI, P_AO, P_APC, P_DI, P_DO, P_XCRIT, P_FEED_K, P_BLEED_K,
  P_VIN, P_VTOR, P_VPC, P_KC, P_CC_PIL, P_CC_MAIN, P_DELTA_C, P_VSTRIBECK, P_FRICTION,
- P_DPT, P_DPREF, P_PILOT_ONLY) = range(38)
-N_PARAMS = 38
+ P_DPT, P_DPREF, P_PILOT_ONLY, P_XI0, P_BLEED_B) = range(40)
+N_PARAMS = 40
 
 #: Event bit set by the projection when a pressure was clamped at saturation.
 EVENT_CAVITATION = 1
@@ -137,19 +137,16 @@ class Oil:
         return self.density_kg_m3 * self.kinematic_viscosity_m2_s
 
 
-#: Default solenoid force curve [est]: the net force of a proportional solenoid grows about
-#: as i^2 at low current (unsaturated magnetic circuit) and about linearly towards full
-#: current; 18.5 N at 1.6 A sits in the 10-60 N of physics.md §2.6.  The soft end is
-#: calibrated, not derived: 0.35 N at 0.3 A (below the pure-i^2 0.8 N, as if the armature
-#: carried a light return spring) leaves the softest setting to the shim and the main
-#: spring, so that it is a low, flow-dependent blow-off (about 4 bar at 2 L/min, 10 bar at
-#: 20 L/min) instead of a 13 bar pressure-control valve; 18.5 N at 1.6 A gives about
-#: 47 bar at 20 L/min, about 3400 N of rebound force at 0.5 m/s on the default damper
-#: (physics.md §2.6: 3000-4000 N hardest).  With the default pilot this sets pilot
-#: pressures of about 4-38 bar over 0.3-1.6 A.  (Before the calibration of the soft end:
-#: 3.2 N at 0.3 A, 26.8 N at 1.6 A, a flat 13-64 bar family.)
+#: Default solenoid force curve [est]: the magnetic force of a proportional solenoid grows
+#: about as i^2 at low current (unsaturated magnetic circuit) and about linearly towards
+#: full current; 22.6 N at 1.6 A sits in the 10-60 N of physics.md §2.6.  It works against
+#: the armature return spring (``PilotStage.return_spring_force_n``, 3.5 N), so the pilot
+#: is held open below about 0.55 A (the soft, bleed-like end) and pressure-controlling
+#: above; the curve was scaled by 22.6 / 18.5 from the previous calibration so that the
+#: hard end keeps its pressure (about 48 bar at 20 L/min, 3500 N of rebound force at
+#: 0.5 m/s on the default damper: physics.md §2.6 gives 3000-4000 N hardest).
 _SOL_CURRENT_A = (0.0, 0.1, 0.2, 0.3, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0)
-_SOL_FORCE_N = (0.0, 0.05, 0.15, 0.35, 1.2, 3.4, 6.0, 8.9, 12.0, 15.2, 18.5, 21.5, 23.5)
+_SOL_FORCE_N = (0.0, 0.06, 0.18, 0.43, 1.47, 4.15, 7.33, 10.87, 14.66, 18.57, 22.6, 26.27, 28.71)
 
 
 @dataclass(frozen=True)
@@ -240,17 +237,28 @@ class PilotStage:
         gives about 4 bar at the softest setting's pilot flow (20 N/mm: about 5 bar, and
         0.05 m/s rebound forces above 250 N).
     shim_preload_n : float
-        Shim force at zero stroke, 0.1 N [est]: a nearly flat, just-seated shim; it adds
-        to the solenoid force at every current, so a small value keeps the soft end low
-        (0.5 N before the soft-end calibration, about +1 bar at 0.3 A).
+        Shim force at zero stroke, 0.1 N [est]: a nearly flat, just-seated shim.
+    return_spring_force_n : float
+        Armature return spring, 3.5 N [est], pushing the pilot poppet *open* against the
+        solenoid (proportional pilot valves carry one; it is what makes the valve's
+        softest setting a current-controlled bleed).  The net closing preload at zero
+        stroke is ``shim_preload + F_sol(i) - return_spring``: negative below about
+        0.55 A, where the shim rests off its seat by ``-net / shim_rate`` (0.18 mm at
+        0.3 A) and the pilot path (feed orifice -> pilot chamber -> open pilot gap) keeps
+        the pilot chamber near the outlet pressure, so the balanced main poppet opens at
+        almost no pressure: the low-speed bleed of physics.md §3 *Low-speed bleed*,
+        set by the current.  A larger value softens the soft end (4.5 N: about 0.5 bar at
+        2 L/min instead of 0.6) but lengthens the pilot's closing stroke and so the
+        current step up (t63 20 ms at 4.5 N with 1000 N s/m of pilot damping).
     viscous_damping_n_s_per_m : float
-        Armature damping, 1000 N s/m [est]: the armature (about 10 mm diameter) moves in
-        an oil-filled chamber whose exchange path, a 0.3 mm x 3 mm capillary, gives
-        ``c = A^2 * 128 mu L / (pi d^4)`` of about 1000 N s/m.  With the calibrated main
-        stage the pilot-main loop stays linearly stable down to at least 200 N s/m
-        (least damping ratio 0.15, 322 Hz, at 1.6 A and 5 L/min; it was unstable below
-        about 400 N s/m before the calibration); a test checks the linearised valve's
-        eigenvalues over the current-flow envelope at the default.
+        Armature damping, 100 N s/m [est]: the armature (about 10 mm diameter) moves in
+        an oil-filled chamber with a generous exchange path (a 0.5 mm x 2 mm capillary
+        gives ``c = A^2 * 128 mu L / (pi d^4)`` of about 100 N s/m).  It sets how fast
+        the normally-open pilot closes on a current step up (1000 N s/m: t63 about 20 ms)
+        and how much the pressure overshoots when the pilot cracks (the damping resists
+        its opening); below about 70 N s/m the hard settings fall into a pilot-main
+        limit cycle at 2-8 L/min.  A test checks the linearised valve's eigenvalues over
+        the current-flow envelope at the default.
     coulomb_friction_n : float
         Coulomb friction of the armature guide, 0.15 N [est]; the paper names friction
         hysteresis as its remaining error.  Used when ``ValveParams.friction`` is True.
@@ -270,7 +278,8 @@ class PilotStage:
     moving_mass_kg: float = 8.0e-3
     shim_rate_n_per_m: float = 1.6e4
     shim_preload_n: float = 0.1
-    viscous_damping_n_s_per_m: float = 1000.0
+    return_spring_force_n: float = 3.5
+    viscous_damping_n_s_per_m: float = 100.0
     coulomb_friction_n: float = 0.15
     discharge_coefficient: float = 0.7
     velocity_coefficient: float = 0.98
@@ -284,6 +293,7 @@ class PilotStage:
             "moving_mass_kg": (1.0e-4, 0.2, True),
             "shim_rate_n_per_m": (0.0, 1.0e6, False),
             "shim_preload_n": (0.0, 100.0, False),
+            "return_spring_force_n": (0.0, 100.0, False),
             "viscous_damping_n_s_per_m": (0.0, 1.0e3, False),
             "coulomb_friction_n": (0.0, 20.0, False),
             "discharge_coefficient": (0.05, 1.0, False),
@@ -315,28 +325,27 @@ class MainStage:
         Diameter of the poppet's back face in the pilot chamber, 12 mm [est]; with the
         inner seat it sets the area ratio that amplifies the pilot pressure.
     max_lift_m : float
-        0.8 mm [est: 0.5-2 mm]; with the stiff default main spring the poppet stays below
-        it at every flow of the bench (about 0.65 mm at 0.3 A and 40 L/min).
+        1.0 mm [est: 0.5-2 mm]; the softest setting reaches it near 35 L/min (about
+        0.8 m/s of rebound), above which the valve acts as a fixed orifice.
     moving_mass_kg : float
         5 g [est: 2-15 g].
     spring_rate_n_per_m, spring_preload_n : float
-        Main spring, 100 N/mm with 2 N preload [est].  The rate is above the 0.5-10 N/mm
-        of a coil spring (physics.md §2.6) on purpose: it stands for a clamped disc (shim)
-        stack on the main poppet, as in damper valves, and it is what makes the soft end
-        rise with flow -- at 0.3 A the lift grows to about 0.4 mm at 20 L/min and the
-        spring adds about 40 N, 4-5 bar on the poppet, so the softest damper force grows
-        with velocity instead of blowing off flat.  With 10 N/mm the valve holds a nearly
-        constant pressure at every flow (a pressure-control valve).  The small preload
-        keeps the soft cracking pressure low (20 N before: 1.8 bar on the 12 mm poppet).
-        The spring seats the poppet within a few ms when the flow stops.
+        Main spring, 20 N/mm with 0.2 N preload [est].  The rate is above the 0.5-10 N/mm
+        of a coil spring (physics.md §2.6): it stands for a light clamped disc stack on
+        the main poppet, as in damper valves.  With the pilot open (the soft end) the
+        poppet is a spring-loaded blow-off whose lift grows with flow, about 0.5 mm at
+        20 L/min, so the softest force rises with velocity (3 bar at 21 L/min, about
+        290 N of rebound force at 0.5 m/s: physics.md §2.6 gives 200-400 N); 25 N/mm
+        gives about 3.4 bar, 100 N/mm (the previous calibration) 10 bar.  A softer spring
+        lengthens the closing stroke on a current step up (20 N/mm: t63 about 9 ms).
+        The small preload keeps the soft cracking pressure under 0.02 bar on the
+        balanced poppet (see ``inner_edge_offset_m``).
     viscous_damping_n_s_per_m : float
-        500 N s/m [est]: squeeze film under the poppet's back face and in the close
+        400 N s/m [est]: squeeze film under the poppet's back face and in the close
         guide clearance; the squeeze film of a 12 mm disc, ``3 pi mu R^4 / (2 h^3)``, is
-        about 500 N s/m at a 55 um film (it grows as h^-3 towards the seat), modelled as
-        a constant.  With the default feed orifice it removes the pilot-main limit cycle
-        near cracking at high current (200 N s/m before: a 20-60 bar cycle at 1.6 A and
-        2-3 L/min); more damping slows the current step (t63 about 7 ms at 500 N s/m)
-        and raises its overshoot.
+        about 400 N s/m at a 60 um film (it grows as h^-3 towards the seat), modelled as
+        a constant.  Less damping speeds the current step up but raises its overshoot
+        (300 N s/m: t63 9.2 ms, overshoot 180 %; 400: 8.9 ms, 100 %; 500: 11 ms, 80 %).
     coulomb_friction_n : float
         Guide friction, 0.3 N [est]; used when ``ValveParams.friction`` is True.
     x_crit_m : float
@@ -346,43 +355,64 @@ class MainStage:
     velocity_coefficient, jet_angle_deg : float
         Cv = 0.98 and 69 deg for the standard flow force [std].
     feed_orifice_diameter_m : float
-        Feed orifice from the inlet into the pilot chamber, 1.0 mm [est: 0.5-1.2 mm].  A
-        larger feed stiffens the pilot chamber against the main poppet's motion: with
-        0.8-0.9 mm the valve falls into a pilot-main limit cycle at 1.6 A and 2-2.5 L/min
-        after a flow disturbance; a larger one raises the soft-end pressure (more pilot
-        flow through the shim).
+        Feed orifice from the inlet into the pilot chamber, 1.4 mm [est: physics.md §2.6
+        gives 0.5-1.2 mm; this is above it].  The main poppet can close only as fast as
+        the feed fills the pilot chamber behind it, and on a current step up from the
+        soft end the inlet pressure is low, so the feed sets the closing time: 1.0 mm
+        gives t63 about 14 ms, 1.4 mm 9 ms.  A larger feed passes more pilot flow at the
+        soft end and so raises the softest pressure (1.6 mm: 4.0 bar at 21 L/min instead
+        of 3.2).
     feed_discharge_coefficient : float
         0.7 [std].
     bleed_diameter_m : float
         Fixed bleed from the inlet to the outlet in parallel with the main stage, 0.6 mm
-        [est]; 0 disables it.  It sets the valve's characteristic below the pilot's
-        cracking pressure, and it bypasses the low-flow cracking region: 0.5 mm leaves a
-        4 bar seat-chatter cycle of the main poppet at 1.6 A and 2.25 L/min, 0.6 mm none.
-        It cannot be much larger: at the hard currents it would carry the whole flow up
-        to 2-3 L/min, and the damper force at 0.1 m/s in compression (2 L/min) would no
-        longer be ordered by current.  The low-speed softness of the softest setting
-        comes from its low cracking pressure, not from the bleed.
+        [est]; 0 disables it.  It carries the flow of the hard settings below their
+        cracking pressure, so the force goes to zero with velocity at every current
+        (laminar, ``dp ~ Q``, below about 1 bar: see ``bleed_critical_flow_number``).  It
+        cannot be much larger: at the hard currents it would carry the whole flow up to
+        2-3 L/min, and the 1:20 hard/soft force ratio at low speed would be lost.  The
+        low-speed softness of the softest setting comes from the open pilot (see
+        ``PilotStage.return_spring_force_n``), not from this bleed.
     bleed_discharge_coefficient : float
-        0.7 [std].
+        Turbulent Cq_max of the bleed, 0.7 [std].
+    bleed_critical_flow_number : float
+        lambda_crit of the bleed's laminar-turbulent blend, 1000 [std, physics.md §2.1]:
+        ``Q = Cq_max tanh(2 lambda / lambda_crit) A sqrt(2 dp / rho)`` with the flow
+        number ``lambda = (d / nu) sqrt(2 dp / rho)``, so the bleed is laminar
+        (``Q ~ dp``) at small drops (below about 1 bar for 0.6 mm in 15 cSt oil) and a
+        sharp-edged orifice at large ones.  A very small value gives the turbulent law at
+        every drop.
+    inner_edge_offset_m : float
+        Stand-off of the inner metering edge from its land with the poppet seated,
+        0.03 mm [est]: only the outer edge seals, as in a two-edge poppet machined so
+        that one edge seats.  The toroid then stays at the inlet pressure while the
+        poppet is closed, the poppet is pressure-balanced (inlet on the outer seat area
+        against the pilot chamber on the back face of equal diameter) and it cracks at
+        the pilot pressure instead of 1.44 times it.  This removes the cracking hump
+        and the history-dependent steady states of the previous calibration (0 mm:
+        1.0 A gives 20 bar at 2 L/min and 17 bar at 4 L/min), giving the smooth
+        characteristic the paper credits to the toroid (Pelosi et al. 2013, §2).
     """
 
     inner_seat_diameter_m: float = 10.0e-3
     outer_seat_diameter_m: float = 12.0e-3
     back_diameter_m: float = 12.0e-3
-    max_lift_m: float = 0.8e-3
+    max_lift_m: float = 1.0e-3
     moving_mass_kg: float = 5.0e-3
-    spring_rate_n_per_m: float = 1.0e5
-    spring_preload_n: float = 2.0
-    viscous_damping_n_s_per_m: float = 500.0
+    spring_rate_n_per_m: float = 2.0e4
+    spring_preload_n: float = 0.2
+    viscous_damping_n_s_per_m: float = 400.0
     coulomb_friction_n: float = 0.3
     x_crit_m: float = 1.0e-6
     cq_inf: float = 0.7
     velocity_coefficient: float = 0.98
     jet_angle_deg: float = 69.0
-    feed_orifice_diameter_m: float = 1.0e-3
+    feed_orifice_diameter_m: float = 1.4e-3
     feed_discharge_coefficient: float = 0.7
     bleed_diameter_m: float = 0.6e-3
     bleed_discharge_coefficient: float = 0.7
+    bleed_critical_flow_number: float = 1000.0
+    inner_edge_offset_m: float = 3.0e-5
 
     def __post_init__(self) -> None:
         _validate_dataclass(self, {
@@ -403,6 +433,8 @@ class MainStage:
             "feed_discharge_coefficient": (0.05, 1.0, False),
             "bleed_diameter_m": (0.0, 5.0e-3, False),
             "bleed_discharge_coefficient": (0.05, 1.0, False),
+            "bleed_critical_flow_number": (1.0, 1.0e5, False),
+            "inner_edge_offset_m": (0.0, 1.0e-3, False),
         })
         if self.outer_seat_diameter_m <= self.inner_seat_diameter_m:
             raise ValueError(
@@ -667,6 +699,29 @@ def signed_sqrt(dp, dp_t):
 
 
 @numba.njit(cache=True)
+def laminar_turbulent(dp, b):
+    """``sign(dp) sqrt(|dp|) tanh(b sqrt(|dp|))`` [Pa^0.5]: the flow-number orifice law.
+
+    Times ``Cq_max A sqrt(2 / rho)`` it is ``Q = Cq_max tanh(2 lambda / lambda_crit) A
+    sqrt(2 |dp| / rho)`` with ``lambda = (d / nu) sqrt(2 |dp| / rho)`` (physics.md §2.1
+    [std]) when ``b = 2 d sqrt(2 / rho) / (nu lambda_crit)``: laminar (``b dp``) at small
+    drops, the turbulent ``sqrt(dp)`` at large ones; smooth and odd, no regularisation.
+    """
+    u = math.sqrt(abs(dp))
+    return math.copysign(u * math.tanh(b * u), dp)
+
+
+@numba.njit(cache=True)
+def laminar_turbulent_slope(dp, b):
+    """d/d(dp) of :func:`laminar_turbulent`: ``(tanh(b u) / u + b sech^2(b u)) / 2``."""
+    u = math.sqrt(abs(dp))
+    if b * u < 1.0e-6:
+        return b
+    th = math.tanh(b * u)
+    return 0.5 * (th / u + b * (1.0 - th * th))
+
+
+@numba.njit(cache=True)
 def signed_power(r, n, r_t):
     """sign(r) |r|^n, turned linear below ``r_t`` (smooth, odd)."""
     return r * (r * r + r_t * r_t) ** (0.5 * (n - 1.0))
@@ -705,9 +760,13 @@ def valve_core(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, dydt, 
     * main poppet: ``m_m x_m'' = (p_in - p_out) A_i + (p_tor - p_out)(A_o - A_i)
       - (p_pc - p_out) A_pc - sum kf_k A_k dp_k - (F_pre + k_m x_m) - c_m v_m
       - F_c tanh(v_m/v_s) + F_stops`` (§2.1, 2.3);
-    * orifices: ``Q_k = Cq_inf,k(x) tanh(2x/x_crit) pi d_k x sqrt(2 dp_k / rho)``
-      (eqs. 1-2), ``Q_pilot = q_ref(x) (dp/dp_ref)^n(x)`` (eq. 3 with
-      ``Kq = q_ref / dp_ref^n``), feed and bleed as sharp-edged orifices;
+    * orifices: ``Q_k = Cq_inf,k(x) tanh(2x_k/x_crit) pi d_k x_k sqrt(2 dp_k / rho)``
+      (eqs. 1-2) with ``x_o = x`` and ``x_i = x + x_i0`` (the inner edge's stand-off,
+      ``MainStage.inner_edge_offset_m``), ``Q_pilot = q_ref(x) (dp/dp_ref)^n(x)`` (eq. 3
+      with ``Kq = q_ref / dp_ref^n``), the feed as a sharp-edged orifice and the bleed
+      with the flow-number blend ``Cq_max tanh(2 lambda / lambda_crit)`` (§2.1 [std]);
+    * the pilot preload is net of the armature return spring (``F_pre = F_shim,0 -
+      F_return``, negative at the soft end: a normally-open pilot);
     * volumes: ``dp/dt = beta/V (sum Q_in - sum Q_out - dV/dt)`` with V following the
       poppets (§2.5); pressures are clamped at saturation by :func:`valve_project`.
     """
@@ -760,20 +819,22 @@ def valve_core(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, dydt, 
     else:
         # --- main stage
         xm_pos = min(max(xm, 0.0), p[P_MAIN_XMAX])
-        blend = math.tanh(2.0 * xm_pos / p[P_XCRIT])
+        xi = xm_pos + p[P_XI0]  # the inner edge stands off its land by x_i0
+        blend_i = math.tanh(2.0 * xi / p[P_XCRIT])
+        blend_o = math.tanh(2.0 * xm_pos / p[P_XCRIT])
         jm, wm = interval(xm_pos, mx)
-        cq_i = (mtab[0, jm] + wm * (mtab[0, jm + 1] - mtab[0, jm])) * blend
-        cq_o = (mtab[1, jm] + wm * (mtab[1, jm + 1] - mtab[1, jm])) * blend
+        cq_i = (mtab[0, jm] + wm * (mtab[0, jm + 1] - mtab[0, jm])) * blend_i
+        cq_o = (mtab[1, jm] + wm * (mtab[1, jm + 1] - mtab[1, jm])) * blend_o
         kf_i = mtab[2, jm] + wm * (mtab[2, jm + 1] - mtab[2, jm])
         kf_o = mtab[3, jm] + wm * (mtab[3, jm + 1] - mtab[3, jm])
-        area_i = math.pi * p[P_DI] * xm_pos
+        area_i = math.pi * p[P_DI] * xi
         area_o = math.pi * p[P_DO] * xm_pos
         dp_i = p_in - p_tor
         dp_o = p_tor - p_out
         q_inner = cq_i * area_i * k2r * signed_sqrt(dp_i, dpt)
         q_outer = cq_o * area_o * k2r * signed_sqrt(dp_o, dpt)
         q_feed = p[P_FEED_K] * signed_sqrt(p_in - p_pc, dpt)
-        q_bleed = p[P_BLEED_K] * signed_sqrt(p_in - p_out, dpt)
+        q_bleed = p[P_BLEED_K] * laminar_turbulent(p_in - p_out, p[P_BLEED_B])
         f_flow = kf_i * area_i * dp_i + kf_o * area_o * dp_o
         a_i = p[P_AI]
         a_o = p[P_AO]
@@ -945,8 +1006,11 @@ def valve_core_jacobian(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, s
     xm_pos = min(max(xm, 0.0), x_max_m)
     dpos_m = 1.0 if 0.0 < xm < x_max_m else 0.0
     x_crit = p[P_XCRIT]
-    blend = math.tanh(2.0 * xm_pos / x_crit)
-    dblend = (1.0 - blend * blend) * 2.0 / x_crit * dpos_m
+    xi = xm_pos + p[P_XI0]
+    blend_i = math.tanh(2.0 * xi / x_crit)
+    dblend_i = (1.0 - blend_i * blend_i) * 2.0 / x_crit * dpos_m
+    blend_o = math.tanh(2.0 * xm_pos / x_crit)
+    dblend_o = (1.0 - blend_o * blend_o) * 2.0 / x_crit * dpos_m
     jm, wm, inv_m = interval_slope(xm_pos, mx)
     c_i = mtab[0, jm] + wm * (mtab[0, jm + 1] - mtab[0, jm])
     c_o = mtab[1, jm] + wm * (mtab[1, jm + 1] - mtab[1, jm])
@@ -956,11 +1020,11 @@ def valve_core_jacobian(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, s
     dc_o = (mtab[1, jm + 1] - mtab[1, jm]) * inv_m * dpos_m
     dkf_i = (mtab[2, jm + 1] - mtab[2, jm]) * inv_m * dpos_m
     dkf_o = (mtab[3, jm + 1] - mtab[3, jm]) * inv_m * dpos_m
-    cq_i = c_i * blend
-    cq_o = c_o * blend
-    dcq_i = dc_i * blend + c_i * dblend
-    dcq_o = dc_o * blend + c_o * dblend
-    area_i = math.pi * p[P_DI] * xm_pos
+    cq_i = c_i * blend_i
+    cq_o = c_o * blend_o
+    dcq_i = dc_i * blend_i + c_i * dblend_i
+    dcq_o = dc_o * blend_o + c_o * dblend_o
+    area_i = math.pi * p[P_DI] * xi
     area_o = math.pi * p[P_DO] * xm_pos
     darea_i = math.pi * p[P_DI] * dpos_m
     darea_o = math.pi * p[P_DO] * dpos_m
@@ -976,8 +1040,8 @@ def valve_core_jacobian(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, s
     dqo_ddp = cq_o * area_o * k2r * signed_sqrt_slope(dp_o, dpt)
     q_feed = p[P_FEED_K] * signed_sqrt(p_in - p_pc, dpt)
     dqf = p[P_FEED_K] * signed_sqrt_slope(p_in - p_pc, dpt)
-    q_bleed = p[P_BLEED_K] * signed_sqrt(p_in - p_out, dpt)
-    dqb = p[P_BLEED_K] * signed_sqrt_slope(p_in - p_out, dpt)
+    q_bleed = p[P_BLEED_K] * laminar_turbulent(p_in - p_out, p[P_BLEED_B])
+    dqb = p[P_BLEED_K] * laminar_turbulent_slope(p_in - p_out, p[P_BLEED_B])
     dflow_dxm = (dkf_i * area_i + kf_i * darea_i) * dp_i + (dkf_o * area_o + kf_o * darea_o) * dp_o
     a_i = p[P_AI]
     a_o = p[P_AO]
@@ -1196,7 +1260,7 @@ class ValveModel:
         p[P_SOL_GRAD] = s.stroke_gradient_n_per_m
         p[P_PIL_M] = pi.moving_mass_kg
         p[P_PIL_K] = pi.shim_rate_n_per_m
-        p[P_PIL_PRE] = pi.shim_preload_n
+        p[P_PIL_PRE] = pi.shim_preload_n - pi.return_spring_force_n  # net closing preload
         p[P_PIL_C] = pi.viscous_damping_n_s_per_m
         p[P_PIL_FC] = pi.coulomb_friction_n
         p[P_PIL_XMAX] = pi.max_stroke_m
@@ -1218,6 +1282,11 @@ class ValveModel:
         bleed_area = math.pi / 4 * m.bleed_diameter_m**2
         p[P_FEED_K] = m.feed_discharge_coefficient * feed_area * k2r
         p[P_BLEED_K] = m.bleed_discharge_coefficient * bleed_area * k2r
+        # flow-number blend Cq = Cq_max tanh(2 lambda / lambda_crit) (physics.md §2.1), see
+        # laminar_turbulent
+        p[P_BLEED_B] = (2.0 * m.bleed_diameter_m * k2r
+                        / (o.kinematic_viscosity_m2_s * m.bleed_critical_flow_number))
+        p[P_XI0] = m.inner_edge_offset_m
         p[P_VIN] = vol.inlet_m3
         p[P_VTOR] = vol.toroid_m3
         p[P_VPC] = vol.pilot_chamber_m3

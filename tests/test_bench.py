@@ -13,7 +13,11 @@ from ces_env.valve import ValveParams
 
 def test_sawtooth_family_is_ordered_by_current():
     res = sawtooth_bench(ramp_s=0.2)
-    above = res.q_lpm >= 5.0  # once the main stage has cracked
+    # once the main stage has cracked and closed onto its pilot: on this fast ramp (40
+    # L/min in 0.2 s from rest) the balanced main poppet of the hard settings is first
+    # blown open by the pressure rise and needs about 25 ms (5 L/min) to close onto the
+    # pilot pressure; the steady map (tests/test_valve.py) is ordered from 1 L/min
+    above = res.q_lpm >= 6.0
     assert np.all(np.diff(res.dp_bar[:, above], axis=0) > 0.0)
     pilot = sawtooth_bench(pilot_only=True, q_max_lpm=3.0, ramp_s=0.2)
     assert np.all(np.diff(pilot.dp_bar[:, pilot.q_lpm >= 0.5], axis=0) > 0.0)

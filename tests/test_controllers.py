@@ -249,12 +249,14 @@ def test_skyhook_beats_hardest_passive_on_comfort(dynamic_run):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "measured, not met on this valve: on-off groundhook's switches to the hardest setting "
-    "(about 3.4 kN at 0.5 m/s) raise the tyre load: rms(F_dyn)/F_static 0.328 vs 0.269 "
-    "(softest), class C, 20 m/s, dynamic, seed 0, 3 s; continuous groundhook at the "
-    "default gain does lower it (0.258 here; 10 s, seeds 0-2: 0.255 vs 0.260)"))
 def test_groundhook_vs_softest_on_tyre_load(dynamic_run):
+    """Issue 4 §6: on-off groundhook lowers the dynamic tyre load against the softest.
+
+    A strict xfail on the previous valve, whose softest setting was already stiff (0.328 vs
+    0.269).  With the calibrated soft end (issue 9) the softest setting lies below the
+    road-holding optimum: measured 0.307 (on-off groundhook) vs 0.415 (softest), class C,
+    20 m/s, dynamic, seed 0, 3 s.
+    """
     t = dynamic_run
     gnd = t.value("tyre_load_rms_ratio", controller="groundhook_onoff")
     soft = t.value("tyre_load_rms_ratio", controller="passive_softest")

@@ -37,8 +37,10 @@ def mapped():
 def test_curves_ordered_by_current(fixture, request):
     """At each peak velocity > 0.1 m/s, more current -> more force, rebound and compression."""
     r = request.getfixturevalue(fixture)
-    reb = r.rebound_force_n
-    comp = r.compression_force_n
+    # gas-force compensated, as rigs report them: the soft end is softer than the gas force
+    # (about -110 N) at low speed, so the raw rebound force may be negative there
+    reb = r.rebound_force_n - r.gas_force_at_peak_n
+    comp = r.compression_force_n - r.gas_force_at_peak_n
     assert np.all(reb > 0) and np.all(comp < 0)
     # a clear margin between neighbouring currents (>= 5 % of the softer force)
     assert np.all(np.diff(reb, axis=0) > 0.05 * np.abs(reb[:-1])), reb
@@ -73,19 +75,22 @@ def test_loop_kinematics_and_peak(dyn):
 
 
 def test_map_matches_dynamic_at_low_frequency(dyn, mapped):
-    """Peak forces of map and dynamic within 3 % at 0.26 and 0.52 m/s (1.7, 3.3 Hz).
+    """Hydraulic peak forces of map and dynamic within 4 % at 0.26 and 0.52 m/s (1.7, 3.3 Hz).
 
-    Measured: at most 2.5 % (0.3 A, 0.52 m/s rebound; 1 % at 0.26 m/s); the map misses the
-    valve's dynamics, whose effect grows with frequency (about 4 % at 1 m/s / 6.4 Hz, 0.3 A;
-    0.3 % at 0.52 m/s stroked at 0.8 Hz).  The bound was 2 % (measured 0.9 %) while the soft
-    end was a flat pressure-control valve; the calibrated soft end is a shim relief whose
-    pilot pressure follows the pilot flow, which adds dynamics the steady map cannot have.
+    Measured after the soft-end calibration (issue 9): at most 3.2 % (0.3 A, 0.52 m/s
+    rebound, the map lower), under 1 % at the other currents.  At the soft end the pilot
+    is open and the main poppet a spring-loaded blow-off whose lift follows the flow
+    through the feed-limited pilot chamber, a lag the steady map cannot have, and the
+    map's bilinear interpolation of the concave soft curve between its 20 and 25 L/min
+    nodes reads low.  (The bound was 3 % on the previous valve, measured 2.5 %.)
     """
     cols = [VELOCITIES.index(v) for v in (0.26, 0.52)]
     for name in ("rebound_force_n", "compression_force_n"):
-        d = getattr(dyn, name)[:, cols]
-        m = getattr(mapped, name)[:, cols]
-        np.testing.assert_allclose(m, d, rtol=0.03, err_msg=name)
+        # the hydraulic force (gas force removed: it is the same in both fidelities and,
+        # at the soft end, as large as the hydraulic force itself)
+        d = getattr(dyn, name)[:, cols] - dyn.gas_force_at_peak_n
+        m = getattr(mapped, name)[:, cols] - mapped.gas_force_at_peak_n
+        np.testing.assert_allclose(m, d, rtol=0.04, err_msg=name)
 
 
 def test_csv_roundtrip_and_files(tmp_path):

@@ -71,8 +71,10 @@ def test_transmissibility_matches_analytic(car_name, c):
 @pytest.fixture(scope="module")
 def passive_linear():
     """Constant 0.6 A on the linear fidelity at 1, 3, 8, 12 Hz (about 1 s of CPU)."""
+    # 3 s to settle: at 0.6 A the calibrated soft end damps the body mode at about 0.2 of
+    # critical, so the 1 Hz transient needs e^(-zeta w t) < 2 % (1.5 s left 2.7 % error)
     return variance_gain(constant_current(0.6), TEST_FREQS_HZ, fidelity="linear",
-                         settle_s=1.5, measure_s=1.0, env_overrides={"car": LINEAR_CAR},
+                         settle_s=3.0, measure_s=1.0, env_overrides={"car": LINEAR_CAR},
                          label="passive 0.6 A")
 
 

@@ -81,12 +81,20 @@ def test_no_limit_cycle_after_flow_disturbances_in_the_cracking_region(valve, cu
 
 
 def test_default_valve_lands_in_ces_ranges(default_map):
-    """physics.md §2.6: 0-40 L/min, 0.3-1.6 A -> about 2-100 bar."""
+    """physics.md §2.6 and §3: the soft end is soft, the hard end 40-100 bar.
+
+    The softest setting must damp below the car's comfort optimum (physics.md §2.6: about
+    200-400 N at 0.5 m/s, i.e. 3-6 bar at the 21 L/min of a 36/20 mm damper's annulus)
+    and have a low-speed bleed (no cracking floor: well under 2 bar at 2 L/min); the
+    hardest reaches 40-100 bar at full flow; the control range spans at least 10x at
+    10 L/min (1:20 in force at low speed, Tenneco CES literature).
+    """
     m = default_map
     dp_bar = m.pressure_drop
-    assert 2.0 <= dp_bar(2 * LPM, 0.3) / 1e5 <= 25.0  # softest, low flow
+    assert dp_bar(2 * LPM, 0.3) / 1e5 < 2.0  # softest, low flow: the bleed region
+    assert 2.0 <= dp_bar(21 * LPM, 0.3) / 1e5 <= 6.0  # softest at 0.5 m/s rebound
     assert 40.0 <= dp_bar(40 * LPM, 1.6) / 1e5 <= 100.0  # hardest, full flow
-    assert dp_bar(10 * LPM, 1.6) / dp_bar(10 * LPM, 0.3) > 3.0  # a useful control range
+    assert dp_bar(10 * LPM, 1.6) / dp_bar(10 * LPM, 0.3) > 10.0  # a useful control range
 
 
 @pytest.mark.parametrize("i_from, i_to", [(0.3, 1.6), (1.6, 0.3), (0.6, 1.2)])
@@ -171,10 +179,13 @@ def test_variants_differ_where_the_paper_says(valve):
 
 
 def test_cavitation_is_clamped_and_flagged(valve):
-    # 40 L/min stopped dead with the main stage wide open: the closing poppet pulls the
-    # pilot chamber and toroid towards vacuum
+    # 40 L/min stopped dead with the main stage wide open: a stiff, lightly damped main
+    # poppet slams shut and pulls the pilot chamber and toroid towards vacuum (the
+    # default poppet, on its 25 N/mm spring and 400 N s/m, closes too gently for that)
+    fast_closing = ValveModel(ValveParams().replace(
+        main={"spring_rate_n_per_m": 2.0e5, "viscous_damping_n_s_per_m": 50.0}))
     q = np.r_[np.full(100, 40 * LPM), np.zeros(100)]
-    run = valve.simulate(np.full(200, 0.3), q)
+    run = fast_closing.simulate(np.full(200, 0.3), q)
     psat = Oil().saturation_pressure_pa
     assert run.cavitation
     assert run.states[:, 5:].min() >= psat
