@@ -198,6 +198,45 @@ class DynoResult:
                     f"{x:>9.0f}" for x in arr[i]))
         return "\n".join(lines)
 
+    def equivalent_damping(self, current_a: float, fit_velocity_m_s: float = 0.5,
+                           n_fit: int = 40) -> dict[str, float]:
+        """Equivalent viscous damping of one current's peak-velocity curve [N s/m].
+
+        The gas force is removed (``F_h = F - F_gas``).  ``ls`` is the least-squares slope
+        through the origin of ``F_h(v)`` over ``n_fit`` velocities uniformly spaced in
+        ``(0, fit_velocity]`` on both strokes (rebound ``F_h(+v)``, compression
+        ``-F_h(-v)``), linearly interpolated between the dyno's velocities: ``c_ls =
+        sum(F v) / sum(v^2)``, the same fit as the ``linear`` fidelity's c(i).
+        ``secant_<v>`` is the mean of the rebound and compression secants ``|F_h| / v`` at
+        each dyno velocity ``v``; ``ratio_<v>`` the rebound/compression force ratio.
+
+        Raises
+        ------
+        KeyError
+            If the current is not on the grid; ValueError if the grid does not reach
+            ``fit_velocity_m_s``.
+        """
+        k = [i for i, c in enumerate(self.currents_a)
+             if math.isclose(c, current_a, rel_tol=1e-9, abs_tol=1e-12)]
+        if not k:
+            raise KeyError(f"current_a = {current_a!r} A is not on the grid {self.currents_a}")
+        v = np.asarray(self.velocities_m_s)
+        if v[-1] < fit_velocity_m_s * (1 - 1e-9):
+            raise ValueError(f"fit_velocity_m_s = {fit_velocity_m_s} m/s is above the "
+                             f"largest dyno velocity {v[-1]} m/s")
+        reb = self.rebound_force_n[k[0]] - self.gas_force_at_peak_n
+        comp = -(self.compression_force_n[k[0]] - self.gas_force_at_peak_n)
+        vg = np.linspace(fit_velocity_m_s / n_fit, fit_velocity_m_s, n_fit)
+        # interpolate from F = 0 at v = 0 (a damper without a friction floor)
+        vv = np.concatenate(([0.0], v))
+        fr = np.interp(vg, vv, np.concatenate(([0.0], reb)))
+        fc = np.interp(vg, vv, np.concatenate(([0.0], comp)))
+        out = {"ls": float((fr @ vg + fc @ vg) / (2.0 * vg @ vg))}
+        for j, vj in enumerate(v):
+            out[f"secant_{vj:g}"] = float(0.5 * (reb[j] + comp[j]) / vj)
+            out[f"ratio_{vj:g}"] = float(reb[j] / comp[j]) if comp[j] > 0 else math.inf
+        return out
+
 
 # ------------------------------------------------------------------------------------
 # Input checks

@@ -152,3 +152,50 @@ def test_cli(tmp_path, capsys):
     assert damper_main(args + ["--overwrite"]) == 0
     assert damper_main(["dyno", "--out", str(tmp_path / "x"), "--currents", "5"]) == 2
     assert "currents_a[0] = 5.0 A" in capsys.readouterr().err
+
+
+def test_equivalent_damping_of_the_linear_fidelity_is_its_c_of_i():
+    """A viscous damper's LS fit is its own c: the linear fidelity's c(i), independently."""
+    from ces_env.damper import DamperParams
+    from ces_env.system import reduced_valve
+    from ces_env.valve import ValveParams
+
+    vels = (0.05, 0.1, 0.25, 0.5)
+    r = run_dyno(vels, (0.3, 1.6), fidelity="linear")
+    red = reduced_valve(ValveParams(), DamperParams())
+    for cur in (0.3, 1.6):
+        c = float(np.interp(cur, red.currents_a, red.damping_n_s_per_m))
+        e = r.equivalent_damping(cur)
+        assert e["ls"] == pytest.approx(c, rel=0.02)
+        assert e["secant_0.05"] == pytest.approx(c, rel=0.02)
+        assert e["ratio_0.1"] == pytest.approx(1.0, abs=0.02)  # a linear damper is symmetric
+    with pytest.raises(KeyError, match="current_a"):
+        r.equivalent_damping(0.7)
+
+
+@pytest.mark.slow
+def test_soft_and_hard_ends_meet_the_ces_targets():
+    """Issue 9 §1 on the dynamic dyno (gas force removed), default car and damper.
+
+    Soft: LS fit over +-0.5 m/s <= 450 N s/m (zeta <= 0.08 on the 5657 N s/m critical
+    damping of the benchmark car), secant at 0.05 m/s <= 800; hard: LS >= 5000; hard/soft
+    force ratio at 0.05 m/s >= 15 (Tenneco CES literature: about 1:20 at low speed); no
+    friction floor (force -> 0 with v: at 2 mm/s under 10 % of the 0.05 m/s force, and
+    roughly viscous below the knee); rebound/compression 2-3 at 0.1 m/s at the soft end
+    (physics.md §3; Dixon, The Shock Absorber Handbook: compression about 1/3-1/2 of
+    rebound).  Measured: soft LS 434, secant 731; hard LS 6795; ratio 44; 2 N at 2 mm/s.
+    """
+    vels = (0.002, 0.01, 0.02, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
+    r = run_dyno(vels, (0.3, 1.6), fidelity="dynamic")
+    soft, hard = r.equivalent_damping(0.3), r.equivalent_damping(1.6)
+    assert soft["ls"] <= 450.0
+    assert soft["secant_0.05"] <= 800.0
+    assert hard["ls"] >= 5000.0
+    assert hard["secant_0.05"] / soft["secant_0.05"] >= 15.0
+    assert 2.0 <= soft["ratio_0.1"] <= 3.0
+    for k, cur in enumerate(r.currents_a):
+        f = r.rebound_force_n[k] - r.gas_force_at_peak_n
+        assert 0.0 < f[0] < 0.1 * f[3], (cur, f)  # 2 mm/s against 0.05 m/s
+        # viscous below the knee at the soft end: the secant at 2, 10, 20 mm/s within 2x
+    s = [soft[f"secant_{v:g}"] for v in (0.002, 0.01, 0.02)]
+    assert max(s) < 2.0 * min(s), s

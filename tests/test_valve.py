@@ -39,20 +39,21 @@ def test_pq_curves_ordered_by_current_and_rising_with_flow(default_map):
     dp = m.dp_pa
     q_lpm = m.q_m3_s / LPM
     main_open = q_lpm >= 5.0
-    # more current, more pressure, at every flow once the main stage has cracked (below
-    # about 4 L/min the feed-orifice cracking hump and the bleed shape the curves)
+    # more current, more pressure, at every flow once the main stage has cracked
     assert np.all(np.diff(dp[:, main_open], axis=0) > 0.0)
-    # the pressure rises with flow once the main stage is open
-    assert np.all(np.diff(dp[:, main_open], axis=1) > 0.0)
+    # each curve rises with flow from 0.5 to 40 L/min (issue 9 §1, the paper's smooth
+    # characteristic): the balanced main poppet has no cracking hump (before the
+    # calibration 1.6 A gave 49 bar at 3 L/min and 43 bar at 4 L/min)
+    span = (q_lpm >= 0.5) & (q_lpm <= 40.0)
+    assert np.all(np.diff(dp[:, span], axis=1) > 0.0), dp[:, span] / 1e5
 
 
 def test_pq_ordered_in_the_low_flow_cracking_region(default_map):
     """Ordered by current from 1 L/min on, where the main stage cracks.
 
-    This was a strict xfail before the soft-end calibration: at 1.6 A and 3 L/min the
-    valve fell into a pilot-main limit cycle (about 58 bar peak to peak) and the map
-    recorded a low pressure.  The 1.0 mm feed orifice, 500 N s/m main damping and 0.6 mm
-    bleed of the defaults remove it (see the disturbance test below).
+    This was a strict xfail before the first soft-end calibration: at 1.6 A and 3 L/min
+    the valve fell into a pilot-main limit cycle (about 58 bar peak to peak) and the map
+    recorded a low pressure (see the disturbance test below for the current defaults).
     """
     q_lpm = default_map.q_m3_s / LPM
     low = (q_lpm >= 1.0) & (q_lpm < 5.0)
