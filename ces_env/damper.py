@@ -81,6 +81,17 @@ class DamperParams:
         drop is laminar, 0.02 m/s [est]: ``dp = p_c tanh(q / (A_p v_knee)) + (q/K)^2``
         (:func:`check_drop`), so the checks add no friction-like floor at low speed
         (physics.md §3, *Low-speed bleed*).
+    piston_leak_conductance_m3_s_pa : float
+        Laminar leak past the piston, rebound chamber -> compression chamber,
+        ``Q = G (p_reb - p_comp)``, 1.5e-11 m^3/(s Pa) [est: the annular clearance of a
+        36 mm piston, ``G = pi D h^3 / (12 mu L)``, with h = 60 um over a 10 mm land, or a
+        bleed notch of the same conductance; laminar, Re about 30 at 10 bar].  In rebound it
+        bypasses the valve and softens the hard settings at low speed, where the uniflow
+        valve sees 2.2 times more flow in rebound than in compression (A_p - A_r against
+        A_r) and would otherwise make the hard damper 10 times stiffer in rebound there,
+        rectifying the road's motion into pack-down (physics.md §3, *Low-speed bleed*).
+        In compression the piston check is open and the leak only shares its flow (not
+        modelled: the check's drop is well under 1 bar).  0 disables it.
     parallel_valve_diameter_m : float
         Optional passive orifice in parallel with the CES valve (inlet -> reservoir);
         0 = none (default).  Real units often add passive valving (physics.md §3).
@@ -120,6 +131,7 @@ class DamperParams:
     piston_check_diameter_m: float = 9.0e-3
     check_discharge_coefficient: float = 0.7
     check_knee_velocity_m_s: float = 0.02
+    piston_leak_conductance_m3_s_pa: float = 1.5e-11
     parallel_valve_diameter_m: float = 0.0
     parallel_valve_discharge_coefficient: float = 0.7
     chamber_compressibility: bool = False
@@ -142,6 +154,7 @@ class DamperParams:
             "base_check_diameter_m": (1e-3, 0.05), "piston_check_diameter_m": (1e-3, 0.05),
             "check_discharge_coefficient": (0.1, 1.0),
             "check_knee_velocity_m_s": (1e-4, 1.0),
+            "piston_leak_conductance_m3_s_pa": (0.0, 1e-8),
             "parallel_valve_diameter_m": (0.0, 0.01),
             "parallel_valve_discharge_coefficient": (0.1, 1.0),
             "rebound_chamber_volume_m3": (1e-6, 5e-3),
@@ -287,19 +300,22 @@ def map_pressure_drop(q, current, map_i, map_q, map_dp):
 
 
 @numba.njit(cache=True, _nrt=False)
-def parallel_split_drop(q_total, current, map_i, map_q, map_dp, k_par):
-    """Drop across the CES valve with a passive orifice in parallel [Pa].
+def parallel_split_drop(q_total, current, map_i, map_q, map_dp, k_par, g_leak, dp_extra):
+    """Drop across the CES valve with passive paths in parallel [Pa].
 
-    Solves ``Q_valve(dp) + k_par sqrt(dp) = q_total`` for dp by bisection on the map
-    (``k_par = 0``: the map alone).
+    Solves ``Q_valve(dp) + k_par sqrt(dp) + g_leak (dp + dp_extra) = q_total`` for dp by
+    bisection on the map: ``k_par`` is the optional parallel orifice (inlet -> reservoir),
+    ``g_leak`` the laminar piston leak, weighted by the rebound regime, which sees the
+    valve drop plus the base-check drop ``dp_extra`` (``k_par = g_leak = 0``: the map
+    alone).
     """
-    if k_par <= 0.0 or q_total <= 0.0:
+    if (k_par <= 0.0 and g_leak <= 0.0) or q_total <= 0.0:
         return map_pressure_drop(q_total, current, map_i, map_q, map_dp)
     hi = map_pressure_drop(q_total, current, map_i, map_q, map_dp)  # all flow in the valve
     lo = 0.0
     for _ in range(50):
         mid = 0.5 * (lo + hi)
-        q_par = k_par * math.sqrt(mid)
+        q_par = k_par * math.sqrt(mid) + g_leak * (mid + dp_extra)
         dp_valve = map_pressure_drop(max(q_total - q_par, 0.0), current, map_i, map_q, map_dp)
         if dp_valve > mid:
             lo = mid

@@ -66,8 +66,8 @@ N_REDUCED = N_CAR + 1
 (C_MS, C_MU, C_KS, C_KT, C_CT, C_UNI, C_LOAD0, C_AP, C_AR, C_AANN, C_PRES0, C_VG0, C_NPOLY,
  C_CRACK_BC, C_K_BC, C_CRACK_PC, C_K_PC, C_K_PAR, C_VBLEND, C_BUMP, C_REB, C_KSTOP, C_PROG,
  C_CSTOP, C_COMPRESS, C_VREB, C_VCOMP, C_TAU_LAG, C_FD0, C_PSAT, C_DYNO_AMP,
- C_DYNO_OMEGA, C_QKNEE) = range(33)
-N_CP = 33
+ C_DYNO_OMEGA, C_QKNEE, C_G_LEAK) = range(34)
+N_CP = 34
 
 #: Inputs read by the right-hand side, the first columns of ``envf`` (see F_*).
 (U_ICMD, U_S0, U_SPEED, U_RSTART, U_RDX) = range(5)
@@ -231,6 +231,8 @@ def rhs_dynamic(t, y, args, dydt):
     p_res = _car(t, y, u, cp, road, p_reb, w, 0.0, False, dydt, aux)
     q_kin = _d.valve_flow(rate, cp[C_AANN], cp[C_AR], w)
     q_par = cp[C_K_PAR] * signed_sqrt(p_reb - p_res, 1.0e3)
+    # laminar piston leak, rebound only (DamperParams.piston_leak_conductance_m3_s_pa)
+    q_par += w * cp[C_G_LEAK] * max(p_reb - aux[O_PCOMP], 0.0)
     valve_core(y, N_CAR, u[U_ICMD], q_kin - q_par, p_res, vp, px, ptab, mx, mtab, si, sf,
                dydt, vaux)
     if cp[C_COMPRESS] != 0.0:
@@ -253,7 +255,10 @@ def rhs_map(t, y, args, dydt):
     w = _d.rebound_weight(rate, cp[C_VBLEND])
     q_kin = _d.valve_flow(rate, cp[C_AANN], cp[C_AR], w)
     i_eff = y[N_CAR]
-    dp = _d.parallel_split_drop(q_kin, i_eff, mi, mq, mdp, cp[C_K_PAR])
+    q_bc = w * cp[C_AP] * max(rate, 0.0)
+    dp_bc = _d.check_drop(q_bc, cp[C_CRACK_BC], cp[C_K_BC], cp[C_QKNEE], w)
+    dp = _d.parallel_split_drop(q_kin, i_eff, mi, mq, mdp, cp[C_K_PAR], w * cp[C_G_LEAK],
+                                dp_bc)
     p_res = _d.gas_pressure_abs(defl, cp[C_PRES0], cp[C_VG0], cp[C_NPOLY], cp[C_AR])
     _car(t, y, u, cp, road, p_res + dp, w, 0.0, False, dydt, aux)
     dydt[N_CAR] = (u[U_ICMD] - i_eff) / cp[C_TAU_LAG]
@@ -522,7 +527,11 @@ def reduced_valve(valve_params: ValveParams, damper: DamperParams,
     key = (params_hash(valve_params), damper, str(cache_dir))
     if key in _REDUCED_CACHE:
         return _REDUCED_CACHE[key]
-    smap = steady_map(valve_params, cache_dir=cache_dir)
+    sol = valve_params.solenoid
+    # the map spans the valve's own current range (the default grid is 0.3-1.6 A in 0.1 A
+    # steps): a reduced model must honour a configured range, not clip to the default
+    currents = tuple(np.round(np.linspace(sol.current_min_a, sol.current_max_a, 14), 4))
+    smap = steady_map(valve_params, currents_a=currents, cache_dir=cache_dir)
     step = step_response(valve_params, i_from_a=float(smap.currents_a[0]),
                          i_to_a=float(smap.currents_a[-1]), q_lpm=10.0)
     if not math.isfinite(step.t63_s) or step.t63_s <= 0:
@@ -594,6 +603,7 @@ def pack_car_damper(car: QuarterCarParams, damper: DamperParams, lag_s: float,
                                         damper.check_discharge_coefficient, density_kg_m3)
     cp[C_CRACK_PC] = damper.piston_check_cracking_pa
     cp[C_QKNEE] = damper.piston_area_m2 * damper.check_knee_velocity_m_s
+    cp[C_G_LEAK] = damper.piston_leak_conductance_m3_s_pa
     cp[C_K_PC] = _d.orifice_coefficient(damper.piston_check_diameter_m,
                                         damper.check_discharge_coefficient, density_kg_m3)
     cp[C_K_PAR] = _d.orifice_coefficient(damper.parallel_valve_diameter_m,

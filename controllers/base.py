@@ -35,6 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from ces_env.valve import Solenoid
+
 #: Measurements a law can ask for: name -> (unit, where ``oracle`` mode reads it).
 MEASUREMENTS: dict[str, tuple[str, str]] = {
     "body_velocity": ("m/s", "body_velocity_m_s"),
@@ -84,7 +86,8 @@ class Controller(ABC):
         self.name = name or (self.label if mode == "oracle" else f"{self.label}[sensors]")
         self._env = None
         self.estimator = None
-        self.current_range_a: tuple[float, float] = (0.3, 1.6)
+        sol = Solenoid()  # replaced by the bound env's range in bind()
+        self.current_range_a: tuple[float, float] = (sol.current_min_a, sol.current_max_a)
         self._obs_index: dict[str, int] = {}
         self.rng = np.random.default_rng()
 

@@ -969,6 +969,12 @@ def tuned_default_laws(mode: str = "oracle", path: str | os.PathLike | None = No
 # ---------------------------------------------------------------------------------------
 # Command line
 # ---------------------------------------------------------------------------------------
+#: The objective each law is tuned for by default (the others: ``comfort``): groundhook is
+#: a road-holding law (tuned for comfort it runs to its softest bound), the hybrid blends
+#: the two (tuned for comfort it becomes pure skyhook, alpha = 1).
+LAW_OBJECTIVES: dict[str, str] = {"groundhook": "road_holding", "hybrid": "balanced"}
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``python -m controllers.tune``."""
     p = argparse.ArgumentParser(prog="python -m controllers.tune",
@@ -976,7 +982,9 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--laws", nargs="+", default=list(TUNED_LAWS), choices=sorted(LAWS),
                    metavar="LAW", help=f"laws to tune, of {sorted(LAWS)}")
-    p.add_argument("--objective", default="comfort", choices=OBJECTIVES)
+    p.add_argument("--objective", default=None, choices=OBJECTIVES,
+                   help="one objective for every law (default: each law's own, "
+                        f"{LAW_OBJECTIVES}, comfort for the others)")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--duration-s", type=float, default=10.0, help="episode length [s]")
     p.add_argument("--discard-s", type=float, default=1.0,
@@ -1035,10 +1043,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     def say(line: str) -> None:
         print(line, flush=True)
 
-    print(f"tuning {a.laws} for {a.objective!r} on {sc.name}, {a.duration_s:g} s, seeds "
-          f"{a.seeds}, search on {a.fidelity!r}, check on {check!r}", flush=True)
+    print(f"tuning {a.laws} for {a.objective or 'each law its own objective'!r} on "
+          f"{sc.name}, {a.duration_s:g} s, seeds {a.seeds}, search on {a.fidelity!r}, "
+          f"check on {check!r}", flush=True)
     for law in dict.fromkeys(a.laws):
-        r = tune(law, scenario=sc, seeds=a.seeds, objective=a.objective,
+        objective = a.objective or LAW_OBJECTIVES.get(law, "comfort")
+        r = tune(law, scenario=sc, seeds=a.seeds, objective=objective,
                  fidelity=a.fidelity, check_fidelity=check, mode=a.mode,
                  grid_points=a.grid_points, max_refine_evals=a.max_refine_evals,
                  quick=a.quick, penalty_weight=a.penalty_weight,

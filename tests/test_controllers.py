@@ -270,3 +270,19 @@ def test_continuous_groundhook_beats_softest_on_tyre_load(dynamic_run):
     gnd = t.value("tyre_load_rms_ratio", controller="groundhook")
     soft = t.value("tyre_load_rms_ratio", controller="passive_softest")
     assert gnd < soft, (gnd, soft)
+
+
+@pytest.mark.slow
+def test_map_agrees_with_dynamic_in_closed_loop_skyhook():
+    """Issue 9 §5: RL trains on ``map``; with the default skyhook in closed loop on class C
+    (20 m/s, 10 s, first second dropped, seeds 0-2) ``map`` and ``dynamic`` agree within
+    5 % on Wk comfort and RMS tyre load.  Measured: 0.5 % and 3.4 % (map higher)."""
+    means = {}
+    for fid in ("map", "dynamic"):
+        sc = Scenario(name=f"C20-{fid}", fidelity=fid, duration_s=10.0, discard_s=1.0)
+        res = evaluate([SkyhookContinuous()], sc, seeds=[0, 1, 2])
+        assert not res.failures, res.failures
+        t = res.table
+        means[fid] = [float(np.mean(t.column(m))) for m in ("awk_rms_m_s2",
+                                                              "tyre_load_rms_ratio")]
+    np.testing.assert_allclose(means["map"], means["dynamic"], rtol=0.05)

@@ -49,14 +49,33 @@ def test_curves_ordered_by_current(fixture, request):
 
 @pytest.mark.parametrize("fixture", ["dyn", "mapped"])
 def test_loops_passive(fixture, request):
-    """F v >= -p_gas A_r |v| at every sample (p_gas gauge, at the instantaneous stroke)."""
+    """The damper returns no more energy than its oil spring stores (physics.md §3).
+
+    ``m = F v + p_gas A_r |v|`` (p_gas gauge, at the instantaneous stroke) is the power the
+    damper absorbs beyond the gas spring.  The ``map`` damper is incompressible: ``m >= 0``
+    at every sample (rounding only).  The ``dynamic`` valve's inlet volume is an oil spring
+    that can give back what it stored, at most ``V_in p^2 / (2 beta)`` (about 1e-4 J at
+    the peak pressures here): no interval of the loop may return more than that, i.e. the
+    largest drawdown of ``integral m dt`` is bounded by it.
+    """
+    from ces_env.valve import ValveParams
+
+    vp = ValveParams()
     r = request.getfixturevalue(fixture)
     for lp in r.loops:
         p_gas_ar = -lp.gas_force_n  # p_g(x) A_r > 0
         assert np.all(p_gas_ar > 0)
         margin = lp.force_n * lp.velocity_m_s + p_gas_ar * np.abs(lp.velocity_m_s)
         tol = 1e-6 * np.max(np.abs(lp.force_n * lp.velocity_m_s))  # rounding only [W]
-        assert margin.min() >= -tol, (lp.current_a, lp.peak_velocity_m_s, margin.min())
+        if fixture == "mapped":
+            assert margin.min() >= -tol, (lp.current_a, lp.peak_velocity_m_s, margin.min())
+        else:
+            p_peak = np.max(np.abs(lp.force_n)) / (np.pi / 4 * 0.020**2)  # >= inlet pressure
+            e_max = vp.volumes.inlet_m3 * p_peak**2 / (2 * vp.oil.bulk_modulus_pa)
+            w = np.concatenate(([0.0], np.cumsum(0.5 * (margin[1:] + margin[:-1])
+                                                 * np.diff(lp.time_s))))
+            drawdown = np.min(w - np.maximum.accumulate(w))
+            assert drawdown >= -e_max, (lp.current_a, lp.peak_velocity_m_s, drawdown, e_max)
         assert lp.dissipated_energy_j > 0
 
 

@@ -11,6 +11,7 @@ from ces_env.car import QuarterCarParams, road_transmissibility
 from ces_env.damper import P_ATM_PA, DamperParams
 from ces_env.roads import iso8608_road
 from ces_env.system import OUTPUT_NAMES, QuarterCarSystem, SystemNumerics
+from ces_env.valve import ValveParams
 
 COL = {n: k for k, n in enumerate(OUTPUT_NAMES)}
 
@@ -193,3 +194,23 @@ def test_bad_settings_raise_with_field_and_range():
         sysm.reset(0, 2.0, 10.0)
     with pytest.raises(ValueError, match="speed_m_s"):
         sysm.reset(0, 0.8, -1.0)
+
+
+@pytest.mark.slow
+def test_reduced_fidelities_honour_the_configured_current_range():
+    """Issue 9 §5: with current_min_a = 0.1 A the map and linear fidelities act at 0.1 A.
+
+    They used to clip to a hard-coded 0.3-1.6 A grid, so 0.1 A acted like 0.3 A.  Checked
+    against the dynamic valve, which has always taken the configured range.
+    """
+    from ces_env.dyno import run_dyno
+
+    valve = ValveParams().replace(solenoid={"current_min_a": 0.1})
+    runs = {fid: run_dyno((0.26,), (0.1, 0.3), fidelity=fid, valve=valve)
+            for fid in ("dynamic", "map", "linear")}
+    for fid, r in runs.items():
+        f = r.rebound_force_n[:, 0] - r.gas_force_at_peak_n
+        assert f[0] < 0.98 * f[1], (fid, f)  # 0.1 A is softer than 0.3 A
+    f_dyn = runs["dynamic"].rebound_force_n[0, 0] - runs["dynamic"].gas_force_at_peak_n
+    f_map = runs["map"].rebound_force_n[0, 0] - runs["map"].gas_force_at_peak_n
+    assert f_map == pytest.approx(f_dyn, rel=0.04)
