@@ -42,8 +42,24 @@ from .laws import (
 from .lqr import ClippedLQR
 
 
-def default_laws(mode: str = "oracle") -> list[Controller]:
-    """One instance of every law with its default parameters (passive ends included)."""
+def default_laws(mode: str = "oracle", tuned: bool = True) -> list[Controller]:
+    """One instance of every law with its default parameters (passive ends included).
+
+    Parameters
+    ----------
+    mode : {"oracle", "sensors"}
+        Where the laws read their measurements.
+    tuned : bool
+        True (default): the gains of ``controllers/data/tuned_gains.json``, found on this
+        valve by ``python -m controllers.tune`` (the command is recorded in the file),
+        override the derived defaults of the tuned laws (:func:`controllers.tune.
+        tuned_default_laws`); False: the gains derived from the car and valve alone
+        (e.g. ``c_sky = 2 sqrt(k_s m_s)``, documented in :mod:`controllers.laws`).
+    """
+    if tuned:
+        from .tune import tuned_default_laws
+
+        return tuned_default_laws(mode)
     return [PassiveConstant("softest"), PassiveConstant("hardest"), SkyhookOnOff(mode=mode),
             SkyhookContinuous(mode=mode), GroundhookOnOff(mode=mode),
             GroundhookContinuous(mode=mode), HybridSkyGround(mode=mode), ADD(mode=mode),

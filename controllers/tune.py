@@ -959,7 +959,7 @@ def tuned_default_laws(mode: str = "oracle", path: str | os.PathLike | None = No
     tuned = load_tuned_gains(path)
     by_cls = {LAWS[name].cls: name for name in tuned if name != "passive"}
     out = []
-    for ctrl in default_laws(mode):
+    for ctrl in default_laws(mode, tuned=False):
         name = by_cls.get(type(ctrl))
         out.append(ctrl if name is None else LAWS[name].make(mode, name=ctrl.name,
                                                              **tuned[name]))

@@ -286,3 +286,24 @@ def test_map_agrees_with_dynamic_in_closed_loop_skyhook():
         means[fid] = [float(np.mean(t.column(m))) for m in ("awk_rms_m_s2",
                                                               "tyre_load_rms_ratio")]
     np.testing.assert_allclose(means["map"], means["dynamic"], rtol=0.05)
+
+
+@pytest.mark.slow
+def test_passive_sweep_is_monotone_in_dynamic_travel_and_comfort():
+    """Issue 9 §4: harder gives less dynamic travel and more Wk-weighted acceleration.
+
+    Class C at 20 m/s, map, 10 s, seeds 0-1.  Before the travel metric was split from the
+    ride height, the RMS deflection rose again at the hard end (pack-down counted as
+    travel); the comfort optimum sits at the soft end (0.3-0.45 A).
+    """
+    currents = (0.45, 0.6, 0.8, 1.0, 1.3, 1.6)
+    sc = Scenario(name="C20-map", fidelity="map", duration_s=10.0, discard_s=1.0)
+    res = evaluate([PassiveConstant(c) for c in currents], sc, seeds=[0, 1])
+    assert not res.failures, res.failures
+    t = res.table
+    names = [PassiveConstant(c).name for c in currents]
+    travel = [float(np.mean(t.where(controller=n).column("travel_dynamic_rms_m")))
+              for n in names]
+    awk = [float(np.mean(t.where(controller=n).column("awk_rms_m_s2"))) for n in names]
+    assert np.all(np.diff(travel) < 0), travel
+    assert np.all(np.diff(awk) > 0), awk

@@ -423,6 +423,12 @@ def test_default_set_is_the_issue_s():
     cfg = load_config()
     assert cfg.source == str(DEFAULT_CONFIG_PATH)
     assert [c.name for c in cfg.controllers] == [c.name for c in default_laws()]
+    # the default set carries the tuned gains of controllers.default_laws (issue 9 §3)
+    from controllers.tune import load_tuned_gains
+
+    params = {c.name: c.params for c in cfg.controllers}
+    for law, gains in load_tuned_gains().items():
+        assert params[law] == pytest.approx(gains), law
     iso = {(s.scenario.road["road_class"], s.scenario.road["speed_m_s"])
            for s in cfg.scenarios if s.road_kind == "iso8608"}
     assert {c for c, _ in iso} == {"B", "C", "D"} and len({v for _, v in iso}) == 2

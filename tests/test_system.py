@@ -214,3 +214,37 @@ def test_reduced_fidelities_honour_the_configured_current_range():
     f_dyn = runs["dynamic"].rebound_force_n[0, 0] - runs["dynamic"].gas_force_at_peak_n
     f_map = runs["map"].rebound_force_n[0, 0] - runs["map"].gas_force_at_peak_n
     assert f_map == pytest.approx(f_dyn, rel=0.04)
+
+
+def _ride_height_change(current_a: float, fidelity: str = "map") -> float:
+    """Mean deflection after the first second, class C at 20 m/s, 10 s, seed 0 [m]."""
+    import gymnasium as gym
+
+    env = gym.make("ces_env/SemiActiveQuarterCar-v0", fidelity=fidelity,
+                   road={"road_class": "C", "speed_m_s": 20.0}, episode_duration_s=10.0,
+                   action_mode="amperes")
+    env.reset(seed=0)
+    d = [env.step(np.array([current_a], np.float32))[4]["deflection_m"]
+         for _ in range(10000)]
+    return float(np.mean(d[1000:]))
+
+
+@pytest.mark.slow
+def test_soft_end_does_not_pack_down():
+    """Issue 9 §1: at the softest setting the ride height stays within 5 mm (measured
+    -3 mm; -10 mm before the calibration); more current packs down more (rebound/compression
+    asymmetry rectified, physics.md §3)."""
+    soft, mid = _ride_height_change(0.3), _ride_height_change(1.0)
+    assert abs(soft) < 5e-3
+    assert mid < soft < 0.0
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "measured, not met: at 1.6 A the ride height drops by about 24 mm on class C at 20 m/s "
+    "(map, seed 0; -40 mm before the piston leak). At the hard settings the valve is a "
+    "pressure control, so rebound/compression = (A_p - A_r)/A_r = 2.2 by the uniflow "
+    "geometry (Dixon: real dampers 2-3), and the rectified force (about 480 N) packs the "
+    "suspension down; only a near-symmetric hard setting would avoid it"))
+def test_hard_end_does_not_pack_down():
+    assert abs(_ride_height_change(1.6)) < 5e-3

@@ -323,3 +323,28 @@ def test_onoff_levels_outside_the_range_raise_at_bind(scenario, kw):
     env = scenario.make_env()
     with pytest.raises(ValueError, match="high_current_a"):
         MixedSHADD(**kw).bind(env)
+
+
+def test_default_laws_carry_the_shipped_tuned_gains(scenario):
+    """Issue 9 §3: the default laws use the gains the tuner found on this valve.
+
+    The shipped file records the command that produced it; ``tuned=False`` gives the
+    gains derived from the car and valve alone.
+    """
+    from controllers.tune import DEFAULT_GAINS_PATH
+
+    data = json.loads(DEFAULT_GAINS_PATH.read_text())
+    cmd = shlex.split(data["command"])
+    assert cmd[:3] == ["python", "-m", "controllers.tune"]
+    build_parser().parse_args(cmd[3:])  # re-runnable as recorded
+    gains = load_tuned_gains()
+    assert set(gains) >= {"skyhook", "groundhook", "hybrid", "add", "sh_add", "lqr"}
+    env = scenario.make_env()
+    tuned = {c.name: c for c in default_laws("oracle")}
+    derived = {c.name: c for c in default_laws("oracle", tuned=False)}
+    assert list(tuned) == list(derived)
+    sky_t = tuned["skyhook"].bind(env).c_sky_n_s_per_m
+    sky_d = derived["skyhook"].bind(env).c_sky_n_s_per_m
+    assert sky_t == pytest.approx(gains["skyhook"]["c_sky_n_s_per_m"])
+    assert sky_d == pytest.approx(2.0 * np.sqrt(20e3 * 400.0))  # 2 sqrt(k_s m_s)
+    assert sky_t != pytest.approx(sky_d)

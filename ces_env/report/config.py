@@ -482,8 +482,17 @@ def _parse_controllers(data: Any, mode: str) -> tuple[ControllerSpec, ...]:
         where = f"controllers[{k}]"
         if isinstance(entry, str):
             if entry in ALL_LAWS_ALIASES:
-                for law in _default_law_names():
-                    specs.append(_make_spec(where, law, {}, mode, None))
+                # the default laws as controllers.default_laws builds them: with the gains
+                # tuned on this valve (controllers/data/tuned_gains.json), written into
+                # each spec so that config.json re-runs exactly these gains
+                # and their default names (a tuned hybrid keeps the name "hybrid")
+                from controllers import default_laws
+                from controllers.tune import load_tuned_gains
+
+                tuned = load_tuned_gains()
+                for law, ctrl in zip(_default_law_names(), default_laws(mode), strict=True):
+                    specs.append(_make_spec(where, law, dict(tuned.get(law, {})), mode,
+                                            ctrl.name))
                 continue
             if entry not in LAWS:
                 raise _unknown_controller(where, entry)
