@@ -75,7 +75,7 @@ def main() -> None:
     print(f"one 1 ms valve step, 0.3 -> 1.6 A current step at 10 L/min ({N_PERIODS} periods)")
     print("accuracy = max(NRMSE p_in, NRMSE x_m) against Radau rtol 1e-10")
     default_tol = base.params.numerics.rtol
-    for tol in (default_tol, 3e-3, 3e-4, 3e-5):
+    for tol in dict.fromkeys((default_tol, 5e-3, 3e-3, 3e-4, 3e-5)):  # default first, once
         model = ValveModel(base.params.replace(numerics={"rtol": tol, "atol": tol}))
         t_fast, acc_fast, subs = time_fast(model, i_cmd, y0, truth)
         line = (f"ROS2 tol {tol:.0e}{' (default)' if tol == default_tol else ''}: "

@@ -303,27 +303,46 @@ def map_pressure_drop(q, current, map_i, map_q, map_dp):
 def parallel_split_drop(q_total, current, map_i, map_q, map_dp, k_par, g_leak, dp_extra):
     """Drop across the CES valve with passive paths in parallel [Pa].
 
-    Solves ``Q_valve(dp) + k_par sqrt(dp) + g_leak (dp + dp_extra) = q_total`` for dp by
-    bisection on the map: ``k_par`` is the optional parallel orifice (inlet -> reservoir),
-    ``g_leak`` the laminar piston leak, weighted by the rebound regime, which sees the
-    valve drop plus the base-check drop ``dp_extra`` (``k_par = g_leak = 0``: the map
-    alone).
+    Solves ``Q_valve(dp) + k_par sqrt(dp) + g_leak (dp + dp_extra) = q_total`` for dp on
+    the map: ``k_par`` is the optional parallel orifice (inlet -> reservoir), ``g_leak``
+    the laminar piston leak, weighted by the rebound regime, which sees the valve drop
+    plus the base-check drop ``dp_extra`` (``k_par = g_leak = 0``: the map alone).
+
+    ``f(dp) = dp - map(q_total - q_par(dp))`` rises monotonically from ``f(0) < 0`` to
+    ``f(hi) >= 0`` at ``hi = map(q_total)``; the Illinois variant of regula falsi brackets
+    the root and, the map being piecewise linear, lands on it in a few steps once inside
+    one map cell (to 1 Pa; a bisection took about 20 map reads).
     """
     if (k_par <= 0.0 and g_leak <= 0.0) or q_total <= 0.0:
         return map_pressure_drop(q_total, current, map_i, map_q, map_dp)
-    hi = map_pressure_drop(q_total, current, map_i, map_q, map_dp)  # all flow in the valve
-    lo = 0.0
-    for _ in range(50):
-        mid = 0.5 * (lo + hi)
-        q_par = k_par * math.sqrt(mid) + g_leak * (mid + dp_extra)
-        dp_valve = map_pressure_drop(max(q_total - q_par, 0.0), current, map_i, map_q, map_dp)
-        if dp_valve > mid:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1.0:
+    a = 0.0
+    b = map_pressure_drop(q_total, current, map_i, map_q, map_dp)  # all flow in the valve
+    q_a = g_leak * dp_extra
+    fa = -map_pressure_drop(max(q_total - q_a, 0.0), current, map_i, map_q, map_dp)
+    q_b = k_par * math.sqrt(b) + g_leak * (b + dp_extra)
+    fb = b - map_pressure_drop(max(q_total - q_b, 0.0), current, map_i, map_q, map_dp)
+    if fa >= 0.0:
+        return 0.0
+    side = 0
+    for _ in range(60):
+        if fb - fa == 0.0 or b - a < 1.0:
             break
-    return 0.5 * (lo + hi)
+        c = b - fb * (b - a) / (fb - fa)
+        q_c = k_par * math.sqrt(c) + g_leak * (c + dp_extra)
+        fc = c - map_pressure_drop(max(q_total - q_c, 0.0), current, map_i, map_q, map_dp)
+        if abs(fc) < 1.0:
+            return c
+        if fc * fb > 0.0:  # c replaces b; halve the kept end's weight if it stays twice
+            b, fb = c, fc
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        else:
+            a, fa = c, fc
+            if side == 1:
+                fb *= 0.5
+            side = 1
+    return b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
 
 
 def orifice_coefficient(diameter_m: float, discharge_coefficient: float,

@@ -504,10 +504,12 @@ class Numerics:
         the same NRMSE against Radau and 13 % more substeps on a current step.
     rtol, atol : float
         Local error tolerance of the substep control (relative, and absolute in units of
-        each state's typical magnitude), 5e-3: against a Radau reference at rtol 1e-10
-        this gives about 0.4 % NRMSE of inlet pressure and main lift on a 0.3 -> 1.6 A
-        current step (the tests require 1 %; 3e-3 gives 0.3 % for 18 % more cost, see
-        ``benchmarks/valve_step_cost.py``).
+        each state's typical magnitude), 3e-3: against a Radau reference at rtol 1e-10
+        this gives about 0.5 % NRMSE of inlet pressure and main lift on a 0.3 -> 1.6 A
+        current step (the tests require 1 %).  5e-3 (the default before issue 9) gives
+        1.0 % on the calibrated valve, whose step up is harder to follow (the open pilot
+        closes, the main poppet overshoots), for 25 % less cost; see
+        ``benchmarks/valve_step_cost.py``.
     jacobian_max_age : int
         Accepted substeps between Jacobian refreshes, 10 (see
         :func:`ces_env.integrator.ros2_advance_ws`, which carries the Jacobian from one
@@ -521,8 +523,8 @@ class Numerics:
     friction_velocity_m_s: float = 1.0e-3
     pressure_regularisation_pa: float = 1.0e3
     max_substep_s: float = 1.0e-3
-    rtol: float = 5.0e-3
-    atol: float = 5.0e-3
+    rtol: float = 3.0e-3
+    atol: float = 3.0e-3
     jacobian_max_age: int = 10
 
     def __post_init__(self) -> None:

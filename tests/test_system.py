@@ -99,11 +99,12 @@ def test_uniflow_routing_and_passivity(fidelity, class_c_road):
 
 @pytest.mark.slow
 def test_map_agrees_with_dynamic_on_class_c(class_c_road):
-    """`map` reproduces the RMS ride figures of `dynamic` within 8 % (measured 0.5-7 %).
+    """`map` reproduces the RMS ride figures of `dynamic` within 8 % (measured 0-5.5 %).
 
     Class C at 20 m/s, current switched 0.3 <-> 1.2 A every 0.2 s; the first second is
-    discarded.  `map` is the lower: the dynamic valve overshoots when its main seat
-    reopens, which a steady map cannot.  Time-series NRMSE is larger (16-24 %).
+    discarded.  Measured after the issue 9 calibration: body acceleration -1.3 %, tyre
+    load 0.0 %, deflection +5.5 %, damper force -2.5 % (map against dynamic; 0.5-7 %
+    before, when a closed main seat had to be reopened at a higher pressure).
     """
     recs = {}
     for fid in ("dynamic", "map"):
@@ -248,3 +249,28 @@ def test_soft_end_does_not_pack_down():
     "suspension down; only a near-symmetric hard setting would avoid it"))
 def test_hard_end_does_not_pack_down():
     assert abs(_ride_height_change(1.6)) < 5e-3
+
+
+def test_parallel_split_drop_solves_the_flow_balance():
+    """The map-side solve of valve + parallel orifice + piston leak against scipy's brentq."""
+    from scipy.optimize import brentq
+
+    from ces_env.damper import map_pressure_drop, parallel_split_drop
+
+    mi = np.array([0.3, 1.0, 1.6])
+    mq = np.array([0.0, 2e-5, 1e-4, 5e-4, 1e-3])
+    mdp = np.array([[0.0, 0.4e5, 1.2e5, 3e5, 6e5], [0.0, 8e5, 12e5, 16e5, 20e5],
+                    [0.0, 25e5, 32e5, 40e5, 50e5]])
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        q, cur = 10 ** rng.uniform(-7, -3), rng.uniform(0.3, 1.6)
+        k_par, g, extra = rng.choice([0.0, 1e-9]), rng.choice([0.0, 1.5e-11, 1e-10]), 2e4
+        dp = parallel_split_drop(q, cur, mi, mq, mdp, k_par, g, extra)
+
+        def f(x, q=q, cur=cur, k_par=k_par, g=g, extra=extra):
+            q_valve = max(q - k_par * np.sqrt(x) - g * (x + extra), 0.0)
+            return x - map_pressure_drop(q_valve, cur, mi, mq, mdp)
+
+        hi = map_pressure_drop(q, cur, mi, mq, mdp)
+        ref = 0.0 if f(0.0) >= 0 else brentq(f, 0.0, hi, xtol=1e-6)
+        assert dp == pytest.approx(ref, abs=2.0), (q, cur, k_par, g)
