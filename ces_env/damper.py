@@ -270,12 +270,14 @@ def end_stop_force(deflection, rate, bump_clear, reb_clear, k_stop, prog, c_stop
 
 
 @numba.njit(cache=True, _nrt=False)
-def map_pressure_drop(q, current, map_i, map_q, map_dp):
+def map_pressure_drop(q, current, map_i, map_q, map_dp, row0=0):
     """Steady valve drop from the map p(Q, i) [Pa]: bilinear on the grid.
 
-    Currents are held to the grid (the valve's range).  Beyond the largest mapped flow
-    the drop is extended as ``dp_last (Q / Q_last)^2``: a fully open main stage is a
-    turbulent orifice.  Negative flows (not reached: the valve is uniflow) mirror.
+    ``map_dp`` rows ``row0 .. row0 + len(map_i) - 1`` hold the drops (a stacked array of
+    several maps on one grid).  Currents are held to the grid (the valve's range).  Beyond
+    the largest mapped flow the drop is extended as ``dp_last (Q / Q_last)^2``: a fully
+    open main stage is a turbulent orifice.  Negative flows (not reached: the valve is
+    uniflow) mirror.
     """
     sign = 1.0
     if q < 0.0:
@@ -285,15 +287,15 @@ def map_pressure_drop(q, current, map_i, map_q, map_dp):
     a, wa = interval(current, map_i)  # currents held to the grid
     qmax = map_q[nq - 1]
     if q >= qmax:
-        d0 = map_dp[a, nq - 1]
-        d1 = map_dp[a + 1, nq - 1]
+        d0 = map_dp[row0 + a, nq - 1]
+        d1 = map_dp[row0 + a + 1, nq - 1]
         r = q / qmax
         return sign * (d0 + wa * (d1 - d0)) * r * r
     lo, wq = interval(q, map_q)
-    d00 = map_dp[a, lo]
-    d01 = map_dp[a, lo + 1]
-    d10 = map_dp[a + 1, lo]
-    d11 = map_dp[a + 1, lo + 1]
+    d00 = map_dp[row0 + a, lo]
+    d01 = map_dp[row0 + a, lo + 1]
+    d10 = map_dp[row0 + a + 1, lo]
+    d11 = map_dp[row0 + a + 1, lo + 1]
     d0 = d00 + wq * (d01 - d00)
     d1 = d10 + wq * (d11 - d10)
     return sign * (d0 + wa * (d1 - d0))

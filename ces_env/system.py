@@ -255,10 +255,11 @@ def rhs_map(t, y, args, dydt):
     w = _d.rebound_weight(rate, cp[C_VBLEND])
     q_kin = _d.valve_flow(rate, cp[C_AANN], cp[C_AR], w)
     i_eff = y[N_CAR]
-    q_bc = w * cp[C_AP] * max(rate, 0.0)
-    dp_bc = _d.check_drop(q_bc, cp[C_CRACK_BC], cp[C_K_BC], cp[C_QKNEE], w)
-    dp = _d.parallel_split_drop(q_kin, i_eff, mi, mq, mdp, cp[C_K_PAR], w * cp[C_G_LEAK],
-                                dp_bc)
+    # the damper-side maps of ReducedValve.damper_dp_pa: compression rows first, then
+    # rebound rows (valve, parallel orifice and piston leak solved once, at construction)
+    n_i = mi.shape[0]
+    dp = (w * _d.map_pressure_drop(q_kin, i_eff, mi, mq, mdp, n_i)
+          + (1.0 - w) * _d.map_pressure_drop(q_kin, i_eff, mi, mq, mdp, 0))
     p_res = _d.gas_pressure_abs(defl, cp[C_PRES0], cp[C_VG0], cp[C_NPOLY], cp[C_AR])
     _car(t, y, u, cp, road, p_res + dp, w, 0.0, False, dydt, aux)
     dydt[N_CAR] = (u[U_ICMD] - i_eff) / cp[C_TAU_LAG]
@@ -401,7 +402,7 @@ def _step_batch(rhs, project, y, envf, cp, static, roads, out, ints, work, iwork
     sf = vbuf[v6:v7]
     mi = mbuf[m0:m1]
     mq = mbuf[m1:m2]
-    mdp = mbuf[m2:m3].reshape((mi.shape[0], mq.shape[0]))
+    mdp = mbuf[m2:m3].reshape(((m3 - m2) // mq.shape[0], mq.shape[0]))
     lc = mbuf[m3:m4]
     dt = num[NUM_DT]
     h_max = num[NUM_HMAX]
@@ -506,6 +507,14 @@ class ReducedValve:
         ``[-fit_velocity, +fit_velocity]``, per map current.
     fit_velocity_m_s : float
         0.5 m/s [est: the velocity at which physics.md §2.6 quotes damper forces].
+    damper_dp_pa : ndarray, shape (2 I, Q)
+        What the ``map`` fidelity reads: the rebound-chamber pressure above the reservoir
+        against the kinematic valve flow ``Q`` (physics.md §3), with the damper's passive
+        paths solved in (:func:`ces_env.damper.parallel_split_drop`).  Rows ``0..I-1``:
+        compression (the valve and the optional parallel orifice); rows ``I..2I-1``:
+        rebound (also the laminar piston leak, which sees the valve drop plus the base
+        check's).  Solving the split once here instead of in every right-hand side keeps
+        the map fidelity at one bilinear read per stroke.
     """
 
     currents_a: np.ndarray
@@ -514,6 +523,7 @@ class ReducedValve:
     lag_time_constant_s: float
     damping_n_s_per_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     fit_velocity_m_s: float = 0.5
+    damper_dp_pa: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
 _REDUCED_CACHE: dict[tuple, ReducedValve] = {}
@@ -540,6 +550,7 @@ def reduced_valve(valve_params: ValveParams, damper: DamperParams,
                        q_m3_s=np.ascontiguousarray(smap.q_m3_s, float),
                        dp_pa=np.ascontiguousarray(smap.dp_pa, float),
                        lag_time_constant_s=float(step.t63_s))
+    red.damper_dp_pa = damper_side_maps(damper, red, valve_params.oil.density_kg_m3)
     v = np.linspace(-red.fit_velocity_m_s, red.fit_velocity_m_s, 41)
     c = np.empty(red.currents_a.size)
     for k, cur in enumerate(red.currents_a):
@@ -548,6 +559,30 @@ def reduced_valve(valve_params: ValveParams, damper: DamperParams,
     red.damping_n_s_per_m = c
     _REDUCED_CACHE[key] = red
     return red
+
+
+def damper_side_maps(damper: DamperParams, reduced: ReducedValve,
+                     density_kg_m3: float) -> np.ndarray:
+    """The stacked compression and rebound maps of :attr:`ReducedValve.damper_dp_pa` [Pa].
+
+    At each node ``(i, Q)`` of the valve map, with ``Q`` the kinematic valve flow:
+    compression ``dp`` solves ``Q_valve(dp) + K_par sqrt(dp) = Q``; rebound ``dp``
+    solves ``Q_valve(dp) + K_par sqrt(dp) + G (dp + dp_bc) = Q`` with the base-check drop
+    ``dp_bc`` at its flow ``A_p Q / (A_p - A_r)`` (physics.md §3, docs/low-speed-and-
+    soft-end.md).
+    """
+    cp = pack_car_damper(QuarterCarParams(), damper, reduced.lag_time_constant_s,
+                         density_kg_m3)
+    mi, mq, mdp = reduced.currents_a, reduced.q_m3_s, reduced.dp_pa
+    out = np.empty((2 * mi.size, mq.size))
+    ratio = cp[C_AP] / cp[C_AANN]
+    for a, cur in enumerate(mi):
+        for b, q in enumerate(mq):
+            out[a, b] = _d.parallel_split_drop(q, cur, mi, mq, mdp, cp[C_K_PAR], 0.0, 0.0)
+            dp_bc = _d.check_drop(ratio * q, cp[C_CRACK_BC], cp[C_K_BC], cp[C_QKNEE], 1.0)
+            out[mi.size + a, b] = _d.parallel_split_drop(q, cur, mi, mq, mdp, cp[C_K_PAR],
+                                                         cp[C_G_LEAK], dp_bc)
+    return np.ascontiguousarray(out)
 
 
 def map_damper_force(damper: DamperParams, reduced: ReducedValve, velocity_m_s,
@@ -571,7 +606,8 @@ def map_damper_force(damper: DamperParams, reduced: ReducedValve, velocity_m_s,
     empty2 = np.zeros((1, 1))
     empty1 = np.zeros(1)
     args = (u, cp, vp, empty1, empty2, empty1, empty2, empty1, empty1, reduced.currents_a,
-            reduced.q_m3_s, reduced.dp_pa, reduced.currents_a.copy(), road, np.zeros(16), aux)
+            reduced.q_m3_s, reduced.damper_dp_pa, reduced.currents_a.copy(), road,
+            np.zeros(16), aux)
     for k, vk in enumerate(v):
         y = np.array([0.0, vk, 0.0, 0.0, current_a])
         rhs_map(0.0, y, args, dydt)
@@ -692,7 +728,7 @@ class QuarterCarSystem:
             lag = 1.0
             mi = np.array([0.0, 1.0])
             mq = np.array([0.0, 1.0])
-            mdp = np.zeros((2, 2))
+            mdp = np.zeros((4, 2))  # two stacked 2 x 2 maps (unused)
             lc = np.zeros(2)
             self._rhs, self._kernel = rhs_dynamic, step_dynamic
             self.n_states = N_DYNAMIC
@@ -702,7 +738,8 @@ class QuarterCarSystem:
             red = reduced_valve(self.valve_params, self.damper, map_cache_dir)
             self.reduced = red
             lag = red.lag_time_constant_s
-            mi, mq, mdp, lc = red.currents_a, red.q_m3_s, red.dp_pa, red.damping_n_s_per_m
+            mi, mq, mdp, lc = (red.currents_a, red.q_m3_s, red.damper_dp_pa,
+                               red.damping_n_s_per_m)
             if self.fidelity == "map":
                 self._rhs, self._kernel = rhs_map, step_map
             else:
