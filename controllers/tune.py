@@ -252,22 +252,21 @@ def _hard_current(env) -> Variable:
     return Variable("high_current_a", lo + 0.05 * (hi - lo), hi, "A")
 
 
+def _one_gain_law(name: str, cls: type, key: str, critical: Callable) -> LawSpec:
+    """A law with one damping gain [N s/m], searched on 0.1-4 x ``critical(car)``, log."""
+    return LawSpec(
+        name, cls,
+        lambda env: (Variable(key, 0.1 * critical(env.config.car_params),
+                              4.0 * critical(env.config.car_params), "N s/m", log=True),),
+        lambda env: {key: critical(env.config.car_params)},
+        (key,))
+
+
 #: The tunable laws (module docstring table).
 LAWS: dict[str, LawSpec] = {s.name: s for s in (
-    LawSpec("skyhook", SkyhookContinuous,
-            lambda env: (Variable("c_sky_n_s_per_m",
-                                  0.1 * body_critical_damping(env.config.car_params),
-                                  4.0 * body_critical_damping(env.config.car_params),
-                                  "N s/m", log=True),),
-            lambda env: {"c_sky_n_s_per_m": body_critical_damping(env.config.car_params)},
-            ("c_sky_n_s_per_m",)),
-    LawSpec("groundhook", GroundhookContinuous,
-            lambda env: (Variable("c_gnd_n_s_per_m",
-                                  0.1 * wheel_critical_damping(env.config.car_params),
-                                  4.0 * wheel_critical_damping(env.config.car_params),
-                                  "N s/m", log=True),),
-            lambda env: {"c_gnd_n_s_per_m": wheel_critical_damping(env.config.car_params)},
-            ("c_gnd_n_s_per_m",)),
+    _one_gain_law("skyhook", SkyhookContinuous, "c_sky_n_s_per_m", body_critical_damping),
+    _one_gain_law("groundhook", GroundhookContinuous, "c_gnd_n_s_per_m",
+                  wheel_critical_damping),
     LawSpec("hybrid", HybridSkyGround,
             lambda env: (Variable("alpha", 0.0, 1.0), Variable("gain_scale", 0.1, 4.0,
                                                                log=True)),
