@@ -229,7 +229,11 @@ class PilotStage:
     max_stroke_m : float
         Stroke end, 0.3 mm [est: 0.05-0.5 mm].
     moving_mass_kg : float
-        Poppet + shim + armature, 8 g [est: 2-20 g].
+        Poppet + shim + armature, 3 g [est: physics.md §2.6 gives 2-20 g; a light
+        plunger armature].  With the normally-open pilot the current step up ends with
+        the pilot cracking open against a fast pressure rise, and its inertia sets part
+        of the overshoot: 8 g (the previous default) with 100 N s/m gives 85-100 %, 3 g
+        with 40 N s/m 19-42 % (0.3 -> 1.6 A at 5-20 L/min).
     shim_rate_n_per_m : float
         Shim spring rate, 16 N/mm [est: 5-50 N/mm].  At the softest current the solenoid
         force is small and the shim alone holds the pilot pressure (a shim relief valve
@@ -251,14 +255,16 @@ class PilotStage:
         2 L/min instead of 0.6) but lengthens the pilot's closing stroke and so the
         current step up (t63 20 ms at 4.5 N with 1000 N s/m of pilot damping).
     viscous_damping_n_s_per_m : float
-        Armature damping, 100 N s/m [est]: the armature (about 10 mm diameter) moves in
-        an oil-filled chamber with a generous exchange path (a 0.5 mm x 2 mm capillary
-        gives ``c = A^2 * 128 mu L / (pi d^4)`` of about 100 N s/m).  It sets how fast
+        Armature damping, 40 N s/m [est]: the armature (about 10 mm diameter) moves in
+        an oil-filled chamber with a generous exchange path (a 0.6 mm x 1.5 mm capillary
+        gives ``c = A^2 * 128 mu L / (pi d^4)`` of about 40 N s/m).  It sets how fast
         the normally-open pilot closes on a current step up (1000 N s/m: t63 about 20 ms)
         and how much the pressure overshoots when the pilot cracks (the damping resists
-        its opening); below about 70 N s/m the hard settings fall into a pilot-main
-        limit cycle at 2-8 L/min.  A test checks the linearised valve's eigenvalues over
-        the current-flow envelope at the default.
+        its opening: 60 N s/m gives 40-50 %).  Too little destabilises the pilot-main
+        loop at the hard settings: with 3 g, 25 N s/m begins a limit cycle at 1.6 A and
+        2-8 L/min; at the default the least damped linear mode has a damping ratio of
+        0.26 (450 Hz, 1.6 A, 2 L/min; 0.10 for the standard variant).  A test checks the
+        linearised valve's eigenvalues over the current-flow envelope at the default.
     coulomb_friction_n : float
         Coulomb friction of the armature guide, 0.15 N [est]; the paper names friction
         hysteresis as its remaining error.  Used when ``ValveParams.friction`` is True.
@@ -275,11 +281,11 @@ class PilotStage:
     seat_radius_m: float = 1.25e-3
     overlap_outer_radius_m: float = 1.6e-3
     max_stroke_m: float = 0.3e-3
-    moving_mass_kg: float = 8.0e-3
+    moving_mass_kg: float = 3.0e-3
     shim_rate_n_per_m: float = 1.6e4
     shim_preload_n: float = 0.1
     return_spring_force_n: float = 3.5
-    viscous_damping_n_s_per_m: float = 100.0
+    viscous_damping_n_s_per_m: float = 40.0
     coulomb_friction_n: float = 0.15
     discharge_coefficient: float = 0.7
     velocity_coefficient: float = 0.98
@@ -345,7 +351,8 @@ class MainStage:
         guide clearance; the squeeze film of a 12 mm disc, ``3 pi mu R^4 / (2 h^3)``, is
         about 400 N s/m at a 60 um film (it grows as h^-3 towards the seat), modelled as
         a constant.  Less damping speeds the current step up but raises its overshoot
-        (300 N s/m: t63 9.2 ms, overshoot 180 %; 400: 8.9 ms, 100 %; 500: 11 ms, 80 %).
+        (with the heavier 8 g pilot: 300 N s/m t63 9.2 ms, overshoot 180 %; 400: 8.9 ms,
+        100 %; 500: 11 ms, 80 %).
     coulomb_friction_n : float
         Guide friction, 0.3 N [est]; used when ``ValveParams.friction`` is True.
     x_crit_m : float
