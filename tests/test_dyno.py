@@ -202,7 +202,7 @@ def test_soft_and_hard_ends_meet_the_ces_targets():
     friction floor (force -> 0 with v: at 2 mm/s under 10 % of the 0.05 m/s force, and
     roughly viscous below the knee); rebound/compression 2-3 at 0.1 m/s at the soft end
     (physics.md §3; Dixon, The Shock Absorber Handbook: compression about 1/3-1/2 of
-    rebound).  Measured: soft LS 431, secant 720; hard LS 6495; ratio 27; 2 N at 2 mm/s.
+    rebound).  Measured: soft LS 430, secant 720; hard LS 6495; ratio 27; 2 N at 2 mm/s.
     """
     vels = (0.002, 0.01, 0.02, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
     r = run_dyno(vels, (0.3, 1.6), fidelity="dynamic")
