@@ -139,9 +139,13 @@ def bench_main(argv: list[str] | None = None) -> int:
     parser.add_argument("--processes", type=int, default=None,
                         help="worker processes (default: the configuration's)")
     parser.add_argument("--agent", action="append", default=[], metavar="PATH",
-                        help="a trained stable-baselines3 agent (.zip); repeatable")
+                        help="a trained agent: a ces-train bundle directory (played "
+                             "with its normalisation and control period; the row is "
+                             "labelled with what it observes) or a bare stable-baselines3 "
+                             ".zip; repeatable")
     parser.add_argument("--agent-name", action="append", default=[], metavar="NAME",
-                        help="label of the matching --agent (default: the file name)")
+                        help="label of the matching --agent (default: a bundle's "
+                             "<name>[<mode>], a file's name)")
     parser.add_argument("--no-frequency", action="store_true",
                         help="skip the variance-gain runs")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -203,6 +203,14 @@ class RewardConfig:
         Per control period with a bump or rebound stop in contact.
     effort_weight : float
         On the solenoid electrical power over its maximum, ``(i / i_max)^2``.
+    per_second : bool
+        False (default, v0): each term is charged per control period, so an episode's
+        return grows as ``1 / control_period_s`` (-10 679 per default episode at 1 ms,
+        -1 083 at 10 ms).  True: each term is multiplied by the control period [s], so
+        the return is the time integral of the cost rate [1/s x s] and the weights are
+        per second (``end_stop_weight`` per second in contact); the return of a policy
+        is then the same at any control period.  The RL task presets
+        (:mod:`ces_env.presets`) use it.
     """
 
     comfort_weight: float = 1.0
@@ -211,12 +219,15 @@ class RewardConfig:
     travel_weight: float = 0.1
     end_stop_weight: float = 1.0
     effort_weight: float = 0.01
+    per_second: bool = False
 
     def __post_init__(self) -> None:
         for name in ("comfort_weight", "road_holding_weight", "travel_weight",
                      "end_stop_weight", "effort_weight"):
             in_range(f"RewardConfig.{name}", getattr(self, name), 0.0, 1.0e6)
         positive("RewardConfig.comfort_ref_m_s2", self.comfort_ref_m_s2)
+        if not isinstance(self.per_second, bool):
+            raise ValueError(f"RewardConfig.per_second = {self.per_second!r} must be a bool")
 
 
 @dataclass(frozen=True)

@@ -100,6 +100,50 @@ def build_road(cfg: RoadConfig, length_m: float, rng: np.random.Generator) -> _r
     return _roads.road_from_csv(cfg.csv_path)  # "csv"
 
 
+def action_to_current(action: Any, action_mode: str, current_range_a: tuple[float, float]
+                      ) -> float:
+    """The solenoid current command [A] an action of ``action_mode`` maps to.
+
+    The one action mapping of the package: the environment's :meth:`step` and every
+    adapter that feeds an environment a policy's action
+    (:class:`controllers.PolicyController`) call it.
+
+    Parameters
+    ----------
+    action : array_like or float
+        The action; its first element is used.
+    action_mode : {"normalised", "amperes"}
+        ``normalised``: ``a`` in [-1, 1], ``i = i_min + (a + 1) / 2 (i_max - i_min)``;
+        ``amperes``: the current itself [A].
+    current_range_a : (float, float)
+        ``(i_min, i_max)`` [A] of the valve's solenoid.
+
+    Returns
+    -------
+    float
+        The current [A], clipped into ``current_range_a`` (an action outside the box is
+        clipped to it, as documented for the environment).
+
+    Raises
+    ------
+    ValueError
+        The action is NaN or infinite, or ``action_mode`` is unknown.
+    """
+    try:
+        a = float(action[0])
+    except (TypeError, IndexError):
+        a = float(np.asarray(action, dtype=float).reshape(-1)[0])
+    if not math.isfinite(a):
+        raise ValueError(f"action = {action!r} is not finite (NaN or inf)")
+    lo, hi = current_range_a
+    if action_mode == "normalised":
+        a = min(max(a, -1.0), 1.0)
+        return lo + 0.5 * (a + 1.0) * (hi - lo)
+    if action_mode == "amperes":
+        return min(max(a, lo), hi)
+    raise ValueError(f"action_mode = {action_mode!r} is not one of ('normalised', 'amperes')")
+
+
 class SemiActiveQuarterCarEnv(gym.Env):
     """Quarter car with a triple-tube damper and a CES-class two-stage solenoid valve.
 
@@ -151,7 +195,10 @@ class SemiActiveQuarterCarEnv(gym.Env):
     ``-w_c (a_w / a_ref)^2`` with a_w the Wk-weighted body acceleration (ISO 2631-1,
     filtered online), ``-w_rh (F_dyn / F_static)^2``, ``-w_t (deflection / bump
     clearance)^2``, ``-w_s`` per period in an end stop, ``-w_e (i / i_max)^2``.  Each term
-    is in ``info["rewards"]``.  Weights in :class:`ces_env.config.RewardConfig`.
+    is in ``info["rewards"]``.  Weights in :class:`ces_env.config.RewardConfig`; with
+    ``RewardConfig.per_second`` every term is also multiplied by the control period, so
+    returns do not scale with ``1 / control_period_s`` (the RL task presets of
+    :mod:`ces_env.presets`, registered as ``ces_env/SemiActiveQuarterCar-<Task>-v0``).
 
     The travel term takes the deflection from the static ride height (extension positive,
     as the ``deflection`` sensor; ``DamperParams.bump_clearance_m`` normalises both
@@ -194,7 +241,9 @@ class SemiActiveQuarterCarEnv(gym.Env):
 
     Version history
     ---------------
-    v0: first release.
+    v0: first release.  Later additions that leave v0's behaviour unchanged:
+    ``RewardConfig.per_second`` (default off) and the RL task presets registered beside
+    it (issue 10).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
@@ -251,10 +300,11 @@ class SemiActiveQuarterCarEnv(gym.Env):
         self._info_keys = OUTPUT_NAMES[:self._n_truth] + _INFO_EXTRA
         r = cfg.reward
         car = cfg.car_params
-        self._w = (r.comfort_weight / r.comfort_ref_m_s2**2,
-                   r.road_holding_weight / car.static_tyre_load_n**2,
-                   r.travel_weight / cfg.damper.bump_clearance_m**2,
-                   r.end_stop_weight, r.effort_weight / hi**2)
+        per = self.dt if r.per_second else 1.0  # RewardConfig.per_second: a time integral
+        self._w = tuple(per * w for w in (r.comfort_weight / r.comfort_ref_m_s2**2,
+                                          r.road_holding_weight / car.static_tyre_load_n**2,
+                                          r.travel_weight / cfg.damper.bump_clearance_m**2,
+                                          r.end_stop_weight, r.effort_weight / hi**2))
         self._wk = WeightingFilter("Wk", 1.0 / self.dt)
         damper = cfg.damper
         self._crush_lo = -damper.bump_clearance_m - _STOP_CRUSH_M
@@ -331,18 +381,11 @@ class SemiActiveQuarterCarEnv(gym.Env):
 
     # ------------------------------------------------------------------------------
     def action_to_current(self, action) -> float:
-        """The current command [A] an action maps to (clipped into the range)."""
-        try:
-            a = float(action[0])
-        except (TypeError, IndexError):
-            a = float(np.asarray(action, dtype=float).reshape(-1)[0])
-        if not math.isfinite(a):
-            raise ValueError(f"action = {action!r} is not finite (NaN or inf)")
-        lo, hi = self.current_range_a
-        if self.config.action_mode == "normalised":
-            a = min(max(a, -1.0), 1.0)
-            return lo + 0.5 * (a + 1.0) * (hi - lo)
-        return min(max(a, lo), hi)
+        """The current command [A] an action maps to (clipped into the range).
+
+        :func:`action_to_current` with this env's ``action_mode`` and current range.
+        """
+        return action_to_current(action, self.config.action_mode, self.current_range_a)
 
     def step(self, action):
         if self._road is None:

@@ -7,6 +7,8 @@
 * :mod:`controllers.inverse_map`: desired force and deflection rate to current;
 * :mod:`controllers.estimator`: the Kalman filter of ``sensors`` mode;
 * :mod:`controllers.harness`: :func:`evaluate` and :func:`best_constant_current`;
+* :mod:`controllers.agent`: :func:`load_agent`, a trained agent's bundle (``ces-train``)
+  as a controller (stable-baselines3 imported only when a model is loaded);
 * ``python -m controllers.compare``: the comparison table on the default scenario.
 * ``python -m controllers.tune`` (:mod:`controllers.tune`): the gain search that
   re-derives the laws' defaults on the valve, and the tuned-gains file.
@@ -14,6 +16,7 @@
 Nothing here imports torch or stable-baselines3.
 """
 
+from .agent import AgentController, load_agent
 from .base import MEASUREMENTS, Controller, PolicyController, as_controller, current_to_action
 from .estimator import QuarterCarKalmanFilter
 from .harness import (
@@ -67,10 +70,11 @@ def default_laws(mode: str = "oracle", tuned: bool = True) -> list[Controller]:
 
 
 __all__ = [
-    "ADD", "DEFAULT_SCENARIO", "MEASUREMENTS", "ClippedLQR", "Controller", "EvaluationResult",
+    "ADD", "AgentController", "DEFAULT_SCENARIO", "MEASUREMENTS", "ClippedLQR", "Controller",
+    "EvaluationResult",
     "ForceLaw", "ForceTracking", "GroundhookContinuous", "GroundhookOnOff", "HybridSkyGround",
     "InverseValveMap", "MetricsTable", "MixedSHADD", "PassiveConstant", "PolicyController",
     "QuarterCarKalmanFilter", "RunFailure", "Scenario", "SkyhookContinuous", "SkyhookOnOff",
     "as_controller", "best_constant_current", "current_to_action", "default_laws", "evaluate",
-    "run_episode",
+    "load_agent", "run_episode",
 ]

@@ -24,17 +24,21 @@ Two modes:
 
 A trained policy (anything with ``predict(obs, deterministic=True) -> (action, state)``,
 e.g. a stable-baselines3 model) is wrapped by :class:`PolicyController` and then runs
-through the same harness.  Nothing here imports torch or stable-baselines3.
+through the same harness; its actions go through the environment's action mapping in the
+mode its action space says (Box(-1, 1): normalised), or it is refused.  Nothing here
+imports torch or stable-baselines3.
 """
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from ces_env.env import action_to_current
 from ces_env.valve import Solenoid
 
 #: Measurements a law can ask for: name -> (unit, where ``oracle`` mode reads it).
@@ -217,19 +221,91 @@ def current_to_action(env, current_a: float) -> np.ndarray:
     return np.array([min(max(current_a, lo), hi)], np.float32)
 
 
+#: Action modes a policy's actions can be in (those of :class:`ces_env.config.EnvConfig`).
+POLICY_ACTION_MODES = ("normalised", "amperes")
+
+
+def _space_bounds(space: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(low, high)`` of a Box-like action space, or None when it has none."""
+    low, high = getattr(space, "low", None), getattr(space, "high", None)
+    if low is None or high is None:
+        return None
+    return np.asarray(low, float).reshape(-1), np.asarray(high, float).reshape(-1)
+
+
+def infer_action_mode(space: Any, current_range_a: tuple[float, float] | None = None) -> str:
+    """The action mode of a policy's action space, or ValueError saying why none fits.
+
+    Parameters
+    ----------
+    space : gymnasium.spaces.Box or None
+        The policy's action space (``model.action_space`` of stable-baselines3).
+    current_range_a : (float, float), optional
+        The environment's current range [A]; needed to recognise an ``amperes`` space.
+
+    Returns
+    -------
+    str
+        ``"normalised"`` for Box(-1, 1, (1,)) (the registered environment's default);
+        ``"amperes"`` for Box(i_min, i_max, (1,)) equal to ``current_range_a``.
+
+    Raises
+    ------
+    ValueError
+        No action space, a shape other than (1,), or bounds that are neither.
+    """
+    bounds = _space_bounds(space)
+    if bounds is None:
+        raise ValueError(
+            f"the policy's action space {space!r} is not a Box: its actions cannot be "
+            "mapped to a current; pass action_mode='normalised' (Box(-1, 1), the registered "
+            "environment's default) or 'amperes' (the current in A)")
+    low, high = bounds
+    if low.size != 1 or high.size != 1:
+        raise ValueError(f"the policy's action space has shape {low.shape}, not (1,): it "
+                         "is not a CES current command")
+    if np.allclose([low[0], high[0]], [-1.0, 1.0], rtol=0.0, atol=1e-6):
+        return "normalised"
+    if current_range_a is not None and np.allclose(
+            [low[0], high[0]], current_range_a, rtol=1e-6, atol=1e-6):
+        return "amperes"
+    rng = ("" if current_range_a is None else
+           f" or the environment's current range Box({current_range_a[0]:g}, "
+           f"{current_range_a[1]:g}) [A]")
+    raise ValueError(
+        f"the policy's action space Box({low[0]:g}, {high[0]:g}) is neither the "
+        f"normalised Box(-1, 1){rng}: refusing to guess what its actions mean; pass "
+        f"action_mode= one of {POLICY_ACTION_MODES} if you know")
+
+
 class PolicyController:
     """Adapter: a trained policy behaves like a :class:`Controller` in the harness.
+
+    Every action goes through the environment's own action mapping
+    (:func:`ces_env.env.action_to_current`) in the *policy's* action mode, then is
+    re-expressed in the bound environment's action space (the harness runs its
+    environments in amperes): a policy trained on the registered Box(-1, 1) environment
+    gets ``+1 -> i_max``, ``0 -> (i_min + i_max) / 2``, ``-1 -> i_min`` here as there.
 
     Parameters
     ----------
     policy : object
         Anything with ``predict(obs, deterministic=True) -> (action, state)`` (a
-        stable-baselines3 model, or a plain object); its action lives in the env's
-        action space.
+        stable-baselines3 model, or a plain object).
     name : str, optional
         Label in the harness tables; default the policy's class name.
     deterministic : bool
         Passed to ``predict``.
+    action_mode : {"normalised", "amperes"}, optional
+        What the policy's actions are.  Default: read from ``policy.action_space``
+        (:func:`infer_action_mode`); a policy without one, or whose space is neither
+        Box(-1, 1) nor the environment's current range, is refused with ValueError (at
+        construction, or at :meth:`bind` for an ampere range).
+    control_period_s : float, optional
+        The policy's decision period [s] (the control period it was trained at).  The
+        environment's control period must divide it; the policy then decides every
+        ``control_period_s / env.dt`` steps and its current is held in between.  None:
+        it decides every step of the bound environment.
 
     Notes
     -----
@@ -240,46 +316,123 @@ class PolicyController:
     mode = "sensors"
     needs: tuple[str, ...] = ()
 
-    def __init__(self, policy: Any, name: str | None = None, deterministic: bool = True
+    def __init__(self, policy: Any, name: str | None = None, deterministic: bool = True,
+                 action_mode: str | None = None, control_period_s: float | None = None
                  ) -> None:
         if not callable(getattr(policy, "predict", None)):
             raise TypeError(f"{policy!r} has no predict(obs, deterministic=...) method")
+        if action_mode is not None and action_mode not in POLICY_ACTION_MODES:
+            raise ValueError(f"action_mode = {action_mode!r} is not one of "
+                             f"{POLICY_ACTION_MODES}")
         self.policy = policy
         self.name = name or type(policy).__name__
         self.deterministic = deterministic
+        self._explicit_mode = action_mode
+        self.action_mode: str | None = action_mode
+        if action_mode is None:
+            try:
+                self.action_mode = infer_action_mode(getattr(policy, "action_space", None))
+            except ValueError:
+                if _space_bounds(getattr(policy, "action_space", None)) is None:
+                    raise
+                self.action_mode = None  # maybe an ampere range: decided at bind()
+        if control_period_s is not None and not control_period_s > 0:
+            raise ValueError(f"control_period_s = {control_period_s!r} must be > 0 [s]")
+        self.control_period_s = control_period_s
+        self.hold_steps = 1
         self._env = None
         self._state = None
         self._start = True
+        self._k = 0
+        self._current_a = math.nan
+
+    @property
+    def normalised(self) -> bool:
+        """True when the policy's actions are in the normalised Box(-1, 1)."""
+        return self.action_mode == "normalised"
 
     def bind(self, env) -> PolicyController:
-        """Attach to an environment (returns ``self``)."""
-        self._env = env.unwrapped
-        self.current_range_a = tuple(float(x) for x in self._env.current_range_a)
+        """Attach to an environment (returns ``self``).
+
+        Raises
+        ------
+        ValueError
+            The policy's action space does not fit the environment's current range, or
+            the environment's control period does not divide the policy's.
+        """
+        u = env.unwrapped
+        self._env = u
+        self.current_range_a = tuple(float(x) for x in u.current_range_a)
+        if self._explicit_mode is None:
+            self.action_mode = infer_action_mode(getattr(self.policy, "action_space", None),
+                                                 self.current_range_a)
+        self.hold_steps = decision_hold_steps(self.control_period_s, float(u.dt), self.name)
         return self
 
     def reset(self, seed: int | None = None, obs=None, info=None) -> None:
-        """Start an episode (clears a recurrent state)."""
+        """Start an episode (clears a recurrent state and the held action)."""
         self._state = None
         self._start = True
+        self._k = 0
+        self._current_a = math.nan
 
-    def action(self, obs, info=None) -> np.ndarray:
-        """The policy's action for ``obs`` (env action space)."""
+    def _policy_input(self, obs) -> Any:
+        """What the policy is given at a decision (subclasses: normalisation, stacking)."""
+        return obs
+
+    def policy_action(self, obs) -> np.ndarray:
+        """The policy's raw action for ``obs`` (in the policy's own action space)."""
+        x = self._policy_input(obs)
         try:
-            act, state = self.policy.predict(obs, state=self._state,
+            act, state = self.policy.predict(x, state=self._state,
                                              episode_start=np.array([self._start]),
                                              deterministic=self.deterministic)
         except TypeError:
-            act, state = self.policy.predict(obs, deterministic=self.deterministic)
+            act, state = self.policy.predict(x, deterministic=self.deterministic)
         self._state = state
         self._start = False
         return np.asarray(act, np.float32).reshape(-1)
 
     def __call__(self, obs, info=None) -> float:
-        """The current [A] the policy's action maps to."""
-        return float(self._env.action_to_current(self.action(obs, info)))
+        """The current [A] for this control period: the policy's action, mapped by its
+        action mode; held between the policy's decisions."""
+        if self._env is None:
+            raise RuntimeError(f"{self.name}: call bind(env) before use")
+        if self._k % self.hold_steps == 0:
+            self._current_a = float(action_to_current(self.policy_action(obs),
+                                                      self.action_mode,
+                                                      self.current_range_a))
+        self._k += 1
+        return self._current_a
+
+    def action(self, obs, info=None) -> np.ndarray:
+        """The command as an action of the bound env's action space (float32, (1,))."""
+        return current_to_action(self._env, self(obs, info))
 
     def __repr__(self) -> str:
-        return f"PolicyController(name={self.name!r})"
+        return f"PolicyController(name={self.name!r}, action_mode={self.action_mode!r})"
+
+
+def decision_hold_steps(policy_period_s: float | None, env_dt_s: float, name: str = "policy"
+                        ) -> int:
+    """Environment steps per decision of a policy with period ``policy_period_s`` [s].
+
+    Raises
+    ------
+    ValueError
+        The environment's control period is longer than the policy's, or does not
+        divide it (to 1e-6 relative).
+    """
+    if policy_period_s is None:
+        return 1
+    ratio = policy_period_s / env_dt_s
+    m = int(round(ratio))
+    if m < 1 or abs(ratio - m) > 1e-6 * ratio:
+        raise ValueError(
+            f"{name} decides every {policy_period_s * 1e3:g} ms; the environment's control "
+            f"period {env_dt_s * 1e3:g} ms must divide it (run the scenario at "
+            f"{policy_period_s * 1e3:g} ms or an integer fraction of it)")
+    return m
 
 
 def as_controller(obj: Any) -> Controller | PolicyController:

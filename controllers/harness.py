@@ -368,6 +368,8 @@ def _run_group(scenario: Scenario, seed: int, ctrls: dict[str, Any], keep_series
             row = {"controller": name, "scenario": scenario.name, "seed": int(seed),
                    "mode": getattr(ctrl, "mode", "policy"), "fidelity": scenario.fidelity,
                    "status": status, "steps": int(series["t_s"].size)}
+            if getattr(ctrl, "observes", None):  # trained agents: what they observe
+                row["observes"] = ctrl.observes
             row.update(episode_metrics(series, env, scenario.discard_s))
             row["wall_s"] = time.perf_counter() - t0
             results.append((row, series if keep_series else None, None))

@@ -219,7 +219,7 @@ def test_policy_adapter_and_no_torch_import(env):
         def predict(self, obs, deterministic=True):
             return np.array([1.2], np.float32), None
 
-    p = PolicyController(Const(), name="const").bind(env)
+    p = PolicyController(Const(), name="const", action_mode="amperes").bind(env)
     obs, info = env.reset(seed=0)
     p.reset(seed=0)
     assert p(obs, info) == pytest.approx(1.2)

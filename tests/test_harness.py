@@ -3,11 +3,15 @@ crash isolation, progress and process-parallel runs."""
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
+import ces_env
+from ces_env.env import action_to_current
 from controllers import (
     PassiveConstant,
+    PolicyController,
     Scenario,
     SkyhookOnOff,
     best_constant_current,
@@ -35,17 +39,23 @@ class Exploding(Controller):
 
 
 class ConstPolicy:
-    """A stand-in for a trained SB3 policy: predict(obs, deterministic) -> (action, state)."""
+    """A stand-in for a trained SB3 policy on the registered env: Box(-1, 1) actions."""
+
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
 
     def predict(self, obs, deterministic=True):
-        return np.array([0.8], np.float32), None  # action in amperes (harness envs)
+        return np.array([0.0], np.float32), None  # normalised 0: the middle of the range
+
+
+#: The current a normalised 0 maps to, by the registered environment's own mapping.
+MID_A = action_to_current([0.0], "normalised", (0.3, 1.6))
 
 
 @pytest.fixture(scope="module")
 def result():
     ctrls = {"soft": PassiveConstant("softest"), "sky": SkyhookOnOff(),
              "boom": Exploding(), "policy": ConstPolicy(),
-             "fixed": PassiveConstant(0.8)}
+             "fixed": PassiveConstant(MID_A)}
     seen = []
     res = evaluate(ctrls, SC, seeds=[0, 1], progress=lambda d, n, r: seen.append((d, n)))
     return res, seen
@@ -105,7 +115,10 @@ def test_common_random_numbers_and_policy_plugs_in(result):
             np.testing.assert_array_equal(s[(name, "C-map", seed)]["road_height_m"], road)
     assert not np.array_equal(s[("soft", "C-map", 0)]["road_height_m"],
                               s[("soft", "C-map", 1)]["road_height_m"])
-    # the policy commanding 0.8 A is exactly the passive 0.8 A law
+    # the normalised policy's 0 is the middle of the range (0.95 A), as in the registered
+    # env, and then exactly the passive law at that current (issue 10: it was 0.30 A)
+    np.testing.assert_allclose(s[("policy", "C-map", 0)]["current_command_a"], 0.95,
+                               rtol=1e-6)
     np.testing.assert_array_equal(s[("policy", "C-map", 0)]["body_acceleration_m_s2"],
                                   s[("fixed", "C-map", 0)]["body_acceleration_m_s2"])
 
@@ -124,3 +137,84 @@ def test_best_constant_current():
     best, table = best_constant_current(SC, seeds=[0], currents_a=[0.3, 0.9, 1.6])
     awk = {r["controller"]: r["awk_rms_m_s2"] for r in table}
     assert best == 0.3 and awk["passive_0.30A"] == min(awk.values())
+
+
+class SweepPolicy:
+    """A normalised Box(-1, 1) policy, open loop: a fixed action sequence (out-of-range
+    actions included, which both paths must clip alike)."""
+
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    ACTIONS = np.array([-1.0, -0.5, 0.0, 0.25, 1.0, 1.7, -3.0, 0.6], np.float32)
+
+    def __init__(self):
+        self.k = 0
+
+    def predict(self, obs, deterministic=True):
+        a = self.ACTIONS[self.k % self.ACTIONS.size]
+        self.k += 1
+        return np.array([a], np.float32), None
+
+
+def test_normalised_policy_gets_the_same_currents_in_harness_and_env():
+    """Issue 10: the harness maps a Box(-1, 1) policy as the registered env does (+1 ->
+    1.60 A, 0 -> 0.95 A), driven the way a user drives each."""
+    env = gym.make(ces_env.ENV_ID, fidelity="map", episode_duration_s=0.2,
+                   road={"road_class": "C", "speed_m_s": 20.0})
+    assert env.action_space == SweepPolicy.action_space
+    pol = SweepPolicy()
+    obs, _ = env.reset(seed=0)
+    in_env = []
+    for _ in range(40):
+        act, _ = pol.predict(obs)
+        obs, _, _, _, info = env.step(act)
+        in_env.append(info["current_command_a"])
+    sc = Scenario(name="short", fidelity="map", duration_s=0.04, discard_s=0.0)
+    res = evaluate({"sweep": SweepPolicy()}, sc, seeds=[0])
+    in_harness = res.series[("sweep", "short", 0)]["current_command_a"]
+    np.testing.assert_allclose(in_harness, in_env, rtol=1e-6)  # float32 amperes
+    np.testing.assert_allclose(in_env[:8], [0.3, 0.625, 0.95, 1.1125, 1.6, 1.6, 0.3, 1.34],
+                               rtol=1e-6)
+
+
+def test_policy_action_space_is_read_or_refused():
+    class NoSpace:
+        def predict(self, obs, deterministic=True):
+            return np.array([0.0], np.float32), None
+
+    class Odd(NoSpace):
+        action_space = gym.spaces.Box(0.0, 5.0, (1,), np.float32)
+
+    class Amperes(NoSpace):
+        action_space = gym.spaces.Box(0.3, 1.6, (1,), np.float32)
+
+        def predict(self, obs, deterministic=True):
+            return np.array([1.2], np.float32), None
+
+    env = SC.make_env()
+    with pytest.raises(ValueError, match="not a Box"):
+        PolicyController(NoSpace())
+    with pytest.raises(ValueError, match=r"Box\(0, 5\) is neither"):
+        PolicyController(Odd()).bind(env)
+    p = PolicyController(Amperes()).bind(env)  # the env's current range: amperes
+    p.reset()
+    assert p.action_mode == "amperes" and p(None) == pytest.approx(1.2)
+    q = PolicyController(NoSpace(), action_mode="normalised").bind(env)
+    q.reset()
+    assert q(None) == pytest.approx(0.95)
+    # the harness reports the refusal as a failed run, naming the reason
+    res = evaluate({"odd": Odd()}, SC, seeds=[0])
+    assert res.failures and "neither" in res.failures[0].error
+
+
+def test_policy_holds_its_action_between_decisions():
+    """A policy trained at 10 ms decides every 10th step of a 1 ms scenario."""
+    sc = Scenario(name="1ms", fidelity="map", duration_s=0.05, discard_s=0.0)
+    pol = SweepPolicy()
+    res = evaluate({"held": PolicyController(pol, control_period_s=0.01)}, sc, seeds=[0])
+    cur = res.series[("held", "1ms", 0)]["current_command_a"]
+    assert cur.size == 50 and pol.k == 5
+    np.testing.assert_allclose(cur.reshape(5, 10), np.repeat(
+        [[0.3], [0.625], [0.95], [1.1125], [1.6]], 10, axis=1), rtol=1e-6)
+    with pytest.raises(ValueError, match="must divide"):
+        PolicyController(SweepPolicy(), control_period_s=0.0025).bind(
+            Scenario(fidelity="map", env_kwargs={"control_period_s": 0.002}).make_env())

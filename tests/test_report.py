@@ -267,7 +267,8 @@ def api_result(tmp_path_factory):
     raw["frequency"]["enabled"] = False
     raw["agents"] = [{"path": str(zip_path), "name": "hard_agent"}]
     cfg = parse_config(raw)
-    return run_bench(cfg, agent_models={"hard_agent": (AlwaysHard(), "PPO")})
+    with pytest.warns(UserWarning, match="bare model, not a ces-train bundle"):
+        return run_bench(cfg, agent_models={"hard_agent": (AlwaysHard(), "PPO")})
 
 
 def test_agent_joins_the_report(api_result):
@@ -279,9 +280,10 @@ def test_agent_joins_the_report(api_result):
         rows["sweep_1.60A"]["awk_rms_m_s2"], rel=1e-6)
     assert api_result.controller_params["hard_agent"]["normalised_actions"] is True
     assert "hard_agent" in api_result.summary_text()
-    agent = make_agent_controller(AgentSpec("x.zip", "a"), model=type(
-        "P", (), {"predict": lambda self, o, deterministic=True: (np.zeros(1), None)})())
-    assert agent.name == "a" and not agent.normalised
+    # a model without an action space is refused, not read as amperes (issue 10)
+    with pytest.raises(ConfigError, match="action space"):
+        make_agent_controller(AgentSpec("x.zip", "a"), model=type(
+            "P", (), {"predict": lambda self, o, deterministic=True: (np.zeros(1), None)})())
 
 
 def test_interrupted_write_leaves_no_report(api_result, tmp_path, monkeypatch):

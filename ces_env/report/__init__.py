@@ -53,7 +53,9 @@ fields), ``env`` (other :class:`ces_env.config.EnvConfig` fields), ``seeds``,
 ``traces`` (bool: keep the time series and plot them; default true for event roads)),
 ``controllers`` (list of law names, ``default_laws``, or mappings
 ``{law: NAME, name: LABEL, mode: MODE, <constructor parameters>}``; see :data:`LAWS`),
-``agents`` (list of ``{path: FILE.zip, name: LABEL, algo: PPO|SAC|TD3|A2C|DDPG}``),
+``agents`` (list of ``{path: BUNDLE_DIR or FILE.zip, name: LABEL, algo:
+PPO|SAC|TD3|A2C|DDPG}``; a ``ces-train`` bundle carries its normalisation and control
+period, a bare ``.zip`` neither, which a warning says),
 ``passive_sweep`` (``currents_a`` [A], ``reference_current_a`` [A]),
 ``frequency`` (``enabled``, ``fidelity``, ``freq_hz`` [Hz], ``amplitude_m`` [m],
 ``speed_m_s`` [m/s], ``settle_s`` [s], ``measure_s`` [s], ``controllers`` (``all`` or

@@ -143,7 +143,8 @@ class AgentSpec:
     Attributes
     ----------
     path : str
-        The saved model (``.zip``).
+        An agent bundle directory (``ces-train``; :mod:`controllers.agent`) or a bare
+        saved model (``.zip``; no normalisation statistics or control period known).
     name : str
         Label in the tables.
     algo : str or None
@@ -540,6 +541,19 @@ def _make_spec(where: str, law: str, params: dict[str, Any], mode: str,
     return dataclasses.replace(spec, name=ctrl.name)
 
 
+def _agent_label(path: str) -> str:
+    """Default label of an agent: a bundle's ``<name>[<mode>]`` (what it observes), a
+    bare model's file name."""
+    if Path(path).is_dir():
+        from controllers.agent import bundle_label
+
+        try:
+            return bundle_label(path)
+        except (ValueError, KeyError) as exc:
+            raise ConfigError(f"agent {path}: {exc}") from None
+    return Path(path).stem
+
+
 def _parse_agents(data: Any) -> tuple[AgentSpec, ...]:
     if data is None:
         return ()
@@ -552,11 +566,12 @@ def _parse_agents(data: Any) -> tuple[AgentSpec, ...]:
             entry = {"path": entry}
         entry = _check_keys(where, entry, AGENT_KEYS)
         if not isinstance(entry.get("path"), str):
-            raise ConfigError(f"{where}: missing key 'path' (a saved stable-baselines3 .zip)")
+            raise ConfigError(f"{where}: missing key 'path' (an agent bundle directory of "
+                              "ces-train, or a saved stable-baselines3 .zip)")
         algo = entry.get("algo")
         if algo is not None:
             algo = _choice(f"{where}.algo", str(algo).upper(), AGENT_ALGOS)
-        name = entry.get("name") or Path(entry["path"]).stem
+        name = entry.get("name") or _agent_label(entry["path"])
         out.append(AgentSpec(entry["path"], str(name), algo))
     return tuple(out)
 

@@ -365,7 +365,8 @@ def apply_overrides(config: BenchConfig, *, seeds: Sequence[int] | None = None,
         Replace the controllers by these law names.
     processes : int, optional
     agents : sequence of (path, name or None)
-        Trained agents to add.
+        Trained agents to add: bundle directories (``ces-train``) or bare ``.zip``
+        models; default names: a bundle's ``<name>[<what it observes>]``, a file's stem.
     no_frequency : bool
         Skip the variance gains.
     """
@@ -383,7 +384,7 @@ def apply_overrides(config: BenchConfig, *, seeds: Sequence[int] | None = None,
     if processes is not None:
         raw["processes"] = int(processes)
     for path, name in agents:
-        raw["agents"].append({"path": path, "name": name or Path(path).stem, "algo": None})
+        raw["agents"].append({"path": path, "name": name, "algo": None})
     if no_frequency:
         raw["frequency"]["enabled"] = False
     return parse_config(raw, source=config.source)

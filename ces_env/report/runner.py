@@ -13,6 +13,7 @@ import subprocess
 import sys
 import time
 import traceback
+import warnings
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -56,15 +57,18 @@ def _sb3_algo_from_zip(path: str) -> str | None:
 
 
 def load_agent(spec: AgentSpec):
-    """Load a saved stable-baselines3 model (imports stable_baselines3 and torch).
+    """Load an agent bundle or a saved stable-baselines3 model (imports torch).
 
     Parameters
     ----------
     spec : AgentSpec
+        ``path`` a bundle directory (``ces-train``, :mod:`controllers.agent`): the
+        model with its normalisation statistics and control period; or a bare ``.zip``,
+        which runs with raw observations at the scenario's period (a warning says so).
 
     Returns
     -------
-    model : stable_baselines3.common.base_class.BaseAlgorithm
+    model : controllers.agent.AgentBundle or stable_baselines3 model
     algo : str
 
     Raises
@@ -72,7 +76,19 @@ def load_agent(spec: AgentSpec):
     ConfigError
         The file is missing, stable-baselines3 is not installed, or no algorithm loads it.
     """
-    if not Path(spec.path).is_file():
+    p = Path(spec.path)
+    if p.is_dir():
+        from controllers.agent import is_bundle, load_bundle
+
+        if not is_bundle(p):
+            raise ConfigError(f"agent {spec.name!r}: {spec.path} is a directory but not an "
+                              "agent bundle (no agent.json)")
+        try:
+            bundle = load_bundle(p)
+        except (ValueError, ImportError) as exc:
+            raise ConfigError(f"agent {spec.name!r}: {exc}") from None
+        return bundle, bundle.algo
+    if not p.is_file():
         raise ConfigError(f"agent {spec.name!r}: no file {spec.path!r}")
     try:
         import stable_baselines3 as sb3
@@ -97,9 +113,15 @@ def load_agent(spec: AgentSpec):
 def make_agent_controller(spec: AgentSpec, model: Any = None, algo: str | None = None):
     """A :class:`controllers.PolicyController` for a trained agent.
 
-    The agent's action space decides how its actions are read: Box(-1, 1) is the
-    environment's ``normalised`` mode (mapped linearly onto the current range), anything
-    else amperes.  The controller pickles as its path (worker processes reload it).
+    A bundle (:class:`controllers.agent.AgentBundle`) is played by
+    :class:`controllers.agent.AgentController`: its saved normalisation, its control
+    period (held inside the scenario's), and a ``mode`` (what it observes) in each row.
+    A bare model: the agent's action space decides how its actions are read
+    (:func:`controllers.base.infer_action_mode`): Box(-1, 1) is the environment's
+    ``normalised`` mode (mapped linearly onto the current range by the environment's own
+    mapping), Box(i_min, i_max) amperes; anything else is refused; it sees raw
+    observations and decides every scenario period, which a warning states.  The
+    controller pickles as its path (worker processes reload it).
 
     Parameters
     ----------
@@ -109,8 +131,13 @@ def make_agent_controller(spec: AgentSpec, model: Any = None, algo: str | None =
         :func:`load_agent`.
     algo : str, optional
         Recorded in the report.
+
+    Raises
+    ------
+    ConfigError
+        The model's action space is not a CES current command.
     """
-    from controllers.base import PolicyController, current_to_action
+    from controllers.base import PolicyController
 
     class AgentController(PolicyController):
         """A trained agent (see :func:`make_agent_controller`)."""
@@ -118,25 +145,29 @@ def make_agent_controller(spec: AgentSpec, model: Any = None, algo: str | None =
         def __init__(self, spec: AgentSpec, model: Any, algo: str | None) -> None:
             super().__init__(model, name=spec.name)
             self.spec, self.algo = spec, algo
-            space = getattr(model, "action_space", None)
-            low = np.asarray(getattr(space, "low", [0.0]), float)
-            high = np.asarray(getattr(space, "high", [0.0]), float)
-            self.normalised = bool(np.allclose(low, -1.0) and np.allclose(high, 1.0))
-
-        def action(self, obs, info=None) -> np.ndarray:
-            a = super().action(obs, info)
-            if not self.normalised:
-                return a
-            lo, hi = self.current_range_a
-            x = float(np.clip(a[0], -1.0, 1.0))
-            return current_to_action(self._env, lo + 0.5 * (x + 1.0) * (hi - lo))
 
         def __reduce__(self):
             return (make_agent_controller, (self.spec, None, self.algo))
 
     if model is None:
         model, algo = load_agent(spec)
-    return AgentController(spec, model, algo)
+    from controllers.agent import AgentBundle
+    from controllers.agent import AgentController as BundleController
+
+    try:
+        if isinstance(model, AgentBundle):
+            return BundleController(model, name=spec.name)
+        ctrl = AgentController(spec, model, algo)
+    except ValueError as exc:
+        raise ConfigError(f"agent {spec.name!r}: {exc}") from None
+    if Path(spec.path).suffix == ".zip" and Path(spec.path).is_file():
+        ctrl.warning = (f"{spec.path} is a bare model, not a ces-train bundle: no "
+                        "observation-normalisation statistics and no training control "
+                        "period are known, so it sees raw observations and decides every "
+                        "scenario period; if it was trained with VecNormalize or at another "
+                        "period its figures are wrong (save agents as bundles: ces-train)")
+        warnings.warn(ctrl.warning, stacklevel=2)
+    return ctrl
 
 
 # =======================================================================================
@@ -504,7 +535,8 @@ def run_bench(config: BenchConfig | None = None, *, progress: bool | ProgressBar
             params[n] = {"error": f"{type(exc).__name__}: {exc}"}
     for a in config.agents:
         params[a.name].update({"path": str(Path(a.path).resolve()), "algo": fresh[a.name].algo,
-                               "normalised_actions": fresh[a.name].normalised})
+                               "normalised_actions": fresh[a.name].normalised,
+                               "bundle": Path(a.path).is_dir()})
     vmap = None
     try:
         from ..bench import steady_map

@@ -1,0 +1,394 @@
+"""Trained agents as controllers: the agent bundle and :func:`load_agent`.
+
+A trained agent is a directory (written by ``ces-train train``, :mod:`training.bundle`):
+
+==========================  ==============================================================
+file                        what
+==========================  ==============================================================
+``agent.json``              the manifest: algorithm, env id and kwargs, control period,
+                            action mode, observation names and sensors, observation
+                            wrapper, frame stack, training configuration, seeds,
+                            package versions, results
+``model.zip``               the stable-baselines3 model (the one chosen on validation roads)
+``vecnormalize.pkl``        its observation (and reward) normalisation statistics
+``learning_curve.csv``      validation return per second etc. against training steps
+``final/``                  the model and statistics at the last training step
+``checkpoints/``            resumable checkpoints (not needed to play the agent)
+==========================  ==============================================================
+
+:func:`load_agent` returns an :class:`AgentController` that plays the agent the way it
+was trained whatever the scenario: observations wrapped (the Kalman estimates of
+:mod:`controllers.observers`, on the training env's filter design, updated at the
+agent's decisions), normalised with the saved statistics (frozen) and stacked as in
+training, actions mapped through the environment's action
+mapping in the agent's action mode, and the action held for the agent's control period
+when the scenario's period is shorter (it must divide it).  The scenario must give the
+observation the agent was trained on (same sensor names in the same order); otherwise
+:meth:`AgentController.bind` refuses, naming both.
+
+Reading the manifest needs neither torch nor stable-baselines3; loading the model does
+(the ``rl`` extra), and they are imported only then.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import pickle
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ces_env.config import PRODUCTION_SENSORS
+
+from .base import PolicyController, infer_action_mode
+
+#: ``format`` of a bundle's manifest, and its version.
+BUNDLE_FORMAT = "ces-agent bundle"
+BUNDLE_VERSION = 1
+MANIFEST_FILE = "agent.json"
+MODEL_FILE = "model.zip"
+VECNORMALIZE_FILE = "vecnormalize.pkl"
+CURVE_FILE = "learning_curve.csv"
+FINAL_DIR = "final"
+#: Algorithm name -> (module, class) that loads it.
+AGENT_CLASSES: dict[str, tuple[str, str]] = {
+    "SAC": ("stable_baselines3", "SAC"), "TD3": ("stable_baselines3", "TD3"),
+    "PPO": ("stable_baselines3", "PPO"), "A2C": ("stable_baselines3", "A2C"),
+    "DDPG": ("stable_baselines3", "DDPG"), "TQC": ("sb3_contrib", "TQC"),
+    "RecurrentPPO": ("sb3_contrib", "RecurrentPPO"),
+}
+
+
+def is_bundle(path: str | Path) -> bool:
+    """True when ``path`` is a directory with an agent manifest."""
+    return (Path(path) / MANIFEST_FILE).is_file()
+
+
+def read_manifest(path: str | Path) -> dict[str, Any]:
+    """The manifest of a bundle (no torch needed).
+
+    Raises
+    ------
+    ValueError
+        Not a bundle, or a manifest of another format or a newer version.
+    """
+    p = Path(path) / MANIFEST_FILE
+    if not p.is_file():
+        raise ValueError(f"{path}: not an agent bundle (no {MANIFEST_FILE}); a bundle is "
+                         "the directory ces-train train writes")
+    try:
+        m = json.loads(p.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{p}: not valid JSON ({exc})") from None
+    if m.get("format") != BUNDLE_FORMAT:
+        raise ValueError(f"{p}: format {m.get('format')!r} is not {BUNDLE_FORMAT!r}")
+    if int(m.get("format_version", 0)) > BUNDLE_VERSION:
+        raise ValueError(f"{p}: format version {m['format_version']} is newer than this "
+                         f"package reads ({BUNDLE_VERSION}); upgrade ces-env")
+    return m
+
+
+def observation_label(names: Sequence[str], preview_m: Sequence[float] = (),
+                      wrapper: str | None = None) -> tuple[str, str]:
+    """What an agent observes: a mode and a description for tables.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Sensor names of the observation (:data:`ces_env.config.SENSORS` keys).
+    preview_m : sequence of float
+        Road preview distances [m].
+    wrapper : str, optional
+        The observation wrapper (:mod:`controllers.observers`); the Kalman estimates it
+        adds are computed from production sensors, so they leave the mode unchanged.
+
+    Returns
+    -------
+    mode : {"sensors", "preview", "oracle"}
+        ``sensors``: only what a production CES car measures; ``preview``: that plus road
+        preview; ``oracle``: true states a production car does not measure.
+    text : str
+        e.g. ``"production sensors"``, ``"production sensors + preview 2, 5 m"``,
+        ``"true states: body_velocity, wheel_velocity"``,
+        ``"production sensors + Kalman velocity estimates"``.
+    """
+    extra = [n for n in names if n not in PRODUCTION_SENSORS]
+    if extra:
+        return "oracle", "true states: " + ", ".join(extra)
+    text = "production sensors"
+    if len(names) < len(PRODUCTION_SENSORS):
+        text += " (" + ", ".join(names) + ")"
+    if wrapper == "controllers.observers.EstimatorObservation":
+        text += " + Kalman velocity estimates"
+    if preview_m:
+        return "preview", text + " + preview " + ", ".join(f"{d:g}" for d in preview_m) + " m"
+    return "sensors", text
+
+
+def bundle_label(path: str | Path) -> str:
+    """The default table label of a bundle, ``<name>[<mode>]`` (no torch needed)."""
+    m = read_manifest(path)
+    obs = m["observation"]
+    mode, _ = observation_label(obs["names"], obs.get("preview_distances_m", ()),
+                                obs.get("wrapper"))
+    return f"{m['name']}[{mode}]"
+
+
+@dataclass
+class AgentBundle:
+    """A loaded bundle: manifest, model and frozen observation normaliser.
+
+    Attributes
+    ----------
+    path : Path
+    manifest : dict
+    model : stable_baselines3.common.base_class.BaseAlgorithm
+    normaliser : stable_baselines3.common.vec_env.VecNormalize or None
+        Unpickled statistics (no environment attached); None when the agent was trained
+        without observation normalisation.
+    which : {"best", "final"}
+        The model of the bundle that was loaded.
+    """
+
+    path: Path
+    manifest: dict[str, Any]
+    model: Any
+    normaliser: Any
+    which: str
+
+    @property
+    def name(self) -> str:
+        return str(self.manifest["name"])
+
+    @property
+    def algo(self) -> str:
+        return str(self.manifest["algo"])
+
+    @property
+    def control_period_s(self) -> float:
+        """The period the agent decides at [s] (its training env's control period)."""
+        return float(self.manifest["env"]["control_period_s"])
+
+    @property
+    def action_mode(self) -> str:
+        return str(self.manifest["env"]["action_mode"])
+
+    @property
+    def observation_names(self) -> tuple[str, ...]:
+        """What the scenario's environment must observe (sensor names, preview)."""
+        return tuple(self.manifest["observation"]["env_names"])
+
+    @property
+    def wrapper(self) -> str | None:
+        """The observation wrapper of training (:mod:`controllers.observers`), if any."""
+        return self.manifest["observation"].get("wrapper")
+
+    @property
+    def frame_stack(self) -> int:
+        return int(self.manifest["observation"].get("frame_stack", 1))
+
+    @property
+    def mode_and_text(self) -> tuple[str, str]:
+        obs = self.manifest["observation"]
+        return observation_label(obs["names"], obs.get("preview_distances_m", ()),
+                                 obs.get("wrapper"))
+
+
+def _model_class(algo: str):
+    if algo not in AGENT_CLASSES:
+        raise ValueError(f"algorithm {algo!r} is not one of {sorted(AGENT_CLASSES)}")
+    mod, cls = AGENT_CLASSES[algo]
+    try:
+        module = __import__(mod, fromlist=[cls])
+    except ImportError:
+        extra = "pip install 'ces-env[rl]'" if mod == "stable_baselines3" else \
+            f"pip install {mod.replace('_', '-')}"
+        raise ImportError(f"loading a {algo} agent needs {mod}: {extra}") from None
+    return getattr(module, cls)
+
+
+def load_bundle(path: str | Path, which: str = "best") -> AgentBundle:
+    """Load a bundle's model and normalisation statistics (imports stable-baselines3).
+
+    Parameters
+    ----------
+    path : str or Path
+        The bundle directory.
+    which : {"best", "final"}
+        ``best``: the model chosen on the validation roads (``model.zip``); ``final``:
+        the one at the last training step (``final/model.zip``).
+
+    Raises
+    ------
+    ValueError
+        Not a bundle, or a file is missing.
+    """
+    if which not in ("best", "final"):
+        raise ValueError(f"which = {which!r} is not one of ('best', 'final')")
+    root = Path(path)
+    m = read_manifest(root)
+    where = root if which == "best" else root / FINAL_DIR
+    model_path = where / MODEL_FILE
+    if not model_path.is_file():
+        raise ValueError(f"{root}: the bundle has no {model_path.relative_to(root)}")
+    model = _model_class(m["algo"]).load(model_path, device="cpu")
+    normaliser = None
+    if m["observation"].get("normalised", False):
+        vn_path = where / VECNORMALIZE_FILE
+        if not vn_path.is_file():
+            raise ValueError(f"{root}: the agent was trained with normalised observations "
+                             f"but {vn_path.relative_to(root)} is missing")
+        with open(vn_path, "rb") as fh:
+            normaliser = pickle.load(fh)  # noqa: S301 - the bundle's own statistics
+        normaliser.training = False
+        normaliser.norm_reward = False
+    return AgentBundle(root, m, model, normaliser, which)
+
+
+class AgentController(PolicyController):
+    """A bundle played in the harness (see the module docstring).
+
+    Parameters
+    ----------
+    bundle : AgentBundle
+        From :func:`load_bundle`.
+    name : str, optional
+        Label in the tables; default ``<bundle name>[<mode>]`` (mode as in
+        :func:`observation_label`: what the agent observes).
+    deterministic : bool
+        The policy's mean action (True) or a sample.
+
+    Attributes
+    ----------
+    mode : {"sensors", "preview", "oracle"}
+        What the agent observes; the harness writes it in each row's ``mode`` column.
+    observes : str
+        The same in words (e.g. ``"production sensors"``).
+    """
+
+    def __init__(self, bundle: AgentBundle, name: str | None = None,
+                 deterministic: bool = True) -> None:
+        mode, text = bundle.mode_and_text
+        super().__init__(bundle.model, name=name or f"{bundle.name}[{mode}]",
+                         deterministic=deterministic, action_mode=bundle.action_mode,
+                         control_period_s=bundle.control_period_s)
+        space_mode = None
+        try:
+            space_mode = infer_action_mode(getattr(bundle.model, "action_space", None))
+        except ValueError:
+            pass
+        if space_mode is not None and space_mode != bundle.action_mode:
+            raise ValueError(f"{bundle.path}: the manifest says action mode "
+                             f"{bundle.action_mode!r} but the model's action space is "
+                             f"{space_mode!r}")
+        self.bundle = bundle
+        self.mode = mode
+        self.observes = text
+        self.algo = bundle.algo
+        self.frame_stack = bundle.frame_stack
+        self.which = bundle.which
+        self._stack: np.ndarray | None = None
+        self._observer = None
+        self._first = True
+
+    def bind(self, env) -> AgentController:
+        """Attach to an environment; refuse one whose observation differs from training.
+
+        Raises
+        ------
+        ValueError
+            Other sensor names (or order), or a control period that does not divide the
+            agent's.
+        """
+        u = env.unwrapped
+        want = self.bundle.observation_names
+        have = tuple(u.observation_names)
+        if have != want:
+            raise ValueError(
+                f"{self.name} was trained on the observation {list(want)}, the scenario's "
+                f"environment gives {list(have)}: give the scenario the agent's sensors "
+                f"(env sensors = {self.bundle.manifest['env']['sensors']})")
+        super().bind(env)
+        if self.bundle.wrapper is not None and self._observer is None:
+            # the wrapper of training, on the training env: the same filter design (car,
+            # control period, road, sensors), run at the agent's decisions
+            import copy
+
+            import gymnasium as gym
+
+            from .observers import wrapper_class
+
+            e = self.bundle.manifest["env"]
+            self._observer = wrapper_class(self.bundle.wrapper)(
+                gym.make(e["id"], **copy.deepcopy(e["kwargs"])))
+        trained = self.bundle.manifest["env"]["sensors"]
+        now = u.config.sensors
+        delay_trained = float(trained.get("delay_steps", 0)) * self.bundle.control_period_s
+        delay_now = now.delay_steps * float(u.dt)
+        if not math.isclose(delay_trained, delay_now, abs_tol=1e-9):
+            warnings.warn(f"{self.name}: sensor delay {delay_now * 1e3:g} ms here, "
+                          f"{delay_trained * 1e3:g} ms in training", stacklevel=2)
+        for key in ("noise_std", "bias", "quantisation"):
+            if dict(getattr(now, key)) != dict(trained.get(key, {})):
+                warnings.warn(f"{self.name}: sensor {key} {dict(getattr(now, key))} here, "
+                              f"{trained.get(key, {})} in training", stacklevel=2)
+        return self
+
+    def reset(self, seed: int | None = None, obs=None, info=None) -> None:
+        super().reset(seed, obs, info)
+        self._stack = None
+        self._first = True
+
+    def _policy_input(self, obs) -> np.ndarray:
+        """The observation as training fed it: wrapped (Kalman estimates), normalised
+        (frozen statistics), stacked."""
+        x = np.asarray(obs, np.float32)
+        if self._observer is not None:
+            x = self._observer.start(x) if self._first else self._observer.augment(x)
+        self._first = False
+        if self.bundle.normaliser is not None:
+            x = np.asarray(self.bundle.normaliser.normalize_obs(x), np.float32)
+        k = self.frame_stack
+        if k <= 1:
+            return x
+        # as stable-baselines3's VecFrameStack: zeros at reset, newest frame last
+        if self._stack is None:
+            self._stack = np.zeros(x.size * k, np.float32)
+        self._stack = np.roll(self._stack, -x.size)
+        self._stack[-x.size:] = x
+        return self._stack.copy()
+
+    def __reduce__(self):
+        return (load_agent, (str(self.bundle.path), self.name, self.which, self.deterministic))
+
+    def __repr__(self) -> str:
+        return (f"AgentController(name={self.name!r}, algo={self.algo!r}, "
+                f"control_period_s={self.control_period_s!r}, observes={self.observes!r})")
+
+
+def load_agent(path: str | Path, name: str | None = None, which: str = "best",
+               deterministic: bool = True) -> AgentController:
+    """A trained agent's bundle as a controller for :func:`controllers.evaluate`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The bundle directory (``ces-train train --out DIR`` writes ``DIR/seed_<s>``).
+    name : str, optional
+        Label in the tables; default ``<bundle name>[<mode>]``.
+    which : {"best", "final"}
+        The model chosen on validation roads, or the last one.
+    deterministic : bool
+        The policy's mean action (True) or a sample.
+
+    Returns
+    -------
+    AgentController
+    """
+    return AgentController(load_bundle(path, which), name=name, deterministic=deterministic)
+

@@ -1,0 +1,214 @@
+"""``ces-train``: train RL damping controllers and evaluate their bundles.
+
+``ces-train train --algo {sac,td3,ppo} [--env-id ID] [--hyperparams FILE]
+[--total-steps N] [--seeds N] [--out DIR] [--set key=value ...] [--resume RUN_DIR]``
+trains (:mod:`training.run`); ``ces-train evaluate PATH`` plays a bundle through the
+harness on held-out roads beside the passive and tuned laws (:mod:`training.evaluate`);
+``ces-train keys --algo ALGO`` lists the hyperparameter keys a file may use.
+
+Exit status: 0 done; 1 evaluation with failed runs; 2 bad input (an unknown
+hyperparameter key, an existing output directory, ...); 130 interrupted (a checkpoint
+is left to ``--resume`` from).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from ces_env import TASK_IDS
+
+DEFAULT_ENV_ID = TASK_IDS["Comfort"]
+
+
+def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    from .hyperparams import HyperparamError
+    from .run import RunOptions, resume_run, summarise_dir, train
+
+    opts = dict(eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes,
+                n_test_episodes=args.test_episodes, checkpoint_freq=args.checkpoint_freq,
+                progress=not args.no_progress, tensorboard=args.tensorboard,
+                torch_threads=args.torch_threads)
+    opts = {k: v for k, v in opts.items() if v is not None}
+    command = ["ces-train", *argv]
+    try:
+        if args.resume:
+            given = {"--algo": args.algo, "--env-id": args.env_id, "--set": args.set,
+                     "--hyperparams": args.hyperparams, "--seeds": args.seeds}
+            bad = [k for k, v in given.items() if v]
+            if bad:
+                print(f"ces-train: --resume continues a run with its own configuration; "
+                      f"drop {', '.join(bad)}", file=sys.stderr)
+                return 2
+            options = None
+            if opts:
+                import dataclasses
+                import json
+
+                from .run import RUN_CONFIG_FILE, latest_checkpoint
+
+                ck = latest_checkpoint(args.resume)
+                run_dir = ck.parent.parent if ck.parent.name == "checkpoints" else ck
+                base = json.loads((Path(run_dir) / RUN_CONFIG_FILE).read_text())["options"]
+                options = dataclasses.replace(RunOptions(**base), **opts)
+            m = resume_run(args.resume, args.total_steps, options)
+            run_dir = Path(args.resume)
+            if run_dir.name.startswith("step_"):
+                run_dir = run_dir.parent.parent
+            summarise_dir(run_dir.parent, stream=sys.stdout)
+            print(f"resumed {m['name']} to {m['training']['steps_done']:,} steps")
+            return 0
+        algo = args.algo or "sac"
+        env_id = args.env_id or DEFAULT_ENV_ID
+        out = args.out or f"runs/{algo}-{env_id.split('/')[-1].split('-')[1]}"
+        sets = [s for group in (args.set or []) for s in group]
+        train(algo, env_id, out, hyperparams=args.hyperparams, overrides=sets,
+              total_steps=args.total_steps, seeds=args.seeds or 1,
+              first_seed=args.first_seed, options=RunOptions(**opts), command=command,
+              overwrite=args.overwrite, stream=sys.stdout)
+    except (HyperparamError, FileExistsError, FileNotFoundError, ValueError) as exc:
+        print(f"ces-train: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ces-train: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from controllers.agent import read_manifest
+
+    from .evaluate import (
+        GOAL_ROADS,
+        evaluate_bundle,
+        format_evaluation,
+        goal_scenarios,
+        write_evaluation,
+    )
+    from .protocol import held_out_seeds
+
+    try:
+        m = read_manifest(args.path)
+        roads = GOAL_ROADS
+        if args.road:
+            roads = []
+            for item in args.road:
+                try:
+                    cls, speed = item.split("@")
+                    roads.append((f"{cls}-{float(speed):g}mps", cls, float(speed)))
+                except ValueError:
+                    print(f"ces-train: --road {item!r}: must be CLASS@SPEED, e.g. C@20",
+                          file=sys.stderr)
+                    return 2
+        scen = goal_scenarios(m["env"]["id"], m["env"]["kwargs"], fidelity=args.fidelity,
+                              duration_s=args.duration, control_period_s=args.control_period,
+                              discard_s=args.discard, roads=roads)
+        seeds = args.seeds if args.seeds else held_out_seeds(args.n_seeds)
+        ev = evaluate_bundle(args.path, scen, seeds, compare=args.compare, which=args.which,
+                             processes=args.processes, progress=args.progress)
+    except (ValueError, FileNotFoundError, ImportError) as exc:
+        print(f"ces-train: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ces-train: interrupted", file=sys.stderr)
+        return 130
+    print(format_evaluation(ev))
+    if args.out:
+        write_evaluation(ev, args.out)
+        print(f"wrote {args.out}/evaluation.json, metrics.csv, evaluation.txt")
+    return 1 if ev["failures"] else 0
+
+
+def _keys(args: argparse.Namespace) -> int:
+    from .hyperparams import ZOO_KEYS, allowed_keys, default_hyperparams_path
+
+    keys = allowed_keys(args.algo)
+    print(f"{args.algo} ({default_hyperparams_path(args.algo)}): rl-zoo3 keys "
+          f"{', '.join(k for k in keys if k in ZOO_KEYS)}; algorithm arguments "
+          f"{', '.join(k for k in keys if k not in ZOO_KEYS)}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The ``ces-train`` console script."""
+    from .evaluate import DEFAULT_COMPARE
+    from .hyperparams import ALGOS
+    from .run import RunOptions
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    d = RunOptions()
+    p = argparse.ArgumentParser(prog="ces-train", description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    t = sub.add_parser("train", help="train agents (the seed protocol) and write bundles",
+                       description="Train --seeds N independent agents; each run writes a "
+                                   "bundle at OUT/seed_<s>; then OUT/summary.json and .md.")
+    t.add_argument("--algo", choices=sorted(ALGOS), default=None, help="default sac")
+    t.add_argument("--env-id", default=None,
+                   help=f"registered id (default {DEFAULT_ENV_ID}); presets: "
+                        f"{', '.join(TASK_IDS.values())}")
+    t.add_argument("--hyperparams", default=None, metavar="FILE",
+                   help="rl-zoo3-format YAML keyed by env id (default "
+                        "training/hyperparams/<algo>.yml)")
+    t.add_argument("--total-steps", type=int, default=None,
+                   help="training steps per run (default the file's n_timesteps)")
+    t.add_argument("--seeds", type=int, default=None, help="independent runs (default 1)")
+    t.add_argument("--first-seed", type=int, default=0, help="seed of the first run")
+    t.add_argument("--out", default=None, help="output directory (default runs/<algo>-<task>)")
+    t.add_argument("--set", nargs="+", action="append", metavar="KEY=VALUE",
+                   help="override hyperparameters (YAML values; dotted keys into env_kwargs, "
+                        "normalize, policy_kwargs)")
+    t.add_argument("--resume", default=None, metavar="RUN_DIR",
+                   help="continue a run (OUT/seed_<s>) from its newest checkpoint")
+    t.add_argument("--overwrite", action="store_true", help="replace existing run directories")
+    t.add_argument("--eval-freq", type=int, default=None,
+                   help=f"steps between validations (default {d.eval_freq})")
+    t.add_argument("--eval-episodes", type=int, default=None,
+                   help=f"validation roads (default {d.n_eval_episodes})")
+    t.add_argument("--test-episodes", type=int, default=None,
+                   help=f"test roads of the final evaluation (default {d.n_test_episodes})")
+    t.add_argument("--checkpoint-freq", type=int, default=None,
+                   help=f"steps between checkpoints (default {d.checkpoint_freq})")
+    t.add_argument("--torch-threads", type=int, default=None,
+                   help=f"torch threads (default {d.torch_threads})")
+    tb = t.add_mutually_exclusive_group()
+    tb.add_argument("--tensorboard", dest="tensorboard", action="store_true", default=None,
+                    help="TensorBoard logs in RUN/tb (default: when tensorboard is installed)")
+    tb.add_argument("--no-tensorboard", dest="tensorboard", action="store_false")
+    t.add_argument("--no-progress", action="store_true", help="no progress lines")
+
+    e = sub.add_parser("evaluate", help="a bundle through the harness vs the passive and "
+                                        "tuned laws, on held-out roads")
+    e.add_argument("path", help="the bundle directory (OUT/seed_<s>)")
+    e.add_argument("--which", choices=("best", "final"), default="best")
+    e.add_argument("--fidelity", choices=("dynamic", "map", "linear"), default="dynamic")
+    e.add_argument("--control-period", type=float, default=1e-3, metavar="S",
+                   help="scenario control period [s] (default 0.001; must divide the agent's)")
+    e.add_argument("--duration", type=float, default=10.0, metavar="S")
+    e.add_argument("--discard", type=float, default=1.0, metavar="S")
+    e.add_argument("--road", nargs="+", default=None, metavar="CLASS@SPEED",
+                   help="ISO 8608 roads, e.g. C@20 D@15 (default: the goal's)")
+    e.add_argument("--seeds", type=int, nargs="+", default=None,
+                   help="road seeds (default the first --n-seeds test seeds)")
+    e.add_argument("--n-seeds", type=int, default=5)
+    e.add_argument("--compare", nargs="*", default=list(DEFAULT_COMPARE),
+                   help=f"laws beside the agent (default {' '.join(DEFAULT_COMPARE)})")
+    e.add_argument("--processes", type=int, default=None)
+    e.add_argument("--progress", action="store_true", help="a line per run")
+    e.add_argument("--out", default=None, help="write evaluation.json, metrics.csv there")
+
+    k = sub.add_parser("keys", help="the hyperparameter keys of an algorithm")
+    k.add_argument("--algo", choices=sorted(ALGOS), default="sac")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="ces-train: %(message)s")
+    if args.command == "train":
+        return _train(args, argv)
+    if args.command == "evaluate":
+        return _evaluate(args)
+    return _keys(args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,418 @@
+"""Hyperparameter files of ``ces-train``: rl-zoo3's format, validated.
+
+One YAML file per algorithm (``training/hyperparams/sac.yml``, ``td3.yml``,
+``ppo.yml``), keyed by environment id, each entry the keys rl-zoo3 reads::
+
+    ces_env/SemiActiveQuarterCar-Comfort-v0:
+      n_timesteps: !!float 3e5
+      policy: MlpPolicy
+      normalize: "{'norm_obs': True, 'norm_reward': True}"
+      policy_kwargs: "dict(net_arch=[64, 64])"
+      learning_rate: !!float 3e-4
+      ...
+
+so the same files work with ``python -m rl_zoo3.train --algo sac --env
+ces_env/SemiActiveQuarterCar-Comfort-v0 --gym-packages ces_env --conf-file
+training/hyperparams/sac.yml``.  Keys: :data:`ZOO_KEYS` (``n_timesteps``, ``policy``,
+``n_envs``, ``normalize``, ``policy_kwargs``, ``env_kwargs``, ``frame_stack``,
+``env_wrapper``, ``noise_type``, ``noise_std``) and the algorithm's constructor
+arguments (e.g. SAC's ``learning_rate``, ``buffer_size``, ``gamma``); ``learning_rate``
+and ``clip_range`` take rl-zoo3's ``lin_<value>`` linear schedules; ``env_wrapper`` takes
+the observation wrappers of :data:`controllers.observers.OBSERVATION_WRAPPERS` (e.g.
+``controllers.observers.EstimatorObservation``: the Kalman filter's velocity estimates
+appended).  An unknown key is an error that lists the allowed ones; rl-zoo3 keys that
+``ces-train`` does not implement (other wrappers, callbacks) are refused by name.
+``--set key=value`` overrides one key (YAML value; dotted keys reach into
+``env_kwargs``, ``normalize`` and ``policy_kwargs``).
+
+``policy_kwargs`` strings are read by a small safe evaluator (``dict(...)``, lists,
+numbers, strings and ``nn.<Module>`` names), not by ``eval``.
+"""
+
+from __future__ import annotations
+
+import ast
+import copy
+import inspect
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .protocol import MAX_ENVS
+
+#: ``--algo`` name -> stable-baselines3 class name.
+ALGOS: dict[str, str] = {"sac": "SAC", "td3": "TD3", "ppo": "PPO"}
+#: Directory of the shipped hyperparameter files.
+HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
+#: rl-zoo3 keys that ``ces-train`` implements (beside the algorithm's arguments).
+ZOO_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "policy_kwargs", "env_kwargs",
+            "frame_stack", "env_wrapper", "noise_type", "noise_std")
+#: rl-zoo3 keys that ``ces-train`` refuses (rl-zoo3 evaluates them as Python).
+ZOO_ONLY_KEYS = ("vec_env_wrapper", "callback", "monitor_kwargs",
+                 "replay_buffer_class", "replay_buffer_kwargs", "rollout_buffer_class",
+                 "rollout_buffer_kwargs")
+#: Algorithm arguments ``ces-train`` sets itself.
+_OWN_ARGS = ("self", "policy", "env", "verbose", "seed", "device", "tensorboard_log",
+             "_init_setup_model", "action_noise", "replay_buffer_class",
+             "replay_buffer_kwargs", "rollout_buffer_class", "rollout_buffer_kwargs")
+#: Keys of ``normalize`` (stable-baselines3 ``VecNormalize`` arguments).
+NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
+NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
+_SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
+
+
+class HyperparamError(ValueError):
+    """A bad hyperparameter file or override: the message names the key."""
+
+
+@dataclass(frozen=True)
+class Hyperparams:
+    """One algorithm's hyperparameters for one environment, validated.
+
+    Attributes
+    ----------
+    algo : str
+        Key of :data:`ALGOS`.
+    env_id : str
+        The environment id the entry is keyed by.
+    source : str
+        The file (and overrides) it came from.
+    raw : dict
+        The entry as in the file with the overrides applied (what a bundle records).
+    n_timesteps : int
+        Training steps (all environments together).
+    n_envs : int
+        Environments stepped together (``DummyVecEnv``).
+    normalize : dict or None
+        ``VecNormalize`` arguments; None: no normalisation.
+    frame_stack : int
+        Observations stacked (1: none).
+    env_kwargs : dict
+        Environment overrides (merged recursively into the id's configuration).
+    algo_kwargs : dict
+        The algorithm's constructor arguments, still plain values (schedules as
+        strings, ``policy_kwargs`` parsed with ``nn.`` names as :class:`NNName`).
+    noise : tuple or None
+        ``(noise_type, noise_std)`` of off-policy action noise.
+    env_wrapper : str or None
+        An observation wrapper of :data:`controllers.observers.OBSERVATION_WRAPPERS`.
+    """
+
+    algo: str
+    env_id: str
+    source: str
+    raw: dict[str, Any]
+    n_timesteps: int
+    n_envs: int
+    normalize: dict[str, Any] | None
+    frame_stack: int
+    env_kwargs: dict[str, Any]
+    algo_kwargs: dict[str, Any] = field(default_factory=dict)
+    noise: tuple[str, float] | None = None
+    env_wrapper: str | None = None
+
+
+@dataclass(frozen=True)
+class NNName:
+    """A ``torch.nn`` attribute named in ``policy_kwargs`` (e.g. ``nn.ReLU``)."""
+
+    name: str
+
+    def resolve(self) -> Any:
+        import torch.nn as nn
+
+        try:
+            return getattr(nn, self.name)
+        except AttributeError:
+            raise HyperparamError(f"policy_kwargs: torch.nn has no {self.name!r}") from None
+
+
+def algorithm_class(algo: str):
+    """The stable-baselines3 class of ``algo`` (imports stable-baselines3 and torch)."""
+    if algo not in ALGOS:
+        raise HyperparamError(f"algo = {algo!r} is not one of {sorted(ALGOS)}")
+    import stable_baselines3 as sb3
+
+    return getattr(sb3, ALGOS[algo])
+
+
+def allowed_keys(algo: str) -> list[str]:
+    """Every key an entry for ``algo`` may have, sorted."""
+    params = inspect.signature(algorithm_class(algo).__init__).parameters
+    return sorted(set(ZOO_KEYS) | {p for p in params if p not in _OWN_ARGS})
+
+
+def default_hyperparams_path(algo: str) -> Path:
+    """The shipped file of ``algo``."""
+    if algo not in ALGOS:
+        raise HyperparamError(f"algo = {algo!r} is not one of {sorted(ALGOS)}")
+    return HYPERPARAMS_DIR / f"{algo}.yml"
+
+
+def parse_policy_kwargs(value: Any, where: str = "policy_kwargs") -> dict[str, Any]:
+    """``policy_kwargs`` as a dict: a mapping, or rl-zoo3's string ``"dict(...)"``.
+
+    The string is parsed, not evaluated: ``dict(...)`` / ``{...}``, lists, tuples,
+    numbers, strings, booleans and ``nn.<Name>`` (kept as :class:`NNName`).
+    """
+    if isinstance(value, Mapping):
+        return dict(value)
+    if not isinstance(value, str):
+        raise HyperparamError(f"{where} = {value!r}: must be a mapping or a string "
+                              "'dict(...)'")
+    try:
+        tree = ast.parse(value, mode="eval").body
+    except SyntaxError as exc:
+        raise HyperparamError(f"{where} = {value!r}: not valid ({exc.msg})") from None
+
+    def conv(node):
+        if isinstance(node, ast.Constant):
+            return node.value
+        if isinstance(node, ast.List):
+            return [conv(e) for e in node.elts]
+        if isinstance(node, ast.Tuple):
+            return tuple(conv(e) for e in node.elts)
+        if isinstance(node, ast.Dict):
+            return {conv(k): conv(v) for k, v in zip(node.keys, node.values, strict=True)}
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) \
+                and node.func.id == "dict" and not node.args:
+            return {k.arg: conv(k.value) for k in node.keywords}
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+            return -conv(node.operand)
+        if isinstance(node, ast.Attribute):
+            parts = []
+            n = node
+            while isinstance(n, ast.Attribute):
+                parts.append(n.attr)
+                n = n.value
+            if isinstance(n, ast.Name):
+                parts.append(n.id)
+            dotted = ".".join(reversed(parts))
+            for prefix in ("nn.", "th.nn.", "torch.nn."):
+                if dotted.startswith(prefix) and dotted.count(".") == prefix.count("."):
+                    return NNName(dotted[len(prefix):])
+        raise HyperparamError(
+            f"{where} = {value!r}: {ast.unparse(node)!r} is not allowed (use dict(...), "
+            "lists, numbers, strings and nn.<Module>)")
+
+    out = conv(tree)
+    if not isinstance(out, dict):
+        raise HyperparamError(f"{where} = {value!r}: must be a dict")
+    return out
+
+
+def parse_normalize(value: Any, where: str = "normalize") -> dict[str, Any] | None:
+    """rl-zoo3's ``normalize``: a bool, a mapping or a string of one -> VecNormalize kwargs."""
+    if isinstance(value, bool):
+        return {} if value else None
+    if isinstance(value, str):
+        try:
+            value = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            try:
+                value = parse_policy_kwargs(value, where)
+            except HyperparamError:
+                raise HyperparamError(
+                    f"{where} = {value!r}: must be true, false or a mapping of "
+                    f"{list(NORMALIZE_KEYS)}") from None
+    if not isinstance(value, Mapping):
+        raise HyperparamError(f"{where} = {value!r}: must be true, false or a mapping of "
+                              f"{list(NORMALIZE_KEYS)}")
+    bad = sorted(set(value) - set(NORMALIZE_KEYS))
+    if bad:
+        raise HyperparamError(f"{where}: unknown key(s) {bad}; allowed: {list(NORMALIZE_KEYS)}")
+    return dict(value)
+
+
+def _int(where: str, value: Any, lo: int, hi: int) -> int:
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
+        raise HyperparamError(f"{where} = {value!r}: must be an integer in [{lo}, {hi}]")
+    return value
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: YAML, with ``1e-4``-style floats (YAML 1.1 reads them as text)."""
+    try:
+        v = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+    if isinstance(v, str):
+        try:
+            return float(v)
+        except ValueError:
+            return v
+    return v
+
+
+def apply_overrides(entry: Mapping[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
+    """``entry`` with ``key=value`` overrides applied (dotted keys reach into mappings).
+
+    Raises
+    ------
+    HyperparamError
+        An override without ``=``, or a dotted key into something that is not a mapping.
+    """
+    out = copy.deepcopy(dict(entry))
+    for item in overrides:
+        if "=" not in item:
+            raise HyperparamError(f"--set {item!r}: must be key=value")
+        key, text = item.split("=", 1)
+        path = key.strip().split(".")
+        value = parse_value(text)
+        node = out
+        for k, part in enumerate(path[:-1]):
+            cur = node.get(part)
+            if cur is None:
+                cur = {}
+            elif isinstance(cur, str) and k == 0 and part == "normalize":
+                cur = parse_normalize(cur) or {}
+            elif isinstance(cur, str) and k == 0 and part == "policy_kwargs":
+                cur = parse_policy_kwargs(cur)
+            elif isinstance(cur, bool) and part == "normalize":
+                cur = {} if cur else {"norm_obs": False, "norm_reward": False}
+            if not isinstance(cur, dict):
+                raise HyperparamError(f"--set {item!r}: {'.'.join(path[:k + 1])} is "
+                                      f"{cur!r}, not a mapping")
+            node[part] = cur
+            node = cur
+        node[path[-1]] = value
+    return out
+
+
+def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None,
+                     overrides: Sequence[str] = ()) -> Hyperparams:
+    """Read, override and validate the entry of ``env_id`` for ``algo``.
+
+    Parameters
+    ----------
+    algo : str
+        Key of :data:`ALGOS`.
+    env_id : str
+        The environment id (the file's key).
+    path : str or Path, optional
+        The YAML file; default the shipped one (:func:`default_hyperparams_path`).
+    overrides : sequence of str
+        ``key=value`` items (``--set``).
+
+    Raises
+    ------
+    HyperparamError
+        A missing file or entry, an unknown key (the message lists the allowed ones), or
+        a bad value (naming the key).
+    """
+    path = Path(path) if path is not None else default_hyperparams_path(algo)
+    if not path.is_file():
+        raise HyperparamError(f"no hyperparameter file {path}")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise HyperparamError(f"{path}: not valid YAML ({exc})") from None
+    if not isinstance(data, Mapping) or env_id not in data:
+        keys = sorted(data) if isinstance(data, Mapping) else []
+        raise HyperparamError(f"{path}: no entry for env id {env_id!r}; the file has {keys}")
+    source = str(path) + (f" with --set {' '.join(overrides)}" if overrides else "")
+    try:
+        return validate(algo, env_id, apply_overrides(data[env_id] or {}, overrides), source)
+    except HyperparamError as exc:
+        raise HyperparamError(f"{path} [{env_id}]: {exc}") from None
+
+
+def validate(algo: str, env_id: str, entry: Mapping[str, Any], source: str = "<dict>"
+             ) -> Hyperparams:
+    """Validate one entry (see :func:`load_hyperparams`)."""
+    entry = dict(entry)
+    allowed = allowed_keys(algo)
+    for key in entry:
+        if key in ZOO_ONLY_KEYS:
+            raise HyperparamError(f"key {key!r} is an rl-zoo3 key that ces-train does not "
+                                  f"support; allowed: {', '.join(allowed)}")
+        if key not in allowed:
+            raise HyperparamError(f"unknown key {key!r} for {ALGOS[algo]}; allowed: "
+                                  f"{', '.join(allowed)}")
+    if "n_timesteps" not in entry:
+        raise HyperparamError("missing key 'n_timesteps'")
+    n_timesteps = _int("n_timesteps", entry["n_timesteps"], 1, 10**10)
+    policy = entry.get("policy", "MlpPolicy")
+    if policy != "MlpPolicy":
+        raise HyperparamError(f"policy = {policy!r}: must be 'MlpPolicy' (the observation "
+                              "is a vector)")
+    n_envs = _int("n_envs", entry.get("n_envs", 1), 1, MAX_ENVS)
+    frame_stack = _int("frame_stack", entry.get("frame_stack", 1) or 1, 1, 1000)
+    normalize = parse_normalize(entry.get("normalize", False))
+    env_kwargs = entry.get("env_kwargs", {}) or {}
+    if not isinstance(env_kwargs, Mapping):
+        raise HyperparamError(f"env_kwargs = {env_kwargs!r}: must be a mapping of "
+                              "EnvConfig fields")
+    noise = None
+    if entry.get("noise_type") is not None:
+        if algo == "ppo":
+            raise HyperparamError("noise_type: PPO takes no action noise (off-policy only)")
+        nt = str(entry["noise_type"]).strip()
+        if nt not in NOISE_TYPES:
+            raise HyperparamError(f"noise_type = {nt!r} is not one of {NOISE_TYPES}")
+        std = entry.get("noise_std", 0.1)
+        if not isinstance(std, int | float) or not std >= 0:
+            raise HyperparamError(f"noise_std = {std!r}: must be a number >= 0")
+        noise = (nt, float(std))
+    wrapper = entry.get("env_wrapper")
+    if isinstance(wrapper, list) and len(wrapper) == 1:
+        wrapper = wrapper[0]
+    if wrapper is not None:
+        from controllers.observers import OBSERVATION_WRAPPERS
+
+        if wrapper not in OBSERVATION_WRAPPERS:
+            raise HyperparamError(f"env_wrapper = {wrapper!r}: ces-train supports "
+                                  f"{list(OBSERVATION_WRAPPERS)}")
+    kwargs = {k: v for k, v in entry.items() if k not in ZOO_KEYS}
+    for key in _SCHEDULE_KEYS:
+        v = kwargs.get(key)
+        if isinstance(v, str):
+            sched, _, value = v.partition("_")
+            try:
+                float(value)
+            except ValueError:
+                sched = ""
+            if sched != "lin":
+                raise HyperparamError(f"{key} = {v!r}: a schedule must be 'lin_<value>'")
+    if "train_freq" in kwargs and isinstance(kwargs["train_freq"], list):
+        kwargs["train_freq"] = tuple(kwargs["train_freq"])
+    if "policy_kwargs" in entry:
+        kwargs["policy_kwargs"] = parse_policy_kwargs(entry["policy_kwargs"])
+    return Hyperparams(algo, env_id, source, entry, n_timesteps, n_envs, normalize,
+                       frame_stack, dict(env_kwargs), kwargs, noise, wrapper)
+
+
+def model_kwargs(hp: Hyperparams, n_actions: int = 1) -> dict[str, Any]:
+    """The algorithm's constructor arguments: schedules, action noise and ``nn`` classes
+    built (imports torch)."""
+    kw = copy.deepcopy(hp.algo_kwargs)
+    for key in _SCHEDULE_KEYS:
+        v = kw.get(key)
+        if isinstance(v, str):
+            from stable_baselines3.common.utils import LinearSchedule
+
+            kw[key] = LinearSchedule(float(v.partition("_")[2]), 0.0, 1.0)
+
+    def resolve(x):
+        if isinstance(x, NNName):
+            return x.resolve()
+        if isinstance(x, dict):
+            return {k: resolve(v) for k, v in x.items()}
+        if isinstance(x, list):
+            return [resolve(v) for v in x]
+        return x
+
+    if "policy_kwargs" in kw:
+        kw["policy_kwargs"] = resolve(kw["policy_kwargs"])
+    if hp.noise is not None:
+        import numpy as np
+        from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+        cls = NormalActionNoise if hp.noise[0] == "normal" else OrnsteinUhlenbeckActionNoise
+        kw["action_noise"] = cls(np.zeros(n_actions), hp.noise[1] * np.ones(n_actions))
+    return kw

@@ -1,0 +1,24 @@
+# PPO on the ces_env RL task presets (see sac.yml for the format and the presets).
+# PPO needs many more steps than SAC but runs about 15x faster per step on the project's
+# 2-core CPU: 3.3k steps/s with 4 envs and the Kalman observation (3.9k without), so
+# n_timesteps 5e6 is about 26 minutes.
+ces_env/SemiActiveQuarterCar-Comfort-v0: &ppo
+  n_timesteps: !!float 5e6
+  policy: MlpPolicy
+  # production sensors plus the Kalman filter's body and wheel velocity estimates (the
+  # filter of the laws' sensors mode, fed by the same accelerometers and deflection
+  # sensor): a single frame of the sensors does not tell the body velocity
+  env_wrapper: controllers.observers.EstimatorObservation
+  n_envs: 4
+  normalize: "{'norm_obs': True, 'norm_reward': True}"
+  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
+  n_steps: 1024
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+ces_env/SemiActiveQuarterCar-RoadHolding-v0: *ppo
+ces_env/SemiActiveQuarterCar-Balanced-v0: *ppo
