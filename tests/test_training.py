@@ -531,3 +531,21 @@ def test_core_package_imports_without_torch():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        check=False)
     assert r.returncode == 0, r.stderr
+
+
+def test_shipped_agent_bundle_plays_in_the_harness():
+    """The agent shipped in training/agents (issue 10 §3) loads and plays on `dynamic`."""
+    from pathlib import Path
+
+    import controllers
+    from controllers.harness import Scenario, evaluate
+
+    path = Path(__file__).resolve().parents[1] / "training" / "agents" / "ppo-comfort-s0"
+    agent = controllers.load_agent(path)
+    sc = Scenario(name="C-short", fidelity="dynamic", duration_s=3.0, discard_s=0.5)
+    res = evaluate([agent], sc, seeds=[20000])
+    assert not res.failures, res.failures
+    row = res.table.where(controller=agent.name)
+    assert np.isfinite(row.column("awk_rms_m_s2")).all()
+    cur = row.column("current_rms_a")
+    assert np.all((cur >= 0.3) & (cur <= 1.6))
