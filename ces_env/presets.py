@@ -12,13 +12,13 @@ id                                          objective (shares of the softest's c
 
 Every preset is the default environment (production sensors, Box(-1, 1) action) with:
 
-* ``fidelity="map"``: the steady valve map with the identified 7.1 ms lag, the fast
-  fidelity (about 1.5x faster than ``dynamic`` per step) whose closed-loop RMS figures
-  agree with ``dynamic`` within 6-8 % (README, *Three fidelities*); agents are trained
+* ``fidelity="map"``: the steady valve map with the identified 8.2 ms lag, the fast
+  fidelity (about twice as fast as ``dynamic`` per step) whose closed-loop figures agree
+  with ``dynamic`` within 0.5-5.5 % (README, *Three fidelities*); agents are trained
   here and evaluated on ``dynamic`` (``ces-train evaluate``).
 * ``control_period_s = 5 ms`` (:data:`TASK_CONTROL_PERIOD_S`).  Why 5 ms: holding a
   command costs the laws their semi-active gain once the hold approaches the valve's own
-  lag (7.1 ms).  Measured on ``map``, class C at 20 m/s, seeds 0-2, 10 s, oracle mode,
+  lag (8.2 ms).  Measured on ``map``, class C at 20 m/s, seeds 0-2, 10 s, oracle mode,
   the gains tuned at 1 ms, Wk RMS relative to passive softest: tuned skyhook -9.8 % at
   1 ms, -7.7 % at 5 ms, -1.8 % at 10 ms; clipped LQR -10.4 %, -7.3 %, -2.4 %.  A 10 ms
   period (the one the issue's first user tried) leaves too little to beat the best

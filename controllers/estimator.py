@@ -218,10 +218,10 @@ class QuarterCarKalmanFilter:
         Design speed [m/s]; default 20.
     force_span_n : float
         Reachable damper-force span ``dF`` [N] (module docstring); default 4000 N
-        [est: physics.md §2.6, softest ~800 N to hardest ~4000 N at 0.5 m/s], normally
+        [est: physics.md §2.6, softest 200-400 N to hardest 3000-4000 N at 0.5 m/s], normally
         given by :meth:`from_env` from the valve map.
     valve_time_constant_s : float
-        Valve time constant ``tau`` [s]; default 7.1 ms (the default valve's t63).
+        Valve time constant ``tau`` [s]; default 8.2 ms (the default valve's t63).
     sensor_std : mapping, optional
         Sensor noise standard deviations; missing ones take :data:`SENSOR_NOISE_FLOOR`.
 
@@ -235,7 +235,7 @@ class QuarterCarKalmanFilter:
 
     def __init__(self, car: QuarterCarParams, dt_s: float, *, gd_n0_m3: float = 256e-6,
                  speed_m_s: float = 20.0, force_span_n: float = 4000.0,
-                 valve_time_constant_s: float = 7.1e-3,
+                 valve_time_constant_s: float = 8.2e-3,
                  sensor_std: Mapping[str, float] | None = None) -> None:
         if not (dt_s > 0 and gd_n0_m3 > 0 and speed_m_s > 0 and force_span_n > 0
                 and valve_time_constant_s > 0):
