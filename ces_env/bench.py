@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .valve import ValveModel, ValveParams, ValveRun
+from .valve import Solenoid, ValveModel, ValveParams, ValveRun
 
 LPM = 1.0 / 60000.0  #: one litre per minute in m^3/s
 
@@ -271,7 +271,12 @@ def params_hash(params: ValveParams) -> str:
     return hashlib.sha256(blob).hexdigest()[:16]
 
 
-DEFAULT_MAP_CURRENTS_A = tuple(np.round(np.linspace(0.3, 1.6, 14), 3))
+def map_currents_a(solenoid: Solenoid) -> tuple[float, ...]:
+    """The steady map's current grid: 14 currents across the solenoid's range [A]."""
+    return tuple(np.round(np.linspace(solenoid.current_min_a, solenoid.current_max_a, 14), 4))
+
+
+DEFAULT_MAP_CURRENTS_A = map_currents_a(Solenoid())
 DEFAULT_MAP_Q_LPM = tuple([0.0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.5,
                            15.0, 17.5, 20.0, 25.0, 30.0, 35.0, 40.0, 50.0])
 

@@ -302,6 +302,13 @@ def map_pressure_drop(q, current, map_i, map_q, map_dp, row0=0):
 
 
 @numba.njit(cache=True, _nrt=False)
+def _split_residual(dp, q_total, current, map_i, map_q, map_dp, k_par, g_leak, dp_extra):
+    """``dp - map(q_total - q_par(dp))`` of :func:`parallel_split_drop` [Pa]."""
+    q_par = k_par * math.sqrt(dp) + g_leak * (dp + dp_extra)
+    return dp - map_pressure_drop(max(q_total - q_par, 0.0), current, map_i, map_q, map_dp)
+
+
+@numba.njit(cache=True, _nrt=False)
 def parallel_split_drop(q_total, current, map_i, map_q, map_dp, k_par, g_leak, dp_extra):
     """Drop across the CES valve with passive paths in parallel [Pa].
 
@@ -319,10 +326,8 @@ def parallel_split_drop(q_total, current, map_i, map_q, map_dp, k_par, g_leak, d
         return map_pressure_drop(q_total, current, map_i, map_q, map_dp)
     a = 0.0
     b = map_pressure_drop(q_total, current, map_i, map_q, map_dp)  # all flow in the valve
-    q_a = g_leak * dp_extra
-    fa = -map_pressure_drop(max(q_total - q_a, 0.0), current, map_i, map_q, map_dp)
-    q_b = k_par * math.sqrt(b) + g_leak * (b + dp_extra)
-    fb = b - map_pressure_drop(max(q_total - q_b, 0.0), current, map_i, map_q, map_dp)
+    fa = _split_residual(a, q_total, current, map_i, map_q, map_dp, k_par, g_leak, dp_extra)
+    fb = _split_residual(b, q_total, current, map_i, map_q, map_dp, k_par, g_leak, dp_extra)
     if fa >= 0.0:
         return 0.0
     side = 0
@@ -330,8 +335,8 @@ def parallel_split_drop(q_total, current, map_i, map_q, map_dp, k_par, g_leak, d
         if fb - fa == 0.0 or b - a < 1.0:
             break
         c = b - fb * (b - a) / (fb - fa)
-        q_c = k_par * math.sqrt(c) + g_leak * (c + dp_extra)
-        fc = c - map_pressure_drop(max(q_total - q_c, 0.0), current, map_i, map_q, map_dp)
+        fc = _split_residual(c, q_total, current, map_i, map_q, map_dp, k_par, g_leak,
+                             dp_extra)
         if abs(fc) < 1.0:
             return c
         if fc * fb > 0.0:  # c replaces b; halve the kept end's weight if it stays twice

@@ -532,16 +532,15 @@ _REDUCED_CACHE: dict[tuple, ReducedValve] = {}
 def reduced_valve(valve_params: ValveParams, damper: DamperParams,
                   cache_dir=None) -> ReducedValve:
     """Steady map, identified lag and c(i) for a valve in a damper (memoised per process)."""
-    from .bench import params_hash, steady_map, step_response
+    from .bench import map_currents_a, params_hash, steady_map, step_response
 
     key = (params_hash(valve_params), damper, str(cache_dir))
     if key in _REDUCED_CACHE:
         return _REDUCED_CACHE[key]
-    sol = valve_params.solenoid
     # the map spans the valve's own current range (the default grid is 0.3-1.6 A in 0.1 A
     # steps): a reduced model must honour a configured range, not clip to the default
-    currents = tuple(np.round(np.linspace(sol.current_min_a, sol.current_max_a, 14), 4))
-    smap = steady_map(valve_params, currents_a=currents, cache_dir=cache_dir)
+    smap = steady_map(valve_params, currents_a=map_currents_a(valve_params.solenoid),
+                      cache_dir=cache_dir)
     step = step_response(valve_params, i_from_a=float(smap.currents_a[0]),
                          i_to_a=float(smap.currents_a[-1]), q_lpm=10.0)
     if not math.isfinite(step.t63_s) or step.t63_s <= 0:

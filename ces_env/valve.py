@@ -512,11 +512,11 @@ class Numerics:
     rtol, atol : float
         Local error tolerance of the substep control (relative, and absolute in units of
         each state's typical magnitude), 3e-3: against a Radau reference at rtol 1e-10
-        this gives about 0.5 % NRMSE of inlet pressure and main lift on a 0.3 -> 1.6 A
+        this gives about 0.3 % NRMSE of inlet pressure and main lift on a 0.3 -> 1.6 A
         current step (the tests require 1 %).  5e-3 (the default before issue 9) gives
-        1.0 % on the calibrated valve, whose step up is harder to follow (the open pilot
-        closes, the main poppet overshoots), for 25 % less cost; see
-        ``benchmarks/valve_step_cost.py``.
+        0.6 % on the calibrated valve (1.0 % with the heavier pilot of its first
+        calibration), whose step up is harder to follow (the open pilot closes, the main
+        poppet overshoots), for 25 % less cost; see ``benchmarks/valve_step_cost.py``.
     jacobian_max_age : int
         Accepted substeps between Jacobian refreshes, 10 (see
         :func:`ces_env.integrator.ros2_advance_ws`, which carries the Jacobian from one
