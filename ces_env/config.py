@@ -15,6 +15,7 @@ from . import roads as _roads
 from ._validation import finite, in_range, merge_dataclass, non_negative, positive
 from .car import CAR_PRESETS, QuarterCarParams
 from .damper import FIDELITIES, DamperParams
+from .randomization import parse_distribution, resolve
 from .valve import ValveParams
 
 ROAD_KINDS = ("iso8608", "bump", "pothole", "step", "sine", "chirp", "flat", "csv")
@@ -257,6 +258,13 @@ class EnvConfig:
     road, sensors, reward : RoadConfig, SensorConfig, RewardConfig
     map_cache_dir : str or None
         Cache of the steady valve map (``$CES_ENV_CACHE`` or ``~/.cache/ces_env``).
+    randomize : dict
+        Domain randomisation: ``{dotted path: (kind, a, b)}`` drawn for each car at each
+        reset from its seeded RNG, e.g. ``{"car.sprung_mass_kg": ("uniform", 350, 450),
+        "valve.oil.kinematic_viscosity_m2_s": ("scale", 0.7, 1.5)}``
+        (:mod:`ces_env.randomization`; which fields a fidelity allows:
+        :meth:`ces_env.system.QuarterCarSystem.set_car_params`).  Empty: every car is
+        the nominal one.
     """
 
     fidelity: str = "dynamic"
@@ -272,6 +280,7 @@ class EnvConfig:
     sensors: SensorConfig = field(default_factory=SensorConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     map_cache_dir: str | None = None
+    randomize: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         _choice("EnvConfig.fidelity", self.fidelity, FIDELITIES)
@@ -294,6 +303,13 @@ class EnvConfig:
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f"EnvConfig.{name} must be a {cls.__name__} (or a dict "
                                  "of its fields passed as an override)")
+        if not isinstance(self.randomize, dict):
+            raise ValueError(f"EnvConfig.randomize must be a dict {{path: (kind, a, b)}}, got "
+                             f"{self.randomize!r}")
+        roots = {"car": self.car_params, "damper": self.damper, "valve": self.valve}
+        for path, spec in self.randomize.items():
+            resolve(roots, str(path))
+            parse_distribution(str(path), spec)
         if self.initial_current_a is not None:
             s = self.valve.solenoid
             in_range("EnvConfig.initial_current_a", self.initial_current_a,

@@ -35,12 +35,103 @@ from .integrator import (
     ros2_advance_ws,
     ros2_workspace,
 )
+from .layout import (  # the packed vectors: names, units and sources in ces_env.layout
+    C_AANN,
+    C_AP,
+    C_AR,
+    C_BUMP,
+    C_COMPRESS,
+    C_CRACK_BC,
+    C_CRACK_PC,
+    C_CSTOP,
+    C_CT,
+    C_DYNO_AMP,
+    C_DYNO_OMEGA,
+    C_FD0,
+    C_G_LEAK,
+    C_K_BC,
+    C_K_PAR,
+    C_K_PC,
+    C_KS,
+    C_KSTOP,
+    C_KT,
+    C_LOAD0,
+    C_MS,
+    C_MU,
+    C_NPOLY,
+    C_PRES0,
+    C_PROG,
+    C_PSAT,
+    C_QKNEE,
+    C_REB,
+    C_TAU_LAG,
+    C_UNI,
+    C_VBLEND,
+    C_VCOMP,
+    C_VG0,
+    C_VREB,
+    CAR,
+    F_CMD,
+    F_RDX,
+    F_RSTART,
+    F_S0,
+    F_SPEED,
+    F_T,
+    F_TFAIL,
+    I_ACCEPTED,
+    I_EVENTS,
+    I_JACOBIANS,
+    I_REJECTED,
+    I_SKIP,
+    I_STATUS,
+    N_F,
+    N_I,
+    N_NUM,
+    N_OUT,
+    N_PARAMS,
+    NUM_ATOL,
+    NUM_DT,
+    NUM_HMAX,
+    NUM_JAC_AGE,
+    NUM_RTOL,
+    O_AS,
+    O_AU,
+    O_CUR,
+    O_DEFL,
+    O_DP,
+    O_FD,
+    O_FGAS,
+    O_FSTOP,
+    O_FTDYN,
+    O_LOAD,
+    O_PCOMP,
+    O_PDAMP,
+    O_PPC,
+    O_PREB,
+    O_PROAD,
+    O_PTOR,
+    O_PTYRE,
+    O_Q,
+    O_RATE,
+    O_S,
+    O_VS,
+    O_VU,
+    O_XM,
+    O_XP,
+    O_ZR,
+    O_ZRD,
+    O_ZS,
+    O_ZU,
+    OUTPUT_NAMES,
+    P_AI,
+    P_DPREF,
+    P_PSAT,
+    P_VIN,
+    VALVE,
+)
 from .roads import road_height_and_slope
 from .valve import (
     EVENT_CAVITATION,
-    P_AI,
-    P_PSAT,
-    P_VIN,
     S_I,
     S_PIN,
     S_PPC,
@@ -56,41 +147,12 @@ from .valve import N_STATES as N_VALVE
 from .valve import STATE_NAMES as VALVE_STATE_NAMES
 
 # ------------------------------------------------------------------------------------
-# Layouts (kept in this file: numba's cache is keyed on it)
+# State layout and event bits (the packed vectors are declared in ces_env.layout)
 # ------------------------------------------------------------------------------------
 CAR_STATE_NAMES = ("z_s", "v_s", "z_u", "v_u")
 N_CAR = 4
 N_DYNAMIC = N_CAR + N_VALVE
 N_REDUCED = N_CAR + 1
-
-(C_MS, C_MU, C_KS, C_KT, C_CT, C_UNI, C_LOAD0, C_AP, C_AR, C_AANN, C_PRES0, C_VG0, C_NPOLY,
- C_CRACK_BC, C_K_BC, C_CRACK_PC, C_K_PC, C_K_PAR, C_VBLEND, C_BUMP, C_REB, C_KSTOP, C_PROG,
- C_CSTOP, C_COMPRESS, C_VREB, C_VCOMP, C_TAU_LAG, C_FD0, C_PSAT, C_DYNO_AMP,
- C_DYNO_OMEGA, C_QKNEE, C_G_LEAK) = range(34)
-N_CP = 34
-
-#: Inputs read by the right-hand side, the first columns of ``envf`` (see F_*).
-(U_ICMD, U_S0, U_SPEED, U_RSTART, U_RDX) = range(5)
-N_U = 5
-
-#: Physical truth written by the right-hand side (one row per car and step).
-OUTPUT_NAMES: tuple[str, ...] = (
-    "body_acceleration_m_s2", "wheel_acceleration_m_s2", "road_height_m",
-    "road_velocity_m_s", "deflection_m", "deflection_rate_m_s", "damper_force_n",
-    "gas_force_n", "stop_force_n", "tyre_load_n", "tyre_force_dynamic_n",
-    "valve_flow_m3_s", "valve_pressure_drop_pa", "rebound_pressure_pa",
-    "compression_pressure_pa", "current_a", "damper_power_w", "tyre_damping_power_w",
-    "road_power_w", "body_position_m", "body_velocity_m_s", "wheel_position_m",
-    "wheel_velocity_m_s", "distance_m",
-    # valve internals, last: only the dynamic fidelity has them
-    "pilot_lift_m", "main_lift_m", "toroid_pressure_pa", "pilot_chamber_pressure_pa",
-)
-N_OUT = len(OUTPUT_NAMES)
-#: Number of outputs every fidelity has (the valve internals follow them).
-N_OUT_COMMON = N_OUT - 4
-(O_AS, O_AU, O_ZR, O_ZRD, O_DEFL, O_RATE, O_FD, O_FGAS, O_FSTOP, O_LOAD, O_FTDYN, O_Q, O_DP,
- O_PREB, O_PCOMP, O_CUR, O_PDAMP, O_PTYRE, O_PROAD, O_ZS, O_VS, O_ZU, O_VU, O_S, O_XP, O_XM,
- O_PTOR, O_PPC) = range(N_OUT)
 
 #: Event bits reported per step (bitwise OR over the substeps).
 EV_CAVITATION = EVENT_CAVITATION  # 1: a valve volume or the compression chamber at p_sat
@@ -109,9 +171,9 @@ EVENT_NAMES = {EV_CAVITATION: "cavitation", EV_BUMP_STOP: "bump_stop",
 @numba.njit(cache=True, _nrt=False)
 def _road(t, u, road):
     """Road height [m], its time derivative [m/s] and the distance [m] at time t."""
-    s = u[U_S0] + u[U_SPEED] * t
-    h, slope = road_height_and_slope(s, u[U_RSTART], u[U_RDX], road)
-    return h, slope * u[U_SPEED], s
+    s = u[F_S0] + u[F_SPEED] * t
+    h, slope = road_height_and_slope(s, u[F_RSTART], u[F_RDX], road)
+    return h, slope * u[F_SPEED], s
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -233,7 +295,7 @@ def rhs_dynamic(t, y, args, dydt):
     q_par = cp[C_K_PAR] * signed_sqrt(p_reb - p_res, 1.0e3)
     # laminar piston leak, rebound only (DamperParams.piston_leak_conductance_m3_s_pa)
     q_par += w * cp[C_G_LEAK] * max(p_reb - aux[O_PCOMP], 0.0)
-    valve_core(y, N_CAR, u[U_ICMD], q_kin - q_par, p_res, vp, px, ptab, mx, mtab, si, sf,
+    valve_core(y, N_CAR, u[F_CMD], q_kin - q_par, p_res, vp, px, ptab, mx, mtab, si, sf,
                dydt, vaux)
     if cp[C_COMPRESS] != 0.0:
         v_valve = vp[P_VIN] + vp[P_AI] * y[N_CAR + S_XM]
@@ -262,7 +324,7 @@ def rhs_map(t, y, args, dydt):
           + (1.0 - w) * _d.map_pressure_drop(q_kin, i_eff, mi, mq, mdp, 0))
     p_res = _d.gas_pressure_abs(defl, cp[C_PRES0], cp[C_VG0], cp[C_NPOLY], cp[C_AR])
     _car(t, y, u, cp, road, p_res + dp, w, 0.0, False, dydt, aux)
-    dydt[N_CAR] = (u[U_ICMD] - i_eff) / cp[C_TAU_LAG]
+    dydt[N_CAR] = (u[F_CMD] - i_eff) / cp[C_TAU_LAG]
     aux[O_Q] = q_kin
     aux[O_CUR] = i_eff
 
@@ -275,7 +337,7 @@ def rhs_linear(t, y, args, dydt):
     i_eff = y[N_CAR]
     c = interp1(i_eff, mi, lc)
     _car(t, y, u, cp, road, 0.0, 0.5, c * rate, True, dydt, aux)
-    dydt[N_CAR] = (u[U_ICMD] - i_eff) / cp[C_TAU_LAG]
+    dydt[N_CAR] = (u[F_CMD] - i_eff) / cp[C_TAU_LAG]
     aux[O_Q] = _d.valve_flow(rate, cp[C_AANN], cp[C_AR], _d.rebound_weight(rate, cp[C_VBLEND]))
     aux[O_CUR] = i_eff
 
@@ -315,15 +377,6 @@ def project_reduced(y, args):
     return _flags(y, args[1], args[15])
 
 
-#: Per-car float columns of the ``envf`` array (the first five are the rhs inputs ``u``).
-F_CMD, F_S0, F_SPEED, F_RSTART, F_RDX, F_T, F_TFAIL = range(7)
-N_F = 7
-#: Per-car integer columns of the ``ints`` array.
-I_EVENTS, I_STATUS, I_ACCEPTED, I_REJECTED, I_JACOBIANS = range(5)
-N_I = 5
-#: Entries of the ``num`` array.
-NUM_DT, NUM_HMAX, NUM_ATOL, NUM_RTOL, NUM_JAC_AGE = range(5)
-N_NUM = 5
 
 
 def pack_valve(arrays: tuple) -> tuple[np.ndarray, np.ndarray]:
@@ -356,27 +409,30 @@ def pack_static(num, yscale, vbuf, vidx, mbuf, midx) -> np.ndarray:
 
 
 @numba.njit(inline="always")
-def _step_batch(rhs, project, y, envf, cp, static, roads, out, ints, work, iwork):
-    """Advance every car of the batch by one control period ``dt`` (inputs held).
+def _advance_cars(rhs, project, lo, hi, y, envf, cp, vpar, static, roads, out, ints, work,
+                  iwork):
+    """Advance cars ``lo..hi-1`` by one control period ``dt`` (inputs held).
 
     ``rhs``/``project`` are one fidelity's pair (:func:`rhs_dynamic` and
-    :func:`project_dynamic`, ...).  This generic body is inlined into the three cached
-    kernels :func:`step_dynamic`, :func:`step_map`, :func:`step_linear`: a cached numba
-    function must not take functions as arguments (its on-disk index would hold
-    references to dispatchers of a past process, and saving a new signature then fails).
-    ``y`` (N, n) and ``envf`` (N, N_F: command, road position, speed, time) are updated
-    in place; ``out`` (N, N_OUT) receives the outputs at the end of the period, ``ints``
-    (N, N_I) the event bits during it, the status (non-zero: car j failed, its state is
-    the last finite one, the other cars are still advanced) and running substep counts.
-    ``static`` is the read-only data of :func:`pack_static` (integration settings, state
-    scales, valve arrays, maps) in one buffer: every array argument costs numba about
+    :func:`project_dynamic`, ...).  This generic body is inlined into the cached kernels
+    (:func:`step_dynamic`, :func:`step_map`, :func:`step_linear` and their ``_parallel``
+    twins): a cached numba function must not take functions as arguments (its on-disk
+    index would hold references to dispatchers of a past process, and saving a new
+    signature then fails).  ``y`` (N, n) and ``envf`` (N, N_F: command, road position,
+    speed, time) are updated in place; ``out`` (N, N_OUT) receives the outputs at the
+    end of the period, ``ints`` (N, N_I) the event bits during it, the status (non-zero:
+    car j failed, its state is the last finite one and ``out`` the outputs there; the
+    other cars are still advanced) and running substep counts.  A car with
+    ``ints[j, I_SKIP]`` set is left alone (an environment resetting it).  ``cp`` (N,
+    N_CP) and ``vpar`` (N, N_PARAMS) are each car's car, damper and valve parameters;
+    ``static`` the read-only data of :func:`pack_static` (integration settings, state
+    scales, valve tables, maps) in one buffer: every array argument costs numba about
     50 ns to unbox per call.  Returns the number of cars that failed.
     """
     n = y.shape[1]
     num = static[0:N_NUM]
     yscale = static[N_NUM:N_NUM + n]
     o = N_NUM + n
-    v0 = int(static[o])
     v1 = int(static[o + 1])
     v2 = int(static[o + 2])
     v3 = int(static[o + 3])
@@ -393,7 +449,6 @@ def _step_batch(rhs, project, y, envf, cp, static, roads, out, ints, work, iwork
     m4 = int(static[o + 14])
     vbuf = static[o + 15:o + 15 + v7]
     mbuf = static[o + 15 + v7:]
-    p = vbuf[v0:v1]
     px = vbuf[v1:v2]
     ptab = vbuf[v2:v3].reshape((n_ptab, px.shape[0]))
     mx = vbuf[v3:v4]
@@ -409,28 +464,31 @@ def _step_batch(rhs, project, y, envf, cp, static, roads, out, ints, work, iwork
     atol = num[NUM_ATOL]
     rtol = num[NUM_RTOL]
     jac_age = int(num[NUM_JAC_AGE])
-    n_env = y.shape[0]
     dydt = np.zeros(n)
     vaux = np.zeros(16)
     stats = np.zeros(4, dtype=np.int64)
     n_failed = 0
-    for j in range(n_env):
+    for j in range(lo, hi):
+        if ints[j, I_SKIP] != 0:
+            continue
         u = envf[j]
         aux = out[j]
-        args = (u, cp[j], p, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, roads[j], vaux, aux)
+        args = (u, cp[j], vpar[j], px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, roads[j],
+                vaux, aux)
         for k in range(4):
             stats[k] = 0
         yj = y[j]
         st, tf = ros2_advance_ws(rhs, project, None, u[F_T], yj, dt, h_max, args, yscale,
                                  atol, rtol, jac_age, stats, work[j], iwork[j])
         ints[j, I_STATUS] = st
-        if st != 0:
-            n_failed += 1
         u[F_TFAIL] = tf
         if st == 0:
             u[F_T] = u[F_T] + dt
             rhs(u[F_T], yj, args, dydt)
             stats[3] |= project(yj, args)
+        else:
+            n_failed += 1
+            rhs(tf, yj, args, dydt)  # the outputs at the last finite state
         ints[j, I_EVENTS] = stats[3]
         ints[j, I_ACCEPTED] += stats[0]
         ints[j, I_REJECTED] += stats[1]
@@ -439,29 +497,135 @@ def _step_batch(rhs, project, y, envf, cp, static, roads, out, ints, work, iwork
 
 
 @numba.njit(cache=True)
-def step_dynamic(y, envf, cp, static, roads, out, ints, work, iwork):
-    """One control period of the ``dynamic`` fidelity for a batch (see :func:`_step_batch`)."""
-    return _step_batch(rhs_dynamic, project_dynamic, y, envf, cp, static, roads, out, ints,
-                       work, iwork)
+def _range_dynamic(lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """Cars ``lo..hi-1`` of the ``dynamic`` fidelity (see :func:`_advance_cars`)."""
+    return _advance_cars(rhs_dynamic, project_dynamic, lo, hi, y, envf, cp, vpar, static,
+                         roads, out, ints, work, iwork)
 
 
 @numba.njit(cache=True)
-def step_map(y, envf, cp, static, roads, out, ints, work, iwork):
-    """One control period of the ``map`` fidelity (see :func:`_step_batch`)."""
-    return _step_batch(rhs_map, project_reduced, y, envf, cp, static, roads, out, ints,
-                       work, iwork)
+def _range_map(lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """Cars ``lo..hi-1`` of the ``map`` fidelity (see :func:`_advance_cars`)."""
+    return _advance_cars(rhs_map, project_reduced, lo, hi, y, envf, cp, vpar, static,
+                         roads, out, ints, work, iwork)
 
 
 @numba.njit(cache=True)
-def step_linear(y, envf, cp, static, roads, out, ints, work, iwork):
-    """One control period of the ``linear`` fidelity (see :func:`_step_batch`)."""
-    return _step_batch(rhs_linear, project_reduced, y, envf, cp, static, roads, out, ints,
-                       work, iwork)
+def _range_linear(lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """Cars ``lo..hi-1`` of the ``linear`` fidelity (see :func:`_advance_cars`)."""
+    return _advance_cars(rhs_linear, project_reduced, lo, hi, y, envf, cp, vpar, static,
+                         roads, out, ints, work, iwork)
+
+
+@numba.njit(cache=True)
+def step_dynamic(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """One control period of the ``dynamic`` fidelity for a batch (see :func:`_advance_cars`)."""
+    return _range_dynamic(0, y.shape[0], y, envf, cp, vpar, static, roads, out, ints, work,
+                          iwork)
+
+
+@numba.njit(cache=True)
+def step_map(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """One control period of the ``map`` fidelity (see :func:`_advance_cars`)."""
+    return _range_map(0, y.shape[0], y, envf, cp, vpar, static, roads, out, ints, work, iwork)
+
+
+@numba.njit(cache=True)
+def step_linear(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """One control period of the ``linear`` fidelity (see :func:`_advance_cars`)."""
+    return _range_linear(0, y.shape[0], y, envf, cp, vpar, static, roads, out, ints, work,
+                         iwork)
+
+
+# The parallel twins spread the cars over numba's threads in PARALLEL_CHUNKS chunks.
+# Each chunk calls the cached serial range kernel (a global, so the parallel kernel can
+# be cached too: a function passed as an argument into a prange body cannot, nor one that
+# calls numba.get_num_threads()).
+#: Chunks of a parallel batch step (numba shares them among its threads; 64 keeps up to
+#: 64 threads busy and costs one scratch allocation per chunk).
+PARALLEL_CHUNKS = 64
+
+
+@numba.njit(cache=True, parallel=True)
+def step_dynamic_parallel(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """:func:`step_dynamic` with the cars spread over numba's threads (large batches)."""
+    n_env = y.shape[0]
+    n_chunks = min(n_env, PARALLEL_CHUNKS)
+    n_failed = 0
+    for c in numba.prange(n_chunks):
+        n_failed += _range_dynamic(c * n_env // n_chunks, (c + 1) * n_env // n_chunks, y,
+                                   envf, cp, vpar, static, roads, out, ints, work, iwork)
+    return n_failed
+
+
+@numba.njit(cache=True, parallel=True)
+def step_map_parallel(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """:func:`step_map` with the cars spread over numba's threads (large batches)."""
+    n_env = y.shape[0]
+    n_chunks = min(n_env, PARALLEL_CHUNKS)
+    n_failed = 0
+    for c in numba.prange(n_chunks):
+        n_failed += _range_map(c * n_env // n_chunks, (c + 1) * n_env // n_chunks, y, envf,
+                               cp, vpar, static, roads, out, ints, work, iwork)
+    return n_failed
+
+
+@numba.njit(cache=True, parallel=True)
+def step_linear_parallel(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """:func:`step_linear` with the cars spread over numba's threads (large batches)."""
+    n_env = y.shape[0]
+    n_chunks = min(n_env, PARALLEL_CHUNKS)
+    n_failed = 0
+    for c in numba.prange(n_chunks):
+        n_failed += _range_linear(c * n_env // n_chunks, (c + 1) * n_env // n_chunks, y, envf,
+                                  cp, vpar, static, roads, out, ints, work, iwork)
+    return n_failed
 
 
 # ------------------------------------------------------------------------------------
 # Python front end
 # ------------------------------------------------------------------------------------
+#: Batches at least this large use the ``prange`` kernels by default (below it, starting
+#: numba's thread pool costs more than it saves).
+PARALLEL_MIN_CARS = 64
+#: Damper fields a car may change alone with the ``map`` and ``linear`` fidelities (they
+#: enter only the car's parameter row, not the batch's maps).
+REDUCED_FREE_DAMPER_FIELDS = frozenset(f"damper.{n}" for n in (
+    "gas_pressure_pa", "gas_volume_m3", "gas_polytropic_index", "bump_clearance_m",
+    "rebound_clearance_m", "stop_rate_n_per_m", "stop_progression_m",
+    "stop_damping_n_s_per_m"))
+#: Valve fields a car may change alone with ``dynamic`` (scalars of the packed vector
+#: that no lift table depends on; oil density is not one: the standard variant's pilot
+#: table is computed with it).
+PER_CAR_VALVE_FIELDS = frozenset(f"valve.{n}" for n in (
+    "oil.bulk_modulus_pa", "oil.kinematic_viscosity_m2_s", "solenoid.time_constant_s",
+    "solenoid.force_gain", "solenoid.stroke_gradient_n_per_m", "pilot.moving_mass_kg",
+    "pilot.shim_rate_n_per_m", "pilot.shim_preload_n", "pilot.return_spring_force_n",
+    "pilot.viscous_damping_n_s_per_m", "pilot.coulomb_friction_n", "main.moving_mass_kg",
+    "main.spring_rate_n_per_m", "main.spring_preload_n", "main.viscous_damping_n_s_per_m",
+    "main.coulomb_friction_n", "main.feed_orifice_diameter_m",
+    "main.feed_discharge_coefficient", "main.bleed_diameter_m",
+    "main.bleed_discharge_coefficient", "main.bleed_critical_flow_number",
+    "volumes.inlet_m3", "volumes.toroid_m3", "volumes.pilot_chamber_m3"))
+
+
+def differing_fields(a: object, b: object, prefix: str) -> list[str]:
+    """Dotted paths of the leaf fields in which two (nested) dataclasses differ."""
+    from dataclasses import fields, is_dataclass
+
+    if type(a) is not type(b):
+        return [prefix]
+    if not is_dataclass(a):
+        return [] if a == b else [prefix]
+    out: list[str] = []
+    for f in fields(a):
+        va, vb = getattr(a, f.name), getattr(b, f.name)
+        if va is vb:
+            continue
+        out += differing_fields(va, vb, f"{prefix}.{f.name}")
+    return out
+
+
 @dataclass(frozen=True)
 class SystemNumerics:
     """Integration settings of the coupled system.
@@ -594,9 +758,9 @@ def map_damper_force(damper: DamperParams, reduced: ReducedValve, velocity_m_s,
     v = np.atleast_1d(np.asarray(velocity_m_s, float))
     cp = pack_car_damper(QuarterCarParams(), damper, reduced.lag_time_constant_s,
                          density_kg_m3, unilateral=False)
-    vp = np.zeros(40)
-    u = np.zeros(N_U)
-    u[U_RDX] = 1.0
+    vp = np.zeros(N_PARAMS)
+    u = np.zeros(N_F)
+    u[F_RDX] = 1.0
     aux = np.zeros(N_OUT)
     dydt = np.zeros(N_REDUCED)
     road = np.zeros(2)
@@ -618,44 +782,8 @@ def pack_car_damper(car: QuarterCarParams, damper: DamperParams, lag_s: float,
                     density_kg_m3: float, psat_pa: float = 1.0e4,
                     unilateral: bool | None = None) -> np.ndarray:
     """The flat parameter vector of the car and damper read by the compiled code."""
-    cp = np.zeros(N_CP)
-    cp[C_MS] = car.sprung_mass_kg
-    cp[C_MU] = car.unsprung_mass_kg
-    cp[C_KS] = car.spring_rate_n_per_m
-    cp[C_KT] = car.tyre_rate_n_per_m
-    cp[C_CT] = car.tyre_damping_n_s_per_m
-    uni = car.unilateral_tyre if unilateral is None else unilateral
-    cp[C_UNI] = 1.0 if uni else 0.0
-    cp[C_LOAD0] = car.static_tyre_load_n
-    cp[C_AP] = damper.piston_area_m2
-    cp[C_AR] = damper.rod_area_m2
-    cp[C_AANN] = damper.annulus_area_m2
-    cp[C_PRES0] = damper.gas_pressure_pa + _d.P_ATM_PA
-    cp[C_VG0] = damper.gas_volume_m3
-    cp[C_NPOLY] = damper.gas_polytropic_index
-    cp[C_CRACK_BC] = damper.base_check_cracking_pa
-    cp[C_K_BC] = _d.orifice_coefficient(damper.base_check_diameter_m,
-                                        damper.check_discharge_coefficient, density_kg_m3)
-    cp[C_CRACK_PC] = damper.piston_check_cracking_pa
-    cp[C_QKNEE] = damper.piston_area_m2 * damper.check_knee_velocity_m_s
-    cp[C_G_LEAK] = damper.piston_leak_conductance_m3_s_pa
-    cp[C_K_PC] = _d.orifice_coefficient(damper.piston_check_diameter_m,
-                                        damper.check_discharge_coefficient, density_kg_m3)
-    cp[C_K_PAR] = _d.orifice_coefficient(damper.parallel_valve_diameter_m,
-                                         damper.parallel_valve_discharge_coefficient,
-                                         density_kg_m3)
-    cp[C_VBLEND] = damper.blend_velocity_m_s
-    cp[C_BUMP] = damper.bump_clearance_m
-    cp[C_REB] = damper.rebound_clearance_m
-    cp[C_KSTOP] = damper.stop_rate_n_per_m
-    cp[C_PROG] = damper.stop_progression_m
-    cp[C_CSTOP] = damper.stop_damping_n_s_per_m
-    cp[C_COMPRESS] = 1.0 if damper.chamber_compressibility else 0.0
-    cp[C_VREB] = damper.rebound_chamber_volume_m3
-    cp[C_VCOMP] = damper.compression_chamber_volume_m3
-    cp[C_TAU_LAG] = lag_s
-    cp[C_PSAT] = psat_pa
-    return cp
+    return CAR.pack(car=car, damper=damper, lag_s=lag_s, density=density_kg_m3,
+                    psat=psat_pa, unilateral=unilateral)
 
 
 class QuarterCarSystem:
@@ -676,16 +804,22 @@ class QuarterCarSystem:
         Substep and tolerances.
     map_cache_dir : path, optional
         Where the steady valve map is cached (``map`` and ``linear``).
+    parallel : bool, optional
+        Spread the cars over numba's threads (``prange``); None: when the batch has at
+        least :data:`PARALLEL_MIN_CARS` cars and numba has more than one thread.  The
+        results are identical either way (each car is integrated alone).
 
     Notes
     -----
     Single and batched environments both hold one of these: one physics, one kernel.
+    Each car may carry its own parameters (:meth:`set_car_params`).
     """
 
     def __init__(self, car: QuarterCarParams | None = None, damper: DamperParams | None = None,
                  valve: ValveParams | None = None, fidelity: str = "dynamic",
                  control_period_s: float = 1.0e-3, n_envs: int = 1,
-                 numerics: SystemNumerics | None = None, map_cache_dir=None) -> None:
+                 numerics: SystemNumerics | None = None, map_cache_dir=None,
+                 parallel: bool | None = None) -> None:
         self.car = car or QuarterCarParams()
         self.damper = damper or DamperParams()
         self.valve_params = valve or ValveParams()
@@ -729,7 +863,8 @@ class QuarterCarSystem:
             mq = np.array([0.0, 1.0])
             mdp = np.zeros((4, 2))  # two stacked 2 x 2 maps (unused)
             lc = np.zeros(2)
-            self._rhs, self._kernel = rhs_dynamic, step_dynamic
+            self._rhs = rhs_dynamic
+            kernels = (step_dynamic, step_dynamic_parallel)
             self.n_states = N_DYNAMIC
             self.state_names = CAR_STATE_NAMES + VALVE_STATE_NAMES
             self.yscale = np.concatenate(([0.01, 0.1, 0.01, 0.1], vmodel.yscale))
@@ -740,9 +875,11 @@ class QuarterCarSystem:
             mi, mq, mdp, lc = (red.currents_a, red.q_m3_s, red.damper_dp_pa,
                                red.damping_n_s_per_m)
             if self.fidelity == "map":
-                self._rhs, self._kernel = rhs_map, step_map
+                self._rhs = rhs_map
+                kernels = (step_map, step_map_parallel)
             else:
-                self._rhs, self._kernel = rhs_linear, step_linear
+                self._rhs = rhs_linear
+                kernels = (step_linear, step_linear_parallel)
             self.n_states = N_REDUCED
             self.state_names = CAR_STATE_NAMES + ("i_eff",)
             self.yscale = np.array([0.01, 0.1, 0.01, 0.1, 1.0])
@@ -754,9 +891,20 @@ class QuarterCarSystem:
                               float(self.jac_max_age)])
         self._static = pack_static(self._num, self.yscale, self._vbuf, self._vidx,
                                    self._mbuf, self._midx)
+        self._lag_s = lag
+        if parallel is None:
+            parallel = self.n_envs >= PARALLEL_MIN_CARS and numba.get_num_threads() > 1
+        self.parallel = bool(parallel)
+        self._kernel = kernels[1] if self.parallel else kernels[0]
         row = pack_car_damper(self.car, self.damper, lag, self.valve_params.oil.density_kg_m3,
                               self.valve_params.oil.saturation_pressure_pa)
+        #: per-car car and damper parameters (C_* columns of ces_env.layout.CAR)
         self.cp = np.tile(row, (self.n_envs, 1))
+        #: per-car valve parameters (P_* columns of ces_env.layout.VALVE)
+        self.vpar = np.tile(vmodel.packed, (self.n_envs, 1))
+        #: each car's parameter dataclasses (set_car_params changes them)
+        self.car_params: list[tuple[QuarterCarParams, DamperParams, ValveParams]] = [
+            (self.car, self.damper, self.valve_params)] * self.n_envs
         self.y = np.zeros((self.n_envs, self.n_states))
         #: per-car floats (F_* columns): command, road position, speed, time
         self.envf = np.zeros((self.n_envs, N_F))
@@ -781,6 +929,26 @@ class QuarterCarSystem:
     def t(self) -> np.ndarray:
         """Time of each car since its reset [s] (a view)."""
         return self.envf[:, F_T]
+
+    @property
+    def commands(self) -> np.ndarray:
+        """Each car's current command, held over the next period [A] (a view)."""
+        return self.envf[:, F_CMD]
+
+    @property
+    def status(self) -> np.ndarray:
+        """Integration status of each car's last period (0: ok; a view)."""
+        return self.ints[:, I_STATUS]
+
+    @property
+    def failure_time_s(self) -> np.ndarray:
+        """Time of each car's last integration failure [s] (a view)."""
+        return self.envf[:, F_TFAIL]
+
+    @property
+    def skip(self) -> np.ndarray:
+        """Cars the next :meth:`step` leaves alone (non-zero; a view, set by the env)."""
+        return self.ints[:, I_SKIP]
 
     @property
     def events(self) -> np.ndarray:
@@ -856,6 +1024,8 @@ class QuarterCarSystem:
         self.envf[j, F_S0] = distance_m
         self.envf[j, F_T] = 0.0
         self.envf[j, F_CMD] = current_a
+        self.ints[j, I_EVENTS] = 0
+        self.ints[j, I_STATUS] = 0
         self.work[j, WS_H_NEXT] = 0.0  # a fresh workspace: the next period starts anew
         self.work[j, WS_H_LU] = 0.0
         self.work[j, WS_JAC_AGE] = 1.0e18
@@ -877,10 +1047,67 @@ class QuarterCarSystem:
         self.y[j, 0] = self.y[j, 2] = z0
         self._evaluate(j)
 
+    @property
+    def roads(self) -> np.ndarray:
+        """The road store (N, L): car j's heights on its grid, padded with the end height."""
+        return self._roads
+
+    def set_car_params(self, j: int, car: QuarterCarParams | None = None,
+                       damper: DamperParams | None = None,
+                       valve: ValveParams | None = None) -> None:
+        """Give car j its own car, damper and valve parameters (None: keep its current).
+
+        Takes effect at the car's next :meth:`reset`.  The ``map`` and ``linear``
+        fidelities read a steady valve map and damper maps made once for the batch's
+        nominal valve and damper: there a car's damper may differ from the nominal only
+        in :data:`REDUCED_FREE_DAMPER_FIELDS` (gas spring and end stops) and its valve
+        not at all.  With ``dynamic`` a valve may differ in
+        :data:`PER_CAR_VALVE_FIELDS` (the scalar parameters of the packed vector; the
+        lift tables and the solenoid curve's shape are shared by the batch).
+
+        Raises
+        ------
+        ValueError
+            A field that this fidelity cannot give one car alone, named with its path.
+        """
+        old_car, old_damper, old_valve = self.car_params[j]
+        car = car or old_car
+        damper = damper or old_damper
+        valve = valve or old_valve
+        if not isinstance(car, QuarterCarParams) or not isinstance(damper, DamperParams) \
+                or not isinstance(valve, ValveParams):
+            raise TypeError("set_car_params: car, damper and valve must be QuarterCarParams, "
+                            "DamperParams and ValveParams")
+        reduced = self.fidelity != "dynamic"
+        for name in differing_fields(self.damper, damper, "damper"):
+            if reduced and name not in REDUCED_FREE_DAMPER_FIELDS:
+                raise ValueError(
+                    f"{name} cannot differ per car with fidelity = {self.fidelity!r}: the "
+                    "damper maps are made once for the batch; allowed there: "
+                    f"{sorted(REDUCED_FREE_DAMPER_FIELDS)} (or use fidelity='dynamic')")
+        for name in differing_fields(self.valve_params, valve, "valve"):
+            if reduced:
+                raise ValueError(
+                    f"{name} cannot differ per car with fidelity = {self.fidelity!r}: the "
+                    "steady valve map is made once for the batch (use fidelity='dynamic')")
+            if name not in PER_CAR_VALVE_FIELDS:
+                raise ValueError(
+                    f"{name} cannot differ per car: the batch shares the valve's tables; "
+                    f"allowed: {sorted(PER_CAR_VALVE_FIELDS)}")
+        fd0, amp, om = (self.cp[j, C_FD0], self.cp[j, C_DYNO_AMP], self.cp[j, C_DYNO_OMEGA])
+        CAR.pack(self.cp[j], car=car, damper=damper, lag_s=self._lag_s,
+                 density=valve.oil.density_kg_m3, psat=valve.oil.saturation_pressure_pa,
+                 unilateral=None)
+        self.cp[j, C_FD0], self.cp[j, C_DYNO_AMP], self.cp[j, C_DYNO_OMEGA] = fd0, amp, om
+        if not reduced:
+            VALVE.pack(self.vpar[j], valve=valve, pilot_only=False,
+                       dp_ref=float(self.valve_model.packed[P_DPREF]))
+        self.car_params[j] = (car, damper, valve)
+
     def _args(self, j: int):
         v = self.valve_model.arrays
-        return (self.envf[j], self.cp[j], *v, *self._maps, self._roads[j], np.zeros(16),
-                self.out[j])
+        return (self.envf[j], self.cp[j], self.vpar[j], *v[1:], *self._maps, self._roads[j],
+                np.zeros(16), self.out[j])
 
     def _evaluate(self, j: int) -> None:
         """Fill out[j] from the current state (no time advance)."""
@@ -905,8 +1132,8 @@ class QuarterCarSystem:
         """
         if current_cmd_a is not None:
             self.envf[:, F_CMD] = current_cmd_a
-        args = (self.y, self.envf, self.cp, self._static, self._roads, self.out, self.ints,
-                self.work, self.iwork)
+        args = (self.y, self.envf, self.cp, self.vpar, self._static, self._roads, self.out,
+                self.ints, self.work, self.iwork)
         if self._entry is None:
             n_failed = self._kernel(*args)
             self._entry = compiled_entry(self._kernel, args)

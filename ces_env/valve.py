@@ -43,6 +43,53 @@ import numpy as np
 from . import tables as _tables
 from ._validation import merge_dataclass
 from .integrator import WS_HEADER, WS_JAC_AGE, check_status, compiled_entry, ros2_advance_ws
+from .layout import (
+    B_ICMD,
+    B_POUT,
+    B_QIN,
+    P_AI,
+    P_AO,
+    P_APC,
+    P_BETA,
+    P_BLEED_B,
+    P_BLEED_K,
+    P_CC_MAIN,
+    P_CC_PIL,
+    P_DELTA_C,
+    P_DI,
+    P_DO,
+    P_DPREF,
+    P_DPT,
+    P_FEED_K,
+    P_FRICTION,
+    P_KC,
+    P_MAIN_C,
+    P_MAIN_FC,
+    P_MAIN_K,
+    P_MAIN_M,
+    P_MAIN_PRE,
+    P_MAIN_XMAX,
+    P_PIL_ADISP,
+    P_PIL_C,
+    P_PIL_FC,
+    P_PIL_K,
+    P_PIL_M,
+    P_PIL_PRE,
+    P_PIL_XMAX,
+    P_PILOT_ONLY,
+    P_PSAT,
+    P_RHO,
+    P_SOL_GAIN,
+    P_SOL_GRAD,
+    P_TAU_I,
+    P_VIN,
+    P_VPC,
+    P_VSTRIBECK,
+    P_VTOR,
+    P_XCRIT,
+    P_XI0,
+    VALVE,
+)
 
 # ------------------------------------------------------------------------------------
 # State, input and packed-parameter layout (kept in this file: numba's cache is keyed on
@@ -62,13 +109,8 @@ N_AUX = len(AUX_NAMES)
 (A_QIN, A_QOUT, A_QFEED, A_QPIL, A_QBLEED, A_QTOTAL, A_FSOL, A_FPP, A_FFLOW, A_NPIL,
  A_AEFF) = range(N_AUX)
 
-(P_RHO, P_BETA, P_PSAT, P_TAU_I, P_SOL_GRAD,
- P_PIL_M, P_PIL_K, P_PIL_PRE, P_PIL_C, P_PIL_FC, P_PIL_XMAX, P_PIL_ADISP,
- P_MAIN_M, P_MAIN_K, P_MAIN_PRE, P_MAIN_C, P_MAIN_FC, P_MAIN_XMAX,
- P_AI, P_AO, P_APC, P_DI, P_DO, P_XCRIT, P_FEED_K, P_BLEED_K,
- P_VIN, P_VTOR, P_VPC, P_KC, P_CC_PIL, P_CC_MAIN, P_DELTA_C, P_VSTRIBECK, P_FRICTION,
- P_DPT, P_DPREF, P_PILOT_ONLY, P_XI0, P_BLEED_B) = range(40)
-N_PARAMS = 40
+#: The packed valve parameters (P_* indices, N_PARAMS) are declared in
+#: :data:`ces_env.layout.VALVE`, with their units and sources.
 
 #: Event bit set by the projection when a pressure was clamped at saturation.
 EVENT_CAVITATION = 1
@@ -167,6 +209,10 @@ class Solenoid:
     stroke_gradient_n_per_m : float
         Change of solenoid force with pilot stroke (a nearly flat proportional
         solenoid), -2000 N/m [est]: -0.2 N over 0.1 mm.
+    force_gain : float
+        Multiplies the force curve, 1.0 (the nominal unit) [est: the unit-to-unit spread
+        of proportional solenoids and coil temperature is a few per cent; a per-car
+        domain-randomisation knob, in [0.5, 1.5]].
     """
 
     current_min_a: float = 0.3
@@ -176,9 +222,11 @@ class Solenoid:
     current_grid_a: tuple[float, ...] = _SOL_CURRENT_A
     force_grid_n: tuple[float, ...] = _SOL_FORCE_N
     stroke_gradient_n_per_m: float = -2000.0
+    force_gain: float = 1.0
 
     def __post_init__(self) -> None:
         _validate_dataclass(self, {
+            "force_gain": (0.5, 1.5, False),
             "current_min_a": (0.0, 5.0, False),
             "current_max_a": (0.0, 5.0, True),
             "time_constant_s": (1.0e-5, 0.1, False),
@@ -209,7 +257,7 @@ class Solenoid:
 
     def force(self, current_a: np.ndarray | float) -> np.ndarray:
         """Solenoid force at zero stroke [N] for a delivered current [A]."""
-        return np.interp(current_a, self.current_grid_a, self.force_grid_n)
+        return self.force_gain * np.interp(current_a, self.current_grid_a, self.force_grid_n)
 
 
 @dataclass(frozen=True)
@@ -794,7 +842,7 @@ def valve_core(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, dydt, 
     # --- solenoid
     dydt[off + S_I] = (i_cmd - i) / p[P_TAU_I]
     xp_pos = min(max(xp, 0.0), p[P_PIL_XMAX])
-    f_sol = interp1(i, si, sf) + p[P_SOL_GRAD] * xp_pos
+    f_sol = p[P_SOL_GAIN] * interp1(i, si, sf) + p[P_SOL_GRAD] * xp_pos
 
     # --- pilot stage (tables over stroke)
     jp, wp = interval(xp_pos, px)
@@ -964,7 +1012,7 @@ def valve_core_jacobian(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, s
     xp_pos = min(max(xp, 0.0), x_max_p)
     dpos_p = 1.0 if 0.0 < xp < x_max_p else 0.0
     js, ws, inv_s = interval_slope(i, si)
-    dfsol_di = (sf[js + 1] - sf[js]) * inv_s
+    dfsol_di = p[P_SOL_GAIN] * (sf[js + 1] - sf[js]) * inv_s
     dfsol_dxp = p[P_SOL_GRAD] * dpos_p
 
     # --- pilot stage
@@ -1098,7 +1146,7 @@ def valve_core_jacobian(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, s
 def valve_jacobian(t, y, args, jac):
     """Analytic Jacobian of :func:`valve_rhs` for :func:`ces_env.integrator.ros2_advance_ws`."""
     u, p, px, ptab, mx, mtab, si, sf, aux = args
-    valve_core_jacobian(y, 0, u[0], u[1], u[2], p, px, ptab, mx, mtab, si, sf, jac)
+    valve_core_jacobian(y, 0, u[B_ICMD], u[B_QIN], u[B_POUT], p, px, ptab, mx, mtab, si, sf, jac)
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -1108,7 +1156,7 @@ def valve_rhs(t, y, args, dydt):
     ``args = (u, p, px, ptab, mx, mtab, si, sf, aux)`` with ``u = [i_cmd, q_in, p_out]``.
     """
     u, p, px, ptab, mx, mtab, si, sf, aux = args
-    valve_core(y, 0, u[0], u[1], u[2], p, px, ptab, mx, mtab, si, sf, dydt, aux)
+    valve_core(y, 0, u[B_ICMD], u[B_QIN], u[B_POUT], p, px, ptab, mx, mtab, si, sf, dydt, aux)
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -1259,57 +1307,8 @@ class ValveModel:
     @cached_property
     def packed(self) -> np.ndarray:
         """The flat parameter vector read by the compiled right-hand side."""
-        v = self.params
-        o, s, pi, m, vol, nu = v.oil, v.solenoid, v.pilot, v.main, v.volumes, v.numerics
-        p = np.zeros(N_PARAMS)
-        p[P_RHO] = o.density_kg_m3
-        p[P_BETA] = o.bulk_modulus_pa
-        p[P_PSAT] = o.saturation_pressure_pa
-        p[P_TAU_I] = s.time_constant_s
-        p[P_SOL_GRAD] = s.stroke_gradient_n_per_m
-        p[P_PIL_M] = pi.moving_mass_kg
-        p[P_PIL_K] = pi.shim_rate_n_per_m
-        p[P_PIL_PRE] = pi.shim_preload_n - pi.return_spring_force_n  # net closing preload
-        p[P_PIL_C] = pi.viscous_damping_n_s_per_m
-        p[P_PIL_FC] = pi.coulomb_friction_n
-        p[P_PIL_XMAX] = pi.max_stroke_m
-        p[P_PIL_ADISP] = pi.seat_area_m2
-        p[P_MAIN_M] = m.moving_mass_kg
-        p[P_MAIN_K] = m.spring_rate_n_per_m
-        p[P_MAIN_PRE] = m.spring_preload_n
-        p[P_MAIN_C] = m.viscous_damping_n_s_per_m
-        p[P_MAIN_FC] = m.coulomb_friction_n
-        p[P_MAIN_XMAX] = m.max_lift_m
-        p[P_AI] = math.pi / 4.0 * m.inner_seat_diameter_m**2
-        p[P_AO] = math.pi / 4.0 * m.outer_seat_diameter_m**2
-        p[P_APC] = math.pi / 4.0 * m.back_diameter_m**2
-        p[P_DI] = m.inner_seat_diameter_m
-        p[P_DO] = m.outer_seat_diameter_m
-        p[P_XCRIT] = m.x_crit_m
-        k2r = math.sqrt(2.0 / o.density_kg_m3)
-        feed_area = math.pi / 4 * m.feed_orifice_diameter_m**2
-        bleed_area = math.pi / 4 * m.bleed_diameter_m**2
-        p[P_FEED_K] = m.feed_discharge_coefficient * feed_area * k2r
-        p[P_BLEED_K] = m.bleed_discharge_coefficient * bleed_area * k2r
-        # flow-number blend Cq = Cq_max tanh(2 lambda / lambda_crit) (physics.md §2.1), see
-        # laminar_turbulent
-        p[P_BLEED_B] = (2.0 * m.bleed_diameter_m * k2r
-                        / (o.kinematic_viscosity_m2_s * m.bleed_critical_flow_number))
-        p[P_XI0] = m.inner_edge_offset_m
-        p[P_VIN] = vol.inlet_m3
-        p[P_VTOR] = vol.toroid_m3
-        p[P_VPC] = vol.pilot_chamber_m3
-        p[P_KC] = nu.contact_stiffness_n_per_m
-        p[P_CC_PIL] = 2 * nu.contact_damping_ratio * math.sqrt(nu.contact_stiffness_n_per_m
-                                                              * pi.moving_mass_kg)
-        p[P_CC_MAIN] = 2 * nu.contact_damping_ratio * math.sqrt(nu.contact_stiffness_n_per_m
-                                                               * m.moving_mass_kg)
-        p[P_DELTA_C] = nu.contact_damping_depth_m
-        p[P_VSTRIBECK] = nu.friction_velocity_m_s
-        p[P_FRICTION] = 1.0 if v.friction else 0.0
-        p[P_DPT] = nu.pressure_regularisation_pa
-        p[P_DPREF] = _tables.PILOT_DP_REF_PA
-        p[P_PILOT_ONLY] = 1.0 if self.pilot_only else 0.0
+        p = VALVE.pack(valve=self.params, pilot_only=self.pilot_only,
+                       dp_ref=_tables.PILOT_DP_REF_PA)
         p.setflags(write=False)
         return p
 

@@ -1,23 +1,27 @@
-"""Batched environment: N quarter cars advanced by one compiled kernel call per step.
+"""Batched environment: N quarter cars, every step two compiled calls over all of them.
 
-The physics of all N cars is one :class:`ces_env.system.QuarterCarSystem` with
-``n_envs = N``; observation, reward and info of car j are made by the same code as the
-single environment (a :class:`ces_env.env.SemiActiveQuarterCarEnv` shell bound to row j),
-so single and batched environments cannot drift apart.  No process pool: a step costs
-microseconds.
+The cars are one :class:`ces_env.batch.CarBatch` (the single environment is a batch of
+one, so single and batched environments cannot drift apart): actions are mapped to
+currents by one vectorised call, the physics of all N cars is one kernel call (spread
+over numba's threads for large batches), observation, reward, termination and
+truncation one more; ``infos`` are arrays, never per-car dicts.  Python touches a car
+only when it resets.  No process pool: a car-step costs about a microsecond.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .batch import CarBatch, actions_to_currents
 from .config import EnvConfig
-from .env import SemiActiveQuarterCarEnv
-from .system import F_CMD, QuarterCarSystem, SystemNumerics
+from .shell import TERMINATED, TRUNCATED
 
 
 class SemiActiveQuarterCarVectorEnv(VectorEnv):
@@ -28,90 +32,111 @@ class SemiActiveQuarterCarVectorEnv(VectorEnv):
     num_envs : int
         Batch size.
     config : EnvConfig, optional
-        Shared by all cars; ``overrides`` as for the single environment.
+        Shared by all cars; ``overrides`` as for the single environment
+        (``randomize={path: (kind, a, b)}`` draws per-car parameters at each reset).
+    per_car : mapping, optional
+        Fixed per-car parameters ``{dotted path: num_envs values}``
+        (:class:`ces_env.batch.CarBatch`).
+    parallel : bool, optional
+        Spread the physics over numba's threads (default: for 64 cars or more).
 
     Notes
     -----
     Autoreset mode ``NEXT_STEP`` (Gymnasium's default): the step after a car's episode
-    ended resets that car and returns its first observation with reward 0.  ``reset``
-    with an integer seed seeds car j with ``seed + j``.  ``infos`` holds the single
-    environment's numeric info entries as arrays (``rewards`` flattened to
-    ``reward_<term>``).
+    ended resets that car and returns its first observation with reward 0 (its action
+    is ignored).  ``reset`` with an integer seed seeds car j with ``seed + j`` (so N
+    single environments seeded ``seed + j`` give the same episodes);
+    ``options={"reset_mask": mask}`` resets only the masked cars.  ``infos`` holds the
+    single environment's info entries as arrays (``rewards`` flattened to
+    ``reward_<term>``, ``failure`` as strings, ``""`` for none).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int = 1, config: EnvConfig | None = None,
-                 **overrides: Any) -> None:
+    def __init__(self, num_envs: int = 1, config: EnvConfig | None = None, *,
+                 per_car: Mapping[str, Sequence[float]] | None = None,
+                 parallel: bool | None = None, **overrides: Any) -> None:
         cfg = config or EnvConfig()
         if overrides:
             cfg = cfg.replace(**overrides)
         self.config = cfg
-        self.num_envs = int(num_envs)
-        self.system = QuarterCarSystem(
-            cfg.car_params, cfg.damper, cfg.valve, cfg.fidelity, cfg.control_period_s,
-            self.num_envs, SystemNumerics(physics_substep_s=cfg.physics_substep_s),
-            cfg.map_cache_dir)
-        self.envs = [SemiActiveQuarterCarEnv(cfg, _system=self.system, _index=j)
-                     for j in range(self.num_envs)]
-        e0 = self.envs[0]
-        self.single_action_space = e0.action_space
-        self.single_observation_space = e0.observation_space
-        self.action_space = batch_space(e0.action_space, self.num_envs)
-        self.observation_space = batch_space(e0.observation_space, self.num_envs)
-        self.observation_names = e0.observation_names
+        self.batch = CarBatch(cfg, num_envs, per_car=per_car, parallel=parallel)
+        self.system = self.batch.system
+        self.num_envs = self.batch.n_cars
+        lo, hi = self.batch.current_range_a
+        if cfg.action_mode == "normalised":
+            single_action = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        else:
+            single_action = spaces.Box(np.float32(lo), np.float32(hi), (1,), np.float32)
+        self.single_action_space = single_action
+        self.single_observation_space = spaces.Box(self.batch.low.astype(np.float32),
+                                                   self.batch.high.astype(np.float32),
+                                                   dtype=np.float32)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.observation_names = self.batch.observation_names
+        self.rngs = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._was_reset = False
 
-    def reset(self, *, seed: int | list[int | None] | None = None,
+    def reset(self, *, seed: int | Sequence[int | None] | None = None,
               options: dict[str, Any] | None = None):
+        """Reset all cars (or those of ``options["reset_mask"]``); returns (obs, infos)."""
+        opts = dict(options or {})
+        mask = opts.pop("reset_mask", None)
+        if mask is None:
+            mask = np.ones(self.num_envs, bool)
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (self.num_envs,) or mask.dtype != bool:
+                raise ValueError(f"options['reset_mask'] must be a bool array of shape "
+                                 f"({self.num_envs},), got {mask!r}")
         if seed is None or isinstance(seed, int | np.integer):
+            if isinstance(seed, bool):
+                raise ValueError(f"seed = {seed!r} must be an int, a list of ints or None")
             seeds = [None if seed is None else int(seed) + j for j in range(self.num_envs)]
         else:
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(f"need {self.num_envs} seeds, got {len(seeds)}")
-        results = [env.reset(seed=s, options=options) for env, s in zip(self.envs, seeds,
-                                                                           strict=True)]
-        self._autoreset[:] = False
-        return self._batch_obs([r[0] for r in results]), self._batch_info([r[1] for r in results])
+        for j in np.flatnonzero(mask):
+            if seeds[j] is not None:
+                self.rngs[j] = seeding.np_random(int(seeds[j]))[0]
+            self.batch.reset_car(int(j), self.rngs[j], opts)
+        self._autoreset[mask] = False
+        self._was_reset = True
+        return self.batch.shell.obs.copy(), self.batch.info_arrays()
 
     def step(self, actions):
-        actions = np.asarray(actions)
-        if actions.shape[0] != self.num_envs:
-            raise ValueError(f"actions must have {self.num_envs} rows, got shape "
-                             f"{actions.shape}")
-        envf = self.system.envf
-        for j, env in enumerate(self.envs):
-            if not self._autoreset[j]:
-                envf[j, F_CMD] = env.action_to_current(actions[j])
-        self.system.step(None, raise_on_failure=False)
-        obs, infos = [], []
-        rewards = np.zeros(self.num_envs)
-        terms = np.zeros(self.num_envs, dtype=bool)
-        truncs = np.zeros(self.num_envs, dtype=bool)
-        for j, env in enumerate(self.envs):
-            if self._autoreset[j]:
-                o, info = env.reset()
-            else:
-                o, rewards[j], terms[j], truncs[j], info = env._after_physics()
-            obs.append(o)
-            infos.append(info)
-        self._autoreset = terms | truncs
-        return self._batch_obs(obs), rewards, terms, truncs, self._batch_info(infos)
-
-    def _batch_obs(self, obs: list[np.ndarray]) -> np.ndarray:
-        return np.stack(obs).astype(np.float32, copy=False)
-
-    @staticmethod
-    def _batch_info(infos: list[dict[str, Any]]) -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        for key, val in infos[0].items():
-            if key == "rewards":
-                for term in val:
-                    out[f"reward_{term}"] = np.array([i["rewards"].get(term, 0.0)
-                                                      for i in infos])
-            elif key == "failure":
-                out[key] = np.array([i[key] or "" for i in infos], dtype=object)
-            else:
-                out[key] = np.array([i[key] for i in infos])
-        return out
+        """Advance every car one control period; returns batched (obs, r, term, trunc, infos)."""
+        if not self._was_reset:
+            raise RuntimeError("call reset() before step()")
+        batch = self.batch
+        currents = actions_to_currents(actions, self.num_envs, self.config.action_mode,
+                                       batch.current_range_a)
+        resetting = self._autoreset
+        any_reset = bool(resetting.any())
+        if any_reset:
+            for j in np.flatnonzero(resetting):
+                batch.reset_car(int(j), self.rngs[j])
+            batch.skip(resetting)
+            batch.set_commands(currents, ~resetting)
+        else:
+            batch.set_commands(currents)
+        batch.step(self.rngs)
+        sh = batch.shell
+        done = sh.done
+        rewards = sh.reward.copy()
+        terminated = done == TERMINATED
+        truncated = done == TRUNCATED
+        if any_reset:
+            batch.skip(None)
+            rewards[resetting] = 0.0
+            terminated &= ~resetting
+            truncated &= ~resetting
+        infos = batch.info_arrays()
+        if any_reset:
+            for name in [k for k in infos if k.startswith("reward_")]:
+                infos[name][resetting] = 0.0
+        self._autoreset = terminated | truncated
+        return sh.obs.copy(), rewards, terminated, truncated, infos

@@ -9,6 +9,7 @@ import pytest
 
 import ces_env
 from ces_env.config import EnvConfig
+from ces_env.layout import F_SPEED
 from ces_env.roads import cosine_bump
 
 ENV_ID = "ces_env/SemiActiveQuarterCar-v0"
@@ -145,7 +146,7 @@ def test_reset_options_pin_road_class_speed():
     env = make(episode_duration_s=0.1).unwrapped
     bump = cosine_bump(0.04, 0.5)
     _, info = env.reset(seed=0, options={"road": bump, "speed_m_s": 10.0})
-    assert env._road is bump and env._speed == 10.0
+    assert env._road is bump and env.system.envf[0, F_SPEED] == 10.0
     env.reset(seed=0, options={"road_class": "E"})
     rough = np.std(env._road.heights_m)
     env.reset(seed=0, options={"road_class": "A"})
@@ -187,49 +188,3 @@ def test_render_rgb_array():
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
     assert frame.std() > 5  # not a blank picture
-
-
-def test_vector_env_equals_single_envs():
-    n = 3
-    vec = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point",
-                       fidelity="map", episode_duration_s=0.03)
-    singles = [make(episode_duration_s=0.03) for _ in range(n)]
-    obs, _ = vec.reset(seed=11)
-    ref = [s.reset(seed=11 + j)[0] for j, s in enumerate(singles)]
-    np.testing.assert_array_equal(obs, np.stack(ref))
-    rng = np.random.default_rng(0)
-    for k in range(45):
-        a = rng.uniform(-1, 1, (n, 1)).astype(np.float32)
-        obs, rew, term, trunc, _ = vec.step(a)
-        for j, s in enumerate(singles):
-            if k == 30:  # the step after truncation autoresets (NEXT_STEP mode)
-                o, _ = s.reset()
-                r = 0.0
-            else:
-                o, r, _, tr, _ = s.step(a[j])
-                assert tr == trunc[j]
-            np.testing.assert_array_equal(obs[j], o)
-            assert rew[j] == r
-
-
-def test_compiled_shell_matches_python_reference():
-    """The compiled observation/filter/reward path equals the Python reference."""
-    from ces_env.metrics import weight_signal
-
-    fast = make(episode_duration_s=0.3).unwrapped
-    slow = make(episode_duration_s=0.3).unwrapped
-    slow._fast_obs = False  # the Python sensor path
-    fast.reset(seed=2)
-    slow.reset(seed=2)
-    rng = np.random.default_rng(1)
-    acc, a_w = [], []
-    for _ in range(300):
-        a = rng.uniform(-1, 1, 1).astype(np.float32)
-        o1, r1, *_, i1 = fast.step(a)
-        o2, r2, *_, i2 = slow.step(a)
-        np.testing.assert_allclose(o1, o2, rtol=1e-6, atol=1e-7)
-        assert r1 == r2
-        acc.append(i1["body_acceleration_m_s2"])
-        a_w.append(i1["weighted_body_acceleration_m_s2"])
-    np.testing.assert_allclose(a_w, weight_signal(np.array(acc), 1000.0, "Wk"), rtol=1e-9,
-                               atol=1e-12)

@@ -1,0 +1,288 @@
+"""The batch behind every environment: single = batched = SB3 adapter, per-car parameters.
+
+The compiled shell (sensors, Wk filter, reward, episode end) is checked against a Python
+reference written here from the env docstring's formulas, the batched physics against a
+tight ``scipy.integrate.solve_ivp`` Radau solution of the same right-hand side.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from ces_env import ENV_ID
+from ces_env.layout import F_T, I_SKIP
+from ces_env.metrics import weight_signal
+from ces_env.vector_env import SemiActiveQuarterCarVectorEnv
+
+
+def make(**kw):
+    kw.setdefault("fidelity", "map")
+    kw.setdefault("episode_duration_s", 0.2)
+    return gym.make(ENV_ID, **kw).unwrapped
+
+
+@pytest.mark.parametrize("fidelity,parallel", [("map", False), ("map", True),
+                                               ("dynamic", True)])
+def test_vector_env_equals_single_envs(fidelity, parallel):
+    """N single envs seeded s + j and the batch seeded s: identical, autoreset included."""
+    n = 3
+    kw = dict(fidelity=fidelity, episode_duration_s=0.03,
+              randomize={"car.sprung_mass_kg": ("uniform", 350.0, 450.0)})
+    vec = SemiActiveQuarterCarVectorEnv(n, parallel=parallel, **kw)
+    singles = [make(**kw) for _ in range(n)]
+    obs, _ = vec.reset(seed=11)
+    ref = [s.reset(seed=11 + j)[0] for j, s in enumerate(singles)]
+    np.testing.assert_array_equal(obs, np.stack(ref))
+    rng = np.random.default_rng(0)
+    for k in range(65):
+        a = rng.uniform(-1, 1, (n, 1)).astype(np.float32)
+        obs, rew, term, trunc, info = vec.step(a)
+        for j, s in enumerate(singles):
+            if k in (30, 61):  # the step after truncation autoresets (NEXT_STEP mode)
+                o, _ = s.reset()
+                r = 0.0
+            else:
+                o, r, te, tr, i = s.step(a[j])
+                assert (te, tr) == (term[j], trunc[j])
+                assert i["tyre_load_n"] == info["tyre_load_n"][j]
+                assert i["rewards"]["comfort"] == info["reward_comfort"][j]
+            np.testing.assert_array_equal(obs[j], o)
+            assert rew[j] == r
+    masses = [vec.batch.car_params[j][0].sprung_mass_kg for j in range(n)]
+    assert len(set(masses)) == n and all(350 <= m <= 450 for m in masses)
+    assert masses == [s.batch.car_params[0][0].sprung_mass_kg for s in singles]
+
+
+def test_parallel_and_serial_kernels_are_bit_identical():
+    """prange over cars changes nothing: each car is integrated alone."""
+    runs = []
+    for parallel in (False, True):
+        vec = SemiActiveQuarterCarVectorEnv(8, fidelity="map", episode_duration_s=0.5,
+                                            parallel=parallel)
+        vec.reset(seed=3)
+        acts = np.random.default_rng(1).uniform(-1, 1, (150, 8, 1))
+        runs.append(np.stack([vec.step(a)[0] for a in acts]))
+        assert vec.system.parallel is parallel
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def _reference_observation(env, info, hist, cfg):
+    """The sensor pipeline of the env docstring, from truth, in Python."""
+    s = cfg.sensors
+    names = s.names
+    truth = {"body_acceleration": info["body_acceleration_m_s2"],
+             "deflection": info["deflection_m"], "current": info["current_a"],
+             "deflection_rate_estimate": info["deflection_m"]}
+    vals = []
+    for n in names:
+        x = truth[n] + s.bias.get(n, 0.0)
+        q = s.quantisation.get(n, 0.0)
+        if q > 0:
+            x = np.round(x / q) * q
+        vals.append(x)
+    defl = vals[names.index("deflection")]
+    alpha = np.exp(-2 * np.pi * s.rate_cutoff_hz * cfg.control_period_s)
+    if hist["prev"] is None:
+        hist["rate"] = 0.0
+    else:
+        hist["rate"] = alpha * hist["rate"] + (1 - alpha) * (defl - hist["prev"]) / (
+            cfg.control_period_s)
+    hist["prev"] = defl
+    vals[names.index("deflection_rate_estimate")] = hist["rate"]
+    road = env._road
+    xs = road.start_m + road.dx_m * np.arange(road.heights_m.size)
+    s_now = info["distance_m"]
+    for d in s.preview_distances_m:
+        vals.append(np.interp(s_now + d, xs, road.heights_m) - np.interp(s_now, xs,
+                                                                        road.heights_m))
+    low, high = env.observation_space.low, env.observation_space.high
+    obs = np.clip(np.array(vals), low.astype(float), high.astype(float)).astype(np.float32)
+    hist["buf"].append(obs)
+    k = len(hist["buf"]) - 1
+    return hist["buf"][max(k - s.delay_steps, 0)]
+
+
+def test_compiled_shell_matches_python_reference():
+    """Observation (bias, quantisation, rate estimate, preview, saturation, delay), the Wk
+    filter and each reward term equal a Python reference built from the docstring."""
+    sensors = {"names": ("body_acceleration", "deflection", "deflection_rate_estimate",
+                         "current"),
+               "bias": {"body_acceleration": 0.2}, "quantisation": {"deflection": 1e-4},
+               "preview_distances_m": (0.5, 2.0), "delay_steps": 2}
+    reward = {"comfort_weight": 0.7, "comfort_ref_m_s2": 0.9, "road_holding_weight": 0.3,
+              "travel_weight": 0.2, "effort_weight": 0.05}
+    env = make(episode_duration_s=0.3, sensors=sensors, reward=reward)
+    cfg = env.config
+    hist = {"prev": None, "rate": 0.0, "buf": []}
+    obs, info = env.reset(seed=2)
+    np.testing.assert_allclose(obs, _reference_observation(env, info, hist, cfg), rtol=1e-6,
+                               atol=1e-7)
+    rng = np.random.default_rng(1)
+    acc, a_w = [], []
+    r = cfg.reward
+    load0 = cfg.car_params.static_tyre_load_n
+    clearance = cfg.damper.bump_clearance_m
+    for _ in range(300):
+        o, rew, term, trunc, i = env.step(rng.uniform(-1, 1, 1).astype(np.float32))
+        np.testing.assert_allclose(o, _reference_observation(env, i, hist, cfg), rtol=1e-6,
+                                   atol=1e-7)
+        acc.append(i["body_acceleration_m_s2"])
+        a_w.append(i["weighted_body_acceleration_m_s2"])
+        terms = i["rewards"]
+        assert terms["comfort"] == pytest.approx(
+            -r.comfort_weight * (a_w[-1] / r.comfort_ref_m_s2) ** 2, rel=1e-12)
+        assert terms["road_holding"] == pytest.approx(
+            -r.road_holding_weight * (i["tyre_force_dynamic_n"] / load0) ** 2, rel=1e-12)
+        assert terms["travel"] == pytest.approx(
+            -r.travel_weight * (i["deflection_m"] / clearance) ** 2, rel=1e-12)
+        assert terms["effort"] == pytest.approx(
+            -r.effort_weight * (i["current_a"] / 1.6) ** 2, rel=1e-12)
+        assert rew == pytest.approx(sum(terms.values()), rel=1e-12)
+    assert trunc and not term
+    np.testing.assert_allclose(a_w, weight_signal(np.array(acc), 1000.0, "Wk"), rtol=1e-9,
+                               atol=1e-12)
+
+
+def test_stepping_an_ended_episode_raises_and_failure_terminates():
+    env = make(episode_duration_s=0.005)
+    env.reset(seed=0)
+    for _ in range(4):
+        env.step(np.zeros(1, np.float32))
+    *_, trunc, _ = env.step(np.zeros(1, np.float32))
+    assert trunc
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(np.zeros(1, np.float32))
+    # a state made non-finite terminates with the reason, finite reward, the last obs
+    env.reset(seed=0)
+    o_prev, *_ = env.step(np.zeros(1, np.float32))
+    env.system.y[0, 1] = np.nan
+    o, rew, term, trunc, info = env.step(np.zeros(1, np.float32))
+    assert term and not trunc and info["failure"].startswith("integration")
+    assert np.isfinite(rew)
+    np.testing.assert_array_equal(o, o_prev)
+
+
+def test_per_car_parameters_and_their_limits():
+    vec = SemiActiveQuarterCarVectorEnv(
+        3, fidelity="dynamic", episode_duration_s=0.02,
+        per_car={"car.sprung_mass_kg": [300.0, 400.0, 500.0],
+                 "valve.solenoid.force_gain": [0.9, 1.0, 1.1]})
+    vec.reset(seed=0)
+    assert [p[0].sprung_mass_kg for p in vec.batch.car_params] == [300.0, 400.0, 500.0]
+    assert [p[2].solenoid.force_gain for p in vec.batch.car_params] == [0.9, 1.0, 1.1]
+    for _ in range(15):
+        _, _, _, _, info = vec.step(np.zeros((3, 1), np.float32))
+    assert np.all(np.isfinite(info["valve_pressure_drop_pa"]))
+    with pytest.raises(ValueError, match="valve.oil.kinematic_viscosity_m2_s.*fidelity"):
+        SemiActiveQuarterCarVectorEnv(
+            2, fidelity="map", randomize={"valve.oil.kinematic_viscosity_m2_s":
+                                          ("scale", 0.8, 1.2)})
+    with pytest.raises(ValueError, match="damper.piston_diameter_m"):
+        SemiActiveQuarterCarVectorEnv(2, fidelity="map", per_car={
+            "damper.piston_diameter_m": [0.03, 0.032]})
+    with pytest.raises(ValueError, match="car.no_such_field"):
+        SemiActiveQuarterCarVectorEnv(2, randomize={"car.no_such_field": ("uniform", 1, 2)})
+    with pytest.raises(ValueError, match="kind"):
+        SemiActiveQuarterCarVectorEnv(2, randomize={"car.sprung_mass_kg": ("beta", 1, 2)})
+    with pytest.raises(ValueError, match="per_car"):
+        SemiActiveQuarterCarVectorEnv(2, per_car={"car.sprung_mass_kg": [1.0]})
+
+
+def test_randomized_valve_gain_changes_the_force_as_physics_says():
+    """Same road, same current: a solenoid gain > 1 raises the pilot pressure and so the
+    damping force at the pressure-controlled (hard) end."""
+    vec = SemiActiveQuarterCarVectorEnv(
+        2, fidelity="dynamic", episode_duration_s=0.5, action_mode="amperes",
+        per_car={"valve.solenoid.force_gain": [0.9, 1.1]}, road={"kind": "sine",
+                                                               "sine_amplitude_m": 0.02,
+                                                               "sine_wavelength_m": 4.0})
+    vec.reset(seed=0)
+    work = np.zeros(2)
+    for _ in range(400):
+        _, _, _, _, info = vec.step(np.full((2, 1), 1.4, np.float32))
+        work += np.abs(info["damper_power_w"])
+    assert work[1] > 1.05 * work[0]
+
+
+def test_sb3_adapter_equals_dummy_vec_env():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from ces_env.sb3 import make_sb3_vec_env
+
+    n = 3
+    kw = dict(fidelity="map", episode_duration_s=0.02)
+    ours = make_sb3_vec_env(ENV_ID, num_envs=n, seed=5, **kw)
+    ref = DummyVecEnv([lambda: make(**kw) for _ in range(n)])
+    ref.seed(5)
+    np.testing.assert_array_equal(ours.reset(), ref.reset())
+    rng = np.random.default_rng(0)
+    for _ in range(45):
+        a = rng.uniform(-1, 1, (n, 1)).astype(np.float32)
+        o1, r1, d1, i1 = ours.step(a)
+        o2, r2, d2, i2 = ref.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_allclose(r1, r2, rtol=1e-6)
+        np.testing.assert_array_equal(d1, d2)
+        for a1, a2 in zip(i1, i2, strict=True):
+            if "terminal_observation" in a2:
+                np.testing.assert_array_equal(a1["terminal_observation"],
+                                              a2["terminal_observation"])
+                assert a1["TimeLimit.truncated"] == a2["TimeLimit.truncated"]
+
+
+def test_sb3_trains_on_the_batched_env():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+
+    from ces_env.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env("ces_env/SemiActiveQuarterCar-Comfort-v0", num_envs=4, seed=0,
+                            episode_duration_s=0.1)
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(256)
+    action, _ = model.predict(venv.reset(), deterministic=True)
+    assert action.shape == (4, 1)
+
+
+def test_batched_physics_matches_a_tight_radau_solution():
+    """The batch kernel (prange) on a class C road against solve_ivp Radau (rtol 1e-9) of
+    the same right-hand side with the command held: a speed change cannot silently change
+    the physics."""
+    vec = SemiActiveQuarterCarVectorEnv(4, fidelity="map", episode_duration_s=1.0,
+                                        action_mode="amperes", parallel=True)
+    vec.reset(seed=4)
+    sysm = vec.system
+    j = 2
+    y0 = sysm.y[j].copy()
+    t_end = 0.3
+    n = int(round(t_end / sysm.dt))
+    traj = []
+    for _ in range(n):
+        vec.step(np.full((4, 1), 0.8, np.float32))
+        traj.append(sysm.y[j, :4].copy())
+    traj = np.array(traj)
+    # the same car's right-hand side, evaluated through the system's own front end
+    probe = SemiActiveQuarterCarVectorEnv(4, fidelity="map", episode_duration_s=1.0,
+                                          action_mode="amperes", parallel=False)
+    probe.reset(seed=4)
+    ps = probe.system
+    ps.envf[:, 0] = 0.8
+    ps.ints[:, I_SKIP] = 0
+
+    def f(t, y):
+        ps.y[j] = y
+        ps.envf[j, F_T] = t
+        return ps.derivatives(j)
+
+    t_eval = sysm.dt * np.arange(1, n + 1)
+    sol = solve_ivp(f, (0.0, t_end), y0, method="Radau", rtol=1e-9, atol=1e-12,
+                    t_eval=t_eval, max_step=1e-3)
+    assert sol.success
+    ref = sol.y[:4].T
+    for k, scale in ((0, 0.01), (1, 0.1), (2, 0.01), (3, 0.1)):
+        err = np.sqrt(np.mean((traj[:, k] - ref[:, k]) ** 2))
+        assert err < 3e-3 * max(np.sqrt(np.mean(ref[:, k] ** 2)), scale), (k, err)
