@@ -34,6 +34,7 @@ from .shell import (
     ShellBuffers,
     shell_reset,
     shell_step,
+    shell_step_parallel,
 )
 from .system import (
     EV_BUMP_STOP,
@@ -62,6 +63,8 @@ SENSOR_SOURCE = {
 #: Event flags of ``info`` and their bits.
 EVENT_FLAGS = {"cavitation": EV_CAVITATION, "bump_stop": EV_BUMP_STOP,
                "rebound_stop": EV_REBOUND_STOP, "tyre_liftoff": EV_LIFTOFF}
+#: (cavitation, bump_stop, rebound_stop, tyre_liftoff) for each 4-bit event mask.
+_FLAGS = tuple(tuple(bool(e & bit) for bit in EVENT_FLAGS.values()) for e in range(16))
 #: ``reset(options=...)`` keys.
 RESET_OPTIONS = ("road", "road_class", "speed_m_s", "current_a")
 STOP_CRUSH_M = 0.04  # [est] end-stop rubber fully crushed: the damper is damaged
@@ -229,6 +232,8 @@ class CarBatch:
         # the valve internals come last in OUTPUT_NAMES: only `dynamic` reports them
         self.n_truth = N_OUT if cfg.fidelity == "dynamic" else N_OUT_COMMON
         self.truth_names = OUTPUT_NAMES[:self.n_truth]
+        self._info_keys = (*self.truth_names, "weighted_body_acceleration_m_s2",
+                           "current_command_a", "time_s", *EVENT_FLAGS, "rewards", "failure")
         self._nominal = (cfg.car_params, cfg.damper, cfg.valve)
         roots = dict(zip(("car", "damper", "valve"), self._nominal, strict=True))
         self._dist = {p: parse_distribution(p, spec) for p, spec in cfg.randomize.items()}
@@ -351,8 +356,9 @@ class CarBatch:
             sh.refill_noise(int(j), rngs[int(j)])
         args = sh.args(sysm)
         if self._shell_entry is None:
-            n = shell_step(*args)
-            self._shell_entry = compiled_entry(shell_step, args)
+            kernel = shell_step_parallel if sysm.parallel else shell_step
+            n = kernel(*args)
+            self._shell_entry = compiled_entry(kernel, args)
             return int(n)
         return int(self._shell_entry(*args))
 
@@ -389,16 +395,14 @@ class CarBatch:
         """Car j's ``info`` dict (env class docstring) after a step or a reset."""
         sysm = self.system
         vals = sysm.out[j, :self.n_truth].tolist()
-        info = dict(zip(self.truth_names, vals, strict=True))
-        info["weighted_body_acceleration_m_s2"] = float(self.shell.weighted_acceleration[j])
-        info["current_command_a"] = float(sysm.commands[j])
-        info["time_s"] = int(self.shell.steps[j]) * self.dt
-        ev = int(sysm.events[j])
-        for name, bit in EVENT_FLAGS.items():
-            info[name] = bool(ev & bit)
-        info["rewards"] = self.rewards(j) if with_rewards else {}
-        info["failure"] = self.failure(j)
-        return info
+        terms, (steps, _, fail, _) = self.shell.summary(j)
+        vals.append(terms[0])
+        vals.append(float(sysm.commands[j]))
+        vals.append(steps * self.dt)
+        vals.extend(_FLAGS[int(sysm.events[j]) & 15])
+        vals.append(dict(zip(REWARD_TERMS, terms[1:6], strict=True)) if with_rewards else {})
+        vals.append(self.failure(j) if fail else None)
+        return dict(zip(self._info_keys, vals, strict=True))
 
     def info_arrays(self) -> dict[str, np.ndarray]:
         """Every car's ``info`` as arrays (``rewards`` flattened to ``reward_<term>``)."""

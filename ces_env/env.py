@@ -152,12 +152,35 @@ class SemiActiveQuarterCarEnv(gym.Env):
                                             self.batch.high.astype(np.float32),
                                             dtype=np.float32)
         self._road = None
+        self._done = False
         self._history: list[tuple[float, ...]] = []
+        self._action_mode = cfg.action_mode
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """Views of the batch's buffers, bound once (a step is a few microseconds)."""
+        self._commands = self.system.commands
+        self._done_view = self.batch.shell.done
+        self._reward_view = self.batch.shell.reward
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        for k in ("_commands", "_done_view", "_reward_view", "_rngs"):
+            state.pop(k, None)  # views do not survive pickling as views
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
+        if self._road is not None:
+            self._rngs = (self.np_random,)
 
     # ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         self._road = self.batch.reset_car(0, self.np_random, options)
+        self._rngs = (self.np_random,)
+        self._done = False
         self._history = []
         return self.batch.shell.obs[0].copy(), self.batch.info_row(0, with_rewards=False)
 
@@ -173,23 +196,24 @@ class SemiActiveQuarterCarEnv(gym.Env):
         batch = self.batch
         if self._road is None:
             raise RuntimeError("call reset() before step()")
-        if batch.done(0):
+        if self._done:
             raise RuntimeError("the episode has ended (terminated or truncated): call reset() "
                                "before step()")
-        self.system.commands[0] = self.action_to_current(action)
-        batch.step((self.np_random,))
-        done = int(batch.shell.done[0])
+        self._commands[0] = action_to_current(action, self._action_mode, self.current_range_a)
+        batch.step(self._rngs)
+        info = batch.info_row(0)
+        done = int(self._done_view[0])
         terminated = done == TERMINATED
         truncated = done == TRUNCATED
+        self._done = done != 0
         obs = batch.shell.obs[0].copy()
-        info = batch.info_row(0)
         if self.render_mode is not None:
             self._history.append(tuple(info[k] for k in (
                 "body_position_m", "wheel_position_m", "road_height_m", "current_a",
                 "body_acceleration_m_s2")))
             if len(self._history) > 4000:
                 del self._history[:2000]
-        return obs, float(batch.shell.reward[0]), terminated, truncated, info
+        return obs, float(self._reward_view[0]), terminated, truncated, info
 
     # ------------------------------------------------------------------------------
     def render(self):

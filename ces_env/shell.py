@@ -18,6 +18,7 @@ formulas of the env class docstring (tests check both).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numba
@@ -88,6 +89,8 @@ FAILURES = {
 #: The reward terms, in ``info["rewards"]`` order, and their columns of ``sc``.
 REWARD_TERMS = {"comfort": SC_R_COMFORT, "road_holding": SC_R_ROAD, "travel": SC_R_TRAVEL,
                 "end_stop": SC_R_STOP, "effort": SC_R_EFFORT}
+assert list(REWARD_TERMS.values()) == list(range(SC_AW + 1, SC_REWARD)), \
+    "ces_env.layout.SHELL_CAR must keep a_w, the reward terms and their sum contiguous"
 #: Rows of pre-drawn sensor noise per car (refilled from the car's RNG when used up).
 NOISE_ROWS = 256
 
@@ -188,6 +191,62 @@ def shell_reset(j, out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs)
 
 
 @numba.njit(cache=True)
+def _shell_car(j, out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
+    """One car of :func:`shell_step`; returns 1 when its episode ended this step."""
+    if ints[j, I_SKIP] != 0:
+        return 0
+    k_sos = icfg[SN_NSOS]
+    sk[j, SK_STEP] += 1
+    v = out[j, O_AS]
+    for k in range(k_sos):
+        b = N_SG + 5 * k
+        z = N_SC + 2 * k
+        y = cfg[b] * v + sc[j, z]
+        sc[j, z] = cfg[b + 1] * v - cfg[b + 3] * y + sc[j, z + 1]
+        sc[j, z + 1] = cfg[b + 2] * v - cfg[b + 4] * y
+        v = y
+    sc[j, SC_AW] = v
+    f = out[j, O_FTDYN]
+    # travel: deflection from the static ride height (env docstring, Rewards)
+    d = out[j, O_DEFL]
+    c = out[j, O_CUR]
+    r_c = -sc[j, SC_W_COMFORT] * v * v
+    r_rh = -sc[j, SC_W_ROAD] * f * f
+    r_t = -sc[j, SC_W_TRAVEL] * d * d
+    r_s = -sc[j, SC_W_STOP] if (ints[j, I_EVENTS] & icfg[SN_STOP_MASK]) != 0 else 0.0
+    r_e = -sc[j, SC_W_EFFORT] * c * c
+    total = r_c + r_rh + r_t + r_s + r_e
+    fail = FAIL_NONE
+    if ints[j, I_STATUS] != 0:
+        fail = FAIL_INTEGRATION
+    elif d < sc[j, SC_CRUSH_LO] or d > sc[j, SC_CRUSH_HI]:
+        fail = FAIL_CRUSH
+    if not (math.isfinite(total) and math.isfinite(v)):
+        r_c = r_rh = r_t = r_s = r_e = total = 0.0
+        sc[j, SC_AW] = 0.0
+        if fail == FAIL_NONE:
+            fail = FAIL_NONFINITE
+    sc[j, SC_R_COMFORT] = r_c
+    sc[j, SC_R_ROAD] = r_rh
+    sc[j, SC_R_TRAVEL] = r_t
+    sc[j, SC_R_STOP] = r_s
+    sc[j, SC_R_EFFORT] = r_e
+    sc[j, SC_REWARD] = total
+    # a terminated car keeps its last observation: it is observed only when it did not fail
+    if fail == FAIL_NONE and not _observe(j, False, out, envf, roads, sc, sk, cfg, icfg,
+                                          noise, delay, obs):
+        fail = FAIL_PREVIEW if _preview_out(j, out, sc, cfg, icfg) else FAIL_NONFINITE
+    if fail != FAIL_NONE:
+        sk[j, SK_DONE] = TERMINATED
+        sk[j, SK_FAIL] = fail
+        return 1
+    if sk[j, SK_STEP] >= icfg[SN_NSTEPS]:
+        sk[j, SK_DONE] = TRUNCATED
+        return 1
+    return 0
+
+
+@numba.njit(cache=True)
 def shell_step(out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
     """Comfort filter, reward terms, observation and episode end of every car.
 
@@ -219,63 +278,18 @@ def shell_step(out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
     int
         The number of cars whose episode ended (terminated or truncated) this step.
     """
-    n = out.shape[0]
-    k_sos = icfg[SN_NSOS]
-    n_steps = icfg[SN_NSTEPS]
-    stop_mask = icfg[SN_STOP_MASK]
     n_done = 0
-    for j in range(n):
-        if ints[j, I_SKIP] != 0:
-            continue
-        sk[j, SK_STEP] += 1
-        v = out[j, O_AS]
-        for k in range(k_sos):
-            b = N_SG + 5 * k
-            z = N_SC + 2 * k
-            y = cfg[b] * v + sc[j, z]
-            sc[j, z] = cfg[b + 1] * v - cfg[b + 3] * y + sc[j, z + 1]
-            sc[j, z + 1] = cfg[b + 2] * v - cfg[b + 4] * y
-            v = y
-        sc[j, SC_AW] = v
-        f = out[j, O_FTDYN]
-        # travel: deflection from the static ride height (env docstring, Rewards)
-        d = out[j, O_DEFL]
-        c = out[j, O_CUR]
-        r_c = -sc[j, SC_W_COMFORT] * v * v
-        r_rh = -sc[j, SC_W_ROAD] * f * f
-        r_t = -sc[j, SC_W_TRAVEL] * d * d
-        r_s = -sc[j, SC_W_STOP] if (ints[j, I_EVENTS] & stop_mask) != 0 else 0.0
-        r_e = -sc[j, SC_W_EFFORT] * c * c
-        total = r_c + r_rh + r_t + r_s + r_e
-        fail = FAIL_NONE
-        if ints[j, I_STATUS] != 0:
-            fail = FAIL_INTEGRATION
-        elif d < sc[j, SC_CRUSH_LO] or d > sc[j, SC_CRUSH_HI]:
-            fail = FAIL_CRUSH
-        if not (math.isfinite(total) and math.isfinite(v)):
-            r_c = r_rh = r_t = r_s = r_e = total = 0.0
-            sc[j, SC_AW] = 0.0
-            if fail == FAIL_NONE:
-                fail = FAIL_NONFINITE
-        sc[j, SC_R_COMFORT] = r_c
-        sc[j, SC_R_ROAD] = r_rh
-        sc[j, SC_R_TRAVEL] = r_t
-        sc[j, SC_R_STOP] = r_s
-        sc[j, SC_R_EFFORT] = r_e
-        sc[j, SC_REWARD] = total
-        if fail == FAIL_NONE:
-            # a terminated car keeps its last observation: observe into a scratch row
-            # only when it did not fail
-            if not _observe(j, False, out, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
-                fail = FAIL_PREVIEW if icfg[SN_NPREV] > 0 and _preview_out(
-                    j, out, sc, cfg, icfg) else FAIL_NONFINITE
-        if fail != FAIL_NONE:
-            sk[j, SK_DONE] = TERMINATED
-            sk[j, SK_FAIL] = fail
-            n_done += 1
-        elif sk[j, SK_STEP] >= n_steps:
-            sk[j, SK_DONE] = TRUNCATED
-            n_done += 1
+    for j in range(out.shape[0]):
+        n_done += _shell_car(j, out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs)
+    return n_done
+
+
+@numba.njit(cache=True, parallel=True)
+def shell_step_parallel(out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
+    """:func:`shell_step` with the cars spread over numba's threads (large batches)."""
+    n_done = 0
+    for j in numba.prange(out.shape[0]):
+        n_done += _shell_car(j, out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs)
     return n_done
 
 
@@ -372,10 +386,10 @@ class ShellBuffers:
             self.noise[j] = rng.standard_normal(self.noise.shape[1:])
             self.sk[j, SK_NOISE_POS] = 0
 
-    def noise_exhausted(self) -> np.ndarray:
+    def noise_exhausted(self) -> Sequence[int]:
         """Indices of the cars whose pre-drawn noise will not last another step."""
         if not self.noisy:
-            return np.zeros(0, np.int64)
+            return ()
         return np.flatnonzero(self.sk[:, SK_NOISE_POS] >= self.noise.shape[1])
 
     # -- per-car settings and named views (callers never index the buffers) ----------
@@ -419,6 +433,10 @@ class ShellBuffers:
     def steps(self) -> np.ndarray:
         """Steps since each car's reset (a view)."""
         return self.sk[:, SK_STEP]
+
+    def summary(self, j: int) -> tuple[list[float], list[int]]:
+        """Car j's ``[a_w, five reward terms, reward]`` and ``[steps, done, failure, -]``."""
+        return self.sc[j, SC_AW:SC_REWARD + 1].tolist(), self.sk[j].tolist()
 
     def args(self, system: Any) -> tuple:
         """The argument tuple of :func:`shell_step` on a system's arrays."""

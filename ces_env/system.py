@@ -177,15 +177,16 @@ def _road(t, u, road):
 
 
 @numba.njit(cache=True, _nrt=False)
-def damper_forces(defl, rate, p_reb, w, f_lin, linear, cp):
+def damper_forces(defl, rate, p_reb, w, f_lin, linear, cp, p_res):
     """Uniflow routing of physics.md §3 at a deflection, rate and rebound pressure.
 
+    ``p_res`` is the reservoir gas pressure at ``defl`` (:func:`ces_env.damper.
+    gas_pressure_abs`, computed once by the caller).
     Returns ``(f_hyd, f_gas, f_stop, p_res, p_reb, p_comp)``: the hydraulic rod force
     (gas included; + resists extension), the gas part of it, the end-stop force [N], the
     reservoir, rebound- and compression-chamber pressures [Pa abs].  ``linear``: the
     viscous ``f_lin`` replaces the chambers.
     """
-    p_res = _d.gas_pressure_abs(defl, cp[C_PRES0], cp[C_VG0], cp[C_NPOLY], cp[C_AR])
     f_gas = -(p_res - _d.P_ATM_PA) * cp[C_AR]
     ap = cp[C_AP]
     if linear:
@@ -195,8 +196,11 @@ def damper_forces(defl, rate, p_reb, w, f_lin, linear, cp):
     else:
         q_bc = w * ap * max(rate, 0.0)
         q_pc = (1.0 - w) * ap * max(-rate, 0.0)
-        dp_bc = _d.check_drop(q_bc, cp[C_CRACK_BC], cp[C_K_BC], cp[C_QKNEE], w)
-        dp_pc = _d.check_drop(q_pc, cp[C_CRACK_PC], cp[C_K_PC], cp[C_QKNEE], 1.0 - w)
+        # a check valve without flow has no drop (check_drop(0) is exactly 0: skipped)
+        dp_bc = (_d.check_drop(q_bc, cp[C_CRACK_BC], cp[C_K_BC], cp[C_QKNEE], w)
+                 if q_bc > 0.0 else 0.0)
+        dp_pc = (_d.check_drop(q_pc, cp[C_CRACK_PC], cp[C_K_PC], cp[C_QKNEE], 1.0 - w)
+                 if q_pc > 0.0 else 0.0)
         p_comp = w * (p_res - dp_bc) + (1.0 - w) * (p_reb + dp_pc)
         if p_comp < cp[C_PSAT]:
             p_comp = cp[C_PSAT]
@@ -208,12 +212,13 @@ def damper_forces(defl, rate, p_reb, w, f_lin, linear, cp):
 
 
 @numba.njit(cache=True, _nrt=False)
-def _car(t, y, u, cp, road, p_reb, rate_w, f_lin, linear, dydt, aux):
+def _car(t, y, u, cp, road, p_reb, rate_w, f_lin, linear, dydt, aux, p_res):
     """Car, tyre and damper routing shared by all fidelities (physics.md §3-4).
 
     ``p_reb`` is the rebound-chamber pressure (valve inlet) for the hydraulic fidelities;
     for ``linear`` the viscous force ``f_lin`` replaces the hydraulic routing.  Writes the
-    four car derivatives and the outputs; returns the reservoir pressure [Pa abs].
+    four car derivatives and the outputs.  ``p_res``: the reservoir gas pressure at the
+    deflection [Pa abs].
     """
     zr, zrd, s = _road(t, u, road)
     zs = y[0]
@@ -229,7 +234,7 @@ def _car(t, y, u, cp, road, p_reb, rate_w, f_lin, linear, dydt, aux):
         defl = cp[C_DYNO_AMP] * math.sin(om * t)
         rate = cp[C_DYNO_AMP] * om * math.cos(om * t)
     f_hyd, f_gas, f_stop, p_res, p_r, p_comp = damper_forces(defl, rate, p_reb, w, f_lin,
-                                                             linear, cp)
+                                                             linear, cp, p_res)
     f_d = f_hyd + f_stop
     f_susp = cp[C_KS] * defl + (f_d - cp[C_FD0])
     f_t = cp[C_KT] * (zu - zr) + cp[C_CT] * (vu - zrd)
@@ -271,7 +276,6 @@ def _car(t, y, u, cp, road, p_reb, rate_w, f_lin, linear, dydt, aux):
     aux[O_ZU] = zu
     aux[O_VU] = vu
     aux[O_S] = s
-    return p_res
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -290,7 +294,8 @@ def rhs_dynamic(t, y, args, dydt):
     defl, rate = _kinematics(t, y, cp)
     w = _d.rebound_weight(rate, cp[C_VBLEND])
     p_reb = y[N_CAR + S_PIN]
-    p_res = _car(t, y, u, cp, road, p_reb, w, 0.0, False, dydt, aux)
+    p_res = _d.gas_pressure_abs(defl, cp[C_PRES0], cp[C_VG0], cp[C_NPOLY], cp[C_AR])
+    _car(t, y, u, cp, road, p_reb, w, 0.0, False, dydt, aux, p_res)
     q_kin = _d.valve_flow(rate, cp[C_AANN], cp[C_AR], w)
     q_par = cp[C_K_PAR] * signed_sqrt(p_reb - p_res, 1.0e3)
     # laminar piston leak, rebound only (DamperParams.piston_leak_conductance_m3_s_pa)
@@ -320,10 +325,17 @@ def rhs_map(t, y, args, dydt):
     # the damper-side maps of ReducedValve.damper_dp_pa: compression rows first, then
     # rebound rows (valve, parallel orifice and piston leak solved once, at construction)
     n_i = mi.shape[0]
-    dp = (w * _d.map_pressure_drop(q_kin, i_eff, mi, mq, mdp, n_i)
-          + (1.0 - w) * _d.map_pressure_drop(q_kin, i_eff, mi, mq, mdp, 0))
+    # outside the blend band w is exactly 1 or 0 and the other stroke's read is weighted
+    # by an exact 0: skipped, with the identical result
+    if w == 1.0:
+        dp = _d.map_pressure_drop(q_kin, i_eff, mi, mq, mdp, n_i)
+    elif w == 0.0:
+        dp = _d.map_pressure_drop(q_kin, i_eff, mi, mq, mdp, 0)
+    else:
+        dp = (w * _d.map_pressure_drop(q_kin, i_eff, mi, mq, mdp, n_i)
+              + (1.0 - w) * _d.map_pressure_drop(q_kin, i_eff, mi, mq, mdp, 0))
     p_res = _d.gas_pressure_abs(defl, cp[C_PRES0], cp[C_VG0], cp[C_NPOLY], cp[C_AR])
-    _car(t, y, u, cp, road, p_res + dp, w, 0.0, False, dydt, aux)
+    _car(t, y, u, cp, road, p_res + dp, w, 0.0, False, dydt, aux, p_res)
     dydt[N_CAR] = (u[F_CMD] - i_eff) / cp[C_TAU_LAG]
     aux[O_Q] = q_kin
     aux[O_CUR] = i_eff
@@ -336,7 +348,8 @@ def rhs_linear(t, y, args, dydt):
     defl, rate = _kinematics(t, y, cp)
     i_eff = y[N_CAR]
     c = interp1(i_eff, mi, lc)
-    _car(t, y, u, cp, road, 0.0, 0.5, c * rate, True, dydt, aux)
+    p_res = _d.gas_pressure_abs(defl, cp[C_PRES0], cp[C_VG0], cp[C_NPOLY], cp[C_AR])
+    _car(t, y, u, cp, road, 0.0, 0.5, c * rate, True, dydt, aux, p_res)
     dydt[N_CAR] = (u[F_CMD] - i_eff) / cp[C_TAU_LAG]
     aux[O_Q] = _d.valve_flow(rate, cp[C_AANN], cp[C_AR], _d.rebound_weight(rate, cp[C_VBLEND]))
     aux[O_CUR] = i_eff
