@@ -149,7 +149,8 @@ class Layout:
         """A plain-text table of the layout (index, constant, name, unit, source)."""
         rows = [f"{self.title} ({self.size} entries)"]
         for k, (s, n) in enumerate(zip(self.slots, self.names, strict=True)):
-            rows.append(f"{k:>3}  {s.const:<14} {n:<32} {s.unit:<14} {s.source}")
+            name = "" if n == s.const else f"{n:<32} "
+            rows.append(f"{k:>3}  {s.const:<14} {name}{s.unit:<16} {s.source}")
         return "\n".join(rows)
 
 

@@ -286,3 +286,37 @@ def test_batched_physics_matches_a_tight_radau_solution():
     for k, scale in ((0, 0.01), (1, 0.1), (2, 0.01), (3, 0.1)):
         err = np.sqrt(np.mean((traj[:, k] - ref[:, k]) ** 2))
         assert err < 3e-3 * max(np.sqrt(np.mean(ref[:, k] ** 2)), scale), (k, err)
+
+
+def test_randomisation_is_seeded_and_covers_its_range():
+    spec = {"car.sprung_mass_kg": ("uniform", 350.0, 450.0),
+            "damper.gas_pressure_pa": ("scale", 0.9, 1.1)}
+
+    def draws(seed):
+        vec = SemiActiveQuarterCarVectorEnv(16, fidelity="map", episode_duration_s=0.01,
+                                            randomize=spec)
+        vec.reset(seed=seed)
+        return np.array([(c.sprung_mass_kg, d.gas_pressure_pa)
+                         for c, d, _ in vec.batch.car_params])
+
+    a, b, c = draws(5), draws(5), draws(6)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    nominal = SemiActiveQuarterCarVectorEnv(1, fidelity="map").config.damper.gas_pressure_pa
+    assert np.all((a[:, 0] >= 350) & (a[:, 0] <= 450)) and a[:, 0].std() > 15
+    assert np.all(np.abs(a[:, 1] / nominal - 1.0) <= 0.1 + 1e-12)
+
+
+def test_preview_beyond_the_road_terminates_with_the_reason():
+    """The preview reads the road store and never clamps silently at its end."""
+    from ces_env.roads import cosine_bump
+
+    env = make(episode_duration_s=5.0, sensors={"preview_distances_m": (2.0,)})
+    env.reset(seed=0, options={"road": cosine_bump(0.02, 0.5, total_length_m=20.0)})
+    for k in range(5000):
+        _, _, term, trunc, info = env.step(np.zeros(1, np.float32))
+        if term or trunc:
+            break
+    assert term and "preview" in info["failure"]
+    assert info["distance_m"] + 2.0 > 20.0 - 0.05  # it ran to the end, not earlier
+    assert 0.85 < k * env.dt < 0.95  # (20 - 2) m at 20 m/s
