@@ -185,22 +185,48 @@ def load_table(path: str | Path) -> LiftTable:
     Raises
     ------
     ValueError
-        For an unknown suffix, a malformed file, a missing or unknown column, a
-        non-increasing grid, a non-finite value or a value out of its physical range;
-        the message names the file, the column and the row.
+        For an unknown suffix, an unreadable or malformed file (not UTF-8, not JSON, a
+        JSON document of the wrong shape, a repeated CSV column), an unknown ``kind``, a
+        missing or unknown column, a non-increasing grid, a non-finite value or a value
+        out of its physical range; the message starts with the file's path and names the
+        column and the row.
+    OSError
+        The file cannot be opened (its message names the file).
     """
     path = Path(path)
     where = str(path)
-    if path.suffix == ".json":
+    try:
+        kind, cols, source = _read_table_file(path, where)
+        _validate_columns(kind, cols, where)
+        return LiftTable(kind=kind, columns=cols, source=source)
+    except ValueError as exc:  # UnicodeDecodeError included
+        if str(exc).startswith(where):
+            raise
+        raise ValueError(f"{where}: {exc}") from exc
+
+
+def _read_table_file(path: Path, where: str) -> tuple[str, dict[str, np.ndarray], str]:
+    """``(kind, columns, source)`` of a table file, before validation (:func:`load_table`)."""
+    suffix = path.suffix.lower()
+    if suffix == ".json":
         try:
-            doc = json.loads(path.read_text())
+            doc = json.loads(path.read_text(encoding="utf-8"))
             kind = doc["kind"]
-            cols = {k: np.asarray(v, dtype=float) for k, v in doc["columns"].items()}
-        except (KeyError, TypeError, json.JSONDecodeError) as exc:
+            raw = doc["columns"]
+            if not isinstance(raw, dict):
+                raise TypeError(f"'columns' must be an object of named columns, got "
+                                f"{type(raw).__name__}")
+            cols = {}
+            for k, v in raw.items():
+                try:
+                    cols[k] = np.asarray(v, dtype=float)
+                except (TypeError, ValueError) as exc:
+                    raise ValueError(f"column {k!r} is not a list of numbers ({exc})") from None
+        except (KeyError, TypeError, AttributeError, json.JSONDecodeError) as exc:
             raise ValueError(f"{where}: not a ces_env table JSON ({exc})") from exc
         source = str(doc.get("source", where))
-    elif path.suffix == ".csv":
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
+    elif suffix == ".csv":
+        lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if ln.strip()]
         source = where
         if lines and lines[0].startswith("#"):
             head = lines.pop(0)
@@ -209,6 +235,9 @@ def load_table(path: str | Path) -> LiftTable:
         if len(lines) < 3:
             raise ValueError(f"{where}: needs a header row and at least 2 data rows")
         header = [h.strip() for h in lines[0].split(",")]
+        repeated = sorted({h for h in header if header.count(h) > 1})
+        if repeated:
+            raise ValueError(f"{where}: header repeats the column(s) {repeated}")
         kind = "pilot" if "q_ref_m3_s" in header else "main"
         rows = []
         for i, ln in enumerate(lines[1:], start=1):
@@ -224,9 +253,11 @@ def load_table(path: str | Path) -> LiftTable:
         data = np.array(rows, dtype=float)
         cols = {h: data[:, j] for j, h in enumerate(header)}
     else:
-        raise ValueError(f"path suffix = {path.suffix!r} is not allowed; use '.csv' or '.json'")
-    _validate_columns(kind, cols, where)
-    return LiftTable(kind=kind, columns=cols, source=source)
+        raise ValueError(f"{where}: path suffix = {path.suffix!r} is not allowed; use "
+                         "'.csv' or '.json'")
+    if kind not in ("pilot", "main"):
+        raise ValueError(f"{where}: kind = {kind!r} is not allowed; use 'pilot' or 'main'")
+    return kind, cols, source
 
 
 # --------------------------------------------------------------------------------------

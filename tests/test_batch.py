@@ -313,10 +313,11 @@ def test_preview_beyond_the_road_terminates_with_the_reason():
 
     env = make(episode_duration_s=5.0, sensors={"preview_distances_m": (2.0,)})
     env.reset(seed=0, options={"road": cosine_bump(0.02, 0.5, total_length_m=20.0)})
-    for k in range(5000):
+    steps = 0
+    term = trunc = False
+    while not (term or trunc):
         _, _, term, trunc, info = env.step(np.zeros(1, np.float32))
-        if term or trunc:
-            break
+        steps += 1
     assert term and "preview" in info["failure"]
     assert info["distance_m"] + 2.0 > 20.0 - 0.05  # it ran to the end, not earlier
-    assert 0.85 < k * env.dt < 0.95  # (20 - 2) m at 20 m/s
+    assert 0.85 < steps * env.dt < 0.95  # (20 - 2) m at 20 m/s

@@ -315,6 +315,33 @@ def test_interrupted_write_leaves_no_report(api_result, tmp_path, monkeypatch):
     assert json.loads((out / "metrics.json").read_text())["meta"]["kind"] == "ces-bench report"
 
 
+def test_report_marker_is_written_and_guards_overwrite(api_result, tmp_path):
+    """Issue 13: the report writer marks its directory (a marker file listing the report's
+    files), and --overwrite replaces only such a directory: a directory whose metrics.json
+    merely contains the words "ces-bench report" used to be replaced, a user's files in it
+    deleted."""
+    from ces_env.report.output import REPORT_MARKER, REPORT_MARKER_SCHEMA
+
+    out = write_report(api_result, tmp_path / "rep")
+    marker = json.loads((out / REPORT_MARKER).read_text())
+    assert marker["schema"] == REPORT_MARKER_SCHEMA and marker["kind"] == "ces-bench report"
+    assert marker["files"] == sorted(p.name for p in out.iterdir() if p.name != REPORT_MARKER)
+    assert {"metrics.json", "index.html", "config.json"} <= set(marker["files"])
+    write_report(api_result, out, overwrite=True)  # a marked report is replaced
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(ReportExistsError, match=r"notes\.txt"):
+        write_report(api_result, out, overwrite=True)
+    assert (out / "notes.txt").read_text() == "mine"
+    fake = tmp_path / "fake"
+    fake.mkdir()
+    (fake / "metrics.json").write_text(json.dumps({"meta": {"kind": "ces-bench report"}}))
+    (fake / "thesis.tex").write_text("precious")
+    with pytest.raises(ReportExistsError, match="not a ces-bench report"):
+        write_report(api_result, fake, overwrite=True)
+    assert (fake / "thesis.tex").read_text() == "precious"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fake", "rep"]  # nothing left over
+
+
 # ---------------------------------------------------------------------------------------
 # Bad input
 # ---------------------------------------------------------------------------------------

@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
+from ces_env.yaml_io import YamlError, load_yaml, parse_yaml
 
 from .protocol import MAX_ENVS
 
@@ -238,8 +238,8 @@ def _int(where: str, value: Any, lo: int, hi: int) -> int:
 def parse_value(text: str) -> Any:
     """A ``--set`` value: YAML, with ``1e-4``-style floats (YAML 1.1 reads them as text)."""
     try:
-        v = yaml.safe_load(text)
-    except yaml.YAMLError:
+        v = parse_yaml(text, source="--set")
+    except YamlError:
         return text
     if isinstance(v, str):
         try:
@@ -309,9 +309,9 @@ def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None,
     if not path.is_file():
         raise HyperparamError(f"no hyperparameter file {path}")
     try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise HyperparamError(f"{path}: not valid YAML ({exc})") from None
+        data = load_yaml(path)  # YAML 1.2 floats: ``learning_rate: 3e-4`` is a number
+    except YamlError as exc:
+        raise HyperparamError(str(exc)) from None
     if not isinstance(data, Mapping) or env_id not in data:
         keys = sorted(data) if isinstance(data, Mapping) else []
         raise HyperparamError(f"{path}: no entry for env id {env_id!r}; the file has {keys}")

@@ -17,7 +17,8 @@ from typing import Any
 DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "data" / "bench_default.yaml"
 #: Default output directory of ``ces-bench``.
 DEFAULT_OUT = "results/bench"
-#: Marker in ``metrics.json`` that identifies a directory as a ces-bench report.
+#: ``kind`` of a report's ``metrics.json`` meta and of its marker file (what identifies a
+#: directory as a ces-bench report is the marker, :data:`ces_env.report.output.REPORT_MARKER`).
 REPORT_KIND = "ces-bench report"
 
 TOP_KEYS = ("title", "seeds", "processes", "mode", "defaults", "scenarios", "controllers",
@@ -52,6 +53,25 @@ LAWS: dict[str, tuple[str, dict[str, Any]]] = {
 }
 #: Names that expand to every law of :func:`controllers.default_laws`.
 ALL_LAWS_ALIASES = ("default_laws", "all")
+#: Allowed values of the laws' numeric parameters: name -> (low, high, unit, low open).
+#: A value must be a real number (not a bool, NaN or inf) in the range; ``null`` keeps
+#: a parameter whose default is None (a gain derived from the car, see
+#: :mod:`controllers.laws`).  Currents (``current_a``, ``low_current_a``,
+#: ``high_current_a``) must lie in the solenoid range of every scenario's valve (0.3-1.6 A
+#: by default).  A negative skyhook or groundhook gain requests forces that the damper
+#: cannot give, so the law silently becomes the softest passive setting: refused.
+GAIN_RANGES: dict[str, tuple[float, float, str, bool]] = {
+    "c_sky_n_s_per_m": (0.0, math.inf, "N s/m", False),
+    "c_gnd_n_s_per_m": (0.0, math.inf, "N s/m", False),
+    "alpha": (0.0, 1.0, "(1 = skyhook, 0 = groundhook)", False),
+    "crossover_rad_s": (0.0, math.inf, "rad/s", True),
+    "comfort_weight": (0.0, 1.0e6, "(dimensionless)", False),
+    "road_holding_weight": (0.0, 1.0e6, "(dimensionless)", False),
+    "travel_weight": (0.0, 1.0e6, "(dimensionless)", False),
+    "force_weight": (0.0, 1.0e6, "(dimensionless)", False),
+}
+#: Parameters that are currents [A], checked against the scenarios' solenoid range.
+CURRENT_PARAMS = ("current_a", "low_current_a", "high_current_a")
 
 #: Index columns of the summary: key -> (heading, unit / meaning).
 INDEX_COLUMNS: dict[str, tuple[str, str]] = {
@@ -298,11 +318,12 @@ def _read_file(path: Path) -> dict[str, Any]:
     try:
         if suffix in (".yaml", ".yml"):
             try:
-                import yaml
+                from ..yaml_io import parse_yaml
             except ImportError:
                 raise ConfigError(f"{path}: reading YAML needs pyyaml (pip install pyyaml); "
                                   "or use a .toml or .json file") from None
-            data = yaml.safe_load(text)
+            # YAML 1.2 floats: ``control_period_s: 2e-3`` is a number (ces_env.yaml_io)
+            data = parse_yaml(text, source=str(path))
         elif suffix == ".toml":
             import tomllib
 
@@ -314,6 +335,10 @@ def _read_file(path: Path) -> dict[str, Any]:
                               ".yaml, .yml, .toml, .json")
     except ConfigError:
         raise
+    except ValueError as exc:
+        if str(exc).startswith(str(path)):  # ces_env.yaml_io.YamlError names the file
+            raise ConfigError(str(exc)) from None
+        raise ConfigError(f"{path}: not valid {suffix[1:].upper()}: {exc}") from None
     except Exception as exc:  # noqa: BLE001 - any parser's error, with its position
         raise ConfigError(f"{path}: not valid {suffix[1:].upper()}: {exc}") from None
     if data is None:
@@ -471,7 +496,67 @@ def _unknown_controller(where: str, name: Any) -> ConfigError:
                        f"{', '.join(known_controllers())}")
 
 
-def _parse_controllers(data: Any, mode: str) -> tuple[ControllerSpec, ...]:
+def _scenario_current_range(scenarios: Sequence[ScenarioSpec]) -> tuple[float, float]:
+    """The solenoid current range every scenario's valve accepts [A] (intersection)."""
+    from ..config import EnvConfig
+
+    lo, hi = -math.inf, math.inf
+    for s in scenarios:
+        sol = EnvConfig().replace(**copy.deepcopy(dict(s.scenario.env_kwargs))).valve.solenoid
+        lo, hi = max(lo, sol.current_min_a), min(hi, sol.current_max_a)
+    if not lo < hi:
+        raise ConfigError(f"scenarios: the valves' current ranges do not overlap ({lo:g} to "
+                          f"{hi:g} A); a controller cannot run on all of them")
+    return lo, hi
+
+
+def _range_text(lo: float, hi: float, unit: str, open_lo: bool) -> str:
+    u = f" {unit}" if unit else ""
+    if math.isinf(hi):
+        return f"{'>' if open_lo else '>='} {lo:g}{u}"
+    return f"in {'(' if open_lo else '['}{lo:g}, {hi:g}]{u}"
+
+
+def _check_law_params(where: str, law: str, params: Mapping[str, Any],
+                      current_range_a: tuple[float, float]) -> None:
+    """Refuse a numeric law parameter that is not a finite real number in its range.
+
+    The message names the parameter's dotted path, e.g. ``controllers[1].c_sky_n_s_per_m
+    = -1.0: must be a finite real number >= 0 N s/m (skyhook)`` (:data:`GAIN_RANGES`).
+    """
+    import controllers
+
+    cls_name, _ = LAWS[law]
+    sig = inspect.signature(getattr(controllers, cls_name).__init__).parameters
+    for key, value in params.items():
+        path = f"{where}.{key}"
+        default = sig[key].default if key in sig else inspect.Parameter.empty
+        if value is None and default is None:
+            continue  # the law's derived default
+        if key == "current_a" and value in ("softest", "hardest"):
+            continue
+        if key in CURRENT_PARAMS:
+            lo, hi = current_range_a
+            rng = (lo, hi, "A", False)
+        elif key in GAIN_RANGES:
+            rng = GAIN_RANGES[key]
+        elif isinstance(value, int | float) and not isinstance(value, bool):
+            rng = (-math.inf, math.inf, "", False)  # a number of a law added later
+        else:
+            continue  # not a number: the law's constructor judges it
+        real = isinstance(value, int | float) and not isinstance(value, bool)
+        x = float(value) if real else math.nan
+        lo, hi, unit, open_lo = rng
+        if not (real and math.isfinite(x) and (x > lo if open_lo else x >= lo) and x <= hi):
+            what = "a finite real number" if math.isinf(lo) and math.isinf(hi) else (
+                "a finite real number " + _range_text(lo, hi, unit, open_lo))
+            extra = " or 'softest' / 'hardest'" if key == "current_a" else ""
+            raise ConfigError(f"{path} = {value!r}: must be {what}{extra} ({law})")
+
+
+def _parse_controllers(data: Any, mode: str,
+                       current_range_a: tuple[float, float] = (0.3, 1.6)
+                       ) -> tuple[ControllerSpec, ...]:
     if isinstance(data, str):
         data = [data]
     if not isinstance(data, list | tuple) or not data:
@@ -493,11 +578,11 @@ def _parse_controllers(data: Any, mode: str) -> tuple[ControllerSpec, ...]:
                 tuned = load_tuned_gains()
                 for law, ctrl in zip(_default_law_names(), default_laws(mode), strict=True):
                     specs.append(_make_spec(where, law, dict(tuned.get(law, {})), mode,
-                                            ctrl.name))
+                                            ctrl.name, current_range_a))
                 continue
             if entry not in LAWS:
                 raise _unknown_controller(where, entry)
-            specs.append(_make_spec(where, entry, {}, mode, None))
+            specs.append(_make_spec(where, entry, {}, mode, None, current_range_a))
             continue
         if not isinstance(entry, Mapping):
             raise ConfigError(f"{where} = {entry!r}: must be a law name or a mapping "
@@ -518,7 +603,7 @@ def _parse_controllers(data: Any, mode: str) -> tuple[ControllerSpec, ...]:
             if key not in allowed:
                 raise ConfigError(f"{where} ({law}): unknown parameter {key!r}; allowed: "
                                   f"{['law', 'name', 'mode', *allowed]}")
-        specs.append(_make_spec(where, law, entry, m, name))
+        specs.append(_make_spec(where, law, entry, m, name, current_range_a))
     names = [s.name for s in specs]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -532,7 +617,9 @@ def _parse_controllers(data: Any, mode: str) -> tuple[ControllerSpec, ...]:
 
 
 def _make_spec(where: str, law: str, params: dict[str, Any], mode: str,
-               name: str | None) -> ControllerSpec:
+               name: str | None, current_range_a: tuple[float, float] = (0.3, 1.6)
+               ) -> ControllerSpec:
+    _check_law_params(where, law, params, current_range_a)
     spec = ControllerSpec(name or "", law, dict(params), mode)
     try:
         ctrl = spec.build()
@@ -662,7 +749,8 @@ def _parse_config(data: Mapping[str, Any], source: str) -> BenchConfig:
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ConfigError(f"scenarios: the names {dup} occur more than once")
-    ctrls = _parse_controllers(data.get("controllers", ["default_laws"]), mode)
+    ctrls = _parse_controllers(data.get("controllers", ["default_laws"]), mode,
+                               _scenario_current_range(scenarios))
     agents = _parse_agents(data.get("agents"))
     for a in agents:
         if a.name in {c.name for c in ctrls} or a.name.startswith("sweep_"):

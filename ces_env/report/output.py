@@ -260,21 +260,74 @@ def write_html(result: BenchResult, figs: Mapping[str, Path], path: Path) -> Non
     path.write_text("".join(parts))
 
 
-def _is_report_dir(path: Path) -> bool:
+#: The marker file that :func:`write_report` writes into every report directory, and
+#: that :func:`check_out_dir` requires before it lets ``--overwrite`` replace a directory.
+REPORT_MARKER = "ces-bench-report.json"
+#: The marker's ``schema`` value (a version suffix, so a later format can be told apart).
+REPORT_MARKER_SCHEMA = "ces-bench-report/1"
+
+
+def marker_json(files: Iterable[str]) -> dict[str, Any]:
+    """The content of :data:`REPORT_MARKER` for a report made of ``files``.
+
+    Parameters
+    ----------
+    files : iterable of str
+        The names of the files the report writer wrote into the directory (the marker
+        itself left out).
+
+    Returns
+    -------
+    dict
+        ``{"schema": REPORT_MARKER_SCHEMA, "kind": REPORT_KIND, "files": [sorted names]}``.
+    """
+    return {"schema": REPORT_MARKER_SCHEMA, "kind": REPORT_KIND,
+            "files": sorted(str(f) for f in files if str(f) != REPORT_MARKER)}
+
+
+def _report_dir_problem(path: Path) -> str | None:
+    """Why ``path`` may not be replaced as a ces-bench report, or None if it may.
+
+    It may when it is an empty directory, or one that holds the report writer's marker
+    (:data:`REPORT_MARKER`, a JSON object with ``schema`` :data:`REPORT_MARKER_SCHEMA`,
+    ``kind`` :data:`REPORT_KIND` and the list of the report's ``files``) and nothing but
+    those files: a directory that merely has a ``metrics.json`` is no report, and a file
+    somebody added to a report would be deleted with it.
+    """
+    if path.is_symlink():
+        return "it is a symbolic link"
     if not path.is_dir():
-        return False
-    if not any(path.iterdir()):
-        return True
+        return "it is not a directory"
+    entries = sorted(p.name for p in path.iterdir())
+    if not entries:
+        return None
+    marker = path / REPORT_MARKER
     try:
-        with open(path / "metrics.json") as fh:
-            head = fh.read(4096)
-        return REPORT_KIND in head
-    except OSError:
-        return False
+        data = json.loads(marker.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return f"it has no {REPORT_MARKER} (the marker every ces-bench report carries)"
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        return f"its {REPORT_MARKER} is unreadable ({exc})"
+    files = data.get("files") if isinstance(data, dict) else None
+    if not (isinstance(data, dict) and data.get("schema") == REPORT_MARKER_SCHEMA
+            and data.get("kind") == REPORT_KIND and isinstance(files, list)
+            and all(isinstance(f, str) for f in files)):
+        return (f"its {REPORT_MARKER} is not a ces-bench report marker (schema "
+                f"{REPORT_MARKER_SCHEMA!r})")
+    foreign = [n for n in entries if n != REPORT_MARKER and n not in files]
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (" ..." if len(foreign) > 5 else "")
+        return (f"it holds files the report did not write ({shown}); move them out "
+                "first")
+    return None
 
 
 def check_out_dir(out: str | os.PathLike, overwrite: bool) -> Path:
     """Refuse an existing output directory unless ``overwrite`` (and it is a report).
+
+    A directory is a ces-bench report when it holds the marker :data:`REPORT_MARKER`
+    written by :func:`write_report` and only the files the marker lists (an empty
+    directory may be replaced too).
 
     Raises
     ------
@@ -287,9 +340,10 @@ def check_out_dir(out: str | os.PathLike, overwrite: bool) -> Path:
         if not overwrite:
             raise ReportExistsError(f"{out} exists; pass --overwrite to replace it (or "
                                     "choose another --out)")
-        if not _is_report_dir(out):
+        problem = _report_dir_problem(out)
+        if problem is not None:
             raise ReportExistsError(f"{out} exists and is not a ces-bench report directory "
-                                    "(no metrics.json of a report); refusing to replace it")
+                                    f"({problem}); refusing to replace it")
     return out
 
 
@@ -330,8 +384,10 @@ def write_report(result: BenchResult, out: str | os.PathLike = DEFAULT_OUT, *,
         (tmp / "config.json").write_text(json.dumps(_jsonable(result.config.raw), indent=2))
         write_markdown(result, figs, tmp / "report.md")
         write_html(result, figs, tmp / "index.html")
-        # metrics.json last: its marker is what identifies a complete report.
         (tmp / "metrics.json").write_text(json.dumps(data, indent=1, allow_nan=False))
+        # the marker last: it identifies a complete report (check_out_dir)
+        (tmp / REPORT_MARKER).write_text(json.dumps(
+            marker_json(p.name for p in tmp.iterdir()), indent=1))
         check_out_dir(out, overwrite)
         if out.exists():
             old = out.with_name(f".{out.name}.old-{os.getpid()}")
