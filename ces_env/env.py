@@ -100,9 +100,12 @@ class SemiActiveQuarterCarEnv(gym.Env):
 
     Episode end
     -----------
-    Truncated after ``episode_duration_s`` (10 s).  Terminated only on physical failure:
-    an end-stop rubber crushed by more than 40 mm, or an integration that diverged
-    (``info["failure"]`` says which; the last finite state is kept).
+    Truncated after ``episode_duration_s`` (10 s).  Terminated only on failure: an
+    end-stop rubber crushed by more than 40 mm, an integration that diverged, a
+    non-finite reward (the comfort filter) or a road preview that would run off the road
+    (``info["failure"]`` says which).  A terminating step keeps the last finite state and
+    observation and has a finite reward.  Stepping an episode that has ended raises
+    RuntimeError until ``reset()``.
 
     Arguments
     ---------
@@ -111,6 +114,8 @@ class SemiActiveQuarterCarEnv(gym.Env):
     ones as dicts (``road={"road_class": "D"}``); unknown keys raise ValueError.
     ``reset(options=...)`` accepts ``road`` (a RoadProfile or a road kind),
     ``road_class``, ``speed_m_s`` and ``current_a`` for that episode.
+    ``randomize={"car.sprung_mass_kg": ("uniform", 350, 450), ...}`` draws parameters
+    at each reset (docs/batched.md).
 
     ``info`` carries the truth at the end of the step: every name of
     :data:`ces_env.system.OUTPUT_NAMES` (valve lifts and internal pressures for
@@ -122,7 +127,10 @@ class SemiActiveQuarterCarEnv(gym.Env):
     ---------------
     v0: first release.  Later additions that leave v0's behaviour unchanged:
     ``RewardConfig.per_second`` (default off) and the RL task presets registered beside
-    it (issue 10).
+    it (issue 10); ``randomize`` (default none), the compiled sensor pipeline of every
+    configuration, stepping an ended episode raising instead of returning frozen states,
+    the preview failing instead of clamping at the road's end (issue 11).  Pre-drawn
+    sensor noise (256 steps at a time) changed the noise stream of a seed.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
