@@ -7,6 +7,8 @@
 * :mod:`controllers.inverse_map`: desired force and deflection rate to current;
 * :mod:`controllers.estimator`: the Kalman filter of ``sensors`` mode;
 * :mod:`controllers.harness`: :func:`evaluate` and :func:`best_constant_current`;
+* :mod:`controllers.executors`: where :func:`evaluate` runs its groups (this process,
+  local worker processes, or Ray tasks; Ray imported only when used);
 * :mod:`controllers.agent`: :func:`load_agent`, a trained agent's bundle (``ces-train``)
   as a controller (stable-baselines3 imported only when a model is loaded);
 * ``python -m controllers.compare``: the comparison table on the default scenario.
@@ -19,6 +21,7 @@ Nothing here imports torch or stable-baselines3.
 from .agent import AgentController, load_agent
 from .base import MEASUREMENTS, Controller, PolicyController, as_controller, current_to_action
 from .estimator import QuarterCarKalmanFilter
+from .executors import Executor, LocalExecutor, RayExecutor, TaskFailure, make_executor
 from .harness import (
     DEFAULT_SCENARIO,
     EvaluationResult,
@@ -71,10 +74,10 @@ def default_laws(mode: str = "oracle", tuned: bool = True) -> list[Controller]:
 
 __all__ = [
     "ADD", "AgentController", "DEFAULT_SCENARIO", "MEASUREMENTS", "ClippedLQR", "Controller",
-    "EvaluationResult",
+    "EvaluationResult", "Executor", "LocalExecutor", "RayExecutor", "TaskFailure",
     "ForceLaw", "ForceTracking", "GroundhookContinuous", "GroundhookOnOff", "HybridSkyGround",
     "InverseValveMap", "MetricsTable", "MixedSHADD", "PassiveConstant", "PolicyController",
     "QuarterCarKalmanFilter", "RunFailure", "Scenario", "SkyhookContinuous", "SkyhookOnOff",
     "as_controller", "best_constant_current", "current_to_action", "default_laws", "evaluate",
-    "load_agent", "run_episode",
+    "load_agent", "make_executor", "run_episode",
 ]

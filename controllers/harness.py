@@ -11,11 +11,19 @@
 * Controllers and policies are treated alike (:func:`controllers.base.as_controller`):
   anything with ``predict(obs, deterministic=True)`` is a policy.
 * ``processes > 1`` runs the (scenario, seed) groups in worker processes (``fork``
-  where available, so compiled numba code and valve maps are inherited).
-* A run that raises is reported in :attr:`EvaluationResult.failures` with its
-  controller, scenario, seed and traceback, and as a row whose ``status`` starts with
-  ``error``; the other runs are kept.  A run the env terminates (physical failure) is a
-  row with ``status = "terminated: ..."`` and metrics over what was simulated.
+  where available, so compiled numba code and valve maps are inherited);
+  ``executor="ray"`` (or any :class:`controllers.executors.Executor`) runs them as Ray
+  tasks, on this machine or a cluster.  The table is the same whatever the engine and
+  the number of workers: same rows, same order, same values bit for bit (only the
+  ``wall_s`` timing column differs).
+* A run that raises (any exception but ``KeyboardInterrupt``, ``SystemExit`` included) is
+  reported in :attr:`EvaluationResult.failures` with its controller, scenario, seed and
+  traceback, and as a row whose ``status`` starts with ``error``; the other runs are
+  kept.  A worker process that dies (``os._exit``, a segfault) costs only the runs of the
+  (scenario, seed) group it was running: their rows read ``error: WorkerCrashed: ...``
+  and a fresh worker runs the remaining groups.  A run the env terminates (physical
+  failure) is a row with ``status = "terminated: ..."`` and metrics over what was
+  simulated.
 * ``progress=True`` prints one line per finished run to stderr; a callable
   ``progress(done, total, row)`` is called instead.
 """
@@ -23,12 +31,10 @@
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,6 +43,7 @@ import numpy as np
 from ces_env.metrics import ride_metrics
 
 from .base import Controller, PolicyController, as_controller
+from .executors import Executor, TaskFailure, make_executor
 
 #: Columns of the time series of one run (all shape (n,), sampled each control period).
 SERIES_KEYS: dict[str, str] = {
@@ -346,17 +353,20 @@ def _named(controllers) -> dict[str, Controller | PolicyController]:
     return out
 
 
-_WORKER_ENVS: dict[int, Any] = {}
-
-
 def _run_group(scenario: Scenario, seed: int, ctrls: dict[str, Any], keep_series: bool,
                env=None) -> list[tuple[dict, dict | None, RunFailure | None]]:
-    """All controllers on one (scenario, seed): the same road for each (CRN)."""
+    """All controllers on one (scenario, seed): the same road for each (CRN).
+
+    Any exception of a run but ``KeyboardInterrupt`` (``SystemExit`` included) becomes an
+    error row of that run; the other controllers still run.
+    """
     results = []
     try:
         if env is None:
             env = scenario.make_env()
-    except Exception as e:  # noqa: BLE001 - reported per run, never lost
+    except KeyboardInterrupt:
+        raise
+    except BaseException as e:  # noqa: BLE001 - reported per run, never lost
         tb = traceback.format_exc()
         for name in ctrls:
             results.append(_error_row(name, scenario, seed, e, tb))
@@ -373,9 +383,29 @@ def _run_group(scenario: Scenario, seed: int, ctrls: dict[str, Any], keep_series
             row.update(episode_metrics(series, env, scenario.discard_s))
             row["wall_s"] = time.perf_counter() - t0
             results.append((row, series if keep_series else None, None))
-        except Exception as e:  # noqa: BLE001 - crash isolation
+        except KeyboardInterrupt:
+            raise
+        except BaseException as e:  # noqa: BLE001 - crash isolation (SystemExit too)
             results.append(_error_row(name, scenario, seed, e, traceback.format_exc()))
     return results
+
+
+def _group_task(ctrls: dict[str, Any], keep_series: bool, scenario: Scenario, seed: int
+                ) -> list[tuple[dict, dict | None, RunFailure | None]]:
+    """One (scenario, seed) group in a worker (the executors' task function)."""
+    return _run_group(scenario, seed, ctrls, keep_series)
+
+
+def _failed_group(fail: TaskFailure, scenario: Scenario, seed: int, names: Iterable[str]
+                  ) -> list[tuple[dict, None, RunFailure]]:
+    """Error rows for every controller of a group whose task produced nothing."""
+    out = []
+    for name in names:
+        row = {"controller": name, "scenario": scenario.name, "seed": int(seed),
+               "fidelity": scenario.fidelity, "status": f"error: {fail.error}"}
+        out.append((row, None, RunFailure(name, scenario.name, int(seed), fail.error,
+                                          fail.traceback)))
+    return out
 
 
 def _error_row(name, scenario, seed, exc, tb):
@@ -393,6 +423,7 @@ def _print_progress(done: int, total: int, row: Mapping[str, Any]) -> None:
 
 def evaluate(controllers, scenarios: Scenario | Sequence[Scenario] = DEFAULT_SCENARIO,
              seeds: int | Sequence[int] = (0,), *, processes: int | None = None,
+             executor: str | Executor | None = None,
              progress: bool | Callable[[int, int, dict], None] = False,
              keep_series: bool = True) -> EvaluationResult:
     """Run every (controller, scenario, seed) episode and tabulate the metrics.
@@ -408,6 +439,13 @@ def evaluate(controllers, scenarios: Scenario | Sequence[Scenario] = DEFAULT_SCE
         ``range(n)``.
     processes : int, optional
         Worker processes for the (scenario, seed) groups; None or 1: in this process.
+        With ``executor="ray"``: the CPUs of a Ray started here.
+    executor : {"local", "ray"} or Executor, optional
+        Where the groups run (:mod:`controllers.executors`): None or ``"local"``, this
+        process or ``processes`` local workers; ``"ray"``, Ray tasks (a local Ray started
+        on demand and stopped afterwards, or the one this process already runs); an
+        :class:`~controllers.executors.Executor` instance (e.g.
+        ``RayExecutor(address="auto")``), used and left open.
     progress : bool or callable
         True: a line per run on stderr; a callable gets ``(done, total, row)``.
     keep_series : bool
@@ -416,6 +454,15 @@ def evaluate(controllers, scenarios: Scenario | Sequence[Scenario] = DEFAULT_SCE
     Returns
     -------
     EvaluationResult
+        Rows, series and failures in (scenario, seed, controller) order whatever the
+        executor and the order in which the groups finished.
+
+    Raises
+    ------
+    ValueError
+        Duplicate names, an unknown ``executor``, or ``processes`` beside an Executor.
+    ImportError
+        ``executor="ray"`` without Ray (``pip install "ces-env[scale]"``).
     """
     t0 = time.perf_counter()
     ctrls = _named(controllers)
@@ -427,52 +474,49 @@ def evaluate(controllers, scenarios: Scenario | Sequence[Scenario] = DEFAULT_SCE
     groups = [(s, seed) for s in scens for seed in seed_list]
     total = len(groups) * len(ctrls)
     report = _print_progress if progress is True else (progress or None)
+    ex = make_executor(executor, processes=processes)
+    owned = ex is not executor
+    per_group: list[list | None] = [None] * len(groups)
+    done = [0]
+
+    def on_result(k: int, out: Any) -> None:
+        s, seed = groups[k]
+        res = _failed_group(out, s, seed, ctrls) if isinstance(out, TaskFailure) else out
+        per_group[k] = res
+        if report:
+            for row, _, _ in res:
+                done[0] += 1
+                report(done[0], total, row)
+
+    try:
+        if ex.in_process:
+            envs: dict[int, Any] = {}
+
+            def run_here(ctrls_, keep, s, seed):
+                if id(s) not in envs:  # one env per scenario, reset per seed
+                    try:
+                        envs[id(s)] = s.make_env()
+                    except Exception:  # noqa: BLE001 - reported by _run_group
+                        envs[id(s)] = None
+                return _run_group(s, seed, ctrls_, keep, envs[id(s)])
+
+            ex.map_groups(run_here, groups, shared=(ctrls, keep_series), on_result=on_result)
+        else:
+            ex.map_groups(_group_task, groups, shared=(ctrls, keep_series),
+                          on_result=on_result)
+    finally:
+        if owned:
+            ex.close()
     rows: list[dict] = []
     series: dict[tuple[str, str, int], dict[str, np.ndarray]] = {}
     failures: list[RunFailure] = []
-    order = {(s.name, seed): k for k, (s, seed) in enumerate(groups)}
-
-    def collect(res):
-        for row, ser, fail in res:
+    for res in per_group:
+        for row, ser, fail in res or ():
             rows.append(row)
             if ser is not None:
                 series[(row["controller"], row["scenario"], row["seed"])] = ser
             if fail is not None:
                 failures.append(fail)
-            if report:
-                report(len(rows), total, row)
-
-    if not processes or processes <= 1 or len(groups) == 1:
-        envs: dict[str, Any] = {}
-        for s, seed in groups:
-            env = envs.get(s.name)
-            if env is None:
-                try:
-                    env = envs[s.name] = s.make_env()
-                except Exception:  # noqa: BLE001 - reported by _run_group
-                    env = None
-            collect(_run_group(s, seed, ctrls, keep_series, env))
-    else:
-        method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-        pool = ProcessPoolExecutor(max_workers=int(processes),
-                                   mp_context=mp.get_context(method))
-        try:
-            futs = {pool.submit(_run_group, s, seed, ctrls, keep_series): (s, seed)
-                    for s, seed in groups}
-            for fut in as_completed(futs):
-                s, seed = futs[fut]
-                try:
-                    res = fut.result()
-                except Exception as e:  # noqa: BLE001 - a worker died: keep the others
-                    tb = traceback.format_exc()
-                    res = [_error_row(n, s, seed, e, tb) for n in ctrls]
-                collect(res)
-        except BaseException:  # Ctrl-C: drop the queued runs instead of finishing them
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
-        pool.shutdown(wait=True)
-    cidx = {n: k for k, n in enumerate(ctrls)}
-    rows.sort(key=lambda r: (order[(r["scenario"], r["seed"])], cidx[r["controller"]]))
     return EvaluationResult(MetricsTable(rows), series, failures, time.perf_counter() - t0)
 
 
@@ -480,7 +524,9 @@ def best_constant_current(scenario: Scenario = DEFAULT_SCENARIO,
                           seeds: int | Sequence[int] = (0,), *,
                           objective: str = "awk_rms_m_s2",
                           currents_a: Sequence[float] | None = None,
-                          processes: int | None = None) -> tuple[float, MetricsTable]:
+                          processes: int | None = None,
+                          executor: str | Executor | None = None
+                          ) -> tuple[float, MetricsTable]:
     """The constant current that minimises ``objective`` (mean over seeds).
 
     Parameters
@@ -497,6 +543,8 @@ def best_constant_current(scenario: Scenario = DEFAULT_SCENARIO,
         0.1 A steps for the default valve).
     processes : int, optional
         As :func:`evaluate`.
+    executor : {"local", "ray"} or Executor, optional
+        As :func:`evaluate`.
 
     Returns
     -------
@@ -512,7 +560,8 @@ def best_constant_current(scenario: Scenario = DEFAULT_SCENARIO,
         cfg = scenario.make_env().config
         currents_a = reduced_valve(cfg.valve, cfg.damper, cfg.map_cache_dir).currents_a
     cands = [PassiveConstant(float(i)) for i in currents_a]
-    res = evaluate(cands, scenario, seeds, processes=processes, keep_series=False)
+    res = evaluate(cands, scenario, seeds, processes=processes, executor=executor,
+                   keep_series=False)
     means = [res.table.value(objective, controller=c.name) for c in cands]
     if all(math.isnan(m) for m in means):
         raise RuntimeError(f"no candidate produced {objective!r}: {res.failures}")

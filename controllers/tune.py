@@ -70,7 +70,19 @@ Cost: one evaluation is one episode per seed (about 0.2 s per 10-s ``map`` episo
 one core).  On the 2-core development machine, one process, a full run of the six laws
 on three 10-s seeds (about 200 evaluations and the two best-constant searches) took
 3 min, ``--quick`` 1.6 min; ``--processes 2`` runs the grid batches and the baselines in
-parallel.  The gains are tuned in ``oracle`` mode unless ``--mode sensors`` is given.
+parallel, ``--executor ray [--address ADDRESS]`` runs them as Ray tasks
+(:mod:`controllers.executors`; the values are the same as a local run's, so the search
+takes the same path).  The gains are tuned in ``oracle`` mode unless ``--mode sensors``
+is given.
+
+Search (``search=``, ``--search``): ``grid`` (default) is the grid and local refinement
+above; ``optuna`` is Optuna's TPE sampler (``pip install "ces-env[search]"``) for
+``--trials N`` gain sets (default: the grid search's budget), asked in batches of
+``--trials-per-batch`` (default 4) that run as one harness call each, seeded
+(``--search-seed``) so a run repeats exactly.  The batch size is a search option, not the
+number of workers: the same command gives the same history on a laptop and on a cluster.
+Every evaluated set of gains and its value is kept in :attr:`TuneResult.history`, saved
+with the best gains in the gains file.
 
 Tuned gains live in ``controllers/data/tuned_gains.json`` (:data:`DEFAULT_GAINS_PATH`,
 package data), written by the command line and read by :func:`load_tuned_gains`;
@@ -98,6 +110,7 @@ from typing import Any
 import numpy as np
 
 from .base import Controller
+from .executors import EXECUTORS, Executor, make_executor
 from .harness import MetricsTable, Scenario, best_constant_current, evaluate
 from .laws import (
     ADD,
@@ -127,6 +140,11 @@ TRAVEL_TOLERANCE = 0.10
 TRAVEL_METRICS = ("travel_dynamic_rms_m", "deflection_rms_m")
 #: Search options (grid points per variable, most refinement evaluations) by dimension.
 SEARCH_OPTIONS = {"full": {1: (9, 12), 2: (5, 25)}, "quick": {1: (5, 6), 2: (3, 10)}}
+#: Search methods: the grid and local refinement (:func:`minimise`), or Optuna's TPE
+#: (:func:`optuna_minimise`).
+SEARCHES = ("grid", "optuna")
+#: Gain sets Optuna proposes per harness call (a search option: not the worker count).
+TRIALS_PER_BATCH = 4
 _FORMAT = "ces_env tuned gains v1"
 
 
@@ -449,6 +467,78 @@ def _fmt_point(p: Mapping[str, float]) -> str:
     return ", ".join(f"{k}={v:.4g}" for k, v in p.items())
 
 
+def optuna_minimise(fun: Callable[[list[dict[str, float]]], Sequence[float]],
+                    variables: Sequence[Variable], *, n_trials: int,
+                    trials_per_batch: int = TRIALS_PER_BATCH, seed: int = 0,
+                    progress: Callable[[str], None] | None = None) -> SearchResult:
+    """Minimise a function of bounded variables with Optuna's TPE sampler, in batches.
+
+    Parameters
+    ----------
+    fun : callable
+        As :func:`minimise`: ``fun(points) -> values`` for a batch of points.
+    variables : sequence of Variable
+        The box; a ``log`` variable is sampled on a log scale.
+    n_trials : int
+        Points evaluated in all (>= 1).
+    trials_per_batch : int
+        Points asked before their values are told (one ``fun`` call; >= 1).  Fixed, so
+        the search does not depend on how many workers evaluate a batch.
+    seed : int
+        Seed of the sampler: the same arguments give the same history.
+    progress : callable, optional
+        Gets a line of text per batch.
+
+    Returns
+    -------
+    SearchResult
+        The best point of the history (non-finite values count as
+        :data:`FAILURE_VALUE`).
+
+    Raises
+    ------
+    ImportError
+        Optuna is not installed (``pip install "ces-env[search]"``).
+    ValueError
+        ``n_trials`` or ``trials_per_batch`` < 1, or no variable.
+    """
+    try:
+        import optuna
+    except ImportError:
+        raise ImportError('search="optuna" needs Optuna, which is not installed: '
+                          'pip install "ces-env[search]"') from None
+    variables = tuple(variables)
+    if not variables:
+        raise ValueError("optuna_minimise needs at least one variable")
+    if int(n_trials) < 1:
+        raise ValueError(f"n_trials: {n_trials}; allowed: an int >= 1")
+    if int(trials_per_batch) < 1:
+        raise ValueError(f"trials_per_batch: {trials_per_batch}; allowed: an int >= 1")
+    say = progress or (lambda line: None)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(direction="minimize",
+                                sampler=optuna.samplers.TPESampler(seed=int(seed)))
+    history: list[tuple[dict[str, float], float]] = []
+    t0 = time.perf_counter()
+    while len(history) < int(n_trials):
+        k = min(int(trials_per_batch), int(n_trials) - len(history))
+        trials = [study.ask() for _ in range(k)]
+        pts = [{v.name: float(t.suggest_float(v.name, v.lower, v.upper, log=v.log))
+                for v in variables} for t in trials]
+        vals = [float(x) for x in fun(pts)]
+        if len(vals) != len(pts):
+            raise ValueError(f"fun returned {len(vals)} values for {len(pts)} points")
+        for t, p, f in zip(trials, pts, vals, strict=True):
+            f = f if math.isfinite(f) else FAILURE_VALUE
+            study.tell(t, f)
+            history.append((p, f))
+        best_p, best_f = min(history, key=lambda pf: pf[1])
+        say(f"optuna, {len(history)}/{int(n_trials)} trials: best {_fmt_point(best_p)} -> "
+            f"{best_f:.5g} ({time.perf_counter() - t0:.1f} s)")
+    best_p, best_f = min(history, key=lambda pf: pf[1])
+    return SearchResult(dict(best_p), float(best_f), history)
+
+
 # ---------------------------------------------------------------------------------------
 # Objectives
 # ---------------------------------------------------------------------------------------
@@ -541,7 +631,8 @@ class Baseline:
 
 
 def find_baseline(scenario: Scenario, seeds: Sequence[int], *,
-                  processes: int | None = None) -> Baseline:
+                  processes: int | None = None,
+                  executor: str | Executor | None = None) -> Baseline:
     """The best constant current on ``scenario`` (:class:`Baseline`).
 
     Parameters
@@ -552,6 +643,8 @@ def find_baseline(scenario: Scenario, seeds: Sequence[int], *,
         Road realisations.
     processes : int, optional
         As :func:`controllers.harness.evaluate`.
+    executor : {"local", "ray"} or Executor, optional
+        As :func:`controllers.harness.evaluate`.
     """
     from ces_env.system import reduced_valve
 
@@ -560,7 +653,8 @@ def find_baseline(scenario: Scenario, seeds: Sequence[int], *,
     currents = [float(i) for i in reduced_valve(cfg.valve, cfg.damper,
                                                 cfg.map_cache_dir).currents_a]
     best, table = best_constant_current(scenario, list(seeds), objective="awk_rms_m_s2",
-                                        currents_a=currents, processes=processes)
+                                        currents_a=currents, processes=processes,
+                                        executor=executor)
     travel = travel_metric(table)
     means = [_run_means(table, PassiveConstant(c).name, travel) for c in currents]
     if all(m is None for m in means):
@@ -755,7 +849,9 @@ def tune(law: str, *, scenario: Scenario | None = None, seeds: Sequence[int] = (
          quick: bool = False, penalty_weight: float = 10.0, comfort_share: float = 0.5,
          processes: int | None = None, baselines: Mapping[str, Baseline] | None = None,
          progress: Callable[[str], None] | None = None,
-         command: str | None = None) -> TuneResult:
+         command: str | None = None, executor: str | Executor | None = None,
+         search: str = "grid", n_trials: int | None = None,
+         trials_per_batch: int = TRIALS_PER_BATCH, search_seed: int = 0) -> TuneResult:
     """Search one law's gains on ``fidelity``, then re-evaluate them on ``check_fidelity``.
 
     Parameters
@@ -793,11 +889,47 @@ def tune(law: str, *, scenario: Scenario | None = None, seeds: Sequence[int] = (
         Gets a line of text per evaluation batch.
     command : str, optional
         The command line to record; default the equivalent ``python -m controllers.tune``.
+    executor : {"local", "ray"} or Executor, optional
+        Where the batch evaluations run (:mod:`controllers.executors`); with None or
+        ``"local"``, ``processes`` local workers.  An Executor instance is used and left
+        open (share one between laws); one made here is closed at the end.
+    search : {"grid", "optuna"}
+        The grid and local refinement (:func:`minimise`), or Optuna's TPE sampler
+        (:func:`optuna_minimise`, ``pip install "ces-env[search]"``).
+    n_trials : int, optional
+        Optuna: gain sets evaluated; default the grid search's budget
+        (``grid_points ** d + max_refine_evals``).
+    trials_per_batch : int
+        Optuna: gain sets per harness call (a search option, not the worker count).
+    search_seed : int
+        Optuna: seed of the sampler.
 
     Returns
     -------
     TuneResult
+
+    Raises
+    ------
+    ValueError
+        An unknown law, objective, search or executor, or a bad option value.
     """
+    if search not in SEARCHES:
+        raise ValueError(f"search: unknown value {search!r}; allowed: {list(SEARCHES)}")
+    ex = make_executor(executor, processes=processes)
+    try:
+        return _tune(law, scenario, seeds, objective, fidelity, check_fidelity, mode,
+                     grid_points, max_refine_evals, quick, penalty_weight, comfort_share,
+                     processes, baselines, progress, command, ex, search, n_trials,
+                     trials_per_batch, search_seed)
+    finally:
+        if ex is not executor:
+            ex.close()
+
+
+def _tune(law, scenario, seeds, objective, fidelity, check_fidelity, mode, grid_points,
+          max_refine_evals, quick, penalty_weight, comfort_share, processes, baselines,
+          progress, command, ex, search, n_trials, trials_per_batch, search_seed
+          ) -> TuneResult:
     t_start = time.perf_counter()
     spec = _law_spec(law)
     _check_objective(objective)
@@ -818,7 +950,7 @@ def tune(law: str, *, scenario: Scenario | None = None, seeds: Sequence[int] = (
         if f not in bases:
             t0 = time.perf_counter()
             bases[f] = find_baseline(dataclasses.replace(base_sc, fidelity=f), seeds,
-                                     processes=processes)
+                                     executor=ex)
             say(f"[{law}] baseline on {f}: best constant {bases[f].comfort_current_a:g} A "
                 f"(comfort), {bases[f].road_holding_current_a:g} A (road holding) "
                 f"({time.perf_counter() - t0:.1f} s)")
@@ -834,7 +966,7 @@ def tune(law: str, *, scenario: Scenario | None = None, seeds: Sequence[int] = (
             ) -> list[dict[str, float] | None]:
         ctrls = {f"{law}#{k}": spec.make(mode, name=f"{law}#{k}", **kw)
                  for k, kw in enumerate(kwargs_list)}
-        res = evaluate(ctrls, scen, seeds, processes=processes if batch else None,
+        res = evaluate(ctrls, scen, seeds, executor=ex if batch else None,
                        keep_series=False)
         travel = travel_metric(res.table)
         return [_run_means(res.table, name, travel) for name in ctrls]
@@ -844,8 +976,15 @@ def tune(law: str, *, scenario: Scenario | None = None, seeds: Sequence[int] = (
         means = run(sc, kws, batch=len(kws) > 1)
         return [base.objective(objective, m, **opts) for m in means]
 
-    search = minimise(fun, variables, grid_points=n, max_refine_evals=r,
-                      progress=lambda line: say(f"[{law}] {line}"))
+    trials = int(n ** d + r) if n_trials is None else int(n_trials)
+    if search == "optuna":
+        found = optuna_minimise(fun, variables, n_trials=trials,
+                                trials_per_batch=trials_per_batch, seed=search_seed,
+                                progress=lambda line: say(f"[{law}] {line}"))
+    else:
+        found = minimise(fun, variables, grid_points=n, max_refine_evals=r,
+                         progress=lambda line: say(f"[{law}] {line}"))
+    search_name, search = search, found
     gains = spec.to_kwargs(search.best, env)
     history = [(spec.to_kwargs(p, env), v) for p, v in search.history]
     default_gains = {k: float(v) for k, v in spec.defaults(env).items()}
@@ -861,7 +1000,7 @@ def tune(law: str, *, scenario: Scenario | None = None, seeds: Sequence[int] = (
         # the tuned gains and the law with no gains given (its true derived defaults)
         ctrls = {"tuned": spec.make(mode, name="tuned", **gains),
                  "default": spec.cls(mode=mode, name="default")}
-        res = evaluate(ctrls, scf, seeds, processes=processes, keep_series=False)
+        res = evaluate(ctrls, scf, seeds, executor=ex, keep_series=False)
         travel = travel_metric(res.table)
         mt, md = (_run_means(res.table, k, travel) for k in ("tuned", "default"))
         values[f] = b.objective(objective, mt, **opts)
@@ -874,7 +1013,10 @@ def tune(law: str, *, scenario: Scenario | None = None, seeds: Sequence[int] = (
     config = {"scenario": _scenario_config(base_sc), "seeds": seeds, "mode": mode,
               "objective": objective, **opts, "travel_tolerance": TRAVEL_TOLERANCE,
               "grid_points": n, "max_refine_evals": r, "quick": bool(quick),
-              "processes": processes}
+              "processes": processes, "executor": ex.describe(), "search": search_name}
+    if search_name == "optuna":
+        config.update({"n_trials": trials, "trials_per_batch": int(trials_per_batch),
+                       "search_seed": int(search_seed)})
     if command is None:
         argv = _scenario_argv(base_sc)
         if argv is not None:
@@ -883,6 +1025,9 @@ def tune(law: str, *, scenario: Scenario | None = None, seeds: Sequence[int] = (
                     str(check_fidelity).lower(), "--mode", mode, "--grid-points", str(n),
                     "--max-refine-evals", str(r), "--penalty-weight", f"{penalty_weight:g}",
                     "--comfort-share", f"{comfort_share:g}"]
+            if search_name == "optuna":
+                argv += ["--search", "optuna", "--trials", str(trials), "--trials-per-batch",
+                         str(int(trials_per_batch)), "--search-seed", str(int(search_seed))]
             command = shlex.join(["python", "-m", "controllers.tune", *argv])
     return TuneResult(
         law=law, objective=objective, gains=gains, fidelity=fidelity,
@@ -1000,7 +1145,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="coarser grid, shorter refinement")
     p.add_argument("--penalty-weight", type=float, default=10.0)
     p.add_argument("--comfort-share", type=float, default=0.5)
-    p.add_argument("--processes", type=int, default=1)
+    p.add_argument("--processes", type=int, default=1,
+                   help="local worker processes; with --executor ray, the CPUs of the Ray "
+                        "started here")
+    p.add_argument("--executor", default="local", choices=EXECUTORS,
+                   help="where the batch evaluations run (ray: pip install "
+                        "\"ces-env[scale]\")")
+    p.add_argument("--address", default=None,
+                   help="with --executor ray: a running cluster (auto, HOST:6379); default "
+                        "a local Ray started here")
+    p.add_argument("--search", default="grid", choices=SEARCHES,
+                   help="grid and local refinement, or Optuna TPE (pip install "
+                        "\"ces-env[search]\")")
+    p.add_argument("--trials", type=int, default=None,
+                   help="optuna: gain sets per law (default: the grid search's budget)")
+    p.add_argument("--trials-per-batch", type=int, default=TRIALS_PER_BATCH,
+                   help="optuna: gain sets per harness call")
+    p.add_argument("--search-seed", type=int, default=0, help="optuna: sampler seed")
     p.add_argument("--out", default=str(DEFAULT_GAINS_PATH), help="gains file to write")
     return p
 
@@ -1042,23 +1203,37 @@ def main(argv: Sequence[str] | None = None) -> int:
     def say(line: str) -> None:
         print(line, flush=True)
 
+    if a.address is not None and a.executor != "ray":
+        build_parser().error(f"--address {a.address} needs --executor ray")
+    try:
+        ex = make_executor(a.executor, address=a.address,
+                           processes=None if a.executor == "ray" and
+                           (a.address is not None or a.processes == 1) else a.processes)
+    except (ImportError, ValueError) as exc:
+        build_parser().error(str(exc))
+
     print(f"tuning {a.laws} for {a.objective or 'each law its own objective'!r} on "
           f"{sc.name}, {a.duration_s:g} s, seeds {a.seeds}, search on {a.fidelity!r}, "
           f"check on {check!r}", flush=True)
-    for law in dict.fromkeys(a.laws):
-        objective = a.objective or LAW_OBJECTIVES.get(law, "comfort")
-        r = tune(law, scenario=sc, seeds=a.seeds, objective=objective,
-                 fidelity=a.fidelity, check_fidelity=check, mode=a.mode,
-                 grid_points=a.grid_points, max_refine_evals=a.max_refine_evals,
-                 quick=a.quick, penalty_weight=a.penalty_weight,
-                 comfort_share=a.comfort_share, processes=a.processes, baselines=bases,
-                 progress=say, command=command)
-        for f in [a.fidelity] + ([check] if check else []):
-            if f not in bases:
-                bases[f] = Baseline(**r.baseline[f]["references"])
-        results.append(r)
-        save_tuned_gains(results, a.out, command=command)
-        say(f"[{law}] done in {r.wall_s:.1f} s: {_fmt_point(r.gains)}")
+    try:
+        for law in dict.fromkeys(a.laws):
+            objective = a.objective or LAW_OBJECTIVES.get(law, "comfort")
+            r = tune(law, scenario=sc, seeds=a.seeds, objective=objective,
+                     fidelity=a.fidelity, check_fidelity=check, mode=a.mode,
+                     grid_points=a.grid_points, max_refine_evals=a.max_refine_evals,
+                     quick=a.quick, penalty_weight=a.penalty_weight,
+                     comfort_share=a.comfort_share, baselines=bases, progress=say,
+                     command=command, executor=ex, search=a.search, n_trials=a.trials,
+                     trials_per_batch=a.trials_per_batch, search_seed=a.search_seed)
+            r.config["processes"] = a.processes
+            for f in [a.fidelity] + ([check] if check else []):
+                if f not in bases:
+                    bases[f] = Baseline(**r.baseline[f]["references"])
+            results.append(r)
+            save_tuned_gains(results, a.out, command=command)
+            say(f"[{law}] done in {r.wall_s:.1f} s: {_fmt_point(r.gains)}")
+    finally:
+        ex.close()
     print(_table(results))
     print(f"wrote {a.out}")
     return 0

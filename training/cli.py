@@ -1,14 +1,16 @@
 """``ces-train``: train RL damping controllers and evaluate their bundles.
 
 ``ces-train train --algo {sac,td3,ppo} [--env-id ID] [--hyperparams FILE]
-[--total-steps N] [--seeds N] [--out DIR] [--set key=value ...] [--resume RUN_DIR]``
-trains (:mod:`training.run`); ``ces-train evaluate PATH`` plays a bundle through the
-harness on held-out roads beside the passive and tuned laws (:mod:`training.evaluate`);
-``ces-train keys --algo ALGO`` lists the hyperparameter keys a file may use.
+[--total-steps N] [--seeds N] [--out DIR] [--set key=value ...] [--resume RUN_DIR]
+[--executor local|ray] [--address ADDRESS]`` trains (:mod:`training.run`; ``--executor
+ray`` runs the ``--seeds`` runs as parallel Ray tasks, with the same bundles and summary);
+``ces-train evaluate PATH`` plays a bundle through the harness on held-out roads beside
+the passive and tuned laws (:mod:`training.evaluate`); ``ces-train keys --algo ALGO``
+lists the hyperparameter keys a file may use.
 
-Exit status: 0 done; 1 evaluation with failed runs; 2 bad input (an unknown
-hyperparameter key, an existing output directory, ...); 130 interrupted (a checkpoint
-is left to ``--resume`` from).
+Exit status: 0 done; 1 evaluation with failed runs, or a run that failed on the
+executor; 2 bad input (an unknown hyperparameter key, an existing output directory,
+...); 130 interrupted (a checkpoint is left to ``--resume`` from).
 """
 
 from __future__ import annotations
@@ -37,7 +39,8 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
     try:
         if args.resume:
             given = {"--algo": args.algo, "--env-id": args.env_id, "--set": args.set,
-                     "--hyperparams": args.hyperparams, "--seeds": args.seeds}
+                     "--hyperparams": args.hyperparams, "--seeds": args.seeds,
+                     "--executor": args.executor != "local", "--address": args.address}
             bad = [k for k, v in given.items() if v]
             if bad:
                 print(f"ces-train: --resume continues a run with its own configuration; "
@@ -65,11 +68,20 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
         env_id = args.env_id or DEFAULT_ENV_ID
         out = args.out or f"runs/{algo}-{env_id.split('/')[-1].split('-')[1]}"
         sets = [s for group in (args.set or []) for s in group]
+        if args.address is not None and args.executor != "ray":
+            print(f"ces-train: --address {args.address} needs --executor ray",
+                  file=sys.stderr)
+            return 2
         train(algo, env_id, out, hyperparams=args.hyperparams, overrides=sets,
               total_steps=args.total_steps, seeds=args.seeds or 1,
               first_seed=args.first_seed, options=RunOptions(**opts), command=command,
-              overwrite=args.overwrite, stream=sys.stdout)
-    except (HyperparamError, FileExistsError, FileNotFoundError, ValueError) as exc:
+              overwrite=args.overwrite, stream=sys.stdout, executor=args.executor,
+              address=args.address)
+    except RuntimeError as exc:
+        print(f"ces-train: {exc}", file=sys.stderr)
+        return 1
+    except (HyperparamError, FileExistsError, FileNotFoundError, ValueError,
+            ImportError) as exc:
         print(f"ces-train: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -178,6 +190,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="TensorBoard logs in RUN/tb (default: when tensorboard is installed)")
     tb.add_argument("--no-tensorboard", dest="tensorboard", action="store_false")
     t.add_argument("--no-progress", action="store_true", help="no progress lines")
+    t.add_argument("--executor", choices=("local", "ray"), default="local",
+                   help="local: the runs one after the other here; ray: one Ray task per "
+                        "run, in parallel (pip install \"ces-env[scale]\")")
+    t.add_argument("--address", default=None,
+                   help="with --executor ray: a running cluster (auto, HOST:6379; OUT must "
+                        "be on a file system every node sees); default a local Ray")
 
     e = sub.add_parser("evaluate", help="a bundle through the harness vs the passive and "
                                         "tuned laws, on held-out roads")

@@ -648,12 +648,27 @@ def train(algo: str, env_id: str, out: str | Path, *, hyperparams: str | Path | 
           overrides: Sequence[str] = (), total_steps: int | None = None, seeds: int = 1,
           first_seed: int = 0, options: RunOptions = RunOptions(),
           command: Sequence[str] | None = None, overwrite: bool = False,
-          stream: TextIO | None = None) -> dict[str, Any]:
+          stream: TextIO | None = None, executor: Any = None,
+          address: str | None = None) -> dict[str, Any]:
     """The seed protocol: ``seeds`` independent runs at ``out/seed_<s>``, then a summary.
 
     Run again with the same arguments after an interruption, it keeps the runs that
     finished with this configuration, resumes the one that was interrupted (from its
     newest checkpoint) and trains the rest (``overwrite`` retrains them all).
+
+    Parameters
+    ----------
+    executor : {"local", "ray"} or controllers.executors.Executor, optional
+        Where the runs go.  None or ``"local"``: one after the other in this process;
+        ``"ray"``: one Ray task per run (``options.torch_threads`` CPUs each) on a local
+        Ray started here (stopped at the end) or on the cluster at ``address``; on a
+        cluster ``out`` must be a folder every node sees (a shared file system), since
+        each task writes its bundle there.  An Executor instance is used as it is (a
+        :class:`~controllers.executors.LocalExecutor` with workers should use
+        ``start_method="spawn"``: torch is not fork-safe).  The runs, their bundles and
+        the summary are the same whatever the executor (timings aside).
+    address : str, optional
+        With ``executor="ray"``: a running Ray cluster (``"auto"``, ``"HOST:6379"``).
 
     Returns
     -------
@@ -661,7 +676,17 @@ def train(algo: str, env_id: str, out: str | Path, *, hyperparams: str | Path | 
         The summary (also ``out/summary.json`` and ``out/summary.md``): per run its test
         and best-validation return per second, a_wk and tyre load; over runs their mean
         and 95 % bootstrap interval.
+
+    Raises
+    ------
+    ValueError
+        Bad seeds, an unknown ``executor``, or ``address`` without ``"ray"``.
+    RuntimeError
+        A run failed on the executor (the other runs finished and are kept: the same
+        command trains only the failed ones again).
     """
+    from controllers.executors import RayExecutor, TaskFailure, make_executor
+
     hp = load_hyperparams(algo, env_id, hyperparams, overrides)
     out = Path(out)
     if seeds < 1:
@@ -669,27 +694,66 @@ def train(algo: str, env_id: str, out: str | Path, *, hyperparams: str | Path | 
     last = first_seed + seeds - 1
     if first_seed < 0 or last > MAX_RUN_SEED:
         raise ValueError(f"run seeds {first_seed}..{last} must lie in [0, {MAX_RUN_SEED}]")
+    if executor == "ray":
+        ex = RayExecutor(address=address, cpus_per_task=options.torch_threads)
+    else:
+        ex = make_executor(executor, address=address)
     out.mkdir(parents=True, exist_ok=True)
     total = int(total_steps if total_steps is not None else hp.n_timesteps)
-    stream_ = stream or sys.stderr
-    manifests = []
-    for s in range(first_seed, first_seed + seeds):
-        run_dir = out / f"seed_{s}"
-        same = not overwrite and _same_run(run_dir, hp, s, total)
-        if same and (run_dir / MANIFEST_FILE).is_file():
-            if options.progress:
-                print(f"[seed {s}] {run_dir} already trained with this configuration: kept",
-                      file=stream_, flush=True)
-            manifests.append(json.loads((run_dir / MANIFEST_FILE).read_text()))
-        elif same and any((run_dir / CHECKPOINT_DIR).glob("step_*")):
-            if options.progress:
-                print(f"[seed {s}] {run_dir} was interrupted: resuming", file=stream_,
-                      flush=True)
-            manifests.append(resume_run(run_dir, total, options, stream=stream))
+    run_seeds = list(range(first_seed, first_seed + seeds))
+    jobs = [(hp, str(out / f"seed_{s}"), s, total, options,
+             list(command) if command is not None else None, overwrite) for s in run_seeds]
+    try:
+        if ex.in_process:  # exceptions propagate as they are (bad hyperparameters, ...)
+            manifests = [_seed_run(*job, stream=stream) for job in jobs]
         else:
-            manifests.append(train_run(hp, run_dir, s, total, options, command,
-                                       overwrite=overwrite, stream=stream))
+            stream_ = stream or sys.stderr
+
+            def done(k: int, res: Any) -> None:
+                if options.progress:
+                    what = (f"failed: {res.error}" if isinstance(res, TaskFailure) else
+                            f"done: test {_dig(res, ('results', 'test', 'return_per_s')):+.3f}"
+                            "/s")
+                    print(f"[seed {run_seeds[k]}] {ex.name} task {what}", file=stream_,
+                          flush=True)
+
+            manifests = ex.map_groups(_seed_run, jobs, on_result=done)
+            bad = [(s, m) for s, m in zip(run_seeds, manifests, strict=True)
+                   if isinstance(m, TaskFailure)]
+            if bad:
+                raise RuntimeError("run(s) failed on the executor (the others are kept; the "
+                                   "same command trains the failed ones again): " + "; ".join(
+                                       f"seed {s}: {m.error}" for s, m in bad))
+    finally:
+        if ex is not executor:
+            ex.close()
     return summarise(out, manifests, stream=stream if options.progress else None)
+
+
+def _seed_run(hp: Hyperparams, run_dir: str | Path, s: int, total: int, options: RunOptions,
+              command: Sequence[str] | None, overwrite: bool,
+              stream: TextIO | None = None) -> dict[str, Any]:
+    """One run of the seed protocol: kept (finished), resumed (interrupted) or trained.
+
+    Returns
+    -------
+    dict
+        The run's manifest.
+    """
+    run_dir = Path(run_dir)
+    stream_ = stream or sys.stderr
+    same = not overwrite and _same_run(run_dir, hp, s, total)
+    if same and (run_dir / MANIFEST_FILE).is_file():
+        if options.progress:
+            print(f"[seed {s}] {run_dir} already trained with this configuration: kept",
+                  file=stream_, flush=True)
+        return json.loads((run_dir / MANIFEST_FILE).read_text())
+    if same and any((run_dir / CHECKPOINT_DIR).glob("step_*")):
+        if options.progress:
+            print(f"[seed {s}] {run_dir} was interrupted: resuming", file=stream_, flush=True)
+        return resume_run(run_dir, total, options, stream=stream)
+    return train_run(hp, run_dir, s, total, options, command, overwrite=overwrite,
+                     stream=stream)
 
 
 def _same_run(run_dir: Path, hp: Hyperparams, seed: int, total: int) -> bool:

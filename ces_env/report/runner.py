@@ -2,20 +2,20 @@
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
 import json
 import math
-import multiprocessing as mp
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import time
 import traceback
 import warnings
-from collections.abc import Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -381,7 +381,9 @@ def _frequency_task(name: str, ctrl: Any, fspec: FrequencySpec,
                              speed_m_s=fspec.speed_m_s, settle_s=fspec.settle_s,
                              measure_s=fspec.measure_s, label=name, env=env)
         return name, resp, None
-    except Exception as exc:  # noqa: BLE001 - reported, the others kept
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # noqa: BLE001 - reported, the others kept (SystemExit too)
         return name, None, f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
 
 
@@ -401,7 +403,7 @@ def _sweep_controllers(config: BenchConfig) -> dict[str, Any]:
 
 def run_bench(config: BenchConfig | None = None, *, progress: bool | ProgressBar = False,
               agent_models: Mapping[str, Any] | None = None,
-              argv: Sequence[str] | None = None) -> BenchResult:
+              argv: Sequence[str] | None = None, executor: Any = None) -> BenchResult:
     """Run the benchmark: every controller and the passive sweep on every scenario and
     seed, and the variance gains.
 
@@ -416,15 +418,39 @@ def run_bench(config: BenchConfig | None = None, *, progress: bool | ProgressBar
         ``predict`` and ``action_space``); the others are loaded with :func:`load_agent`.
     argv : sequence of str, optional
         The command line, recorded in the report.
+    executor : {"local", "ray"} or controllers.executors.Executor, optional
+        Where the runs and the variance gains run (:mod:`controllers.executors`): None or
+        ``"local"``, ``config.processes`` local worker processes; ``"ray"``, Ray tasks on
+        a local Ray started here (all CPUs) and stopped at the end, or on the Ray this
+        process already runs; an Executor instance (e.g. ``RayExecutor(address="auto")``),
+        used and left open.  Trained agents always run in this process (torch is not
+        fork-safe).  The rows are the same, bit for bit, whatever the executor (the
+        ``wall_s`` timings aside).
 
     Returns
     -------
     BenchResult
-        A run that raises is kept as a failure row; the others are unaffected.
+        A run that raises, or whose worker dies, is kept as a failure row; the others are
+        unaffected.
     """
-    from controllers.harness import evaluate
+    from controllers.executors import make_executor
 
     config = config or load_config()
+    local = executor is None or executor == "local"
+    ex = make_executor(executor, processes=config.processes if local else None)
+    try:
+        return _run_bench(config, progress, agent_models, argv, ex)
+    finally:
+        if ex is not executor:
+            ex.close()
+
+
+def _run_bench(config: BenchConfig, progress: bool | ProgressBar,
+               agent_models: Mapping[str, Any] | None, argv: Sequence[str] | None,
+               ex: Any) -> BenchResult:
+    from controllers.executors import LocalExecutor, TaskFailure
+    from controllers.harness import evaluate
+
     t_start = time.time()
     t0 = time.perf_counter()
     models = dict(agent_models or {})
@@ -456,11 +482,12 @@ def run_bench(config: BenchConfig | None = None, *, progress: bool | ProgressBar
     # that runs a policy can deadlock.  Everyone sees the same roads either way (seeds).
     agents = {a.name: ctrls[a.name] for a in config.agents}
     pooled = {n: c for n, c in everyone.items() if n not in agents}
+    here = LocalExecutor(1)
     for (seeds, traces), scens in groups.items():
-        for subset, procs in ((pooled, config.processes), (agents, 1)):
+        for subset, engine in ((pooled, ex), (agents, here)):
             if not subset:
                 continue
-            res = evaluate(subset, [s.scenario for s in scens], list(seeds), processes=procs,
+            res = evaluate(subset, [s.scenario for s in scens], list(seeds), executor=engine,
                            progress=tick, keep_series=traces)
             for r in res.table.rows:
                 group = "passive_sweep" if r["controller"] in sweep else "controller"
@@ -475,7 +502,7 @@ def run_bench(config: BenchConfig | None = None, *, progress: bool | ProgressBar
                              cidx[r["controller"]], r["seed"]))
     t_runs = time.perf_counter() - t0
 
-    # Variance gains (map fidelity by default), in worker processes.
+    # Variance gains (map fidelity by default), on the executor (agents here).
     freq: dict[str, Any] = {}
     ferr: dict[str, str] = {}
     t1 = time.perf_counter()
@@ -484,32 +511,20 @@ def run_bench(config: BenchConfig | None = None, *, progress: bool | ProgressBar
         fresh = _build_controllers(config, models)  # unbound copies for the workers
         tasks = [(n, fresh[n], _initial_current(fresh[n])) for n in f_names]
         tasks.append((ref, _sweep_controllers(config)[ref], float(config.reference_current_a)))
-        results = []
+        tasks = [(n, c, fspec, i0) for n, c, i0 in tasks]
         serial = [t for t in tasks if t[0] in agents]  # torch: not in forked workers
-        tasks = [t for t in tasks if t[0] not in agents]
-        if config.processes > 1 and len(tasks) > 1:
-            method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-            pool = ProcessPoolExecutor(max_workers=config.processes,
-                                       mp_context=mp.get_context(method))
-            try:
-                futs = [pool.submit(_frequency_task, n, c, fspec, i0) for n, c, i0 in tasks]
-                for fut in as_completed(futs):
-                    try:
-                        results.append(fut.result())
-                    except Exception as exc:  # noqa: BLE001 - a worker died
-                        results.append(("?", None, f"{type(exc).__name__}: {exc}"))
-                    if bar is not None:
-                        bar.update(1, f"variance gain {results[-1][0]}")
-            except BaseException:  # Ctrl-C: drop the queued work instead of finishing it
-                pool.shutdown(wait=False, cancel_futures=True)
-                raise
-            pool.shutdown()
-        else:
-            serial = tasks + serial
-        for n, c, i0 in serial:
-            results.append(_frequency_task(n, c, fspec, i0))
-            if bar is not None:
-                bar.update(1, f"variance gain {n}")
+        pooled_tasks = [t for t in tasks if t[0] not in agents]
+        results = []
+        for engine, batch in ((ex, pooled_tasks), (here, serial)):
+            def done(k, out, batch=batch):
+                if bar is not None:
+                    bar.update(1, f"variance gain {batch[k][0]}")
+
+            outs = engine.map_groups(_frequency_task, batch, on_result=done)
+            for (n, _, _, _), out in zip(batch, outs, strict=True):
+                if isinstance(out, TaskFailure):
+                    out = (n, None, f"{out.error}\n{out.traceback}")
+                results.append(out)
         for name, resp, err in results:
             if resp is not None:
                 freq[name] = resp
@@ -556,6 +571,7 @@ def run_bench(config: BenchConfig | None = None, *, progress: bool | ProgressBar
         "platform": platform.platform(),
         "cpu_count": os.cpu_count(),
         "processes": config.processes,
+        "executor": ex.describe(),
         "seeds": list(config.seeds),
         "wall_s": {"runs": t_runs, "frequency": t_freq,
                    "total": time.perf_counter() - t0},
@@ -563,6 +579,94 @@ def run_bench(config: BenchConfig | None = None, *, progress: bool | ProgressBar
     }
     return BenchResult(config, rows, series, freq, ferr, failures, params, env_configs, vmap,
                        meta)
+
+
+# =======================================================================================
+# The output directory of a command-line run: a lock, and what killed runs left behind
+# =======================================================================================
+def _stale_dirs(out: Path) -> list[Path]:
+    """Remove the hidden directories earlier runs to ``out`` left beside it.
+
+    ``.<name>.partial-*`` (a report being written when its run was killed) are deleted;
+    ``.<name>.old-*`` (the previous report, moved aside by ``--overwrite`` just before the
+    new one replaced it) is moved back to ``out`` when ``out`` is missing (the newest
+    one), else deleted.  Symbolic links and files are left alone.
+
+    Returns
+    -------
+    list of Path
+        What was removed or restored.
+    """
+    parent = out.parent
+    partial, old = f".{out.name}.partial-", f".{out.name}.old-"
+    try:
+        entries = [p for p in parent.iterdir() if p.is_dir() and not p.is_symlink()]
+    except OSError:
+        return []
+    done: list[Path] = []
+    for p in entries:
+        if p.name.startswith(partial):
+            shutil.rmtree(p, ignore_errors=True)
+            done.append(p)
+    olds = sorted((p for p in entries if p.name.startswith(old)),
+                  key=lambda p: p.stat().st_mtime, reverse=True)
+    if olds and not out.exists() and not out.is_symlink():
+        os.replace(olds[0], out)
+        done.append(olds.pop(0))
+    for p in olds:
+        shutil.rmtree(p, ignore_errors=True)
+        done.append(p)
+    return done
+
+
+@contextlib.contextmanager
+def report_dir_lock(out: str | os.PathLike) -> Iterator[list[Path]]:
+    """Hold the folder of a report directory for one run; first clean up stale leftovers.
+
+    Every ``ces-bench`` run holds a shared ``flock`` on the folder that holds ``out``
+    for its whole length.  A run that can take it exclusively first is the only one
+    there, so the hidden directories of earlier runs to ``out`` (``.<name>.partial-*``,
+    ``.<name>.old-*``: left by a run killed with SIGKILL or a power cut, which no
+    ``finally`` can clean) are stale and are removed (:func:`_stale_dirs`); while another
+    run holds the folder they are left alone.  Where locks are not available (no
+    ``fcntl``, a file system without ``flock``) nothing is cleaned.
+
+    Parameters
+    ----------
+    out : path-like
+        The report directory (need not exist).
+
+    Yields
+    ------
+    list of Path
+        The directories removed (or restored to ``out``).
+    """
+    out = Path(out)
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield []
+        return
+    try:
+        fd = os.open(out.parent if str(out.parent) else ".", os.O_RDONLY)
+    except OSError:  # no folder yet: nothing can be stale there
+        yield []
+        return
+    try:
+        cleaned: list[Path] = []
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:  # another run holds it (or no flock here): leave everything
+            with contextlib.suppress(OSError):
+                fcntl.flock(fd, fcntl.LOCK_SH)
+        else:
+            try:
+                cleaned = _stale_dirs(out)
+            finally:
+                fcntl.flock(fd, fcntl.LOCK_SH)
+        yield cleaned
+    finally:
+        os.close(fd)
 
 
 def _initial_current(ctrl) -> float | None:
