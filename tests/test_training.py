@@ -549,3 +549,24 @@ def test_shipped_agent_bundle_plays_in_the_harness():
     assert np.isfinite(row.column("awk_rms_m_s2")).all()
     cur = row.column("current_rms_a")
     assert np.all((cur >= 0.3) & (cur <= 1.6))
+
+
+def test_batched_vec_env_trains_exactly_like_dummy_vec_env(tmp_path):
+    """``vec_env="batched"`` (ces_env.sb3, two compiled calls a step) gives PPO the same
+    episodes as DummyVecEnv over single envs: the same actions, rewards and test return."""
+    sets = ["n_steps=100", "batch_size=50", "n_epochs=1", "n_envs=3", "env_wrapper=null"]
+    recs = {}
+    results = {}
+    for vec in ("dummy", "batched"):
+        recs[vec] = Recorder()
+        m = run_quick("ppo", tmp_path / vec, 600, sets, callbacks=[recs[vec]], eval_freq=0,
+                      checkpoint_freq=0, vec_env=vec)
+        results[vec] = m["results"]["test"]["return_per_s"]
+    np.testing.assert_array_equal(np.concatenate(recs["dummy"].actions),
+                                  np.concatenate(recs["batched"].actions))
+    np.testing.assert_array_equal(np.concatenate(recs["dummy"].rewards),
+                                  np.concatenate(recs["batched"].rewards))
+    assert results["dummy"] == results["batched"]
+    with pytest.raises(ValueError, match="env_wrapper"):
+        run_quick("ppo", tmp_path / "kf", 100, ["n_steps=50", "batch_size=50"],
+                  vec_env="batched")

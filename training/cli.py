@@ -33,7 +33,7 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
     opts = dict(eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes,
                 n_test_episodes=args.test_episodes, checkpoint_freq=args.checkpoint_freq,
                 progress=not args.no_progress, tensorboard=args.tensorboard,
-                torch_threads=args.torch_threads)
+                torch_threads=args.torch_threads, vec_env=args.vec_env)
     opts = {k: v for k, v in opts.items() if v is not None}
     command = ["ces-train", *argv]
     try:
@@ -190,6 +190,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="TensorBoard logs in RUN/tb (default: when tensorboard is installed)")
     tb.add_argument("--no-tensorboard", dest="tensorboard", action="store_false")
     t.add_argument("--no-progress", action="store_true", help="no progress lines")
+    t.add_argument("--vec-env", choices=("dummy", "batched"), default=None,
+                   help="training envs: dummy (SB3 DummyVecEnv over single envs, default; "
+                        "takes env_wrapper) or batched (all cars in two compiled calls a "
+                        "step, ces_env.sb3; the same episodes)")
     t.add_argument("--executor", choices=("local", "ray"), default="local",
                    help="local: the runs one after the other here; ray: one Ray task per "
                         "run, in parallel (pip install \"ces-env[scale]\")")

@@ -85,10 +85,16 @@ def make_env(env_id: str, env_kwargs: Mapping[str, Any], index: int = 0,
     return Monitor(env)
 
 
+#: Training vector envs: ``dummy`` (SB3's DummyVecEnv over single envs, each wrapped) or
+#: ``batched`` (:class:`ces_env.sb3.CesVecEnv`: all cars in two compiled calls a step).
+VEC_ENVS = ("dummy", "batched")
+
+
 def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, road_seed: int,
                  normalize: Mapping[str, Any] | None, frame_stack: int, gamma: float,
-                 training: bool = True, wrapper: str | None = None):
-    """``DummyVecEnv`` -> ``VecNormalize`` -> ``VecFrameStack`` (rl-zoo3's order).
+                 training: bool = True, wrapper: str | None = None, vec_env: str = "dummy"):
+    """``DummyVecEnv`` (or the batch) -> ``VecNormalize`` -> ``VecFrameStack`` (rl-zoo3's
+    order).
 
     Parameters
     ----------
@@ -100,18 +106,38 @@ def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, road_s
         False: frozen statistics and raw rewards (evaluation).
     wrapper : str, optional
         Observation wrapper (:func:`make_env`).
+    vec_env : {"dummy", "batched"}
+        ``batched``: the cars are one :class:`ces_env.sb3.CesVecEnv` under SB3's
+        ``VecMonitor`` (same episodes as ``dummy``: car k is seeded ``road_seed + k``);
+        it takes no observation wrapper (those wrap single envs), and a physical failure
+        ends the car's episode inside the batch instead of raising.
 
     Returns
     -------
     venv, vecnormalize
         The outermost wrapper, and the ``VecNormalize`` (or None).
     """
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack, VecNormalize
+    from stable_baselines3.common.vec_env import (
+        DummyVecEnv,
+        VecFrameStack,
+        VecMonitor,
+        VecNormalize,
+    )
 
-    fns = [(lambda k=k: make_env(env_id, env_kwargs, k, skip_errors=training,
-                                 wrapper=wrapper))
-           for k in range(n_envs)]
-    venv = DummyVecEnv(fns)
+    if vec_env not in VEC_ENVS:
+        raise ValueError(f"vec_env = {vec_env!r} is not one of {VEC_ENVS}")
+    if vec_env == "batched":
+        if wrapper is not None:
+            raise ValueError(f"vec_env = 'batched' takes no env_wrapper (got {wrapper!r}): "
+                             "observation wrappers wrap single envs; use vec_env = 'dummy'")
+        from ces_env.sb3 import make_sb3_vec_env
+
+        venv = VecMonitor(make_sb3_vec_env(env_id, n_envs, **copy.deepcopy(dict(env_kwargs))))
+    else:
+        fns = [(lambda k=k: make_env(env_id, env_kwargs, k, skip_errors=training,
+                                     wrapper=wrapper))
+               for k in range(n_envs)]
+        venv = DummyVecEnv(fns)
     venv.seed(road_seed)
     vn = None
     if normalize is not None:

@@ -44,7 +44,7 @@ from controllers.agent import (
     observation_label,
 )
 
-from .envs import evaluate_on_seeds, make_vec_env
+from .envs import VEC_ENVS, evaluate_on_seeds, make_vec_env
 from .hyperparams import (
     ALGOS,
     Hyperparams,
@@ -99,6 +99,10 @@ class RunOptions:
     torch_threads : int
         ``torch.set_num_threads`` (1 is fastest for these small networks on 2 cores:
         measured 5x faster than 2 for SAC).
+    vec_env : {"dummy", "batched"}
+        The training envs: SB3's ``DummyVecEnv`` over single envs (default; takes the
+        observation wrappers) or the compiled batch (:class:`ces_env.sb3.CesVecEnv`,
+        the same episodes in two compiled calls a step; :func:`training.envs.make_vec_env`).
     """
 
     eval_freq: int = 20_000
@@ -109,8 +113,11 @@ class RunOptions:
     progress: bool = True
     tensorboard: bool | None = None
     torch_threads: int = 1
+    vec_env: str = "dummy"
 
     def __post_init__(self) -> None:
+        if self.vec_env not in VEC_ENVS:
+            raise ValueError(f"RunOptions.vec_env = {self.vec_env!r} is not one of {VEC_ENVS}")
         for name in ("eval_freq", "checkpoint_freq"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"RunOptions.{name} must be >= 0")
@@ -466,7 +473,8 @@ def train_run(hp: Hyperparams, out: str | Path, seed: int = 0, total_steps: int 
     run.dt = env_rec["control_period_s"]
     road = training_road_seed(seed, 0)
     run.venv, run.vn = make_vec_env(hp.env_id, hp.env_kwargs, hp.n_envs, road, hp.normalize,
-                                    hp.frame_stack, run.gamma, wrapper=hp.env_wrapper)
+                                    hp.frame_stack, run.gamma, wrapper=hp.env_wrapper,
+                                    vec_env=options.vec_env)
     run.model = _build_model(hp, run.venv, seed, _tb_dir(out, options))
     run.venv.seed(road)  # the model seeded the envs with `seed`: training roads instead
     run.validate(0)
@@ -530,7 +538,7 @@ def resume_run(path: str | Path, total_steps: int | None = None,
     run.eval_wall = float(state.get("eval_wall_s", 0.0))
     road = training_road_seed(run.seed, gen)
     venv, _ = make_vec_env(hp.env_id, hp.env_kwargs, hp.n_envs, road, None, 1, run.gamma,
-                           wrapper=hp.env_wrapper)
+                           wrapper=hp.env_wrapper, vec_env=opts.vec_env)
     if (ck / VECNORMALIZE_FILE).is_file():
         run.vn = VecNormalize.load(str(ck / VECNORMALIZE_FILE), venv)
         run.vn.training = True
