@@ -179,10 +179,8 @@ def bench_main(argv: list[str] | None = None) -> int:
         ConfigError,
         ReportExistsError,
         apply_overrides,
-        check_out_dir,
         load_config,
-        run_bench,
-        write_report,
+        run_and_write,
     )
     from .report.runner import report_dir_lock
 
@@ -219,10 +217,10 @@ def bench_main(argv: list[str] | None = None) -> int:
                                   agents=list(zip(args.agent, names, strict=True)),
                                   no_frequency=args.no_frequency)
         with report_dir_lock(args.out):
-            check_out_dir(args.out, args.overwrite)  # before any run
-            result = run_bench(cfg, progress=not args.no_progress, executor=executor,
-                               argv=["ces-bench", *(sys.argv[1:] if argv is None else argv)])
-            write_report(result, args.out, overwrite=args.overwrite)
+            result = run_and_write(
+                cfg, args.out, overwrite=args.overwrite, progress=not args.no_progress,
+                argv=["ces-bench", *(sys.argv[1:] if argv is None else argv)],
+                executor=executor)
     except (ConfigError, ReportExistsError) as exc:
         print(f"ces-bench: {exc}", file=sys.stderr)
         return 2

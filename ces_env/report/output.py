@@ -162,7 +162,7 @@ def _narrative(result: BenchResult) -> list[str]:
         f"{n_ctrl} controllers and a passive sweep of {len(cfg.sweep_currents_a)} constant "
         f"currents on {len(cfg.scenarios)} scenarios ({', '.join(fids)} fidelity), seeds "
         f"{', '.join(map(str, seeds))}: {m['n_runs']} runs in {m['wall_s']['total']:.0f} s "
-        f"({cfg.processes} process(es)).",
+        f"({m.get('executor', f'{cfg.processes} process(es)')}).",
         f"Indices are relative to the passive run at {cfg.reference_current_a:.2f} A "
         "(= 1, lower is better) on the same roads (common random numbers).",
         "Travel is the dynamic travel: the RMS of the suspension deflection about its own "
@@ -447,7 +447,8 @@ def apply_overrides(config: BenchConfig, *, seeds: Sequence[int] | None = None,
 
 
 def run_and_write(config: BenchConfig, out: str | os.PathLike, *, overwrite: bool = False,
-                  progress: bool = True, argv: Sequence[str] | None = None) -> BenchResult:
+                  progress: bool = True, argv: Sequence[str] | None = None,
+                  executor: Any = None) -> BenchResult:
     """Check ``out`` (before any run), run the benchmark, write the report atomically.
 
     Parameters
@@ -461,13 +462,16 @@ def run_and_write(config: BenchConfig, out: str | os.PathLike, *, overwrite: boo
         Progress bar on stderr.
     argv : sequence of str, optional
         The command line, recorded in the report.
+    executor : str or Executor, optional
+        Where the runs go (:func:`controllers.executors.make_executor`; default the
+        config's local process pool).
 
     Returns
     -------
     BenchResult
     """
     check_out_dir(out, overwrite)
-    result = run_bench(config, progress=progress, argv=argv)
+    result = run_bench(config, progress=progress, argv=argv, executor=executor)
     write_report(result, out, overwrite=overwrite)
     return result
 
