@@ -295,3 +295,21 @@ def test_a_marked_report_may_be_replaced_but_not_with_a_users_file(tmp_path):
     a_file.write_text("x")
     with pytest.raises(ReportExistsError, match="not a directory"):
         check_out_dir(a_file, overwrite=True)
+
+
+def test_scenario_env_merges_nested_defaults_key_by_key(tmp_path):
+    """A scenario's ``damper: {...}`` changes those fields and keeps the defaults' other
+    damper fields (issue 12: the merge was a shallow dict update that dropped them)."""
+    from ces_env.report import parse_config
+
+    data = {"seeds": [0],
+            "defaults": {"fidelity": "map", "duration_s": 2.0, "discard_s": 0.5,
+                         "road": {"road_class": "C", "speed_m_s": 25.0},
+                         "env": {"damper": {"gas_pressure_pa": 1.6e6}}},
+            "scenarios": [{"name": "s", "env": {"damper": {"bump_clearance_m": 0.06}}}],
+            "controllers": ["passive_softest"], "frequency": {"enabled": False}}
+    cfg = parse_config(data)
+    env = cfg.scenarios[0].scenario.make_env()
+    damper = env.unwrapped.config.damper if hasattr(env, "unwrapped") else env.config.damper
+    assert damper.bump_clearance_m == 0.06
+    assert damper.gas_pressure_pa == 1.6e6

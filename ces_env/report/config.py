@@ -425,6 +425,17 @@ def _env_config_error(where: str, exc: Exception) -> ConfigError:
     return ConfigError(f"{where}: {exc}")
 
 
+def _deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` updated by ``over``, nested dicts merged key by key (``over`` wins)."""
+    out = copy.deepcopy(dict(base))
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = _deep_merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
 def _check_env_overrides(where: str, env: Any) -> dict[str, Any]:
     from ..config import EnvConfig
 
@@ -462,8 +473,10 @@ def _parse_scenario(k: int, data: Any, defaults: dict[str, Any],
     road = {**_check_keys("defaults.road", defaults.get("road") or {}, road_names),
             **_check_keys(f"{where}.road", data.get("road") or {}, road_names)}
     road.setdefault("kind", "iso8608")
-    env = {**_check_env_overrides("defaults.env", defaults.get("env")),
-           **_check_env_overrides(f"{where}.env", data.get("env"))}
+    # nested dicts merge key by key: a scenario's `damper: {...}` changes those damper
+    # fields and keeps the defaults' other damper fields (not a shallow dict update)
+    env = _deep_merge(_check_env_overrides("defaults.env", defaults.get("env")),
+                      _check_env_overrides(f"{where}.env", data.get("env")))
     # Validate the values by building the EnvConfig the harness will build.
     try:
         EnvConfig().replace(fidelity=fidelity, episode_duration_s=duration,
