@@ -30,22 +30,18 @@ shell layouts      ``SC_``   the environment shell's per-car and shared buffers
                    ``SN_``
 =================  ========  ==========================================================
 
-This module imports nothing of the package but :mod:`ces_env.damper`'s orifice helper
-(lazily) and may be imported by every physics module.  numba's on-disk cache is keyed
-on the source file of each compiled function, not on the modules whose constants it
-froze; :func:`_invalidate_stale_numba_cache` therefore drops the package's cached
-kernels when a layout here changes (a fingerprint of all layouts is kept beside the
-cache), so compiled code never reads stale indices.
+This module imports nothing of the package and may be imported by every physics module.
+numba's on-disk cache is keyed on the source file of each compiled function, not on the
+modules whose constants it froze; :mod:`ces_env._numba_cache` drops the package's cached
+kernels whenever any of its source files (this one included) changes, so compiled code
+never reads stale indices.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -479,42 +475,3 @@ N_SG = SHELL_CFG.size
 N_SN = SHELL_ICFG.size
 __all__ += ["N_CP", "N_PARAMS", "N_F", "N_U", "N_I", "N_OUT", "N_NUM", "N_SC", "N_SK", "N_SG",
             "N_SN"]
-
-
-def fingerprint() -> str:
-    """A short hash of every layout's constants in order (changes when any layout does)."""
-    text = ";".join(f"{lay.prefix}:{','.join(s.const for s in lay.slots)}" for lay in LAYOUTS)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-def _invalidate_stale_numba_cache() -> None:
-    """Drop the package's numba cache files when the layouts changed since they were made.
-
-    numba keys a cached function on its own source file; a kernel in ``system.py`` that
-    froze ``C_MS`` from here would otherwise be reloaded with the old index after an
-    edit of this file alone.  The fingerprint of the layouts is kept as a stamp file in
-    the cache directory; when it differs, the package's ``*.nbi``/``*.nbc`` files there
-    are deleted (they recompile on next use).  Errors (a read-only install) are ignored:
-    a read-only cache is never written, so it cannot go stale either.
-    """
-    pkg = Path(__file__).resolve().parent
-    cache_root = os.environ.get("NUMBA_CACHE_DIR")
-    # numba's locators: <package>/__pycache__, or NUMBA_CACHE_DIR/<source dir without root>
-    cache = (Path(cache_root) / str(pkg).lstrip(os.sep)) if cache_root else pkg / "__pycache__"
-    stamp = cache / f"layout-{fingerprint()}.stamp"
-    try:
-        if stamp.exists() or not cache.is_dir():
-            if not cache.is_dir():
-                cache.mkdir(parents=True, exist_ok=True)
-                stamp.touch()
-            return
-        for f in cache.iterdir():
-            if f.suffix in (".nbi", ".nbc") or (f.name.startswith("layout-")
-                                                 and f.suffix == ".stamp"):
-                f.unlink(missing_ok=True)
-        stamp.touch()
-    except OSError:
-        pass
-
-
-_invalidate_stale_numba_cache()

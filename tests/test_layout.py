@@ -52,16 +52,23 @@ def test_valve_packer_fills_every_slot_from_its_source():
     assert p[layout.P_AO] == pytest.approx(math.pi / 4 * v.main.outer_seat_diameter_m**2)
 
 
-def test_stale_numba_cache_is_dropped_when_the_layouts_change(tmp_path, monkeypatch):
-    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
-    pkg = str(__import__("pathlib").Path(layout.__file__).resolve().parent)
-    cache = tmp_path / pkg.lstrip("/")
-    cache.mkdir(parents=True)
-    (cache / "system.step_map-1.py311.nbi").write_text("stale")
-    (cache / "layout-0000000000000000.stamp").touch()
-    layout._invalidate_stale_numba_cache()
-    assert not (cache / "system.step_map-1.py311.nbi").exists()
-    assert (cache / f"layout-{layout.fingerprint()}.stamp").exists()
-    (cache / "system.step_map-1.py311.nbi").write_text("fresh")
-    layout._invalidate_stale_numba_cache()  # same layouts: the cache is kept
-    assert (cache / "system.step_map-1.py311.nbi").exists()
+def test_a_layout_edit_invalidates_the_numba_cache(tmp_path, monkeypatch):
+    """The kernels freeze the layout constants: an edit of layout.py alone must drop the
+    cached kernels (ces_env._numba_cache hashes every source file of the package)."""
+    import shutil
+    from pathlib import Path
+
+    from ces_env import _numba_cache
+
+    pkg = Path(layout.__file__).resolve().parent
+    for f in pkg.glob("*.py"):
+        shutil.copy(f, tmp_path / f.name)
+    monkeypatch.setattr(_numba_cache, "_PKG", tmp_path)
+    (tmp_path / "__pycache__").mkdir()
+    _numba_cache.refresh()
+    (tmp_path / "__pycache__" / "system.step_map-1.py311.nbi").write_text("cached")
+    assert not _numba_cache.refresh()  # nothing changed: the cache is kept
+    text = (tmp_path / "layout.py").read_text()
+    (tmp_path / "layout.py").write_text(text.replace('Slot("C_MU"', 'Slot("C_MU" ', 1))
+    assert _numba_cache.refresh()
+    assert not (tmp_path / "__pycache__" / "system.step_map-1.py311.nbi").exists()

@@ -32,25 +32,7 @@ from controllers import (
 SC = Scenario(name="C-map", fidelity="map", duration_s=2.0, discard_s=0.5,
               road={"kind": "iso8608", "road_class": "C", "speed_m_s": 25.0})
 
-#: The tiny set of tests/test_report.py (2 laws, 1 short map scenario with traces, the
-#: sweep's two currents, the variance gains).
-TINY_YAML = """
-title: tiny bench
-seeds: [0]
-processes: 1
-scenarios:
-  - name: C-25mps
-    fidelity: map
-    duration_s: 2.0
-    discard_s: 0.5
-    road: {kind: iso8608, road_class: C, speed_m_s: 25.0}
-    traces: true
-controllers:
-  - passive_softest
-  - {law: skyhook, name: sky4k, c_sky_n_s_per_m: 4000.0}
-passive_sweep: {currents_a: [1.6], reference_current_a: 0.3}
-frequency: {fidelity: map, freq_hz: [0.5, 4.0, 10.0, 20.0], settle_s: 0.3, measure_s: 0.3}
-"""
+from test_report import TINY_YAML  # noqa: E402  (the same tiny set)
 
 
 @pytest.fixture(scope="module")
