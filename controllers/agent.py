@@ -22,7 +22,10 @@ was trained whatever the scenario: observations wrapped (the Kalman estimates of
 agent's decisions), normalised with the saved statistics (frozen) and stacked as in
 training, actions mapped through the environment's action
 mapping in the agent's action mode, and the action held for the agent's control period
-when the scenario's period is shorter (it must divide it).  The scenario must give the
+when the scenario's period is shorter (it must divide it).  A recurrent agent
+(sb3-contrib's RecurrentPPO) gets its LSTM state back at every decision and
+``episode_start`` at the first decision of each episode (the state is dropped at every
+reset), as in training and in the training-time evaluation.  The scenario must give the
 observation the agent was trained on (same sensor names in the same order); otherwise
 :meth:`AgentController.bind` refuses, naming both.
 
@@ -62,6 +65,8 @@ AGENT_CLASSES: dict[str, tuple[str, str]] = {
     "DDPG": ("stable_baselines3", "DDPG"), "TQC": ("sb3_contrib", "TQC"),
     "RecurrentPPO": ("sb3_contrib", "RecurrentPPO"),
 }
+#: Algorithms whose policy carries a state (an LSTM) from decision to decision.
+RECURRENT_ALGOS = ("RecurrentPPO",)
 
 
 def is_bundle(path: str | Path) -> bool:
@@ -193,6 +198,17 @@ class AgentBundle:
         return int(self.manifest["observation"].get("frame_stack", 1))
 
     @property
+    def recurrent(self) -> bool:
+        """True when the policy carries an LSTM state (RecurrentPPO)."""
+        return self.algo in RECURRENT_ALGOS
+
+    @property
+    def road_randomization(self) -> dict[str, Any] | None:
+        """The training roads' distribution (``classes``, ``speeds_m_s``), or None when
+        every training episode ran on the env id's road."""
+        return self.manifest["env"].get("road_randomization")
+
+    @property
     def mode_and_text(self) -> tuple[str, str]:
         obs = self.manifest["observation"]
         return observation_label(obs["names"], obs.get("preview_distances_m", ()),
@@ -269,6 +285,10 @@ class AgentController(PolicyController):
         What the agent observes; the harness writes it in each row's ``mode`` column.
     observes : str
         The same in words (e.g. ``"production sensors"``).
+    recurrent : bool
+        The policy carries an LSTM state: :meth:`policy_action` passes it back with
+        ``episode_start`` (true at the episode's first decision), and :meth:`reset`
+        drops it.
     """
 
     def __init__(self, bundle: AgentBundle, name: str | None = None,
@@ -290,6 +310,7 @@ class AgentController(PolicyController):
         self.mode = mode
         self.observes = text
         self.algo = bundle.algo
+        self.recurrent = bundle.recurrent
         self.frame_stack = bundle.frame_stack
         self.which = bundle.which
         self._stack: np.ndarray | None = None
@@ -343,6 +364,23 @@ class AgentController(PolicyController):
         super().reset(seed, obs, info)
         self._stack = None
         self._first = True
+
+    def policy_action(self, obs) -> np.ndarray:
+        """The policy's raw action at a decision.
+
+        Every stable-baselines3 / sb3-contrib model takes ``state`` and
+        ``episode_start``: a recurrent one gets its LSTM (hidden, cell) state of the
+        previous decision back and ``episode_start=[True]`` at the episode's first
+        decision (its memory starts from zero, as in training, where the vector env
+        flags each episode start); the others ignore both.
+        """
+        x = self._policy_input(obs)
+        act, state = self.policy.predict(x, state=self._state,
+                                         episode_start=np.array([self._start]),
+                                         deterministic=self.deterministic)
+        self._state = state if self.recurrent else None
+        self._start = False
+        return np.asarray(act, np.float32).reshape(-1)
 
     def _policy_input(self, obs) -> np.ndarray:
         """The observation as training fed it: wrapped (Kalman estimates), normalised

@@ -1,9 +1,11 @@
 """``ces-train``: train RL damping controllers and evaluate their bundles.
 
-``ces-train train --algo {sac,td3,ppo} [--env-id ID] [--hyperparams FILE]
-[--total-steps N] [--seeds N] [--out DIR] [--set key=value ...] [--resume RUN_DIR]
-[--executor local|ray] [--address ADDRESS]`` trains (:mod:`training.run`; ``--executor
-ray`` runs the ``--seeds`` runs as parallel Ray tasks, with the same bundles and summary);
+``ces-train train --algo {sac,td3,ppo,tqc,ppo_lstm} [--env-id ID] [--hyperparams FILE]
+[--total-steps N] [--seeds N] [--out DIR] [--set key=value ...] [--road-randomization
+[CLASSES@SPEEDS]] [--vec-env dummy|batched] [--resume RUN_DIR] [--executor local|ray]
+[--address ADDRESS]`` trains (:mod:`training.run`; ``--executor ray`` runs the
+``--seeds`` runs as parallel Ray tasks, with the same bundles and summary; ``tqc`` and
+``ppo_lstm``, sb3-contrib's TQC and RecurrentPPO, need ``pip install sb3-contrib``);
 ``ces-train evaluate PATH`` plays a bundle through the harness on held-out roads beside
 the passive and tuned laws (:mod:`training.evaluate`); ``ces-train keys --algo ALGO``
 lists the hyperparameter keys a file may use.
@@ -24,6 +26,38 @@ from pathlib import Path
 from ces_env import TASK_IDS
 
 DEFAULT_ENV_ID = TASK_IDS["Comfort"]
+#: ``--road-randomization`` without a value.
+DEFAULT_ROAD_RANDOMIZATION = "B,C,D@10-30"
+
+
+def parse_road_randomization(text: str) -> dict:
+    """``--road-randomization CLASSES@SPEEDS`` -> RoadRandomization options.
+
+    ``B,C,D@10-30``: a class among B, C, D (equal probability) and a speed uniform in
+    [10, 30] m/s per episode; ``D@15``: class D at 15 m/s; ``B,C,D``: those classes at
+    the default speeds (10-30 m/s).
+
+    Raises
+    ------
+    ValueError
+        Not of that form, or a bad class or speed (naming the field).
+    """
+    from .envs import road_randomization_spec
+
+    cls_text, _, speed_text = text.partition("@")
+    spec: dict = {"classes": [c.strip() for c in cls_text.split(",") if c.strip()]}
+    if speed_text:
+        lo, sep, hi = speed_text.partition("-")
+        try:
+            spec["speeds_m_s"] = [float(lo), float(hi if sep else lo)]
+        except ValueError:
+            raise ValueError(f"--road-randomization {text!r}: the speeds must be LO-HI or "
+                             "one speed [m/s], e.g. B,C,D@10-30") from None
+    try:
+        return road_randomization_spec(spec, where="--road-randomization")
+    except ValueError as exc:
+        raise ValueError(f"{exc} (from {text!r}; form CLASSES@LO-HI, e.g. B,C,D@10-30)"
+                         ) from None
 
 
 def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
@@ -40,6 +74,7 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
         if args.resume:
             given = {"--algo": args.algo, "--env-id": args.env_id, "--set": args.set,
                      "--hyperparams": args.hyperparams, "--seeds": args.seeds,
+                     "--road-randomization": args.road_randomization,
                      "--executor": args.executor != "local", "--address": args.address}
             bad = [k for k, v in given.items() if v]
             if bad:
@@ -72,11 +107,13 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
             print(f"ces-train: --address {args.address} needs --executor ray",
                   file=sys.stderr)
             return 2
+        road = (parse_road_randomization(args.road_randomization)
+                if args.road_randomization else None)
         train(algo, env_id, out, hyperparams=args.hyperparams, overrides=sets,
               total_steps=args.total_steps, seeds=args.seeds or 1,
               first_seed=args.first_seed, options=RunOptions(**opts), command=command,
               overwrite=args.overwrite, stream=sys.stdout, executor=args.executor,
-              address=args.address)
+              address=args.address, road_randomization=road)
     except RuntimeError as exc:
         print(f"ces-train: {exc}", file=sys.stderr)
         return 1
@@ -172,6 +209,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     t.add_argument("--set", nargs="+", action="append", metavar="KEY=VALUE",
                    help="override hyperparameters (YAML values; dotted keys into env_kwargs, "
                         "normalize, policy_kwargs)")
+    t.add_argument("--road-randomization", nargs="?", const=DEFAULT_ROAD_RANDOMIZATION,
+                   default=None, metavar="CLASSES@LO-HI",
+                   help="train on an ISO 8608 class and a speed drawn per episode (classes "
+                        "equally likely, speed uniform in [LO, HI] m/s; default "
+                        f"{DEFAULT_ROAD_RANDOMIZATION}); validation and test stay on the "
+                        "env id's road; not with --vec-env batched")
     t.add_argument("--resume", default=None, metavar="RUN_DIR",
                    help="continue a run (OUT/seed_<s>) from its newest checkpoint")
     t.add_argument("--overwrite", action="store_true", help="replace existing run directories")
@@ -193,7 +236,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     t.add_argument("--vec-env", choices=("dummy", "batched"), default=None,
                    help="training envs: dummy (SB3 DummyVecEnv over single envs, default; "
                         "takes env_wrapper) or batched (all cars in two compiled calls a "
-                        "step, ces_env.sb3; the same episodes)")
+                        "step, ces_env.sb3; the same episodes; no observation wrapper or "
+                        "road randomisation)")
     t.add_argument("--executor", choices=("local", "ray"), default="local",
                    help="local: the runs one after the other here; ray: one Ray task per "
                         "run, in parallel (pip install \"ces-env[scale]\")")

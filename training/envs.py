@@ -1,5 +1,10 @@
-"""Environments of a training run: the vectorised training env, crash isolation, and the
-fast evaluation on fixed road seeds (imports stable-baselines3)."""
+"""Environments of a training run: the vectorised training env, crash isolation, road
+randomisation, and the fast evaluation on fixed road seeds.
+
+Importing this module needs only gymnasium and numpy (rl-zoo3 imports
+:class:`RoadRandomization` from here as an ``env_wrapper``); building vector envs and
+evaluating import stable-baselines3.
+"""
 
 from __future__ import annotations
 
@@ -20,7 +25,8 @@ class SkipEpisodeOnError(gym.Wrapper):
     """Crash isolation: an exception in ``step`` ends the episode instead of the run.
 
     The error is logged with the env index, the road seed the episode's stream started
-    from and the episode number; the step returns the last observation, reward 0,
+    from, the episode number (and the drawn road class and speed under
+    :class:`RoadRandomization`); the step returns the last observation, reward 0,
     ``truncated=True`` (so the learner bootstraps instead of treating it as a terminal
     state) and ``info["env_error"]``.  The next ``reset`` starts a fresh episode.
 
@@ -42,6 +48,7 @@ class SkipEpisodeOnError(gym.Wrapper):
         self._seed: int | None = None
         self._episode = -1
         self._last_obs = None
+        self._road: dict[str, Any] = {}
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
@@ -49,6 +56,8 @@ class SkipEpisodeOnError(gym.Wrapper):
         self._episode += 1
         obs, info = self.env.reset(seed=seed, options=options)
         self._last_obs = obs
+        # a road randomisation's draw, for the error record
+        self._road = {k: info[k] for k in ("road_class", "speed_m_s") if k in info}
         return obs, info
 
     def step(self, action):
@@ -56,7 +65,8 @@ class SkipEpisodeOnError(gym.Wrapper):
             obs, r, term, trunc, info = self.env.step(action)
         except Exception as exc:  # noqa: BLE001 - logged, episode skipped
             rec = {"env_index": self.index, "road_seed": self._seed,
-                   "episode": self._episode, "error": f"{type(exc).__name__}: {exc}"}
+                   "episode": self._episode, **self._road,
+                   "error": f"{type(exc).__name__}: {exc}"}
             self.errors.append(rec)
             log.warning("env %d (road seed stream %s, episode %d): %s; episode skipped",
                         self.index, self._seed, self._episode, rec["error"])
@@ -68,14 +78,163 @@ class SkipEpisodeOnError(gym.Wrapper):
         return obs, r, term, trunc, info
 
 
+#: ``env_wrapper`` name of :class:`RoadRandomization` in hyperparameter files.
+ROAD_RANDOMIZATION = "training.envs.RoadRandomization"
+#: Keys of a road randomisation and their defaults.
+ROAD_RANDOMIZATION_DEFAULTS: dict[str, Any] = {"classes": ["B", "C", "D"],
+                                               "speeds_m_s": [10.0, 30.0]}
+#: Speeds a road randomisation may draw [m/s] (``RoadConfig.speed_m_s``'s range).
+ROAD_SPEED_RANGE_M_S = (0.5, 60.0)
+#: Added to the reset seed for the draws' stream (independent of the road's own stream).
+_DRAW_STREAM = 0x524F4144  # "ROAD"
+
+
+def road_randomization_spec(value: Any, where: str = "road_randomization") -> dict[str, Any]:
+    """A road randomisation validated and normalised:
+    ``{"classes": [...], "speeds_m_s": [lo, hi]}``.
+
+    Parameters
+    ----------
+    value : mapping or None
+        ``classes`` (ISO 8608 letters, each drawn with equal probability; default B, C,
+        D) and ``speeds_m_s`` (``[lo, hi]``: uniform in [lo, hi] m/s, or one number: that
+        speed; default [10, 30]); None: the defaults.
+    where : str
+        The option's name in error messages.
+
+    Raises
+    ------
+    ValueError
+        An unknown key (the allowed ones listed), an empty or unknown class, or a speed
+        outside [0.5, 60] m/s or an interval with lo > hi; the message names the field.
+    """
+    from ces_env.roads import ISO8608_CLASSES
+
+    if value is None:
+        value = {}
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where} = {value!r}: must be a mapping of "
+                         f"{list(ROAD_RANDOMIZATION_DEFAULTS)}")
+    bad = sorted(set(value) - set(ROAD_RANDOMIZATION_DEFAULTS))
+    if bad:
+        raise ValueError(f"{where}: unknown key(s) {bad}; allowed: "
+                         f"{list(ROAD_RANDOMIZATION_DEFAULTS)}")
+    spec = {**copy.deepcopy(ROAD_RANDOMIZATION_DEFAULTS), **dict(value)}
+    classes = spec["classes"]
+    if isinstance(classes, str):
+        classes = [c.strip() for c in classes.split(",")] if "," in classes else [classes]
+    if not isinstance(classes, Sequence) or not classes:
+        raise ValueError(f"{where}.classes = {spec['classes']!r}: must be a non-empty list "
+                         f"of ISO 8608 classes {list(ISO8608_CLASSES)}")
+    unknown = [c for c in classes if c not in ISO8608_CLASSES]
+    if unknown:
+        raise ValueError(f"{where}.classes = {list(classes)!r}: {unknown} not ISO 8608 "
+                         f"classes {list(ISO8608_CLASSES)}")
+    speeds = spec["speeds_m_s"]
+    if isinstance(speeds, int | float) and not isinstance(speeds, bool):
+        speeds = [speeds, speeds]
+    if not isinstance(speeds, Sequence) or isinstance(speeds, str) or len(speeds) != 2 \
+            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in speeds):
+        raise ValueError(f"{where}.speeds_m_s = {spec['speeds_m_s']!r}: must be [lo, hi] "
+                         "(uniform) or one speed [m/s]")
+    lo, hi = (float(v) for v in speeds)
+    s_lo, s_hi = ROAD_SPEED_RANGE_M_S
+    if not (s_lo <= lo <= hi <= s_hi):
+        raise ValueError(f"{where}.speeds_m_s = {list(speeds)!r}: must satisfy "
+                         f"{s_lo:g} <= lo <= hi <= {s_hi:g} m/s")
+    return {"classes": list(dict.fromkeys(str(c) for c in classes)), "speeds_m_s": [lo, hi]}
+
+
+class RoadRandomization(gym.Wrapper):
+    """Each episode on an ISO 8608 class and a speed drawn at reset.
+
+    At every ``reset`` the wrapper draws a class (equal probability over ``classes``) and
+    a speed (uniform in ``speeds_m_s``) and passes them to the ces_env environment as
+    ``reset(options={"road_class": ..., "speed_m_s": ...})``: the road of the episode is
+    then generated as usual from the env's own seeded stream, with that class and speed.
+    Options given to ``reset`` explicitly win over the draws.
+
+    The draws come from the wrapper's own generator, seeded at every seeded reset from
+    the seed (a stream apart from the road's): the same seed gives the same sequence of
+    classes and speeds, and a ``DummyVecEnv`` seeded ``s`` draws env k's sequence from
+    ``s + k``.  Before any seeded reset it is seeded from fresh entropy (as Gymnasium
+    does).  ``info["road_class"]`` and ``info["speed_m_s"]`` of the reset say what was
+    drawn; :attr:`draws` keeps them all.
+
+    In a hyperparameter file (rl-zoo3's ``env_wrapper``, kwargs as rl-zoo3 passes them)::
+
+        env_wrapper:
+          - training.envs.RoadRandomization: {classes: [B, C, D], speeds_m_s: [10, 30]}
+          - controllers.observers.EstimatorObservation
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        A ces_env environment (or a wrapper of one).
+    classes, speeds_m_s
+        See :func:`road_randomization_spec` (defaults B, C, D and [10, 30] m/s).
+
+    Raises
+    ------
+    ValueError
+        A bad option (naming the field), or a draw the environment's configuration
+        cannot take (e.g. a road longer than the road generator's grid at the highest
+        speed), found at construction by checking the extremes.
+    """
+
+    def __init__(self, env: gym.Env, classes: Sequence[str] | None = None,
+                 speeds_m_s: Sequence[float] | float | None = None) -> None:
+        super().__init__(env)
+        given = {k: v for k, v in (("classes", classes), ("speeds_m_s", speeds_m_s))
+                 if v is not None}
+        self.randomization = road_randomization_spec(given)
+        self.classes: tuple[str, ...] = tuple(self.randomization["classes"])
+        self.speed_range_m_s: tuple[float, float] = tuple(self.randomization["speeds_m_s"])
+        cfg = getattr(env.unwrapped, "config", None)
+        if cfg is not None:  # the extremes must fit the env (road length, sample grid)
+            for speed in sorted(set(self.speed_range_m_s)):
+                try:
+                    cfg.replace(road={"kind": "iso8608", "road_class": self.classes[0],
+                                      "speed_m_s": speed})
+                except ValueError as exc:
+                    raise ValueError(f"road_randomization.speeds_m_s: {speed:g} m/s does "
+                                     f"not fit the environment: {exc}") from None
+        self._rng: np.random.Generator | None = None
+        self.draws: list[tuple[str, float]] = []
+
+    def draw(self) -> tuple[str, float]:
+        """The next (class, speed [m/s]) of the wrapper's stream."""
+        if self._rng is None:
+            self._rng = np.random.default_rng()
+        cls = self.classes[int(self._rng.integers(len(self.classes)))]
+        lo, hi = self.speed_range_m_s
+        speed = float(self._rng.uniform(lo, hi)) if hi > lo else lo
+        return cls, speed
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None:
+            self._rng = np.random.default_rng([int(seed), _DRAW_STREAM])
+        cls, speed = self.draw()
+        opts = {"road_class": cls, "speed_m_s": speed, **dict(options or {})}
+        self.draws.append((opts["road_class"], float(opts["speed_m_s"])))
+        obs, info = self.env.reset(seed=seed, options=opts)
+        info = dict(info)
+        info["road_class"], info["speed_m_s"] = self.draws[-1]
+        return obs, info
+
+
 def make_env(env_id: str, env_kwargs: Mapping[str, Any], index: int = 0,
-             skip_errors: bool = True, wrapper: str | None = None) -> gym.Env:
+             skip_errors: bool = True, wrapper: str | None = None,
+             road_randomization: Mapping[str, Any] | None = None) -> gym.Env:
     """One environment of ``env_id`` with ``env_kwargs`` (merged recursively by the
-    ces_env entry points), its observation wrapper
-    (:data:`controllers.observers.OBSERVATION_WRAPPERS`), crash-isolated and monitored."""
+    ces_env entry points), its road randomisation (:class:`RoadRandomization`, innermost),
+    its observation wrapper (:data:`controllers.observers.OBSERVATION_WRAPPERS`),
+    crash-isolated and monitored."""
     from stable_baselines3.common.monitor import Monitor
 
     env = gym.make(env_id, **copy.deepcopy(dict(env_kwargs)))
+    if road_randomization is not None:
+        env = RoadRandomization(env, **road_randomization_spec(road_randomization))
     if wrapper is not None:
         from controllers.observers import wrapper_class
 
@@ -92,7 +251,8 @@ VEC_ENVS = ("dummy", "batched")
 
 def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, road_seed: int,
                  normalize: Mapping[str, Any] | None, frame_stack: int, gamma: float,
-                 training: bool = True, wrapper: str | None = None, vec_env: str = "dummy"):
+                 training: bool = True, wrapper: str | None = None, vec_env: str = "dummy",
+                 road_randomization: Mapping[str, Any] | None = None):
     """``DummyVecEnv`` (or the batch) -> ``VecNormalize`` -> ``VecFrameStack`` (rl-zoo3's
     order).
 
@@ -109,8 +269,12 @@ def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, road_s
     vec_env : {"dummy", "batched"}
         ``batched``: the cars are one :class:`ces_env.sb3.CesVecEnv` under SB3's
         ``VecMonitor`` (same episodes as ``dummy``: car k is seeded ``road_seed + k``);
-        it takes no observation wrapper (those wrap single envs), and a physical failure
-        ends the car's episode inside the batch instead of raising.
+        it takes no observation wrapper (those wrap single envs) and no road
+        randomisation (the batch resets a car inside its step, without per-episode
+        options), and a physical failure ends the car's episode inside the batch
+        instead of raising.
+    road_randomization : mapping, optional
+        :class:`RoadRandomization` of every env (``dummy`` only).
 
     Returns
     -------
@@ -130,12 +294,16 @@ def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, road_s
         if wrapper is not None:
             raise ValueError(f"vec_env = 'batched' takes no env_wrapper (got {wrapper!r}): "
                              "observation wrappers wrap single envs; use vec_env = 'dummy'")
+        if road_randomization is not None:
+            raise ValueError("vec_env = 'batched' takes no road randomisation "
+                             f"({ROAD_RANDOMIZATION}): the batch resets a car inside its "
+                             "step without per-episode options; use vec_env = 'dummy'")
         from ces_env.sb3 import make_sb3_vec_env
 
         venv = VecMonitor(make_sb3_vec_env(env_id, n_envs, **copy.deepcopy(dict(env_kwargs))))
     else:
         fns = [(lambda k=k: make_env(env_id, env_kwargs, k, skip_errors=training,
-                                     wrapper=wrapper))
+                                     wrapper=wrapper, road_randomization=road_randomization))
                for k in range(n_envs)]
         venv = DummyVecEnv(fns)
     venv.seed(road_seed)
@@ -158,8 +326,16 @@ def evaluate_on_seeds(model: Any, env_id: str, env_kwargs: Mapping[str, Any],
     """One episode per road seed, all at once, with frozen normalisation statistics.
 
     The environments are those of training (same id and kwargs), wrapped as in training
-    but with the statistics of ``normalizer`` frozen and raw rewards.  Each env plays
-    its first episode only.
+    but with the statistics of ``normalizer`` frozen and raw rewards, on the id's own
+    road (no road randomisation: validation and test figures stay comparable with the
+    reference returns).  Each env plays its first episode only.
+
+    A recurrent policy (sb3-contrib's RecurrentPPO) gets its LSTM state back at every
+    step (``model.predict(obs, state=state, episode_start=starts)``) with
+    ``episode_start`` true at each env's first step, so its memory starts from zero at
+    the episode's start and is carried through it, as in training and as
+    :class:`controllers.agent.AgentController` does in the harness; other models ignore
+    both arguments.
 
     Parameters
     ----------
@@ -208,13 +384,13 @@ def evaluate_on_seeds(model: Any, env_id: str, env_kwargs: Mapping[str, Any],
     awk2 = np.zeros(n)
     tyre2 = np.zeros(n)
     term_fail = np.zeros(n, bool)
-    state = None
-    starts = np.ones(n, bool)
+    state = None  # LSTM (hidden, cell) states of a recurrent policy, one row per env
+    starts = np.ones(n, bool)  # episode_start: zero the LSTM state before this step
     while not done.all():
         act, state = model.predict(obs, state=state, episode_start=starts,
                                    deterministic=deterministic)
         obs, rew, dones, infos = venv.step(act)
-        starts = dones
+        starts = np.asarray(dones, bool)  # an env that ended starts a new episode
         for j in np.flatnonzero(~done):
             info = infos[j]
             ret[j] += float(rew[j])

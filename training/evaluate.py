@@ -8,7 +8,8 @@ and class D at 15 m/s.  Beside it: passive softest, the best constant current (s
 on the same roads for Wk comfort, :func:`controllers.best_constant_current`), and the
 tuned skyhook (oracle and production sensors), SH-ADD and clipped LQR.  The goal check:
 Wk RMS at least 5 % below the best constant's with RMS tyre load at most 2 % above it,
-on every scenario.
+on every scenario.  The report says what the agent trained on (:func:`trained_roads`:
+the env id's road, or its road randomisation).
 
 :func:`scenario_for` turns an env id and its kwargs (a task preset) into a harness
 :class:`controllers.Scenario`, optionally on another fidelity, road or period.
@@ -216,7 +217,8 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
         goal["met"] = met
     return {"bundle": str(path), "which": which, "seeds": seeds,
             "agent": {"name": agent.name, "observes": agent.observes, "mode": agent.mode,
-                      "algo": agent.algo, "control_period_s": agent.control_period_s},
+                      "algo": agent.algo, "control_period_s": agent.control_period_s,
+                      "trained_on": trained_roads(m)},
             "scenarios": [{"name": s.name, "fidelity": s.fidelity, "duration_s": s.duration_s,
                            "discard_s": s.discard_s, "road": dict(s.road),
                            "control_period_s": s.make_env().dt} for s in scenarios],
@@ -224,11 +226,32 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
             "failures": failures}
 
 
+def trained_roads(manifest: Mapping[str, Any]) -> str:
+    """The roads a bundle trained on, in words (its env record's road and road
+    randomisation), e.g. ``"ISO 8608 class C at 20 m/s"`` or ``"ISO 8608 class B, C or D
+    (equally likely) at 10-30 m/s (uniform), drawn per episode"``."""
+    env = manifest["env"]
+    rr = env.get("road_randomization")
+    if rr:
+        cls = list(rr["classes"])
+        cls_text = cls[0] if len(cls) == 1 else ", ".join(cls[:-1]) + f" or {cls[-1]} " \
+            "(equally likely)"
+        lo, hi = rr["speeds_m_s"]
+        speed = f"{lo:g} m/s" if lo == hi else f"{lo:g}-{hi:g} m/s (uniform)"
+        return f"ISO 8608 class {cls_text} at {speed}, drawn per episode"
+    road = env.get("road") or {}
+    if road.get("kind") == "iso8608":
+        return f"ISO 8608 class {road.get('road_class')} at {road.get('speed_m_s'):g} m/s"
+    return f"{road.get('kind', 'its env id')} road at {road.get('speed_m_s', math.nan):g} m/s"
+
+
 def format_evaluation(ev: Mapping[str, Any]) -> str:
     """A plain-text table of :func:`evaluate_bundle`'s means and the goal check."""
     a = ev["agent"]
     lines = [f"agent {a['name']} ({a['algo']}, decides every {a['control_period_s'] * 1e3:g} "
              f"ms, observes {a['observes']}); road seeds {ev['seeds']}"]
+    if a.get("trained_on"):
+        lines.append(f"trained on {a['trained_on']}")
     for sc in ev["scenarios"]:
         name = sc["name"]
         bc = ev["best_constant_a"].get(name)

@@ -1,7 +1,8 @@
 """Hyperparameter files of ``ces-train``: rl-zoo3's format, validated.
 
-One YAML file per algorithm (``training/hyperparams/sac.yml``, ``td3.yml``,
-``ppo.yml``), keyed by environment id, each entry the keys rl-zoo3 reads::
+One YAML file per algorithm (``training/hyperparams/sac.yml``, ``td3.yml``, ``ppo.yml``,
+and sb3-contrib's ``tqc.yml`` and ``ppo_lstm.yml``, rl-zoo3's name of RecurrentPPO), keyed
+by environment id, each entry the keys rl-zoo3 reads::
 
     ces_env/SemiActiveQuarterCar-Comfort-v0:
       n_timesteps: !!float 3e5
@@ -20,7 +21,14 @@ arguments (e.g. SAC's ``learning_rate``, ``buffer_size``, ``gamma``); ``learning
 and ``clip_range`` take rl-zoo3's ``lin_<value>`` linear schedules; ``env_wrapper`` takes
 the observation wrappers of :data:`controllers.observers.OBSERVATION_WRAPPERS` (e.g.
 ``controllers.observers.EstimatorObservation``: the Kalman filter's velocity estimates
-appended).  An unknown key is an error that lists the allowed ones; rl-zoo3 keys that
+appended) and :class:`training.envs.RoadRandomization` (with its kwargs: a road class and
+speed drawn per training episode), alone or as rl-zoo3's list::
+
+    env_wrapper:
+      - training.envs.RoadRandomization: {classes: [B, C, D], speeds_m_s: [10, 30]}
+      - controllers.observers.EstimatorObservation
+
+An unknown key is an error that lists the allowed ones; rl-zoo3 keys that
 ``ces-train`` does not implement (other wrappers, callbacks) are refused by name.
 ``--set key=value`` overrides one key (YAML value; dotted keys reach into
 ``env_kwargs``, ``normalize`` and ``policy_kwargs``).
@@ -43,8 +51,17 @@ from ces_env.yaml_io import YamlError, load_yaml, parse_yaml
 
 from .protocol import MAX_ENVS
 
-#: ``--algo`` name -> stable-baselines3 class name.
-ALGOS: dict[str, str] = {"sac": "SAC", "td3": "TD3", "ppo": "PPO"}
+#: ``--algo`` name (rl-zoo3's) -> class name (stable-baselines3, or sb3-contrib's TQC and
+#: RecurrentPPO, which rl-zoo3 calls ``ppo_lstm``).
+ALGOS: dict[str, str] = {"sac": "SAC", "td3": "TD3", "ppo": "PPO", "tqc": "TQC",
+                         "ppo_lstm": "RecurrentPPO"}
+#: Algorithms of sb3-contrib (imported only when used: ``pip install sb3-contrib``).
+CONTRIB_ALGOS = ("tqc", "ppo_lstm")
+#: On-policy algorithms (no action noise, no replay buffer).
+ON_POLICY_ALGOS = ("ppo", "ppo_lstm")
+#: The ``policy`` each algorithm takes (the observation is a vector).
+POLICIES: dict[str, str] = {a: "MlpLstmPolicy" if a == "ppo_lstm" else "MlpPolicy"
+                            for a in ALGOS}
 #: Directory of the shipped hyperparameter files.
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 #: rl-zoo3 keys that ``ces-train`` implements (beside the algorithm's arguments).
@@ -99,6 +116,12 @@ class Hyperparams:
         ``(noise_type, noise_std)`` of off-policy action noise.
     env_wrapper : str or None
         An observation wrapper of :data:`controllers.observers.OBSERVATION_WRAPPERS`.
+    road_randomization : dict or None
+        :class:`training.envs.RoadRandomization`'s options when the entry's
+        ``env_wrapper`` has it (:func:`training.envs.road_randomization_spec`: ``classes``,
+        ``speeds_m_s``); None: every training episode on the id's own road.
+    policy : str
+        ``MlpPolicy`` (``MlpLstmPolicy`` for ``ppo_lstm``).
     """
 
     algo: str
@@ -113,6 +136,8 @@ class Hyperparams:
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
     noise: tuple[str, float] | None = None
     env_wrapper: str | None = None
+    road_randomization: dict[str, Any] | None = None
+    policy: str = "MlpPolicy"
 
 
 @dataclass(frozen=True)
@@ -131,9 +156,25 @@ class NNName:
 
 
 def algorithm_class(algo: str):
-    """The stable-baselines3 class of ``algo`` (imports stable-baselines3 and torch)."""
+    """The class of ``algo`` (imports stable-baselines3 and torch; sb3-contrib for
+    :data:`CONTRIB_ALGOS`).
+
+    Raises
+    ------
+    HyperparamError
+        An unknown algorithm.
+    ImportError
+        sb3-contrib is not installed (the message says how to install it).
+    """
     if algo not in ALGOS:
         raise HyperparamError(f"algo = {algo!r} is not one of {sorted(ALGOS)}")
+    if algo in CONTRIB_ALGOS:
+        try:
+            import sb3_contrib
+        except ImportError:
+            raise ImportError(f"--algo {algo} ({ALGOS[algo]}) needs sb3-contrib: pip install "
+                              "sb3-contrib (or pip install -e \".[rl]\")") from None
+        return getattr(sb3_contrib, ALGOS[algo])
     import stable_baselines3 as sb3
 
     return getattr(sb3, ALGOS[algo])
@@ -285,7 +326,8 @@ def apply_overrides(entry: Mapping[str, Any], overrides: Sequence[str]) -> dict[
 
 
 def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None,
-                     overrides: Sequence[str] = ()) -> Hyperparams:
+                     overrides: Sequence[str] = (),
+                     road_randomization: Mapping[str, Any] | None = None) -> Hyperparams:
     """Read, override and validate the entry of ``env_id`` for ``algo``.
 
     Parameters
@@ -298,6 +340,9 @@ def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None,
         The YAML file; default the shipped one (:func:`default_hyperparams_path`).
     overrides : sequence of str
         ``key=value`` items (``--set``).
+    road_randomization : mapping, optional
+        Train on a road class and speed drawn per episode
+        (:func:`with_road_randomization`; ``--road-randomization``), after the overrides.
 
     Raises
     ------
@@ -317,14 +362,99 @@ def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None,
         raise HyperparamError(f"{path}: no entry for env id {env_id!r}; the file has {keys}")
     source = str(path) + (f" with --set {' '.join(overrides)}" if overrides else "")
     try:
-        return validate(algo, env_id, apply_overrides(data[env_id] or {}, overrides), source)
+        entry = apply_overrides(data[env_id] or {}, overrides)
+        if road_randomization is not None:
+            entry = with_road_randomization(entry, road_randomization)
+            source += " with --road-randomization"
+        return validate(algo, env_id, entry, source)
     except HyperparamError as exc:
         raise HyperparamError(f"{path} [{env_id}]: {exc}") from None
+
+
+def parse_env_wrappers(value: Any) -> tuple[str | None, dict[str, Any] | None]:
+    """rl-zoo3's ``env_wrapper`` -> (observation wrapper, road randomisation options).
+
+    ``value``: None, a wrapper name, or a list of names and one-key mappings ``{name:
+    kwargs}`` (rl-zoo3's format).  The names ces-train supports: the observation wrappers
+    of :data:`controllers.observers.OBSERVATION_WRAPPERS` (no kwargs) and
+    :data:`training.envs.ROAD_RANDOMIZATION` (kwargs ``classes``, ``speeds_m_s``), each
+    at most once.  ces-train always applies the road randomisation innermost (rl-zoo3
+    applies the list in order; both orders give the same episodes).
+
+    Raises
+    ------
+    HyperparamError
+        Another wrapper, a malformed entry, kwargs for a wrapper that takes none, a
+        repeated wrapper, or bad road randomisation options (naming the field).
+    """
+    from controllers.observers import OBSERVATION_WRAPPERS
+
+    from .envs import ROAD_RANDOMIZATION, road_randomization_spec
+
+    supported = [*OBSERVATION_WRAPPERS, ROAD_RANDOMIZATION]
+    if value is None:
+        return None, None
+    items = value if isinstance(value, list) else [value]
+    obs_wrapper: str | None = None
+    road: dict[str, Any] | None = None
+    seen: set[str] = set()
+    for item in items:
+        kwargs: Any = {}
+        if isinstance(item, Mapping):
+            if len(item) != 1:
+                raise HyperparamError(f"env_wrapper entry {dict(item)!r}: must be one "
+                                      "'name: {kwargs}' mapping (check the indentation)")
+            item, kwargs = next(iter(item.items()))
+            kwargs = {} if kwargs is None else kwargs
+            if not isinstance(kwargs, Mapping):
+                raise HyperparamError(f"env_wrapper {item!r}: its kwargs {kwargs!r} must be "
+                                      "a mapping")
+        if not isinstance(item, str) or item not in supported:
+            raise HyperparamError(f"env_wrapper = {item!r}: ces-train supports {supported}")
+        if item in seen:
+            raise HyperparamError(f"env_wrapper: {item!r} is listed twice")
+        seen.add(item)
+        if item == ROAD_RANDOMIZATION:
+            try:
+                road = road_randomization_spec(kwargs)
+            except ValueError as exc:
+                raise HyperparamError(f"env_wrapper {item}: {exc}") from None
+        else:
+            if kwargs:
+                raise HyperparamError(f"env_wrapper {item!r} takes no kwargs (got "
+                                      f"{dict(kwargs)!r})")
+            if obs_wrapper is not None:
+                raise HyperparamError(f"env_wrapper: one observation wrapper at most (got "
+                                      f"{obs_wrapper!r} and {item!r})")
+            obs_wrapper = item
+    return obs_wrapper, road
+
+
+def with_road_randomization(entry: Mapping[str, Any], spec: Mapping[str, Any] | None
+                            ) -> dict[str, Any]:
+    """``entry`` whose ``env_wrapper`` list starts with :class:`RoadRandomization` of
+    ``spec`` (replacing one already there; the other wrappers kept in order).  What
+    ``ces-train train --road-randomization`` does; the result is rl-zoo3's format."""
+    from .envs import ROAD_RANDOMIZATION, road_randomization_spec
+
+    out = copy.deepcopy(dict(entry))
+    try:
+        spec = road_randomization_spec(spec)
+    except ValueError as exc:
+        raise HyperparamError(str(exc)) from None
+    cur = out.get("env_wrapper")
+    items = [] if cur is None else list(cur) if isinstance(cur, list) else [cur]
+    items = [w for w in items if not (w == ROAD_RANDOMIZATION or (
+        isinstance(w, Mapping) and ROAD_RANDOMIZATION in w))]
+    out["env_wrapper"] = [{ROAD_RANDOMIZATION: spec}, *items]
+    return out
 
 
 def validate(algo: str, env_id: str, entry: Mapping[str, Any], source: str = "<dict>"
              ) -> Hyperparams:
     """Validate one entry (see :func:`load_hyperparams`)."""
+    if algo not in ALGOS:
+        raise HyperparamError(f"algo = {algo!r} is not one of {sorted(ALGOS)}")
     entry = dict(entry)
     allowed = allowed_keys(algo)
     for key in entry:
@@ -337,10 +467,10 @@ def validate(algo: str, env_id: str, entry: Mapping[str, Any], source: str = "<d
     if "n_timesteps" not in entry:
         raise HyperparamError("missing key 'n_timesteps'")
     n_timesteps = _int("n_timesteps", entry["n_timesteps"], 1, 10**10)
-    policy = entry.get("policy", "MlpPolicy")
-    if policy != "MlpPolicy":
-        raise HyperparamError(f"policy = {policy!r}: must be 'MlpPolicy' (the observation "
-                              "is a vector)")
+    policy = entry.get("policy", POLICIES[algo])
+    if policy != POLICIES[algo]:
+        raise HyperparamError(f"policy = {policy!r}: {ALGOS[algo]} takes {POLICIES[algo]!r} "
+                              "here (the observation is a vector)")
     n_envs = _int("n_envs", entry.get("n_envs", 1), 1, MAX_ENVS)
     frame_stack = _int("frame_stack", entry.get("frame_stack", 1) or 1, 1, 1000)
     normalize = parse_normalize(entry.get("normalize", False))
@@ -350,8 +480,9 @@ def validate(algo: str, env_id: str, entry: Mapping[str, Any], source: str = "<d
                               "EnvConfig fields")
     noise = None
     if entry.get("noise_type") is not None:
-        if algo == "ppo":
-            raise HyperparamError("noise_type: PPO takes no action noise (off-policy only)")
+        if algo in ON_POLICY_ALGOS:
+            raise HyperparamError(f"noise_type: {ALGOS[algo]} takes no action noise "
+                                  "(off-policy only)")
         nt = str(entry["noise_type"]).strip()
         if nt not in NOISE_TYPES:
             raise HyperparamError(f"noise_type = {nt!r} is not one of {NOISE_TYPES}")
@@ -359,15 +490,7 @@ def validate(algo: str, env_id: str, entry: Mapping[str, Any], source: str = "<d
         if not isinstance(std, int | float) or not std >= 0:
             raise HyperparamError(f"noise_std = {std!r}: must be a number >= 0")
         noise = (nt, float(std))
-    wrapper = entry.get("env_wrapper")
-    if isinstance(wrapper, list) and len(wrapper) == 1:
-        wrapper = wrapper[0]
-    if wrapper is not None:
-        from controllers.observers import OBSERVATION_WRAPPERS
-
-        if wrapper not in OBSERVATION_WRAPPERS:
-            raise HyperparamError(f"env_wrapper = {wrapper!r}: ces-train supports "
-                                  f"{list(OBSERVATION_WRAPPERS)}")
+    wrapper, road = parse_env_wrappers(entry.get("env_wrapper"))
     kwargs = {k: v for k, v in entry.items() if k not in ZOO_KEYS}
     for key in _SCHEDULE_KEYS:
         v = kwargs.get(key)
@@ -384,7 +507,7 @@ def validate(algo: str, env_id: str, entry: Mapping[str, Any], source: str = "<d
     if "policy_kwargs" in entry:
         kwargs["policy_kwargs"] = parse_policy_kwargs(entry["policy_kwargs"])
     return Hyperparams(algo, env_id, source, entry, n_timesteps, n_envs, normalize,
-                       frame_stack, dict(env_kwargs), kwargs, noise, wrapper)
+                       frame_stack, dict(env_kwargs), kwargs, noise, wrapper, road, policy)
 
 
 def model_kwargs(hp: Hyperparams, n_actions: int = 1) -> dict[str, Any]:

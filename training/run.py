@@ -167,14 +167,23 @@ def _tb_dir(out: Path, options: RunOptions) -> str | None:
     return str(out / "tb") if want else None
 
 
-def _env_record(env_id: str, env_kwargs: dict[str, Any], wrapper: str | None = None
-                ) -> dict[str, Any]:
-    """What a bundle records of its environment (the env is built once to resolve it)."""
+def _env_record(env_id: str, env_kwargs: dict[str, Any], wrapper: str | None = None,
+                road_randomization: dict[str, Any] | None = None) -> dict[str, Any]:
+    """What a bundle records of its environment (the env is built once to resolve it).
+
+    ``road`` is the id's road (validation, test, and every training episode unless
+    ``road_randomization`` says otherwise: ``{"classes": [...], "speeds_m_s": [lo, hi],
+    "wrapper": ...}``, what the training episodes drew from, or None).
+    """
     import gymnasium as gym
 
     from ces_env.report.runner import _jsonable
 
     env = gym.make(env_id, **json.loads(json.dumps(env_kwargs)))
+    if road_randomization is not None:  # validates the draws against this env
+        from .envs import RoadRandomization
+
+        RoadRandomization(env, **road_randomization)
     u = env.unwrapped
     cfg = u.config
     names = list(u.observation_names)
@@ -192,6 +201,14 @@ def _env_record(env_id: str, env_kwargs: dict[str, Any], wrapper: str | None = N
            "car": cfg.car if isinstance(cfg.car, str) else _jsonable(
                dataclasses.asdict(cfg.car)),
            "observation_names": list(u.observation_names), "policy_inputs": names}
+    rec["road_randomization"] = None
+    if road_randomization is not None:
+        from .envs import ROAD_RANDOMIZATION
+
+        rec["road_randomization"] = {
+            **_jsonable(road_randomization), "wrapper": ROAD_RANDOMIZATION,
+            "distribution": "class: equal probability over classes; speed: uniform in "
+                            "speeds_m_s [m/s]; drawn at every training episode's reset"}
     env.close()
     return rec
 
@@ -261,7 +278,7 @@ class _Run:
         t1 = time.perf_counter()
         res = evaluate_on_seeds(self.model, self.hp.env_id, self.hp.env_kwargs,
                                 self.val_seeds, self.vn, self.hp.frame_stack,
-                                wrapper=self.hp.env_wrapper)
+                                wrapper=self.hp.env_wrapper)  # the id's road
         if res["return_per_s"] > self.best:
             self.best, self.best_step = res["return_per_s"], t
             self.model.save(self.out / MODEL_FILE)
@@ -357,7 +374,11 @@ class _Run:
         run = self
         self.start_step = start_step
         self.eval_wall_at_start = self.eval_wall
-        self.t0 = time.perf_counter()
+        # the time since the run object was made (env and model set-up, the validation at
+        # step 0, which eval_wall holds) stays in the wall time
+        now = time.perf_counter()
+        self.wall_before += now - self.t0
+        self.t0 = now
 
         class _Callback(BaseCallback):
             def _on_step(self) -> bool:
@@ -409,13 +430,27 @@ def _build_model(hp: Hyperparams, venv: Any, seed: int, tb_dir: str | None):
     cls = algorithm_class(hp.algo)
     kw = model_kwargs(hp, int(np.prod(venv.action_space.shape)))
     try:
-        return cls("MlpPolicy", venv, seed=seed, device="cpu", verbose=0,
+        return cls(hp.policy, venv, seed=seed, device="cpu", verbose=0,
                    tensorboard_log=tb_dir, **kw)
     except (TypeError, ValueError) as exc:
         from .hyperparams import HyperparamError
 
         raise HyperparamError(f"{hp.source} [{hp.env_id}]: {ALGOS[hp.algo]} refused the "
                               f"hyperparameters: {exc}") from None
+
+
+def _check_vec_env(hp: Hyperparams, options: RunOptions) -> None:
+    """Refuse, before anything is written, what the batched vec env cannot take."""
+    if options.vec_env != "batched":
+        return
+    if hp.env_wrapper is not None:
+        raise ValueError(f"vec_env = 'batched' takes no env_wrapper (got {hp.env_wrapper!r}):"
+                         " observation wrappers wrap single envs; use --set "
+                         "env_wrapper=null or vec_env = 'dummy'")
+    if hp.road_randomization is not None:
+        raise ValueError("vec_env = 'batched' takes no road randomisation: the batch resets "
+                         "a car inside its step without per-episode options; use vec_env = "
+                         "'dummy'")
 
 
 def _setup_torch(threads: int) -> None:
@@ -458,11 +493,13 @@ def train_run(hp: Hyperparams, out: str | Path, seed: int = 0, total_steps: int 
     if not 0 <= seed <= MAX_RUN_SEED:
         raise ValueError(f"seed {seed} must be in [0, {MAX_RUN_SEED}]")
     out = Path(out)
+    _check_vec_env(hp, options)
     _check_out(out, overwrite)
     total = int(total_steps if total_steps is not None else hp.n_timesteps)
     if total < 1:
         raise ValueError(f"total_steps = {total}: must be >= 1")
-    env_rec = _env_record(hp.env_id, hp.env_kwargs, hp.env_wrapper)  # validates both
+    env_rec = _env_record(hp.env_id, hp.env_kwargs, hp.env_wrapper,
+                          hp.road_randomization)  # validates them
     run_cfg = {"algo": hp.algo, "env_id": hp.env_id, "hyperparams": hp.raw,
                "hyperparams_source": hp.source, "seed": seed, "total_steps": total,
                "options": dataclasses.asdict(options),
@@ -474,7 +511,8 @@ def train_run(hp: Hyperparams, out: str | Path, seed: int = 0, total_steps: int 
     road = training_road_seed(seed, 0)
     run.venv, run.vn = make_vec_env(hp.env_id, hp.env_kwargs, hp.n_envs, road, hp.normalize,
                                     hp.frame_stack, run.gamma, wrapper=hp.env_wrapper,
-                                    vec_env=options.vec_env)
+                                    vec_env=options.vec_env,
+                                    road_randomization=hp.road_randomization)
     run.model = _build_model(hp, run.venv, seed, _tb_dir(out, options))
     run.venv.seed(road)  # the model seeded the envs with `seed`: training roads instead
     run.validate(0)
@@ -527,7 +565,7 @@ def resume_run(path: str | Path, total_steps: int | None = None,
     cfg.setdefault("resumed", []).append({"from": str(ck), "at_step": state["timesteps"],
                                           "command": list(sys.argv)})
     (out / RUN_CONFIG_FILE).write_text(json.dumps(_clean(cfg), indent=1))
-    env_rec = _env_record(hp.env_id, hp.env_kwargs, hp.env_wrapper)
+    env_rec = _env_record(hp.env_id, hp.env_kwargs, hp.env_wrapper, hp.road_randomization)
     _setup_torch(opts.torch_threads)
     gen = int(state.get("generation", 0)) + 1
     run = _Run(hp, out, int(cfg["seed"]), total, opts, stream or sys.stderr, gen)
@@ -538,7 +576,8 @@ def resume_run(path: str | Path, total_steps: int | None = None,
     run.eval_wall = float(state.get("eval_wall_s", 0.0))
     road = training_road_seed(run.seed, gen)
     venv, _ = make_vec_env(hp.env_id, hp.env_kwargs, hp.n_envs, road, None, 1, run.gamma,
-                           wrapper=hp.env_wrapper, vec_env=opts.vec_env)
+                           wrapper=hp.env_wrapper, vec_env=opts.vec_env,
+                           road_randomization=hp.road_randomization)
     if (ck / VECNORMALIZE_FILE).is_file():
         run.vn = VecNormalize.load(str(ck / VECNORMALIZE_FILE), venv)
         run.vn.training = True
@@ -657,7 +696,8 @@ def train(algo: str, env_id: str, out: str | Path, *, hyperparams: str | Path | 
           first_seed: int = 0, options: RunOptions = RunOptions(),
           command: Sequence[str] | None = None, overwrite: bool = False,
           stream: TextIO | None = None, executor: Any = None,
-          address: str | None = None) -> dict[str, Any]:
+          address: str | None = None,
+          road_randomization: dict[str, Any] | None = None) -> dict[str, Any]:
     """The seed protocol: ``seeds`` independent runs at ``out/seed_<s>``, then a summary.
 
     Run again with the same arguments after an interruption, it keeps the runs that
@@ -677,6 +717,9 @@ def train(algo: str, env_id: str, out: str | Path, *, hyperparams: str | Path | 
         the summary are the same whatever the executor (timings aside).
     address : str, optional
         With ``executor="ray"``: a running Ray cluster (``"auto"``, ``"HOST:6379"``).
+    road_randomization : dict, optional
+        Train on a road class and speed drawn per episode
+        (:func:`training.hyperparams.with_road_randomization`).
 
     Returns
     -------
@@ -695,7 +738,8 @@ def train(algo: str, env_id: str, out: str | Path, *, hyperparams: str | Path | 
     """
     from controllers.executors import RayExecutor, TaskFailure, make_executor
 
-    hp = load_hyperparams(algo, env_id, hyperparams, overrides)
+    hp = load_hyperparams(algo, env_id, hyperparams, overrides, road_randomization)
+    _check_vec_env(hp, options)
     out = Path(out)
     if seeds < 1:
         raise ValueError(f"seeds = {seeds}: must be >= 1")
