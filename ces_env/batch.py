@@ -13,6 +13,7 @@ Nothing here is physics: the physics is :mod:`ces_env.system`, the roads
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
@@ -21,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from . import roads as _roads
+from ._validation import ValidationError, ValidationTypeError
 from .config import SENSORS, EnvConfig, RoadConfig
 from .integrator import IntegrationError, check_status, compiled_entry
 from .layout import N_OUT, N_OUT_COMMON, OUTPUT_NAMES
@@ -39,6 +41,7 @@ from .shell import (
 from .system import (
     EV_BUMP_STOP,
     EV_CAVITATION,
+    EV_GAS_BOTTOMED,
     EV_LIFTOFF,
     EV_REBOUND_STOP,
     PER_CAR_VALVE_FIELDS,
@@ -62,9 +65,13 @@ SENSOR_SOURCE = {
 }
 #: Event flags of ``info`` and their bits.
 EVENT_FLAGS = {"cavitation": EV_CAVITATION, "bump_stop": EV_BUMP_STOP,
-               "rebound_stop": EV_REBOUND_STOP, "tyre_liftoff": EV_LIFTOFF}
-#: (cavitation, bump_stop, rebound_stop, tyre_liftoff) for each 4-bit event mask.
-_FLAGS = tuple(tuple(bool(e & bit) for bit in EVENT_FLAGS.values()) for e in range(16))
+               "rebound_stop": EV_REBOUND_STOP, "tyre_liftoff": EV_LIFTOFF,
+               "gas_bottomed": EV_GAS_BOTTOMED}
+#: Every event bit of EVENT_FLAGS (they are 1, 2, 4, ...: one mask indexes _FLAGS).
+_EVENT_MASK = sum(EVENT_FLAGS.values())
+#: The flags of EVENT_FLAGS, in order, for each event mask.
+_FLAGS = tuple(tuple(bool(e & bit) for bit in EVENT_FLAGS.values())
+               for e in range(_EVENT_MASK + 1))
 #: ``reset(options=...)`` keys.
 RESET_OPTIONS = ("road", "road_class", "speed_m_s", "current_a")
 STOP_CRUSH_M = 0.04  # [est] end-stop rubber fully crushed: the damper is damaged
@@ -104,6 +111,42 @@ def build_road(cfg: RoadConfig, length_m: float, rng: np.random.Generator) -> _r
     return _roads.road_from_csv(cfg.csv_path)  # "csv"
 
 
+#: dtype kinds of a real action: floating, signed and unsigned integers (not bool 'b',
+#: complex 'c', strings 'U'/'S', objects 'O').
+_REAL_KINDS = "fiu"
+#: Shapes a single environment's action may have: one current command.
+_ACTION_SHAPES = ((), (1,), (1, 1))
+_ACTION_ALLOWED = ("allowed: one real number (int or float, not bool, complex or str), as a "
+                   "scalar or an array of shape (1,) or (1, 1)")
+
+
+def _action_value(action: Any) -> float:
+    """The one real number of a single environment's action, or an error naming it."""
+    if type(action) is np.ndarray:  # the common case first: a policy's (1,) array
+        arr = action
+        if arr.shape == (1,) and arr.dtype.kind in _REAL_KINDS:
+            return float(arr[0])
+    elif isinstance(action, float | int) and not isinstance(action, bool):
+        return float(action)  # Python int/float, numpy float64
+    elif action is None or isinstance(action, str | bytes | bool | complex | np.bool_
+                                      | Mapping):
+        raise ValidationTypeError("action", action, f"is a {type(action).__name__}; "
+                                  + _ACTION_ALLOWED)
+    else:
+        try:
+            arr = np.asarray(action)
+        except (TypeError, ValueError) as exc:  # ragged lists and other non-arrays
+            raise ValidationTypeError("action", action, f"is not an array ({exc}); "
+                                      + _ACTION_ALLOWED) from None
+    if arr.dtype.kind not in _REAL_KINDS:
+        raise ValidationTypeError("action", action, f"has dtype {arr.dtype} (not real); "
+                                  + _ACTION_ALLOWED)
+    if arr.shape not in _ACTION_SHAPES:
+        raise ValidationError("action", action, f"has shape {arr.shape}; "
+                              + _ACTION_ALLOWED)
+    return float(arr.reshape(()))
+
+
 def action_to_current(action: Any, action_mode: str, current_range_a: tuple[float, float]
                       ) -> float:
     """The solenoid current command [A] an action of ``action_mode`` maps to.
@@ -115,7 +158,8 @@ def action_to_current(action: Any, action_mode: str, current_range_a: tuple[floa
     Parameters
     ----------
     action : array_like or float
-        The action; its first element is used.
+        Exactly one real number: an int or float (Python or numpy), or an array of a
+        real dtype (float or int) of shape ``()``, ``(1,)`` or ``(1, 1)``.
     action_mode : {"normalised", "amperes"}
         ``normalised``: ``a`` in [-1, 1], ``i = i_min + (a + 1) / 2 (i_max - i_min)``;
         ``amperes``: the current itself [A].
@@ -126,19 +170,21 @@ def action_to_current(action: Any, action_mode: str, current_range_a: tuple[floa
     -------
     float
         The current [A], clipped into ``current_range_a`` (an action outside the box is
-        clipped to it, as documented for the environment).
+        clipped to it, as documented for the environment: the only tolerance).
 
     Raises
     ------
+    TypeError
+        (:class:`ces_env._validation.ValidationTypeError`, also a ValueError) The action
+        is not real: a bool, complex, string, None, a mapping, or an array of such.
     ValueError
-        The action is NaN or infinite, or ``action_mode`` is unknown.
+        The action has more or fewer than one element (shape (2,), (0,), (1, 2), ...),
+        is NaN or infinite, or ``action_mode`` is unknown.
     """
-    try:
-        a = float(action[0])
-    except (TypeError, IndexError):
-        a = float(np.asarray(action, dtype=float).reshape(-1)[0])
+    a = _action_value(action)
     if not math.isfinite(a):
-        raise ValueError(f"action = {action!r} is not finite (NaN or inf)")
+        raise ValidationError("action", action, "is not finite (NaN or inf); allowed: a "
+                              "finite real number (out-of-box values are clipped)")
     lo, hi = current_range_a
     if action_mode == "normalised":
         a = min(max(a, -1.0), 1.0)
@@ -152,19 +198,37 @@ def actions_to_currents(actions: Any, n_cars: int, action_mode: str,
                         current_range_a: tuple[float, float]) -> np.ndarray:
     """:func:`action_to_current` for a batch: shape (N,) or (N, 1) actions -> N currents [A].
 
+    ``actions`` must be an array (or nested list) of a real dtype (float or int; not
+    bool, complex, strings or objects) of shape ``(N,)`` or ``(N, 1)``.
+
     Raises
     ------
+    TypeError
+        (:class:`ces_env._validation.ValidationTypeError`, also a ValueError) Not a real
+        array.
     ValueError
         A wrong shape, or a NaN or infinite action (naming the first such car).
     """
-    a = np.asarray(actions, dtype=float)
+    allowed = (f"allowed: a real (float or int) array of shape ({n_cars},) or "
+               f"({n_cars}, 1), one current command per car")
+    if isinstance(actions, str | bytes | Mapping) or actions is None:
+        raise ValidationTypeError("actions", actions, f"is a {type(actions).__name__}; "
+                                  + allowed)
+    try:
+        a = np.asarray(actions)
+    except (TypeError, ValueError) as exc:
+        raise ValidationTypeError("actions", actions, f"is not an array ({exc}); "
+                                  + allowed) from None
+    if a.dtype.kind not in _REAL_KINDS:
+        raise ValidationTypeError("actions", actions, f"has dtype {a.dtype} (not real); "
+                                  + allowed)
     if a.shape not in ((n_cars,), (n_cars, 1)):
-        raise ValueError(f"actions must have shape ({n_cars}, 1) or ({n_cars},), got "
-                         f"{a.shape}")
-    a = a.reshape(n_cars)
+        raise ValidationError("actions", actions, f"has shape {a.shape}; " + allowed)
+    a = a.reshape(n_cars).astype(float, copy=False)
     if not np.all(np.isfinite(a)):
         j = int(np.flatnonzero(~np.isfinite(a))[0])
-        raise ValueError(f"actions[{j}] = {a[j]!r} is not finite (NaN or inf)")
+        raise ValidationError(f"actions[{j}]", float(a[j]), "is not finite (NaN or inf); "
+                              "allowed: finite real numbers (out-of-box values are clipped)")
     lo, hi = current_range_a
     if action_mode == "normalised":
         return lo + 0.5 * (np.clip(a, -1.0, 1.0) + 1.0) * (hi - lo)
@@ -249,11 +313,13 @@ class CarBatch:
         for j in range(self.n_cars):
             self._set_weights(j, *self._nominal[:2])
         self._shell_entry = None
+        self._bound: tuple | None = None  # the two compiled calls, bound (step)
         self._started = np.zeros(self.n_cars, bool)
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_shell_entry"] = None  # a compiled entry point does not pickle
+        state["_bound"] = None  # bound arrays would unpickle as copies
         return state
 
     # -- parameters -----------------------------------------------------------------
@@ -351,16 +417,28 @@ class CarBatch:
         """Physics then shell for every car not marked ``I_SKIP``; returns cars that ended."""
         sysm = self.system
         sh = self.shell
+        bound = self._bound
+        if bound is not None and bound[2] is sysm.roads:
+            bound[0]()
+            if sh.noisy:
+                for j in sh.noise_exhausted():
+                    sh.refill_noise(int(j), rngs[int(j)])
+            return int(bound[1]())
+        # first step, or the road store was re-allocated: step, then bind both calls
         sysm.step(None, raise_on_failure=False)
-        for j in sh.noise_exhausted():
-            sh.refill_noise(int(j), rngs[int(j)])
+        if sh.noisy:
+            for j in sh.noise_exhausted():
+                sh.refill_noise(int(j), rngs[int(j)])
         args = sh.args(sysm)
         if self._shell_entry is None:
             kernel = shell_step_parallel if sysm.parallel else shell_step
             n = kernel(*args)
             self._shell_entry = compiled_entry(kernel, args)
-            return int(n)
-        return int(self._shell_entry(*args))
+        else:
+            n = self._shell_entry(*args)
+        self._bound = (sysm.bound_step(), functools.partial(self._shell_entry, *args),
+                       sysm.roads)
+        return int(n)
 
     def done(self, j: int) -> bool:
         """Whether car j's episode has ended (terminated or truncated)."""
@@ -399,7 +477,7 @@ class CarBatch:
         vals.append(terms[0])
         vals.append(float(sysm.commands[j]))
         vals.append(steps * self.dt)
-        vals.extend(_FLAGS[int(sysm.events[j]) & 15])
+        vals.extend(_FLAGS[int(sysm.events[j]) & _EVENT_MASK])
         vals.append(dict(zip(REWARD_TERMS, terms[1:6], strict=True)) if with_rewards else {})
         vals.append(self.failure(j) if fail else None)
         return dict(zip(self._info_keys, vals, strict=True))

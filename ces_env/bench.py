@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._validation import check_range, real_sequence
 from .valve import Solenoid, ValveModel, ValveParams, ValveRun
 
 LPM = 1.0 / 60000.0  #: one litre per minute in m^3/s
@@ -70,6 +71,9 @@ def sawtooth_inputs(currents_a, q_max_lpm: float, ramp_s: float, dt_s: float):
     Each current level holds for one tooth: the flow rises linearly from 0 to q_max over
     ``ramp_s`` and drops back to 0, then the next (higher) current starts.
     """
+    ramp_s = check_range("ramp_s", ramp_s, 0.0, 3600.0, lo_open=True)
+    dt_s = check_range("dt_s", dt_s, 1.0e-6, 1.0, lo_open=True)
+    q_max_lpm = check_range("q_max_lpm", q_max_lpm, 0.0, 200.0, lo_open=True)
     n_ramp = int(round(ramp_s / dt_s))
     if n_ramp < 10:
         raise ValueError(f"ramp_s = {ramp_s} is too short for dt_s = {dt_s}; need >= 10 steps")
@@ -110,9 +114,12 @@ def sawtooth_bench(
         Outlet pressure [Pa abs].
     n_curve_points : int
         Points per extracted curve.
+
+    A peak flow beyond the validated range of the valve (50 L/min) or of the pilot stage
+    (5 L/min, :data:`ces_env.valve.VALID_PILOT_FLOW_M3_S`) is run but reported in
+    ``result.run.validity`` and as a :class:`ces_env.valve.ModelValidityWarning`.
     """
-    if not (np.isfinite(q_max_lpm) and 0.0 < q_max_lpm <= 200.0):
-        raise ValueError(f"q_max_lpm = {q_max_lpm!r} is outside the allowed range (0, 200]")
+    q_max_lpm = check_range("q_max_lpm", q_max_lpm, 0.0, 200.0, lo_open=True)
     model = ValveModel(params, pilot_only=pilot_only)
     i_cmd, q_in = sawtooth_inputs(currents_a, q_max_lpm, ramp_s, dt_s)
     run = model.simulate(i_cmd, q_in, p_out_pa, dt_s)
@@ -173,6 +180,10 @@ def step_response(
     Sampled at ``dt_s`` (0.1 ms by default, finer than a control period, to resolve the
     rise).  Steps down (``i_to_a < i_from_a``) are measured the same way.
     """
+    q_lpm = check_range("q_lpm", q_lpm, -200.0, 200.0)
+    dt_s = check_range("dt_s", dt_s, 1.0e-6, 1.0, lo_open=True)
+    settle_s = check_range("settle_s", settle_s, dt_s, 3600.0)
+    duration_s = check_range("duration_s", duration_s, 10 * dt_s, 3600.0)
     model = ValveModel(params)
     n0 = int(round(settle_s / dt_s))
     n1 = int(round(duration_s / dt_s))
@@ -307,10 +318,15 @@ def steady_map(
     table value and grid point; a cached file is reused only on an exact hash match.
     """
     params = params or ValveParams()
-    currents = np.asarray(currents_a, float)
-    q = np.asarray(q_lpm, float) * LPM
-    if np.any(np.diff(currents) <= 0) or np.any(np.diff(q) <= 0) or q[0] != 0.0:
+    currents = np.asarray(real_sequence("currents_a", currents_a, 0.0, 5.0, unit="A",
+                                        min_len=2, increasing=True))
+    q = np.asarray(real_sequence("q_lpm", q_lpm, 0.0, 200.0, min_len=2,
+                                 increasing=True)) * LPM
+    if q[0] != 0.0:
         raise ValueError("currents_a and q_lpm must be strictly increasing; q_lpm starts at 0")
+    dt_s = check_range("dt_s", dt_s, 1.0e-6, 1.0, lo_open=True)
+    hold_s = check_range("hold_s", hold_s, dt_s, 10.0)
+    tol_pa = check_range("tol_pa", tol_pa, 0.0, 1.0e6, lo_open=True)
     key = params_hash(params) + hashlib.sha256(
         np.concatenate((currents, q, [dt_s, hold_s, tol_pa])).tobytes()).hexdigest()[:8]
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()

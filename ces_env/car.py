@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ._validation import non_negative, positive, replace_fields
+from ._validation import Bool, Real, ValidationTypeError, check_fields, choice, real, replace_fields
 
 GRAVITY_M_S2 = 9.80665  #: standard gravity [std: ISO 80000-3]
 
@@ -49,6 +49,10 @@ class QuarterCarParams:
         True (default): the tyre cannot pull, the total load is clipped at zero and a
         lift-off is flagged [std: physics.md §4 calls it the realistic option].  False:
         the linear tyre of the textbook model.
+
+    Allowed ranges (wide, to refuse only the unphysical): sprung mass [1, 1e5] kg,
+    unsprung mass [0.1, 1e4] kg, spring rate [1, 1e8] N/m, tyre rate [100, 1e9] N/m, tyre
+    damping [0, 1e6] N s/m; ``unilateral_tyre`` only True or False.
     """
 
     sprung_mass_kg: float = 400.0
@@ -59,14 +63,11 @@ class QuarterCarParams:
     unilateral_tyre: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("sprung_mass_kg", "unsprung_mass_kg", "spring_rate_n_per_m",
-                     "tyre_rate_n_per_m"):
-            positive(f"QuarterCarParams.{name}", getattr(self, name))
-        non_negative("QuarterCarParams.tyre_damping_n_s_per_m", self.tyre_damping_n_s_per_m)
-        if not isinstance(self.unilateral_tyre, bool):
-            raise ValueError(
-                f"QuarterCarParams.unilateral_tyre must be a bool, got {self.unilateral_tyre!r}"
-            )
+        check_fields(self, {
+            "sprung_mass_kg": Real(1.0, 1.0e5), "unsprung_mass_kg": Real(0.1, 1.0e4),
+            "spring_rate_n_per_m": Real(1.0, 1.0e8), "tyre_rate_n_per_m": Real(100.0, 1.0e9),
+            "tyre_damping_n_s_per_m": Real(0.0, 1.0e6), "unilateral_tyre": Bool(),
+        })
 
     @property
     def static_tyre_load_n(self) -> float:
@@ -103,12 +104,8 @@ CAR_PRESETS: dict[str, QuarterCarParams] = {
 
 
 def car_preset(name: str) -> QuarterCarParams:
-    """A named quarter car (see :data:`CAR_PRESETS`)."""
-    try:
-        return CAR_PRESETS[name]
-    except KeyError:
-        raise ValueError(
-            f"unknown car preset {name!r}; known presets: {sorted(CAR_PRESETS)}") from None
+    """A named quarter car (see :data:`CAR_PRESETS`); an unknown name raises ValueError."""
+    return CAR_PRESETS[choice("car preset", name, tuple(sorted(CAR_PRESETS)))]
 
 
 #: State order of :func:`quarter_car_matrices` (deviation from static equilibrium).
@@ -134,10 +131,13 @@ def quarter_car_matrices(car: QuarterCarParams, damping_n_s_per_m: float = 0.0,
     Road *velocity* is the input so that no derivative of ``z_r`` is needed with tyre
     damping; the response to road height is the one to ``z_r'`` times ``s``.
     """
+    if not isinstance(car, QuarterCarParams):
+        raise ValidationTypeError("car", car, "must be a QuarterCarParams")
+    c = real("damping_n_s_per_m", damping_n_s_per_m)
+    extra = real("extra_stiffness_n_per_m", extra_stiffness_n_per_m)
     ms, mu = car.sprung_mass_kg, car.unsprung_mass_kg
-    ks = car.spring_rate_n_per_m + extra_stiffness_n_per_m
+    ks = car.spring_rate_n_per_m + extra
     kt, ct = car.tyre_rate_n_per_m, car.tyre_damping_n_s_per_m
-    c = damping_n_s_per_m
     a = np.array([
         [0.0, 1.0, 0.0, -1.0],
         [-ks / ms, -c / ms, 0.0, c / ms],

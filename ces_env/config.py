@@ -7,24 +7,46 @@ unknown keys.  Mutable defaults are built per instance (``default_factory``).
 
 from __future__ import annotations
 
-import math
+import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from . import roads as _roads
-from ._validation import finite, in_range, merge_dataclass, non_negative, positive
+from ._validation import (
+    Bool,
+    Choice,
+    Int,
+    Real,
+    ValidationError,
+    ValidationTypeError,
+    check_fields,
+    check_range,
+    choice,
+    mapping,
+    merge_dataclass,
+    path_like,
+    real_sequence,
+    text,
+    text_sequence,
+)
 from .car import CAR_PRESETS, QuarterCarParams
 from .damper import FIDELITIES, DamperParams
 from .randomization import parse_distribution, resolve
 from .valve import ValveParams
 
 ROAD_KINDS = ("iso8608", "bump", "pothole", "step", "sine", "chirp", "flat", "csv")
-
-
-def _choice(name: str, value: Any, allowed: tuple) -> Any:
-    if value not in allowed:
-        raise ValueError(f"{name} = {value!r} is not one of {allowed}")
-    return value
+#: Largest control period [s]: the online ISO 2631-1 Wk filter of the comfort reward is
+#: a digital design that needs a sampling rate of at least 50 Hz
+#: (:class:`ces_env.metrics.WeightingFilter`).
+MAX_CONTROL_PERIOD_S = 0.02
+#: Smallest comfort reference [m/s^2]: ``(a_w / comfort_ref)^2`` with a reference below
+#: 0.01 m/s^2 (30 times below ISO 2631-1's "not uncomfortable" 0.315 m/s^2) would weigh
+#: the comfort term by more than 1e4 and overflow to inf at 1e-300.
+MIN_COMFORT_REF_M_S2 = 0.01
+#: Shortest road an episode drives on [m] (:func:`ces_env.batch.build_road`), and where a
+#: bump, pothole or step starts on it (:data:`ces_env.roads.DEFAULT_LEAD_IN_M`).
+_MIN_ROAD_M = 20.0
 
 
 @dataclass(frozen=True)
@@ -39,22 +61,30 @@ class RoadConfig:
     road_class : str
         ISO 8608 class A-H by the geometric-mean Gd(n0) convention (physics.md §5).
     gd_n0_m3 : float or None
-        Custom Gd(n0) [m^3]; overrides ``road_class`` when given.
+        Custom Gd(n0) [m^3], in (0, 1]; overrides ``road_class`` when given.
     waviness : float
-        ISO 8608 waviness w (2 = the standard's).
+        ISO 8608 waviness w (2 = the standard's), in [0.5, 4].
     speed_m_s : float
         Constant forward speed [m/s], in [0.5, 60].
     dx_m : float
-        Distance grid of the generated profile [m] (1 cm default, see roads).
+        Distance grid of the generated profile [m] (1 cm default, see roads), in
+        [1e-3, 0.5]; at most 0.177 m for ISO 8608 roads (the band's 2.83 cycles/m) and a
+        quarter of the shortest wavelength for a chirp.
     fade_in_m : float
-        Random roads fade in over this distance so the car starts in equilibrium [m].
+        Random roads fade in over this distance so the car starts in equilibrium [m], in
+        [0, 100].
     event_height_m, event_length_m : float
-        Height (bump, step; depth for a pothole) and length of a discrete event [m].
+        Height (bump, step; depth for a pothole) and length of a discrete event [m]:
+        height in [-0.3, 0.3] (> 0 for a bump, non-zero for a pothole or step), length
+        in [0.05, 10] and at least ``dx_m`` (the event starts 10 m into a road of at least
+        20 m).
     sine_amplitude_m, sine_wavelength_m : float
-        Sine road amplitude and wavelength [m] (temporal frequency = speed / wavelength).
+        Sine road amplitude and wavelength [m] (temporal frequency = speed / wavelength):
+        amplitude in [0, 0.2] (> 0 for a sine or chirp), wavelength in [0.1, 1000] and at
+        least 4 ``dx_m``.
     chirp_wavelength_start_m, chirp_wavelength_end_m : float
-        Logarithmic chirp wavelengths [m].
-    csv_path : str or None
+        Logarithmic chirp wavelengths [m], in [0.1, 1000] and [0.05, 1000], different.
+    csv_path : str, path or None
         File with header ``distance_m,height_m`` for ``kind="csv"``.
     """
 
@@ -74,24 +104,61 @@ class RoadConfig:
     csv_path: str | None = None
 
     def __post_init__(self) -> None:
-        _choice("RoadConfig.kind", self.kind, ROAD_KINDS)
-        _choice("RoadConfig.road_class", self.road_class, _roads.ISO8608_CLASSES)
-        if self.gd_n0_m3 is not None:
-            positive("RoadConfig.gd_n0_m3", self.gd_n0_m3)
-        in_range("RoadConfig.waviness", self.waviness, 0.5, 4.0)
-        in_range("RoadConfig.speed_m_s", self.speed_m_s, 0.5, 60.0)
-        in_range("RoadConfig.dx_m", self.dx_m, 1e-3, 0.5)
-        non_negative("RoadConfig.fade_in_m", self.fade_in_m)
-        in_range("RoadConfig.event_height_m", self.event_height_m, -0.3, 0.3)
-        in_range("RoadConfig.event_length_m", self.event_length_m, 0.05, 20.0)
-        in_range("RoadConfig.sine_amplitude_m", self.sine_amplitude_m, 0.0, 0.2)
-        in_range("RoadConfig.sine_wavelength_m", self.sine_wavelength_m, 0.1, 1000.0)
-        in_range("RoadConfig.chirp_wavelength_start_m", self.chirp_wavelength_start_m,
-                  0.1, 1000.0)
-        in_range("RoadConfig.chirp_wavelength_end_m", self.chirp_wavelength_end_m, 0.05,
-                  1000.0)
-        if self.kind == "csv" and not self.csv_path:
-            raise ValueError("RoadConfig.csv_path is required when kind = 'csv'")
+        c = "RoadConfig"
+        check_fields(self, {
+            "kind": Choice(ROAD_KINDS), "road_class": Choice(_roads.ISO8608_CLASSES),
+            "gd_n0_m3": Real(0.0, 1.0, lo_open=True, optional=True),
+            "waviness": Real(0.5, 4.0), "speed_m_s": Real(0.5, 60.0),
+            "dx_m": Real(1e-3, 0.5), "fade_in_m": Real(0.0, 100.0),
+            "event_height_m": Real(-0.3, 0.3),
+            "event_length_m": Real(0.05, _MIN_ROAD_M - _roads.DEFAULT_LEAD_IN_M),
+            "sine_amplitude_m": Real(0.0, 0.2), "sine_wavelength_m": Real(0.1, 1000.0),
+            "chirp_wavelength_start_m": Real(0.1, 1000.0),
+            "chirp_wavelength_end_m": Real(0.05, 1000.0),
+        })
+        if self.csv_path is not None:
+            object.__setattr__(self, "csv_path", path_like(f"{c}.csv_path", self.csv_path))
+        k = self.kind
+        if k == "csv" and not self.csv_path:
+            raise ValidationError(f"{c}.csv_path", self.csv_path,
+                                  "is required when kind = 'csv'")
+        if k == "csv" and not os.path.isfile(self.csv_path):
+            raise ValidationError(f"{c}.csv_path", self.csv_path,
+                                  "is not a file (kind = 'csv' reads the road from it)")
+        # what the road generators of ces_env.roads require, checked here rather than at
+        # the first reset
+        nyquist_dx = 0.5 / _roads.ISO8608_BAND_CYCLES_PER_M[1]
+        if k == "iso8608" and self.dx_m > nyquist_dx:
+            raise ValidationError(f"{c}.dx_m", self.dx_m, (
+                f"is too coarse for an ISO 8608 road: the band reaches "
+                f"{_roads.ISO8608_BAND_CYCLES_PER_M[1]} cycles/m, so dx_m <= {nyquist_dx:.4g} m"))
+        if k == "bump" and self.event_height_m <= 0.0:
+            raise ValidationError(f"{c}.event_height_m", self.event_height_m,
+                                  "must be > 0 m for a bump (a pothole is kind 'pothole')")
+        if k in ("pothole", "step") and self.event_height_m == 0.0:
+            raise ValidationError(f"{c}.event_height_m", self.event_height_m,
+                                  f"must be non-zero for kind {k!r} [m]")
+        if k in ("bump", "pothole", "step") and self.event_length_m < self.dx_m:
+            raise ValidationError(f"{c}.event_length_m", self.event_length_m,
+                                  f"is shorter than dx_m = {self.dx_m!r} m: the road grid "
+                                  "cannot resolve the event")
+        if k == "sine" and self.dx_m > 0.25 * self.sine_wavelength_m:
+            raise ValidationError(f"{c}.dx_m", self.dx_m, (
+                f"does not resolve sine_wavelength_m = {self.sine_wavelength_m!r} m: allowed "
+                f"dx_m <= {0.25 * self.sine_wavelength_m!r} m (4 samples per wavelength)"))
+        if k in ("sine", "chirp") and self.sine_amplitude_m <= 0.0:
+            raise ValidationError(f"{c}.sine_amplitude_m", self.sine_amplitude_m,
+                                  f"must be > 0 m for kind {k!r}")
+        if k == "chirp":
+            la, lb = self.chirp_wavelength_start_m, self.chirp_wavelength_end_m
+            if la == lb:
+                raise ValidationError(f"{c}.chirp_wavelength_end_m", lb,
+                                      "must differ from chirp_wavelength_start_m (use kind "
+                                      "'sine' for one wavelength)")
+            if self.dx_m > 0.25 * min(la, lb):
+                raise ValidationError(f"{c}.dx_m", self.dx_m, (
+                    f"does not resolve the shortest chirp wavelength {min(la, lb)!r} m: "
+                    f"allowed dx_m <= {0.25 * min(la, lb)!r} m (4 samples per wavelength)"))
 
 
 #: Sensors an observation can hold: (unit, measurement range) [est: automotive MEMS
@@ -124,19 +191,25 @@ class SensorConfig:
     names : tuple of str
         Sensors, in order (keys of :data:`SENSORS`); default :data:`PRODUCTION_SENSORS`.
     noise_std : dict
-        White Gaussian noise per sensor, in the sensor's unit (default none).
+        White Gaussian noise per sensor, in the sensor's unit (default none), in
+        [0, range width] (the width of the sensor's range in :data:`SENSORS`).
     bias : dict
-        Constant offset per sensor, in the sensor's unit (default none).
+        Constant offset per sensor, in the sensor's unit (default none), within +- the
+        range width.
     delay_steps : int
-        Transport delay of every sensor, in control periods (0 = none).
+        Transport delay of every sensor, in control periods (0 = none), in [0, 1000].
     quantisation : dict
-        Quantisation step per sensor, in its unit (default none).
+        Quantisation step per sensor, in its unit (default none), in [0, range width].
     rate_cutoff_hz : float
         Cut-off of the first-order filter on the differentiated deflection that gives
-        ``deflection_rate_estimate``, 30 Hz [est: above wheel hop, below noise].
+        ``deflection_rate_estimate``, 30 Hz [est: above wheel hop, below noise], in
+        [0.1, 1000].
     preview_distances_m : tuple of float
         Road heights ahead of the wheel added to the observation, relative to the height
-        under the wheel [m] (e.g. a camera or a map; default none).
+        under the wheel [m] (e.g. a camera or a map; default none), each in [0, 100].
+
+    ``names`` and ``preview_distances_m`` are sequences (a single string or number is
+    refused); the three per-sensor settings are mappings ``{sensor name: value}``.
     """
 
     names: tuple[str, ...] = PRODUCTION_SENSORS
@@ -148,33 +221,33 @@ class SensorConfig:
     preview_distances_m: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
-        names = tuple(self.names)
-        if not names and not self.preview_distances_m:
-            raise ValueError("SensorConfig.names is empty: the observation would be empty")
-        for n in names:
-            _choice("SensorConfig.names item", n, tuple(SENSORS))
+        c = "SensorConfig"
+        names = text_sequence(f"{c}.names", self.names, tuple(SENSORS))
+        prev = real_sequence(f"{c}.preview_distances_m", self.preview_distances_m, 0.0,
+                             100.0, max_len=1000)
+        if not names and not prev:
+            raise ValidationError(f"{c}.names", self.names,
+                                  "is empty and there is no preview: the observation would "
+                                  "be empty")
         if len(set(names)) != len(names):
-            raise ValueError(f"SensorConfig.names has duplicates: {names}")
+            raise ValidationError(f"{c}.names", self.names, "has duplicates")
         object.__setattr__(self, "names", names)
-        for attr, lo in (("noise_std", 0.0), ("quantisation", 0.0), ("bias", -math.inf)):
-            d = dict(getattr(self, attr))
-            for k, v in d.items():
-                if k not in names:
-                    raise ValueError(
-                        f"SensorConfig.{attr} names sensor {k!r}, which is not in names "
-                        f"{names}")
-                x = finite(f"SensorConfig.{attr}[{k!r}]", v)
-                if x < lo:
-                    raise ValueError(f"SensorConfig.{attr}[{k!r}] = {x} must be >= {lo}")
-            object.__setattr__(self, attr, d)
-        if not (isinstance(self.delay_steps, int) and 0 <= self.delay_steps <= 1000):
-            raise ValueError(
-                f"SensorConfig.delay_steps = {self.delay_steps!r} must be an int in [0, 1000]")
-        in_range("SensorConfig.rate_cutoff_hz", self.rate_cutoff_hz, 0.1, 1000.0)
-        prev = tuple(float(d) for d in self.preview_distances_m)
-        for d in prev:
-            in_range("SensorConfig.preview_distances_m item", d, 0.0, 100.0)
         object.__setattr__(self, "preview_distances_m", prev)
+        # per-sensor settings in the sensor's unit, bounded by its measurement range
+        for attr, signed in (("noise_std", False), ("quantisation", False), ("bias", True)):
+            d = mapping(f"{c}.{attr}", getattr(self, attr), "sensor name: value")
+            out = {}
+            for k, v in d.items():
+                where = f"{c}.{attr}[{k!r}]"
+                if not isinstance(k, str) or k not in names:
+                    raise ValidationError(where, v, f"names a sensor that is not in names "
+                                          f"{names}")
+                unit, lo, hi = SENSORS[k]
+                span = hi - lo
+                out[k] = check_range(where, v, -span if signed else 0.0, span, unit=unit)
+            object.__setattr__(self, attr, out)
+        check_fields(self, {"delay_steps": Int(0, 1000),
+                            "rate_cutoff_hz": Real(0.1, 1000.0)})
 
 
 @dataclass(frozen=True)
@@ -189,7 +262,9 @@ class RewardConfig:
         On ``(a_w / comfort_ref)^2``, a_w the ISO 2631-1 Wk-weighted body acceleration,
         filtered online (:class:`ces_env.metrics.WeightingFilter`).
     comfort_ref_m_s2 : float
-        1.0 m/s^2 [std: ISO 2631-1 Annex C, "fairly uncomfortable" to "uncomfortable"].
+        1.0 m/s^2 [std: ISO 2631-1 Annex C, "fairly uncomfortable" to "uncomfortable"],
+        in [0.01, 100] (:data:`MIN_COMFORT_REF_M_S2`: a smaller reference would weigh the
+        comfort term by more than 1e4).
     road_holding_weight : float
         On ``(F_dyn / F_static)^2``, the dynamic tyre force over the static load.
     travel_weight : float
@@ -204,6 +279,8 @@ class RewardConfig:
         Per control period with a bump or rebound stop in contact.
     effort_weight : float
         On the solenoid electrical power over its maximum, ``(i / i_max)^2``.
+
+        Each weight is a real number in [0, 1e6].
     per_second : bool
         False (default, v0): each term is charged per control period, so an episode's
         return grows as ``1 / control_period_s`` (-10 679 per default episode at 1 ms,
@@ -223,12 +300,13 @@ class RewardConfig:
     per_second: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("comfort_weight", "road_holding_weight", "travel_weight",
-                     "end_stop_weight", "effort_weight"):
-            in_range(f"RewardConfig.{name}", getattr(self, name), 0.0, 1.0e6)
-        positive("RewardConfig.comfort_ref_m_s2", self.comfort_ref_m_s2)
-        if not isinstance(self.per_second, bool):
-            raise ValueError(f"RewardConfig.per_second = {self.per_second!r} must be a bool")
+        weight = Real(0.0, 1.0e6)
+        check_fields(self, {
+            "comfort_weight": weight, "road_holding_weight": weight,
+            "travel_weight": weight, "end_stop_weight": weight, "effort_weight": weight,
+            "comfort_ref_m_s2": Real(MIN_COMFORT_REF_M_S2, 100.0),
+            "per_second": Bool(),
+        })
 
 
 @dataclass(frozen=True)
@@ -241,19 +319,24 @@ class EnvConfig:
         Valve representation (:mod:`ces_env.system`).
     control_period_s : float
         Period the action is held for [s]: 1 ms default (a production ECU rate); 2-10 ms
-        is common for RL.  In [1e-4, 0.1].
+        is common for RL.  In [1e-4, 0.02] (:data:`MAX_CONTROL_PERIOD_S`: the online Wk
+        comfort filter needs at least 50 Hz).
     physics_substep_s : float or None
-        Largest integrator substep [s]; the control period must be a multiple.  None:
-        0.5 ms (dynamic) or the control period up to 1 ms (map, linear).
+        Largest integrator substep [s], in [1e-6, control_period_s]; the control period
+        must be an integer multiple of it.  None: the valve's
+        ``Numerics.max_substep_s`` (1 ms) for ``dynamic``, 1 ms for ``map`` and
+        ``linear``, each capped at the control period.
     episode_duration_s : float
-        Episode length [s]; the episode is truncated after it.
+        Episode length [s], in [control_period_s, 3600]; the episode is truncated after
+        it.
     action_mode : {"normalised", "amperes"}
         ``normalised``: Box(-1, 1) mapped linearly onto [i_min, i_max]; ``amperes``:
         Box(i_min, i_max) in A.  Out-of-range actions are clipped; NaN/inf raise.
     initial_current_a : float or None
-        Current at reset [A]; None: the middle of the range.
+        Current at reset [A], inside the solenoid's range; None: the middle of the range.
     car : QuarterCarParams or str
-        Parameters or a preset name of :data:`ces_env.car.CAR_PRESETS`.
+        Parameters or a preset name of :data:`ces_env.car.CAR_PRESETS`; an override dict
+        (``car={"sprung_mass_kg": 300.0}``) merges into the preset.
     damper, valve : DamperParams, ValveParams
     road, sensors, reward : RoadConfig, SensorConfig, RewardConfig
     map_cache_dir : str or None
@@ -283,37 +366,101 @@ class EnvConfig:
     randomize: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        _choice("EnvConfig.fidelity", self.fidelity, FIDELITIES)
-        in_range("EnvConfig.control_period_s", self.control_period_s, 1e-4, 0.1)
-        if self.physics_substep_s is not None:
-            in_range("EnvConfig.physics_substep_s", self.physics_substep_s, 1e-6,
-                      self.control_period_s)
-        in_range("EnvConfig.episode_duration_s", self.episode_duration_s,
-                  self.control_period_s, 3600.0)
-        _choice("EnvConfig.action_mode", self.action_mode, ("normalised", "amperes"))
+        c = "EnvConfig"
+        check_fields(self, {
+            "fidelity": Choice(FIDELITIES), "action_mode": Choice(("normalised", "amperes")),
+            "control_period_s": Real(1e-4, MAX_CONTROL_PERIOD_S),
+        })
+        dt = self.control_period_s
+        check_fields(self, {"physics_substep_s": Real(1e-6, dt, optional=True),
+                            "episode_duration_s": Real(dt, 3600.0)})
         if isinstance(self.car, str):
-            if self.car not in CAR_PRESETS:
-                raise ValueError(
-                    f"EnvConfig.car = {self.car!r} is not a preset; known: {sorted(CAR_PRESETS)}")
+            choice(f"{c}.car", self.car, tuple(sorted(CAR_PRESETS)))
         elif not isinstance(self.car, QuarterCarParams):
-            raise ValueError("EnvConfig.car must be a preset name or QuarterCarParams")
+            raise ValidationTypeError(f"{c}.car", self.car,
+                                      "must be a preset name, a QuarterCarParams or a dict of "
+                                      "its fields passed as an override")
         for name, cls in (("damper", DamperParams), ("valve", ValveParams),
                           ("road", RoadConfig), ("sensors", SensorConfig),
                           ("reward", RewardConfig)):
             if not isinstance(getattr(self, name), cls):
-                raise ValueError(f"EnvConfig.{name} must be a {cls.__name__} (or a dict "
-                                 "of its fields passed as an override)")
-        if not isinstance(self.randomize, dict):
-            raise ValueError(f"EnvConfig.randomize must be a dict {{path: (kind, a, b)}}, got "
-                             f"{self.randomize!r}")
+                raise ValidationTypeError(f"{c}.{name}", getattr(self, name),
+                                          f"must be a {cls.__name__} (or a dict of its fields "
+                                          "passed as an override)")
+        # the integrator's substep must divide the period (ces_env.system.QuarterCarSystem)
+        sub = self.physics_substep_s
+        if sub is not None:
+            ratio = dt / sub
+            if abs(ratio - round(ratio)) > 1e-6 * ratio:
+                raise ValidationError(f"{c}.physics_substep_s", sub, (
+                    f"must divide control_period_s = {dt!r} s into a whole number of "
+                    "substeps"))
+        else:
+            dyn = self.fidelity == "dynamic"
+            sub = min(self.valve.numerics.max_substep_s if dyn else 1.0e-3, dt)
+            src = (f"{c}.valve.numerics.max_substep_s" if dyn and sub < dt else
+                   "1 ms, the default of map and linear")
+            ratio = dt / sub
+            if abs(ratio - round(ratio)) > 1e-6 * ratio:
+                raise ValidationError(f"{c}.control_period_s", dt, (
+                    f"is not a whole number of the default physics substep {sub!r} s "
+                    f"({src}); set physics_substep_s to a divisor of the period"))
+        if self.map_cache_dir is not None:
+            object.__setattr__(self, "map_cache_dir",
+                               path_like(f"{c}.map_cache_dir", self.map_cache_dir))
+        rnd = mapping(f"{c}.randomize", self.randomize, "path: (kind, a, b)")
         roots = {"car": self.car_params, "damper": self.damper, "valve": self.valve}
-        for path, spec in self.randomize.items():
-            resolve(roots, str(path))
-            parse_distribution(str(path), spec)
+        for path, spec in rnd.items():
+            text(f"{c}.randomize key", path)
+            try:
+                resolve(roots, path)
+                parse_distribution(path, spec)
+            except ValueError as exc:
+                raise ValidationError(f"{c}.randomize[{path!r}]", spec, str(exc),
+                                      message=f"{c}.randomize: {exc}") from None
+        object.__setattr__(self, "randomize", rnd)
         if self.initial_current_a is not None:
             s = self.valve.solenoid
-            in_range("EnvConfig.initial_current_a", self.initial_current_a,
-                      s.current_min_a, s.current_max_a)
+            check_fields(self, {"initial_current_a": Real(s.current_min_a, s.current_max_a)})
+        # the episode's road must fit the road generators' grid (ces_env.roads.MAX_SAMPLES)
+        road = self.road
+        length = road.speed_m_s * self.episode_duration_s + max(
+            self.sensors.preview_distances_m, default=0.0) + 5.0
+        if road.kind != "csv" and length / road.dx_m > _roads.MAX_SAMPLES:
+            raise ValidationError(f"{c}.episode_duration_s", self.episode_duration_s, (
+                f"at road.speed_m_s = {road.speed_m_s!r} m/s needs a road of {length:.4g} m, "
+                f"more than {_roads.MAX_SAMPLES} samples at road.dx_m = {road.dx_m!r} m "
+                "(shorten the episode or raise dx_m)"))
+
+    def _merge_base(self, name: str) -> Any:
+        """What an override dict for ``name`` merges into (:func:`merge_dataclass`)."""
+        return self.car_params if name == "car" else getattr(self, name)
+
+    @classmethod
+    def from_arguments(cls, config: Any = None, overrides: Mapping[str, Any] | None = None
+                       ) -> EnvConfig:
+        """The configuration an environment's ``(config, **overrides)`` arguments give.
+
+        Parameters
+        ----------
+        config : EnvConfig or None
+            None: the defaults.
+        overrides : mapping, optional
+            Fields to change, nested ones as dicts (:meth:`replace`).
+
+        Raises
+        ------
+        ValidationTypeError
+            ``config`` is not an EnvConfig (e.g. ``config="dynamic"``: settings go in the
+            keyword overrides, ``fidelity="dynamic"``).
+        """
+        if config is None:
+            config = cls()
+        elif not isinstance(config, EnvConfig):
+            raise ValidationTypeError("config", config, (
+                "must be an EnvConfig or None; pass settings as keyword overrides instead "
+                "(e.g. fidelity='dynamic', road={'road_class': 'D'})"))
+        return config.replace(**overrides) if overrides else config
 
     @property
     def car_params(self) -> QuarterCarParams:

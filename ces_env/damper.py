@@ -38,13 +38,31 @@ from typing import Any, Literal
 import numba
 import numpy as np
 
-from ._validation import in_range, non_negative, positive, replace_fields
+from ._validation import (
+    Bool,
+    ValidationError,
+    check_fields,
+    choice,
+    non_negative,
+    positive,
+    replace_fields,
+)
 from .valve import interval
 
 P_ATM_PA = 101325.0  #: atmosphere outside the rod seal [std]
 
 Fidelity = Literal["dynamic", "map", "linear"]
 FIDELITIES: tuple[str, ...] = ("dynamic", "map", "linear")
+
+#: The reservoir gas volume is never taken below this fraction of its static volume
+#: (:func:`gas_pressure_abs`): the rod would have displaced all the gas, a stroke the
+#: polytropic law does not describe.  A period that reaches it sets the event bit
+#: ``gas_bottomed`` (:data:`ces_env.system.EV_GAS_BOTTOMED`).
+GAS_MIN_VOLUME_FRACTION = 0.05
+#: Bump-stop penetration [m] beyond ``bump_clearance_m`` that a damper must be able to
+#: take without bottoming its gas: the depth at which the environment ends an episode as
+#: a crushed end stop (``ces_env.batch.STOP_CRUSH_M``).
+GAS_CHECK_CRUSH_M = 0.04
 
 
 @dataclass(frozen=True)
@@ -118,6 +136,12 @@ class DamperParams:
         first millimetre of penetration so the force stays continuous.
     blend_velocity_m_s : float
         Rebound/compression blending velocity, 1 mm/s [numerical].
+
+    Every field is checked against its allowed range on construction (the table in
+    ``__post_init__``; the unit is the field's), the rod must be thinner than 0.9 x the
+    piston, and the gas must not bottom (fall below :data:`GAS_MIN_VOLUME_FRACTION` of
+    ``gas_volume_m3``) within ``bump_clearance_m`` + 40 mm of compression, the travel at
+    which the environment ends an episode as a crushed bump stop.
     """
 
     piston_diameter_m: float = 36.0e-3
@@ -163,15 +187,25 @@ class DamperParams:
             "stop_rate_n_per_m": (1e3, 1e8), "stop_progression_m": (1e-4, 0.1),
             "stop_damping_n_s_per_m": (0.0, 1e6), "blend_velocity_m_s": (1e-6, 0.05),
         }
-        for name, (lo, hi) in ranges.items():
-            in_range(f"{cls}.{name}", getattr(self, name), lo, hi)
+        check_fields(self, {**ranges, "chamber_compressibility": Bool()})
         if self.rod_diameter_m >= 0.9 * self.piston_diameter_m:
-            raise ValueError(
-                f"{cls}.rod_diameter_m = {self.rod_diameter_m} must be below 0.9 x "
-                f"piston_diameter_m = {self.piston_diameter_m}")
-        if not isinstance(self.chamber_compressibility, bool):
-            raise ValueError(f"{cls}.chamber_compressibility must be a bool, got "
-                             f"{self.chamber_compressibility!r}")
+            raise ValidationError(
+                f"{cls}.rod_diameter_m", self.rod_diameter_m,
+                f"must be below 0.9 x piston_diameter_m = {self.piston_diameter_m!r} m")
+        # the gas spring must not bottom within the travel an episode can reach
+        stroke = self.bump_clearance_m + GAS_CHECK_CRUSH_M
+        v_min = self.gas_volume_m3 - self.rod_area_m2 * stroke
+        if v_min < GAS_MIN_VOLUME_FRACTION * self.gas_volume_m3:
+            need = self.rod_area_m2 * stroke / (1.0 - GAS_MIN_VOLUME_FRACTION)
+            raise ValidationError(
+                f"{cls}.gas_volume_m3", self.gas_volume_m3, (
+                    f"is too small for the stroke: at bump_clearance_m + "
+                    f"{GAS_CHECK_CRUSH_M * 1e3:g} mm = {stroke:.4g} m of compression the rod "
+                    f"(rod_diameter_m = {self.rod_diameter_m!r} m) displaces "
+                    f"{self.rod_area_m2 * stroke:.4g} m^3 and leaves less than "
+                    f"{GAS_MIN_VOLUME_FRACTION:.0%} of the gas, where the gas law stops "
+                    f"(allowed: gas_volume_m3 >= {need:.4g} m^3, or a thinner rod or a "
+                    "smaller bump_clearance_m)"))
 
     # -- derived areas and forces -------------------------------------------------
     @property
@@ -206,10 +240,8 @@ class DamperParams:
 
 
 def check_fidelity(fidelity: str) -> str:
-    """Validate a fidelity name."""
-    if fidelity not in FIDELITIES:
-        raise ValueError(f"fidelity = {fidelity!r} is not one of {FIDELITIES}")
-    return fidelity
+    """Validate a fidelity name (one of :data:`FIDELITIES`)."""
+    return choice("fidelity", fidelity, FIDELITIES)
 
 
 # ------------------------------------------------------------------------------------
@@ -248,10 +280,20 @@ def check_drop(q, cracking, k_orifice, q_knee, w_open):
 def gas_pressure_abs(deflection, p_g0_abs, v_g0, n_poly, a_rod):
     """Absolute reservoir gas pressure at a deflection from static height [Pa].
 
-    The rod enters (deflection < 0) and compresses the gas: V = V0 + A_r deflection.
+    The rod enters (deflection < 0) and compresses the gas: V = V0 + A_r deflection.  The
+    volume is held at :data:`GAS_MIN_VOLUME_FRACTION` of V0 beyond that (the gas has
+    bottomed: outside the polytropic law's validity); the system flags such a period
+    with ``EV_GAS_BOTTOMED`` (:func:`gas_bottomed`) and :class:`DamperParams` refuses a
+    gas volume that its bump travel can bottom.
     """
-    vol = max(v_g0 + a_rod * deflection, 0.05 * v_g0)
+    vol = max(v_g0 + a_rod * deflection, GAS_MIN_VOLUME_FRACTION * v_g0)
     return p_g0_abs * (v_g0 / vol) ** n_poly
+
+
+@numba.njit(cache=True, _nrt=False)
+def gas_bottomed(deflection, v_g0, a_rod):
+    """Whether :func:`gas_pressure_abs` holds the gas volume at its floor at ``deflection``."""
+    return v_g0 + a_rod * deflection < GAS_MIN_VOLUME_FRACTION * v_g0
 
 
 @numba.njit(cache=True, _nrt=False)

@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ._validation import integer
 from .batch import (  # noqa: F401  (build_road, action_to_current: public here too)
     CarBatch,
     action_to_current,
@@ -137,9 +138,7 @@ class SemiActiveQuarterCarEnv(gym.Env):
 
     def __init__(self, config: EnvConfig | None = None, render_mode: str | None = None,
                  **overrides: Any) -> None:
-        cfg = config or EnvConfig()
-        if overrides:
-            cfg = cfg.replace(**overrides)
+        cfg = EnvConfig.from_arguments(config, overrides)  # config="dynamic" is a TypeError
         self.config = cfg
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r} is not one of "
@@ -185,6 +184,8 @@ class SemiActiveQuarterCarEnv(gym.Env):
 
     # ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None:  # an int (not a bool: seed=True is not seed 1) or None
+            seed = integer("seed", seed, 0)
         super().reset(seed=seed)
         self._road = self.batch.reset_car(0, self.np_random, options)
         self._rngs = (self.np_random,)

@@ -32,6 +32,11 @@ why an explicit time dependence of f (inputs interpolated in time) keeps second 
 without a df/dt term.  The embedded first-order solution ``y_n + h k1`` gives the local
 error estimate ``h/2 (k1 + k2)`` used by the adaptive step control.
 
+Every call has a work budget (:func:`work_budget`, :data:`WORK_BUDGET_BASE`): a call that
+needs more substeps than that returns ``STATUS_WORK_BUDGET`` with the last accepted state
+instead of grinding on, since the minimum step (1e-12 s + 1e-9 of the interval) allows a
+billion substeps per control period.  Validated runs need at most a third of it.
+
 The Jacobian is formed by one-sided finite differences, with a per-component scale so that
 pressures (1e6 Pa) and lifts (1e-4 m) are perturbed alike.  The tiny dense LU with partial
 pivoting is written here because numpy's ``linalg.solve`` allocates on every call and
@@ -51,6 +56,30 @@ GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 STATUS_OK = 0
 STATUS_NONFINITE = 1
 STATUS_STEP_TOO_SMALL = 2
+#: The call needed more substeps than its work budget (:func:`work_budget`).
+STATUS_WORK_BUDGET = 3
+
+#: Work budget of one :func:`ros2_advance` / :func:`ros2_advance_ws` call, in substeps
+#: (accepted and rejected together): ``(WORK_BUDGET_BASE + WORK_BUDGET_PER_MAX_SUBSTEP x
+#: ceil(duration / h_max)) x max(1, sqrt(WORK_BUDGET_TOL / min(rtol, atol)))``
+#: (:func:`work_budget`; 20 100 substeps for a 1 ms period at the default tolerances).
+#: The tolerance factor is ROS2's order: a smooth solution needs ``tol^-1/2`` substeps
+#: (measured: 229, 2 242 and 22 362 for 0.5 s of a damped oscillator at 1e-3, 1e-5 and
+#: 1e-7).  Measured needs, the most substeps of one call: the test suite 6 444 (1 ms of
+#: the valve slamming shut into cavitation, ``test_cavitation_is_clamped_and_flagged``;
+#: next 549, the pilot stage on its bench), 1 489 at tolerance 1e-5 (149 after the
+#: tolerance factor), ``make bench`` 41 (dynamic, 1 ms) and 114 (the valve's step
+#: response); 12 is typical of a current step.  The budget is 3 times the largest and
+#: 36 times the next.  What exceeds it is an input outside the model's range: a negative
+#: valve flow holds the inlet at the saturation pressure, and -30 L/min took 24 000
+#: substeps per 1 ms period (4.8 million for 0.2 s, 17 million at larger flows) before
+#: the budget existed.
+WORK_BUDGET_BASE = 20000
+#: See :data:`WORK_BUDGET_BASE`: substeps allowed per ``h_max`` of the call's duration.
+WORK_BUDGET_PER_MAX_SUBSTEP = 100
+#: See :data:`WORK_BUDGET_BASE`: the tolerance at and above which the budget is not
+#: raised.
+WORK_BUDGET_TOL = 1.0e-3
 
 
 @numba.njit(cache=True)
@@ -132,24 +161,71 @@ def _all_finite(v: np.ndarray) -> bool:
 WS_H_NEXT = 0  # substep size to try first in the next call (0: start from h_max)
 WS_JAC_AGE = 1  # accepted substeps since the stored Jacobian was formed (>= max: stale)
 WS_H_LU = 2  # substep size of the stored LU factors of W (0: none)
-WS_HEADER = 3
+WS_MAX_SUBSTEPS = 3  # work budget of a call, substeps (<= 0: the default, work_budget())
+WS_HEADER = 4
 #: Step-size hysteresis of :func:`ros2_advance_ws`: a proposed growth up to this factor
 #: keeps the step (and so the LU factors of W) unchanged.
 HOLD_FACTOR = 1.2
 
 
-def ros2_workspace(n: int) -> tuple[np.ndarray, np.ndarray]:
+def ros2_workspace(n: int, max_substeps: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """A fresh workspace for :func:`ros2_advance_ws` on ``n`` states: ``(work, iwork)``.
 
     ``work`` (float64) holds the step size carried from call to call, the Jacobian's age,
-    the Jacobian, the LU factors of ``W = I - gamma h J`` and scratch vectors; ``iwork``
-    (int64) the pivots.  A fresh workspace makes the next call behave exactly like
-    :func:`ros2_advance` (a Jacobian at the start, the first substep ``min(h_max,
-    duration)``).  Keep one workspace per independent trajectory.
+    the work budget, the Jacobian, the LU factors of ``W = I - gamma h J`` and scratch
+    vectors; ``iwork`` (int64) the pivots.  A fresh workspace makes the next call behave
+    exactly like :func:`ros2_advance` (a Jacobian at the start, the first substep
+    ``min(h_max, duration)``).  Keep one workspace per independent trajectory.
+
+    Parameters
+    ----------
+    n : int
+        Number of states.
+    max_substeps : int, optional
+        Work budget of every call on this workspace, substeps (accepted and rejected);
+        None: the default of :func:`work_budget`.  Stored at ``work[WS_MAX_SUBSTEPS]``.
     """
     work = np.zeros(WS_HEADER + 2 * n * n + 8 * n)
     work[WS_JAC_AGE] = 1.0e18
+    if max_substeps is not None:
+        from ._validation import integer
+
+        work[WS_MAX_SUBSTEPS] = integer("max_substeps", max_substeps, 1)
     return work, np.zeros(n, dtype=np.int64)
+
+
+def work_budget(duration_s: float, h_max_s: float, rtol: float = WORK_BUDGET_TOL,
+                atol: float = WORK_BUDGET_TOL) -> int:
+    """Default work budget of one integration call: substeps over ``duration_s`` [s].
+
+    ``(WORK_BUDGET_BASE + WORK_BUDGET_PER_MAX_SUBSTEP * ceil(duration_s / h_max_s)) *
+    max(1, sqrt(WORK_BUDGET_TOL / min(rtol, atol)))`` (:data:`WORK_BUDGET_BASE`, where
+    the numbers are measured), the limit :func:`ros2_advance_ws` applies unless the
+    workspace sets its own.
+
+    Parameters
+    ----------
+    duration_s : float
+        Length of the call's interval [s] (one control period).
+    h_max_s : float
+        Largest substep [s].
+    rtol, atol : float
+        The call's tolerances (a tighter tolerance needs more substeps).
+
+    Returns
+    -------
+    int
+        Accepted plus rejected substeps allowed.
+    """
+    return math.ceil(_budget(duration_s, h_max_s, rtol, atol))
+
+
+@numba.njit(cache=True)
+def _budget(duration, h_max, rtol, atol):
+    """:func:`work_budget` as a float (compiled; the integrator's own formula)."""
+    scale = max(1.0, math.sqrt(WORK_BUDGET_TOL / min(rtol, atol)))
+    return (WORK_BUDGET_BASE + WORK_BUDGET_PER_MAX_SUBSTEP
+            * math.ceil(duration / h_max - 1e-9)) * scale
 
 
 @numba.njit(inline="always")
@@ -181,15 +257,18 @@ def ros2_advance(rhs, project, t0, y, duration, h_max, args, yscale, atol, rtol,
         and after ``jac_max_age`` accepted substeps (1 = every substep).  Reuse is sound
         because ROS2 keeps its order for any J; rejection triggers a fresh J, which keeps
         the method's stability where the dynamics change fast (a poppet hitting a seat).
-    stats : ndarray of int64, shape (4,)
+    stats : ndarray of int64, shape (4,) or (5,)
         Incremented in place: accepted substeps, rejected substeps, Jacobians, event mask
-        (bitwise OR of the ``project`` results).
+        (bitwise OR of the ``project`` results); a fifth entry, when present, keeps the
+        largest number of substeps (accepted and rejected) that one call took.
 
     Returns
     -------
     status : int
         ``STATUS_OK``, ``STATUS_NONFINITE`` (the state became NaN or inf; ``y`` holds the
-        last finite state) or ``STATUS_STEP_TOO_SMALL``.
+        last finite state), ``STATUS_STEP_TOO_SMALL`` or ``STATUS_WORK_BUDGET`` (the call
+        took more substeps than :func:`work_budget`; ``y`` holds the last accepted
+        state).
     t_fail : float
         Time reached [s] (``t0 + duration`` on success).
     """
@@ -242,6 +321,10 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
     h_lu = work[WS_H_LU]
     h_min = 1.0e-12 + 1.0e-9 * duration
     jac_age = work[WS_JAC_AGE]
+    budget = work[WS_MAX_SUBSTEPS]
+    if budget <= 0.0:
+        budget = _budget(duration, h_max, rtol, atol)
+    used = 0
     while t < t_end - 1.0e-15 * (1.0 + abs(t_end)):
         h_free = h  # the controller's proposal before it is cut to hit t_end
         cut = t + h > t_end
@@ -261,6 +344,12 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
             h_lu = 0.0
         accepted = False
         while not accepted:
+            if used >= budget:
+                work[WS_H_LU] = 0.0
+                if stats.shape[0] > 4 and used > stats[4]:
+                    stats[4] = used
+                return STATUS_WORK_BUDGET, t
+            used += 1
             if h != h_lu:
                 for i in range(n):
                     for j in range(n):
@@ -324,6 +413,8 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
     work[WS_H_NEXT] = h
     work[WS_JAC_AGE] = jac_age
     work[WS_H_LU] = h_lu
+    if stats.shape[0] > 4 and used > stats[4]:
+        stats[4] = used
     return STATUS_OK, t
 
 
@@ -366,13 +457,52 @@ class IntegrationError(RuntimeError):
         super().__init__(f"{message} at t={self.time_s:.6g} s; state: {pairs}")
 
 
+#: What a work-budget failure usually means (the message of :func:`check_status`).
+_OUT_OF_RANGE_HINT = (
+    "the inputs are probably outside the model's range (a negative or far too large "
+    "valve flow, a state or parameter edited far from any validated value, a gas volume "
+    "bottomed by the stroke)")
+
+
 def check_status(status: int, t_fail: float, y: np.ndarray,
-                 state_names: tuple[str, ...] = ()) -> None:
-    """Raise :class:`IntegrationError` for a non-OK status of :func:`ros2_advance`."""
+                 state_names: tuple[str, ...] = (), *, duration_s: float | None = None,
+                 h_max_s: float | None = None, rtol: float = WORK_BUDGET_TOL,
+                 atol: float = WORK_BUDGET_TOL, max_substeps: int | None = None) -> None:
+    """Raise :class:`IntegrationError` for a non-OK status of :func:`ros2_advance`.
+
+    Parameters
+    ----------
+    status : int
+        The status code (``STATUS_*``).
+    t_fail : float
+        Time reached [s].
+    y : ndarray
+        The last finite state.
+    state_names : tuple of str
+        Names of the states, for the message.
+    duration_s, h_max_s : float, optional
+        The call's interval and largest substep [s]: a ``STATUS_WORK_BUDGET`` message
+        then gives the budget (:func:`work_budget`) and the interval.
+    rtol, atol : float
+        The call's tolerances, for the budget.
+    max_substeps : int, optional
+        The workspace's own budget, when it set one.
+    """
     if status == STATUS_OK:
         return
-    reason = {
-        STATUS_NONFINITE: "integrator diverged (non-finite state or derivative)",
-        STATUS_STEP_TOO_SMALL: "integrator step size fell below its minimum",
-    }.get(int(status), f"integrator failed with status {status}")
+    if status == STATUS_WORK_BUDGET:
+        if max_substeps is None and duration_s is not None and h_max_s is not None:
+            max_substeps = work_budget(duration_s, h_max_s, rtol, atol)
+        n = f"{max_substeps}" if max_substeps is not None else (
+            f"its work budget ({WORK_BUDGET_BASE} + {WORK_BUDGET_PER_MAX_SUBSTEP} x "
+            "ceil(dt / h_max), more at tolerances below 1e-3)")
+        over = f" over dt = {duration_s:.6g} s" if duration_s is not None else (
+            " in one control period")
+        reason = (f"integration needed more than {n} substeps{over}; {_OUT_OF_RANGE_HINT}"
+                  " (status STATUS_WORK_BUDGET)")
+    else:
+        reason = {
+            STATUS_NONFINITE: "integrator diverged (non-finite state or derivative)",
+            STATUS_STEP_TOO_SMALL: "integrator step size fell below its minimum",
+        }.get(int(status), f"integrator failed with status {status}")
     raise IntegrationError(reason, t_fail, y, state_names)

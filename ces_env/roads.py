@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
+from ._validation import ValidationTypeError as _ValidationTypeError
 from ._validation import finite as _finite
 from ._validation import non_negative as _non_negative
 from ._validation import positive as _positive
@@ -149,11 +150,11 @@ def _check_band(band: Any, name: str = "band") -> tuple[float, float]:
 
 def _n_intervals(length_m: float, dx_m: float, name: str = "length_m") -> int:
     """Whole number of dx intervals covering ``length_m``, rounded up."""
-    m = math.ceil(length_m / dx_m - 1e-9)
-    m = max(m, 1)
+    ratio = length_m / dx_m
+    m = max(math.ceil(ratio - 1e-9), 1) if ratio < MAX_SAMPLES else MAX_SAMPLES  # inf too
     if m + 1 > MAX_SAMPLES:
         raise ValueError(
-            f"{name}={length_m!r} m at dx_m={dx_m!r} m needs {m + 1} samples; the allowed "
+            f"{name}={length_m!r} m at dx_m={dx_m!r} m needs {ratio + 1:.4g} samples; the allowed "
             f"maximum is {MAX_SAMPLES} (raise dx_m or shorten the road)"
         )
     return m
@@ -421,12 +422,13 @@ class RoadProfile:
             if start_distance_m is None
             else _finite("start_distance_m", start_distance_m)
         )
-        n = int(math.floor(dur / dt + 1e-9)) + 1
-        if n > MAX_SAMPLES:
+        ratio = dur / dt
+        if ratio + 1e-9 >= MAX_SAMPLES:  # n > MAX_SAMPLES, or an infinite ratio
             raise ValueError(
-                f"duration_s / dt_s = {dur / dt:.6g} gives {n} samples; allowed maximum "
-                f"is {MAX_SAMPLES}"
+                f"duration_s / dt_s = {ratio:.6g} gives {ratio + 1:.6g} samples; allowed "
+                f"maximum is {MAX_SAMPLES}"
             )
+        n = int(math.floor(ratio + 1e-9)) + 1
         t = dt * np.arange(n, dtype=np.float64)
         s = s0 + v * t
         end = s0 + v * t[-1]
@@ -596,7 +598,11 @@ def _resolve_gd_n0(road_class: str | None, gd_n0_m3: float | None) -> tuple[floa
         return g0, f"iso8608-Gd{g0:.6g}"
     if road_class is None:
         raise ValueError("road_class is None and gd_n0_m3 is None: give one of them")
-    key = road_class.strip().upper() if isinstance(road_class, str) else road_class
+    if not isinstance(road_class, str):
+        raise _ValidationTypeError("road_class", road_class,
+                                   f"must be a class letter, one of {', '.join(ISO8608_CLASSES)} "
+                                   "(ISO 8608), or None with gd_n0_m3")
+    key = road_class.strip().upper()
     if key not in ISO8608_GD_N0_M3:
         raise ValueError(
             f"road_class must be one of {', '.join(ISO8608_CLASSES)} (ISO 8608), got {road_class!r}"
@@ -732,7 +738,9 @@ def iso8608_road(
     h -= h[0]
     if fade > 0.0:
         s = dx * np.arange(m + 1, dtype=np.float64)
-        ramp = np.where(s < fade, 0.5 * (1.0 - np.cos(np.pi * s / fade)), 1.0)
+        # (the minimum keeps a tiny fade from overflowing where the ramp is not used)
+        ramp = np.where(s < fade, 0.5 * (1.0 - np.cos(np.pi * np.minimum(s, fade) / fade)),
+                        1.0)
         h *= ramp
     return RoadProfile(name or default_name, 0.0, dx, h)
 
@@ -748,6 +756,11 @@ def _event_grid(
     total = _positive("total_length_m", total_length_m)
     dx = _positive("dx_m", dx_m)
     lead = _non_negative("lead_in_m", lead_in_m)
+    if 0.0 < feature_m < dx:
+        raise ValueError(
+            f"{feature_name}={feature_m!r} m is shorter than dx_m={dx!r} m: the grid cannot "
+            f"resolve it (allowed {feature_name} >= dx_m)"
+        )
     if lead + feature_m > total + 1e-12 * total:
         raise ValueError(
             f"total_length_m={total!r} m must be >= lead_in_m + {feature_name} = "
@@ -917,6 +930,11 @@ def sine_road(
     """
     a = _positive("amplitude_m", amplitude_m)
     lam = _positive("wavelength_m", wavelength_m)
+    if _positive("dx_m", dx_m) > 0.25 * lam:
+        raise ValueError(
+            f"dx_m={dx_m!r} m does not resolve wavelength_m={lam!r} m: allowed dx_m <= "
+            f"{0.25 * lam!r} m (4 samples per wavelength)"
+        )
     lead_in = _non_negative("lead_in_m", lead_in_m)
     total = _positive("total_length_m", total_length_m)
     if not total > lead_in:

@@ -17,6 +17,7 @@ the single environment), with the adaptive ROS2 integrator of
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -24,6 +25,14 @@ import numba
 import numpy as np
 
 from . import damper as _d
+from ._validation import (
+    Real,
+    ValidationTypeError,
+    boolean,
+    check_fields,
+    check_range,
+    integer,
+)
 from .car import QuarterCarParams
 from .damper import DamperParams, check_fidelity
 from .integrator import (
@@ -159,8 +168,12 @@ EV_CAVITATION = EVENT_CAVITATION  # 1: a valve volume or the compression chamber
 EV_BUMP_STOP = 2
 EV_REBOUND_STOP = 4
 EV_LIFTOFF = 8
+#: 16: the reservoir gas volume reached its floor (ces_env.damper.gas_pressure_abs holds it
+#: at GAS_MIN_VOLUME_FRACTION of V0): the stroke left the gas law's validity
+EV_GAS_BOTTOMED = 16
 EVENT_NAMES = {EV_CAVITATION: "cavitation", EV_BUMP_STOP: "bump_stop",
-               EV_REBOUND_STOP: "rebound_stop", EV_LIFTOFF: "tyre_liftoff"}
+               EV_REBOUND_STOP: "rebound_stop", EV_LIFTOFF: "tyre_liftoff",
+               EV_GAS_BOTTOMED: "gas_bottomed"}
 
 
 # ------------------------------------------------------------------------------------
@@ -367,6 +380,8 @@ def _flags(y, cp, aux):
         ev |= EV_LIFTOFF
     if aux[O_PCOMP] <= cp[C_PSAT]:
         ev |= EV_CAVITATION
+    if _d.gas_bottomed(defl, cp[C_VG0], cp[C_AR]):
+        ev |= EV_GAS_BOTTOMED
     return ev
 
 
@@ -646,12 +661,13 @@ class SystemNumerics:
     Attributes
     ----------
     physics_substep_s : float or None
-        Largest integrator substep [s]; the control period must be an integer multiple.
-        None: the valve's ``Numerics.max_substep_s`` (0.5 ms) for ``dynamic`` and 1 ms
-        (capped at the control period) for ``map`` and ``linear``.
+        Largest integrator substep [s], in [1e-6, 0.1]; the control period must be an
+        integer multiple.  None: the valve's ``Numerics.max_substep_s`` (1 ms) for
+        ``dynamic`` and 1 ms for ``map`` and ``linear``, capped at the control period.
     rtol, atol : float or None
-        Error tolerances of the adaptive ROS2 (see :func:`ces_env.integrator.ros2_advance`);
-        None: the valve's (3e-3) for ``dynamic``, 1e-3 for ``map`` and ``linear``.
+        Error tolerances of the adaptive ROS2 (see :func:`ces_env.integrator.ros2_advance`),
+        in [1e-12, 0.1]; None: the valve's (3e-3) for ``dynamic``, 1e-3 for ``map`` and
+        ``linear``.
     """
 
     physics_substep_s: float | None = None
@@ -659,12 +675,9 @@ class SystemNumerics:
     atol: float | None = None
 
     def __post_init__(self) -> None:
-        for name, lo, hi in (("physics_substep_s", 1e-6, 0.1), ("rtol", 1e-12, 0.1),
-                             ("atol", 1e-12, 0.1)):
-            val = getattr(self, name)
-            if val is not None and not (math.isfinite(val) and lo <= val <= hi):
-                raise ValueError(
-                    f"SystemNumerics.{name} = {val!r} is outside the allowed range [{lo}, {hi}]")
+        check_fields(self, {"physics_substep_s": Real(1e-6, 0.1, optional=True),
+                            "rtol": Real(1e-12, 0.1, optional=True),
+                            "atol": Real(1e-12, 0.1, optional=True)})
 
 
 @dataclass
@@ -810,9 +823,10 @@ class QuarterCarSystem:
     fidelity : {"dynamic", "map", "linear"}
         How the valve is represented (module docstring).
     control_period_s : float
-        Period over which the current command is held [s], in [1e-4, 0.1].
+        Period over which the current command is held [s], in [1e-4, 0.1] (the
+        environments allow up to 0.02 s: :data:`ces_env.config.MAX_CONTROL_PERIOD_S`).
     n_envs : int
-        Batch size.
+        Batch size, in [1, 100000].
     numerics : SystemNumerics
         Substep and tolerances.
     map_cache_dir : path, optional
@@ -833,20 +847,23 @@ class QuarterCarSystem:
                  control_period_s: float = 1.0e-3, n_envs: int = 1,
                  numerics: SystemNumerics | None = None, map_cache_dir=None,
                  parallel: bool | None = None) -> None:
-        self.car = car or QuarterCarParams()
-        self.damper = damper or DamperParams()
-        self.valve_params = valve or ValveParams()
+        self.car = QuarterCarParams() if car is None else car
+        self.damper = DamperParams() if damper is None else damper
+        self.valve_params = ValveParams() if valve is None else valve
+        self.numerics = SystemNumerics() if numerics is None else numerics
+        for name, obj, cls in (("car", self.car, QuarterCarParams),
+                               ("damper", self.damper, DamperParams),
+                               ("valve", self.valve_params, ValveParams),
+                               ("numerics", self.numerics, SystemNumerics)):
+            if not isinstance(obj, cls):
+                raise ValidationTypeError(name, obj, f"must be a {cls.__name__} or None")
         self.fidelity = check_fidelity(fidelity)
-        if not (isinstance(n_envs, int | np.integer) and 1 <= n_envs <= 100000):
-            raise ValueError(f"n_envs = {n_envs!r} must be an integer in [1, 100000]")
-        dt = float(control_period_s)
-        if not (math.isfinite(dt) and 1.0e-4 <= dt <= 0.1):
-            raise ValueError(
-                f"control_period_s = {control_period_s!r} is outside the allowed range "
-                "[1e-4, 0.1] s")
+        n_envs = integer("n_envs", n_envs, 1, 100000)
+        dt = check_range("control_period_s", control_period_s, 1.0e-4, 0.1)
+        if parallel is not None:
+            parallel = boolean("parallel", parallel)
         self.dt = dt
-        self.n_envs = int(n_envs)
-        self.numerics = numerics or SystemNumerics()
+        self.n_envs = n_envs
         vmodel = ValveModel(self.valve_params)
         self.valve_model = vmodel
         vnum = self.valve_params.numerics
@@ -932,10 +949,12 @@ class QuarterCarSystem:
         self.work = np.tile(work, (self.n_envs, 1))
         self.iwork = np.tile(iwork, (self.n_envs, 1))
         self._entry = None
+        self._kernel_args: tuple | None = None
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_entry"] = None  # a compiled entry point does not pickle; found again
+        state["_kernel_args"] = None  # arrays in a tuple would unpickle as copies
         return state
 
     @property
@@ -947,6 +966,27 @@ class QuarterCarSystem:
     def commands(self) -> np.ndarray:
         """Each car's current command, held over the next period [A] (a view)."""
         return self.envf[:, F_CMD]
+
+    def bound_step(self) -> functools.partial:
+        """``step(None, raise_on_failure=False)`` as a ready call on this system's arrays.
+
+        A zero-argument callable (the compiled entry with its arguments bound) returning
+        the number of failed cars, for shells that step every few microseconds.  It is
+        valid while :attr:`roads` is the array it was bound to (:meth:`set_road` may
+        re-allocate the store for a longer road).
+
+        Raises
+        ------
+        RuntimeError
+            :meth:`step` has not run yet (it compiles and finds the entry).
+        """
+        if self._entry is None or self._kernel_args is None:
+            raise RuntimeError("bound_step: call step() once before binding")
+        return functools.partial(self._entry, *self._kernel_args)
+
+    def command_and_events(self, j: int) -> tuple[float, int]:
+        """Car j's command [A] of the last period and its event bits (two scalars)."""
+        return float(self.envf[j, F_CMD]), int(self.ints[j, I_EVENTS])
 
     @property
     def status(self) -> np.ndarray:
@@ -1145,8 +1185,11 @@ class QuarterCarSystem:
         """
         if current_cmd_a is not None:
             self.envf[:, F_CMD] = current_cmd_a
-        args = (self.y, self.envf, self.cp, self.vpar, self._static, self._roads, self.out,
-                self.ints, self.work, self.iwork)
+        args = self._kernel_args
+        if args is None or args[5] is not self._roads:  # set_road may grow the store
+            args = self._kernel_args = (self.y, self.envf, self.cp, self.vpar, self._static,
+                                        self._roads, self.out, self.ints, self.work,
+                                        self.iwork)
         if self._entry is None:
             n_failed = self._kernel(*args)
             self._entry = compiled_entry(self._kernel, args)

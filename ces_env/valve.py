@@ -32,7 +32,8 @@ land where physics.md §2.6 puts CES-class valves; each says where it comes from
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+import warnings
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Literal
@@ -41,7 +42,18 @@ import numba
 import numpy as np
 
 from . import tables as _tables
-from ._validation import merge_dataclass
+from ._validation import (
+    Bool,
+    Choice,
+    Int,
+    ValidationError,
+    ValidationTypeError,
+    boolean,
+    check_fields,
+    check_range,
+    merge_dataclass,
+    real_sequence,
+)
 from .integrator import WS_HEADER, WS_JAC_AGE, check_status, compiled_entry, ros2_advance_ws
 from .layout import (
     B_ICMD,
@@ -115,23 +127,20 @@ N_AUX = len(AUX_NAMES)
 #: Event bit set by the projection when a pressure was clamped at saturation.
 EVENT_CAVITATION = 1
 
+#: Inflow range [m^3/s] over which the full valve model is validated: 0-50 L/min, the
+#: steady map's grid (:data:`ces_env.bench.DEFAULT_MAP_Q_LPM`; physics.md §2.6 puts CES
+#: valves at 0-40 L/min).  The valve is uniflow: a negative inflow drives the inlet to the
+#: saturation pressure and the integration to millions of substeps.
+VALID_FLOW_M3_S = (0.0, 50.0 / 60000.0)
+#: Inflow range [m^3/s] of the pilot stage alone (``pilot_only``), 0-5 L/min [est: the
+#: paper's pilot bench and ``ces-valve bench`` run 0-3 L/min; at 20 L/min the shim is at
+#: its stroke end and the pilot pressure passes 170 bar, twice what physics.md §2.6
+#: expects of a pilot].
+VALID_PILOT_FLOW_M3_S = (0.0, 5.0 / 60000.0)
 
-def _check(name: str, value: float, lo: float, hi: float, *, lo_open: bool = False) -> None:
-    """Raise ValueError naming the field, the value and the allowed range."""
-    if not isinstance(value, (int, float)) or isinstance(value, bool):
-        raise ValueError(f"{name} = {value!r} must be a real number")
-    ok = math.isfinite(value) and (value > lo if lo_open else value >= lo) and value <= hi
-    if not ok:
-        left = "(" if lo_open else "["
-        raise ValueError(f"{name} = {value!r} is outside the allowed range {left}{lo:g}, {hi:g}]")
 
-
-def _validate_dataclass(obj: object, ranges: dict[str, tuple[float, float, bool]]) -> None:
-    cls = type(obj).__name__
-    for f in fields(obj):  # type: ignore[arg-type]
-        if f.name in ranges:
-            lo, hi, lo_open = ranges[f.name]
-            _check(f"{cls}.{f.name}", getattr(obj, f.name), lo, hi, lo_open=lo_open)
+class ModelValidityWarning(UserWarning):
+    """An input outside the range a model is validated for (the result is kept)."""
 
 
 # ------------------------------------------------------------------------------------
@@ -166,7 +175,7 @@ class Oil:
     saturation_pressure_pa: float = 1.0e4
 
     def __post_init__(self) -> None:
-        _validate_dataclass(self, {
+        check_fields(self, {
             "density_kg_m3": (600.0, 1200.0, False),
             "bulk_modulus_pa": (1.0e7, 3.0e9, False),
             "kinematic_viscosity_m2_s": (1.0e-7, 1.0e-3, False),
@@ -225,7 +234,7 @@ class Solenoid:
     force_gain: float = 1.0
 
     def __post_init__(self) -> None:
-        _validate_dataclass(self, {
+        check_fields(self, {
             "force_gain": (0.5, 1.5, False),
             "current_min_a": (0.0, 5.0, False),
             "current_max_a": (0.0, 5.0, True),
@@ -234,26 +243,24 @@ class Solenoid:
             "stroke_gradient_n_per_m": (-1.0e6, 1.0e6, False),
         })
         if self.current_max_a <= self.current_min_a:
-            raise ValueError(
-                f"Solenoid.current_max_a = {self.current_max_a} must exceed "
-                f"current_min_a = {self.current_min_a}"
-            )
-        ig = np.asarray(self.current_grid_a, float)
-        fg = np.asarray(self.force_grid_n, float)
-        if ig.shape != fg.shape or ig.size < 2:
-            raise ValueError("Solenoid.current_grid_a and force_grid_n need equal length >= 2")
-        if not (np.all(np.isfinite(ig)) and np.all(np.isfinite(fg))):
-            raise ValueError("Solenoid.current_grid_a and force_grid_n must be finite")
-        if np.any(np.diff(ig) <= 0) or np.any(np.diff(fg) <= 0):
-            raise ValueError(
-                "Solenoid.current_grid_a and force_grid_n must be strictly increasing "
-                "(a monotone force curve keeps the p-Q family ordered by current)"
-            )
+            raise ValidationError(
+                "Solenoid.current_max_a", self.current_max_a,
+                f"must exceed current_min_a = {self.current_min_a!r} A")
+        # strictly increasing: a monotone force curve keeps the p-Q family ordered by current
+        ig = real_sequence("Solenoid.current_grid_a", self.current_grid_a, 0.0, 100.0,
+                           min_len=2, increasing=True)
+        fg = real_sequence("Solenoid.force_grid_n", self.force_grid_n, 0.0, 1.0e4,
+                           min_len=2, increasing=True)
+        if len(ig) != len(fg):
+            raise ValidationError("Solenoid.force_grid_n", self.force_grid_n,
+                                  f"must have as many points as current_grid_a ({len(ig)})")
+        object.__setattr__(self, "current_grid_a", ig)
+        object.__setattr__(self, "force_grid_n", fg)
         if ig[0] > self.current_min_a or ig[-1] < self.current_max_a:
-            raise ValueError(
-                f"Solenoid.current_grid_a must cover [{self.current_min_a}, "
-                f"{self.current_max_a}] A; it spans [{ig[0]}, {ig[-1]}]"
-            )
+            raise ValidationError(
+                "Solenoid.current_grid_a", self.current_grid_a,
+                f"must cover [{self.current_min_a!r}, {self.current_max_a!r}] A; it spans "
+                f"[{ig[0]!r}, {ig[-1]!r}] A")
 
     def force(self, current_a: np.ndarray | float) -> np.ndarray:
         """Solenoid force at zero stroke [N] for a delivered current [A]."""
@@ -340,7 +347,7 @@ class PilotStage:
     jet_angle_deg: float = 69.0
 
     def __post_init__(self) -> None:
-        _validate_dataclass(self, {
+        check_fields(self, {
             "seat_radius_m": (1.0e-4, 1.0e-2, True),
             "overlap_outer_radius_m": (1.0e-4, 2.0e-2, True),
             "max_stroke_m": (1.0e-6, 5.0e-3, True),
@@ -355,10 +362,9 @@ class PilotStage:
             "jet_angle_deg": (0.0, 90.0, False),
         })
         if self.overlap_outer_radius_m <= self.seat_radius_m:
-            raise ValueError(
-                f"PilotStage.overlap_outer_radius_m = {self.overlap_outer_radius_m} must "
-                f"exceed seat_radius_m = {self.seat_radius_m}"
-            )
+            raise ValidationError(
+                "PilotStage.overlap_outer_radius_m", self.overlap_outer_radius_m,
+                f"must exceed seat_radius_m = {self.seat_radius_m!r} m")
 
     @property
     def seat_area_m2(self) -> float:
@@ -470,7 +476,7 @@ class MainStage:
     inner_edge_offset_m: float = 3.0e-5
 
     def __post_init__(self) -> None:
-        _validate_dataclass(self, {
+        check_fields(self, {
             "inner_seat_diameter_m": (1.0e-3, 0.05, True),
             "outer_seat_diameter_m": (1.0e-3, 0.05, True),
             "back_diameter_m": (1.0e-3, 0.06, True),
@@ -492,16 +498,14 @@ class MainStage:
             "inner_edge_offset_m": (0.0, 1.0e-3, False),
         })
         if self.outer_seat_diameter_m <= self.inner_seat_diameter_m:
-            raise ValueError(
-                f"MainStage.outer_seat_diameter_m = {self.outer_seat_diameter_m} must exceed "
-                f"inner_seat_diameter_m = {self.inner_seat_diameter_m}"
-            )
+            raise ValidationError(
+                "MainStage.outer_seat_diameter_m", self.outer_seat_diameter_m,
+                f"must exceed inner_seat_diameter_m = {self.inner_seat_diameter_m!r} m")
         if self.back_diameter_m < self.outer_seat_diameter_m:
-            raise ValueError(
-                f"MainStage.back_diameter_m = {self.back_diameter_m} must be at least "
-                f"outer_seat_diameter_m = {self.outer_seat_diameter_m} (the back face "
-                "covers the poppet)"
-            )
+            raise ValidationError(
+                "MainStage.back_diameter_m", self.back_diameter_m,
+                f"must be at least outer_seat_diameter_m = {self.outer_seat_diameter_m!r} m "
+                "(the back face covers the poppet)")
 
 
 @dataclass(frozen=True)
@@ -523,7 +527,7 @@ class Volumes:
     pilot_chamber_m3: float = 0.2e-6
 
     def __post_init__(self) -> None:
-        _validate_dataclass(self, {
+        check_fields(self, {
             "inlet_m3": (1.0e-9, 1.0e-3, True),
             "toroid_m3": (1.0e-10, 1.0e-4, True),
             "pilot_chamber_m3": (1.0e-10, 1.0e-4, True),
@@ -583,12 +587,8 @@ class Numerics:
     jacobian_max_age: int = 10
 
     def __post_init__(self) -> None:
-        if not isinstance(self.jacobian_max_age, int) or not 1 <= self.jacobian_max_age <= 1000:
-            raise ValueError(
-                f"Numerics.jacobian_max_age = {self.jacobian_max_age!r} is outside the allowed "
-                "range [1, 1000] (an integer)"
-            )
-        _validate_dataclass(self, {
+        check_fields(self, {"jacobian_max_age": Int(1, 1000)})
+        check_fields(self, {
             "contact_stiffness_n_per_m": (1.0e4, 1.0e12, False),
             "contact_damping_ratio": (0.0, 10.0, False),
             "contact_damping_depth_m": (1.0e-10, 1.0e-4, True),
@@ -644,7 +644,8 @@ class ValveParams:
         paper's 1D-3D model); ``"standard"`` constant coefficients and jet angles (a 1D
         tool out of the box).
     friction : bool
-        Switches the Coulomb friction of both poppets on (default) or off.
+        Switches the Coulomb friction of both poppets on (default) or off; only True or
+        False (``"no"`` is refused, not read as on).
     pilot_table, main_table : LiftTable or None
         Tables of the coupled variant; None loads the shipped illustrative defaults
         (``ces_env/data/*_table_coupled.csv``).  Ignored by the standard variant, whose
@@ -663,15 +664,36 @@ class ValveParams:
     main_table: _tables.LiftTable | None = None
 
     def __post_init__(self) -> None:
-        if self.variant not in ("coupled", "standard"):
-            raise ValueError(
-                f"ValveParams.variant = {self.variant!r} is not allowed; use 'coupled' or "
-                "'standard'"
-            )
+        check_fields(self, {"variant": Choice(("coupled", "standard")), "friction": Bool()})
+        for name, cls in (("oil", Oil), ("solenoid", Solenoid), ("pilot", PilotStage),
+                          ("main", MainStage), ("volumes", Volumes), ("numerics", Numerics)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValidationTypeError(
+                    f"ValveParams.{name}", getattr(self, name),
+                    f"must be a {cls.__name__} (or a dict of its fields passed to "
+                    "ValveParams().replace)")
         for name, kind in (("pilot_table", "pilot"), ("main_table", "main")):
             tab = getattr(self, name)
             if tab is not None and (not isinstance(tab, _tables.LiftTable) or tab.kind != kind):
-                raise ValueError(f"ValveParams.{name} must be a LiftTable of kind '{kind}'")
+                raise ValidationTypeError(f"ValveParams.{name}", tab,
+                                          f"must be a LiftTable of kind '{kind}' or None")
+        if self.variant == "coupled":  # the lift tables must cover the strokes
+            self._check_table_strokes(
+                self.pilot_table or _load_default(DEFAULT_PILOT_TABLE_CSV),
+                self.main_table or _load_default(DEFAULT_MAIN_TABLE_CSV))
+
+    def _check_table_strokes(self, pt: _tables.LiftTable, mt: _tables.LiftTable) -> None:
+        """ValidationError unless the tables reach the pilot stroke and the main lift."""
+        for tab, given, stroke, what in (
+                (pt, self.pilot_table, self.pilot.max_stroke_m, "pilot max_stroke_m"),
+                (mt, self.main_table, self.main.max_lift_m, "main max_lift_m")):
+            if tab.x_m[-1] < stroke * (1.0 - 1e-9):
+                path = (f"ValveParams.{tab.kind}_table" if given is not None else
+                        "ValveParams." + what.replace(" ", "."))
+                raise ValidationError(path, given if given is not None else stroke, (
+                    f"does not fit: the {tab.kind} table ({tab.source}) ends at x = "
+                    f"{tab.x_m[-1]:.6g} m, short of the {what} = {stroke:.6g} m; extend the "
+                    "table or shorten the stroke"))
 
     def replace(self, **changes: object) -> ValveParams:
         """A copy with fields replaced; nested dataclasses by ``{"pilot": {...}}`` dicts.
@@ -696,13 +718,7 @@ class ValveParams:
             return pt, mt
         pt = self.pilot_table or _load_default(DEFAULT_PILOT_TABLE_CSV)
         mt = self.main_table or _load_default(DEFAULT_MAIN_TABLE_CSV)
-        for tab, stroke, what in ((pt, self.pilot.max_stroke_m, "pilot max_stroke_m"),
-                                  (mt, self.main.max_lift_m, "main max_lift_m")):
-            if tab.x_m[-1] < stroke * (1.0 - 1e-9):
-                raise ValueError(
-                    f"{tab.kind} table ({tab.source}) ends at x = {tab.x_m[-1]:.6g} m, "
-                    f"short of the {what} = {stroke:.6g} m; extend the table"
-                )
+        self._check_table_strokes(pt, mt)
         return pt, mt
 
 
@@ -1242,6 +1258,11 @@ class ValveRun:
         True if any pressure was clamped at saturation during the run.
     substeps : int
         Accepted ROS2 substeps.
+    max_substeps_per_period : int
+        Most substeps (accepted and rejected) one control period took (0: not counted).
+    validity : tuple of str
+        Why the run left the range the model is validated for, one sentence per reason
+        (empty: it did not); also issued as a :class:`ModelValidityWarning`.
     """
 
     t_s: np.ndarray
@@ -1252,6 +1273,13 @@ class ValveRun:
     p_out_pa: np.ndarray
     cavitation: bool
     substeps: int
+    max_substeps_per_period: int = 0
+    validity: tuple[str, ...] = ()
+
+    @property
+    def valid(self) -> bool:
+        """True when every input stayed inside the model's validated range."""
+        return not self.validity
 
     def state(self, name: str) -> np.ndarray:
         """One state column by name (see :data:`STATE_NAMES`)."""
@@ -1283,12 +1311,19 @@ class ValveModel:
     Current commands outside ``[current_min_a, current_max_a]`` raise ValueError (the one
     rule of this model; the Gymnasium environment clips its actions before they get here,
     and documents it).  NaN or inf inputs raise ValueError.  A diverging integration
-    raises :class:`ces_env.integrator.IntegrationError` carrying the time and the state.
+    raises :class:`ces_env.integrator.IntegrationError` carrying the time and the state,
+    and so does one that needs more substeps in a period than the integrator's work
+    budget (:func:`ces_env.integrator.work_budget`).  An inflow outside the validated
+    range (:data:`VALID_FLOW_M3_S`, :data:`VALID_PILOT_FLOW_M3_S` for the pilot stage)
+    is simulated but reported in :attr:`ValveRun.validity` and as a
+    :class:`ModelValidityWarning`.
     """
 
     def __init__(self, params: ValveParams | None = None, pilot_only: bool = False) -> None:
+        if params is not None and not isinstance(params, ValveParams):
+            raise ValidationTypeError("params", params, "must be a ValveParams or None")
         self.params = params or ValveParams()
-        self.pilot_only = bool(pilot_only)
+        self.pilot_only = boolean("pilot_only", pilot_only)
         self._run_entry = None  # compiled entry of valve_run, bound on the first simulate
         pt, mt = self.params.tables()
         self.pilot_table = pt
@@ -1374,15 +1409,18 @@ class ValveModel:
         """
         i_cmd, q_in, p_out = _inputs(i_cmd_a, q_in_m3_s, p_out_pa)
         self.check_current(i_cmd, "i_cmd_a")
-        _check("dt_s", dt_s, 1.0e-6, 1.0, lo_open=True)
+        check_range("dt_s", dt_s, 1.0e-6, 1.0, lo_open=True)
         y = self.initial_state(float(i_cmd[0]), float(p_out[0])) if y0 is None else np.array(
             y0, dtype=float)
         if y.shape != (N_STATES,) or not np.all(np.isfinite(y)):
             raise ValueError(f"y0 must be {N_STATES} finite values, got {y0!r}")
         n = i_cmd.shape[0]
+        validity = self.flow_validity(q_in)
+        for reason in validity:
+            warnings.warn(reason, ModelValidityWarning, stacklevel=2)
         out_states = np.zeros((n, N_STATES))
         out_aux = np.zeros((n, N_AUX))
-        stats = np.zeros(4, dtype=np.int64)
+        stats = np.zeros(5, dtype=np.int64)  # stats[4]: most substeps of one period
         nu = self.params.numerics
         args = (y, 0.0, float(dt_s), i_cmd, q_in, p_out, *self.arrays, self._yscale,
                 float(nu.max_substep_s), float(nu.atol), float(nu.rtol),
@@ -1392,12 +1430,44 @@ class ValveModel:
             self._run_entry = compiled_entry(valve_run, args)
         else:
             status, t_fail, k = self._run_entry(*args)
-        check_status(status, t_fail, y, STATE_NAMES)
+        check_status(status, t_fail, y, STATE_NAMES, duration_s=float(dt_s),
+                     h_max_s=float(nu.max_substep_s), rtol=float(nu.rtol),
+                     atol=float(nu.atol))
         return ValveRun(
             t_s=dt_s * np.arange(1, n + 1), states=out_states, aux=out_aux, i_cmd_a=i_cmd,
             q_in_m3_s=q_in, p_out_pa=p_out, cavitation=bool(stats[3] & EVENT_CAVITATION),
-            substeps=int(stats[0]),
+            substeps=int(stats[0]), max_substeps_per_period=int(stats[4]),
+            validity=validity,
         )
+
+    def flow_validity(self, q_in_m3_s) -> tuple[str, ...]:
+        """Why inflows [m^3/s] leave the validated range, one sentence per reason.
+
+        Parameters
+        ----------
+        q_in_m3_s : array_like
+            Inflows into the valve inlet (into the pilot chamber with ``pilot_only``).
+
+        Returns
+        -------
+        tuple of str
+            Empty when every flow lies in :data:`VALID_FLOW_M3_S` (the full valve) or
+            :data:`VALID_PILOT_FLOW_M3_S` (the pilot stage alone).
+        """
+        q = np.asarray(q_in_m3_s, float)
+        lo, hi = VALID_PILOT_FLOW_M3_S if self.pilot_only else VALID_FLOW_M3_S
+        what = "the pilot stage alone" if self.pilot_only else "the valve"
+        out = []
+        if q.size and q.min() < lo:
+            out.append(f"q_in_m3_s reaches {q.min() * 60000.0:.4g} L/min, below the "
+                       f"validated {lo * 60000.0:g} L/min of {what}: the valve is uniflow "
+                       "(a negative inflow empties the inlet to the saturation pressure); "
+                       "results are outside the model's validity")
+        if q.size and q.max() > hi * (1.0 + 1e-9):
+            out.append(f"q_in_m3_s reaches {q.max() * 60000.0:.4g} L/min, above the "
+                       f"validated {hi * 60000.0:g} L/min of {what}: results are outside the "
+                       "model's validity (its pressures grow far beyond a real valve's)")
+        return tuple(out)
 
     def simulate_reference(self, i_cmd_a, q_in_m3_s, p_out_pa=1.0e5, dt_s: float = 1.0e-3,
                            y0: np.ndarray | None = None, rtol: float = 1e-9,

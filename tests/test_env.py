@@ -116,7 +116,7 @@ def test_unknown_and_bad_settings_raise():
         make(road={"speed_m_s": 100.0})
     with pytest.raises(ValueError, match="road_class"):
         make(road={"road_class": "Z"})
-    with pytest.raises(ValueError, match="SensorConfig.names item"):
+    with pytest.raises(ValueError, match=r"EnvConfig.sensors.names\[1\] = 'lidar' is not one of"):
         make(sensors={"names": ("body_acceleration", "lidar")})
     env = make().unwrapped
     with pytest.raises(ValueError, match="reset option 'class'"):

@@ -139,6 +139,5 @@ def test_missing_column_and_bad_suffix(tmp_path):
 def test_table_shorter_than_stroke_is_rejected():
     pt, _ = ValveParams().tables()
     short = {k: v[:20] for k, v in pt.columns.items()}
-    params = ValveParams(pilot_table=tables.LiftTable("pilot", short, "short"))
     with pytest.raises(ValueError, match="short of the pilot max_stroke_m"):
-        params.tables()
+        ValveParams(pilot_table=tables.LiftTable("pilot", short, "short"))

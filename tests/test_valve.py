@@ -223,7 +223,7 @@ def test_current_outside_range_raises(valve):
         (lambda: PilotStage(moving_mass_kg=-1.0), r"PilotStage.moving_mass_kg = -1.0 is outside"),
         (lambda: MainStage(outer_seat_diameter_m=9e-3), "must exceed inner_seat_diameter_m"),
         (lambda: Oil(density_kg_m3=float("nan")), "Oil.density_kg_m3 = nan"),
-        (lambda: ValveParams(variant="cfd"), "variant = 'cfd' is not allowed"),
+        (lambda: ValveParams(variant="cfd"), "variant = 'cfd' is not one of"),
         (lambda: ValveParams().replace(pilot={"seat_radius": 1e-3}), "no field 'seat_radius'"),
         (lambda: ValveParams().replace(numerics={"jacobian_max_age": 0}), "jacobian_max_age"),
     ],

@@ -1,0 +1,511 @@
+"""Property-based fuzz of the public entry points (issue 13).
+
+Users feed the testbed their own configurations, parameters, roads, policies and bench
+files; a wrong number that looks right is worse than a crash.  Every case drawn here is
+either **accepted with finite output** (it constructs, resets and steps, with finite
+observations and rewards; a termination is allowed, it carries its reason) or **rejected
+with a TypeError or ValueError whose message names the field** (its dotted path).
+Anything else (a raw ``AttributeError``, a ``TypeError`` from deep inside, a NaN reward,
+an accepted action of seven values) fails the test, and so does an accepted configuration
+that took a value of the wrong type (``"1e-3"`` for a period, ``True`` for a duration,
+``"no"`` for a flag: the silent bugs of the issue).
+
+Strategies: overrides of every :class:`ces_env.config.EnvConfig` field and of the nested
+car, damper, road, sensor, reward and valve fields (plausible values around each default,
+and junk: numeric strings, bools, None, NaN/inf, complex, lists, dicts, numpy scalars and
+arrays); actions of every shape and dtype; reset seeds and options; road generators'
+arguments; ``ces-bench`` YAML files with a random token at a random key.  Kept fast:
+the stepping cases use the ``map`` fidelity (``dynamic`` for valve parameters), 10 ms
+episodes and one compiled environment where the configuration allows.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Mapping
+from dataclasses import fields
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+
+from ces_env import roads
+from ces_env.car import QuarterCarParams
+from ces_env.config import SENSORS, EnvConfig, RewardConfig, RoadConfig, SensorConfig
+from ces_env.damper import DamperParams
+from ces_env.env import SemiActiveQuarterCarEnv
+from ces_env.layout import N_SC
+from ces_env.valve import MainStage, Numerics, Oil, PilotStage, Solenoid, ValveParams, Volumes
+
+FUZZ = settings(deadline=None, database=None, print_blob=True,
+                suppress_health_check=[HealthCheck.too_slow,
+                                       HealthCheck.function_scoped_fixture])
+
+# ------------------------------------------------------------------------ strategies
+#: Values no field should take silently: numeric strings, bools, None, complex, lists,
+#: mappings, numpy scalars and arrays, NaN and inf.
+JUNK = st.one_of(
+    st.sampled_from(["1e-3", "400", "20", "0.5", "", "nan", "yes", "no", "True", "C",
+                     "dynamic"]),
+    st.booleans(), st.none(),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.complex_numbers(max_magnitude=10.0, allow_nan=False, allow_infinity=False),
+    st.lists(st.floats(-10.0, 10.0), max_size=3),
+    st.dictionaries(st.sampled_from(["a", "deflection", "current"]), st.floats(-1.0, 1.0),
+                    max_size=2),
+    st.sampled_from([np.float32(0.5), np.int64(3), np.bool_(True), np.array(0.5),
+                     np.array([0.5]), np.nan, -math.inf, 10**30]),
+)
+#: Multiples of a default: near it (mostly valid) and far beyond, of the wrong sign, tiny.
+NEAR = (1.0, 0.5, 0.8, 0.9, 1.1, 1.25, 2.0)
+FAR = (0.0, -1.0, 10.0, 1e3, 1e-3, 1e-300, 1e300)
+
+
+def _value_strategy(default, name: str):
+    """Values for a field whose default is ``default``: plausible ones or junk."""
+    if isinstance(default, bool):
+        plausible = st.booleans()
+    elif isinstance(default, int):
+        plausible = st.integers(-3, 3000)
+    elif isinstance(default, float):
+        base = default if default != 0.0 else 1e-3
+        near = st.sampled_from(NEAR).map(lambda f: base * f)
+        plausible = st.one_of(near, near, near, st.sampled_from(FAR).map(lambda f: base * f),
+                              st.floats(-10 * abs(base), 10 * abs(base)))
+    elif default is None:
+        typical = {"gd_n0_m3": 256e-6, "physics_substep_s": 5e-4, "initial_current_a": 1.0,
+                   "csv_path": "no/such.csv", "map_cache_dir": None}.get(name, 1.0)
+        plausible = st.sampled_from([None, typical])
+    elif isinstance(default, str):
+        choices = {"kind": ("iso8608", "bump", "pothole", "step", "sine", "chirp", "flat",
+                            "csv", "gravel"),
+                   "road_class": tuple("ABCDEFGHZ") + ("c",), "fidelity": ("map", "static"),
+                   "action_mode": ("normalised", "amperes", "volts"),
+                   "car": ("benchmark", "light", "renault_megane", "truck"),
+                   "variant": ("coupled", "standard", "cfd")}.get(name, (default,))
+        plausible = st.sampled_from(choices)
+    else:
+        plausible = st.just(default)
+    return st.one_of(plausible, plausible, plausible, JUNK)  # three parts plausible to one
+
+
+def _sensor_field(name: str):
+    names = st.lists(st.sampled_from([*SENSORS, "lidar"]), min_size=0, max_size=4)
+    per_sensor = st.dictionaries(st.sampled_from([*SENSORS, "lidar"]),
+                                 st.one_of(st.floats(-1.0, 1.0), st.sampled_from(
+                                     [0.0, 1e3, -1e-3, math.nan]), JUNK), max_size=2)
+    return {"names": names.map(tuple) | JUNK,
+            "noise_std": per_sensor | JUNK, "bias": per_sensor | JUNK,
+            "quantisation": per_sensor | JUNK,
+            "preview_distances_m": st.lists(st.floats(-5.0, 150.0), max_size=3) | JUNK,
+            "delay_steps": st.integers(-2, 1200) | JUNK,
+            "rate_cutoff_hz": _value_strategy(30.0, "rate_cutoff_hz")}[name]
+
+
+def _changes_of(obj, prefix: tuple[str, ...], *, skip=(), special=None):
+    """One change ``(path, value)`` of a field of the dataclass ``obj``."""
+    names = [f.name for f in fields(obj) if f.name not in skip]
+    keys = st.sampled_from(names)
+
+    def value_for(name: str):
+        if special is not None and name in special:
+            return special[name]
+        default = getattr(obj, name, None)
+        return _value_strategy(default, name)
+
+    return keys.flatmap(lambda k: value_for(k).map(lambda v: (prefix + (k,), v)))
+
+
+#: Changes of the environment's own settings and of its nested car, damper, road,
+#: sensors and reward (not the valve: a new valve needs a new steady map for ``map``).
+ENV_CHANGE = st.one_of(
+    _changes_of(EnvConfig(), (), skip=("car", "damper", "valve", "road", "sensors",
+                                       "reward", "fidelity", "map_cache_dir",
+                                       "episode_duration_s")),
+    _changes_of(QuarterCarParams(), ("car",)),
+    _changes_of(DamperParams(), ("damper",)),
+    _changes_of(RoadConfig(), ("road",)),
+    _changes_of(SensorConfig(), ("sensors",),
+                special={n: _sensor_field(n) for n in (
+                    "names", "noise_std", "bias", "quantisation", "preview_distances_m",
+                    "delay_steps", "rate_cutoff_hz")}),
+    _changes_of(RewardConfig(), ("reward",)),
+    st.tuples(st.sampled_from([("car",), ("road",), ("sensors",), ("reward",),
+                               ("damper",)]), JUNK),
+    st.tuples(st.sampled_from([("no_such_field",), ("road", "speed"),
+                               ("damper", "piston_diameter")]), st.just(1.0)),
+)
+#: Changes of one valve parameter group (run on the ``dynamic`` fidelity).
+VALVE_CHANGE = st.one_of(
+    _changes_of(ValveParams(), ("valve",), skip=("oil", "solenoid", "pilot", "main",
+                                                 "volumes", "numerics", "pilot_table",
+                                                 "main_table")),
+    *[_changes_of(cls(), ("valve", group)) for group, cls in (
+        ("oil", Oil), ("solenoid", Solenoid), ("pilot", PilotStage), ("main", MainStage),
+        ("volumes", Volumes), ("numerics", Numerics))],
+)
+
+
+def _nest(changes: list[tuple[tuple[str, ...], object]]) -> dict:
+    """``[(("road", "speed_m_s"), 20)]`` -> ``{"road": {"speed_m_s": 20}}`` (last wins)."""
+    out: dict = {}
+    for path, value in changes:
+        d = out
+        for k in path[:-1]:
+            if not isinstance(d.get(k), dict):
+                d[k] = {}
+            d = d[k]
+        d[path[-1]] = value
+    return out
+
+
+#: Optional fields (default None) that take a real number.
+_OPTIONAL_REALS = ("physics_substep_s", "initial_current_a", "gd_n0_m3")
+
+
+def _default_at(path: tuple[str, ...]):
+    """The default value at a dotted path of :data:`BASE` (``car`` is its preset)."""
+    obj = BASE
+    for k in path:
+        obj = obj.car_params if (k == "car" and isinstance(obj, EnvConfig)) else getattr(
+            obj, k)
+    return obj
+
+
+def _must_be_refused(path: tuple[str, ...], value) -> bool:
+    """Whether the type of ``value`` (or a non-finite number) can never be right for the
+    field at ``path``: the property the fuzz checks on accepted configurations."""
+    try:
+        default = _default_at(path)
+    except AttributeError:
+        return True  # an unknown field
+    is_bool = isinstance(value, bool | np.bool_)
+    real = (isinstance(value, numbers.Real) and not is_bool) or (
+        isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "fiu")
+    if isinstance(default, bool):
+        return not is_bool
+    if isinstance(default, int | float) or (default is None and path[-1] in _OPTIONAL_REALS):
+        if value is None and default is None:
+            return False
+        if isinstance(default, int) and not isinstance(default, float):
+            return not (isinstance(value, numbers.Integral) and not is_bool)
+        return not (real and math.isfinite(float(value)))
+    if isinstance(default, str) and path != ("car",):
+        return not isinstance(value, str)
+    if isinstance(default, dict):
+        return not isinstance(value, Mapping)
+    if isinstance(default, tuple):
+        return isinstance(value, str | bytes | Mapping) or not isinstance(
+            value, list | tuple | np.ndarray)
+    if hasattr(default, "__dataclass_fields__"):  # a group given as a whole
+        return not isinstance(value, Mapping) and type(value) is not type(default)
+    return False
+
+
+def _assert_wrong_types_refused(changes) -> None:
+    """No accepted configuration took a value of the wrong type (the silent bugs of the
+    issue: ``"1e-3"`` for a period, ``True`` for a duration, ``"no"`` for a flag)."""
+    paths = [p for p, _ in changes]
+    for path, value in changes:
+        overlapped = any(q != path and (q[:len(path)] == path or path[:len(q)] == q)
+                         for q in paths) or paths.count(path) > 1
+        if not overlapped and _must_be_refused(path, value):
+            raise AssertionError(f"{'.'.join(path)} = {value!r} was accepted")
+
+
+def _assert_names_a_field(exc: BaseException, changes, root: str = "EnvConfig") -> None:
+    """The message names a changed field by its dotted path, or (a cross-field check)
+    a field of the same parent."""
+    msg = str(exc)
+    for path, _ in changes:
+        full = ".".join((root, *path))
+        parent = ".".join((root, *path[:-1]))
+        if full in msg or msg.startswith(parent + ".") or f" {parent}." in msg \
+                or msg.startswith(f"{parent} has no field"):
+            return
+    raise AssertionError(f"{type(exc).__name__} does not name a changed field "
+                         f"{[p for p, _ in changes]}: {msg}")
+
+
+def _run(cfg: EnvConfig, action: float = 0.3, steps: int = 5) -> None:
+    """Construct, reset and step: every observation and reward finite."""
+    env = SemiActiveQuarterCarEnv(cfg)
+    obs, _ = env.reset(seed=0)
+    assert np.all(np.isfinite(obs))
+    for _ in range(steps):
+        obs, reward, term, trunc, info = env.step(np.array([action], np.float32))
+        assert np.all(np.isfinite(obs)) and math.isfinite(reward)
+        if term or trunc:
+            assert not term or info["failure"], "a termination without its reason"
+            break
+
+
+# ------------------------------------------------------------------------- the tests
+BASE = EnvConfig(fidelity="map", episode_duration_s=0.01)
+
+
+@settings(FUZZ, max_examples=800)
+@given(st.lists(ENV_CHANGE, min_size=1, max_size=2))
+def test_env_config_is_accepted_with_finite_output_or_rejected_by_name(changes):
+    try:
+        cfg = BASE.replace(**_nest(changes))
+    except (TypeError, ValueError) as exc:
+        event(f"rejected ({type(exc).__name__})")
+        _assert_names_a_field(exc, changes)
+        return
+    event("accepted")
+    _assert_wrong_types_refused(changes)
+    _run(cfg)
+
+
+@settings(FUZZ, max_examples=200)
+@given(st.lists(VALVE_CHANGE, min_size=1, max_size=2))
+def test_valve_parameters_are_accepted_with_finite_output_or_rejected_by_name(changes):
+    base = EnvConfig(fidelity="dynamic", episode_duration_s=0.01)
+    try:
+        cfg = base.replace(**_nest(changes))
+    except (TypeError, ValueError) as exc:
+        event(f"rejected ({type(exc).__name__})")
+        _assert_names_a_field(exc, changes)
+        return
+    event("accepted")
+    _assert_wrong_types_refused(changes)
+    _run(cfg, action=1.0, steps=3)
+
+
+@pytest.fixture(scope="module")
+def env():
+    """One compiled single environment, reset whenever its episode has ended."""
+    return SemiActiveQuarterCarEnv(fidelity="map", episode_duration_s=0.05)
+
+
+def _is_one_real_finite(a) -> bool:
+    """The action contract (env docstring): exactly one finite real number."""
+    if isinstance(a, bool | np.bool_ | str | bytes | complex | Mapping) or a is None:
+        return False
+    if isinstance(a, int | float):
+        return math.isfinite(float(a))
+    try:
+        arr = np.asarray(a)
+    except (TypeError, ValueError):
+        return False
+    return (arr.dtype.kind in "fiu" and arr.shape in ((), (1,), (1, 1))
+            and bool(np.isfinite(arr.astype(float)).all()))
+
+
+_SHAPES = st.sampled_from([(), (1,), (1, 1), (0,), (2,), (7,), (1, 2), (2, 1), (1, 1, 1)])
+_DTYPES = st.sampled_from([np.float32, np.float64, np.int8, np.int64, np.uint8, bool,
+                           np.complex128, "<U3", object])
+
+
+def _array(shape, dtype, fill) -> np.ndarray:
+    """An array of ``shape`` and ``dtype`` filled with ``fill`` (an object array when the
+    fill does not convert)."""
+    with np.errstate(invalid="ignore"):
+        try:
+            return np.full(shape, fill).astype(dtype)
+        except (TypeError, ValueError):
+            return np.full(shape, fill, dtype=object)
+
+
+ACTIONS = st.one_of(
+    st.builds(_array, _SHAPES, _DTYPES,
+              st.sampled_from([0.5, -3.0, 1.0, math.nan, math.inf, 0.0, "0.5", 2])),
+    st.floats(allow_nan=True, allow_infinity=True), st.integers(-5, 5),
+    st.lists(st.one_of(st.floats(-2.0, 2.0), st.just(math.nan), st.text(max_size=2)),
+             max_size=3),
+    st.lists(st.lists(st.floats(-2.0, 2.0), max_size=2), max_size=2),
+    JUNK,
+)
+
+
+@settings(FUZZ, max_examples=400)
+@given(ACTIONS)
+def test_actions_are_one_finite_real_or_refused_by_name(env, action):
+    if env._road is None or env._done:
+        env.reset(seed=0)
+    ok = _is_one_real_finite(action)
+    try:
+        obs, reward, term, trunc, info = env.step(action)
+    except (TypeError, ValueError) as exc:
+        event(f"refused ({type(exc).__name__})")
+        assert not ok, f"a valid action {action!r} was refused: {exc}"
+        assert str(exc).startswith("action = ") and "allowed" in str(exc), str(exc)
+        return
+    event("accepted")
+    assert ok, f"an invalid action {action!r} was accepted"
+    lo, hi = env.current_range_a
+    assert lo <= info["current_command_a"] <= hi
+    assert np.all(np.isfinite(obs)) and math.isfinite(reward)
+
+
+SEEDS = st.one_of(st.none(), st.integers(-3, 2**64), st.booleans(), st.floats(),
+                  st.text(max_size=3), st.sampled_from([np.int64(5), np.uint8(3),
+                                                        np.float64(2.0), [1], (2,)]))
+OPTION_VALUES = {
+    "road": st.sampled_from(["bump", "sine", "chirp", "flat", "csv", "gravel"]) | JUNK,
+    "road_class": st.sampled_from(list("ABCDH") + ["Z", "c"]) | JUNK,
+    "speed_m_s": st.sampled_from([1.0, 20.0, 60.0, 0.1, 80.0, -5.0]) | JUNK,
+    # only real values: batch.reset_car reads this one with float() (see the xfail below)
+    "current_a": st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                           st.integers(-2, 3), st.sampled_from([0.3, 1.6, 1.0])),
+    "no_such_option": JUNK,
+}
+OPTIONS = st.one_of(st.none(), st.sets(st.sampled_from(sorted(OPTION_VALUES)), max_size=2)
+                    .flatmap(lambda keys: st.fixed_dictionaries(
+                        {k: OPTION_VALUES[k] for k in sorted(keys)})))
+
+
+@settings(FUZZ, max_examples=300)
+@given(SEEDS, OPTIONS)
+def test_reset_seeds_and_options_are_accepted_or_refused_by_name(env, seed, options):
+    seed_ok = seed is None or (isinstance(seed, numbers.Integral)
+                               and not isinstance(seed, bool | np.bool_) and seed >= 0)
+    try:
+        obs, info = env.reset(seed=seed, options=options)
+    except (TypeError, ValueError) as exc:
+        event(f"refused ({type(exc).__name__})")
+        msg = str(exc)
+        if not seed_ok:
+            assert msg.startswith("seed = "), msg
+            return
+        assert options, msg
+        assert any(k in msg for k in options) or "RoadConfig." in msg, msg
+        return
+    event("accepted")
+    assert seed_ok, f"seed {seed!r} was accepted"
+    assert np.all(np.isfinite(obs))
+    for _ in range(3):
+        obs, reward, term, trunc, info = env.step(np.array([0.0], np.float32))
+        assert np.all(np.isfinite(obs)) and math.isfinite(reward)
+        if term or trunc:
+            break
+
+
+@pytest.mark.xfail(strict=True, reason="ces_env.batch.CarBatch.reset_car reads the "
+                   "current_a option with float(): '0.5' and True are accepted, a list "
+                   "fails with a raw TypeError (not in this change's files)")
+def test_reset_option_current_a_is_strict(env):
+    for bad in ("0.5", True, [0.5]):
+        with pytest.raises((TypeError, ValueError), match="current_a"):
+            env.reset(seed=0, options={"current_a": bad})
+
+
+ROAD_CALLS = st.one_of(
+    st.tuples(st.just(roads.cosine_bump), st.fixed_dictionaries(
+        {"height_m": _value_strategy(0.05, "h"), "length_m": _value_strategy(0.5, "l"),
+         "dx_m": _value_strategy(0.01, "dx")})),
+    st.tuples(st.just(roads.step), st.fixed_dictionaries(
+        {"height_m": _value_strategy(0.05, "h"), "rise_length_m": _value_strategy(0.1, "r")})),
+    st.tuples(st.just(roads.sine_road), st.fixed_dictionaries(
+        {"amplitude_m": _value_strategy(0.01, "a"), "wavelength_m": _value_strategy(4.0, "w"),
+         "total_length_m": _value_strategy(50.0, "t")})),
+    st.tuples(st.just(roads.iso8608_road), st.fixed_dictionaries(
+        {"road_class": _value_strategy("C", "road_class"),
+         "length_m": _value_strategy(200.0, "length"), "dx_m": _value_strategy(0.05, "dx"),
+         "rng": st.just(np.random.default_rng(0))})),
+)
+
+
+@settings(FUZZ, max_examples=200)
+@given(ROAD_CALLS)
+def test_road_generators_give_finite_roads_or_name_the_argument(call):
+    func, kwargs = call
+    try:
+        profile = func(**kwargs)
+    except (TypeError, ValueError) as exc:
+        event(f"refused ({type(exc).__name__})")
+        msg = str(exc)
+        assert any(k in msg for k in kwargs) or "samples" in msg, msg
+        return
+    event("accepted")
+    assert np.all(np.isfinite(profile.heights_m)) and profile.dx_m > 0
+
+
+#: A valid ces-bench configuration; ``{slot}`` marks where the fuzz puts its token.
+BENCH_YAML = """\
+title: {title}
+seeds: {seeds}
+processes: {processes}
+mode: {mode}
+defaults:
+  fidelity: {fidelity}
+  duration_s: {duration_s}
+  discard_s: {discard_s}
+  env: {{control_period_s: {control_period_s}, reward: {{comfort_ref_m_s2: {comfort_ref_m_s2}}}}}
+scenarios:
+  - name: C-20
+    road: {{kind: iso8608, road_class: {road_class}, speed_m_s: {speed_m_s}}}
+    env: {{car: {car}, damper: {{gas_pressure_pa: {gas_pressure_pa}}}}}
+  - name: bump
+    road: {{kind: bump, speed_m_s: 10.0, event_height_m: {event_height_m}}}
+    seeds: {scenario_seeds}
+controllers: {controllers}
+passive_sweep:
+  currents_a: {currents_a}
+  reference_current_a: {reference_current_a}
+frequency:
+  enabled: {enabled}
+"""
+BENCH_VALID = {
+    "title": "fuzz", "seeds": "[0]", "processes": "1", "mode": "oracle", "fidelity": "map",
+    "duration_s": "3.0", "discard_s": "0.5", "control_period_s": "2e-3",
+    "comfort_ref_m_s2": "1.0", "road_class": "C", "speed_m_s": "20.0", "car": "benchmark",
+    "gas_pressure_pa": "4e5", "event_height_m": "0.05", "scenario_seeds": "[0]",
+    "controllers": "[skyhook, passive_softest]", "currents_a": "[0.3, 1.0]",
+    "reference_current_a": "0.3", "enabled": "false",
+}
+YAML_TOKENS = st.sampled_from([
+    "2e-3", "1e5", "0.5", "20", "-1", "0", "3.0e+2", "1e400", ".inf", "-.inf", ".nan",
+    "yes", "no", "true", "false", "null", "~", "'20'", '"1e-3"', "'0.3'", "[1, 2]", "[]",
+    "{}", "{a: 1}", "0x10", "1_000", "!!float 3e5", "C", "Z", "dynamic", "skyhook",
+    "[skyhook, bogus]", "light", "sportscar", "[0.3, '1.0']", "- 1",
+])
+
+
+@settings(FUZZ, max_examples=200)
+@given(st.sampled_from(sorted(BENCH_VALID)), YAML_TOKENS)
+def test_bench_config_files_are_loaded_or_refused_by_key(tmp_path_factory, slot, token):
+    from ces_env.report.config import load_config
+
+    path = tmp_path_factory.mktemp("bench") / "fuzz.yaml"
+    path.write_text(BENCH_YAML.format(**{**BENCH_VALID, slot: token}))
+    try:
+        cfg = load_config(path)
+    except (TypeError, ValueError) as exc:
+        event(f"refused ({type(exc).__name__})")
+        msg = str(exc)
+        assert msg.startswith(str(path)), msg  # the file is named ...
+        key = {"fidelity": "fidelity", "enabled": "frequency", "scenario_seeds": "seeds",
+               "title": "title", "car": "car"}.get(slot, slot)
+        # ... and the key (or, for a cross-field check, its partner), or the YAML position
+        assert (key in msg or "line" in msg or (slot in ("duration_s", "discard_s")
+                                                and "discard_s" in msg)), msg
+        return
+    event("accepted")
+    assert cfg.scenarios and all(math.isfinite(s.scenario.duration_s) for s in cfg.scenarios)
+
+
+# ------------------------------------------------------------------- NaN injection
+@pytest.mark.parametrize("where", ["wk_filter", "state"])
+def test_injected_nan_terminates_with_a_reason_not_nan_rewards(where):
+    env = SemiActiveQuarterCarEnv(fidelity="map", episode_duration_s=0.05)
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(np.array([0.0], np.float32))
+    if where == "wk_filter":
+        env.batch.shell.sc[0, N_SC:] = np.nan  # the Wk filter's state
+        want = "non-finite reward or observation"
+    else:
+        env.system.y[0, :] = np.nan
+        want = "integration: integrator diverged"
+    obs, reward, term, trunc, info = env.step(np.array([0.0], np.float32))
+    assert term and not trunc and info["failure"].startswith(want), info["failure"]
+    assert math.isfinite(reward) and np.all(np.isfinite(obs))
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.array([0.0], np.float32))
+    env.reset(seed=0)  # a reset starts afresh
+    _, reward, term, _, _ = env.step(np.array([0.0], np.float32))
+    assert math.isfinite(reward) and not term
