@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from . import roads as _roads
-from ._validation import ValidationError, ValidationTypeError
+from ._validation import ValidationError, ValidationTypeError, check_range
 from .config import SENSORS, EnvConfig, RoadConfig
 from .integrator import IntegrationError, check_status, compiled_entry
 from .layout import N_OUT, N_OUT_COMMON, OUTPUT_NAMES
@@ -388,7 +388,10 @@ class CarBatch:
             current = opts["current_a"]
         speed = road_cfg.speed_m_s
         lo, hi = self.current_range_a
-        current = 0.5 * (lo + hi) if current is None else float(current)
+        # every option is checked before the car's state is touched: a refused reset
+        # leaves the car as it was
+        current = 0.5 * (lo + hi) if current is None else check_range(
+            "reset option current_a", current, lo, hi, unit="A")
         length = speed * cfg.episode_duration_s + self.preview_max_m + 5.0
         if road is None:
             road = build_road(road_cfg, length, rng)
@@ -457,7 +460,7 @@ class CarBatch:
         if code == FAIL_INTEGRATION:
             try:
                 check_status(int(sysm.status[j]), float(sysm.failure_time_s[j]), sysm.y[j],
-                             sysm.state_names)
+                             sysm.state_names, **sysm.integration_settings())
             except IntegrationError as e:
                 return f"integration: {e}"
         if code == FAIL_CRUSH:

@@ -984,6 +984,12 @@ class QuarterCarSystem:
             raise RuntimeError("bound_step: call step() once before binding")
         return functools.partial(self._entry, *self._kernel_args)
 
+    def integration_settings(self) -> dict[str, float]:
+        """The period and tolerances a failure message quotes
+        (:func:`ces_env.integrator.check_status` keywords)."""
+        return {"duration_s": self.dt, "h_max_s": self.physics_substep_s, "rtol": self.rtol,
+                "atol": self.atol}
+
     def command_and_events(self, j: int) -> tuple[float, int]:
         """Car j's command [A] of the last period and its event bits (two scalars)."""
         return float(self.envf[j, F_CMD]), int(self.ints[j, I_EVENTS])
@@ -1199,7 +1205,7 @@ class QuarterCarSystem:
             status = self.ints[:, I_STATUS]
             j = int(np.flatnonzero(status)[0])
             check_status(int(status[j]), float(self.envf[j, F_TFAIL]), self.y[j],
-                         self.state_names)
+                         self.state_names, **self.integration_settings())
         return int(n_failed)
 
     def output(self, name: str) -> np.ndarray:

@@ -56,9 +56,7 @@ class SemiActiveQuarterCarVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 1, config: EnvConfig | None = None, *,
                  per_car: Mapping[str, Sequence[float]] | None = None,
                  parallel: bool | None = None, **overrides: Any) -> None:
-        cfg = config or EnvConfig()
-        if overrides:
-            cfg = cfg.replace(**overrides)
+        cfg = EnvConfig.from_arguments(config, overrides)  # config="dynamic" is a TypeError
         self.config = cfg
         self.batch = CarBatch(cfg, num_envs, per_car=per_car, parallel=parallel)
         self.system = self.batch.system

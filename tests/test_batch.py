@@ -321,3 +321,8 @@ def test_preview_beyond_the_road_terminates_with_the_reason():
     assert term and "preview" in info["failure"]
     assert info["distance_m"] + 2.0 > 20.0 - 0.05  # it ran to the end, not earlier
     assert 0.85 < steps * env.dt < 0.95  # (20 - 2) m at 20 m/s
+
+
+def test_vector_env_refuses_a_config_that_is_not_one():
+    with pytest.raises(TypeError, match="config"):
+        SemiActiveQuarterCarVectorEnv(2, config="dynamic")

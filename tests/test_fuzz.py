@@ -384,13 +384,15 @@ def test_reset_seeds_and_options_are_accepted_or_refused_by_name(env, seed, opti
             break
 
 
-@pytest.mark.xfail(strict=True, reason="ces_env.batch.CarBatch.reset_car reads the "
-                   "current_a option with float(): '0.5' and True are accepted, a list "
-                   "fails with a raw TypeError (not in this change's files)")
 def test_reset_option_current_a_is_strict(env):
-    for bad in ("0.5", True, [0.5]):
+    """A refused reset option names itself and leaves the car as it was."""
+    env.reset(seed=0)
+    road = env.unwrapped._road
+    for bad in ("0.5", True, [0.5], 2.5):
         with pytest.raises((TypeError, ValueError), match="current_a"):
-            env.reset(seed=0, options={"current_a": bad})
+            env.reset(seed=1, options={"current_a": bad})
+        assert env.unwrapped.system.roads[0, :road.heights_m.size].tolist() == \
+            road.heights_m.tolist()
 
 
 ROAD_CALLS = st.one_of(
