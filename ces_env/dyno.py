@@ -317,8 +317,8 @@ def run_dyno(velocities_m_s: Sequence[float] = DEFAULT_VELOCITIES_M_S,
     damper, valve : DamperParams, ValveParams, optional
         Defaults: the package defaults.
     control_period_s : float
-        Sampling period of the record [s]; 0.5 ms (the valve substep) keeps the loops
-        smooth for ``dynamic``.
+        Sampling period of the record [s]; 0.5 ms keeps the loops smooth for ``dynamic``
+        (the integrator's substeps adapt below it).
     max_samples_per_cycle : int or None
         Keep at most this many samples of each recorded cycle (every k-th sample) in the
         loops; None keeps every control period.  The peak forces always use them all.

@@ -46,7 +46,9 @@ class SemiActiveQuarterCarEnv(gym.Env):
 
     Defaults i_min = 0.3 A (softest), i_max = 1.6 A (hardest).  Actions outside the box
     are clipped to it (documented; ``info["current_command_a"]`` shows what was used);
-    NaN or inf raises ValueError.  The command is held for one control period.
+    An action is exactly one finite real number (a scalar, shape (1,) or (1, 1)); NaN,
+    inf, bools, complex numbers, strings and extra elements raise.  The command is held
+    for one control period.
 
     Observation space
     -----------------
@@ -122,7 +124,8 @@ class SemiActiveQuarterCarEnv(gym.Env):
     :data:`ces_env.system.OUTPUT_NAMES` (valve lifts and internal pressures for
     ``dynamic`` only), ``weighted_body_acceleration_m_s2``, ``current_command_a``,
     ``time_s``, the flags ``cavitation``, ``bump_stop``, ``rebound_stop``,
-    ``tyre_liftoff``, ``rewards`` and ``failure``.
+    ``tyre_liftoff``, ``gas_bottomed`` (the stroke displaced the reservoir gas to its
+    floor: outside the gas spring's validity), ``rewards`` and ``failure``.
 
     Version history
     ---------------
