@@ -5,7 +5,8 @@ Run:  .venv/bin/python benchmarks/batched_env_speed.py [--cars 1024] [--steps 20
 Prints, for each fidelity at the default 1 ms control period: the batched env's cost per
 car-step at N = ``--cars`` and its ratio to one ``Pendulum-v1`` step measured in the
 same run; where the time goes (physics kernel, shell kernel, the rest: action mapping,
-info arrays, Python); the single env's cost per step; and, at N = 256 on ``dynamic``,
+info arrays, Python) and the integrator's substeps per period; the single env's cost
+per step; and, at N = 256 on ``dynamic``,
 the batched env's throughput over Gymnasium's ``SyncVectorEnv`` of 256 single envs.
 Targets (issue 11): batched ``map`` <= 0.10x, ``dynamic`` <= 0.35x a Pendulum step;
 ``dynamic`` batched >= 10x SyncVectorEnv at N = 256.  Figures, not assertions: the
@@ -24,6 +25,9 @@ import numpy as np
 import ces_env
 from ces_env.vector_env import SemiActiveQuarterCarVectorEnv
 
+#: The action of every car (normalised: 1.08 A), as in benchmarks/env_step_cost.py.
+ACTION = 0.2
+
 
 def pendulum_us(steps: int) -> float:
     env = gym.make("Pendulum-v1")
@@ -40,38 +44,39 @@ def pendulum_us(steps: int) -> float:
     return best
 
 
-def batched_us(fid: str, n: int, steps: int) -> tuple[float, float, float]:
-    """(per car-step total, physics kernel, shell kernel) [us], best of three rounds."""
+def batched_us(fid: str, n: int, steps: int) -> tuple[float, float, float, float]:
+    """(per car-step total, physics kernel, shell kernel [us], substeps per period).
+
+    Timed on the rough road after the 5 m fade-in (600 warm-up periods), in three
+    interleaved rounds of the whole step, the physics call alone and the shell call
+    alone, so that all three see the same part of the road; best round of each.
+    """
     vec = SemiActiveQuarterCarVectorEnv(n, fidelity=fid, episode_duration_s=60.0)
     vec.reset(seed=0)
-    acts = np.full((n, 1), 0.2, np.float32)
-    for _ in range(20):
+    acts = np.full((n, 1), ACTION, np.float32)
+    for _ in range(600):
         vec.step(acts)
-    best = np.inf
-    for _ in range(3):
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            vec.step(acts)
-        best = min(best, (time.perf_counter() - t0) / (steps * n) * 1e6)
     sysm, batch = vec.system, vec.batch
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        sysm.step(None, raise_on_failure=False)
-    phys = (time.perf_counter() - t0) / (steps * n) * 1e6
-    args = batch.shell.args(sysm)
-    entry = batch._shell_entry
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        entry(*args)
-    shell = (time.perf_counter() - t0) / (steps * n) * 1e6
-    return best, phys, shell
+    phys_call, shell_call = batch._bound[0], batch._bound[1]
+    best = [np.inf, np.inf, np.inf]
+    sub0 = sysm.substeps.sum()
+    periods = 0
+    for _ in range(3):
+        for k, fn in enumerate((lambda: vec.step(acts), phys_call, shell_call)):
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                fn()
+            best[k] = min(best[k], (time.perf_counter() - t0) / (steps * n) * 1e6)
+            periods += steps if k < 2 else 0
+    substeps = (sysm.substeps.sum() - sub0) / (periods * n)
+    return best[0], best[1], best[2], float(substeps)
 
 
 def single_us(fid: str, steps: int) -> float:
     env = gym.make(ces_env.ENV_ID, fidelity=fid, episode_duration_s=60.0)
     env.reset(seed=0)
-    a = np.array([0.2], np.float32)
-    for _ in range(200):
+    a = np.array([ACTION], np.float32)
+    for _ in range(600):
         env.step(a)
     best = np.inf
     for _ in range(3):
@@ -87,8 +92,8 @@ def sync_vs_batched(n: int, steps: int) -> tuple[float, float]:
     sync = gym.make_vec(ces_env.ENV_ID, num_envs=n, vectorization_mode="sync",
                         fidelity="dynamic", episode_duration_s=60.0)
     sync.reset(seed=0)
-    acts = np.full((n, 1), 0.2, np.float32)
-    for _ in range(5):
+    acts = np.full((n, 1), ACTION, np.float32)
+    for _ in range(300):
         sync.step(acts)
     t0 = time.perf_counter()
     for _ in range(steps):
@@ -96,7 +101,7 @@ def sync_vs_batched(n: int, steps: int) -> tuple[float, float]:
     sync_rate = steps * n / (time.perf_counter() - t0)
     vec = SemiActiveQuarterCarVectorEnv(n, fidelity="dynamic", episode_duration_s=60.0)
     vec.reset(seed=0)
-    for _ in range(5):
+    for _ in range(300):
         vec.step(acts)
     t0 = time.perf_counter()
     for _ in range(steps * 4):
@@ -114,12 +119,12 @@ def main(argv: list[str] | None = None) -> int:
     targets = {"map": 0.10, "dynamic": 0.35, "linear": None}
     print(f"\nbatched, N = {args.cars}, per car-step [us] (x Pendulum):")
     print(f"{'fidelity':<10}{'total':>9}{'x Pend':>9}{'target':>9}{'physics':>10}{'shell':>9}"
-          f"{'rest':>9}{'car-steps/s':>14}")
+          f"{'rest':>9}{'car-steps/s':>14}{'substeps':>10}")
     for fid, target in targets.items():
-        tot, phys, shell = batched_us(fid, args.cars, args.steps)
+        tot, phys, shell, sub = batched_us(fid, args.cars, args.steps)
         tgt = f"{target:.2f}" if target else "-"
         print(f"{fid:<10}{tot:>9.3f}{tot / ref:>9.3f}{tgt:>9}{phys:>10.3f}{shell:>9.3f}"
-              f"{max(tot - phys - shell, 0.0):>9.3f}{1e6 / tot:>14,.0f}")
+              f"{max(tot - phys - shell, 0.0):>9.3f}{1e6 / tot:>14,.0f}{sub:>10.2f}")
     print("\nsingle env per step [us] (x Pendulum):")
     for fid in ("dynamic", "map", "linear"):
         us = single_us(fid, 3000)
