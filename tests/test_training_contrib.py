@@ -30,23 +30,7 @@ LSTM_QUICK = ["n_envs=2", "n_steps=128", "batch_size=64", "n_epochs=2",
               "policy_kwargs.lstm_hidden_size=16"]
 
 
-class Recorder:
-    """A stable-baselines3 callback recording every step's actions and rewards."""
-
-    def __new__(cls):
-        from stable_baselines3.common.callbacks import BaseCallback
-
-        class _Rec(BaseCallback):
-            def __init__(self):
-                super().__init__()
-                self.actions, self.rewards = [], []
-
-            def _on_step(self):
-                self.actions.append(np.array(self.locals["actions"], copy=True))
-                self.rewards.append(np.array(self.locals["rewards"], copy=True))
-                return True
-
-        return _Rec()
+from test_training import Recorder  # noqa: E402  (the same step recorder)
 
 
 def quick_options(**kw):
