@@ -31,6 +31,7 @@ from .randomization import apply, check_per_car, parse_distribution, resolve
 from .shell import (
     FAIL_CRUSH,
     FAIL_INTEGRATION,
+    FAIL_NONE,
     FAILURES,
     REWARD_TERMS,
     ShellBuffers,
@@ -44,10 +45,9 @@ from .system import (
     EV_GAS_BOTTOMED,
     EV_LIFTOFF,
     EV_REBOUND_STOP,
-    PER_CAR_VALVE_FIELDS,
-    REDUCED_FREE_DAMPER_FIELDS,
     QuarterCarSystem,
     SystemNumerics,
+    check_per_car_field,
 )
 
 #: Where each sensor's true value comes from in the system outputs.
@@ -308,37 +308,18 @@ class CarBatch:
             if p in self._dist:
                 raise ValueError(f"{p} is both randomised and fixed per car; choose one")
         for p in (*self._dist, *self._per_car):
-            self._check_allowed(p)
+            check_per_car_field(p, cfg.fidelity)
         self.car_params = [self._nominal] * self.n_cars
         for j in range(self.n_cars):
             self._set_weights(j, *self._nominal[:2])
-        self._shell_entry = None
         self._bound: tuple | None = None  # the two compiled calls, bound (step)
-        self._started = np.zeros(self.n_cars, bool)
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        state["_shell_entry"] = None  # a compiled entry point does not pickle
         state["_bound"] = None  # bound arrays would unpickle as copies
         return state
 
     # -- parameters -----------------------------------------------------------------
-    def _check_allowed(self, path: str) -> None:
-        """ValueError when this fidelity cannot give one car its own ``path``."""
-        fid = self.config.fidelity
-        if path.startswith("valve."):
-            if fid != "dynamic":
-                raise ValueError(f"{path} cannot differ per car with fidelity = {fid!r}: the "
-                                 "steady valve map is made once for the batch (use 'dynamic')")
-            if path not in PER_CAR_VALVE_FIELDS:
-                raise ValueError(f"{path} cannot differ per car (the batch shares the valve's "
-                                 f"tables); allowed: {sorted(PER_CAR_VALVE_FIELDS)}")
-        elif path.startswith("damper.") and fid != "dynamic" \
-                and path not in REDUCED_FREE_DAMPER_FIELDS:
-            raise ValueError(f"{path} cannot differ per car with fidelity = {fid!r} (baked into "
-                             f"the damper maps); allowed: {sorted(REDUCED_FREE_DAMPER_FIELDS)}"
-                             " or use fidelity='dynamic'")
-
     def _set_weights(self, j: int, car: Any, damper: Any) -> None:
         """Car j's reward weights and crush limits from its own car and damper."""
         r = self.config.reward
@@ -402,10 +383,9 @@ class CarBatch:
         sh = self.shell
         sh.set_road_end(j, road.start_m + road.dx_m * (road.heights_m.size - 1))
         sh.refill_noise(j, rng)
-        if not shell_reset(j, *sh.args(sysm)):
+        if shell_reset(j, *sh.args(sysm)) != FAIL_NONE:
             raise ValueError("reset: the first observation is not finite or the road preview "
                              f"({self.preview_max_m} m) reaches beyond the road")
-        self._started[j] = True
         return road
 
     def set_commands(self, currents_a: np.ndarray | float, mask: np.ndarray | None = None
@@ -421,35 +401,21 @@ class CarBatch:
         sysm = self.system
         sh = self.shell
         bound = self._bound
-        if bound is not None and bound[2] is sysm.roads:
-            bound[0]()
-            if sh.noisy:
-                for j in sh.noise_exhausted():
-                    sh.refill_noise(int(j), rngs[int(j)])
-            return int(bound[1]())
-        # first step, or the road store was re-allocated: step, then bind both calls
-        sysm.step(None, raise_on_failure=False)
+        if bound is None or bound[2] is not sysm.roads:  # set_road may grow the store
+            args = sh.args(sysm)
+            kernel = shell_step_parallel if sysm.parallel else shell_step
+            bound = self._bound = (sysm.bound_step(),
+                                   functools.partial(compiled_entry(kernel, args), *args),
+                                   sysm.roads)
+        bound[0]()
         if sh.noisy:
             for j in sh.noise_exhausted():
                 sh.refill_noise(int(j), rngs[int(j)])
-        args = sh.args(sysm)
-        if self._shell_entry is None:
-            kernel = shell_step_parallel if sysm.parallel else shell_step
-            n = kernel(*args)
-            self._shell_entry = compiled_entry(kernel, args)
-        else:
-            n = self._shell_entry(*args)
-        self._bound = (sysm.bound_step(), functools.partial(self._shell_entry, *args),
-                       sysm.roads)
-        return int(n)
+        return int(bound[1]())
 
     def done(self, j: int) -> bool:
         """Whether car j's episode has ended (terminated or truncated)."""
         return bool(self.shell.done[j] != 0)
-
-    def started(self, j: int) -> bool:
-        """Whether car j has been reset at least once."""
-        return bool(self._started[j])
 
     def failure(self, j: int) -> str | None:
         """Why car j's episode terminated, in words (None: it did not)."""
@@ -466,11 +432,6 @@ class CarBatch:
         if code == FAIL_CRUSH:
             return f"end stop crushed: deflection {sysm.output('deflection_m')[j]:.4f} m"
         return FAILURES[code]
-
-    def rewards(self, j: int) -> dict[str, float]:
-        """Car j's reward terms of its last step."""
-        sh = self.shell
-        return {name: float(sh.term(name)[j]) for name in REWARD_TERMS}
 
     def info_row(self, j: int, with_rewards: bool = True) -> dict[str, Any]:
         """Car j's ``info`` dict (env class docstring) after a step or a reset."""

@@ -424,12 +424,15 @@ def compiled_entry(dispatcher, args: tuple):
     Calling a dispatcher from Python resolves the type of every argument (about 0.15 us
     each, several us for a kernel with twenty arguments); the compiled overload's entry
     point skips that.  Later calls must pass arguments of the same types (the callers
-    own their arrays: float64, C-contiguous).  Falls back to the dispatcher when no
-    overload matches (call it once first so that one exists).
+    own their arrays: float64, C-contiguous).  Compiles (or loads from numba's cache)
+    the overload for these types when none exists yet; runs nothing.
     """
     sig = tuple(numba.typeof(a) for a in args)
     cres = dispatcher.overloads.get(sig)
-    return dispatcher if cres is None else cres.entry_point
+    if cres is None:
+        dispatcher.compile(sig)
+        cres = dispatcher.overloads[sig]
+    return cres.entry_point
 
 
 class IntegrationError(RuntimeError):

@@ -112,7 +112,11 @@ def _offsets(icfg):
 
 @numba.njit(cache=True)
 def _observe(j, reset, out, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
-    """Sensor readings of car j into its delay ring and ``obs[j]``; False if non-finite."""
+    """Sensor readings of car j into its delay ring and ``obs[j]``.
+
+    Returns FAIL_NONE, FAIL_NONFINITE (a reading is not finite) or FAIL_PREVIEW (a
+    preview point lies beyond the car's road; nothing is written then).
+    """
     o_sos, o_low, o_high, o_std, o_bias, o_q, o_prev = _offsets(icfg)
     m = icfg[SN_NOBS]
     n_prev = icfg[SN_NPREV]
@@ -123,7 +127,7 @@ def _observe(j, reset, out, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
     buf = delay[j, slot]
     imperfect = icfg[SN_IMPERFECT] != 0
     pos = sk[j, SK_NOISE_POS]
-    ok = True
+    status = FAIL_NONE
     for k in range(n_sens):
         src = icfg[N_SN + k]
         x = out[j, src]
@@ -136,7 +140,7 @@ def _observe(j, reset, out, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
                 x = np.round(x / q) * q
         buf[k] = x
         if not math.isfinite(x):
-            ok = False
+            status = FAIL_NONFINITE
     if imperfect:
         sk[j, SK_NOISE_POS] = pos + 1
     rate_pos = icfg[SN_RATE_POS]
@@ -160,7 +164,7 @@ def _observe(j, reset, out, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
         for p in range(n_prev):
             sp = s + cfg[o_prev + p]
             if sp > sc[j, SC_ROAD_END]:
-                return False
+                return FAIL_PREVIEW
             h, _ = road_height_and_slope(sp, rs, rdx, roads[j])
             buf[n_sens + p] = h - h0
     for k in range(m):
@@ -171,19 +175,18 @@ def _observe(j, reset, out, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
     shown = delay[j, (step - d if step > d else 0) % (d + 1)]
     for k in range(m):
         obs[j, k] = shown[k]
-    return ok
+    return status
 
 
 @numba.njit(cache=True)
 def shell_reset(j, out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
     """Start car j's episode: clear its filter, terms and counters, write its first obs.
 
-    Returns False when the first observation is not finite or the preview leaves the
-    road (the caller raises: a reset never starts a broken episode).
+    Returns the :func:`_observe` code of the first observation (the caller raises on a
+    non-zero one: a reset never starts a broken episode).
     """
-    for k in range(N_SC + 2 * icfg[SN_NSOS]):
-        if k >= SC_PREV_DEFL:
-            sc[j, k] = 0.0
+    for k in range(SC_PREV_DEFL, N_SC + 2 * icfg[SN_NSOS]):  # the weights stay
+        sc[j, k] = 0.0
     sk[j, SK_STEP] = 0
     sk[j, SK_DONE] = RUNNING
     sk[j, SK_FAIL] = FAIL_NONE
@@ -233,9 +236,8 @@ def _shell_car(j, out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
     sc[j, SC_R_EFFORT] = r_e
     sc[j, SC_REWARD] = total
     # a terminated car keeps its last observation: it is observed only when it did not fail
-    if fail == FAIL_NONE and not _observe(j, False, out, envf, roads, sc, sk, cfg, icfg,
-                                          noise, delay, obs):
-        fail = FAIL_PREVIEW if _preview_out(j, out, sc, cfg, icfg) else FAIL_NONFINITE
+    if fail == FAIL_NONE:
+        fail = _observe(j, False, out, envf, roads, sc, sk, cfg, icfg, noise, delay, obs)
     if fail != FAIL_NONE:
         sk[j, SK_DONE] = TERMINATED
         sk[j, SK_FAIL] = fail
@@ -291,16 +293,6 @@ def shell_step_parallel(out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay,
     for j in numba.prange(out.shape[0]):
         n_done += _shell_car(j, out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs)
     return n_done
-
-
-@numba.njit(cache=True)
-def _preview_out(j, out, sc, cfg, icfg):
-    """True when car j's farthest preview point lies beyond its road."""
-    o_prev = _offsets(icfg)[6]
-    far = 0.0
-    for p in range(icfg[SN_NPREV]):
-        far = max(far, cfg[o_prev + p])
-    return out[j, O_S] + far > sc[j, SC_ROAD_END]
 
 
 def sos_coefficients(sos: np.ndarray) -> np.ndarray:

@@ -637,6 +637,26 @@ PER_CAR_VALVE_FIELDS = frozenset(f"valve.{n}" for n in (
     "volumes.inlet_m3", "volumes.toroid_m3", "volumes.pilot_chamber_m3"))
 
 
+def check_per_car_field(path: str, fidelity: str) -> None:
+    """ValueError when ``fidelity`` cannot give one car of a batch its own ``path``.
+
+    ``path`` is a dotted field (``car.*``, ``damper.*``, ``valve.<group>.*``); see
+    :meth:`QuarterCarSystem.set_car_params` for what each fidelity allows and why.
+    """
+    if path.startswith("valve."):
+        if fidelity != "dynamic":
+            raise ValueError(f"{path} cannot differ per car with fidelity = {fidelity!r}: the "
+                             "steady valve map is made once for the batch (use 'dynamic')")
+        if path not in PER_CAR_VALVE_FIELDS:
+            raise ValueError(f"{path} cannot differ per car (the batch shares the valve's "
+                             f"tables); allowed: {sorted(PER_CAR_VALVE_FIELDS)}")
+    elif path.startswith("damper.") and fidelity != "dynamic" \
+            and path not in REDUCED_FREE_DAMPER_FIELDS:
+        raise ValueError(f"{path} cannot differ per car with fidelity = {fidelity!r} (baked "
+                         f"into the damper maps); allowed: {sorted(REDUCED_FREE_DAMPER_FIELDS)}"
+                         " or use fidelity='dynamic'")
+
+
 def differing_fields(a: object, b: object, prefix: str) -> list[str]:
     """Dotted paths of the leaf fields in which two (nested) dataclasses differ."""
     from dataclasses import fields, is_dataclass
@@ -974,15 +994,16 @@ class QuarterCarSystem:
         the number of failed cars, for shells that step every few microseconds.  It is
         valid while :attr:`roads` is the array it was bound to (:meth:`set_road` may
         re-allocate the store for a longer road).
-
-        Raises
-        ------
-        RuntimeError
-            :meth:`step` has not run yet (it compiles and finds the entry).
         """
-        if self._entry is None or self._kernel_args is None:
-            raise RuntimeError("bound_step: call step() once before binding")
-        return functools.partial(self._entry, *self._kernel_args)
+        args = self._kernel_arguments()
+        if self._entry is None:
+            self._entry = compiled_entry(self._kernel, args)
+        return functools.partial(self._entry, *args)
+
+    def _kernel_arguments(self) -> tuple:
+        """The arrays the step kernels take, in their order."""
+        return (self.y, self.envf, self.cp, self.vpar, self._static, self._roads, self.out,
+                self.ints, self.work, self.iwork)
 
     def integration_settings(self) -> dict[str, float]:
         """The period and tolerances a failure message quotes
@@ -1138,21 +1159,9 @@ class QuarterCarSystem:
             raise TypeError("set_car_params: car, damper and valve must be QuarterCarParams, "
                             "DamperParams and ValveParams")
         reduced = self.fidelity != "dynamic"
-        for name in differing_fields(self.damper, damper, "damper"):
-            if reduced and name not in REDUCED_FREE_DAMPER_FIELDS:
-                raise ValueError(
-                    f"{name} cannot differ per car with fidelity = {self.fidelity!r}: the "
-                    "damper maps are made once for the batch; allowed there: "
-                    f"{sorted(REDUCED_FREE_DAMPER_FIELDS)} (or use fidelity='dynamic')")
-        for name in differing_fields(self.valve_params, valve, "valve"):
-            if reduced:
-                raise ValueError(
-                    f"{name} cannot differ per car with fidelity = {self.fidelity!r}: the "
-                    "steady valve map is made once for the batch (use fidelity='dynamic')")
-            if name not in PER_CAR_VALVE_FIELDS:
-                raise ValueError(
-                    f"{name} cannot differ per car: the batch shares the valve's tables; "
-                    f"allowed: {sorted(PER_CAR_VALVE_FIELDS)}")
+        for name in (*differing_fields(self.damper, damper, "damper"),
+                     *differing_fields(self.valve_params, valve, "valve")):
+            check_per_car_field(name, self.fidelity)
         fd0, amp, om = (self.cp[j, C_FD0], self.cp[j, C_DYNO_AMP], self.cp[j, C_DYNO_OMEGA])
         CAR.pack(self.cp[j], car=car, damper=damper, lag_s=self._lag_s,
                  density=valve.oil.density_kg_m3, psat=valve.oil.saturation_pressure_pa,
@@ -1193,14 +1202,10 @@ class QuarterCarSystem:
             self.envf[:, F_CMD] = current_cmd_a
         args = self._kernel_args
         if args is None or args[5] is not self._roads:  # set_road may grow the store
-            args = self._kernel_args = (self.y, self.envf, self.cp, self.vpar, self._static,
-                                        self._roads, self.out, self.ints, self.work,
-                                        self.iwork)
+            args = self._kernel_args = self._kernel_arguments()
         if self._entry is None:
-            n_failed = self._kernel(*args)
             self._entry = compiled_entry(self._kernel, args)
-        else:
-            n_failed = self._entry(*args)
+        n_failed = self._entry(*args)
         if n_failed and raise_on_failure:
             status = self.ints[:, I_STATUS]
             j = int(np.flatnonzero(status)[0])

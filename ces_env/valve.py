@@ -1426,10 +1426,8 @@ class ValveModel:
                 float(nu.max_substep_s), float(nu.atol), float(nu.rtol),
                 int(nu.jacobian_max_age), out_states, out_aux, stats)
         if self._run_entry is None:
-            status, t_fail, k = valve_run(*args)
             self._run_entry = compiled_entry(valve_run, args)
-        else:
-            status, t_fail, k = self._run_entry(*args)
+        status, t_fail, k = self._run_entry(*args)
         check_status(status, t_fail, y, STATE_NAMES, duration_s=float(dt_s),
                      h_max_s=float(nu.max_substep_s), rtol=float(nu.rtol),
                      atol=float(nu.atol))

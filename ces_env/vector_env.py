@@ -122,19 +122,14 @@ class SemiActiveQuarterCarVectorEnv(VectorEnv):
         else:
             batch.set_commands(currents)
         batch.step(self.rngs)
-        sh = batch.shell
-        done = sh.done
-        rewards = sh.reward.copy()
-        terminated = done == TERMINATED
-        truncated = done == TRUNCATED
         if any_reset:
             batch.skip(None)
-            rewards[resetting] = 0.0
-            terminated &= ~resetting
-            truncated &= ~resetting
+        # a car reset this step was left alone by the step: its reset cleared its reward
+        # terms and its done state, so it reports reward 0 and neither end
+        sh = batch.shell
+        rewards = sh.reward.copy()
+        terminated = sh.done == TERMINATED
+        truncated = sh.done == TRUNCATED
         infos = batch.info_arrays()
-        if any_reset:
-            for name in [k for k in infos if k.startswith("reward_")]:
-                infos[name][resetting] = 0.0
         self._autoreset = terminated | truncated
         return sh.obs.copy(), rewards, terminated, truncated, infos
