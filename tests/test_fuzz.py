@@ -246,24 +246,9 @@ def _run(cfg: EnvConfig, action: float = 0.3, steps: int = 5) -> None:
 BASE = EnvConfig(fidelity="map", episode_duration_s=0.01)
 
 
-@settings(FUZZ, max_examples=800)
-@given(st.lists(ENV_CHANGE, min_size=1, max_size=2))
-def test_env_config_is_accepted_with_finite_output_or_rejected_by_name(changes):
-    try:
-        cfg = BASE.replace(**_nest(changes))
-    except (TypeError, ValueError) as exc:
-        event(f"rejected ({type(exc).__name__})")
-        _assert_names_a_field(exc, changes)
-        return
-    event("accepted")
-    _assert_wrong_types_refused(changes)
-    _run(cfg)
-
-
-@settings(FUZZ, max_examples=200)
-@given(st.lists(VALVE_CHANGE, min_size=1, max_size=2))
-def test_valve_parameters_are_accepted_with_finite_output_or_rejected_by_name(changes):
-    base = EnvConfig(fidelity="dynamic", episode_duration_s=0.01)
+def _accepted_and_finite_or_rejected_by_name(base, changes, **run_kw):
+    """The fuzz contract for config changes: a refusal names the field; an accepted
+    config took no value of a wrong type and steps with finite output."""
     try:
         cfg = base.replace(**_nest(changes))
     except (TypeError, ValueError) as exc:
@@ -272,7 +257,20 @@ def test_valve_parameters_are_accepted_with_finite_output_or_rejected_by_name(ch
         return
     event("accepted")
     _assert_wrong_types_refused(changes)
-    _run(cfg, action=1.0, steps=3)
+    _run(cfg, **run_kw)
+
+
+@settings(FUZZ, max_examples=800)
+@given(st.lists(ENV_CHANGE, min_size=1, max_size=2))
+def test_env_config_is_accepted_with_finite_output_or_rejected_by_name(changes):
+    _accepted_and_finite_or_rejected_by_name(BASE, changes)
+
+
+@settings(FUZZ, max_examples=200)
+@given(st.lists(VALVE_CHANGE, min_size=1, max_size=2))
+def test_valve_parameters_are_accepted_with_finite_output_or_rejected_by_name(changes):
+    _accepted_and_finite_or_rejected_by_name(
+        EnvConfig(fidelity="dynamic", episode_duration_s=0.01), changes, action=1.0, steps=3)
 
 
 @pytest.fixture(scope="module")

@@ -555,22 +555,30 @@ def test_shipped_agent_bundle_plays_in_the_harness():
     assert np.all((cur >= 0.3) & (cur <= 1.6))
 
 
-def test_batched_vec_env_trains_exactly_like_dummy_vec_env(tmp_path):
-    """``vec_env="batched"`` (ces_env.sb3, two compiled calls a step) gives PPO the same
-    episodes as DummyVecEnv over single envs: the same actions, rewards and test return."""
-    sets = ["n_steps=100", "batch_size=50", "n_epochs=1", "n_envs=3", "env_wrapper=null"]
-    recs = {}
-    results = {}
+def train_alike_on_both_vec_envs(algo, tmp_path, steps, sets, run=None, **opts):
+    """Train ``algo`` on DummyVecEnv and on the batch with the same seed (through ``run``,
+    default :func:`run_quick`); assert the same actions, rewards and test return; return
+    the step recorders by vec env."""
+    run = run or run_quick
+    recs, results = {}, {}
     for vec in ("dummy", "batched"):
         recs[vec] = Recorder()
-        m = run_quick("ppo", tmp_path / vec, 600, sets, callbacks=[recs[vec]], eval_freq=0,
-                      checkpoint_freq=0, vec_env=vec)
+        m = run(algo, tmp_path / vec, steps, sets, callbacks=[recs[vec]], vec_env=vec,
+                **opts)
         results[vec] = m["results"]["test"]["return_per_s"]
     np.testing.assert_array_equal(np.concatenate(recs["dummy"].actions),
                                   np.concatenate(recs["batched"].actions))
     np.testing.assert_array_equal(np.concatenate(recs["dummy"].rewards),
                                   np.concatenate(recs["batched"].rewards))
     assert results["dummy"] == results["batched"]
+    return recs
+
+
+def test_batched_vec_env_trains_exactly_like_dummy_vec_env(tmp_path):
+    """``vec_env="batched"`` (ces_env.sb3, two compiled calls a step) gives PPO the same
+    episodes as DummyVecEnv over single envs: the same actions, rewards and test return."""
+    sets = ["n_steps=100", "batch_size=50", "n_epochs=1", "n_envs=3", "env_wrapper=null"]
+    train_alike_on_both_vec_envs("ppo", tmp_path, 600, sets, eval_freq=0, checkpoint_freq=0)
     with pytest.raises(ValueError, match="env_wrapper"):
         run_quick("ppo", tmp_path / "kf", 100, ["n_steps=50", "batch_size=50"],
                   vec_env="batched")

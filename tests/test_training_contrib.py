@@ -30,7 +30,10 @@ LSTM_QUICK = ["n_envs=2", "n_steps=128", "batch_size=64", "n_epochs=2",
               "policy_kwargs.lstm_hidden_size=16"]
 
 
-from test_training import Recorder  # noqa: E402  (the same step recorder)
+from test_training import (  # noqa: E402  (the same step recorder and comparison)
+    Recorder,
+    train_alike_on_both_vec_envs,
+)
 
 
 def quick_options(**kw):
@@ -362,16 +365,6 @@ def test_recurrent_ppo_trains_alike_on_batched_and_dummy_vec_envs(tmp_path):
     two runs with the same seed are also the determinism check."""
     sets = [*LSTM_QUICK, "n_envs=3", "n_steps=100", "batch_size=50", "env_wrapper=null",
             "env_kwargs.episode_duration_s=1.0"]  # 200-step episodes: two per env
-    recs, results = {}, {}
-    for vec in ("dummy", "batched"):
-        recs[vec] = Recorder()
-        m = run_quick("ppo_lstm", tmp_path / vec, 900, sets, callbacks=[recs[vec]],
-                      vec_env=vec)
-        results[vec] = m["results"]["test"]["return_per_s"]
-    np.testing.assert_array_equal(np.concatenate(recs["dummy"].actions),
-                                  np.concatenate(recs["batched"].actions))
-    np.testing.assert_array_equal(np.concatenate(recs["dummy"].rewards),
-                                  np.concatenate(recs["batched"].rewards))
-    assert results["dummy"] == results["batched"]
+    recs = train_alike_on_both_vec_envs("ppo_lstm", tmp_path, 900, sets, run=run_quick)
     assert len(recs["dummy"].rewards) == 300  # 300 steps of each env: an episode ended
 
