@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 import ces_env
-from ces_env.vector_env import SemiActiveQuarterCarVectorEnv
+from ces_env.env.vector import SemiActiveQuarterCarVectorEnv
 
 #: The action of every car (normalised: 1.08 A), as in benchmarks/env_step_cost.py.
 ACTION = 0.2

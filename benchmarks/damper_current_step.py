@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ces_env.damper import DamperParams
-from ces_env.system import QuarterCarSystem
+from ces_env.physics.damper import DamperParams
+from ces_env.physics.system import QuarterCarSystem
 
 DT_S = 1e-4
 STROKE_M = 0.15

@@ -1,8 +1,8 @@
 """The soft and hard ends of the default damper, as issue 9 measures them (prints figures).
 
-Runs ``ces_env.dyno.run_dyno`` (``dynamic`` fidelity by default; ``--fidelity map`` is
+Runs ``ces_env.tools.dyno.run_dyno`` (``dynamic`` fidelity by default; ``--fidelity map`` is
 faster) at 0.3, 0.6, 1.0 and 1.6 A from 0.002 to 1 m/s and prints, per current, the
-equivalent damping of :meth:`ces_env.dyno.DynoResult.equivalent_damping` (LS fit over
+equivalent damping of :meth:`ces_env.tools.dyno.DynoResult.equivalent_damping` (LS fit over
 +-0.5 m/s, secants at 0.05 and 0.1 m/s), the rebound/compression ratio, the damping ratio
 on the default car (critical damping ``2 sqrt(k_s m_s)``) and the gas-compensated forces.
 
@@ -16,8 +16,8 @@ import math
 
 import numpy as np
 
-from ces_env.car import QuarterCarParams
-from ces_env.dyno import run_dyno
+from ces_env.physics.car import QuarterCarParams
+from ces_env.tools.dyno import run_dyno
 
 VELOCITIES = (0.002, 0.01, 0.02, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 1.0)
 CURRENTS = (0.3, 0.6, 1.0, 1.6)

@@ -18,11 +18,17 @@
 Nothing here imports torch or stable-baselines3.
 """
 
-from .agent import AgentController, load_agent
-from .base import MEASUREMENTS, Controller, PolicyController, as_controller, current_to_action
-from .estimator import QuarterCarKalmanFilter
-from .executors import Executor, LocalExecutor, RayExecutor, TaskFailure, make_executor
-from .harness import (
+from controllers.agent import AgentController, load_agent
+from controllers.base import (
+    MEASUREMENTS,
+    Controller,
+    PolicyController,
+    as_controller,
+    current_to_action,
+)
+from controllers.estimator import QuarterCarKalmanFilter
+from controllers.executors import Executor, LocalExecutor, RayExecutor, TaskFailure, make_executor
+from controllers.harness import (
     DEFAULT_SCENARIO,
     EvaluationResult,
     MetricsTable,
@@ -32,8 +38,8 @@ from .harness import (
     evaluate,
     run_episode,
 )
-from .inverse_map import InverseValveMap
-from .laws import (
+from controllers.inverse_map import InverseValveMap
+from controllers.laws import (
     ADD,
     ForceLaw,
     ForceTracking,
@@ -45,7 +51,7 @@ from .laws import (
     SkyhookContinuous,
     SkyhookOnOff,
 )
-from .lqr import ClippedLQR
+from controllers.lqr import ClippedLQR
 
 
 def default_laws(mode: str = "oracle", tuned: bool = True) -> list[Controller]:
@@ -63,7 +69,7 @@ def default_laws(mode: str = "oracle", tuned: bool = True) -> list[Controller]:
         (e.g. ``c_sky = 2 sqrt(k_s m_s)``, documented in :mod:`controllers.laws`).
     """
     if tuned:
-        from .tune import tuned_default_laws
+        from controllers.tune import tuned_default_laws
 
         return tuned_default_laws(mode)
     return [PassiveConstant("softest"), PassiveConstant("hardest"), SkyhookOnOff(mode=mode),

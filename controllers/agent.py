@@ -46,9 +46,8 @@ from typing import Any
 
 import numpy as np
 
-from ces_env.config import PRODUCTION_SENSORS
-
-from .base import PolicyController, infer_action_mode
+from ces_env.env.config import PRODUCTION_SENSORS
+from controllers.base import PolicyController, infer_action_mode
 
 #: ``format`` of a bundle's manifest, and its version.
 BUNDLE_FORMAT = "ces-agent bundle"
@@ -105,7 +104,7 @@ def observation_label(names: Sequence[str], preview_m: Sequence[float] = (),
     Parameters
     ----------
     names : sequence of str
-        Sensor names of the observation (:data:`ces_env.config.SENSORS` keys).
+        Sensor names of the observation (:data:`ces_env.env.config.SENSORS` keys).
     preview_m : sequence of float
         Road preview distances [m].
     wrapper : str, optional
@@ -342,7 +341,7 @@ class AgentController(PolicyController):
 
             import gymnasium as gym
 
-            from .observers import wrapper_class
+            from controllers.observers import wrapper_class
 
             e = self.bundle.manifest["env"]
             self._observer = wrapper_class(self.bundle.wrapper)(

@@ -38,8 +38,8 @@ from typing import Any
 
 import numpy as np
 
-from ces_env.env import action_to_current
-from ces_env.valve import Solenoid
+from ces_env.env.single import action_to_current
+from ces_env.physics.valve import Solenoid
 
 #: Measurements a law can ask for: name -> (unit, where ``oracle`` mode reads it).
 MEASUREMENTS: dict[str, tuple[str, str]] = {
@@ -115,7 +115,7 @@ class Controller(ABC):
         if self.mode == "sensors":
             missing = [n for n in self.needs if _DIRECT_SENSORS.get(n) not in self._obs_index]
             if missing:
-                from .estimator import ESTIMATOR_SENSORS, QuarterCarKalmanFilter
+                from controllers.estimator import ESTIMATOR_SENSORS, QuarterCarKalmanFilter
 
                 lack = [s for s in ESTIMATOR_SENSORS if s not in self._obs_index]
                 if lack:
@@ -221,7 +221,7 @@ def current_to_action(env, current_a: float) -> np.ndarray:
     return np.array([min(max(current_a, lo), hi)], np.float32)
 
 
-#: Action modes a policy's actions can be in (those of :class:`ces_env.config.EnvConfig`).
+#: Action modes a policy's actions can be in (those of :class:`ces_env.env.config.EnvConfig`).
 POLICY_ACTION_MODES = ("normalised", "amperes")
 
 
@@ -282,7 +282,7 @@ class PolicyController:
     """Adapter: a trained policy behaves like a :class:`Controller` in the harness.
 
     Every action goes through the environment's own action mapping
-    (:func:`ces_env.env.action_to_current`) in the *policy's* action mode, then is
+    (:func:`ces_env.env.single.action_to_current`) in the *policy's* action mode, then is
     re-expressed in the bound environment's action space (the harness runs its
     environments in amperes): a policy trained on the registered Box(-1, 1) environment
     gets ``+1 -> i_max``, ``0 -> (i_min + i_max) / 2``, ``-1 -> i_min`` here as there.

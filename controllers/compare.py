@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import argparse
 
-from . import PassiveConstant, default_laws
-from .harness import Scenario, best_constant_current, evaluate
+from controllers import PassiveConstant, default_laws
+from controllers.harness import Scenario, best_constant_current, evaluate
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,11 +1,11 @@
 """State estimation for ``sensors`` mode: a Kalman filter designed with python-control.
 
 A production CES car measures the body and wheel accelerations and the suspension
-deflection (physics.md §7, :data:`ces_env.config.PRODUCTION_SENSORS`); the laws need the
+deflection (physics.md §7, :data:`ces_env.env.config.PRODUCTION_SENSORS`); the laws need the
 body and wheel *velocities*.  :class:`QuarterCarKalmanFilter` estimates the full linear
 quarter-car state from those three sensors.
 
-Model (physics.md §4, :func:`ces_env.car.quarter_car_matrices`), augmented with the
+Model (physics.md §4, :func:`ces_env.physics.car.quarter_car_matrices`), augmented with the
 suspension force as a random-walk state::
 
     x = [z_s - z_u, z_s', z_u - z_r, z_u', F]            [m, m/s, m, m/s, N]
@@ -27,9 +27,9 @@ Noise intensities (all derived, none tuned on the test):
   two-sided intensity ``W_r = G_v / 2`` [m^2/s];
 * suspension force: a random walk whose standard deviation reaches the full reachable
   force span ``dF`` of the valve (softest to hardest map force at 0.5 m/s) in one valve
-  time constant ``tau`` (:attr:`ces_env.system.ReducedValve.lag_time_constant_s`):
+  time constant ``tau`` (:attr:`ces_env.physics.system.ReducedValve.lag_time_constant_s`):
   ``W_F = dF^2 / tau`` [N^2/s] [est];
-* sensors: the configured noise of :class:`ces_env.config.SensorConfig` plus
+* sensors: the configured noise of :class:`ces_env.env.config.SensorConfig` plus
   quantisation ``q^2 / 12``, floored at :data:`SENSOR_NOISE_FLOOR` (an ideal sensor
   would make the Riccati equation singular).
 
@@ -47,10 +47,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from ces_env.car import QuarterCarParams
+from ces_env.physics.car import QuarterCarParams
 
 #: Output names of :meth:`QuarterCarKalmanFilter.update` (units in the names' suffixes
-#: follow :data:`ces_env.car.LINEAR_STATES`).
+#: follow :data:`ces_env.physics.car.LINEAR_STATES`).
 ESTIMATE_NAMES = ("deflection", "body_velocity", "tyre_deflection", "wheel_velocity",
                   "suspension_force", "deflection_rate")
 
@@ -108,7 +108,7 @@ def augmented_model(car: QuarterCarParams, extra_stiffness_n_per_m: float = 0.0)
     c : ndarray, shape (3, 5)
         Outputs ``[z_s'', z_u'', z_s - z_u]``.
     """
-    from ces_env.car import quarter_car_matrices
+    from ces_env.physics.car import quarter_car_matrices
 
     a4, b4, c4, _ = quarter_car_matrices(car, 0.0, extra_stiffness_n_per_m)
     a = np.zeros((5, 5))
@@ -268,8 +268,7 @@ class QuarterCarKalmanFilter:
             configured road is not ISO 8608).
         """
         from ces_env import roads
-
-        from .inverse_map import InverseValveMap
+        from controllers.inverse_map import InverseValveMap
 
         u = env.unwrapped
         cfg = u.config

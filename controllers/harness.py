@@ -41,9 +41,8 @@ from typing import Any
 import numpy as np
 
 from ces_env.metrics import ride_metrics
-
-from .base import Controller, PolicyController, as_controller
-from .executors import Executor, TaskFailure, make_executor
+from controllers.base import Controller, PolicyController, as_controller
+from controllers.executors import Executor, TaskFailure, make_executor
 
 #: Columns of the time series of one run (all shape (n,), sampled each control period).
 SERIES_KEYS: dict[str, str] = {
@@ -78,14 +77,14 @@ class Scenario:
     name : str
         Label in the tables.
     fidelity : {"dynamic", "map", "linear"}
-        Valve representation (:class:`ces_env.config.EnvConfig`).
+        Valve representation (:class:`ces_env.env.config.EnvConfig`).
     duration_s : float
         Episode length [s].  ISO 8608 roads need ``speed * duration >= 45.5 m`` (the
         longest ISO wavelength); shorter ones raise in ``ces_env``.
     road : mapping
-        :class:`ces_env.config.RoadConfig` fields; default class C at 20 m/s.
+        :class:`ces_env.env.config.RoadConfig` fields; default class C at 20 m/s.
     env_kwargs : mapping
-        Further :class:`ces_env.config.EnvConfig` overrides (car, sensors, reward, ...).
+        Further :class:`ces_env.env.config.EnvConfig` overrides (car, sensors, reward, ...).
     discard_s : float
         Start of each record left out of the metrics [s] (transient of the fade-in).
     """
@@ -100,7 +99,7 @@ class Scenario:
 
     def make_env(self):
         """A fresh (unwrapped) environment of this scenario, current in amperes."""
-        from ces_env.env import SemiActiveQuarterCarEnv
+        from ces_env.env.single import SemiActiveQuarterCarEnv
 
         kw = {"fidelity": self.fidelity, "episode_duration_s": self.duration_s,
               "road": dict(self.road), "action_mode": "amperes", **dict(self.env_kwargs)}
@@ -552,10 +551,10 @@ def best_constant_current(scenario: Scenario = DEFAULT_SCENARIO,
     table : MetricsTable
         The rows of all candidates (controller names ``passive_<i>A``).
     """
-    from .laws import PassiveConstant
+    from controllers.laws import PassiveConstant
 
     if currents_a is None:
-        from ces_env.system import reduced_valve
+        from ces_env.physics.system import reduced_valve
 
         cfg = scenario.make_env().config
         currents_a = reduced_valve(cfg.valve, cfg.damper, cfg.map_cache_dir).currents_a

@@ -5,7 +5,7 @@ nearly flat in velocity (blow-off like) and set by the current.  A viscous coeff
 ``c(i)`` therefore describes it badly, and the inverse map works on **force**: given a
 desired force ``F`` and the deflection rate ``v = z_s' - z_u'`` (positive in extension),
 it returns the current whose steady ``map``-fidelity force at ``v``
-(:func:`ces_env.system.map_damper_force`, gas force removed, positive resists extension)
+(:func:`ces_env.physics.system.map_damper_force`, gas force removed, positive resists extension)
 equals ``F``.
 
 Construction (once per valve and damper):
@@ -31,8 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ces_env.damper import DamperParams
-from ces_env.valve import ValveParams
+from ces_env.physics.damper import DamperParams
+from ces_env.physics.valve import ValveParams
 
 
 def velocity_grid(v_max_m_s: float = 2.0, n_half: int = 60) -> np.ndarray:
@@ -66,7 +66,7 @@ class InverseValveMap:
     lag_time_constant_s : float
         The valve's identified time constant [s] (for the estimator).
     damping_n_s_per_m : ndarray, shape (ni,)
-        The least-squares viscous fit c(i) of :class:`ces_env.system.ReducedValve` over
+        The least-squares viscous fit c(i) of :class:`ces_env.physics.system.ReducedValve` over
         +-0.5 m/s [N s/m]; its ends are the laws' ``c_min`` and ``c_max``.
     """
 
@@ -91,9 +91,9 @@ class InverseValveMap:
         velocities_m_s : ndarray, optional
             Velocity grid [m/s]; default :func:`velocity_grid`.
         cache_dir : str, optional
-            Steady-map cache (:func:`ces_env.system.reduced_valve`).
+            Steady-map cache (:func:`ces_env.physics.system.reduced_valve`).
         """
-        from ces_env.system import map_damper_force, reduced_valve
+        from ces_env.physics.system import map_damper_force, reduced_valve
 
         damper = damper or DamperParams()
         valve = valve or ValveParams()
@@ -124,7 +124,7 @@ class InverseValveMap:
     @classmethod
     def from_env(cls, env) -> InverseValveMap:
         """The inverse map of an environment's damper and valve (memoised per process)."""
-        from ces_env.bench import params_hash
+        from ces_env.tools.flow_bench import params_hash
 
         cfg = env.unwrapped.config
         key = (params_hash(cfg.valve), cfg.damper, str(cfg.map_cache_dir))

@@ -43,8 +43,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 
-from .base import Controller
-from .inverse_map import InverseValveMap
+from controllers.base import Controller
+from controllers.inverse_map import InverseValveMap
 
 
 def body_critical_damping(car) -> float:

@@ -1,10 +1,10 @@
 """Clipped-optimal control: an LQR force on the linear quarter car, through the valve.
 
-Plant (physics.md §4): :func:`ces_env.car.quarter_car_ss` with no viscous damping and the
+Plant (physics.md §4): :func:`ces_env.physics.car.quarter_car_ss` with no viscous damping and the
 damper's gas spring in parallel with the main spring, states
 ``x = [z_s - z_u, z_s', z_u - z_r, z_u']`` and the damper force ``F`` as the control
 input (positive resists extension).  Cost, on the env's own reward terms
-(:class:`ces_env.config.RewardConfig`)::
+(:class:`ces_env.env.config.RewardConfig`)::
 
     J = integral( w_c (z_s'' / a_ref)^2 + w_rh (F_t / F_static)^2
                   + w_t ((z_s - z_u) / x_bump)^2 + w_f (F / F_static)^2 ) dt
@@ -26,9 +26,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ces_env.car import QuarterCarParams, quarter_car_matrices, quarter_car_ss
-
-from .laws import ForceLaw
+from ces_env.physics.car import QuarterCarParams, quarter_car_matrices, quarter_car_ss
+from controllers.laws import ForceLaw
 
 
 def lqr_weights(car: QuarterCarParams, *, comfort_weight: float, comfort_ref_m_s2: float,
@@ -76,7 +75,7 @@ class ClippedLQR(ForceLaw):
     Parameters
     ----------
     comfort_weight, road_holding_weight, travel_weight : float, optional
-        Default: the bound env's :class:`ces_env.config.RewardConfig`.
+        Default: the bound env's :class:`ces_env.env.config.RewardConfig`.
     force_weight : float
         Weight on ``(F / F_static)^2``; default 0.
     mode, name : see :class:`~controllers.base.Controller`.

@@ -25,7 +25,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .estimator import ESTIMATOR_SENSORS, QuarterCarKalmanFilter
+from controllers.estimator import ESTIMATOR_SENSORS, QuarterCarKalmanFilter
 
 #: The wrappers ``ces-train`` accepts as ``env_wrapper`` (dotted class names).
 OBSERVATION_WRAPPERS = ("controllers.observers.EstimatorObservation",)
@@ -53,7 +53,7 @@ class EstimatorObservation(gym.Wrapper):
     -----
     One filter update per observation (the reset observation included), in the filter's
     measurement-update form; the estimates saturate at +-5 and +-10 m/s like the
-    velocity sensors of :data:`ces_env.config.SENSORS`.
+    velocity sensors of :data:`ces_env.env.config.SENSORS`.
     """
 
     #: Appended entries: (name, estimate key, bound [m/s]).

@@ -109,10 +109,10 @@ from typing import Any
 
 import numpy as np
 
-from .base import Controller
-from .executors import EXECUTORS, Executor, make_executor
-from .harness import MetricsTable, Scenario, best_constant_current, evaluate
-from .laws import (
+from controllers.base import Controller
+from controllers.executors import EXECUTORS, Executor, make_executor
+from controllers.harness import MetricsTable, Scenario, best_constant_current, evaluate
+from controllers.laws import (
     ADD,
     GroundhookContinuous,
     HybridSkyGround,
@@ -123,7 +123,7 @@ from .laws import (
     sh_add_crossover,
     wheel_critical_damping,
 )
-from .lqr import ClippedLQR
+from controllers.lqr import ClippedLQR
 
 #: Where the command line writes, and :func:`load_tuned_gains` reads, the tuned gains.
 DEFAULT_GAINS_PATH = Path(__file__).resolve().parent / "data" / "tuned_gains.json"
@@ -646,7 +646,7 @@ def find_baseline(scenario: Scenario, seeds: Sequence[int], *,
     executor : {"local", "ray"} or Executor, optional
         As :func:`controllers.harness.evaluate`.
     """
-    from ces_env.system import reduced_valve
+    from ces_env.physics.system import reduced_valve
 
     cfg = scenario.make_env().config
     # the candidates best_constant_current uses by default, given so the rows can be named
@@ -1098,7 +1098,7 @@ def tuned_default_laws(mode: str = "oracle", path: str | os.PathLike | None = No
     path : path, optional
         The gains file; default :data:`DEFAULT_GAINS_PATH`.
     """
-    from . import default_laws
+    from controllers import default_laws
 
     tuned = load_tuned_gains(path)
     by_cls = {LAWS[name].cls: name for name in tuned if name != "passive"}

@@ -13,9 +13,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ces_env import ENV_ID
-from ces_env.layout import F_T, I_SKIP
+from ces_env.env.vector import SemiActiveQuarterCarVectorEnv
 from ces_env.metrics import weight_signal
-from ces_env.vector_env import SemiActiveQuarterCarVectorEnv
+from ces_env.physics.layout import F_T, I_SKIP
 
 
 def make(**kw):
@@ -211,7 +211,7 @@ def test_sb3_adapter_equals_dummy_vec_env():
     pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from ces_env.sb3 import make_sb3_vec_env
+    from ces_env.env.sb3 import make_sb3_vec_env
 
     n = 3
     kw = dict(fidelity="map", episode_duration_s=0.02)
@@ -238,7 +238,7 @@ def test_sb3_trains_on_the_batched_env():
     pytest.importorskip("stable_baselines3")
     from stable_baselines3 import PPO
 
-    from ces_env.sb3 import make_sb3_vec_env
+    from ces_env.env.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env("ces_env/SemiActiveQuarterCar-Comfort-v0", num_envs=4, seed=0,
                             episode_duration_s=0.1)

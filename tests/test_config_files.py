@@ -10,11 +10,11 @@ from pathlib import Path
 
 import pytest
 
-from ces_env import tables
-from ces_env.report import ConfigError, ReportExistsError, check_out_dir, load_config
-from ces_env.report.config import REPORT_KIND
-from ces_env.report.output import REPORT_MARKER, REPORT_MARKER_SCHEMA, marker_json
-from ces_env.yaml_io import YamlError, load_yaml, parse_yaml
+from ces_env.common.yaml_io import YamlError, load_yaml, parse_yaml
+from ces_env.physics import tables
+from controllers.report import ConfigError, ReportExistsError, check_out_dir, load_config
+from controllers.report.config import REPORT_KIND
+from controllers.report.output import REPORT_MARKER, REPORT_MARKER_SCHEMA, marker_json
 
 #: A tiny ces-bench set (one short map scenario); the fields in braces are filled in by
 #: the tests.
@@ -300,7 +300,7 @@ def test_a_marked_report_may_be_replaced_but_not_with_a_users_file(tmp_path):
 def test_scenario_env_merges_nested_defaults_key_by_key(tmp_path):
     """A scenario's ``damper: {...}`` changes those fields and keeps the defaults' other
     damper fields (issue 12: the merge was a shallow dict update that dropped them)."""
-    from ces_env.report import parse_config
+    from controllers.report import parse_config
 
     data = {"seeds": [0],
             "defaults": {"fidelity": "map", "duration_s": 2.0, "discard_s": 0.5,

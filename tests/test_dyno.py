@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from ces_env.cli import damper_main
-from ces_env.dyno import (
+from ces_env.tools.cli import damper_main
+from ces_env.tools.dyno import (
     FV_COLUMNS,
     FV_CSV,
     LOOP_COLUMNS,
@@ -58,7 +58,7 @@ def test_loops_passive(fixture, request):
     the peak pressures here): no interval of the loop may return more than that, i.e. the
     largest drawdown of ``integral m dt`` is bounded by it.
     """
-    from ces_env.valve import ValveParams
+    from ces_env.physics.valve import ValveParams
 
     vp = ValveParams()
     r = request.getfixturevalue(fixture)
@@ -88,7 +88,7 @@ def test_loop_kinematics_and_peak(dyn):
     assert lp.peak_velocity_m_s == pytest.approx(x * w)
     assert lp.force_n[-1] == pytest.approx(lp.rebound_force_n, rel=1e-3)  # <= dt from kT
     # the gas force at mid-stroke is the static p_g0 A_r of the damper
-    from ces_env.damper import DamperParams
+    from ces_env.physics.damper import DamperParams
 
     assert dyn.gas_force_at_peak_n == pytest.approx(-DamperParams().static_gas_force_n, rel=1e-6)
 
@@ -175,9 +175,9 @@ def test_cli(tmp_path, capsys):
 
 def test_equivalent_damping_of_the_linear_fidelity_is_its_c_of_i():
     """A viscous damper's LS fit is its own c: the linear fidelity's c(i), independently."""
-    from ces_env.damper import DamperParams
-    from ces_env.system import reduced_valve
-    from ces_env.valve import ValveParams
+    from ces_env.physics.damper import DamperParams
+    from ces_env.physics.system import reduced_valve
+    from ces_env.physics.valve import ValveParams
 
     vels = (0.05, 0.1, 0.25, 0.5)
     r = run_dyno(vels, (0.3, 1.6), fidelity="linear")

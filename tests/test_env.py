@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import ces_env
-from ces_env.config import EnvConfig
-from ces_env.layout import F_SPEED
+from ces_env.env.config import EnvConfig
+from ces_env.physics.layout import F_SPEED
 from ces_env.roads import cosine_bump
 
 ENV_ID = "ces_env/SemiActiveQuarterCar-v0"

@@ -7,8 +7,8 @@ import control
 import numpy as np
 import pytest
 
-from ces_env.car import QuarterCarParams
-from ces_env.env import SemiActiveQuarterCarEnv
+from ces_env.env.single import SemiActiveQuarterCarEnv
+from ces_env.physics.car import QuarterCarParams
 from controllers import QuarterCarKalmanFilter, SkyhookContinuous, SkyhookOnOff, run_episode
 from controllers.estimator import augmented_model, road_velocity_intensity
 

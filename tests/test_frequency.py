@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from ces_env.car import CAR_PRESETS, QuarterCarParams
-from ces_env.damper import DamperParams
-from ces_env.frequency import (
+from ces_env.physics.car import CAR_PRESETS, QuarterCarParams
+from ces_env.physics.damper import DamperParams
+from ces_env.tools.frequency import (
     COMFORT_BAND_HZ,
     ROAD_HOLDING_BAND_HZ,
     FrequencyResponse,

@@ -10,7 +10,7 @@ an accepted action of seven values) fails the test, and so does an accepted conf
 that took a value of the wrong type (``"1e-3"`` for a period, ``True`` for a duration,
 ``"no"`` for a flag: the silent bugs of the issue).
 
-Strategies: overrides of every :class:`ces_env.config.EnvConfig` field and of the nested
+Strategies: overrides of every :class:`ces_env.env.config.EnvConfig` field and of the nested
 car, damper, road, sensor, reward and valve fields (plausible values around each default,
 and junk: numeric strings, bools, None, NaN/inf, complex, lists, dicts, numpy scalars and
 arrays); actions of every shape and dtype; reset seeds and options; road generators'
@@ -32,12 +32,20 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from ces_env import roads
-from ces_env.car import QuarterCarParams
-from ces_env.config import SENSORS, EnvConfig, RewardConfig, RoadConfig, SensorConfig
-from ces_env.damper import DamperParams
-from ces_env.env import SemiActiveQuarterCarEnv
-from ces_env.layout import N_SC
-from ces_env.valve import MainStage, Numerics, Oil, PilotStage, Solenoid, ValveParams, Volumes
+from ces_env.env.config import SENSORS, EnvConfig, RewardConfig, RoadConfig, SensorConfig
+from ces_env.env.single import SemiActiveQuarterCarEnv
+from ces_env.physics.car import QuarterCarParams
+from ces_env.physics.damper import DamperParams
+from ces_env.physics.layout import N_SC
+from ces_env.physics.valve import (
+    MainStage,
+    Numerics,
+    Oil,
+    PilotStage,
+    Solenoid,
+    ValveParams,
+    Volumes,
+)
 
 FUZZ = settings(deadline=None, database=None, print_blob=True,
                 suppress_health_check=[HealthCheck.too_slow,
@@ -468,7 +476,7 @@ YAML_TOKENS = st.sampled_from([
 @settings(FUZZ, max_examples=200)
 @given(st.sampled_from(sorted(BENCH_VALID)), YAML_TOKENS)
 def test_bench_config_files_are_loaded_or_refused_by_key(tmp_path_factory, slot, token):
-    from ces_env.report.config import load_config
+    from controllers.report.config import load_config
 
     path = tmp_path_factory.mktemp("bench") / "fuzz.yaml"
     path.write_text(BENCH_YAML.format(**{**BENCH_VALID, slot: token}))

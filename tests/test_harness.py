@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import ces_env
-from ces_env.env import action_to_current
+from ces_env.env.single import action_to_current
 from controllers import (
     PassiveConstant,
     PolicyController,

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from ces_env.integrator import (
+from ces_env.physics.integrator import (
     IntegrationError,
     _lu_factor,
     _lu_solve,

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from ces_env import layout
-from ces_env.car import CAR_PRESETS
-from ces_env.damper import DamperParams
-from ces_env.system import pack_car_damper
-from ces_env.valve import ValveModel, ValveParams
+from ces_env.physics import layout
+from ces_env.physics.car import CAR_PRESETS
+from ces_env.physics.damper import DamperParams
+from ces_env.physics.system import pack_car_damper
+from ces_env.physics.valve import ValveModel, ValveParams
 
 
 def test_every_layout_generates_contiguous_unique_constants():
@@ -54,12 +54,11 @@ def test_valve_packer_fills_every_slot_from_its_source():
 
 def test_a_layout_edit_invalidates_the_numba_cache(tmp_path, monkeypatch):
     """The kernels freeze the layout constants: an edit of layout.py alone must drop the
-    cached kernels (ces_env._numba_cache hashes every source file of the package)."""
+    cached kernels (ces_env.common.numba_cache hashes every source file of the package)."""
     import shutil
     from pathlib import Path
 
-    from ces_env import _numba_cache
-
+    from ces_env.common import numba_cache as _numba_cache
     pkg = Path(layout.__file__).resolve().parent
     for f in pkg.glob("*.py"):
         shutil.copy(f, tmp_path / f.name)

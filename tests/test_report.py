@@ -16,8 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ces_env.cli import bench_main
-from ces_env.report import (
+from controllers.report import (
     DEFAULT_CONFIG_PATH,
     AgentSpec,
     ConfigError,
@@ -29,6 +28,7 @@ from ces_env.report import (
     run_bench,
     write_report,
 )
+from controllers.report.cli import main as bench_main
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -287,7 +287,7 @@ def test_agent_joins_the_report(api_result):
 
 
 def test_interrupted_write_leaves_no_report(api_result, tmp_path, monkeypatch):
-    import ces_env.report.output as output
+    import controllers.report.output as output
 
     out = tmp_path / "rep"
 
@@ -320,7 +320,7 @@ def test_report_marker_is_written_and_guards_overwrite(api_result, tmp_path):
     files), and --overwrite replaces only such a directory: a directory whose metrics.json
     merely contains the words "ces-bench report" used to be replaced, a user's files in it
     deleted."""
-    from ces_env.report.output import REPORT_MARKER, REPORT_MARKER_SCHEMA
+    from controllers.report.output import REPORT_MARKER, REPORT_MARKER_SCHEMA
 
     out = write_report(api_result, tmp_path / "rep")
     marker = json.loads((out / REPORT_MARKER).read_text())

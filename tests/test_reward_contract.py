@@ -1,7 +1,7 @@
 """Each reward term of the environment against its documented formula (issue 13).
 
-The class docstring of :class:`ces_env.env.SemiActiveQuarterCarEnv` (*Rewards*) and
-:class:`ces_env.config.RewardConfig` document
+The class docstring of :class:`ces_env.env.single.SemiActiveQuarterCarEnv` (*Rewards*) and
+:class:`ces_env.env.config.RewardConfig` document
 
     r = r_comfort + r_road_holding + r_travel + r_end_stop + r_effort   (all <= 0)
     r_comfort      = -w_c  (a_w / a_ref)^2            a_w: Wk-weighted body acceleration
@@ -24,8 +24,8 @@ import numpy as np
 import pytest
 
 import ces_env
-from ces_env.car import GRAVITY_M_S2
 from ces_env.metrics import weight_signal
+from ces_env.physics.car import GRAVITY_M_S2
 
 #: Weights and references unlike the defaults (1, 1, 1, 0.1, 1, 0.01).
 REWARD = {"comfort_weight": 2.0, "comfort_ref_m_s2": 0.5, "road_holding_weight": 3.0,

@@ -87,9 +87,9 @@ def test_evaluate_on_ray_equals_local(ray_local, local_result):
 
 @pytest.mark.slow
 def test_ces_bench_on_ray_equals_local(ray_local, tmp_path):
-    from ces_env.cli import bench_main
-    from ces_env.report import parse_config, report_json, run_bench
-    from ces_env.report.runner import _jsonable
+    from controllers.report import parse_config, report_json, run_bench
+    from controllers.report.cli import main as bench_main
+    from controllers.report.runner import _jsonable
 
     cfg = tmp_path / "tiny.yaml"
     cfg.write_text(TINY_YAML)
@@ -214,7 +214,7 @@ def test_core_package_imports_without_ray(tmp_path):
         "            raise ImportError(f'{name} is blocked')\n"
         "sys.meta_path.insert(0, Block())\n"
         "import ces_env, controllers, controllers.executors, controllers.tune\n"
-        "import ces_env.report, ces_env.cli, training.cli\n"
+        "import controllers.report, controllers.report.cli, training.cli\n"
         "from controllers import LocalExecutor, make_executor\n"
         "assert LocalExecutor(2).map_groups(divmod, [(7, 2), (9, 4)]) == [(3, 1), (2, 1)]\n"
         "try:\n"
@@ -222,7 +222,8 @@ def test_core_package_imports_without_ray(tmp_path):
         "    sys.exit(3)\n"
         "except ImportError as exc:\n"
         "    assert 'pip install \"ces-env[scale]\"' in str(exc), exc\n"
-        f"rc = ces_env.cli.bench_main(['--executor', 'ray', '--out', {str(tmp_path / 'r')!r}])\n"
+        f"rc = controllers.report.cli.main(['--executor', 'ray', '--out', "
+        f"{str(tmp_path / 'r')!r}])\n"
         "assert rc == 2, rc\n"
         "sys.exit(int('ray' in sys.modules))\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -1,6 +1,6 @@
 """Sensor imperfections of the observation against their documented contract (issue 13).
 
-:class:`ces_env.config.SensorConfig`: white Gaussian noise of a given standard deviation
+:class:`ces_env.env.config.SensorConfig`: white Gaussian noise of a given standard deviation
 per sensor, a constant bias, a transport delay of ``delay_steps`` control periods,
 quantisation, and readings that saturate at the sensor's range; applied to the truth in
 that order (``SemiActiveQuarterCarEnv._observe``).  The truth is what ``info`` reports
@@ -15,7 +15,7 @@ import pytest
 from scipy import stats
 
 import ces_env
-from ces_env.config import SENSORS
+from ces_env.env.config import SENSORS
 
 #: info key of each sensor's truth (the sensors used here).
 TRUTH = {"body_acceleration": "body_acceleration_m_s2", "deflection": "deflection_m",

@@ -190,7 +190,7 @@ def test_sigterm_of_ces_bench_leaves_no_worker_and_no_partial_dir(tmp_path):
     stale = tmp_path / ".report.partial-stale1"  # left by an earlier SIGKILLed run
     stale.mkdir()
     (stale / "metrics.csv").write_text("half\n")
-    code = "import sys; from ces_env.cli import bench_main; sys.exit(bench_main())"
+    code = "import sys; from controllers.report.cli import main; sys.exit(main())"
     proc = subprocess.Popen([sys.executable, "-c", code, "--config", str(cfg), "--out",
                              str(out), "--no-progress"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, cwd=tmp_path)
@@ -223,7 +223,7 @@ def test_sigterm_of_ces_bench_leaves_no_worker_and_no_partial_dir(tmp_path):
 
 
 def test_stale_hidden_dirs_are_cleaned_and_a_moved_report_restored(tmp_path):
-    from ces_env.report.runner import report_dir_lock
+    from controllers.report.runner import report_dir_lock
 
     out = tmp_path / "report"
     (tmp_path / ".report.partial-abc").mkdir()

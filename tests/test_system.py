@@ -7,11 +7,11 @@ the kinematics of the uniflow routing, passivity, and an energy balance.
 import numpy as np
 import pytest
 
-from ces_env.car import QuarterCarParams, road_transmissibility
-from ces_env.damper import P_ATM_PA, DamperParams
+from ces_env.physics.car import QuarterCarParams, road_transmissibility
+from ces_env.physics.damper import P_ATM_PA, DamperParams
+from ces_env.physics.system import OUTPUT_NAMES, QuarterCarSystem, SystemNumerics
+from ces_env.physics.valve import ValveParams
 from ces_env.roads import iso8608_road
-from ces_env.system import OUTPUT_NAMES, QuarterCarSystem, SystemNumerics
-from ces_env.valve import ValveParams
 
 COL = {n: k for k, n in enumerate(OUTPUT_NAMES)}
 
@@ -204,7 +204,7 @@ def test_reduced_fidelities_honour_the_configured_current_range():
     They used to clip to a hard-coded 0.3-1.6 A grid, so 0.1 A acted like 0.3 A.  Checked
     against the dynamic valve, which has always taken the configured range.
     """
-    from ces_env.dyno import run_dyno
+    from ces_env.tools.dyno import run_dyno
 
     valve = ValveParams().replace(solenoid={"current_min_a": 0.1})
     runs = {fid: run_dyno((0.26,), (0.1, 0.3), fidelity=fid, valve=valve)
@@ -255,7 +255,7 @@ def test_parallel_split_drop_solves_the_flow_balance():
     """The map-side solve of valve + parallel orifice + piston leak against scipy's brentq."""
     from scipy.optimize import brentq
 
-    from ces_env.damper import map_pressure_drop, parallel_split_drop
+    from ces_env.physics.damper import map_pressure_drop, parallel_split_drop
 
     mi = np.array([0.3, 1.0, 1.6])
     mq = np.array([0.0, 2e-5, 1e-4, 5e-4, 1e-3])

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from ces_env import tables
-from ces_env.valve import (
+from ces_env.physics import tables
+from ces_env.physics.valve import (
     DEFAULT_MAIN_TABLE_CSV,
     DEFAULT_PILOT_TABLE_CSV,
     Oil,

@@ -1,6 +1,6 @@
 """Episode ends, driven to each documented one (issue 13).
 
-The class docstring of :class:`ces_env.env.SemiActiveQuarterCarEnv` (*Episode end*):
+The class docstring of :class:`ces_env.env.single.SemiActiveQuarterCarEnv` (*Episode end*):
 truncated after ``episode_duration_s``; terminated only on physical failure, an end-stop
 rubber crushed by more than 40 mm or an integration that diverged (``info["failure"]``
 says which; the last finite state is kept).
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import ces_env
-from ces_env.layout import C_MS, NUM_ATOL, NUM_RTOL
+from ces_env.physics.layout import C_MS, NUM_ATOL, NUM_RTOL
 
 #: Crush depth beyond the clearance that ends an episode [m] (env docstring: 40 mm).
 CRUSH_M = 0.040

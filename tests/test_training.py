@@ -16,8 +16,8 @@ import pytest
 
 import ces_env
 from ces_env import TASK_IDS
-from ces_env.config import RewardConfig
-from ces_env.presets import TASK_CONTROL_PERIOD_S, TASKS, task_preset
+from ces_env.env.config import RewardConfig
+from ces_env.env.presets import TASK_CONTROL_PERIOD_S, TASKS, task_preset
 
 COMFORT = TASK_IDS["Comfort"]
 #: Short episodes keep the smoke runs quick (an ISO road needs >= 45.5 m: 50 m here).
@@ -446,7 +446,7 @@ def test_seed_protocol_and_cli_evaluate(tmp_path):
 def test_ces_bench_takes_a_bundle(sac_bundle, tmp_path):
     """ces-bench --agent BUNDLE: the bundle's normalisation and period, its row labelled
     with what it observes."""
-    from ces_env.cli import bench_main
+    from controllers.report.cli import main as bench_main
 
     out, m, _ = sac_bundle
     cfg = tmp_path / "tiny.yaml"
@@ -518,7 +518,7 @@ def test_core_package_imports_without_torch():
         "except ImportError:\n"
         "    pass\n"
         "import gymnasium as gym, numpy as np\n"
-        "import ces_env, ces_env.presets, ces_env.report, controllers, controllers.agent\n"
+        "import ces_env, ces_env.env.presets, controllers.report, controllers, controllers.agent\n"
         "import training, training.protocol, training.hyperparams, training.evaluate\n"
         "import training.reference_returns, training.envs, training.cli\n"
         "from training.envs import RoadRandomization  # rl-zoo3 imports it as a wrapper\n"
@@ -575,7 +575,7 @@ def train_alike_on_both_vec_envs(algo, tmp_path, steps, sets, run=None, **opts):
 
 
 def test_batched_vec_env_trains_exactly_like_dummy_vec_env(tmp_path):
-    """``vec_env="batched"`` (ces_env.sb3, two compiled calls a step) gives PPO the same
+    """``vec_env="batched"`` (ces_env.env.sb3, two compiled calls a step) gives PPO the same
     episodes as DummyVecEnv over single envs: the same actions, rewards and test return."""
     sets = ["n_steps=100", "batch_size=50", "n_epochs=1", "n_envs=3", "env_wrapper=null"]
     train_alike_on_both_vec_envs("ppo", tmp_path, 600, sets, eval_freq=0, checkpoint_freq=0)

@@ -2,7 +2,7 @@
 
 Each case is one the issue's fuzz found silently wrong or crashing with an unhelpful
 error: it must now be accepted as what it says it is, or rejected with a TypeError or
-ValueError that names the field by its dotted path (ces_env._validation).
+ValueError that names the field by its dotted path (ces_env.common.validation).
 """
 
 from __future__ import annotations
@@ -18,21 +18,21 @@ import numpy as np
 import pytest
 
 import ces_env
-from ces_env import valve as valve_mod
-from ces_env._validation import (
+from ces_env.common.validation import (
     ValidationError,
     ValidationTypeError,
     check_range,
     merge_dataclass,
     unit_of,
 )
-from ces_env.batch import EVENT_FLAGS, action_to_current, actions_to_currents
-from ces_env.bench import LPM, sawtooth_bench
-from ces_env.car import CAR_PRESETS, QuarterCarParams
-from ces_env.config import MAX_CONTROL_PERIOD_S, EnvConfig, RewardConfig, SensorConfig
-from ces_env.damper import DamperParams
-from ces_env.env import SemiActiveQuarterCarEnv
-from ces_env.integrator import (
+from ces_env.env.batch import EVENT_FLAGS, action_to_current, actions_to_currents
+from ces_env.env.config import MAX_CONTROL_PERIOD_S, EnvConfig, RewardConfig, SensorConfig
+from ces_env.env.single import SemiActiveQuarterCarEnv
+from ces_env.env.vector import SemiActiveQuarterCarVectorEnv
+from ces_env.physics import valve as valve_mod
+from ces_env.physics.car import CAR_PRESETS, QuarterCarParams
+from ces_env.physics.damper import DamperParams
+from ces_env.physics.integrator import (
     STATUS_WORK_BUDGET,
     WS_MAX_SUBSTEPS,
     IntegrationError,
@@ -40,9 +40,9 @@ from ces_env.integrator import (
     ros2_workspace,
     work_budget,
 )
-from ces_env.system import EV_GAS_BOTTOMED, EVENT_NAMES, QuarterCarSystem, SystemNumerics
-from ces_env.valve import ModelValidityWarning, ValveModel, ValveParams
-from ces_env.vector_env import SemiActiveQuarterCarVectorEnv
+from ces_env.physics.system import EV_GAS_BOTTOMED, EVENT_NAMES, QuarterCarSystem, SystemNumerics
+from ces_env.physics.valve import ModelValidityWarning, ValveModel, ValveParams
+from ces_env.tools.flow_bench import LPM, sawtooth_bench
 
 RANGE = (0.3, 1.6)
 

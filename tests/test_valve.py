@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 from scipy.optimize import root
 
-from ces_env.bench import LPM, step_response
-from ces_env.valve import (
+from ces_env.physics.valve import (
     AUX_NAMES,
     STATE_NAMES,
     MainStage,
@@ -14,6 +13,7 @@ from ces_env.valve import (
     ValveModel,
     ValveParams,
 )
+from ces_env.tools.flow_bench import LPM, step_response
 
 Q_IDX = {n: AUX_NAMES.index(n) for n in AUX_NAMES}
 
@@ -171,7 +171,7 @@ def test_variants_differ_where_the_paper_says(valve):
     # while at full stroke the two flow laws come within about 20 %
     assert q(standard, x_big) == pytest.approx(q(coupled, x_big), rel=0.2)
     # and the pilot bench pressures differ
-    from ces_env.bench import sawtooth_bench
+    from ces_env.tools.flow_bench import sawtooth_bench
 
     a = sawtooth_bench(ValveParams(), pilot_only=True, q_max_lpm=3.0, ramp_s=0.2)
     b = sawtooth_bench(ValveParams(variant="standard"), pilot_only=True, q_max_lpm=3.0,
@@ -240,7 +240,7 @@ def test_state_layout_documented():
 @pytest.mark.parametrize("pilot_only, variant", [(False, "coupled"), (False, "standard"),
                                                  (True, "coupled")])
 def test_analytic_jacobian_matches_central_differences(pilot_only, variant):
-    from ces_env.valve import valve_core_jacobian
+    from ces_env.physics.valve import valve_core_jacobian
 
     model = ValveModel(ValveParams(variant=variant), pilot_only=pilot_only)
     q_max = 3.0 if pilot_only else 30.0

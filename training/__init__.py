@@ -15,6 +15,6 @@
 * :mod:`training.cli`: the ``ces-train`` command.
 
 A trained agent is a bundle directory; :func:`controllers.load_agent` plays it.  The RL
-task presets are registered by :mod:`ces_env` (:mod:`ces_env.presets`).  Importing this
+task presets are registered by :mod:`ces_env` (:mod:`ces_env.env.presets`).  Importing this
 package does not import torch; training does (the ``rl`` extra).
 """

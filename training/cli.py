@@ -42,7 +42,7 @@ def parse_road_randomization(text: str) -> dict:
     ValueError
         Not of that form, or a bad class or speed (naming the field).
     """
-    from .envs import road_randomization_spec
+    from training.envs import road_randomization_spec
 
     cls_text, _, speed_text = text.partition("@")
     spec: dict = {"classes": [c.strip() for c in cls_text.split(",") if c.strip()]}
@@ -61,8 +61,8 @@ def parse_road_randomization(text: str) -> dict:
 
 
 def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
-    from .hyperparams import HyperparamError
-    from .run import RunOptions, resume_run, summarise_dir, train
+    from training.hyperparams import HyperparamError
+    from training.run import RunOptions, resume_run, summarise_dir, train
 
     opts = dict(eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes,
                 n_test_episodes=args.test_episodes, checkpoint_freq=args.checkpoint_freq,
@@ -86,7 +86,7 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 import dataclasses
                 import json
 
-                from .run import RUN_CONFIG_FILE, latest_checkpoint
+                from training.run import RUN_CONFIG_FILE, latest_checkpoint
 
                 ck = latest_checkpoint(args.resume)
                 run_dir = ck.parent.parent if ck.parent.name == "checkpoints" else ck
@@ -129,15 +129,14 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
 
 def _evaluate(args: argparse.Namespace) -> int:
     from controllers.agent import read_manifest
-
-    from .evaluate import (
+    from training.evaluate import (
         GOAL_ROADS,
         evaluate_bundle,
         format_evaluation,
         goal_scenarios,
         write_evaluation,
     )
-    from .protocol import held_out_seeds
+    from training.protocol import held_out_seeds
 
     try:
         m = read_manifest(args.path)
@@ -172,7 +171,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _keys(args: argparse.Namespace) -> int:
-    from .hyperparams import ZOO_KEYS, allowed_keys, default_hyperparams_path
+    from training.hyperparams import ZOO_KEYS, allowed_keys, default_hyperparams_path
 
     keys = allowed_keys(args.algo)
     print(f"{args.algo} ({default_hyperparams_path(args.algo)}): rl-zoo3 keys "
@@ -183,9 +182,9 @@ def _keys(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """The ``ces-train`` console script."""
-    from .evaluate import DEFAULT_COMPARE
-    from .hyperparams import ALGOS
-    from .run import RunOptions
+    from training.evaluate import DEFAULT_COMPARE
+    from training.hyperparams import ALGOS
+    from training.run import RunOptions
 
     argv = list(sys.argv[1:] if argv is None else argv)
     d = RunOptions()
@@ -236,7 +235,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     t.add_argument("--vec-env", choices=("dummy", "batched"), default=None,
                    help="training envs: dummy (SB3 DummyVecEnv over single envs, default; "
                         "takes env_wrapper) or batched (all cars in two compiled calls a "
-                        "step, ces_env.sb3; the same episodes; no observation wrapper or "
+                        "step, ces_env.env.sb3; the same episodes; no observation wrapper or "
                         "road randomisation)")
     t.add_argument("--executor", choices=("local", "ray"), default="local",
                    help="local: the runs one after the other here; ray: one Ray task per "

@@ -245,7 +245,7 @@ def make_env(env_id: str, env_kwargs: Mapping[str, Any], index: int = 0,
 
 
 #: Training vector envs: ``dummy`` (SB3's DummyVecEnv over single envs, each wrapped) or
-#: ``batched`` (:class:`ces_env.sb3.CesVecEnv`: all cars in two compiled calls a step).
+#: ``batched`` (:class:`ces_env.env.sb3.CesVecEnv`: all cars in two compiled calls a step).
 VEC_ENVS = ("dummy", "batched")
 
 
@@ -267,7 +267,7 @@ def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, road_s
     wrapper : str, optional
         Observation wrapper (:func:`make_env`).
     vec_env : {"dummy", "batched"}
-        ``batched``: the cars are one :class:`ces_env.sb3.CesVecEnv` under SB3's
+        ``batched``: the cars are one :class:`ces_env.env.sb3.CesVecEnv` under SB3's
         ``VecMonitor`` (same episodes as ``dummy``: car k is seeded ``road_seed + k``);
         it takes no observation wrapper (those wrap single envs) and no road
         randomisation (the batch resets a car inside its step, without per-episode
@@ -298,7 +298,7 @@ def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, road_s
             raise ValueError("vec_env = 'batched' takes no road randomisation "
                              f"({ROAD_RANDOMIZATION}): the batch resets a car inside its "
                              "step without per-episode options; use vec_env = 'dummy'")
-        from ces_env.sb3 import make_sb3_vec_env
+        from ces_env.env.sb3 import make_sb3_vec_env
 
         venv = VecMonitor(make_sb3_vec_env(env_id, n_envs, **copy.deepcopy(dict(env_kwargs))))
     else:

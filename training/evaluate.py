@@ -26,8 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from controllers.harness import Scenario
-
-from .protocol import held_out_seeds
+from training.protocol import held_out_seeds
 
 #: The goal scenarios of issue 10: (name, ISO 8608 class, speed [m/s]).
 GOAL_ROADS = (("C-20mps", "C", 20.0), ("D-15mps", "D", 15.0))
@@ -42,7 +41,7 @@ _SCENARIO_FIELDS = ("fidelity", "episode_duration_s", "road", "action_mode")
 
 
 def env_config(env_id: str, env_kwargs: Mapping[str, Any] | None = None):
-    """The :class:`ces_env.config.EnvConfig` that ``gym.make(env_id, **env_kwargs)`` builds."""
+    """The :class:`ces_env.env.config.EnvConfig` that ``gym.make(env_id, **env_kwargs)`` builds."""
     import gymnasium as gym
 
     env = gym.make(env_id, **copy.deepcopy(dict(env_kwargs or {})))
@@ -68,7 +67,7 @@ def scenario_for(env_id: str, env_kwargs: Mapping[str, Any] | None = None, *,
     fidelity, duration_s, control_period_s : optional
         Replace the id's.
     road : mapping, optional
-        :class:`ces_env.config.RoadConfig` fields merged into the id's road.
+        :class:`ces_env.env.config.RoadConfig` fields merged into the id's road.
     discard_s : float
         Start of each record left out of the ride metrics [s].
 
@@ -293,7 +292,7 @@ def write_evaluation(ev: Mapping[str, Any], out: str | Path) -> None:
     """``evaluation.json`` and ``metrics.csv`` (one row per run) in ``out``."""
     import csv
 
-    from ces_env.report.runner import _jsonable
+    from controllers.report.runner import _jsonable
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

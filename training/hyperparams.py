@@ -47,9 +47,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ces_env.yaml_io import YamlError, load_yaml, parse_yaml
-
-from .protocol import MAX_ENVS
+from ces_env.common.yaml_io import YamlError, load_yaml, parse_yaml
+from training.protocol import MAX_ENVS
 
 #: ``--algo`` name (rl-zoo3's) -> class name (stable-baselines3, or sb3-contrib's TQC and
 #: RecurrentPPO, which rl-zoo3 calls ``ppo_lstm``).
@@ -388,8 +387,7 @@ def parse_env_wrappers(value: Any) -> tuple[str | None, dict[str, Any] | None]:
         repeated wrapper, or bad road randomisation options (naming the field).
     """
     from controllers.observers import OBSERVATION_WRAPPERS
-
-    from .envs import ROAD_RANDOMIZATION, road_randomization_spec
+    from training.envs import ROAD_RANDOMIZATION, road_randomization_spec
 
     supported = [*OBSERVATION_WRAPPERS, ROAD_RANDOMIZATION]
     if value is None:
@@ -435,7 +433,7 @@ def with_road_randomization(entry: Mapping[str, Any], spec: Mapping[str, Any] | 
     """``entry`` whose ``env_wrapper`` list starts with :class:`RoadRandomization` of
     ``spec`` (replacing one already there; the other wrappers kept in order).  What
     ``ces-train train --road-randomization`` does; the result is rl-zoo3's format."""
-    from .envs import ROAD_RANDOMIZATION, road_randomization_spec
+    from training.envs import ROAD_RANDOMIZATION, road_randomization_spec
 
     out = copy.deepcopy(dict(entry))
     try:

@@ -16,7 +16,7 @@ body acceleration and of F_dyn / F_static over the whole episode: the definition
 training-time evaluation (:func:`training.envs.evaluate_on_seeds`).
 
 ``--calibrate`` re-measures the softest setting's mean costs that normalise the presets'
-reward (:data:`ces_env.presets.SOFTEST_COSTS`) and prints them beside the shipped ones
+reward (:data:`ces_env.env.presets.SOFTEST_COSTS`) and prints them beside the shipped ones
 (paste them there after a physics change; a test checks the -1 per second).
 
 Nothing here needs torch.
@@ -37,7 +37,7 @@ import numpy as np
 
 #: Where ``--write`` stores the figures.
 REFERENCE_FILE = Path(__file__).resolve().parent / "data" / "reference_returns.json"
-#: Road seeds of the calibration of :data:`ces_env.presets.SOFTEST_COSTS`.
+#: Road seeds of the calibration of :data:`ces_env.env.presets.SOFTEST_COSTS`.
 CALIBRATION_SEEDS = tuple(range(100, 140))
 #: Laws of the reference table (names of :func:`training.evaluate.compare_controllers`).
 REFERENCE_LAWS = ("passive_hardest", "skyhook", "skyhook[sensors]", "sh_add", "lqr")
@@ -50,11 +50,11 @@ def calibrate(seeds: Sequence[int] = CALIBRATION_SEEDS, task: str = "Comfort"
     Returns
     -------
     dict
-        :class:`ces_env.presets.SoftestCosts` fields, means over every step of one
+        :class:`ces_env.env.presets.SoftestCosts` fields, means over every step of one
         episode per seed.
     """
-    from ces_env.env import SemiActiveQuarterCarEnv
-    from ces_env.presets import task_preset
+    from ces_env.env.presets import task_preset
+    from ces_env.env.single import SemiActiveQuarterCarEnv
 
     cfg = task_preset(task).config(action_mode="amperes")
     env = SemiActiveQuarterCarEnv(cfg)
@@ -89,8 +89,7 @@ def measure(env_id: str, seeds: Sequence[int], processes: int | None = None,
             grid_a: Sequence[float] | None = None) -> dict[str, Any]:
     """Reference figures of one preset on ``seeds`` (module docstring)."""
     from controllers import PassiveConstant, evaluate
-
-    from .evaluate import compare_controllers, scenario_for
+    from training.evaluate import compare_controllers, scenario_for
 
     sc = scenario_for(env_id)
     env = sc.make_env()
@@ -169,9 +168,8 @@ def markdown(results: dict[str, dict[str, Any]]) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m training.reference_returns [--write] [--calibrate] [--seeds N]``."""
     from ces_env import TASK_IDS
-    from ces_env.presets import SOFTEST_COSTS
-
-    from .protocol import TEST_SEEDS, VALIDATION_SEEDS, held_out_seeds
+    from ces_env.env.presets import SOFTEST_COSTS
+    from training.protocol import TEST_SEEDS, VALIDATION_SEEDS, held_out_seeds
 
     p = argparse.ArgumentParser(prog="python -m training.reference_returns",
                                 description=__doc__.split("\n\n")[0])
@@ -183,7 +181,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help=f"store the figures in {REFERENCE_FILE.relative_to(Path.cwd())}"
                    if REFERENCE_FILE.is_relative_to(Path.cwd()) else "store the figures")
     p.add_argument("--calibrate", action="store_true",
-                   help="re-measure the softest setting's costs (ces_env.presets)")
+                   help="re-measure the softest setting's costs (ces_env.env.presets)")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     if args.calibrate:
@@ -208,7 +206,7 @@ def main(argv: Sequence[str] | None = None) -> int:
           "learning curves show), return per second:\n")
     print(markdown(validation).split("\n\n")[0] + "\n")
     if args.write:
-        from ces_env.report.runner import _git_revision
+        from controllers.report.runner import _git_revision
 
         data = {"command": "python -m training.reference_returns --write"
                            + (f" --seeds {args.seeds}" if args.seeds != len(TEST_SEEDS) else ""),

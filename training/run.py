@@ -43,9 +43,8 @@ from controllers.agent import (
     VECNORMALIZE_FILE,
     observation_label,
 )
-
-from .envs import VEC_ENVS, evaluate_on_seeds, make_vec_env
-from .hyperparams import (
+from training.envs import VEC_ENVS, evaluate_on_seeds, make_vec_env
+from training.hyperparams import (
     ALGOS,
     Hyperparams,
     algorithm_class,
@@ -53,7 +52,7 @@ from .hyperparams import (
     model_kwargs,
     validate,
 )
-from .protocol import (
+from training.protocol import (
     MAX_RUN_SEED,
     TEST_SEED_BASE,
     bootstrap_ci,
@@ -101,7 +100,7 @@ class RunOptions:
         measured 5x faster than 2 for SAC).
     vec_env : {"dummy", "batched"}
         The training envs: SB3's ``DummyVecEnv`` over single envs (default; takes the
-        observation wrappers) or the compiled batch (:class:`ces_env.sb3.CesVecEnv`,
+        observation wrappers) or the compiled batch (:class:`ces_env.env.sb3.CesVecEnv`,
         the same episodes in two compiled calls a step; :func:`training.envs.make_vec_env`).
     """
 
@@ -129,7 +128,7 @@ class RunOptions:
 
 def task_name(env_id: str) -> str:
     """``Comfort`` for ``ces_env/SemiActiveQuarterCar-Comfort-v0``, else the id's name."""
-    from ces_env.presets import task_preset
+    from ces_env.env.presets import task_preset
 
     try:
         return task_preset(env_id).name
@@ -177,11 +176,11 @@ def _env_record(env_id: str, env_kwargs: dict[str, Any], wrapper: str | None = N
     """
     import gymnasium as gym
 
-    from ces_env.report.runner import _jsonable
+    from controllers.report.runner import _jsonable
 
     env = gym.make(env_id, **json.loads(json.dumps(env_kwargs)))
     if road_randomization is not None:  # validates the draws against this env
-        from .envs import RoadRandomization
+        from training.envs import RoadRandomization
 
         RoadRandomization(env, **road_randomization)
     u = env.unwrapped
@@ -203,7 +202,7 @@ def _env_record(env_id: str, env_kwargs: dict[str, Any], wrapper: str | None = N
            "observation_names": list(u.observation_names), "policy_inputs": names}
     rec["road_randomization"] = None
     if road_randomization is not None:
-        from .envs import ROAD_RANDOMIZATION
+        from training.envs import ROAD_RANDOMIZATION
 
         rec["road_randomization"] = {
             **_jsonable(road_randomization), "wrapper": ROAD_RANDOMIZATION,
@@ -230,7 +229,7 @@ class _Run:
         self.val_seeds = validation_seeds(options.n_eval_episodes)
         self.test_seeds = held_out_seeds(options.n_test_episodes)
         self.gamma = float(hp.algo_kwargs.get("gamma", 0.99))
-        from .reference_returns import reference_for
+        from training.reference_returns import reference_for
 
         ref = reference_for(hp.env_id, self.val_seeds, hp.env_kwargs)
         self.val_ref = "" if ref is None else "; on these roads " + ", ".join(
@@ -409,7 +408,7 @@ class _Run:
 
 
 def _clean(x: Any) -> Any:
-    from ces_env.report.runner import _jsonable
+    from controllers.report.runner import _jsonable
 
     return _jsonable(x)
 
@@ -433,7 +432,7 @@ def _build_model(hp: Hyperparams, venv: Any, seed: int, tb_dir: str | None):
         return cls(hp.policy, venv, seed=seed, device="cpu", verbose=0,
                    tensorboard_log=tb_dir, **kw)
     except (TypeError, ValueError) as exc:
-        from .hyperparams import HyperparamError
+        from training.hyperparams import HyperparamError
 
         raise HyperparamError(f"{hp.source} [{hp.env_id}]: {ALGOS[hp.algo]} refused the "
                               f"hyperparameters: {exc}") from None
@@ -636,7 +635,7 @@ def _finish(run: _Run, env_rec: dict[str, Any], run_cfg: dict[str, Any]) -> dict
 
 def _manifest(run: _Run, env_rec: dict[str, Any], run_cfg: dict[str, Any], t: int
               ) -> dict[str, Any]:
-    from ces_env.report.runner import _git_revision
+    from controllers.report.runner import _git_revision
 
     hp = run.hp
     sensors = env_rec["sensors"]
@@ -857,7 +856,7 @@ def _dig(d: Any, path: Sequence[str]) -> float:
 def summarise(out: str | Path, manifests: Sequence[dict[str, Any]],
               stream: TextIO | None = None) -> dict[str, Any]:
     """Mean and 95 % bootstrap interval over runs; writes ``summary.json`` and ``.md``."""
-    from .reference_returns import reference_for
+    from training.reference_returns import reference_for
 
     out = Path(out)
     runs = []

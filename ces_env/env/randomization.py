@@ -1,0 +1,146 @@
+"""Per-car parameters: domain randomisation drawn per reset, or fixed values per car.
+
+A parameter is named by its dotted path from the environment config: ``car.<field>``
+(:class:`ces_env.physics.car.QuarterCarParams`), ``damper.<field>``
+(:class:`ces_env.physics.damper.DamperParams`) or ``valve.<group>.<field>``
+(:class:`ces_env.physics.valve.ValveParams`, e.g. ``valve.oil.kinematic_viscosity_m2_s``).  A
+distribution is a tuple ``(kind, a, b)``:
+
+==============  ===========================================================
+kind            value drawn
+==============  ===========================================================
+``uniform``     uniform in [a, b] (the field's unit)
+``loguniform``  log-uniform in [a, b], 0 < a
+``normal``      normal, mean a, standard deviation b, truncated at +-3 b
+``scale``       the nominal value times a uniform factor in [a, b]
+==============  ===========================================================
+
+Draws come from the car's seeded RNG at each reset (after its road), so a seeded
+environment is reproducible and N single environments seeded ``s + j`` draw what the
+batch seeded ``s`` draws.  Which fields a car may change alone depends on the fidelity
+(:meth:`ces_env.physics.system.QuarterCarSystem.set_car_params`).  Nothing here is physics.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields, is_dataclass, replace
+from typing import Any
+
+import numpy as np
+
+KINDS = ("uniform", "loguniform", "normal", "scale")
+ROOTS = ("car", "damper", "valve")
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """One parameter's distribution (module docstring).
+
+    Attributes
+    ----------
+    kind : {"uniform", "loguniform", "normal", "scale"}
+    a, b : float
+        Bounds (uniform, loguniform, scale) or mean and standard deviation (normal), in
+        the field's unit (scale: dimensionless factors).
+    """
+
+    kind: str
+    a: float
+    b: float
+
+    def sample(self, rng: np.random.Generator, nominal: float) -> float:
+        """One value for a car whose nominal value is ``nominal``."""
+        if self.kind == "uniform":
+            return float(rng.uniform(self.a, self.b))
+        if self.kind == "loguniform":
+            return float(math.exp(rng.uniform(math.log(self.a), math.log(self.b))))
+        if self.kind == "normal":
+            z = float(np.clip(rng.standard_normal(), -3.0, 3.0))
+            return self.a + self.b * z
+        return nominal * float(rng.uniform(self.a, self.b))  # scale
+
+
+def parse_distribution(path: str, spec: Any) -> Distribution:
+    """A :class:`Distribution` from ``(kind, a, b)``, or ValueError naming ``path``."""
+    if isinstance(spec, Distribution):
+        return spec
+    if (not isinstance(spec, Sequence) or isinstance(spec, str) or len(spec) != 3
+            or spec[0] not in KINDS):
+        raise ValueError(f"randomize[{path!r}] = {spec!r} must be (kind, a, b) with kind one "
+                         f"of {KINDS}")
+    kind = spec[0]
+    vals = []
+    for name, v in zip(("a", "b"), spec[1:], strict=True):
+        if isinstance(v, bool) or not isinstance(v, int | float | np.floating | np.integer) \
+                or not math.isfinite(float(v)):
+            raise ValueError(f"randomize[{path!r}] {name} = {v!r} must be a finite real number")
+        vals.append(float(v))
+    a, b = vals
+    if kind == "normal":
+        if b < 0:
+            raise ValueError(f"randomize[{path!r}]: the standard deviation {b!r} must be >= 0")
+    elif not a <= b:
+        raise ValueError(f"randomize[{path!r}]: need a <= b, got a = {a!r}, b = {b!r}")
+    if kind in ("loguniform", "scale") and a <= 0:
+        raise ValueError(f"randomize[{path!r}]: {kind} needs a > 0, got {a!r}")
+    return Distribution(kind, a, b)
+
+
+def resolve(root: Mapping[str, Any], path: str) -> float:
+    """The nominal value at a dotted ``path`` in ``{"car": ..., "damper": ..., "valve": ...}``.
+
+    Raises ValueError unless the path names a real-valued (not bool) field.
+    """
+    parts = path.split(".")
+    if len(parts) < 2 or parts[0] not in ROOTS:
+        raise ValueError(f"randomize key {path!r} must start with one of {ROOTS} and name a "
+                         "field, e.g. 'car.sprung_mass_kg'")
+    obj: Any = root[parts[0]]
+    for k, part in enumerate(parts[1:], start=1):
+        if not is_dataclass(obj):
+            raise ValueError(f"randomize key {path!r}: {'.'.join(parts[:k])} has no fields")
+        names = [f.name for f in fields(obj)]
+        if part not in names:
+            raise ValueError(f"randomize key {path!r}: {type(obj).__name__} has no field "
+                             f"{part!r}; known: {sorted(names)}")
+        obj = getattr(obj, part)
+    if isinstance(obj, bool) or not isinstance(obj, int | float):
+        raise ValueError(f"randomize key {path!r} is not a real-valued field "
+                         f"(its value is {obj!r})")
+    return float(obj)
+
+
+def apply(values: Mapping[str, float], car: Any, damper: Any, valve: Any
+          ) -> tuple[Any, Any, Any]:
+    """The (car, damper, valve) dataclasses with the dotted-path ``values`` set.
+
+    A value the dataclass rejects raises its ValueError prefixed with the path.
+    """
+    roots = {"car": car, "damper": damper, "valve": valve}
+    for path, value in values.items():
+        parts = path.split(".")
+        try:
+            roots[parts[0]] = _set(roots[parts[0]], parts[1:], value)
+        except ValueError as e:
+            raise ValueError(f"{path} = {value!r}: {e}") from None
+    return roots["car"], roots["damper"], roots["valve"]
+
+
+def _set(obj: Any, parts: list[str], value: float) -> Any:
+    if len(parts) == 1:
+        return replace(obj, **{parts[0]: value})
+    return replace(obj, **{parts[0]: _set(getattr(obj, parts[0]), parts[1:], value)})
+
+
+def check_per_car(per_car: Mapping[str, Any], n_cars: int) -> dict[str, np.ndarray]:
+    """Explicit per-car values ``{path: N values}`` as float arrays, checked."""
+    out = {}
+    for path, vals in per_car.items():
+        arr = np.asarray(vals, dtype=float) if not isinstance(vals, str) else None
+        if arr is None or arr.shape != (n_cars,) or not np.all(np.isfinite(arr)):
+            raise ValueError(f"per_car[{path!r}] must be {n_cars} finite real numbers (one per "
+                             f"car), got {vals!r}")
+        out[path] = arr
+    return out

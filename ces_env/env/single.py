@@ -1,0 +1,236 @@
+"""Gymnasium environment: a quarter car whose CES damper valve current is the action.
+
+The environment is a thin stateful shell (style.md) over a :class:`ces_env.env.batch.CarBatch`
+of one car: the physics lives in :mod:`ces_env.physics.system` (one compiled kernel for single
+and batched environments), the sensors, reward and episode end in the compiled
+:mod:`ces_env.env.shell`, the road in :mod:`ces_env.roads`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ces_env.common.validation import integer
+from ces_env.env.batch import (  # noqa: F401  (build_road, action_to_current: public here too)
+    CarBatch,
+    action_to_current,
+    build_road,
+)
+from ces_env.env.config import EnvConfig
+from ces_env.env.shell import TERMINATED, TRUNCATED
+
+
+class SemiActiveQuarterCarEnv(gym.Env):
+    """Quarter car with a triple-tube damper and a CES-class two-stage solenoid valve.
+
+    Description
+    -----------
+    A quarter car (physics.md §4) drives at constant speed over a road (ISO 8608 random,
+    discrete events, sines, chirps or a measured profile; physics.md §5).  Its uniflow
+    damper (§3) is throttled by a pilot-operated CES valve (§2) whose solenoid current is
+    the action.  Three fidelities share the API: ``dynamic`` (the full valve ODE),
+    ``map`` (steady valve map plus identified lag) and ``linear`` (viscous c(i)).
+
+    Action space
+    ------------
+    ========================  ==========================  ============================
+    ``action_mode``           space                       meaning
+    ========================  ==========================  ============================
+    ``"normalised"`` default  Box(-1, 1, (1,), float32)   ``i = i_min + (a + 1)/2 (i_max - i_min)``
+    ``"amperes"``             Box(i_min, i_max, (1,))     current command [A]
+    ========================  ==========================  ============================
+
+    Defaults i_min = 0.3 A (softest), i_max = 1.6 A (hardest).  Actions outside the box
+    are clipped to it (documented; ``info["current_command_a"]`` shows what was used);
+    An action is exactly one finite real number (a scalar, shape (1,) or (1, 1)); NaN,
+    inf, bools, complex numbers, strings and extra elements raise.  The command is held
+    for one control period.
+
+    Observation space
+    -----------------
+    Box(float32) of the configured sensors (``SensorConfig.names``), in order, then the
+    road preview.  Default (a production CES car):
+
+    ============================  =======  ===========  ===================================
+    sensor                        unit     range        source
+    ============================  =======  ===========  ===================================
+    ``body_acceleration``         m/s^2    +-50         body accelerometer
+    ``wheel_acceleration``        m/s^2    +-500        wheel accelerometer
+    ``deflection``                m        +-0.25       ride-height sensor (+ = extension)
+    ``deflection_rate_estimate``  m/s      +-5          differentiated deflection, 1st
+                                                        order filtered (30 Hz)
+    ``current``                   A        0-2          delivered solenoid current
+    ============================  =======  ===========  ===================================
+
+    Also available: ``deflection_rate``, ``body_velocity``, ``wheel_velocity``,
+    ``tyre_force_dynamic`` (N, +-5e4), ``road_height`` (m, +-1), and preview heights ahead
+    relative to the wheel (m, +-1).  Noise, bias, delay and quantisation are configurable;
+    readings saturate at the sensor range.  ``env.observation_names`` lists the order.
+
+    Rewards
+    -------
+    ``r = r_comfort + r_road_holding + r_travel + r_end_stop + r_effort`` (all <= 0):
+    ``-w_c (a_w / a_ref)^2`` with a_w the Wk-weighted body acceleration (ISO 2631-1,
+    filtered online), ``-w_rh (F_dyn / F_static)^2``, ``-w_t (deflection / bump
+    clearance)^2``, ``-w_s`` per period in an end stop, ``-w_e (i / i_max)^2``.  Each term
+    is in ``info["rewards"]``.  Weights in :class:`ces_env.env.config.RewardConfig`; with
+    ``RewardConfig.per_second`` every term is also multiplied by the control period, so
+    returns do not scale with ``1 / control_period_s`` (the RL task presets of
+    :mod:`ces_env.env.presets`, registered as ``ces_env/SemiActiveQuarterCar-<Task>-v0``).
+
+    The travel term takes the deflection from the static ride height (extension positive,
+    as the ``deflection`` sensor; ``DamperParams.bump_clearance_m`` normalises both
+    directions), not the dynamic travel about the episode's mean that the ``ces-bench``
+    travel index uses (``travel_dynamic_rms_m``).  That is the right quantity for a
+    per-step reward: the working space is bounded by end stops fixed relative to the
+    static ride height (the bump stop ``bump_clearance_m`` below it, the rebound stop
+    ``rebound_clearance_m`` above), so the room left to a stop at each step is measured
+    from there; the episode's mean is not known at a step; and a law that packs the car
+    down loses working space and is penalised for it, which a mean-removed travel would
+    hide.  Summed over an episode of n steps the term is ``-w_t n rms(deflection)^2 /
+    bump_clearance^2`` with ``rms^2 = travel_dynamic_rms^2 + ride_height_change^2``
+    (:func:`ces_env.metrics.ride_metrics`): dynamic travel and pack-down both count.
+
+    Starting state
+    --------------
+    Static equilibrium (gravity, spring preload, static gas force) at the height where
+    the road starts, at rest; valve at rest at the reservoir pressure; current
+    ``initial_current_a`` (default mid-range).  A seeded reset draws a new random road.
+
+    Episode end
+    -----------
+    Truncated after ``episode_duration_s`` (10 s).  Terminated only on failure: an
+    end-stop rubber crushed by more than 40 mm, an integration that diverged, a
+    non-finite reward (the comfort filter) or a road preview that would run off the road
+    (``info["failure"]`` says which).  A terminating step keeps the last finite state and
+    observation and has a finite reward.  Stepping an episode that has ended raises
+    RuntimeError until ``reset()``.
+
+    Arguments
+    ---------
+    ``SemiActiveQuarterCarEnv(config=None, render_mode=None, **overrides)``:
+    ``config`` an :class:`ces_env.env.config.EnvConfig`; ``overrides`` its fields, nested
+    ones as dicts (``road={"road_class": "D"}``); unknown keys raise ValueError.
+    ``reset(options=...)`` accepts ``road`` (a RoadProfile or a road kind),
+    ``road_class``, ``speed_m_s`` and ``current_a`` for that episode.
+    ``randomize={"car.sprung_mass_kg": ("uniform", 350, 450), ...}`` draws parameters
+    at each reset (docs/batched.md).
+
+    ``info`` carries the truth at the end of the step: every name of
+    :data:`ces_env.physics.system.OUTPUT_NAMES` (valve lifts and internal pressures for
+    ``dynamic`` only), ``weighted_body_acceleration_m_s2``, ``current_command_a``,
+    ``time_s``, the flags ``cavitation``, ``bump_stop``, ``rebound_stop``,
+    ``tyre_liftoff``, ``gas_bottomed`` (the stroke displaced the reservoir gas to its
+    floor: outside the gas spring's validity), ``rewards`` and ``failure``.
+
+    Version history
+    ---------------
+    v0: first release.  Later additions that leave v0's behaviour unchanged:
+    ``RewardConfig.per_second`` (default off) and the RL task presets registered beside
+    it (issue 10); ``randomize`` (default none), the compiled sensor pipeline of every
+    configuration, stepping an ended episode raising instead of returning frozen states,
+    the preview failing instead of clamping at the road's end (issue 11).  Pre-drawn
+    sensor noise (256 steps at a time) changed the noise stream of a seed.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(self, config: EnvConfig | None = None, render_mode: str | None = None,
+                 **overrides: Any) -> None:
+        cfg = EnvConfig.from_arguments(config, overrides)  # config="dynamic" is a TypeError
+        self.config = cfg
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode = {render_mode!r} is not one of "
+                             f"{self.metadata['render_modes']} or None")
+        self.render_mode = render_mode
+        self.batch = CarBatch(cfg, 1)
+        self.system = self.batch.system
+        self.dt = cfg.control_period_s
+        self.n_steps = self.batch.n_steps
+        lo, hi = self.system.current_range_a
+        self.current_range_a = (lo, hi)
+        if cfg.action_mode == "normalised":
+            self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        else:
+            self.action_space = spaces.Box(np.float32(lo), np.float32(hi), (1,), np.float32)
+        self.observation_names: tuple[str, ...] = self.batch.observation_names
+        self.observation_space = spaces.Box(self.batch.low.astype(np.float32),
+                                            self.batch.high.astype(np.float32),
+                                            dtype=np.float32)
+        self._road = None
+        self._done = False
+        self._history: list[tuple[float, ...]] = []
+        self._action_mode = cfg.action_mode
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """Views of the batch's buffers, bound once (a step is a few microseconds)."""
+        self._commands = self.system.commands
+        self._done_view = self.batch.shell.done
+        self._reward_view = self.batch.shell.reward
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        for k in ("_commands", "_done_view", "_reward_view", "_rngs"):
+            state.pop(k, None)  # views do not survive pickling as views
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
+        if self._road is not None:
+            self._rngs = (self.np_random,)
+
+    # ------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None:  # an int (not a bool: seed=True is not seed 1) or None
+            seed = integer("seed", seed, 0)
+        super().reset(seed=seed)
+        self._road = self.batch.reset_car(0, self.np_random, options)
+        self._rngs = (self.np_random,)
+        self._done = False
+        self._history = []
+        return self.batch.shell.obs[0].copy(), self.batch.info_row(0, with_rewards=False)
+
+    # ------------------------------------------------------------------------------
+    def action_to_current(self, action) -> float:
+        """The current command [A] an action maps to (clipped into the range).
+
+        :func:`action_to_current` with this env's ``action_mode`` and current range.
+        """
+        return action_to_current(action, self.config.action_mode, self.current_range_a)
+
+    def step(self, action):
+        batch = self.batch
+        if self._road is None:
+            raise RuntimeError("call reset() before step()")
+        if self._done:
+            raise RuntimeError("the episode has ended (terminated or truncated): call reset() "
+                               "before step()")
+        self._commands[0] = action_to_current(action, self._action_mode, self.current_range_a)
+        batch.step(self._rngs)
+        info = batch.info_row(0)
+        done = int(self._done_view[0])
+        terminated = done == TERMINATED
+        truncated = done == TRUNCATED
+        self._done = done != 0
+        obs = batch.shell.obs[0].copy()
+        if self.render_mode is not None:
+            self._history.append(tuple(info[k] for k in (
+                "body_position_m", "wheel_position_m", "road_height_m", "current_a",
+                "body_acceleration_m_s2")))
+            if len(self._history) > 4000:
+                del self._history[:2000]
+        return obs, float(self._reward_view[0]), terminated, truncated, info
+
+    # ------------------------------------------------------------------------------
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from ces_env.env.render import render_frame
+
+        return render_frame(self._history, self.dt, self.config)

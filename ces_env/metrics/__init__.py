@@ -1,0 +1,41 @@
+"""Ride and handling metrics: ISO 2631-1 frequency weighting and run metrics.
+
+Plain numpy/scipy; imports nothing of the physics, the environment or Gymnasium.
+"""
+
+from ces_env.metrics.ride import (  # noqa: F401
+    COMFORT_BANDS_M_S2,
+    FS_MAX_HZ,
+    FS_MIN_HZ,
+    KNOWN_WEIGHTINGS,
+    VERIFICATION_BAND_HZ,
+    WEIGHTING_PARAMETERS,
+    FloatArray,
+    WeightingDesign,
+    WeightingFilter,
+    WeightingParameters,
+    comfort_label,
+    crest_factor,
+    current_rms_and_rate,
+    deflection_rms_max,
+    design_weighting,
+    dissipated_energy,
+    dynamic_tyre_load_ratio_rms,
+    end_stop_hits,
+    liftoff_events,
+    mtvv,
+    ride_height_change,
+    ride_metrics,
+    rms,
+    running_rms,
+    solenoid_power,
+    time_share_below,
+    travel_dynamic_rms,
+    travel_peaks,
+    travel_usage,
+    vdv,
+    weight_signal,
+    weighted_rms,
+    weighting_gain,
+    weighting_tf,
+)

@@ -1,0 +1,408 @@
+"""Triple-tube (uniflow) damper around the CES valve (physics.md §3).
+
+Flow routing, for a piston velocity ``v`` (positive in extension / rebound):
+
+=============  ============  ==========  ====================================
+stroke         piston check  base check  flow through the external CES valve
+=============  ============  ==========  ====================================
+rebound v > 0  closed        open        ``Q = (A_p - A_r) v`` (annulus)
+compression    open          closed      ``Q = A_r |v|`` (rod volume)
+=============  ============  ==========  ====================================
+
+The rebound chamber is joined to the valve inlet by the intermediate tube, so the
+rebound-chamber pressure *is* the valve inlet pressure.  The compression chamber is at the
+reservoir pressure less the base-check drop in rebound, and at the rebound-chamber pressure
+plus the piston-check drop in compression.  The rod force that resists extension is then
+(physics.md §3, gauge pressures against the atmosphere outside the rod seal)::
+
+    F = (p_reb - p_atm)(A_p - A_r) - (p_comp - p_atm) A_p
+
+which gives the two lines of physics.md §3: ``dp_v (A_p - A_r) + dp_bc A_p - p_g A_r`` in
+rebound and ``-(dp_v A_r + dp_pc A_p) - p_g A_r`` in compression.  The reservoir gas is a
+polytropic spring compressed by the rod volume.  The two regimes are blended by
+``w = (1 + tanh(v / v_blend)) / 2`` so that one smooth right-hand side serves the stiff
+integrator; ``v_blend`` is 1 mm/s, far below any ride velocity.
+
+Three fidelities share this routing (they differ only in how ``p_reb`` is found):
+``dynamic`` (the valve ODE of :mod:`ces_env.physics.valve`, its inlet fed by the kinematic flow),
+``map`` (the steady map p(Q, i) of :func:`ces_env.tools.flow_bench.steady_map` read at a lagged
+current) and ``linear`` (a viscous ``c(i) v`` fitted to the map force).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numba
+import numpy as np
+
+from ces_env.common.validation import (
+    Bool,
+    ValidationError,
+    check_fields,
+    choice,
+    non_negative,
+    positive,
+    replace_fields,
+)
+from ces_env.physics.valve import interval
+
+P_ATM_PA = 101325.0  #: atmosphere outside the rod seal [std]
+
+Fidelity = Literal["dynamic", "map", "linear"]
+FIDELITIES: tuple[str, ...] = ("dynamic", "map", "linear")
+
+#: The reservoir gas volume is never taken below this fraction of its static volume
+#: (:func:`gas_pressure_abs`): the rod would have displaced all the gas, a stroke the
+#: polytropic law does not describe.  A period that reaches it sets the event bit
+#: ``gas_bottomed`` (:data:`ces_env.physics.system.EV_GAS_BOTTOMED`).
+GAS_MIN_VOLUME_FRACTION = 0.05
+#: Bump-stop penetration [m] beyond ``bump_clearance_m`` that a damper must be able to
+#: take without bottoming its gas: the depth at which the environment ends an episode as
+#: a crushed end stop (``ces_env.env.batch.STOP_CRUSH_M``).
+GAS_CHECK_CRUSH_M = 0.04
+
+
+@dataclass(frozen=True)
+class DamperParams:
+    """Geometry and passive elements of the triple-tube damper (physics.md §3).
+
+    Attributes
+    ----------
+    piston_diameter_m : float
+        36 mm [est: a strut-size triple-tube CES damper, 32-40 mm].
+    rod_diameter_m : float
+        20 mm [est: strut rod, 18-22 mm]; rebound/compression area ratio 2.2.
+    gas_pressure_pa : float
+        Reservoir gas pressure at the static ride height, gauge, 4 bar [est: low-pressure
+        twin/triple-tube dampers run 2-8 bar].
+    gas_volume_m3 : float
+        Reservoir gas volume at the static ride height, 150 cm^3 [est].
+    gas_polytropic_index : float
+        1.1 [est: between isothermal (1.0) for slow strokes and adiabatic (1.4)].
+    base_check_cracking_pa, piston_check_cracking_pa : float
+        Cracking pressures of the base (reservoir -> compression chamber) and piston
+        (compression -> rebound chamber) check valves, 0.1 bar each [est: light intake
+        discs; 0.3 and 0.2 bar before the soft-end calibration, which put a 20-30 N
+        friction-like floor under the softest force].
+    base_check_diameter_m, piston_check_diameter_m : float
+        Equivalent orifice diameter of each check valve fully open: base 10 mm (a
+        low-restriction intake valve, 0.37 bar at 0.5 m/s, so the compression chamber
+        does not cavitate in rebound), piston 9 mm (0.57 bar at 0.5 m/s, part of the
+        compression damping of a uniflow damper) [est; 8 mm each before].
+    check_discharge_coefficient : float
+        0.7 [std: sharp-edged orifice 0.6-0.8].
+    check_knee_velocity_m_s : float
+        Piston velocity below which a check valve's bleed notch carries the flow and its
+        drop is laminar, 0.02 m/s [est]: ``dp = p_c tanh(q / (A_p v_knee)) + (q/K)^2``
+        (:func:`check_drop`), so the checks add no friction-like floor at low speed
+        (physics.md §3, *Low-speed bleed*).
+    piston_leak_conductance_m3_s_pa : float
+        Laminar leak past the piston, rebound chamber -> compression chamber,
+        ``Q = G (p_reb - p_comp)``, 1.5e-11 m^3/(s Pa) [est: the annular clearance of a
+        36 mm piston, ``G = pi D h^3 / (12 mu L)``, with h = 60 um over a 10 mm land, or a
+        bleed notch of the same conductance; laminar, Re about 30 at 10 bar].  In rebound it
+        bypasses the valve and softens the hard settings at low speed, where the uniflow
+        valve sees 2.2 times more flow in rebound than in compression (A_p - A_r against
+        A_r) and would otherwise make the hard damper 10 times stiffer in rebound there,
+        rectifying the road's motion into pack-down (physics.md §3, *Low-speed bleed*).
+        In compression the piston check is open and the leak only shares its flow (not
+        modelled: the check's drop is well under 1 bar).  0 disables it.
+    parallel_valve_diameter_m : float
+        Optional passive orifice in parallel with the CES valve (inlet -> reservoir);
+        0 = none (default).  Real units often add passive valving (physics.md §3).
+    parallel_valve_discharge_coefficient : float
+        0.7 [std].
+    chamber_compressibility : bool
+        False (default): the chambers are rigid and incompressible, the valve inlet sees
+        exactly the kinematic flow.  True: the chamber oil volumes add to the valve inlet
+        capacitance (hydraulic stiffness ``beta A^2 / V`` of 1-10 MN/m, physics.md §3),
+        which adds lag and hysteresis; ``dynamic`` fidelity only.
+    rebound_chamber_volume_m3, compression_chamber_volume_m3 : float
+        Oil volumes at static ride height (with the intermediate tube in the first),
+        100 and 120 cm^3 [est].
+    bump_clearance_m, rebound_clearance_m : float
+        Free travel from the static ride height to the bump (compression) and rebound
+        rubbers, 60 and 70 mm [est].
+    stop_rate_n_per_m : float
+        Initial rate of the end-stop rubbers, 50 kN/m [est].
+    stop_progression_m : float
+        Progressive rubber: ``F = k pen (1 + (pen / progression)^2)``; 10 mm [est]: 5 kN
+        at 20 mm penetration.
+    stop_damping_n_s_per_m : float
+        Damping of the rubbers while in contact, 1000 N s/m [est], faded in over the
+        first millimetre of penetration so the force stays continuous.
+    blend_velocity_m_s : float
+        Rebound/compression blending velocity, 1 mm/s [numerical].
+
+    Every field is checked against its allowed range on construction (the table in
+    ``__post_init__``; the unit is the field's), the rod must be thinner than 0.9 x the
+    piston, and the gas must not bottom (fall below :data:`GAS_MIN_VOLUME_FRACTION` of
+    ``gas_volume_m3``) within ``bump_clearance_m`` + 40 mm of compression, the travel at
+    which the environment ends an episode as a crushed bump stop.
+    """
+
+    piston_diameter_m: float = 36.0e-3
+    rod_diameter_m: float = 20.0e-3
+    gas_pressure_pa: float = 4.0e5
+    gas_volume_m3: float = 150.0e-6
+    gas_polytropic_index: float = 1.1
+    base_check_cracking_pa: float = 0.1e5
+    piston_check_cracking_pa: float = 0.1e5
+    base_check_diameter_m: float = 10.0e-3
+    piston_check_diameter_m: float = 9.0e-3
+    check_discharge_coefficient: float = 0.7
+    check_knee_velocity_m_s: float = 0.02
+    piston_leak_conductance_m3_s_pa: float = 1.5e-11
+    parallel_valve_diameter_m: float = 0.0
+    parallel_valve_discharge_coefficient: float = 0.7
+    chamber_compressibility: bool = False
+    rebound_chamber_volume_m3: float = 100.0e-6
+    compression_chamber_volume_m3: float = 120.0e-6
+    bump_clearance_m: float = 0.060
+    rebound_clearance_m: float = 0.070
+    stop_rate_n_per_m: float = 50.0e3
+    stop_progression_m: float = 0.010
+    stop_damping_n_s_per_m: float = 1000.0
+    blend_velocity_m_s: float = 1.0e-3
+
+    def __post_init__(self) -> None:
+        cls = "DamperParams"
+        ranges = {
+            "piston_diameter_m": (5e-3, 0.1), "rod_diameter_m": (2e-3, 0.08),
+            "gas_pressure_pa": (0.0, 5e6), "gas_volume_m3": (1e-6, 5e-3),
+            "gas_polytropic_index": (1.0, 1.67),
+            "base_check_cracking_pa": (0.0, 1e6), "piston_check_cracking_pa": (0.0, 1e6),
+            "base_check_diameter_m": (1e-3, 0.05), "piston_check_diameter_m": (1e-3, 0.05),
+            "check_discharge_coefficient": (0.1, 1.0),
+            "check_knee_velocity_m_s": (1e-4, 1.0),
+            "piston_leak_conductance_m3_s_pa": (0.0, 1e-8),
+            "parallel_valve_diameter_m": (0.0, 0.01),
+            "parallel_valve_discharge_coefficient": (0.1, 1.0),
+            "rebound_chamber_volume_m3": (1e-6, 5e-3),
+            "compression_chamber_volume_m3": (1e-6, 5e-3),
+            "bump_clearance_m": (1e-3, 0.5), "rebound_clearance_m": (1e-3, 0.5),
+            "stop_rate_n_per_m": (1e3, 1e8), "stop_progression_m": (1e-4, 0.1),
+            "stop_damping_n_s_per_m": (0.0, 1e6), "blend_velocity_m_s": (1e-6, 0.05),
+        }
+        check_fields(self, {**ranges, "chamber_compressibility": Bool()})
+        if self.rod_diameter_m >= 0.9 * self.piston_diameter_m:
+            raise ValidationError(
+                f"{cls}.rod_diameter_m", self.rod_diameter_m,
+                f"must be below 0.9 x piston_diameter_m = {self.piston_diameter_m!r} m")
+        # the gas spring must not bottom within the travel an episode can reach
+        stroke = self.bump_clearance_m + GAS_CHECK_CRUSH_M
+        v_min = self.gas_volume_m3 - self.rod_area_m2 * stroke
+        if v_min < GAS_MIN_VOLUME_FRACTION * self.gas_volume_m3:
+            need = self.rod_area_m2 * stroke / (1.0 - GAS_MIN_VOLUME_FRACTION)
+            raise ValidationError(
+                f"{cls}.gas_volume_m3", self.gas_volume_m3, (
+                    f"is too small for the stroke: at bump_clearance_m + "
+                    f"{GAS_CHECK_CRUSH_M * 1e3:g} mm = {stroke:.4g} m of compression the rod "
+                    f"(rod_diameter_m = {self.rod_diameter_m!r} m) displaces "
+                    f"{self.rod_area_m2 * stroke:.4g} m^3 and leaves less than "
+                    f"{GAS_MIN_VOLUME_FRACTION:.0%} of the gas, where the gas law stops "
+                    f"(allowed: gas_volume_m3 >= {need:.4g} m^3, or a thinner rod or a "
+                    "smaller bump_clearance_m)"))
+
+    # -- derived areas and forces -------------------------------------------------
+    @property
+    def piston_area_m2(self) -> float:
+        """A_p [m^2]."""
+        return math.pi / 4 * self.piston_diameter_m**2
+
+    @property
+    def rod_area_m2(self) -> float:
+        """A_r [m^2]."""
+        return math.pi / 4 * self.rod_diameter_m**2
+
+    @property
+    def annulus_area_m2(self) -> float:
+        """A_p - A_r: the rebound displacement area [m^2]."""
+        return self.piston_area_m2 - self.rod_area_m2
+
+    @property
+    def static_gas_force_n(self) -> float:
+        """Gas force pushing the rod out at the static ride height, p_g A_r [N]."""
+        return self.gas_pressure_pa * self.rod_area_m2
+
+    @property
+    def gas_stiffness_n_per_m(self) -> float:
+        """Linearised gas-spring rate at static height, n p_abs A_r^2 / V [N/m]."""
+        p_abs = self.gas_pressure_pa + P_ATM_PA
+        return self.gas_polytropic_index * p_abs * self.rod_area_m2**2 / self.gas_volume_m3
+
+    def replace(self, **changes: Any) -> DamperParams:
+        """A copy with some fields changed; unknown names raise ValueError."""
+        return replace_fields(self, changes)
+
+
+def check_fidelity(fidelity: str) -> str:
+    """Validate a fidelity name (one of :data:`FIDELITIES`)."""
+    return choice("fidelity", fidelity, FIDELITIES)
+
+
+# ------------------------------------------------------------------------------------
+# Compiled pieces (scalar in, scalar out), used by ces_env.physics.system
+# ------------------------------------------------------------------------------------
+@numba.njit(cache=True, _nrt=False)
+def rebound_weight(v, v_blend):
+    """Weight of the rebound regime, (1 + tanh(v / v_blend)) / 2."""
+    return 0.5 * (1.0 + math.tanh(v / v_blend))
+
+
+@numba.njit(cache=True, _nrt=False)
+def valve_flow(v, a_ann, a_rod, w):
+    """Kinematic flow through the CES valve (always one way, >= 0) [m^3/s], physics.md §3.
+
+    ``w`` is :func:`rebound_weight`; the blend keeps the flow continuous through v = 0.
+    """
+    return w * a_ann * max(v, 0.0) + (1.0 - w) * a_rod * max(-v, 0.0)
+
+
+@numba.njit(cache=True, _nrt=False)
+def check_drop(q, cracking, k_orifice, q_knee, w_open):
+    """Pressure drop of a check valve passing ``q >= 0`` [Pa] (physics.md §3).
+
+    ``dp = w_open p_c tanh(q / q_knee) + (q / K)^2``: below the knee flow ``q_knee`` the
+    disc's bleed notch carries the flow and the drop is laminar (``p_c q / q_knee``, no
+    friction-like floor at low speed, physics.md §3 *Low-speed bleed*); above it the disc
+    is off its seat, held open at its cracking pressure ``p_c``, and the open port adds a
+    sharp-edged orifice drop.  ``w_open`` (0-1), the regime weight, fades the cracking in
+    so the drop is continuous through v = 0.
+    """
+    return w_open * cracking * math.tanh(q / q_knee) + (q / k_orifice) ** 2
+
+
+@numba.njit(cache=True, _nrt=False)
+def gas_pressure_abs(deflection, p_g0_abs, v_g0, n_poly, a_rod):
+    """Absolute reservoir gas pressure at a deflection from static height [Pa].
+
+    The rod enters (deflection < 0) and compresses the gas: V = V0 + A_r deflection.  The
+    volume is held at :data:`GAS_MIN_VOLUME_FRACTION` of V0 beyond that (the gas has
+    bottomed: outside the polytropic law's validity); the system flags such a period
+    with ``EV_GAS_BOTTOMED`` (:func:`gas_bottomed`) and :class:`DamperParams` refuses a
+    gas volume that its bump travel can bottom.
+    """
+    vol = max(v_g0 + a_rod * deflection, GAS_MIN_VOLUME_FRACTION * v_g0)
+    return p_g0_abs * (v_g0 / vol) ** n_poly
+
+
+@numba.njit(cache=True, _nrt=False)
+def gas_bottomed(deflection, v_g0, a_rod):
+    """Whether :func:`gas_pressure_abs` holds the gas volume at its floor at ``deflection``."""
+    return v_g0 + a_rod * deflection < GAS_MIN_VOLUME_FRACTION * v_g0
+
+
+@numba.njit(cache=True, _nrt=False)
+def end_stop_force(deflection, rate, bump_clear, reb_clear, k_stop, prog, c_stop):
+    """Force of the bump and rebound rubbers, positive resisting extension [N]."""
+    delta = 1.0e-3
+    if deflection < -bump_clear:
+        pen = -bump_clear - deflection
+        f = k_stop * pen * (1.0 + (pen / prog) ** 2) - c_stop * rate * min(pen / delta, 1.0)
+        return -max(f, 0.0)
+    if deflection > reb_clear:
+        pen = deflection - reb_clear
+        f = k_stop * pen * (1.0 + (pen / prog) ** 2) + c_stop * rate * min(pen / delta, 1.0)
+        return max(f, 0.0)
+    return 0.0
+
+
+@numba.njit(cache=True, _nrt=False)
+def map_pressure_drop(q, current, map_i, map_q, map_dp, row0=0):
+    """Steady valve drop from the map p(Q, i) [Pa]: bilinear on the grid.
+
+    ``map_dp`` rows ``row0 .. row0 + len(map_i) - 1`` hold the drops (a stacked array of
+    several maps on one grid).  Currents are held to the grid (the valve's range).  Beyond
+    the largest mapped flow the drop is extended as ``dp_last (Q / Q_last)^2``: a fully
+    open main stage is a turbulent orifice.  Negative flows (not reached: the valve is
+    uniflow) mirror.
+    """
+    sign = 1.0
+    if q < 0.0:
+        q = -q
+        sign = -1.0
+    nq = map_q.shape[0]
+    a, wa = interval(current, map_i)  # currents held to the grid
+    qmax = map_q[nq - 1]
+    if q >= qmax:
+        d0 = map_dp[row0 + a, nq - 1]
+        d1 = map_dp[row0 + a + 1, nq - 1]
+        r = q / qmax
+        return sign * (d0 + wa * (d1 - d0)) * r * r
+    lo, wq = interval(q, map_q)
+    d00 = map_dp[row0 + a, lo]
+    d01 = map_dp[row0 + a, lo + 1]
+    d10 = map_dp[row0 + a + 1, lo]
+    d11 = map_dp[row0 + a + 1, lo + 1]
+    d0 = d00 + wq * (d01 - d00)
+    d1 = d10 + wq * (d11 - d10)
+    return sign * (d0 + wa * (d1 - d0))
+
+
+@numba.njit(cache=True, _nrt=False)
+def _split_residual(dp, q_total, current, map_i, map_q, map_dp, k_par, g_leak, dp_extra):
+    """``dp - map(q_total - q_par(dp))`` of :func:`parallel_split_drop` [Pa]."""
+    q_par = k_par * math.sqrt(dp) + g_leak * (dp + dp_extra)
+    return dp - map_pressure_drop(max(q_total - q_par, 0.0), current, map_i, map_q, map_dp)
+
+
+@numba.njit(cache=True, _nrt=False)
+def parallel_split_drop(q_total, current, map_i, map_q, map_dp, k_par, g_leak, dp_extra):
+    """Drop across the CES valve with passive paths in parallel [Pa].
+
+    Solves ``Q_valve(dp) + k_par sqrt(dp) + g_leak (dp + dp_extra) = q_total`` for dp on
+    the map: ``k_par`` is the optional parallel orifice (inlet -> reservoir), ``g_leak``
+    the laminar piston leak, weighted by the rebound regime, which sees the valve drop
+    plus the base-check drop ``dp_extra`` (``k_par = g_leak = 0``: the map alone).
+
+    ``f(dp) = dp - map(q_total - q_par(dp))`` rises monotonically from ``f(0) < 0`` to
+    ``f(hi) >= 0`` at ``hi = map(q_total)``; the Illinois variant of regula falsi brackets
+    the root and, the map being piecewise linear, lands on it in a few steps once inside
+    one map cell (to 1 Pa; a bisection took about 20 map reads).
+    """
+    if (k_par <= 0.0 and g_leak <= 0.0) or q_total <= 0.0:
+        return map_pressure_drop(q_total, current, map_i, map_q, map_dp)
+    a = 0.0
+    b = map_pressure_drop(q_total, current, map_i, map_q, map_dp)  # all flow in the valve
+    fa = _split_residual(a, q_total, current, map_i, map_q, map_dp, k_par, g_leak, dp_extra)
+    fb = _split_residual(b, q_total, current, map_i, map_q, map_dp, k_par, g_leak, dp_extra)
+    if fa >= 0.0:
+        return 0.0
+    side = 0
+    for _ in range(60):
+        if fb - fa == 0.0 or b - a < 1.0:
+            break
+        c = b - fb * (b - a) / (fb - fa)
+        fc = _split_residual(c, q_total, current, map_i, map_q, map_dp, k_par, g_leak,
+                             dp_extra)
+        if abs(fc) < 1.0:
+            return c
+        if fc * fb > 0.0:  # c replaces b; halve the kept end's weight if it stays twice
+            b, fb = c, fc
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        else:
+            a, fa = c, fc
+            if side == 1:
+                fb *= 0.5
+            side = 1
+    return b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
+
+
+def orifice_coefficient(diameter_m: float, discharge_coefficient: float,
+                        density_kg_m3: float) -> float:
+    """``K`` of ``Q = K sqrt(dp)`` for a sharp-edged orifice [m^3/s/Pa^0.5]."""
+    non_negative("diameter_m", diameter_m)
+    positive("density_kg_m3", density_kg_m3)
+    return discharge_coefficient * math.pi / 4 * diameter_m**2 * math.sqrt(2 / density_kg_m3)
+
+
+def kinematic_valve_flow(params: DamperParams, velocity_m_s) -> np.ndarray:
+    """Valve flow of a rigid uniflow damper for piston velocities [m^3/s] (no blending)."""
+    v = np.asarray(velocity_m_s, float)
+    return np.where(v > 0, params.annulus_area_m2 * v, params.rod_area_m2 * np.abs(v))

@@ -1,0 +1,511 @@
+"""Compiled stiff integration shared by every model of the package.
+
+The valve volumes have time constants of tens of microseconds while the car lives at
+1-15 Hz, so the coupled system is stiff.  This module provides one L-stable, linearly
+implicit Rosenbrock method (ROS2 of Verwer et al., 1999), compiled with numba and written
+once for any right-hand side: the valve alone (flow bench), the damper and the quarter car
+all call :func:`ros2_advance` with their own ``rhs``.
+
+The right-hand side is any ``@numba.njit`` function with the signature
+``rhs(t, y, args, dydt) -> None`` (``args`` is a tuple of arrays and scalars that the rhs
+unpacks, ``dydt`` is written in place).  A ``project(y, args) -> int`` function is applied
+after each accepted substep (used to clamp pressures at the saturation pressure and flag
+cavitation) and returns a bit mask of events that happened.
+
+:func:`ros2_advance` and :func:`ros2_advance_ws` are compiled ``inline="always"``: each
+model writes a small cached kernel that calls them with its own global ``rhs`` and
+``project``.  A cached numba function
+must not take functions as *arguments*: its on-disk index would hold references to
+dispatchers of a past process, and saving a new signature then fails with
+"underlying object has vanished".
+
+Method (Verwer, Spee, Blom, Hundsdorfer, SIAM J. Sci. Comput. 20(4), 1999, eq. 2.3)::
+
+    W = I - gamma h J,  gamma = 1 + 1/sqrt(2)
+    W k1 = f(t, y_n)
+    W k2 = f(t + h, y_n + h k1) - 2 k1
+    y_{n+1} = y_n + 3/2 h k1 + 1/2 h k2
+
+ROS2 is second order for *any* matrix J (it is a W-method), and L-stable when J is the
+exact Jacobian.  That is why the Jacobian may be refreshed only every few substeps, and
+why an explicit time dependence of f (inputs interpolated in time) keeps second order
+without a df/dt term.  The embedded first-order solution ``y_n + h k1`` gives the local
+error estimate ``h/2 (k1 + k2)`` used by the adaptive step control.
+
+Every call has a work budget (:func:`work_budget`, :data:`WORK_BUDGET_BASE`): a call that
+needs more substeps than that returns ``STATUS_WORK_BUDGET`` with the last accepted state
+instead of grinding on, since the minimum step (1e-12 s + 1e-9 of the interval) allows a
+billion substeps per control period.  Validated runs need at most a third of it.
+
+The Jacobian is formed by one-sided finite differences, with a per-component scale so that
+pressures (1e6 Pa) and lifts (1e-4 m) are perturbed alike.  The tiny dense LU with partial
+pivoting is written here because numpy's ``linalg.solve`` allocates on every call and
+dominates the cost for 8-14 states; scipy cannot be called from compiled code.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+
+#: Status codes returned by :func:`ros2_advance`.
+STATUS_OK = 0
+STATUS_NONFINITE = 1
+STATUS_STEP_TOO_SMALL = 2
+#: The call needed more substeps than its work budget (:func:`work_budget`).
+STATUS_WORK_BUDGET = 3
+
+#: Work budget of one :func:`ros2_advance` / :func:`ros2_advance_ws` call, in substeps
+#: (accepted and rejected together): ``(WORK_BUDGET_BASE + WORK_BUDGET_PER_MAX_SUBSTEP x
+#: ceil(duration / h_max)) x max(1, sqrt(WORK_BUDGET_TOL / min(rtol, atol)))``
+#: (:func:`work_budget`; 20 100 substeps for a 1 ms period at the default tolerances).
+#: The tolerance factor is ROS2's order: a smooth solution needs ``tol^-1/2`` substeps
+#: (measured: 229, 2 242 and 22 362 for 0.5 s of a damped oscillator at 1e-3, 1e-5 and
+#: 1e-7).  Measured needs, the most substeps of one call: the test suite 6 444 (1 ms of
+#: the valve slamming shut into cavitation, ``test_cavitation_is_clamped_and_flagged``;
+#: next 549, the pilot stage on its bench), 1 489 at tolerance 1e-5 (149 after the
+#: tolerance factor), ``make bench`` 41 (dynamic, 1 ms) and 114 (the valve's step
+#: response); 12 is typical of a current step.  The budget is 3 times the largest and
+#: 36 times the next.  What exceeds it is an input outside the model's range: a negative
+#: valve flow holds the inlet at the saturation pressure, and -30 L/min took 24 000
+#: substeps per 1 ms period (4.8 million for 0.2 s, 17 million at larger flows) before
+#: the budget existed.
+WORK_BUDGET_BASE = 20000
+#: See :data:`WORK_BUDGET_BASE`: substeps allowed per ``h_max`` of the call's duration.
+WORK_BUDGET_PER_MAX_SUBSTEP = 100
+#: See :data:`WORK_BUDGET_BASE`: the tolerance at and above which the budget is not
+#: raised.
+WORK_BUDGET_TOL = 1.0e-3
+
+
+@numba.njit(cache=True)
+def _lu_factor(a: np.ndarray, piv: np.ndarray) -> bool:
+    """In-place LU factorisation with partial pivoting; False if singular."""
+    n = a.shape[0]
+    for k in range(n):
+        p = k
+        amax = abs(a[k, k])
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > amax:
+                amax = abs(a[i, k])
+                p = i
+        piv[k] = p
+        if amax == 0.0 or not math.isfinite(amax):
+            return False
+        if p != k:
+            for j in range(n):
+                tmp = a[k, j]
+                a[k, j] = a[p, j]
+                a[p, j] = tmp
+        inv = 1.0 / a[k, k]
+        for i in range(k + 1, n):
+            a[i, k] *= inv
+            f = a[i, k]
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    a[i, j] -= f * a[k, j]
+    return True
+
+
+@numba.njit(cache=True)
+def _lu_solve(a: np.ndarray, piv: np.ndarray, b: np.ndarray) -> None:
+    """Solve ``A x = b`` in place with the factors of :func:`_lu_factor`."""
+    n = a.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            tmp = b[k]
+            b[k] = b[p]
+            b[p] = tmp
+    for i in range(1, n):
+        s = b[i]
+        for j in range(i):
+            s -= a[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= a[i, j] * b[j]
+        b[i] = s / a[i, i]
+
+
+@numba.njit(inline="always")
+def _jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp) -> None:
+    """Forward-difference Jacobian ``jac[i, j] = d f_i / d y_j``."""
+    n = y.shape[0]
+    for j in range(n):
+        ytmp[j] = y[j]
+    for j in range(n):
+        dy = 1.0e-7 * max(abs(y[j]), yscale[j])
+        ytmp[j] = y[j] + dy
+        rhs(t, ytmp, args, ftmp)
+        inv = 1.0 / dy
+        for i in range(n):
+            jac[i, j] = (ftmp[i] - f0[i]) * inv
+        ytmp[j] = y[j]
+
+
+@numba.njit(cache=True)
+def _all_finite(v: np.ndarray) -> bool:
+    for i in range(v.shape[0]):
+        if not math.isfinite(v[i]):
+            return False
+    return True
+
+
+#: Layout of the float workspace of :func:`ros2_advance_ws` (see :func:`ros2_workspace`).
+WS_H_NEXT = 0  # substep size to try first in the next call (0: start from h_max)
+WS_JAC_AGE = 1  # accepted substeps since the stored Jacobian was formed (>= max: stale)
+WS_H_LU = 2  # substep size of the stored LU factors of W (0: none)
+WS_MAX_SUBSTEPS = 3  # work budget of a call, substeps (<= 0: the default, work_budget())
+WS_HEADER = 4
+#: Step-size hysteresis of :func:`ros2_advance_ws`: a proposed growth up to this factor
+#: keeps the step (and so the LU factors of W) unchanged.
+HOLD_FACTOR = 1.2
+
+
+def ros2_workspace(n: int, max_substeps: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """A fresh workspace for :func:`ros2_advance_ws` on ``n`` states: ``(work, iwork)``.
+
+    ``work`` (float64) holds the step size carried from call to call, the Jacobian's age,
+    the work budget, the Jacobian, the LU factors of ``W = I - gamma h J`` and scratch
+    vectors; ``iwork`` (int64) the pivots.  A fresh workspace makes the next call behave
+    exactly like :func:`ros2_advance` (a Jacobian at the start, the first substep
+    ``min(h_max, duration)``).  Keep one workspace per independent trajectory.
+
+    Parameters
+    ----------
+    n : int
+        Number of states.
+    max_substeps : int, optional
+        Work budget of every call on this workspace, substeps (accepted and rejected);
+        None: the default of :func:`work_budget`.  Stored at ``work[WS_MAX_SUBSTEPS]``.
+    """
+    work = np.zeros(WS_HEADER + 2 * n * n + 8 * n)
+    work[WS_JAC_AGE] = 1.0e18
+    if max_substeps is not None:
+        from ces_env.common.validation import integer
+
+        work[WS_MAX_SUBSTEPS] = integer("max_substeps", max_substeps, 1)
+    return work, np.zeros(n, dtype=np.int64)
+
+
+def work_budget(duration_s: float, h_max_s: float, rtol: float = WORK_BUDGET_TOL,
+                atol: float = WORK_BUDGET_TOL) -> int:
+    """Default work budget of one integration call: substeps over ``duration_s`` [s].
+
+    ``(WORK_BUDGET_BASE + WORK_BUDGET_PER_MAX_SUBSTEP * ceil(duration_s / h_max_s)) *
+    max(1, sqrt(WORK_BUDGET_TOL / min(rtol, atol)))`` (:data:`WORK_BUDGET_BASE`, where
+    the numbers are measured), the limit :func:`ros2_advance_ws` applies unless the
+    workspace sets its own.
+
+    Parameters
+    ----------
+    duration_s : float
+        Length of the call's interval [s] (one control period).
+    h_max_s : float
+        Largest substep [s].
+    rtol, atol : float
+        The call's tolerances (a tighter tolerance needs more substeps).
+
+    Returns
+    -------
+    int
+        Accepted plus rejected substeps allowed.
+    """
+    return math.ceil(_budget(duration_s, h_max_s, rtol, atol))
+
+
+@numba.njit(cache=True)
+def _budget(duration, h_max, rtol, atol):
+    """:func:`work_budget` as a float (compiled; the integrator's own formula)."""
+    scale = max(1.0, math.sqrt(WORK_BUDGET_TOL / min(rtol, atol)))
+    return (WORK_BUDGET_BASE + WORK_BUDGET_PER_MAX_SUBSTEP
+            * math.ceil(duration / h_max - 1e-9)) * scale
+
+
+@numba.njit(inline="always")
+def ros2_advance(rhs, project, t0, y, duration, h_max, args, yscale, atol, rtol, jac_max_age,
+                 stats):
+    """Advance ``y`` in place from ``t0`` over ``duration`` with adaptive ROS2 substeps.
+
+    Parameters
+    ----------
+    rhs, project : numba functions
+        ``rhs(t, y, args, dydt)`` and ``project(y, args) -> int`` (see module docstring).
+    t0 : float
+        Start time [s].
+    y : ndarray
+        State, overwritten with the state at ``t0 + duration``.
+    duration : float
+        Length of the interval [s] (one control period).
+    h_max : float
+        Largest substep [s]; the interval is started with ``min(h_max, duration)``.
+    args : tuple
+        Passed through to ``rhs`` and ``project``.
+    yscale : ndarray
+        Typical magnitude of each state (for the error norm and the Jacobian increments).
+    atol, rtol : float
+        Error tolerance: a substep is accepted when
+        ``max_i |err_i| / (atol * yscale_i + rtol * |y_i|) <= 1``.
+    jac_max_age : int
+        The Jacobian is formed at the start of the interval, after every rejected substep
+        and after ``jac_max_age`` accepted substeps (1 = every substep).  Reuse is sound
+        because ROS2 keeps its order for any J; rejection triggers a fresh J, which keeps
+        the method's stability where the dynamics change fast (a poppet hitting a seat).
+    stats : ndarray of int64, shape (4,) or (5,)
+        Incremented in place: accepted substeps, rejected substeps, Jacobians, event mask
+        (bitwise OR of the ``project`` results); a fifth entry, when present, keeps the
+        largest number of substeps (accepted and rejected) that one call took.
+
+    Returns
+    -------
+    status : int
+        ``STATUS_OK``, ``STATUS_NONFINITE`` (the state became NaN or inf; ``y`` holds the
+        last finite state), ``STATUS_STEP_TOO_SMALL`` or ``STATUS_WORK_BUDGET`` (the call
+        took more substeps than :func:`work_budget`; ``y`` holds the last accepted
+        state).
+    t_fail : float
+        Time reached [s] (``t0 + duration`` on success).
+    """
+    n = y.shape[0]
+    work = np.zeros(WS_HEADER + 2 * n * n + 8 * n)
+    work[WS_JAC_AGE] = 1.0e18
+    iwork = np.zeros(n, dtype=np.int64)
+    return ros2_advance_ws(rhs, project, None, t0, y, duration, h_max, args, yscale,
+                           atol, rtol, jac_max_age, stats, work, iwork)
+
+
+@numba.njit(inline="always")
+def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale, atol, rtol,
+                    jac_max_age, stats, work, iwork):
+    """:func:`ros2_advance` with a persistent workspace and a pluggable Jacobian.
+
+    Same method, arguments, error control and return values as :func:`ros2_advance`, plus
+
+    jacobian : numba function or None
+        ``jacobian(t, y, args, jac)`` writes ``jac[i, j] = d f_i / d y_j`` at ``(t, y)``
+        (an analytic Jacobian of ``rhs``, same ``args``).  None selects the generic
+        forward differences of :func:`_jacobian` (one ``rhs`` per state).
+    work, iwork : ndarray
+        From :func:`ros2_workspace`, kept by the caller between consecutive calls on the
+        same trajectory.  They carry over (i) the step size that the error control
+        proposed at the end of the previous call, so that an interval does not start with
+        a too-large substep that gets rejected, (ii) the Jacobian and its age, so that a
+        Jacobian is formed only every ``jac_max_age`` accepted substeps and after a
+        rejection, not at every interval start, and (iii) the LU factors of W, reused
+        while neither h nor J changed.  ROS2 is a W-method: any J keeps its second order,
+        and a rejection still refreshes J where the dynamics change fast.
+    """
+    n = y.shape[0]
+    o = WS_HEADER
+    jac = work[o:o + n * n].reshape((n, n))
+    o += n * n
+    w = work[o:o + n * n].reshape((n, n))
+    o += n * n
+    f0 = work[o:o + n]
+    k1 = work[o + n:o + 2 * n]
+    k2 = work[o + 2 * n:o + 3 * n]
+    ytmp = work[o + 3 * n:o + 4 * n]
+    ftmp = work[o + 4 * n:o + 5 * n]
+    ynew = work[o + 5 * n:o + 6 * n]
+    piv = iwork
+    t = t0
+    t_end = t0 + duration
+    h = work[WS_H_NEXT]
+    h = min(h_max, duration) if h <= 0.0 else min(h, h_max)
+    h_lu = work[WS_H_LU]
+    h_min = 1.0e-12 + 1.0e-9 * duration
+    jac_age = work[WS_JAC_AGE]
+    budget = work[WS_MAX_SUBSTEPS]
+    if budget <= 0.0:
+        budget = _budget(duration, h_max, rtol, atol)
+    used = 0
+    while t < t_end - 1.0e-15 * (1.0 + abs(t_end)):
+        h_free = h  # the controller's proposal before it is cut to hit t_end
+        cut = t + h > t_end
+        if cut:
+            h = t_end - t
+        rhs(t, y, args, f0)
+        if not _all_finite(f0):
+            work[WS_H_LU] = 0.0
+            return STATUS_NONFINITE, t
+        if jac_age >= jac_max_age:
+            if jacobian is None:
+                _jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
+            else:
+                jacobian(t, y, args, jac)
+            stats[2] += 1
+            jac_age = 0
+            h_lu = 0.0
+        accepted = False
+        while not accepted:
+            if used >= budget:
+                work[WS_H_LU] = 0.0
+                if stats.shape[0] > 4 and used > stats[4]:
+                    stats[4] = used
+                return STATUS_WORK_BUDGET, t
+            used += 1
+            if h != h_lu:
+                for i in range(n):
+                    for j in range(n):
+                        w[i, j] = -GAMMA * h * jac[i, j]
+                    w[i, i] += 1.0
+                if not _lu_factor(w, piv):
+                    work[WS_H_LU] = 0.0
+                    return STATUS_NONFINITE, t
+                h_lu = h
+            for i in range(n):
+                k1[i] = f0[i]
+            _lu_solve(w, piv, k1)
+            for i in range(n):
+                ytmp[i] = y[i] + h * k1[i]
+            rhs(t + h, ytmp, args, ftmp)
+            for i in range(n):
+                k2[i] = ftmp[i] - 2.0 * k1[i]
+            _lu_solve(w, piv, k2)
+            err = 0.0
+            for i in range(n):
+                ynew[i] = y[i] + 1.5 * h * k1[i] + 0.5 * h * k2[i]
+                e = abs(0.5 * h * (k1[i] + k2[i])) / (atol * yscale[i] + rtol * abs(ynew[i]))
+                if e > err:
+                    err = e
+            if not math.isfinite(err):
+                err = 1.0e10
+            if err <= 1.0:
+                accepted = True
+                if not _all_finite(ynew):
+                    work[WS_H_LU] = 0.0
+                    return STATUS_NONFINITE, t
+                for i in range(n):
+                    y[i] = ynew[i]
+                t += h
+                stats[0] += 1
+                jac_age += 1
+                stats[3] |= project(y, args)
+                # second-order controller, safety 0.8, growth at most 2x
+                fac = 0.8 / math.sqrt(max(err, 1.0e-4))
+                if 1.0 <= fac <= HOLD_FACTOR:
+                    fac = 1.0  # hold h: the LU factors of W stay valid
+                h_new = min(h_max, h * min(2.0, fac))
+                if cut and fac >= 1.0 and h_new < h_free:
+                    h_new = h_free  # a step cut short to hit t_end says nothing new
+                h = h_new
+            else:
+                stats[1] += 1
+                cut = False
+                h = h * max(0.2, 0.8 / math.sqrt(err))
+                if h < h_min:
+                    work[WS_H_LU] = 0.0
+                    return STATUS_STEP_TOO_SMALL, t
+                if jac_age > 0:  # retry with a Jacobian at this very point
+                    if jacobian is None:
+                        _jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
+                    else:
+                        jacobian(t, y, args, jac)
+                    stats[2] += 1
+                    jac_age = 0
+                    h_lu = 0.0
+    work[WS_H_NEXT] = h
+    work[WS_JAC_AGE] = jac_age
+    work[WS_H_LU] = h_lu
+    if stats.shape[0] > 4 and used > stats[4]:
+        stats[4] = used
+    return STATUS_OK, t
+
+
+def compiled_entry(dispatcher, args: tuple):
+    """The compiled entry of a numba ``dispatcher`` for exactly these argument types.
+
+    Calling a dispatcher from Python resolves the type of every argument (about 0.15 us
+    each, several us for a kernel with twenty arguments); the compiled overload's entry
+    point skips that.  Later calls must pass arguments of the same types (the callers
+    own their arrays: float64, C-contiguous).  Compiles (or loads from numba's cache)
+    the overload for these types when none exists yet; runs nothing.
+    """
+    sig = tuple(numba.typeof(a) for a in args)
+    cres = dispatcher.overloads.get(sig)
+    if cres is None:
+        dispatcher.compile(sig)
+        cres = dispatcher.overloads[sig]
+    return cres.entry_point
+
+
+class IntegrationError(RuntimeError):
+    """Raised when the integrator diverges; carries the time and the last state.
+
+    Attributes
+    ----------
+    time_s : float
+        Simulation time at which the failure was detected [s].
+    state : numpy.ndarray
+        The last finite state (a copy).
+    state_names : tuple of str
+        Names of the state components, when the caller knows them.
+    """
+
+    def __init__(self, message: str, time_s: float, state: np.ndarray,
+                 state_names: tuple[str, ...] = ()) -> None:
+        self.time_s = float(time_s)
+        self.state = np.array(state, dtype=float, copy=True)
+        self.state_names = tuple(state_names)
+        if state_names:
+            pairs = ", ".join(f"{k}={v:.6g}" for k, v in zip(state_names, self.state, strict=False))
+        else:
+            pairs = np.array2string(self.state, precision=6)
+        super().__init__(f"{message} at t={self.time_s:.6g} s; state: {pairs}")
+
+
+#: What a work-budget failure usually means (the message of :func:`check_status`).
+_OUT_OF_RANGE_HINT = (
+    "the inputs are probably outside the model's range (a negative or far too large "
+    "valve flow, a state or parameter edited far from any validated value, a gas volume "
+    "bottomed by the stroke)")
+
+
+def check_status(status: int, t_fail: float, y: np.ndarray,
+                 state_names: tuple[str, ...] = (), *, duration_s: float | None = None,
+                 h_max_s: float | None = None, rtol: float = WORK_BUDGET_TOL,
+                 atol: float = WORK_BUDGET_TOL, max_substeps: int | None = None) -> None:
+    """Raise :class:`IntegrationError` for a non-OK status of :func:`ros2_advance`.
+
+    Parameters
+    ----------
+    status : int
+        The status code (``STATUS_*``).
+    t_fail : float
+        Time reached [s].
+    y : ndarray
+        The last finite state.
+    state_names : tuple of str
+        Names of the states, for the message.
+    duration_s, h_max_s : float, optional
+        The call's interval and largest substep [s]: a ``STATUS_WORK_BUDGET`` message
+        then gives the budget (:func:`work_budget`) and the interval.
+    rtol, atol : float
+        The call's tolerances, for the budget.
+    max_substeps : int, optional
+        The workspace's own budget, when it set one.
+    """
+    if status == STATUS_OK:
+        return
+    if status == STATUS_WORK_BUDGET:
+        if max_substeps is None and duration_s is not None and h_max_s is not None:
+            max_substeps = work_budget(duration_s, h_max_s, rtol, atol)
+        n = f"{max_substeps}" if max_substeps is not None else (
+            f"its work budget ({WORK_BUDGET_BASE} + {WORK_BUDGET_PER_MAX_SUBSTEP} x "
+            "ceil(dt / h_max), more at tolerances below 1e-3)")
+        over = f" over dt = {duration_s:.6g} s" if duration_s is not None else (
+            " in one control period")
+        reason = (f"integration needed more than {n} substeps{over}; {_OUT_OF_RANGE_HINT}"
+                  " (status STATUS_WORK_BUDGET)")
+    else:
+        reason = {
+            STATUS_NONFINITE: "integrator diverged (non-finite state or derivative)",
+            STATUS_STEP_TOO_SMALL: "integrator step size fell below its minimum",
+        }.get(int(status), f"integrator failed with status {status}")
+    raise IntegrationError(reason, t_fail, y, state_names)

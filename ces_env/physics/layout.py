@@ -1,0 +1,477 @@
+"""Every packed vector of the compiled core, declared once: name, unit and source.
+
+The compiled kernels read flat float and integer arrays (numba's dispatch costs about
+50 ns per array argument, so parameters travel packed).  Each such vector is declared
+here once, as a :class:`Layout` of :class:`Slot` (index constant, unit, where the value
+comes from and, for parameter vectors, how it is derived).  From the declaration this
+module generates
+
+* the index constants (``C_MS``, ``O_DEFL``, ``P_RHO``, ...), as module attributes that
+  the kernels import (numba freezes them into the compiled code),
+* the name tuples (:data:`OUTPUT_NAMES`, ...) and sizes (``N_CP``, ``N_OUT``, ...),
+* the packers (:meth:`Layout.pack`) that fill a vector from the parameter dataclasses.
+
+Layouts:
+
+=================  ========  ==========================================================
+layout             prefix    what it is
+=================  ========  ==========================================================
+:data:`CAR`        ``C_``    car and damper parameters of one car (per-car row of ``cp``)
+:data:`VALVE`      ``P_``    valve parameters read by :func:`ces_env.physics.valve.valve_core`
+:data:`INPUTS`     ``F_``    per-car floats: command, road position, speed, road grid,
+                             time (the first five are the right-hand side's inputs)
+:data:`OUTPUTS`    ``O_``    physical truth written by the right-hand side, per car
+:data:`INTS`       ``I_``    per-car integers: events, status, substep counts, steps
+:data:`NUMERICS`   ``NUM_``  integration settings shared by the batch
+:data:`VALVE_IN`   ``B_``    inputs of the valve flow bench (command, inflow, outlet)
+shell layouts      ``SC_``   the environment shell's per-car and shared buffers
+                   ``SK_``   (:mod:`ces_env.env.shell`)
+                   ``SG_``
+                   ``SN_``
+=================  ========  ==========================================================
+
+This module imports nothing of the package and may be imported by every physics module.
+numba's on-disk cache is keyed on the source file of each compiled function, not on the
+modules whose constants it froze; :mod:`ces_env.common.numba_cache` drops the package's cached
+kernels whenever any of its source files (this one included) changes, so compiled code
+never reads stale indices.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Slot", "Layout", "CAR", "VALVE", "INPUTS", "OUTPUTS", "INTS", "NUMERICS",
+           "VALVE_IN", "SHELL_CAR", "SHELL_CAR_INT", "SHELL_CFG", "SHELL_ICFG", "LAYOUTS",
+           "OUTPUT_NAMES", "N_OUT_COMMON"]
+
+
+@dataclass(frozen=True)
+class Slot:
+    """One entry of a packed vector.
+
+    Attributes
+    ----------
+    const : str
+        Name of the index constant (``C_MS``); the prefix names the layout.
+    unit : str
+        SI unit of the value (``"-"`` for a pure number or flag).
+    source : str
+        Where the value comes from (a dotted parameter field, or what writes it).
+    derive : callable, optional
+        ``derive(src) -> float`` for parameter layouts: computes the value from the
+        namespace of sources given to :meth:`Layout.pack`; None: the slot is filled by
+        the code named in ``source`` (a state or an output).
+    """
+
+    const: str
+    unit: str
+    source: str
+    derive: Callable[[Any], float] | None = None
+
+    @property
+    def field(self) -> str:
+        """The field name without the layout prefix, lower case (``C_MS`` -> ``ms``)."""
+        return self.const.split("_", 1)[1].lower()
+
+
+class Layout:
+    """An ordered, named set of :class:`Slot`: the indices of one packed vector.
+
+    Parameters
+    ----------
+    title : str
+        What the vector is.
+    prefix : str
+        Prefix of the index constants, e.g. ``"C_"``.
+    slots : sequence of Slot
+        In packed order.
+    names : sequence of str, optional
+        Public names of the entries (default: the constants), e.g. output names.
+    """
+
+    def __init__(self, title: str, prefix: str, slots: list[Slot],
+                 names: list[str] | None = None) -> None:
+        self.title = title
+        self.prefix = prefix
+        self.slots = tuple(slots)
+        for s in self.slots:
+            if not s.const.startswith(prefix):
+                raise ValueError(f"{title}: constant {s.const!r} lacks the prefix {prefix!r}")
+        consts = [s.const for s in self.slots]
+        if len(set(consts)) != len(consts):
+            raise ValueError(f"{title}: duplicate constants")
+        self.names: tuple[str, ...] = tuple(names) if names is not None else tuple(consts)
+        if len(self.names) != len(self.slots):
+            raise ValueError(f"{title}: {len(self.names)} names for {len(self.slots)} slots")
+        self.index: dict[str, int] = {c: k for k, c in enumerate(consts)}
+        self.size = len(self.slots)
+
+    def constants(self) -> dict[str, int]:
+        """The index constants, ``{const: index}``."""
+        return dict(self.index)
+
+    def pack(self, out: np.ndarray | None = None, **sources: Any) -> np.ndarray:
+        """Fill the vector from parameter sources (slots without ``derive`` stay 0).
+
+        Parameters
+        ----------
+        out : ndarray, optional
+            Row to fill in place (length :attr:`size`); a new one when None.
+        **sources
+            The namespace every ``Slot.derive`` reads, e.g. ``car=..., damper=...``.
+
+        Returns
+        -------
+        ndarray
+            The packed vector.
+        """
+        vec = np.zeros(self.size) if out is None else out
+        if vec.shape != (self.size,):
+            raise ValueError(f"{self.title}: out must have shape ({self.size},), "
+                             f"got {vec.shape}")
+        ns = _Namespace(sources)
+        for k, s in enumerate(self.slots):
+            if s.derive is not None:
+                vec[k] = float(s.derive(ns))
+        return vec
+
+    def table(self) -> str:
+        """A plain-text table of the layout (index, constant, name, unit, source)."""
+        rows = [f"{self.title} ({self.size} entries)"]
+        for k, (s, n) in enumerate(zip(self.slots, self.names, strict=True)):
+            name = "" if n == s.const else f"{n:<32} "
+            rows.append(f"{k:>3}  {s.const:<14} {name}{s.unit:<16} {s.source}")
+        return "\n".join(rows)
+
+
+class _Namespace:
+    """Attribute access to the keyword sources of :meth:`Layout.pack`."""
+
+    def __init__(self, sources: Mapping[str, Any]) -> None:
+        self.__dict__.update(sources)
+
+
+def _orifice(d_m: float, cd: float, rho: float) -> float:
+    """``Cd A sqrt(2 / rho)`` of a round orifice [m^3/(s Pa^0.5)] (physics.md §2.1)."""
+    return cd * math.pi / 4.0 * d_m * d_m * math.sqrt(2.0 / rho)
+
+
+def _circle(d_m: float) -> float:
+    return math.pi / 4.0 * d_m * d_m
+
+
+# ------------------------------------------------------------------------------------
+# Car and damper (physics.md §3-4): ``pack(car=, damper=, lag_s=, density=, psat=,
+# unilateral=)``.  C_FD0 and the dyno slots are written at reset / by set_dyno.
+# ------------------------------------------------------------------------------------
+CAR = Layout("car and damper parameters", "C_", [
+    Slot("C_MS", "kg", "car.sprung_mass_kg", lambda s: s.car.sprung_mass_kg),
+    Slot("C_MU", "kg", "car.unsprung_mass_kg", lambda s: s.car.unsprung_mass_kg),
+    Slot("C_KS", "N/m", "car.spring_rate_n_per_m", lambda s: s.car.spring_rate_n_per_m),
+    Slot("C_KT", "N/m", "car.tyre_rate_n_per_m", lambda s: s.car.tyre_rate_n_per_m),
+    Slot("C_CT", "N s/m", "car.tyre_damping_n_s_per_m",
+         lambda s: s.car.tyre_damping_n_s_per_m),
+    Slot("C_UNI", "-", "car.unilateral_tyre (or the unilateral override)",
+         lambda s: 1.0 if (s.car.unilateral_tyre if s.unilateral is None
+                           else s.unilateral) else 0.0),
+    Slot("C_LOAD0", "N", "car.static_tyre_load_n", lambda s: s.car.static_tyre_load_n),
+    Slot("C_AP", "m^2", "damper.piston_area_m2", lambda s: s.damper.piston_area_m2),
+    Slot("C_AR", "m^2", "damper.rod_area_m2", lambda s: s.damper.rod_area_m2),
+    Slot("C_AANN", "m^2", "damper.annulus_area_m2", lambda s: s.damper.annulus_area_m2),
+    Slot("C_PRES0", "Pa abs", "damper.gas_pressure_pa + 1 atm",
+         lambda s: s.damper.gas_pressure_pa + 101325.0),
+    Slot("C_VG0", "m^3", "damper.gas_volume_m3", lambda s: s.damper.gas_volume_m3),
+    Slot("C_NPOLY", "-", "damper.gas_polytropic_index",
+         lambda s: s.damper.gas_polytropic_index),
+    Slot("C_CRACK_BC", "Pa", "damper.base_check_cracking_pa",
+         lambda s: s.damper.base_check_cracking_pa),
+    Slot("C_K_BC", "m^3/(s Pa^0.5)", "damper.base_check_diameter_m, "
+         "check_discharge_coefficient, oil density",
+         lambda s: _orifice(s.damper.base_check_diameter_m,
+                            s.damper.check_discharge_coefficient, s.density)),
+    Slot("C_CRACK_PC", "Pa", "damper.piston_check_cracking_pa",
+         lambda s: s.damper.piston_check_cracking_pa),
+    Slot("C_K_PC", "m^3/(s Pa^0.5)", "damper.piston_check_diameter_m, "
+         "check_discharge_coefficient, oil density",
+         lambda s: _orifice(s.damper.piston_check_diameter_m,
+                            s.damper.check_discharge_coefficient, s.density)),
+    Slot("C_K_PAR", "m^3/(s Pa^0.5)", "damper.parallel_valve_diameter_m, "
+         "parallel_valve_discharge_coefficient, oil density",
+         lambda s: _orifice(s.damper.parallel_valve_diameter_m,
+                            s.damper.parallel_valve_discharge_coefficient, s.density)),
+    Slot("C_VBLEND", "m/s", "damper.blend_velocity_m_s",
+         lambda s: s.damper.blend_velocity_m_s),
+    Slot("C_BUMP", "m", "damper.bump_clearance_m", lambda s: s.damper.bump_clearance_m),
+    Slot("C_REB", "m", "damper.rebound_clearance_m",
+         lambda s: s.damper.rebound_clearance_m),
+    Slot("C_KSTOP", "N/m", "damper.stop_rate_n_per_m", lambda s: s.damper.stop_rate_n_per_m),
+    Slot("C_PROG", "m", "damper.stop_progression_m", lambda s: s.damper.stop_progression_m),
+    Slot("C_CSTOP", "N s/m", "damper.stop_damping_n_s_per_m",
+         lambda s: s.damper.stop_damping_n_s_per_m),
+    Slot("C_COMPRESS", "-", "damper.chamber_compressibility",
+         lambda s: 1.0 if s.damper.chamber_compressibility else 0.0),
+    Slot("C_VREB", "m^3", "damper.rebound_chamber_volume_m3",
+         lambda s: s.damper.rebound_chamber_volume_m3),
+    Slot("C_VCOMP", "m^3", "damper.compression_chamber_volume_m3",
+         lambda s: s.damper.compression_chamber_volume_m3),
+    Slot("C_TAU_LAG", "s", "ReducedValve.lag_time_constant_s (map, linear)",
+         lambda s: s.lag_s),
+    Slot("C_FD0", "N", "static damper force, QuarterCarSystem.reset"),
+    Slot("C_PSAT", "Pa abs", "valve.oil.saturation_pressure_pa", lambda s: s.psat),
+    Slot("C_DYNO_AMP", "m", "QuarterCarSystem.set_dyno"),
+    Slot("C_DYNO_OMEGA", "rad/s", "QuarterCarSystem.set_dyno"),
+    Slot("C_QKNEE", "m^3/s", "damper.piston_area_m2 * check_knee_velocity_m_s",
+         lambda s: s.damper.piston_area_m2 * s.damper.check_knee_velocity_m_s),
+    Slot("C_G_LEAK", "m^3/(s Pa)", "damper.piston_leak_conductance_m3_s_pa",
+         lambda s: s.damper.piston_leak_conductance_m3_s_pa),
+])
+
+
+# ------------------------------------------------------------------------------------
+# Valve (physics.md §2): ``pack(valve=ValveParams, pilot_only=bool, dp_ref=float)``
+# ------------------------------------------------------------------------------------
+def _contact_damping(s: Any, mass_kg: float) -> float:
+    nu = s.valve.numerics
+    return 2.0 * nu.contact_damping_ratio * math.sqrt(nu.contact_stiffness_n_per_m * mass_kg)
+
+
+def _k2r(s: Any) -> float:
+    return math.sqrt(2.0 / s.valve.oil.density_kg_m3)
+
+
+VALVE = Layout("valve parameters", "P_", [
+    Slot("P_RHO", "kg/m^3", "oil.density_kg_m3", lambda s: s.valve.oil.density_kg_m3),
+    Slot("P_BETA", "Pa", "oil.bulk_modulus_pa", lambda s: s.valve.oil.bulk_modulus_pa),
+    Slot("P_PSAT", "Pa abs", "oil.saturation_pressure_pa",
+         lambda s: s.valve.oil.saturation_pressure_pa),
+    Slot("P_TAU_I", "s", "solenoid.time_constant_s",
+         lambda s: s.valve.solenoid.time_constant_s),
+    Slot("P_SOL_GRAD", "N/m", "solenoid.stroke_gradient_n_per_m",
+         lambda s: s.valve.solenoid.stroke_gradient_n_per_m),
+    Slot("P_PIL_M", "kg", "pilot.moving_mass_kg", lambda s: s.valve.pilot.moving_mass_kg),
+    Slot("P_PIL_K", "N/m", "pilot.shim_rate_n_per_m", lambda s: s.valve.pilot.shim_rate_n_per_m),
+    Slot("P_PIL_PRE", "N", "pilot.shim_preload_n - pilot.return_spring_force_n (net "
+         "closing preload)",
+         lambda s: s.valve.pilot.shim_preload_n - s.valve.pilot.return_spring_force_n),
+    Slot("P_PIL_C", "N s/m", "pilot.viscous_damping_n_s_per_m",
+         lambda s: s.valve.pilot.viscous_damping_n_s_per_m),
+    Slot("P_PIL_FC", "N", "pilot.coulomb_friction_n", lambda s: s.valve.pilot.coulomb_friction_n),
+    Slot("P_PIL_XMAX", "m", "pilot.max_stroke_m", lambda s: s.valve.pilot.max_stroke_m),
+    Slot("P_PIL_ADISP", "m^2", "pilot.seat_area_m2", lambda s: s.valve.pilot.seat_area_m2),
+    Slot("P_MAIN_M", "kg", "main.moving_mass_kg", lambda s: s.valve.main.moving_mass_kg),
+    Slot("P_MAIN_K", "N/m", "main.spring_rate_n_per_m",
+         lambda s: s.valve.main.spring_rate_n_per_m),
+    Slot("P_MAIN_PRE", "N", "main.spring_preload_n", lambda s: s.valve.main.spring_preload_n),
+    Slot("P_MAIN_C", "N s/m", "main.viscous_damping_n_s_per_m",
+         lambda s: s.valve.main.viscous_damping_n_s_per_m),
+    Slot("P_MAIN_FC", "N", "main.coulomb_friction_n", lambda s: s.valve.main.coulomb_friction_n),
+    Slot("P_MAIN_XMAX", "m", "main.max_lift_m", lambda s: s.valve.main.max_lift_m),
+    Slot("P_AI", "m^2", "main.inner_seat_diameter_m",
+         lambda s: _circle(s.valve.main.inner_seat_diameter_m)),
+    Slot("P_AO", "m^2", "main.outer_seat_diameter_m",
+         lambda s: _circle(s.valve.main.outer_seat_diameter_m)),
+    Slot("P_APC", "m^2", "main.back_diameter_m", lambda s: _circle(s.valve.main.back_diameter_m)),
+    Slot("P_DI", "m", "main.inner_seat_diameter_m",
+         lambda s: s.valve.main.inner_seat_diameter_m),
+    Slot("P_DO", "m", "main.outer_seat_diameter_m",
+         lambda s: s.valve.main.outer_seat_diameter_m),
+    Slot("P_XCRIT", "m", "main.x_crit_m", lambda s: s.valve.main.x_crit_m),
+    Slot("P_FEED_K", "m^3/(s Pa^0.5)", "main.feed_orifice_diameter_m, "
+         "feed_discharge_coefficient, oil density",
+         lambda s: (s.valve.main.feed_discharge_coefficient
+                    * _circle(s.valve.main.feed_orifice_diameter_m) * _k2r(s))),
+    Slot("P_BLEED_K", "m^3/(s Pa^0.5)", "main.bleed_diameter_m, "
+         "bleed_discharge_coefficient, oil density",
+         lambda s: (s.valve.main.bleed_discharge_coefficient
+                    * _circle(s.valve.main.bleed_diameter_m) * _k2r(s))),
+    Slot("P_VIN", "m^3", "volumes.inlet_m3", lambda s: s.valve.volumes.inlet_m3),
+    Slot("P_VTOR", "m^3", "volumes.toroid_m3", lambda s: s.valve.volumes.toroid_m3),
+    Slot("P_VPC", "m^3", "volumes.pilot_chamber_m3", lambda s: s.valve.volumes.pilot_chamber_m3),
+    Slot("P_KC", "N/m", "numerics.contact_stiffness_n_per_m",
+         lambda s: s.valve.numerics.contact_stiffness_n_per_m),
+    Slot("P_CC_PIL", "N s/m", "numerics.contact_damping_ratio, pilot mass",
+         lambda s: _contact_damping(s, s.valve.pilot.moving_mass_kg)),
+    Slot("P_CC_MAIN", "N s/m", "numerics.contact_damping_ratio, main mass",
+         lambda s: _contact_damping(s, s.valve.main.moving_mass_kg)),
+    Slot("P_DELTA_C", "m", "numerics.contact_damping_depth_m",
+         lambda s: s.valve.numerics.contact_damping_depth_m),
+    Slot("P_VSTRIBECK", "m/s", "numerics.friction_velocity_m_s",
+         lambda s: s.valve.numerics.friction_velocity_m_s),
+    Slot("P_FRICTION", "-", "ValveParams.friction", lambda s: 1.0 if s.valve.friction else 0.0),
+    Slot("P_DPT", "Pa", "numerics.pressure_regularisation_pa",
+         lambda s: s.valve.numerics.pressure_regularisation_pa),
+    Slot("P_DPREF", "Pa", "tables.PILOT_DP_REF_PA", lambda s: s.dp_ref),
+    Slot("P_PILOT_ONLY", "-", "ValveModel(pilot_only=...)",
+         lambda s: 1.0 if s.pilot_only else 0.0),
+    Slot("P_XI0", "m", "main.inner_edge_offset_m", lambda s: s.valve.main.inner_edge_offset_m),
+    # flow-number blend Cq = Cq_max tanh(2 lambda / lambda_crit) (physics.md §2.1): the
+    # factor b of ces_env.physics.valve.laminar_turbulent
+    Slot("P_BLEED_B", "Pa^-0.5", "main.bleed_diameter_m, oil viscosity, "
+         "main.bleed_critical_flow_number",
+         lambda s: (2.0 * s.valve.main.bleed_diameter_m * _k2r(s)
+                    / (s.valve.oil.kinematic_viscosity_m2_s
+                       * s.valve.main.bleed_critical_flow_number))),
+    Slot("P_SOL_GAIN", "-", "solenoid.force_gain", lambda s: s.valve.solenoid.force_gain),
+])
+
+# ------------------------------------------------------------------------------------
+# Per-car floats: the first five are the right-hand side's inputs ``u``
+# ------------------------------------------------------------------------------------
+INPUTS = Layout("per-car floats", "F_", [
+    Slot("F_CMD", "A", "current command, held over the period (env action)"),
+    Slot("F_S0", "m", "road distance at t = 0 (QuarterCarSystem.reset)"),
+    Slot("F_SPEED", "m/s", "forward speed (QuarterCarSystem.reset)"),
+    Slot("F_RSTART", "m", "distance of the road's first sample (set_road)"),
+    Slot("F_RDX", "m", "road sample spacing (set_road)"),
+    Slot("F_T", "s", "time since reset (kernel)"),
+    Slot("F_TFAIL", "s", "time of an integration failure (kernel)"),
+])
+
+# ------------------------------------------------------------------------------------
+# Outputs: the physical truth per car (valve internals last: only ``dynamic`` has them)
+# ------------------------------------------------------------------------------------
+_OUT = [
+    ("O_AS", "body_acceleration_m_s2", "m/s^2"),
+    ("O_AU", "wheel_acceleration_m_s2", "m/s^2"),
+    ("O_ZR", "road_height_m", "m"),
+    ("O_ZRD", "road_velocity_m_s", "m/s"),
+    ("O_DEFL", "deflection_m", "m"),
+    ("O_RATE", "deflection_rate_m_s", "m/s"),
+    ("O_FD", "damper_force_n", "N"),
+    ("O_FGAS", "gas_force_n", "N"),
+    ("O_FSTOP", "stop_force_n", "N"),
+    ("O_LOAD", "tyre_load_n", "N"),
+    ("O_FTDYN", "tyre_force_dynamic_n", "N"),
+    ("O_Q", "valve_flow_m3_s", "m^3/s"),
+    ("O_DP", "valve_pressure_drop_pa", "Pa"),
+    ("O_PREB", "rebound_pressure_pa", "Pa abs"),
+    ("O_PCOMP", "compression_pressure_pa", "Pa abs"),
+    ("O_CUR", "current_a", "A"),
+    ("O_PDAMP", "damper_power_w", "W"),
+    ("O_PTYRE", "tyre_damping_power_w", "W"),
+    ("O_PROAD", "road_power_w", "W"),
+    ("O_ZS", "body_position_m", "m"),
+    ("O_VS", "body_velocity_m_s", "m/s"),
+    ("O_ZU", "wheel_position_m", "m"),
+    ("O_VU", "wheel_velocity_m_s", "m/s"),
+    ("O_S", "distance_m", "m"),
+    ("O_XP", "pilot_lift_m", "m"),
+    ("O_XM", "main_lift_m", "m"),
+    ("O_PTOR", "toroid_pressure_pa", "Pa abs"),
+    ("O_PPC", "pilot_chamber_pressure_pa", "Pa abs"),
+]
+OUTPUTS = Layout("outputs (physical truth per car)", "O_",
+                 [Slot(c, u, "right-hand side (ces_env.physics.system)") for c, _, u in _OUT],
+                 names=[n for _, n, _ in _OUT])
+#: Output names in column order (the env's ``info`` keys of the truth).
+OUTPUT_NAMES: tuple[str, ...] = OUTPUTS.names
+#: Number of outputs every fidelity has (the four valve internals follow them).
+N_OUT_COMMON = OUTPUTS.size - 4
+
+# ------------------------------------------------------------------------------------
+# Per-car integers and the batch's integration settings
+# ------------------------------------------------------------------------------------
+INTS = Layout("per-car integers", "I_", [
+    Slot("I_EVENTS", "-", "event bits of the period (kernel; ces_env.physics.system.EVENT_NAMES)"),
+    Slot("I_STATUS", "-", "integration status (0 = ok; ces_env.physics.integrator)"),
+    Slot("I_ACCEPTED", "-", "accepted substeps since construction"),
+    Slot("I_REJECTED", "-", "rejected substeps since construction"),
+    Slot("I_JACOBIANS", "-", "Jacobian evaluations since construction"),
+    Slot("I_SKIP", "-", "1: the kernel leaves this car alone this period (autoreset)"),
+])
+
+NUMERICS = Layout("integration settings", "NUM_", [
+    Slot("NUM_DT", "s", "control period", lambda s: s.dt),
+    Slot("NUM_HMAX", "s", "largest substep", lambda s: s.h_max),
+    Slot("NUM_ATOL", "-", "absolute tolerance (scaled states)", lambda s: s.atol),
+    Slot("NUM_RTOL", "-", "relative tolerance", lambda s: s.rtol),
+    Slot("NUM_JAC_AGE", "-", "Jacobian reuse, substeps", lambda s: s.jac_age),
+])
+
+VALVE_IN = Layout("valve flow-bench inputs", "B_", [
+    Slot("B_ICMD", "A", "current command"),
+    Slot("B_QIN", "m^3/s", "inflow into the inlet volume"),
+    Slot("B_POUT", "Pa abs", "outlet (reservoir) pressure"),
+])
+
+# ------------------------------------------------------------------------------------
+# The environment shell (ces_env.env.shell): per-car rows and the batch's shared settings.
+# Variable-length parts follow each fixed header, at offsets made by ces_env.env.shell.
+# ------------------------------------------------------------------------------------
+SHELL_CAR = Layout("shell floats per car (then the Wk filter state, 2 per section)", "SC_", [
+    Slot("SC_W_COMFORT", "s^4/m^2", "RewardConfig.comfort_weight / comfort_ref_m_s2^2 "
+         "(x dt with per_second)"),
+    Slot("SC_W_ROAD", "1/N^2", "RewardConfig.road_holding_weight / static_tyre_load_n^2"),
+    Slot("SC_W_TRAVEL", "1/m^2", "RewardConfig.travel_weight / bump_clearance_m^2"),
+    Slot("SC_W_STOP", "-", "RewardConfig.end_stop_weight"),
+    Slot("SC_W_EFFORT", "1/A^2", "RewardConfig.effort_weight / current_max_a^2"),
+    Slot("SC_CRUSH_LO", "m", "-(bump_clearance_m + 40 mm): end stop crushed"),
+    Slot("SC_CRUSH_HI", "m", "rebound_clearance_m + 40 mm"),
+    Slot("SC_ROAD_END", "m", "distance of the road's last sample (preview bound)"),
+    Slot("SC_PREV_DEFL", "m", "deflection-rate estimator: last deflection reading"),
+    Slot("SC_RATE_EST", "m/s", "deflection-rate estimator: filtered rate"),
+    Slot("SC_HAS_PREV", "-", "deflection-rate estimator: 1 once it has a reading"),
+    Slot("SC_AW", "m/s^2", "Wk-weighted body acceleration of the last step"),
+    Slot("SC_R_COMFORT", "-", "reward term"),
+    Slot("SC_R_ROAD", "-", "reward term"),
+    Slot("SC_R_TRAVEL", "-", "reward term"),
+    Slot("SC_R_STOP", "-", "reward term"),
+    Slot("SC_R_EFFORT", "-", "reward term"),
+    Slot("SC_REWARD", "-", "their sum"),
+])
+
+SHELL_CAR_INT = Layout("shell integers per car", "SK_", [
+    Slot("SK_STEP", "-", "steps since reset"),
+    Slot("SK_DONE", "-", "0 running, 1 terminated, 2 truncated"),
+    Slot("SK_FAIL", "-", "why it terminated (ces_env.env.shell.FAILURES), 0 = not"),
+    Slot("SK_NOISE_POS", "-", "next unused row of the car's pre-drawn noise"),
+])
+
+SHELL_CFG = Layout("shell floats shared by the batch (then sos 5K, low, high, noise std, "
+                   "bias, quantisation M each, preview distances P)", "SG_", [
+    Slot("SG_ALPHA", "-", "exp(-2 pi f_c dt) of the deflection-rate estimator"),
+    Slot("SG_DT", "s", "control period"),
+])
+
+SHELL_ICFG = Layout("shell integers shared by the batch (then the M source columns)", "SN_", [
+    Slot("SN_NSOS", "-", "Wk second-order sections K"),
+    Slot("SN_NOBS", "-", "observation entries M (sensors, then preview)"),
+    Slot("SN_NPREV", "-", "preview distances P"),
+    Slot("SN_NSTEPS", "-", "steps per episode (truncation)"),
+    Slot("SN_RATE_POS", "-", "observation index of the rate estimate, -1 if none"),
+    Slot("SN_DEFL_POS", "-", "observation index of the deflection reading, -1 if none"),
+    Slot("SN_DELAY", "-", "sensor delay D [steps]"),
+    Slot("SN_NOISE_ROWS", "-", "rows of pre-drawn noise per car"),
+    Slot("SN_STOP_MASK", "-", "event bits that mean an end stop is in contact"),
+    Slot("SN_IMPERFECT", "-", "1: bias, noise or quantisation configured"),
+])
+
+LAYOUTS: tuple[Layout, ...] = (CAR, VALVE, INPUTS, OUTPUTS, INTS, NUMERICS, VALVE_IN,
+                               SHELL_CAR, SHELL_CAR_INT, SHELL_CFG, SHELL_ICFG)
+
+# the generated index constants and sizes
+_GENERATED: dict[str, int] = {}
+for _lay in LAYOUTS:
+    _GENERATED.update(_lay.constants())
+globals().update(_GENERATED)
+__all__ += sorted(_GENERATED)
+# the sizes under the names the kernels have always used
+N_CP = CAR.size
+N_PARAMS = VALVE.size
+N_F = INPUTS.size
+N_U = 5  # the first five per-car floats are the right-hand side's inputs
+N_I = INTS.size
+N_OUT = OUTPUTS.size
+N_NUM = NUMERICS.size
+N_SC = SHELL_CAR.size
+N_SK = SHELL_CAR_INT.size
+N_SG = SHELL_CFG.size
+N_SN = SHELL_ICFG.size
+__all__ += ["N_CP", "N_PARAMS", "N_F", "N_U", "N_I", "N_OUT", "N_NUM", "N_SC", "N_SK", "N_SG",
+            "N_SN"]

@@ -1,0 +1,158 @@
+"""``ces-bench``: the ride and handling report's command line (:mod:`controllers.report`)."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+import time
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that every ``finally`` runs (workers stop)."""
+
+
+def _raise_terminated(signum, frame) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second SIGTERM must not cut cleanup
+    raise _Terminated()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``ces-bench [--config FILE] [--out DIR] [--overwrite] [--agent PATH ...]
+    [--executor local|ray] [--address ADDRESS]``.
+
+    Runs a scenario set against controllers and seeds and writes the report directory
+    (:mod:`controllers.report`): ``index.html``, ``report.md``, ``metrics.csv``,
+    ``metrics.json``, ``config.json`` and the PNG figures; prints a progress bar and the
+    summary table.  Without ``--config`` it runs the shipped default set
+    (``controllers/data/bench_default.yaml``).  ``--executor ray`` runs the groups as Ray
+    tasks (:mod:`controllers.executors`) on a local Ray started here or, with
+    ``--address``, on a running cluster; the rows are the same as a local run's.
+    Exit status 0 when the report is written, 1 when it is written but some runs raised,
+    2 on bad input or an existing output directory (without ``--overwrite``), 130 when
+    interrupted (Ctrl-C), 143 on SIGTERM (in both cases the worker processes are stopped
+    and nothing is left at ``--out``).  Hidden ``.<out>.partial-*`` directories that a
+    killed run (SIGKILL) left are removed at the start of the next run
+    (:func:`controllers.report.runner.report_dir_lock`).
+    """
+    from controllers.report import DEFAULT_CONFIG_PATH, DEFAULT_OUT, known_controllers
+
+    parser = argparse.ArgumentParser(
+        prog="ces-bench",
+        description="Benchmark report: controllers x scenarios x seeds on the CES quarter car.",
+        epilog=f"known controllers: {', '.join(known_controllers())}",
+    )
+    parser.add_argument("--config", default=None, metavar="FILE",
+                        help="scenario set (.yaml, .toml or .json); default "
+                             f"{DEFAULT_CONFIG_PATH.name} (shipped)")
+    parser.add_argument("--out", default=DEFAULT_OUT, help="report directory")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an existing report directory")
+    parser.add_argument("--seeds", type=int, nargs="+", default=None, metavar="SEED",
+                        help="replace the configuration's seeds")
+    parser.add_argument("--controllers", nargs="+", default=None, metavar="NAME",
+                        help="replace the configuration's controllers by these laws")
+    parser.add_argument("--processes", type=int, default=None,
+                        help="worker processes (default: the configuration's); with "
+                             "--executor ray, the CPUs of the Ray started here")
+    parser.add_argument("--executor", choices=("local", "ray"), default="local",
+                        help="where the runs go: local worker processes (default) or Ray "
+                             "tasks (pip install \"ces-env[scale]\")")
+    parser.add_argument("--address", default=None, metavar="ADDRESS",
+                        help="with --executor ray: a running Ray cluster (auto, "
+                             "HOST:6379 or ray://HOST:10001); default: start a local Ray")
+    parser.add_argument("--agent", action="append", default=[], metavar="PATH",
+                        help="a trained agent: a ces-train bundle directory (played "
+                             "with its normalisation and control period; the row is "
+                             "labelled with what it observes) or a bare stable-baselines3 "
+                             ".zip; repeatable")
+    parser.add_argument("--agent-name", action="append", default=[], metavar="NAME",
+                        help="label of the matching --agent (default: a bundle's "
+                             "<name>[<mode>], a file's name)")
+    parser.add_argument("--no-frequency", action="store_true",
+                        help="skip the variance-gain runs")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+
+    from controllers.report import (
+        ConfigError,
+        ReportExistsError,
+        apply_overrides,
+        load_config,
+        run_and_write,
+    )
+    from controllers.report.runner import report_dir_lock
+
+    if len(args.agent_name) > len(args.agent):
+        print("ces-bench: more --agent-name than --agent", file=sys.stderr)
+        return 2
+    if args.address is not None and args.executor != "ray":
+        print(f"ces-bench: --address {args.address} needs --executor ray (got --executor "
+              f"{args.executor})", file=sys.stderr)
+        return 2
+    if args.address is not None and args.processes is not None:
+        print("ces-bench: --processes sets the CPUs of a Ray started here; a cluster at "
+              "--address has its own: drop one of them", file=sys.stderr)
+        return 2
+    executor = None
+    if args.executor == "ray":
+        from controllers.executors import RayExecutor
+
+        try:
+            executor = RayExecutor(address=args.address, num_cpus=args.processes)
+        except (ImportError, ValueError) as exc:
+            print(f"ces-bench: --executor ray: {exc}", file=sys.stderr)
+            return 2
+    names = args.agent_name + [None] * (len(args.agent) - len(args.agent_name))
+    on_main = threading.current_thread() is threading.main_thread()
+    old_term = signal.signal(signal.SIGTERM, _raise_terminated) if on_main else None
+    t0 = time.perf_counter()
+    try:
+        cfg = load_config(args.config)
+        if args.seeds or args.controllers or args.processes or args.agent or \
+                args.no_frequency:
+            cfg = apply_overrides(cfg, seeds=args.seeds, controllers=args.controllers,
+                                  processes=args.processes,
+                                  agents=list(zip(args.agent, names, strict=True)),
+                                  no_frequency=args.no_frequency)
+        with report_dir_lock(args.out):
+            result = run_and_write(
+                cfg, args.out, overwrite=args.overwrite, progress=not args.no_progress,
+                argv=["ces-bench", *(sys.argv[1:] if argv is None else argv)],
+                executor=executor)
+    except (ConfigError, ReportExistsError) as exc:
+        print(f"ces-bench: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt as exc:
+        what = "terminated (SIGTERM)" if isinstance(exc, _Terminated) else "interrupted"
+        print(f"\nces-bench: {what}; the workers are stopped and nothing was written to "
+              f"{args.out}", file=sys.stderr)
+        return 143 if isinstance(exc, _Terminated) else 130
+    finally:
+        if executor is not None:
+            executor.close()
+        if on_main:
+            signal.signal(signal.SIGTERM, old_term if old_term is not None
+                          else signal.SIG_DFL)
+    scen = result.config.scenarios
+    print(f"{result.config.title}  ->  {args.out}/index.html")
+    print(f"{len(result.controller_names)} controllers + passive sweep "
+          f"{', '.join(f'{i:g}' for i in result.config.sweep_currents_a)} A on "
+          f"{len(scen)} scenarios ({', '.join(s.name for s in scen)}); "
+          f"{len(result.rows)} runs")
+    print(result.summary_text())
+    bad = [r for r in result.rows if r["status"] != "ok"]
+    for r in bad:
+        print(f"  not ok: {r['controller']} | {r['scenario']} | seed {r['seed']}: "
+              f"{r['status']}")
+    for n, e in result.frequency_errors.items():
+        print(f"  variance gain {n} failed: {e.splitlines()[0]}")
+    print(f"wall time {time.perf_counter() - t0:.1f} s (runs "
+          f"{result.meta['wall_s']['runs']:.1f} s, variance gain "
+          f"{result.meta['wall_s']['frequency']:.1f} s)")
+    return 1 if result.failures else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

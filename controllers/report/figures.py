@@ -1,0 +1,323 @@
+"""The figures of the ``ces-bench`` report (matplotlib, Agg backend)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from controllers.report.config import INDEX_COLUMNS, ScenarioSpec
+from controllers.report.runner import BenchResult, index_table_rows
+
+
+# =======================================================================================
+# Figures
+# =======================================================================================
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> Path:
+    plt = _plt()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _colors(n: int) -> list:
+    plt = _plt()
+    cmap = plt.get_cmap("tab10" if n <= 10 else "tab20")
+    return [cmap(k % cmap.N) for k in range(n)]
+
+
+def plot_index_table(result: BenchResult, path: Path) -> Path:
+    """The indices table as a figure, best cells highlighted."""
+    plt = _plt()
+    head, body, flags = index_table_rows(result)
+    fig, ax = plt.subplots(figsize=(13.0, 0.3 * (len(body) + 1) + 0.7))
+    ax.set_axis_off()
+    first = 0.2
+    widths = [first] + [(1.0 - first) / (len(head) - 1)] * (len(head) - 1)
+    tab = ax.table(cellText=body, colLabels=head, loc="upper center", cellLoc="center",
+                   colWidths=widths, bbox=(0.0, 0.0, 1.0, 1.0))
+    tab.auto_set_font_size(False)
+    tab.set_fontsize(8)
+    for (r, c), cell in tab.get_celld().items():
+        if r == 0:
+            cell.set_facecolor("#dde4ee")
+            cell.set_text_props(weight="bold")
+        elif flags[r - 1][c]:
+            cell.set_facecolor("#b9e3b0")
+            cell.set_text_props(weight="bold")
+    ax.set_title(f"Indices per controller (lower is better; passive "
+                 f"{result.config.reference_current_a:.2f} A = 1; best in green)", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_index_bars(result: BenchResult, path: Path) -> Path:
+    """Horizontal bars of the indices per controller, the reference line at 1."""
+    plt = _plt()
+    idx = result.indices()
+    names = result.controller_names
+    keys = [k for k in ("comfort", "road_holding", "travel", "event_vdv", "J_comfort",
+                        "J_road_holding")
+            if any(math.isfinite(idx[n][k]) for n in names)]
+    fig, axes = plt.subplots(1, max(len(keys), 1), figsize=(3.0 * max(len(keys), 1) + 1.5,
+                                                           0.32 * len(names) + 1.6),
+                             sharey=True, squeeze=False)
+    y = np.arange(len(names))
+    cols = _colors(len(names))
+    for ax, k in zip(axes[0], keys, strict=False):
+        v = np.array([idx[n][k] for n in names])
+        ax.barh(y, np.nan_to_num(v, nan=0.0), color=cols)
+        ax.axvline(1.0, color="k", lw=0.8, ls="--")
+        ax.set_title(INDEX_COLUMNS[k][0], fontsize=9)
+        ax.grid(True, axis="x", alpha=0.3)
+        ax.tick_params(labelsize=8)
+    axes[0, 0].set_yticks(y, names)
+    axes[0, 0].invert_yaxis()
+    fig.suptitle("Indices relative to the passive reference (dashed = 1; lower is better)",
+                 fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_scenario_bars(result: BenchResult, path: Path) -> Path:
+    """Grouped bars per scenario: Wk RMS, dynamic tyre load ratio, dynamic travel (RMS of
+    the deflection about its mean) and ride-height change (mean deflection)."""
+    plt = _plt()
+    names = result.controller_names
+    scens = [s.name for s in result.config.scenarios]
+    metrics = [("awk_rms_m_s2", "a_wk RMS [m/s^2]"),
+               ("tyre_load_rms_ratio", "RMS F_dyn / F_static [-]"),
+               ("travel_dynamic_rms_m", "dyn. travel RMS\n(about the mean) [m]"),
+               ("ride_height_change_m", "ride-height change\n(mean defl., - = down) [m]")]
+    fig, axes = plt.subplots(len(metrics), 1, figsize=(max(8.0, 1.1 * len(scens) + 3), 10.5),
+                             sharex=True)
+    x = np.arange(len(scens))
+    w = 0.8 / max(len(names), 1)
+    cols = _colors(len(names))
+    for ax, (m, label) in zip(np.atleast_1d(axes), metrics, strict=True):
+        for k, n in enumerate(names):
+            v = [result.mean(m, n, s) for s in scens]
+            ax.bar(x - 0.4 + (k + 0.5) * w, np.nan_to_num(v, nan=0.0), w, color=cols[k],
+                   label=n)
+        ref = [result.mean(m, result.config.reference_name, s) for s in scens]
+        ax.hlines(ref, x - 0.42, x + 0.42, colors="k", lw=1.2,
+                  label=f"passive {result.config.reference_current_a:g} A (reference)")
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(True, axis="y", alpha=0.3)
+        if m == "ride_height_change_m":
+            ax.axhline(0.0, color="k", lw=0.6)
+    np.atleast_1d(axes)[-1].set_xticks(x, scens, rotation=20, fontsize=8)
+    np.atleast_1d(axes)[0].legend(fontsize=7, ncol=min(6, len(names) + 1), loc="upper left")
+    fig.suptitle("Mean over seeds per scenario", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+#: The two Pareto plots: ``against`` -> (index key, per-scenario metric, index-axis label,
+#: metric-axis label, title).
+PARETO_AXES: dict[str, tuple[str, str, str, str, str]] = {
+    "road_holding": ("road_holding", "tyre_load_rms_ratio", "road-holding index [-]",
+                     "RMS F_dyn / F_static [-]", "Comfort vs road holding"),
+    "travel": ("travel", "travel_dynamic_rms_m", "dynamic-travel index [-]",
+               "dynamic travel RMS, std of deflection [m]",
+               "Comfort vs dynamic travel (RMS of the deflection about its mean)"),
+}
+
+
+def plot_pareto(result: BenchResult, path: Path, against: str = "road_holding") -> Path:
+    """Comfort vs road holding or vs dynamic travel: the controllers as points against
+    the passive sweep drawn as a curve (its constant currents joined in current order).
+
+    Parameters
+    ----------
+    result : BenchResult
+    path : Path
+        The PNG written.
+    against : {"road_holding", "travel"}
+        The abscissa (:data:`PARETO_AXES`): the road-holding index and the RMS dynamic
+        tyre load ratio, or the travel index and the dynamic travel
+        ``travel_dynamic_rms_m`` (the RMS of the deflection about its own mean, so the
+        ride-height change is left out).
+
+    Notes
+    -----
+    The first panel uses the indices over the random-road scenarios; one panel per
+    scenario follows (absolute values, mean over seeds).
+    """
+    if against not in PARETO_AXES:
+        raise ValueError(f"against must be one of {list(PARETO_AXES)}, got {against!r}")
+    key, metric, idx_label, metric_label, title_text = PARETO_AXES[against]
+    plt = _plt()
+    cfg = result.config
+    idx = result.indices()
+    names = result.controller_names
+    sweep = sorted(zip(cfg.sweep_currents_a, cfg.sweep_names, strict=True))
+    panels: list[tuple[str, str | None]] = []
+    if any(not s.is_event for s in cfg.scenarios):
+        panels.append(("random roads (indices)", None))
+    panels += [(s.name, s.name) for s in cfg.scenarios]
+    ncol = min(3, len(panels))
+    nrow = int(math.ceil(len(panels) / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 3.7 * nrow + 0.8),
+                             squeeze=False)
+    cols = _colors(len(names))
+    markers = "osD^v<>pPX*h"
+
+    def xy(n: str, scen: str | None) -> tuple[float, float]:
+        """(abscissa, comfort) of run ``n``: indices, or means over seeds on ``scen``."""
+        if scen is None:
+            return idx[n][key], idx[n]["comfort"]
+        return result.mean(metric, n, scen), result.mean("awk_rms_m_s2", n, scen)
+
+    for ax, (title, scen) in zip(axes.flat, panels, strict=False):
+        ax.set_xlabel(idx_label if scen is None else metric_label, fontsize=8)
+        ax.set_ylabel("comfort index [-]" if scen is None else "a_wk RMS [m/s^2]", fontsize=8)
+        curve = [xy(n, scen) for _, n in sweep]
+        xs, ys = [p[0] for p in curve], [p[1] for p in curve]
+        ax.plot(xs, ys, "-", color="0.45", lw=1.5, marker=".", ms=6, zorder=1,
+                label="passive sweep (constant currents)")
+        for (i, _), xv, yv in zip(sweep, xs, ys, strict=True):
+            if math.isfinite(xv) and math.isfinite(yv):
+                ax.annotate(f"{i:g} A", (xv, yv), fontsize=6, color="0.35",
+                            xytext=(3, 2), textcoords="offset points")
+        for k, n in enumerate(names):
+            xv, yv = xy(n, scen)
+            ax.plot(xv, yv, markers[k % len(markers)], color=cols[k], ms=7, zorder=3,
+                    label=n, mec="k", mew=0.5)
+        ax.set_title(title, fontsize=9)
+        ax.grid(True, alpha=0.3)
+        ax.tick_params(labelsize=7)
+    for ax in list(axes.flat)[len(panels):]:
+        ax.set_axis_off()
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(6, len(labels)), fontsize=7)
+    fig.suptitle(f"{title_text}\ndown-left is better; grey curve: the passive sweep, its "
+                 "constant currents joined in current order", fontsize=10)
+    height = fig.get_figheight()
+    fig.tight_layout(rect=(0, 0.04 + 0.02 * math.ceil(len(labels) / 6), 1,
+                           1.0 - 0.5 / height))
+    return _save(fig, path)
+
+
+def plot_traces(result: BenchResult, scenario: ScenarioSpec, path: Path) -> Path:
+    """Time traces of an event scenario (first seed): body acceleration, dynamic tyre
+    load ratio, deflection, current, around the event."""
+    plt = _plt()
+    seed = scenario.seeds[0]
+    road = scenario.scenario.road
+    from ces_env import roads as _roads
+
+    speed = float(road.get("speed_m_s", 20.0))
+    t_event = _roads.DEFAULT_LEAD_IN_M / speed
+    load = result.env_configs[scenario.name]["car_params"]
+    static = (load["sprung_mass_kg"] + load["unsprung_mass_kg"]) * 9.81
+    panels = [("body_acceleration_m_s2", "body acc. [m/s^2]", 1.0),
+              ("tyre_force_dynamic_n", "F_dyn / F_static [-]", 1.0 / static),
+              ("deflection_m", "deflection [mm]", 1e3),
+              ("current_a", "current [A]", 1.0)]
+    fig, axes = plt.subplots(len(panels) + 1, 1, figsize=(9.0, 10.0), sharex=True)
+    names = result.controller_names
+    cols = _colors(len(names))
+    lo, hi = t_event - 0.3, t_event + 1.5
+    drawn_road = False
+    for k, n in enumerate(names):
+        ser = result.series.get((n, scenario.name, seed))
+        if ser is None:
+            continue
+        t = ser["t_s"]
+        m = (t >= lo) & (t <= hi)
+        if not drawn_road:
+            axes[0].plot(t[m], 1e3 * ser["road_height_m"][m], "k-", lw=1.2)
+            drawn_road = True
+        for ax, (key, _label, scale) in zip(axes[1:], panels, strict=True):
+            ax.plot(t[m], scale * ser[key][m], color=cols[k], lw=0.9, alpha=0.85, label=n)
+    axes[0].set_ylabel("road [mm]", fontsize=8)
+    for ax, (_key, label, _s) in zip(axes[1:], panels, strict=True):
+        ax.set_ylabel(label, fontsize=8)
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.tick_params(labelsize=7)
+    axes[-1].set_xlabel("time [s]", fontsize=8)
+    axes[1].legend(fontsize=6, ncol=min(5, len(names)), loc="upper right")
+    fig.suptitle(f"{scenario.name}: time traces (seed {seed}, "
+                 f"{scenario.scenario.fidelity} fidelity)", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_valve_map(smap, path: Path) -> Path:
+    """The steady p(Q, i) map used by the ``map`` fidelity and the inverse valve map."""
+    from ces_env.tools.flow_bench import LPM
+
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.6, 4.4))
+    cols = plt.get_cmap("viridis")(np.linspace(0, 0.95, smap.currents_a.size))
+    for k, i in enumerate(smap.currents_a):
+        ax.plot(smap.q_m3_s / LPM, smap.dp_pa[k] / 1e5, color=cols[k], lw=1.3,
+                label=f"{i:.1f} A")
+    ax.set_xlabel("flow Q [L/min]")
+    ax.set_ylabel("pressure drop [bar]")
+    ax.set_title(f"Steady valve map p(Q, i) used (hash {smap.params_hash})", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def make_figures(result: BenchResult, out: Path) -> dict[str, Path]:
+    """Write every figure of the report into ``out``; name -> path (``title`` key order)."""
+    from ces_env.tools.frequency import plot_frequency_responses
+
+    figs: dict[str, Path] = {}
+    figs["Indices table (figure)"] = plot_index_table(result, out / "indices_table.png")
+    figs["Indices, bar chart"] = plot_index_bars(result, out / "bars_indices.png")
+    figs["Metrics per scenario"] = plot_scenario_bars(result, out / "bars_scenarios.png")
+    figs["Comfort vs road holding (Pareto)"] = plot_pareto(result, out / "pareto.png")
+    figs["Comfort vs dynamic travel (Pareto)"] = plot_pareto(result, out / "pareto_travel.png",
+                                                             against="travel")
+    for s in result.config.scenarios:
+        if s.traces and any(k[1] == s.name for k in result.series):
+            figs[f"Time traces: {s.name}"] = plot_traces(result, s,
+                                                         out / f"traces_{_slug(s.name)}.png")
+    if result.frequency:
+        fs = result.config.frequency
+        ref = result.config.reference_name
+        shown = [r for n, r in result.frequency.items()
+                 if n != ref or not _reference_among_controllers(result)]
+        figs["Variance gain"] = plot_frequency_responses(
+            shown, out / "variance_gain.png",
+            title=f"variance gain, {fs.fidelity} fidelity, sine {fs.amplitude_m * 1e3:g} mm "
+                  f"at {fs.speed_m_s:g} m/s")
+    if result.valve_map is not None:
+        figs["Valve p-Q map"] = plot_valve_map(result.valve_map, out / "valve_pq_map.png")
+    return figs
+
+
+def _slug(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+
+
+
+
+def _reference_among_controllers(result: BenchResult) -> bool:
+    """True when a configured passive controller runs at the reference current."""
+    ref = result.config.reference_current_a
+    for n in result.controller_names:
+        p = result.controller_params.get(n, {})
+        if p.get("class") != "PassiveConstant" or n not in result.frequency:
+            continue
+        cur, rng = p.get("current_a"), p.get("current_range_a") or [math.nan, math.nan]
+        i = rng[0] if cur == "softest" else rng[1] if cur == "hardest" else cur
+        if isinstance(i, int | float) and abs(float(i) - ref) < 1e-9:
+            return True
+    return False

@@ -1,0 +1,477 @@
+"""The files of the ``ces-bench`` report, written atomically, and the command-line helpers."""
+
+from __future__ import annotations
+
+import base64
+import copy
+import dataclasses
+import html
+import json
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from controllers.report.config import (
+    DEFAULT_OUT,
+    INDEX_COLUMNS,
+    REPORT_KIND,
+    SCENARIO_METRICS,
+    BenchConfig,
+    ReportExistsError,
+    _scenario_raw,
+    parse_config,
+)
+from controllers.report.figures import make_figures
+from controllers.report.runner import (
+    BenchResult,
+    _fmt,
+    _jsonable,
+    best_of,
+    index_table_rows,
+    run_bench,
+    scenario_table,
+)
+
+
+# =======================================================================================
+# Files: CSV, JSON, Markdown, HTML
+# =======================================================================================
+def _columns(rows: Iterable[Mapping[str, Any]]) -> list[str]:
+    return list(dict.fromkeys(k for r in rows for k in r))
+
+
+def write_csv(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
+    """The tidy table (one row per run; empty cells where a run lacks a column)."""
+    import csv
+
+    cols = _columns(rows)
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols, restval="")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if isinstance(v, float) and not math.isfinite(v) else v)
+                        for k, v in r.items()})
+
+
+def report_json(result: BenchResult) -> dict[str, Any]:
+    """Everything of ``metrics.json``: meta, configuration, parameters, rows, summaries."""
+    cfg = result.config
+    scen_means = {
+        n: {s.name: {m: result.mean(m, n, s.name) for m in SCENARIO_METRICS}
+            for s in cfg.scenarios}
+        for n in result.controller_names + cfg.sweep_names}
+    freq = {}
+    for n, r in result.frequency.items():
+        freq[n] = {"freq_hz": r.freq_hz, "gain": r.gain,
+                   "meta": {k: v for k, v in r.meta.items()}}
+    idx = result.indices()
+    return _jsonable({
+        "meta": result.meta,
+        "config": cfg.raw,
+        "scenarios": [{**_scenario_raw(s), "env_config": result.env_configs[s.name]}
+                      for s in cfg.scenarios],
+        "controllers": result.controller_params,
+        "reference": {"name": cfg.reference_name, "current_a": cfg.reference_current_a},
+        "index_definitions": {k: v[1] for k, v in INDEX_COLUMNS.items()},
+        "indices": idx,
+        "best": {k: sorted(v) for k, v in best_of(idx, result.controller_names).items()},
+        "scenario_means": scen_means,
+        "frequency": freq,
+        "frequency_errors": result.frequency_errors,
+        "failures": [dataclasses.asdict(f) for f in result.failures],
+        "rows": result.rows,
+    })
+
+
+def _md_table(head: Sequence[str], body: Sequence[Sequence[str]],
+              flags: Sequence[Sequence[bool]] | None = None) -> str:
+    def cell(c, f):
+        c = str(c).replace("|", "\\|")
+        return f"**{c}**" if f else c
+
+    flags = flags or [[False] * len(head)] * len(body)
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(cell(c, f) for c, f in zip(r, fl, strict=True)) + " |"
+              for r, fl in zip(body, flags, strict=True)]
+    return "\n".join(lines)
+
+
+def _html_table(head: Sequence[str], body: Sequence[Sequence[str]],
+                flags: Sequence[Sequence[bool]] | None = None) -> str:
+    flags = flags or [[False] * len(head)] * len(body)
+    h = "".join(f"<th>{html.escape(str(c))}</th>" for c in head)
+    rows = []
+    for r, fl in zip(body, flags, strict=True):
+        tds = "".join(f'<td class="best">{html.escape(str(c))}</td>' if f
+                      else f"<td>{html.escape(str(c))}</td>" for c, f in zip(r, fl, strict=True))
+        rows.append(f"<tr>{tds}</tr>")
+    return f"<table><thead><tr>{h}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
+
+
+def _scenario_settings(result: BenchResult) -> tuple[list[str], list[list[str]]]:
+    head = ["scenario", "road", "fidelity", "duration [s]", "discarded [s]", "seeds",
+            "env overrides"]
+    body = []
+    for s in result.config.scenarios:
+        sc = s.scenario
+        road = ", ".join(f"{k}={v}" for k, v in sc.road.items())
+        env = json.dumps(_jsonable(dict(sc.env_kwargs))) if sc.env_kwargs else "-"
+        body.append([sc.name, road, sc.fidelity, f"{sc.duration_s:g}", f"{sc.discard_s:g}",
+                     " ".join(map(str, s.seeds)), env])
+    return head, body
+
+
+def _controller_settings(result: BenchResult) -> tuple[list[str], list[list[str]]]:
+    head = ["controller", "law / class", "mode", "parameters (bound to the first scenario)"]
+    specs = {c.name: c for c in result.config.controllers}
+    body = []
+    for n in result.controller_names:
+        p = dict(result.controller_params.get(n, {}))
+        cls = p.pop("class", "")
+        mode = p.pop("mode", "")
+        p.pop("name", None)
+        law = specs[n].law if n in specs else "agent"
+        shown = {k: v for k, v in p.items() if k not in ("q", "r", "n")}
+        txt = ", ".join(f"{k}={_short(v)}" for k, v in shown.items())
+        body.append([n, f"{law} ({cls})", str(mode), txt])
+    return head, body
+
+
+def _short(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.5g}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_short(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k}: {_short(x)}" for k, x in v.items()) + "}"
+    return str(v)
+
+
+def _narrative(result: BenchResult) -> list[str]:
+    """A few sentences: what was run, the best per index, the failures."""
+    cfg = result.config
+    m = result.meta
+    n_ctrl = len(result.controller_names)
+    seeds = sorted({sd for s in cfg.scenarios for sd in s.seeds})
+    fids = sorted({s.scenario.fidelity for s in cfg.scenarios})
+    lines = [
+        f"{n_ctrl} controllers and a passive sweep of {len(cfg.sweep_currents_a)} constant "
+        f"currents on {len(cfg.scenarios)} scenarios ({', '.join(fids)} fidelity), seeds "
+        f"{', '.join(map(str, seeds))}: {m['n_runs']} runs in {m['wall_s']['total']:.0f} s "
+        f"({m.get('executor', f'{cfg.processes} process(es)')}).",
+        f"Indices are relative to the passive run at {cfg.reference_current_a:.2f} A "
+        "(= 1, lower is better) on the same roads (common random numbers).",
+        "Travel is the dynamic travel: the RMS of the suspension deflection about its own "
+        "mean (travel_dynamic_rms_m). The mean deflection from the static ride height "
+        "(ride_height_change_m, negative = packed down) and the peak compression over the "
+        "bump clearance (travel_bump_usage) are in the per-scenario tables.",
+    ]
+    idx = result.indices()
+    best = best_of(idx, result.controller_names)
+    for k in ("comfort", "road_holding", "event_vdv", "J_comfort", "J_road_holding"):
+        if best.get(k):
+            b = sorted(best[k])
+            lines.append(f"Best {INDEX_COLUMNS[k][0]} ({INDEX_COLUMNS[k][1]}): "
+                         f"{', '.join(b)} ({_fmt(idx[b[0]][k])}).")
+    bad = [r for r in result.rows if r["status"] != "ok"]
+    if bad:
+        lines.append(f"{len(bad)} run(s) did not end normally: " + "; ".join(
+            f"{r['controller']} | {r['scenario']} | seed {r['seed']}: {r['status']}"
+            for r in bad[:12]) + (" ..." if len(bad) > 12 else ""))
+    for n, e in result.frequency_errors.items():
+        lines.append(f"Variance gain of {n} failed: {e.splitlines()[0]}")
+    return lines
+
+
+def _reproduce(result: BenchResult) -> list[str]:
+    m = result.meta
+    v = ", ".join(f"{k} {x}" for k, x in m["versions"].items())
+    return [f"Command: `{' '.join(m['command']) if m['command'] else '(Python API)'}`; "
+            f"configuration: `{m['config_source']}` (resolved copy: `config.json`; "
+            "`ces-bench --config config.json` runs it again).",
+            f"Versions: {v}. Git revision: {m['git_revision'] or 'unknown'}.",
+            f"Platform: {m['platform']}, {m['cpu_count']} CPU(s); created {m['created_utc']}.",
+            "Every scenario's full EnvConfig (car, damper, valve, road, sensors, reward) and "
+            "every controller's parameters are in `metrics.json` (`scenarios`, "
+            "`controllers`)."]
+
+
+def write_markdown(result: BenchResult, figs: Mapping[str, Path], path: Path) -> None:
+    """``report.md``: the tables, figures linked by file name."""
+    cfg = result.config
+    out = [f"# {cfg.title}", ""]
+    out += [f"- {s}" for s in _narrative(result)] + [""]
+    out += ["## Indices per controller", "", _md_table(*index_table_rows(result)), "",
+            "Bold: best of the controllers in the column. "
+            + "; ".join(f"{h}: {d}" for h, d in INDEX_COLUMNS.values()) + ".", ""]
+    for title, p in figs.items():
+        out += [f"## {title}", "", f"![{title}]({p.name})", ""]
+    out += ["## Results per scenario (mean over seeds)", ""]
+    for s in cfg.scenarios:
+        out += [f"### {s.name}", "", _md_table(*scenario_table(result, s.name)), ""]
+    out += ["## Scenarios", "", _md_table(*_scenario_settings(result)), ""]
+    out += ["## Controllers", "", _md_table(*_controller_settings(result)), ""]
+    out += ["## Reproduce", ""] + [f"- {s}" for s in _reproduce(result)] + [""]
+    path.write_text("\n".join(out))
+
+
+_CSS = """body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;
+max-width:1200px;margin:2em auto;padding:0 1em;color:#222}
+table{border-collapse:collapse;margin:0.8em 0;font-size:0.85em}
+th,td{border:1px solid #ccc;padding:3px 7px;text-align:right}
+th{background:#eef2f7}td:first-child,th:first-child{text-align:left}
+td.best{background:#c8ebc1;font-weight:bold}
+img{max-width:100%;border:1px solid #eee;margin:0.5em 0}
+pre{background:#f6f8fa;padding:0.8em;overflow-x:auto;font-size:0.8em}
+h2{border-bottom:1px solid #ddd;padding-bottom:0.2em;margin-top:1.6em}"""
+
+
+def write_html(result: BenchResult, figs: Mapping[str, Path], path: Path) -> None:
+    """``index.html``: self-contained (figures as base64 PNG, no external resources)."""
+    cfg = result.config
+    esc = html.escape
+    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+             f"<title>{esc(cfg.title)}</title><style>{_CSS}</style></head><body>",
+             f"<h1>{esc(cfg.title)}</h1><ul>"]
+    parts += [f"<li>{esc(s)}</li>" for s in _narrative(result)]
+    parts += ["</ul><h2>Indices per controller</h2>", _html_table(*index_table_rows(result)),
+              "<p>Green: best of the controllers in the column. "
+              + esc("; ".join(f"{h}: {d}" for h, d in INDEX_COLUMNS.values())) + ".</p>"]
+    for title, p in figs.items():
+        b64 = base64.b64encode(p.read_bytes()).decode("ascii")
+        parts.append(f"<h2>{esc(title)}</h2><img alt='{esc(title)}' "
+                     f"src='data:image/png;base64,{b64}'>")
+    parts.append("<h2>Results per scenario (mean over seeds)</h2>")
+    for s in cfg.scenarios:
+        parts += [f"<h3>{esc(s.name)}</h3>", _html_table(*scenario_table(result, s.name))]
+    parts += ["<h2>Scenarios</h2>", _html_table(*_scenario_settings(result)),
+              "<h2>Controllers</h2>", _html_table(*_controller_settings(result)),
+              "<h2>Reproduce</h2><ul>"]
+    parts += [f"<li>{esc(s)}</li>" for s in _reproduce(result)]
+    parts += ["</ul><details><summary>Resolved configuration (config.json)</summary><pre>",
+              esc(json.dumps(_jsonable(cfg.raw), indent=2)), "</pre></details>",
+              "<details><summary>Environment configuration of each scenario</summary><pre>",
+              esc(json.dumps(_jsonable(result.env_configs), indent=1)), "</pre></details>",
+              "</body></html>"]
+    path.write_text("".join(parts))
+
+
+#: The marker file that :func:`write_report` writes into every report directory, and
+#: that :func:`check_out_dir` requires before it lets ``--overwrite`` replace a directory.
+REPORT_MARKER = "ces-bench-report.json"
+#: The marker's ``schema`` value (a version suffix, so a later format can be told apart).
+REPORT_MARKER_SCHEMA = "ces-bench-report/1"
+
+
+def marker_json(files: Iterable[str]) -> dict[str, Any]:
+    """The content of :data:`REPORT_MARKER` for a report made of ``files``.
+
+    Parameters
+    ----------
+    files : iterable of str
+        The names of the files the report writer wrote into the directory (the marker
+        itself left out).
+
+    Returns
+    -------
+    dict
+        ``{"schema": REPORT_MARKER_SCHEMA, "kind": REPORT_KIND, "files": [sorted names]}``.
+    """
+    return {"schema": REPORT_MARKER_SCHEMA, "kind": REPORT_KIND,
+            "files": sorted(str(f) for f in files if str(f) != REPORT_MARKER)}
+
+
+def _report_dir_problem(path: Path) -> str | None:
+    """Why ``path`` may not be replaced as a ces-bench report, or None if it may.
+
+    It may when it is an empty directory, or one that holds the report writer's marker
+    (:data:`REPORT_MARKER`, a JSON object with ``schema`` :data:`REPORT_MARKER_SCHEMA`,
+    ``kind`` :data:`REPORT_KIND` and the list of the report's ``files``) and nothing but
+    those files: a directory that merely has a ``metrics.json`` is no report, and a file
+    somebody added to a report would be deleted with it.
+    """
+    if path.is_symlink():
+        return "it is a symbolic link"
+    if not path.is_dir():
+        return "it is not a directory"
+    entries = sorted(p.name for p in path.iterdir())
+    if not entries:
+        return None
+    marker = path / REPORT_MARKER
+    try:
+        data = json.loads(marker.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return f"it has no {REPORT_MARKER} (the marker every ces-bench report carries)"
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        return f"its {REPORT_MARKER} is unreadable ({exc})"
+    files = data.get("files") if isinstance(data, dict) else None
+    if not (isinstance(data, dict) and data.get("schema") == REPORT_MARKER_SCHEMA
+            and data.get("kind") == REPORT_KIND and isinstance(files, list)
+            and all(isinstance(f, str) for f in files)):
+        return (f"its {REPORT_MARKER} is not a ces-bench report marker (schema "
+                f"{REPORT_MARKER_SCHEMA!r})")
+    foreign = [n for n in entries if n != REPORT_MARKER and n not in files]
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (" ..." if len(foreign) > 5 else "")
+        return (f"it holds files the report did not write ({shown}); move them out "
+                "first")
+    return None
+
+
+def check_out_dir(out: str | os.PathLike, overwrite: bool) -> Path:
+    """Refuse an existing output directory unless ``overwrite`` (and it is a report).
+
+    A directory is a ces-bench report when it holds the marker :data:`REPORT_MARKER`
+    written by :func:`write_report` and only the files the marker lists (an empty
+    directory may be replaced too).
+
+    Raises
+    ------
+    ReportExistsError
+        ``out`` exists and ``overwrite`` is false; or ``out`` exists and is not an
+        (empty or ces-bench report) directory, so replacing it could destroy other data.
+    """
+    out = Path(out)
+    if out.exists() or out.is_symlink():
+        if not overwrite:
+            raise ReportExistsError(f"{out} exists; pass --overwrite to replace it (or "
+                                    "choose another --out)")
+        problem = _report_dir_problem(out)
+        if problem is not None:
+            raise ReportExistsError(f"{out} exists and is not a ces-bench report directory "
+                                    f"({problem}); refusing to replace it")
+    return out
+
+
+def write_report(result: BenchResult, out: str | os.PathLike = DEFAULT_OUT, *,
+                 overwrite: bool = False) -> Path:
+    """Write the report directory atomically.
+
+    Everything is written into a hidden temporary directory beside ``out``
+    (``.<name>.partial-*``), which is renamed to ``out`` when complete; an interrupted or
+    failing write removes it, so no half-written report ever sits at ``out``.
+
+    Parameters
+    ----------
+    result : BenchResult
+    out : path-like
+        The report directory.
+    overwrite : bool
+        Replace an existing report directory.
+
+    Returns
+    -------
+    Path
+        ``out``.
+
+    Raises
+    ------
+    ReportExistsError
+        See :func:`check_out_dir`.
+    """
+    out = check_out_dir(out, overwrite)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    old: Path | None = None
+    try:
+        figs = make_figures(result, tmp)
+        write_csv(result.rows, tmp / "metrics.csv")
+        data = report_json(result)
+        (tmp / "config.json").write_text(json.dumps(_jsonable(result.config.raw), indent=2))
+        write_markdown(result, figs, tmp / "report.md")
+        write_html(result, figs, tmp / "index.html")
+        (tmp / "metrics.json").write_text(json.dumps(data, indent=1, allow_nan=False))
+        # the marker last: it identifies a complete report (check_out_dir)
+        (tmp / REPORT_MARKER).write_text(json.dumps(
+            marker_json(p.name for p in tmp.iterdir()), indent=1))
+        check_out_dir(out, overwrite)
+        if out.exists():
+            old = out.with_name(f".{out.name}.old-{os.getpid()}")
+            os.replace(out, old)
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if old is not None and old.exists() and not out.exists():
+            os.replace(old, out)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+    return out
+
+
+# =======================================================================================
+# Command line helpers (the entry point is controllers.report.cli.main)
+# =======================================================================================
+def apply_overrides(config: BenchConfig, *, seeds: Sequence[int] | None = None,
+                    controllers: Sequence[str] | None = None, processes: int | None = None,
+                    agents: Sequence[tuple[str, str | None]] = (),
+                    no_frequency: bool = False) -> BenchConfig:
+    """The configuration with command-line overrides applied (re-validated).
+
+    Parameters
+    ----------
+    config : BenchConfig
+    seeds : sequence of int, optional
+        Replace the global seeds (scenarios that list their own keep them).
+    controllers : sequence of str, optional
+        Replace the controllers by these law names.
+    processes : int, optional
+    agents : sequence of (path, name or None)
+        Trained agents to add: bundle directories (``ces-train``) or bare ``.zip``
+        models; default names: a bundle's ``<name>[<what it observes>]``, a file's stem.
+    no_frequency : bool
+        Skip the variance gains.
+    """
+    raw = copy.deepcopy(config.raw)
+    if seeds is not None:
+        old = raw["seeds"]
+        raw["seeds"] = list(seeds)
+        for s in raw["scenarios"]:
+            if s["seeds"] == old:
+                s["seeds"] = list(seeds)
+    if controllers is not None:
+        raw["controllers"] = list(controllers)
+        if raw["frequency"]["controllers"] != "all":
+            raw["frequency"]["controllers"] = "all"
+    if processes is not None:
+        raw["processes"] = int(processes)
+    for path, name in agents:
+        raw["agents"].append({"path": path, "name": name, "algo": None})
+    if no_frequency:
+        raw["frequency"]["enabled"] = False
+    return parse_config(raw, source=config.source)
+
+
+def run_and_write(config: BenchConfig, out: str | os.PathLike, *, overwrite: bool = False,
+                  progress: bool = True, argv: Sequence[str] | None = None,
+                  executor: Any = None) -> BenchResult:
+    """Check ``out`` (before any run), run the benchmark, write the report atomically.
+
+    Parameters
+    ----------
+    config : BenchConfig
+    out : path-like
+        Report directory.
+    overwrite : bool
+        Replace an existing report directory.
+    progress : bool
+        Progress bar on stderr.
+    argv : sequence of str, optional
+        The command line, recorded in the report.
+    executor : str or Executor, optional
+        Where the runs go (:func:`controllers.executors.make_executor`; default the
+        config's local process pool).
+
+    Returns
+    -------
+    BenchResult
+    """
+    check_out_dir(out, overwrite)
+    result = run_bench(config, progress=progress, argv=argv, executor=executor)
+    write_report(result, out, overwrite=overwrite)
+    return result
+
