@@ -75,9 +75,16 @@ def test_effective_area_shape_like_paper_fig18():
 
 
 def test_shipped_tables_are_reproducible_from_geometry():
-    pt, mt = make_default_tables()
-    assert tables.load_table(DEFAULT_PILOT_TABLE_CSV) == pt
-    assert tables.load_table(DEFAULT_MAIN_TABLE_CSV) == mt
+    # to round-off, not bit for bit: the last digits of the geometry model move with the
+    # numpy/libm build (numpy 2.4 differs from the build the CSVs were written with by
+    # up to 8e-15 relative), and the model reads the shipped CSVs, not this regeneration
+    for fresh, path in zip(make_default_tables(), (DEFAULT_PILOT_TABLE_CSV,
+                                                  DEFAULT_MAIN_TABLE_CSV), strict=True):
+        shipped = tables.load_table(path)
+        assert shipped.kind == fresh.kind and shipped.columns.keys() == fresh.columns.keys()
+        for key in fresh.columns:
+            np.testing.assert_allclose(shipped.columns[key], fresh.columns[key],
+                                       rtol=1e-12, atol=0, err_msg=f"{path.name}: {key}")
     assert "illustrative" in tables.load_table(DEFAULT_PILOT_TABLE_CSV).source
 
 
