@@ -4,6 +4,8 @@
   modes) and :class:`PolicyController` for trained policies;
 * :mod:`controllers.laws`: passive, skyhook, groundhook, hybrid, ADD, mixed SH-ADD and
   force tracking; :mod:`controllers.lqr`: clipped-optimal LQR;
+* :mod:`controllers.registry`: the one list of law names (:data:`LAWS`, name -> class
+  and fixed arguments; :data:`DEFAULT_LAWS`, the set :func:`default_laws` builds);
 * :mod:`controllers.inverse_map`: desired force and deflection rate to current;
 * :mod:`controllers.estimator`: the Kalman filter of ``sensors`` mode;
 * :mod:`controllers.harness`: :func:`evaluate` and :func:`best_constant_current`;
@@ -52,10 +54,12 @@ from controllers.laws import (
     SkyhookOnOff,
 )
 from controllers.lqr import ClippedLQR
+from controllers.registry import make_default_laws
 
 
 def default_laws(mode: str = "oracle", tuned: bool = True) -> list[Controller]:
-    """One instance of every law with its default parameters (passive ends included).
+    """One instance of every law of :data:`controllers.registry.DEFAULT_LAWS` (passive ends
+    included).
 
     Parameters
     ----------
@@ -72,10 +76,7 @@ def default_laws(mode: str = "oracle", tuned: bool = True) -> list[Controller]:
         from controllers.tune import tuned_default_laws
 
         return tuned_default_laws(mode)
-    return [PassiveConstant("softest"), PassiveConstant("hardest"), SkyhookOnOff(mode=mode),
-            SkyhookContinuous(mode=mode), GroundhookOnOff(mode=mode),
-            GroundhookContinuous(mode=mode), HybridSkyGround(mode=mode), ADD(mode=mode),
-            MixedSHADD(mode=mode), ClippedLQR(mode=mode)]
+    return make_default_laws(mode)
 
 
 __all__ = [

@@ -4,26 +4,30 @@ Prints the mean over seeds of the Wk-weighted body acceleration, the dynamic tyr
 ratio, the deflection RMS and the RMS current for each law of
 :func:`controllers.default_laws` (and the best constant current when asked), on
 :data:`controllers.harness.DEFAULT_SCENARIO` by default (dynamic valve, ISO 8608 class C
-road at 20 m/s, 10 s, the first second left out).
+road at 20 m/s, 10 s, the first second left out).  Imports the package's public API and
+the fidelity and mode names it offers (:data:`ces_env.physics.damper.FIDELITIES`,
+:data:`controllers.base.MODES`).
 """
 
 from __future__ import annotations
 
 import argparse
 
+from ces_env.physics.damper import FIDELITIES
 from controllers import PassiveConstant, default_laws
+from controllers.base import MODES
 from controllers.harness import Scenario, best_constant_current, evaluate
 
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point (see the module docstring)."""
     p = argparse.ArgumentParser(prog="python -m controllers.compare", description=__doc__)
-    p.add_argument("--fidelity", default="dynamic", choices=("dynamic", "map", "linear"))
+    p.add_argument("--fidelity", default="dynamic", choices=FIDELITIES)
     p.add_argument("--road-class", default="C")
     p.add_argument("--speed", type=float, default=20.0, help="m/s")
     p.add_argument("--duration", type=float, default=10.0, help="s")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    p.add_argument("--mode", default="oracle", choices=("oracle", "sensors"))
+    p.add_argument("--mode", default="oracle", choices=MODES)
     p.add_argument("--processes", type=int, default=1)
     p.add_argument("--best-constant", action="store_true",
                    help="also search the constant current with the lowest a_wk")
