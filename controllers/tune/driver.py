@@ -275,4 +275,3 @@ def _tune(law, scenario, seeds, objective, fidelity, check_fidelity, mode, grid_
         config=config,
         command=command, version=package_version(),
         wall_s=time.perf_counter() - t_start)
-

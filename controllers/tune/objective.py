@@ -36,7 +36,6 @@ def check_objective(name: str) -> str:
     return name
 
 
-
 def travel_metric(table: MetricsTable) -> str:
     """The dynamic-travel column of ``table`` (:data:`TRAVEL_METRICS`, first present)."""
     cols = table.columns
@@ -44,7 +43,6 @@ def travel_metric(table: MetricsTable) -> str:
         if name in cols:
             return name
     raise ValueError(f"the metrics table has none of {TRAVEL_METRICS}: {cols}")
-
 
 
 def run_means(table: MetricsTable, controller: str, travel: str) -> dict[str, float] | None:
@@ -162,4 +160,3 @@ def find_baseline(scenario: Scenario, seeds: Sequence[int], *,
     k_r = int(np.argmin(rh))
     return Baseline(scenario.fidelity, travel, currents, means, float(best), currents[k_r],
                     means[k_c]["awk_rms_m_s2"], rh[k_r], means[k_c]["travel_m"])
-

@@ -219,4 +219,3 @@ def tuned_default_laws(mode: str = "oracle", path: str | os.PathLike | None = No
         gains = tuned.get(name)
         out.append(ctrl if gains is None else LAWS[name].make(mode, name=ctrl.name, **gains))
     return out
-

@@ -164,7 +164,6 @@ def minimise(fun: Callable[[list[dict[str, float]]], Sequence[float]],
     return SearchResult(dict(best_p), float(best_f), history)
 
 
-
 def format_point(p: Mapping[str, float]) -> str:
     """``name=value, ...`` of a point, for progress lines and tables."""
     return ", ".join(f"{k}={v:.4g}" for k, v in p.items())
