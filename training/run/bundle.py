@@ -1,0 +1,161 @@
+"""What a run's bundle records: its environment, its manifest, the package versions.
+
+:func:`env_record` builds the environment once to resolve what the bundle must know
+(control period, road, sensors, reward, car, observation names); :func:`manifest` is the
+bundle's ``agent.json`` (:mod:`controllers.agent` reads it).  Imports gymnasium, the
+bundle layout of :mod:`controllers.agent` and the report's JSON helpers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import platform
+import time
+from typing import TYPE_CHECKING, Any
+
+from controllers.agent import (
+    BUNDLE_FORMAT,
+    BUNDLE_VERSION,
+    CURVE_FILE,
+    FINAL_DIR,
+    MODEL_FILE,
+    observation_label,
+)
+from training.hyperparams import ALGOS
+from training.protocol import training_road_seed
+
+if TYPE_CHECKING:
+    from training.run.loop import RunLoop
+
+
+def task_name(env_id: str) -> str:
+    """``Comfort`` for ``ces_env/SemiActiveQuarterCar-Comfort-v0``, else the id's name."""
+    from ces_env.env.presets import task_preset
+
+    try:
+        return task_preset(env_id).name
+    except ValueError:
+        return env_id.split("/")[-1].split(":")[-1]
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and of the packages a bundle depends on."""
+    import importlib.metadata as md
+
+    out = {"python": platform.python_version()}
+    for p in ("ces-env", "numpy", "scipy", "gymnasium", "numba", "stable-baselines3",
+              "torch", "sb3-contrib", "tensorboard"):
+        try:
+            out[p] = md.version(p)
+        except md.PackageNotFoundError:
+            out[p] = "not installed"
+    return out
+
+
+def env_record(env_id: str, env_kwargs: dict[str, Any], wrapper: str | None = None,
+               road_randomization: dict[str, Any] | None = None) -> dict[str, Any]:
+    """What a bundle records of its environment (the env is built once to resolve it).
+
+    ``road`` is the id's road (validation, test, and every training episode unless
+    ``road_randomization`` says otherwise: ``{"classes": [...], "speeds_m_s": [lo, hi],
+    "wrapper": ...}``, what the training episodes drew from, or None).
+    """
+    import gymnasium as gym
+
+    from controllers.report.runner import _jsonable
+
+    env = gym.make(env_id, **json.loads(json.dumps(env_kwargs)))
+    if road_randomization is not None:  # validates the draws against this env
+        from training.envs import RoadRandomization
+
+        RoadRandomization(env, **road_randomization)
+    u = env.unwrapped
+    cfg = u.config
+    names = list(u.observation_names)
+    if wrapper is not None:
+        from controllers.observers import wrapper_class
+
+        names = list(wrapper_class(wrapper)(env).observation_names)
+    rec = {"id": env_id, "kwargs": _jsonable(env_kwargs),
+           "control_period_s": float(cfg.control_period_s),
+           "action_mode": cfg.action_mode, "fidelity": cfg.fidelity,
+           "episode_duration_s": float(cfg.episode_duration_s),
+           "road": _jsonable(dataclasses.asdict(cfg.road)),
+           "sensors": _jsonable(dataclasses.asdict(cfg.sensors)),
+           "reward": _jsonable(dataclasses.asdict(cfg.reward)),
+           "car": cfg.car if isinstance(cfg.car, str) else _jsonable(
+               dataclasses.asdict(cfg.car)),
+           "observation_names": list(u.observation_names), "policy_inputs": names}
+    rec["road_randomization"] = None
+    if road_randomization is not None:
+        from training.envs import ROAD_RANDOMIZATION
+
+        rec["road_randomization"] = {
+            **_jsonable(road_randomization), "wrapper": ROAD_RANDOMIZATION,
+            "distribution": "class: equal probability over classes; speed: uniform in "
+                            "speeds_m_s [m/s]; drawn at every training episode's reset"}
+    env.close()
+    return rec
+
+
+def clean(x: Any) -> Any:
+    """``x`` as JSON-ready values (:func:`controllers.report.runner._jsonable`)."""
+    from controllers.report.runner import _jsonable
+
+    return _jsonable(x)
+
+
+def manifest(run: RunLoop, env_rec: dict[str, Any], run_cfg: dict[str, Any], t: int
+             ) -> dict[str, Any]:
+    """The bundle's manifest (``agent.json``) of ``run`` after ``t`` steps."""
+    from controllers.report.runner import _git_revision
+
+    hp = run.hp
+    sensors = env_rec["sensors"]
+    mode, text = observation_label(sensors["names"], sensors["preview_distances_m"],
+                                   hp.env_wrapper)
+    train_wall = run.wall() - run.eval_wall
+    errors = []
+    base = run.venv.unwrapped
+    for e in getattr(base, "envs", []):
+        w = e
+        while hasattr(w, "env"):
+            if hasattr(w, "errors"):
+                errors.extend(w.errors)
+                break
+            w = w.env
+    return {
+        "format": BUNDLE_FORMAT, "format_version": BUNDLE_VERSION,
+        "name": f"{hp.algo}-{task_name(hp.env_id)}-s{run.seed}",
+        "algo": ALGOS[hp.algo],
+        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "model": {"best": MODEL_FILE, "final": f"{FINAL_DIR}/{MODEL_FILE}",
+                  "best_step": run.best_step, "final_step": t},
+        "env": env_rec,
+        "observation": {"names": sensors["names"],
+                        "preview_distances_m": sensors["preview_distances_m"],
+                        "env_names": env_rec["observation_names"],
+                        "wrapper": hp.env_wrapper,
+                        "policy_inputs": env_rec["policy_inputs"],
+                        "normalised": hp.normalize is not None and hp.normalize.get(
+                            "norm_obs", True),
+                        "frame_stack": hp.frame_stack, "mode": mode, "observes": text},
+        "training": {"hyperparams": hp.raw, "hyperparams_source": hp.source,
+                     "total_steps": run_cfg["total_steps"], "steps_done": t,
+                     "n_envs": hp.n_envs, "command": run_cfg.get("command"),
+                     "resumed": run_cfg.get("resumed", []),
+                     "wall_s": run.wall(), "training_wall_s": train_wall,
+                     "evaluation_wall_s": run.eval_wall,
+                     "steps_per_s": t / train_wall if train_wall > 0 else None,
+                     "options": run_cfg["options"], "env_errors": errors},
+        "seeds": {"run_seed": run.seed,
+                  "training_road_seeds": f"streams of {training_road_seed(run.seed, 0)} + k "
+                                         "(env k), 1 000 000 higher per resume",
+                  "validation_road_seeds": run.val_seeds, "test_road_seeds": run.test_seeds},
+        "results": {"best_validation_return_per_s": run.best,
+                    "final_validation": run.curve[-1] if run.curve else None},
+        "learning_curve": CURVE_FILE,
+        "versions": package_versions(), "git_revision": _git_revision(),
+        "platform": platform.platform(),
+    }

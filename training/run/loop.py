@@ -1,0 +1,228 @@
+"""The training loop of one run: validations, the learning curve, checkpoints, progress.
+
+:class:`RunLoop` holds a run's state while it trains (model, envs, curve, best model,
+timing) and drives stable-baselines3's ``learn`` with one callback that validates every
+``eval_freq`` steps (the best model becomes the bundle's ``model.zip``), checkpoints every
+``checkpoint_freq`` steps (and on Ctrl-C) and prints progress lines.  Imports
+stable-baselines3 lazily, :mod:`training.envs` and :mod:`training.protocol`.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shutil
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from controllers.agent import CURVE_FILE, MODEL_FILE, VECNORMALIZE_FILE
+from training.envs import evaluate_on_seeds
+from training.hyperparams import Hyperparams
+from training.protocol import held_out_seeds, validation_seeds
+from training.run.bundle import clean, task_name
+from training.run.options import CHECKPOINT_DIR, REPLAY_FILE, STATE_FILE, RunOptions
+
+#: Columns of ``learning_curve.csv``.
+CURVE_COLUMNS = ("timesteps", "wall_s", "episodes", "train_return_per_s", "val_return_per_s",
+                 "val_return_per_s_std", "val_awk_rms_m_s2", "val_tyre_load_rms_ratio",
+                 "val_terminated", "best_val_return_per_s")
+
+
+class RunLoop:
+    """The state of one run while it trains (model, envs, curve, best, timing)."""
+
+    def __init__(self, hp: Hyperparams, out: Path, seed: int, total_steps: int,
+                 options: RunOptions, stream: TextIO, generation: int = 0) -> None:
+        self.hp, self.out, self.seed, self.total = hp, out, seed, int(total_steps)
+        self.opt, self.stream, self.generation = options, stream, generation
+        self.tag = f"{hp.algo} {task_name(hp.env_id)} seed {seed}"
+        self.curve: list[dict[str, Any]] = []
+        self.best = -math.inf
+        self.best_step = -1
+        self.wall_before = 0.0
+        self.eval_wall = 0.0
+        self.t0 = time.perf_counter()
+        self.val_seeds = validation_seeds(options.n_eval_episodes)
+        self.test_seeds = held_out_seeds(options.n_test_episodes)
+        self.gamma = float(hp.algo_kwargs.get("gamma", 0.99))
+        from training.reference_returns import reference_for
+
+        ref = reference_for(hp.env_id, self.val_seeds, hp.env_kwargs)
+        self.val_ref = "" if ref is None else "; on these roads " + ", ".join(
+            f"{k} {ref['returns_per_s'][k]:+.3f}" for k in
+            ("passive_softest", "best_constant", "skyhook[sensors]")
+            if k in ref["returns_per_s"])
+        self.next_eval = self.next_ckpt = self.next_progress = 0
+        self.model: Any = None
+        self.venv: Any = None
+        self.vn: Any = None
+        self.dt = math.nan
+        self.last_line = -math.inf
+        self.episodes_before = 0
+        self.start_step = 0
+        self.eval_wall_at_start = 0.0
+
+    # -- timing ---------------------------------------------------------------------------
+    def wall(self) -> float:
+        return self.wall_before + time.perf_counter() - self.t0
+
+    def schedule(self, t: int) -> None:
+        """The next validation, checkpoint and progress line after step ``t``."""
+        ef, cf = self.opt.eval_freq, self.opt.checkpoint_freq
+        self.next_eval = (t // ef + 1) * ef if ef else self.total
+        self.next_ckpt = (t // cf + 1) * cf if cf else math.inf
+        step = max(1, self.total // 50)
+        self.next_progress = (t // step + 1) * step
+
+    # -- evaluation -----------------------------------------------------------------------
+    def train_return_per_s(self) -> float:
+        buf = list(getattr(self.model, "ep_info_buffer", None) or [])[-20:]
+        vals = [e["r"] / (e["l"] * self.dt) for e in buf if e.get("l")]
+        return float(np.mean(vals)) if vals else math.nan
+
+    def episodes(self) -> int:
+        """Training episodes finished (this run, resumes included)."""
+        n = 0
+        for e in getattr(self.venv.unwrapped, "envs", []):
+            while e is not None and not hasattr(e, "get_episode_lengths"):
+                e = getattr(e, "env", None)
+            n += len(e.get_episode_lengths()) if e is not None else 0
+        return self.episodes_before + n
+
+    def validate(self, t: int) -> dict[str, Any]:
+        t1 = time.perf_counter()
+        res = evaluate_on_seeds(self.model, self.hp.env_id, self.hp.env_kwargs,
+                                self.val_seeds, self.vn, self.hp.frame_stack,
+                                wrapper=self.hp.env_wrapper)  # the id's road
+        if res["return_per_s"] > self.best:
+            self.best, self.best_step = res["return_per_s"], t
+            self.model.save(self.out / MODEL_FILE)
+            if self.vn is not None:
+                self.vn.save(self.out / VECNORMALIZE_FILE)
+        self.eval_wall += time.perf_counter() - t1
+        row = {"timesteps": t, "wall_s": round(self.wall(), 2),
+               "episodes": self.episodes(),
+               "train_return_per_s": self.train_return_per_s(),
+               "val_return_per_s": res["return_per_s"],
+               "val_return_per_s_std": res["return_per_s_std"],
+               "val_awk_rms_m_s2": res["awk_rms_m_s2"],
+               "val_tyre_load_rms_ratio": res["tyre_load_rms_ratio"],
+               "val_terminated": res["terminated"], "best_val_return_per_s": self.best}
+        self.curve.append(row)
+        self.write_curve()
+        logger = getattr(self.model, "_logger", None)
+        if logger is not None:
+            for k in ("val_return_per_s", "val_awk_rms_m_s2", "val_tyre_load_rms_ratio",
+                      "train_return_per_s"):
+                logger.record(f"eval/{k}", row[k])
+            logger.dump(t)
+        self.print_progress(t, validated=True)
+        return res
+
+    def write_curve(self) -> None:
+        with open(self.out / CURVE_FILE, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(CURVE_COLUMNS))
+            w.writeheader()
+            for r in self.curve:
+                w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v)
+                            for k, v in r.items()})
+
+    def print_progress(self, t: int, validated: bool = False) -> None:
+        """A progress line: at every validation, else at most one per 15 s."""
+        if not self.opt.progress:
+            return
+        now = time.perf_counter()
+        if not validated and now - self.last_line < 15.0:
+            return
+        self.last_line = now
+        el = self.wall()
+        train_s = max(el - self.eval_wall, 1e-9)
+        done = t - self.start_step
+        sps = done / max(time.perf_counter() - self.t0 - self.eval_wall_since_start(), 1e-9)
+        eta = (self.total - t) / sps if sps > 0 and done > 0 else math.nan
+        pct = 100.0 * t / self.total
+        val = ""
+        if validated and self.curve:
+            val = (f"  val {self.curve[-1]['val_return_per_s']:+.3f}/s, a_wk "
+                   f"{self.curve[-1]['val_awk_rms_m_s2']:.3f} (best {self.best:+.3f} at "
+                   f"{self.best_step:,}){self.val_ref}")
+        tr = self.train_return_per_s()
+        print(f"[{self.tag}] {t:>9,}/{self.total:,} {pct:3.0f}%  {sps:6.0f} steps/s  "
+              f"elapsed {el / 60:5.1f} min (training {train_s / 60:.1f}), ETA "
+              f"{eta / 60 if math.isfinite(eta) else math.nan:5.1f} min  train "
+              f"{tr:+.3f}/s{val}", file=self.stream, flush=True)
+
+    def eval_wall_since_start(self) -> float:
+        return self.eval_wall - self.eval_wall_at_start
+
+    # -- checkpoints ----------------------------------------------------------------------
+    def checkpoint(self, t: int) -> Path:
+        root = self.out / CHECKPOINT_DIR
+        root.mkdir(exist_ok=True)
+        final = root / f"step_{t:010d}"
+        tmp = root / f".step_{t:010d}.partial"
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        tmp.mkdir()
+        self.model.save(tmp / MODEL_FILE)
+        if self.vn is not None:
+            self.vn.save(tmp / VECNORMALIZE_FILE)
+        if hasattr(self.model, "save_replay_buffer") and \
+                getattr(self.model, "replay_buffer", None) is not None:
+            self.model.save_replay_buffer(tmp / REPLAY_FILE)
+        state = {"timesteps": t, "generation": self.generation, "curve": self.curve,
+                 "best": self.best, "best_step": self.best_step, "wall_s": self.wall(),
+                 "eval_wall_s": self.eval_wall, "episodes": self.episodes()}
+        (tmp / STATE_FILE).write_text(json.dumps(clean(state), indent=1))
+        if final.exists():
+            shutil.rmtree(final)
+        tmp.rename(final)
+        old = sorted(p for p in root.glob("step_*") if p.is_dir())
+        for p in old[:-self.opt.keep_checkpoints]:
+            shutil.rmtree(p)
+        return final
+
+    # -- the learning loop ----------------------------------------------------------------
+    def learn(self, start_step: int, extra_callbacks: Sequence[Any] = ()) -> None:
+        from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+
+        run = self
+        self.start_step = start_step
+        self.eval_wall_at_start = self.eval_wall
+        # the time since the run object was made (env and model set-up, the validation at
+        # step 0, which eval_wall holds) stays in the wall time
+        now = time.perf_counter()
+        self.wall_before += now - self.t0
+        self.t0 = now
+
+        class _Callback(BaseCallback):
+            def _on_step(self) -> bool:
+                t = self.num_timesteps
+                if t >= run.next_eval and t < run.total:
+                    run.validate(t)
+                if t >= run.next_ckpt:
+                    run.checkpoint(t)
+                if t >= run.next_progress and t < run.next_eval:
+                    run.print_progress(t)
+                run.schedule(t)
+                return True
+
+        self.schedule(start_step)
+        cb = CallbackList([_Callback(), *extra_callbacks])
+        remaining = self.total - start_step
+        if remaining <= 0:
+            return
+        try:
+            self.model.learn(remaining, callback=cb, reset_num_timesteps=start_step == 0,
+                             tb_log_name=self.hp.algo, progress_bar=False)
+        except KeyboardInterrupt:
+            ck = self.checkpoint(int(self.model.num_timesteps))
+            print(f"\n[{self.tag}] interrupted at {self.model.num_timesteps:,} steps; "
+                  f"checkpoint {ck}; continue with: ces-train train --resume {self.out}",
+                  file=self.stream, flush=True)
+            raise

@@ -1,0 +1,115 @@
+"""How a run evaluates, checkpoints and reports (:class:`RunOptions`), and its file names.
+
+:class:`RunOptions` checks its fields with the package's validation layer
+(:mod:`ces_env.common.validation`): a bad value is refused with a message that names the
+field, the value and the allowed range.  :func:`check_vec_env` refuses the hyperparameters
+the batched vec env cannot take.  Imports the validation layer and :mod:`training.envs`'s
+list of vec envs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ces_env.common.validation import (
+    Bool,
+    Choice,
+    Int,
+    ValidationTypeError,
+    boolean,
+    check_fields,
+)
+from training.envs import VEC_ENVS
+from training.hyperparams import Hyperparams
+
+#: The files of a run directory (beside the bundle files of :mod:`controllers.agent`): the
+#: run's configuration, its checkpoints folder, a checkpoint's state and replay buffer, and
+#: the seed protocol's summary.
+RUN_CONFIG_FILE = "run_config.json"
+CHECKPOINT_DIR = "checkpoints"
+STATE_FILE = "state.json"
+REPLAY_FILE = "replay_buffer.pkl"
+SUMMARY_FILE = "summary.json"
+
+
+@dataclass(frozen=True)
+class _OptionalBool:
+    """A field that takes True, False or None (``None``: decided at run time)."""
+
+    def check(self, name: str, value: Any) -> bool | None:
+        if value is None or isinstance(value, bool | np.bool_):
+            return None if value is None else boolean(name, value)
+        raise ValidationTypeError(name, value, f"must be True, False or None (got "
+                                  f"{type(value).__name__})")
+
+
+#: The allowed values of the :class:`RunOptions` fields.
+_FIELDS = {"eval_freq": Int(0), "n_eval_episodes": Int(1), "n_test_episodes": Int(1),
+           "checkpoint_freq": Int(0), "keep_checkpoints": Int(1), "progress": Bool(),
+           "tensorboard": _OptionalBool(), "torch_threads": Int(1),
+           "vec_env": Choice(VEC_ENVS)}
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How a run evaluates, checkpoints and reports (not the learning itself).
+
+    Attributes
+    ----------
+    eval_freq : int
+        Training steps between validations (0: only at the start and the end).
+    n_eval_episodes : int
+        Validation roads (one episode each).
+    n_test_episodes : int
+        Test roads of the final evaluation.
+    checkpoint_freq : int
+        Training steps between checkpoints (0: none, except on Ctrl-C).
+    keep_checkpoints : int
+        Checkpoints kept (the older ones are deleted).
+    progress : bool
+        A progress line on ``stream`` at every validation and every 2 % of the steps
+        (at most one per 15 s between validations).
+    tensorboard : bool or None
+        TensorBoard logs under ``<run>/tb``; None: when ``tensorboard`` is installed.
+    torch_threads : int
+        ``torch.set_num_threads`` (1 is fastest for these small networks on 2 cores:
+        measured 5x faster than 2 for SAC).
+    vec_env : {"dummy", "batched"}
+        The training envs: SB3's ``DummyVecEnv`` over single envs (default; takes the
+        observation wrappers) or the compiled batch (:class:`ces_env.env.sb3.CesVecEnv`,
+        the same episodes in two compiled calls a step; :func:`training.envs.make_vec_env`).
+    """
+
+    eval_freq: int = 20_000
+    n_eval_episodes: int = 5
+    n_test_episodes: int = 10
+    checkpoint_freq: int = 50_000
+    keep_checkpoints: int = 2
+    progress: bool = True
+    tensorboard: bool | None = None
+    torch_threads: int = 1
+    vec_env: str = "dummy"
+
+    def __post_init__(self) -> None:
+        check_fields(self, _FIELDS)
+
+
+#: The options of a run given none (a frozen instance, shared as a default argument).
+DEFAULT_OPTIONS = RunOptions()
+
+
+def check_vec_env(hp: Hyperparams, options: RunOptions) -> None:
+    """Refuse, before anything is written, what the batched vec env cannot take."""
+    if options.vec_env != "batched":
+        return
+    if hp.env_wrapper is not None:
+        raise ValueError(f"vec_env = 'batched' takes no env_wrapper (got {hp.env_wrapper!r}):"
+                         " observation wrappers wrap single envs; use --set "
+                         "env_wrapper=null or vec_env = 'dummy'")
+    if hp.road_randomization is not None:
+        raise ValueError("vec_env = 'batched' takes no road randomisation: the batch resets "
+                         "a car inside its step without per-episode options; use vec_env = "
+                         "'dummy'")
