@@ -1,33 +1,71 @@
 """Road inputs: ISO 8608 random roads, discrete events and measured profiles.
 
+* :mod:`ces_env.roads.profile`: :class:`RoadProfile` (a road on a uniform distance grid)
+  and :func:`road_height_and_slope`, the one compiled road interpolant that the physics
+  core, the environment's preview and the :class:`RoadProfile` methods all evaluate;
+* :mod:`ces_env.roads.iso8608`: ISO 8608 PSD, random roads, spectral fit and class;
+* :mod:`ces_env.roads.events`: bump, pothole, step, sine and log-chirp test roads;
+* :mod:`ces_env.roads.csv_io`: measured roads from and to CSV.
+
 Everything here is plain numpy/scipy (plus the compiled road interpolant the physics
 core reads); it imports nothing of the physics, the environment or Gymnasium.
 """
 
-from ces_env.roads.profile import (  # noqa: F401
-    DEFAULT_DX_M,
+from ces_env.roads.csv_io import road_from_csv, road_to_csv
+from ces_env.roads.events import (
     DEFAULT_EVENT_TOTAL_M,
     DEFAULT_LEAD_IN_M,
+    cosine_bump,
+    log_chirp,
+    pothole,
+    sine_road,
+    step,
+)
+from ces_env.roads.iso8608 import (
     DEFAULT_WAVINESS,
     ISO8608_BAND_CYCLES_PER_M,
     ISO8608_CLASSES,
     ISO8608_GD_N0_M3,
-    MAX_SAMPLES,
     N0_CYCLES_PER_M,
-    FloatArray,
-    RoadProfile,
-    cosine_bump,
     iso8608_band_variance,
     iso8608_classify,
     iso8608_fit,
     iso8608_psd,
     iso8608_road,
-    log_chirp,
-    pothole,
-    road_from_csv,
-    road_height_and_slope,
-    road_to_csv,
-    sine_road,
     spatial_psd,
-    step,
 )
+from ces_env.roads.profile import (
+    DEFAULT_DX_M,
+    MAX_SAMPLES,
+    FloatArray,
+    RoadProfile,
+    road_height_and_slope,
+)
+
+__all__ = [
+    "DEFAULT_DX_M",
+    "DEFAULT_EVENT_TOTAL_M",
+    "DEFAULT_LEAD_IN_M",
+    "DEFAULT_WAVINESS",
+    "ISO8608_BAND_CYCLES_PER_M",
+    "ISO8608_CLASSES",
+    "ISO8608_GD_N0_M3",
+    "MAX_SAMPLES",
+    "N0_CYCLES_PER_M",
+    "FloatArray",
+    "RoadProfile",
+    "cosine_bump",
+    "iso8608_band_variance",
+    "iso8608_classify",
+    "iso8608_fit",
+    "iso8608_psd",
+    "iso8608_road",
+    "log_chirp",
+    "pothole",
+    "road_from_csv",
+    "road_height_and_slope",
+    "road_to_csv",
+    "sine_road",
+    "spatial_psd",
+    "step",
+]
