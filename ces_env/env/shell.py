@@ -10,9 +10,12 @@ environment both use it (a single environment is a batch of one), so they cannot
 apart.
 
 The buffers are declared in :mod:`ces_env.physics.layout` (``SC_``, ``SK_``, ``SG_``, ``SN_``);
-:class:`ShellBuffers` allocates and fills them.  The Python references of the pieces are
-:class:`ces_env.metrics.WeightingFilter` (Wk, ``scipy.signal.sosfilt`` form) and the
-formulas of the env class docstring (tests check both).
+:class:`ShellBuffers` allocates and fills them.  The Wk filter runs through
+:func:`ces_env.metrics.sos_step`, the loop :class:`ces_env.metrics.WeightingFilter` runs
+too (``scipy.signal.sosfilt`` form); the road preview reads the road through
+:func:`ces_env.roads.road_height_and_slope`, the one road interpolant, and fails the
+episode (``FAIL_PREVIEW``) rather than read past the road's end.  The other formulas are
+those of the env class docstring (tests check them against a Python reference).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from ces_env.metrics import sos_coefficients, sos_step
 from ces_env.physics.layout import (
     F_RDX,
     F_RSTART,
@@ -198,16 +202,8 @@ def _shell_car(j, out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
     """One car of :func:`shell_step`; returns 1 when its episode ended this step."""
     if ints[j, I_SKIP] != 0:
         return 0
-    k_sos = icfg[SN_NSOS]
     sk[j, SK_STEP] += 1
-    v = out[j, O_AS]
-    for k in range(k_sos):
-        b = N_SG + 5 * k
-        z = N_SC + 2 * k
-        y = cfg[b] * v + sc[j, z]
-        sc[j, z] = cfg[b + 1] * v - cfg[b + 3] * y + sc[j, z + 1]
-        sc[j, z + 1] = cfg[b + 2] * v - cfg[b + 4] * y
-        v = y
+    v = sos_step(out[j, O_AS], cfg, N_SG, sc[j], N_SC, icfg[SN_NSOS])  # Wk comfort filter
     sc[j, SC_AW] = v
     f = out[j, O_FTDYN]
     # travel: deflection from the static ride height (env docstring, Rewards)
@@ -293,13 +289,6 @@ def shell_step_parallel(out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay,
     for j in numba.prange(out.shape[0]):
         n_done += _shell_car(j, out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs)
     return n_done
-
-
-def sos_coefficients(sos: np.ndarray) -> np.ndarray:
-    """scipy ``sos`` rows (b0 b1 b2 a0 a1 a2) as normalised (b0 b1 b2 a1 a2)."""
-    sos = np.asarray(sos, float)
-    return np.ascontiguousarray(np.column_stack((sos[:, :3] / sos[:, 3:4],
-                                                 sos[:, 4:6] / sos[:, 3:4])))
 
 
 class ShellBuffers:
