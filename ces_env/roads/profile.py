@@ -350,8 +350,9 @@ class RoadProfile:
         z, slope = self._evaluate(s, "distance_m")
         return t, z, v * slope
 
+
 # ---------------------------------------------------------------------------------------
-# Compiled evaluation for integrators
+# The compiled road interpolant (physics core, environment preview, RoadProfile methods)
 # ---------------------------------------------------------------------------------------
 
 
