@@ -24,7 +24,6 @@ the default damper); the gas force is reported beside it so that it can be remov
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Sequence
@@ -33,6 +32,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ces_env.common.files import (
+    atomic_write_csv,
+    atomic_write_json,
+    check_out_dir,
+    make_out_dir,
+    save_figure,
+)
 from ces_env.physics.damper import DamperParams, check_fidelity
 from ces_env.physics.valve import ValveParams
 
@@ -414,16 +420,6 @@ def run_dyno(velocities_m_s: Sequence[float] = DEFAULT_VELOCITIES_M_S,
 # ------------------------------------------------------------------------------------
 # Files
 # ------------------------------------------------------------------------------------
-def _check_out_dir(out_dir: str | os.PathLike, overwrite: bool) -> Path:
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise FileExistsError(f"output path {out} exists and is not a directory")
-    if out.exists() and any(out.iterdir()) and not overwrite:
-        raise FileExistsError(f"output directory {out} exists and is not empty; pass "
-                              "overwrite=True (--overwrite) to replace its files")
-    return out
-
-
 def write_dyno(result: DynoResult, out_dir: str | os.PathLike,
                overwrite: bool = False) -> dict[str, Path]:
     """Write the loops and the F-v summary as CSV, PNG and ``summary.json``.
@@ -438,12 +434,10 @@ def write_dyno(result: DynoResult, out_dir: str | os.PathLike,
     Raises
     ------
     FileExistsError
-        If ``out_dir`` exists and is not empty and ``overwrite`` is False.
+        ``out_dir`` is not a directory, or is a non-empty one and ``overwrite`` is False
+        (the rule of :func:`ces_env.common.files.check_out_dir`).
     """
-    from ces_env.tools.flow_bench import _atomic_write_text, _write_csv
-
-    out = _check_out_dir(out_dir, overwrite)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_out_dir(out_dir, overwrite)
     rows = [np.column_stack([np.full(lp.time_s.size, lp.current_a),
                              np.full(lp.time_s.size, lp.peak_velocity_m_s),
                              np.full(lp.time_s.size, lp.frequency_hz), lp.time_s,
@@ -452,14 +446,14 @@ def write_dyno(result: DynoResult, out_dir: str | os.PathLike,
     paths = {"loops_csv": out / LOOPS_CSV, "force_velocity_csv": out / FV_CSV,
              "force_displacement_png": out / FX_PNG, "force_velocity_png": out / FV_PNG,
              "summary_json": out / SUMMARY_JSON}
-    _write_csv(paths["loops_csv"], list(LOOP_COLUMNS), np.vstack(rows))
+    atomic_write_csv(paths["loops_csv"], list(LOOP_COLUMNS), np.vstack(rows))
     fv = [(lp.current_a, lp.peak_velocity_m_s, lp.frequency_hz, lp.rebound_force_n,
            lp.compression_force_n, lp.gas_force_at_peak_n) for lp in result.loops]
-    _write_csv(paths["force_velocity_csv"], list(FV_COLUMNS), np.array(fv))
+    atomic_write_csv(paths["force_velocity_csv"], list(FV_COLUMNS), np.array(fv))
     plot_dyno(result, paths["force_displacement_png"], paths["force_velocity_png"])
     summary = result.summary()
     summary["files"] = sorted(p.name for p in paths.values())
-    _atomic_write_text(paths["summary_json"], json.dumps(summary, indent=2, default=str))
+    atomic_write_json(paths["summary_json"], summary, indent=2, default=str)
     return paths
 
 
@@ -489,8 +483,6 @@ def plot_dyno(result: DynoResult, fx_path: str | os.PathLike,
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ces_env.tools.flow_bench import _save_figure
-
     n_c = len(result.currents_a)
     ncol = min(n_c, 2)
     nrow = int(math.ceil(n_c / ncol))
@@ -515,7 +507,7 @@ def plot_dyno(result: DynoResult, fx_path: str | os.PathLike,
     fig.suptitle(f"damper dyno F-x loops ({result.fidelity}, stroke +-"
                  f"{result.amplitude_m * 1e3:g} mm)")
     fig.tight_layout()
-    _save_figure(fig, Path(fx_path))
+    save_figure(fig, Path(fx_path))
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11.0, 4.4))
     v = np.asarray(result.velocities_m_s)
@@ -538,7 +530,7 @@ def plot_dyno(result: DynoResult, fx_path: str | os.PathLike,
     fig.suptitle(f"damper dyno F-v ({result.fidelity}); gas force "
                  f"{result.gas_force_at_peak_n:.0f} N included")
     fig.tight_layout()
-    _save_figure(fig, Path(fv_path))
+    save_figure(fig, Path(fv_path))
 
 
 def run_default_dyno(out_dir: str | os.PathLike, *, overwrite: bool = False,
@@ -547,7 +539,7 @@ def run_default_dyno(out_dir: str | os.PathLike, *, overwrite: bool = False,
 
     The output directory is checked *before* the run, so a refusal costs nothing.
     """
-    _check_out_dir(out_dir, overwrite)
+    check_out_dir(out_dir, overwrite)
     result = run_dyno(**kwargs)
     write_dyno(result, out_dir, overwrite=overwrite)
     return result

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ces_env.common.files import atomic_write_csv, atomic_write_json, make_out_dir, save_figure
 from ces_env.common.validation import check_range, real_sequence
 from ces_env.physics.valve import Solenoid, ValveModel, ValveParams, ValveRun
 
@@ -31,12 +32,6 @@ LPM = 1.0 / 60000.0  #: one litre per minute in m^3/s
 
 #: Default currents of the bench [A] (spanning the 0.3-1.6 A range of physics.md §2.6).
 BENCH_CURRENTS_A = (0.3, 0.6, 0.9, 1.2, 1.6)
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".part")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 # ------------------------------------------------------------------------------------
@@ -359,22 +354,6 @@ def steady_map(
 # ------------------------------------------------------------------------------------
 # The default bench: files and summary
 # ------------------------------------------------------------------------------------
-def _write_csv(path: Path, header: list[str], rows: np.ndarray) -> None:
-    lines = [",".join(header)]
-    lines += [",".join(f"{v:.6g}" for v in row) for row in rows]
-    _atomic_write_text(path, "\n".join(lines) + "\n")
-
-
-def _save_figure(fig, path: Path) -> None:
-    """Save a figure under a temporary name and rename it when complete."""
-    import matplotlib.pyplot as plt
-
-    tmp = path.with_name(path.name + ".part.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
-
-
 def _plot_family(ax, res: SawtoothResult, title: str, style: str = "-") -> None:
     for k, cur in enumerate(res.currents_a):
         ax.plot(res.q_lpm, res.dp_bar[k], style, color=f"C{k}", label=f"{cur:.1f} A")
@@ -393,6 +372,12 @@ def run_default_bench(out_dir: str | Path, params: ValveParams | None = None,
     ``steady_map.csv`` and ``summary.json``.  Each file is written to a ``.part`` name
     and renamed when complete, so an interrupted run leaves no complete-looking file.
 
+    Raises
+    ------
+    FileExistsError
+        ``out_dir`` is not a directory, or is a non-empty one and ``overwrite`` is False
+        (the rule of :func:`ces_env.common.files.check_out_dir`).
+
     Returns
     -------
     dict
@@ -403,11 +388,7 @@ def run_default_bench(out_dir: str | Path, params: ValveParams | None = None,
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    out = Path(out_dir)
-    if out.exists() and any(out.iterdir()) and not overwrite:
-        raise FileExistsError(f"output directory {out} exists and is not empty; "
-                              "pass overwrite=True (--overwrite) to replace its files")
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_out_dir(out_dir, overwrite)
     params = params or ValveParams()
     standard = params.replace(variant="standard")
 
@@ -421,15 +402,16 @@ def run_default_bench(out_dir: str | Path, params: ValveParams | None = None,
 
     header = ["q_lpm"] + [f"dp_bar_{v}_{c:.2f}A" for v in ("coupled", "standard")
                           for c in full.currents_a]
-    _write_csv(out / "pq_full_valve.csv", header,
-               np.column_stack([full.q_lpm, full.dp_bar.T, full_std.dp_bar.T]))
-    _write_csv(out / "pq_pilot_stage.csv", header,
-               np.column_stack([pilot.q_lpm, pilot.dp_bar.T, pilot_std.dp_bar.T]))
-    _write_csv(out / "step_response.csv", ["t_ms", "dp_bar_up_0.3_1.6A", "dp_bar_down_1.6_0.3A"],
-               np.column_stack([step_up.t_s * 1e3, step_up.dp_bar, step_down.dp_bar]))
-    _write_csv(out / "steady_map.csv",
-               ["current_a"] + [f"dp_bar_at_{q / LPM:g}_lpm" for q in smap.q_m3_s],
-               np.column_stack([smap.currents_a, smap.dp_pa / 1e5]))
+    atomic_write_csv(out / "pq_full_valve.csv", header,
+                     np.column_stack([full.q_lpm, full.dp_bar.T, full_std.dp_bar.T]))
+    atomic_write_csv(out / "pq_pilot_stage.csv", header,
+                     np.column_stack([pilot.q_lpm, pilot.dp_bar.T, pilot_std.dp_bar.T]))
+    atomic_write_csv(out / "step_response.csv",
+                     ["t_ms", "dp_bar_up_0.3_1.6A", "dp_bar_down_1.6_0.3A"],
+                     np.column_stack([step_up.t_s * 1e3, step_up.dp_bar, step_down.dp_bar]))
+    atomic_write_csv(out / "steady_map.csv",
+                     ["current_a"] + [f"dp_bar_at_{q / LPM:g}_lpm" for q in smap.q_m3_s],
+                     np.column_stack([smap.currents_a, smap.dp_pa / 1e5]))
 
     for name, (a, b), title in (
         ("pq_full_valve.png", (full, full_std), "CES valve p-Q (saw-tooth bench)"),
@@ -440,7 +422,7 @@ def run_default_bench(out_dir: str | Path, params: ValveParams | None = None,
         _plot_family(ax, b, title, style="--")
         ax.legend(title="solid: coupled, dashed: standard", fontsize=8)
         fig.tight_layout()
-        _save_figure(fig, out / name)
+        save_figure(fig, out / name)
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     ax.plot(step_up.t_s * 1e3, step_up.dp_bar, label="0.3 -> 1.6 A")
     ax.plot(step_down.t_s * 1e3, step_down.dp_bar, label="1.6 -> 0.3 A")
@@ -450,7 +432,7 @@ def run_default_bench(out_dir: str | Path, params: ValveParams | None = None,
     ax.grid(True, alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    _save_figure(fig, out / "step_response.png")
+    save_figure(fig, out / "step_response.png")
 
     def col(res: SawtoothResult, q: float) -> list[float]:
         return [round(float(np.interp(q, res.q_lpm, row)), 2) for row in res.dp_bar]
@@ -471,5 +453,5 @@ def run_default_bench(out_dir: str | Path, params: ValveParams | None = None,
         "map_params_hash": smap.params_hash,
         "out_dir": str(out),
     }
-    _atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
+    atomic_write_json(out / "summary.json", summary, indent=2)
     return summary

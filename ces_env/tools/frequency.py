@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from ces_env.common.files import save_figure
 from ces_env.physics.car import QuarterCarParams, road_transmissibility
 from ces_env.physics.damper import DamperParams
 from ces_env.physics.valve import ValveParams
@@ -497,8 +498,6 @@ def plot_frequency_responses(responses: Sequence[FrequencyResponse], path: str |
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ces_env.tools.flow_bench import _save_figure
-
     if not responses:
         raise ValueError("responses is empty: nothing to plot")
     outputs = tuple(outputs)
@@ -522,5 +521,5 @@ def plot_frequency_responses(responses: Sequence[FrequencyResponse], path: str |
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    _save_figure(fig, path)
+    save_figure(fig, path)
     return path

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ces_env.common.files import save_figure
 from controllers.report.config import INDEX_COLUMNS, ScenarioSpec
 from controllers.report.runner import BenchResult, index_table_rows
 
@@ -24,10 +25,7 @@ def _plt():
 
 
 def _save(fig, path: Path) -> Path:
-    plt = _plt()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)
 
 
 def _colors(n: int) -> list:

@@ -7,7 +7,6 @@ import copy
 import dataclasses
 import html
 import json
-import math
 import os
 import shutil
 import tempfile
@@ -15,6 +14,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ces_env.common import files
+from ces_env.common.files import atomic_write_json, atomic_write_records_csv, atomic_write_text
 from controllers.report.config import (
     DEFAULT_OUT,
     INDEX_COLUMNS,
@@ -40,21 +41,9 @@ from controllers.report.runner import (
 # =======================================================================================
 # Files: CSV, JSON, Markdown, HTML
 # =======================================================================================
-def _columns(rows: Iterable[Mapping[str, Any]]) -> list[str]:
-    return list(dict.fromkeys(k for r in rows for k in r))
-
-
 def write_csv(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
     """The tidy table (one row per run; empty cells where a run lacks a column)."""
-    import csv
-
-    cols = _columns(rows)
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols, restval="")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if isinstance(v, float) and not math.isfinite(v) else v)
-                        for k, v in r.items()})
+    atomic_write_records_csv(path, rows)
 
 
 def report_json(result: BenchResult) -> dict[str, Any]:
@@ -216,7 +205,7 @@ def write_markdown(result: BenchResult, figs: Mapping[str, Path], path: Path) ->
     out += ["## Scenarios", "", _md_table(*_scenario_settings(result)), ""]
     out += ["## Controllers", "", _md_table(*_controller_settings(result)), ""]
     out += ["## Reproduce", ""] + [f"- {s}" for s in _reproduce(result)] + [""]
-    path.write_text("\n".join(out))
+    atomic_write_text(path, "\n".join(out))
 
 
 _CSS = """body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;
@@ -257,7 +246,7 @@ def write_html(result: BenchResult, figs: Mapping[str, Path], path: Path) -> Non
               "<details><summary>Environment configuration of each scenario</summary><pre>",
               esc(json.dumps(_jsonable(result.env_configs), indent=1)), "</pre></details>",
               "</body></html>"]
-    path.write_text("".join(parts))
+    atomic_write_text(path, "".join(parts))
 
 
 #: The marker file that :func:`write_report` writes into every report directory, and
@@ -323,23 +312,25 @@ def _report_dir_problem(path: Path) -> str | None:
 
 
 def check_out_dir(out: str | os.PathLike, overwrite: bool) -> Path:
-    """Refuse an existing output directory unless ``overwrite`` (and it is a report).
+    """The shared output-directory rule, and ``--overwrite`` only on a ces-bench report.
 
-    A directory is a ces-bench report when it holds the marker :data:`REPORT_MARKER`
-    written by :func:`write_report` and only the files the marker lists (an empty
-    directory may be replaced too).
+    First the rule of every command (:func:`ces_env.common.files.check_out_dir`: a path
+    that is not a directory is refused, a non-empty directory needs ``overwrite``).  Then,
+    because :func:`write_report` replaces the whole directory at once, ``overwrite`` may
+    replace only an empty directory or a ces-bench report: one that holds the marker
+    :data:`REPORT_MARKER` written by :func:`write_report` and only the files the marker
+    lists.
 
     Raises
     ------
     ReportExistsError
-        ``out`` exists and ``overwrite`` is false; or ``out`` exists and is not an
-        (empty or ces-bench report) directory, so replacing it could destroy other data.
+        ``out`` is not a directory; or it is a non-empty directory and ``overwrite`` is
+        false; or ``overwrite`` is true and ``out`` is not an empty or ces-bench report
+        directory (a symbolic link, a directory with other files), so replacing it could
+        destroy other data.
     """
-    out = Path(out)
-    if out.exists() or out.is_symlink():
-        if not overwrite:
-            raise ReportExistsError(f"{out} exists; pass --overwrite to replace it (or "
-                                    "choose another --out)")
+    out = files.check_out_dir(out, overwrite, error=ReportExistsError)
+    if overwrite and (out.exists() or out.is_symlink()):
         problem = _report_dir_problem(out)
         if problem is not None:
             raise ReportExistsError(f"{out} exists and is not a ces-bench report directory "
@@ -381,13 +372,13 @@ def write_report(result: BenchResult, out: str | os.PathLike = DEFAULT_OUT, *,
         figs = make_figures(result, tmp)
         write_csv(result.rows, tmp / "metrics.csv")
         data = report_json(result)
-        (tmp / "config.json").write_text(json.dumps(_jsonable(result.config.raw), indent=2))
+        atomic_write_json(tmp / "config.json", _jsonable(result.config.raw), indent=2)
         write_markdown(result, figs, tmp / "report.md")
         write_html(result, figs, tmp / "index.html")
-        (tmp / "metrics.json").write_text(json.dumps(data, indent=1, allow_nan=False))
+        atomic_write_json(tmp / "metrics.json", data, indent=1, allow_nan=False)
         # the marker last: it identifies a complete report (check_out_dir)
-        (tmp / REPORT_MARKER).write_text(json.dumps(
-            marker_json(p.name for p in tmp.iterdir()), indent=1))
+        atomic_write_json(tmp / REPORT_MARKER, marker_json(p.name for p in tmp.iterdir()),
+                          indent=1)
         check_out_dir(out, overwrite)
         if out.exists():
             old = out.with_name(f".{out.name}.old-{os.getpid()}")
