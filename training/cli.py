@@ -12,7 +12,9 @@ lists the hyperparameter keys a file may use.
 
 Exit status: 0 done; 1 evaluation with failed runs, or a run that failed on the
 executor; 2 bad input (an unknown hyperparameter key, an existing output directory,
-...); 130 interrupted (a checkpoint is left to ``--resume`` from).
+...); 130 interrupted (a checkpoint is left to ``--resume`` from); the messages and
+statuses come from :class:`ces_env.common.cli.exit_status`.  May import :mod:`training`
+and :mod:`controllers` (lazily, after the arguments are read) and :mod:`ces_env`.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ces_env import TASK_IDS
+from ces_env.common.cli import exit_status
 
 DEFAULT_ENV_ID = TASK_IDS["Comfort"]
 #: ``--road-randomization`` without a value.
@@ -70,7 +73,9 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 torch_threads=args.torch_threads, vec_env=args.vec_env)
     opts = {k: v for k, v in opts.items() if v is not None}
     command = ["ces-train", *argv]
-    try:
+    with exit_status("ces-train", failed=(RuntimeError,),
+                     bad_input=(HyperparamError, FileExistsError, FileNotFoundError,
+                                ValueError, ImportError)) as status:
         if args.resume:
             given = {"--algo": args.algo, "--env-id": args.env_id, "--set": args.set,
                      "--hyperparams": args.hyperparams, "--seeds": args.seeds,
@@ -114,16 +119,8 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
               first_seed=args.first_seed, options=RunOptions(**opts), command=command,
               overwrite=args.overwrite, stream=sys.stdout, executor=args.executor,
               address=args.address, road_randomization=road)
-    except RuntimeError as exc:
-        print(f"ces-train: {exc}", file=sys.stderr)
-        return 1
-    except (HyperparamError, FileExistsError, FileNotFoundError, ValueError,
-            ImportError) as exc:
-        print(f"ces-train: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("ces-train: interrupted", file=sys.stderr)
-        return 130
+    if status.code is not None:
+        return status.code
     return 0
 
 
@@ -138,7 +135,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     )
     from training.protocol import held_out_seeds
 
-    try:
+    with exit_status("ces-train", bad_input=(ValueError, FileNotFoundError,
+                                             ImportError)) as status:
         m = read_manifest(args.path)
         roads = GOAL_ROADS
         if args.road:
@@ -157,12 +155,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         seeds = args.seeds if args.seeds else held_out_seeds(args.n_seeds)
         ev = evaluate_bundle(args.path, scen, seeds, compare=args.compare, which=args.which,
                              processes=args.processes, progress=args.progress)
-    except (ValueError, FileNotFoundError, ImportError) as exc:
-        print(f"ces-train: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("ces-train: interrupted", file=sys.stderr)
-        return 130
+    if status.code is not None:
+        return status.code
     print(format_evaluation(ev))
     if args.out:
         write_evaluation(ev, args.out)

@@ -1,13 +1,20 @@
 """Command-line entry points of the physics tools: ``ces-valve`` and ``ces-damper``.
 
-``ces-bench`` (the controller report) lives in :mod:`controllers.report.cli`.
+Exit statuses and messages come from :class:`ces_env.common.cli.exit_status`: 0 done,
+2 bad input or an existing output directory (without ``--overwrite``), 130 interrupted.
+``ces-bench`` (the controller report) lives in :mod:`controllers.report.cli`.  May import
+the tools (lazily, after the arguments are read) and :mod:`ces_env.common`.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
+
+from ces_env.common.cli import exit_status
+
+#: What an interruption leaves behind (every file is written atomically).
+_FILES_COMPLETE = "; finished files are complete, none is half-written"
 
 
 def valve_main(argv: list[str] | None = None) -> int:
@@ -27,16 +34,12 @@ def valve_main(argv: list[str] | None = None) -> int:
     from ces_env.tools.flow_bench import run_default_bench
 
     t0 = time.perf_counter()
-    try:
+    with exit_status("ces-valve", bad_input=(FileExistsError,),
+                     interrupted=_FILES_COMPLETE) as status:
         s = run_default_bench(args.out, ValveParams(variant=args.variant),
                               overwrite=args.overwrite)
-    except FileExistsError as exc:
-        print(f"ces-valve: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("ces-valve: interrupted; finished files are complete, none is half-written",
-              file=sys.stderr)
-        return 130
+    if status.code is not None:
+        return status.code
     cur = s["currents_a"]
     print(f"CES valve flow bench ({s['variant']} flow model)  ->  {s['out_dir']}")
     print("current [A]         " + "".join(f"{c:>8.2f}" for c in cur))
@@ -90,18 +93,14 @@ def damper_main(argv: list[str] | None = None) -> int:
     from ces_env.tools.dyno import run_default_dyno
 
     t0 = time.perf_counter()
-    try:
+    with exit_status("ces-damper", bad_input=(FileExistsError, ValueError),
+                     interrupted=_FILES_COMPLETE) as status:
         res = run_default_dyno(args.out, overwrite=args.overwrite,
                                velocities_m_s=args.velocities, currents_a=args.currents,
                                fidelity=args.fidelity, amplitude_m=args.amplitude_mm * 1e-3,
                                settle_cycles=args.settle_cycles)
-    except (FileExistsError, ValueError) as exc:
-        print(f"ces-damper: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("ces-damper: interrupted; finished files are complete, none is half-written",
-              file=sys.stderr)
-        return 130
+    if status.code is not None:
+        return status.code
     print(f"CES damper dyno ({res.fidelity} fidelity, stroke +-{res.amplitude_m * 1e3:g} mm, "
           f"{res.settle_cycles} settling cycle(s))  ->  {args.out}")
     print(res.table())

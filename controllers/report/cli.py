@@ -1,21 +1,16 @@
-"""``ces-bench``: the ride and handling report's command line (:mod:`controllers.report`)."""
+"""``ces-bench``: the ride and handling report's command line (:mod:`controllers.report`).
+
+Exit statuses and messages come from :class:`ces_env.common.cli.exit_status`.  May import
+:mod:`controllers.report` (after the arguments are read) and :mod:`ces_env.common`.
+"""
 
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
 import time
 
-
-class _Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread so that every ``finally`` runs (workers stop)."""
-
-
-def _raise_terminated(signum, frame) -> None:
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second SIGTERM must not cut cleanup
-    raise _Terminated()
+from ces_env.common.cli import exit_status
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     tasks (:mod:`controllers.executors`) on a local Ray started here or, with
     ``--address``, on a running cluster; the rows are the same as a local run's.
     Exit status 0 when the report is written, 1 when it is written but some runs raised,
-    2 on bad input or an existing output directory (without ``--overwrite``), 130 when
+    2 on bad input or a non-empty output directory (without ``--overwrite``), 130 when
     interrupted (Ctrl-C), 143 on SIGTERM (in both cases the worker processes are stopped
     and nothing is left at ``--out``).  Hidden ``.<out>.partial-*`` directories that a
     killed run (SIGKILL) left are removed at the start of the next run
@@ -105,36 +100,28 @@ def main(argv: list[str] | None = None) -> int:
             print(f"ces-bench: --executor ray: {exc}", file=sys.stderr)
             return 2
     names = args.agent_name + [None] * (len(args.agent) - len(args.agent_name))
-    on_main = threading.current_thread() is threading.main_thread()
-    old_term = signal.signal(signal.SIGTERM, _raise_terminated) if on_main else None
     t0 = time.perf_counter()
-    try:
-        cfg = load_config(args.config)
-        if args.seeds or args.controllers or args.processes or args.agent or \
-                args.no_frequency:
-            cfg = apply_overrides(cfg, seeds=args.seeds, controllers=args.controllers,
-                                  processes=args.processes,
-                                  agents=list(zip(args.agent, names, strict=True)),
-                                  no_frequency=args.no_frequency)
-        with report_dir_lock(args.out):
-            result = run_and_write(
-                cfg, args.out, overwrite=args.overwrite, progress=not args.no_progress,
-                argv=["ces-bench", *(sys.argv[1:] if argv is None else argv)],
-                executor=executor)
-    except (ConfigError, ReportExistsError) as exc:
-        print(f"ces-bench: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt as exc:
-        what = "terminated (SIGTERM)" if isinstance(exc, _Terminated) else "interrupted"
-        print(f"\nces-bench: {what}; the workers are stopped and nothing was written to "
-              f"{args.out}", file=sys.stderr)
-        return 143 if isinstance(exc, _Terminated) else 130
-    finally:
-        if executor is not None:
-            executor.close()
-        if on_main:
-            signal.signal(signal.SIGTERM, old_term if old_term is not None
-                          else signal.SIG_DFL)
+    with exit_status("ces-bench", bad_input=(ConfigError, ReportExistsError), sigterm=True,
+                     newline=True, interrupted="; the workers are stopped and nothing was "
+                                               f"written to {args.out}") as status:
+        try:
+            cfg = load_config(args.config)
+            if args.seeds or args.controllers or args.processes or args.agent or \
+                    args.no_frequency:
+                cfg = apply_overrides(cfg, seeds=args.seeds, controllers=args.controllers,
+                                      processes=args.processes,
+                                      agents=list(zip(args.agent, names, strict=True)),
+                                      no_frequency=args.no_frequency)
+            with report_dir_lock(args.out):
+                result = run_and_write(
+                    cfg, args.out, overwrite=args.overwrite, progress=not args.no_progress,
+                    argv=["ces-bench", *(sys.argv[1:] if argv is None else argv)],
+                    executor=executor)
+        finally:
+            if executor is not None:
+                executor.close()
+    if status.code is not None:
+        return status.code
     scen = result.config.scenarios
     print(f"{result.config.title}  ->  {args.out}/index.html")
     print(f"{len(result.controller_names)} controllers + passive sweep "
