@@ -14,7 +14,7 @@ from ces_env.common.yaml_io import YamlError, load_yaml, parse_yaml
 from ces_env.physics import tables
 from controllers.report import ConfigError, ReportExistsError, check_out_dir, load_config
 from controllers.report.config import REPORT_KIND
-from controllers.report.output import REPORT_MARKER, REPORT_MARKER_SCHEMA, marker_json
+from controllers.report.directory import REPORT_MARKER, REPORT_MARKER_SCHEMA, marker_json
 
 #: A tiny ces-bench set (one short map scenario); the fields in braces are filled in by
 #: the tests.

@@ -320,7 +320,7 @@ def test_report_marker_is_written_and_guards_overwrite(api_result, tmp_path):
     files), and --overwrite replaces only such a directory: a directory whose metrics.json
     merely contains the words "ces-bench report" used to be replaced, a user's files in it
     deleted."""
-    from controllers.report.output import REPORT_MARKER, REPORT_MARKER_SCHEMA
+    from controllers.report.directory import REPORT_MARKER, REPORT_MARKER_SCHEMA
 
     out = write_report(api_result, tmp_path / "rep")
     marker = json.loads((out / REPORT_MARKER).read_text())

@@ -223,7 +223,7 @@ def test_sigterm_of_ces_bench_leaves_no_worker_and_no_partial_dir(tmp_path):
 
 
 def test_stale_hidden_dirs_are_cleaned_and_a_moved_report_restored(tmp_path):
-    from controllers.report.runner import report_dir_lock
+    from controllers.report.directory import report_dir_lock
 
     out = tmp_path / "report"
     (tmp_path / ".report.partial-abc").mkdir()

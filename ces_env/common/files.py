@@ -11,7 +11,7 @@ Every command that writes a directory of results (``ces-valve bench``,
   (:func:`atomic_write_text` and the writers built on it), so an interrupted run leaves
   every file either the old one or the new one, never half-written.
 
-``ces-bench`` builds on this rule (:func:`controllers.report.output.check_out_dir`): it
+``ces-bench`` builds on this rule (:func:`controllers.report.directory.check_out_dir`): it
 replaces the whole directory at once, so ``--overwrite`` is only allowed on a directory
 that is a ces-bench report.
 

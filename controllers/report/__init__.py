@@ -62,14 +62,18 @@ period, a bare ``.zip`` neither, which a warning says),
 ``speed_m_s`` [m/s], ``settle_s`` [s], ``measure_s`` [s], ``controllers`` (``all`` or
 names), ``env`` (EnvConfig overrides)).
 
-Modules: :mod:`~controllers.report.config` (the file, validated), :mod:`~controllers.report.runner`
-(runs, variance gains, indices, tables), :mod:`~controllers.report.figures`,
-:mod:`~controllers.report.output` (files, atomic directory, command-line helpers); the command
-is :func:`controllers.report.cli.main`.
+Modules: :mod:`~controllers.report.config` (the file, validated),
+:mod:`~controllers.report.agents` (trained agents), :mod:`~controllers.report.runner` (runs
+and variance gains, with a :mod:`tqdm` progress bar), :mod:`~controllers.report.tables`
+(indices and tables), :mod:`~controllers.report.figures`, :mod:`~controllers.report.output`
+(the files, written atomically, and the command-line helpers),
+:mod:`~controllers.report.directory` (the report directory: the overwrite guard, the
+marker, the lock of a run); the command is :func:`controllers.report.cli.main`.
 
 Nothing here imports torch or stable-baselines3 unless an agent is given.
 """
 
+from controllers.report.agents import load_agent, make_agent_controller
 from controllers.report.config import (
     DEFAULT_CONFIG_PATH,
     DEFAULT_OUT,
@@ -87,10 +91,10 @@ from controllers.report.config import (
     parse_config,
     sweep_name,
 )
+from controllers.report.directory import check_out_dir, report_dir_lock
 from controllers.report.figures import make_figures
 from controllers.report.output import (
     apply_overrides,
-    check_out_dir,
     report_json,
     run_and_write,
     write_csv,
@@ -98,22 +102,15 @@ from controllers.report.output import (
     write_markdown,
     write_report,
 )
-from controllers.report.runner import (
-    BenchResult,
-    ProgressBar,
-    best_of,
-    compute_indices,
-    load_agent,
-    make_agent_controller,
-    run_bench,
-    summary_table,
-)
+from controllers.report.runner import BenchResult, progress_bar, run_bench
+from controllers.report.tables import best_of, compute_indices, summary_table
 
 __all__ = [
     "DEFAULT_CONFIG_PATH", "DEFAULT_OUT", "INDEX_COLUMNS", "LAWS", "AgentSpec", "BenchConfig",
-    "BenchResult", "ConfigError", "ControllerSpec", "FrequencySpec", "ProgressBar",
-    "ReportExistsError", "ScenarioSpec", "apply_overrides", "best_of", "check_out_dir",
-    "compute_indices", "known_controllers", "load_agent", "load_config", "make_agent_controller",
-    "make_figures", "parse_config", "report_json", "run_and_write", "run_bench",
-    "summary_table", "sweep_name", "write_csv", "write_html", "write_markdown", "write_report",
+    "BenchResult", "ConfigError", "ControllerSpec", "FrequencySpec", "ReportExistsError",
+    "ScenarioSpec", "apply_overrides", "best_of", "check_out_dir", "compute_indices",
+    "known_controllers", "load_agent", "load_config", "make_agent_controller", "make_figures",
+    "parse_config", "progress_bar", "report_dir_lock", "report_json", "run_and_write",
+    "run_bench", "summary_table", "sweep_name", "write_csv", "write_html", "write_markdown",
+    "write_report",
 ]

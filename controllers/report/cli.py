@@ -29,7 +29,7 @@ def main(argv: list[str] | None = None) -> int:
     interrupted (Ctrl-C), 143 on SIGTERM (in both cases the worker processes are stopped
     and nothing is left at ``--out``).  Hidden ``.<out>.partial-*`` directories that a
     killed run (SIGKILL) left are removed at the start of the next run
-    (:func:`controllers.report.runner.report_dir_lock`).
+    (:func:`controllers.report.directory.report_dir_lock`).
     """
     from controllers.report import DEFAULT_CONFIG_PATH, DEFAULT_OUT, known_controllers
 
@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
         load_config,
         run_and_write,
     )
-    from controllers.report.runner import report_dir_lock
+    from controllers.report.directory import report_dir_lock
 
     if len(args.agent_name) > len(args.agent):
         print("ces-bench: more --agent-name than --agent", file=sys.stderr)

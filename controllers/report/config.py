@@ -18,7 +18,8 @@ DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "data" / "bench_d
 #: Default output directory of ``ces-bench``.
 DEFAULT_OUT = "results/bench"
 #: ``kind`` of a report's ``metrics.json`` meta and of its marker file (what identifies a
-#: directory as a ces-bench report is the marker, :data:`controllers.report.output.REPORT_MARKER`).
+#: directory as a ces-bench report is the marker,
+#: :data:`controllers.report.directory.REPORT_MARKER`).
 REPORT_KIND = "ces-bench report"
 
 TOP_KEYS = ("title", "seeds", "processes", "mode", "defaults", "scenarios", "controllers",

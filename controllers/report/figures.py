@@ -1,4 +1,9 @@
-"""The figures of the ``ces-bench`` report (matplotlib, Agg backend)."""
+"""The figures of the ``ces-bench`` report (matplotlib, Agg backend).
+
+May import :mod:`controllers.report.config`, :mod:`~controllers.report.tables`,
+:mod:`ces_env` and matplotlib (lazily); a :class:`~controllers.report.runner.BenchResult`
+is only read.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,8 @@ import numpy as np
 
 from ces_env.common.files import save_figure
 from controllers.report.config import INDEX_COLUMNS, ScenarioSpec
-from controllers.report.runner import BenchResult, index_table_rows
+from controllers.report.runner import BenchResult
+from controllers.report.tables import index_table_rows
 
 
 # =======================================================================================

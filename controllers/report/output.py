@@ -1,4 +1,10 @@
-"""The files of the ``ces-bench`` report, written atomically, and the command-line helpers."""
+"""The files of the ``ces-bench`` report, written atomically, and the command-line helpers.
+
+``metrics.csv``, ``metrics.json``, ``config.json``, ``report.md`` and ``index.html``
+(with :mod:`ces_env.common.files`), the whole directory replaced at once
+(:func:`write_report`); :func:`apply_overrides` and :func:`run_and_write` of ``ces-bench``.
+May import the other modules of :mod:`controllers.report` and :mod:`ces_env.common`.
+"""
 
 from __future__ import annotations
 
@@ -10,32 +16,23 @@ import json
 import os
 import shutil
 import tempfile
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ces_env.common import files
 from ces_env.common.files import atomic_write_json, atomic_write_records_csv, atomic_write_text
 from controllers.report.config import (
     DEFAULT_OUT,
     INDEX_COLUMNS,
-    REPORT_KIND,
     SCENARIO_METRICS,
     BenchConfig,
-    ReportExistsError,
     _scenario_raw,
     parse_config,
 )
+from controllers.report.directory import REPORT_MARKER, check_out_dir, marker_json
 from controllers.report.figures import make_figures
-from controllers.report.runner import (
-    BenchResult,
-    _fmt,
-    _jsonable,
-    best_of,
-    index_table_rows,
-    run_bench,
-    scenario_table,
-)
+from controllers.report.runner import BenchResult, _jsonable, run_bench
+from controllers.report.tables import _fmt, best_of, index_table_rows, scenario_table
 
 
 # =======================================================================================
@@ -247,95 +244,6 @@ def write_html(result: BenchResult, figs: Mapping[str, Path], path: Path) -> Non
               esc(json.dumps(_jsonable(result.env_configs), indent=1)), "</pre></details>",
               "</body></html>"]
     atomic_write_text(path, "".join(parts))
-
-
-#: The marker file that :func:`write_report` writes into every report directory, and
-#: that :func:`check_out_dir` requires before it lets ``--overwrite`` replace a directory.
-REPORT_MARKER = "ces-bench-report.json"
-#: The marker's ``schema`` value (a version suffix, so a later format can be told apart).
-REPORT_MARKER_SCHEMA = "ces-bench-report/1"
-
-
-def marker_json(files: Iterable[str]) -> dict[str, Any]:
-    """The content of :data:`REPORT_MARKER` for a report made of ``files``.
-
-    Parameters
-    ----------
-    files : iterable of str
-        The names of the files the report writer wrote into the directory (the marker
-        itself left out).
-
-    Returns
-    -------
-    dict
-        ``{"schema": REPORT_MARKER_SCHEMA, "kind": REPORT_KIND, "files": [sorted names]}``.
-    """
-    return {"schema": REPORT_MARKER_SCHEMA, "kind": REPORT_KIND,
-            "files": sorted(str(f) for f in files if str(f) != REPORT_MARKER)}
-
-
-def _report_dir_problem(path: Path) -> str | None:
-    """Why ``path`` may not be replaced as a ces-bench report, or None if it may.
-
-    It may when it is an empty directory, or one that holds the report writer's marker
-    (:data:`REPORT_MARKER`, a JSON object with ``schema`` :data:`REPORT_MARKER_SCHEMA`,
-    ``kind`` :data:`REPORT_KIND` and the list of the report's ``files``) and nothing but
-    those files: a directory that merely has a ``metrics.json`` is no report, and a file
-    somebody added to a report would be deleted with it.
-    """
-    if path.is_symlink():
-        return "it is a symbolic link"
-    if not path.is_dir():
-        return "it is not a directory"
-    entries = sorted(p.name for p in path.iterdir())
-    if not entries:
-        return None
-    marker = path / REPORT_MARKER
-    try:
-        data = json.loads(marker.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        return f"it has no {REPORT_MARKER} (the marker every ces-bench report carries)"
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        return f"its {REPORT_MARKER} is unreadable ({exc})"
-    files = data.get("files") if isinstance(data, dict) else None
-    if not (isinstance(data, dict) and data.get("schema") == REPORT_MARKER_SCHEMA
-            and data.get("kind") == REPORT_KIND and isinstance(files, list)
-            and all(isinstance(f, str) for f in files)):
-        return (f"its {REPORT_MARKER} is not a ces-bench report marker (schema "
-                f"{REPORT_MARKER_SCHEMA!r})")
-    foreign = [n for n in entries if n != REPORT_MARKER and n not in files]
-    if foreign:
-        shown = ", ".join(foreign[:5]) + (" ..." if len(foreign) > 5 else "")
-        return (f"it holds files the report did not write ({shown}); move them out "
-                "first")
-    return None
-
-
-def check_out_dir(out: str | os.PathLike, overwrite: bool) -> Path:
-    """The shared output-directory rule, and ``--overwrite`` only on a ces-bench report.
-
-    First the rule of every command (:func:`ces_env.common.files.check_out_dir`: a path
-    that is not a directory is refused, a non-empty directory needs ``overwrite``).  Then,
-    because :func:`write_report` replaces the whole directory at once, ``overwrite`` may
-    replace only an empty directory or a ces-bench report: one that holds the marker
-    :data:`REPORT_MARKER` written by :func:`write_report` and only the files the marker
-    lists.
-
-    Raises
-    ------
-    ReportExistsError
-        ``out`` is not a directory; or it is a non-empty directory and ``overwrite`` is
-        false; or ``overwrite`` is true and ``out`` is not an empty or ces-bench report
-        directory (a symbolic link, a directory with other files), so replacing it could
-        destroy other data.
-    """
-    out = files.check_out_dir(out, overwrite, error=ReportExistsError)
-    if overwrite and (out.exists() or out.is_symlink()):
-        problem = _report_dir_problem(out)
-        if problem is not None:
-            raise ReportExistsError(f"{out} exists and is not a ces-bench report directory "
-                                    f"({problem}); refusing to replace it")
-    return out
 
 
 def write_report(result: BenchResult, out: str | os.PathLike = DEFAULT_OUT, *,
