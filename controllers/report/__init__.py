@@ -62,7 +62,9 @@ period, a bare ``.zip`` neither, which a warning says),
 ``speed_m_s`` [m/s], ``settle_s`` [s], ``measure_s`` [s], ``controllers`` (``all`` or
 names), ``env`` (EnvConfig overrides)).
 
-Modules: :mod:`~controllers.report.config` (the file, validated),
+Modules: :mod:`~controllers.report.config` (the file, validated, as typed dataclasses),
+:mod:`~controllers.report.config_fields` (its one loader and field specs),
+:mod:`~controllers.report.controller_specs` (the laws and their parameters),
 :mod:`~controllers.report.agents` (trained agents), :mod:`~controllers.report.runner` (runs
 and variance gains, with a :mod:`tqdm` progress bar), :mod:`~controllers.report.tables`
 (indices and tables), :mod:`~controllers.report.figures`, :mod:`~controllers.report.output`
@@ -77,21 +79,17 @@ from controllers.report.agents import load_agent, make_agent_controller
 from controllers.report.config import (
     DEFAULT_CONFIG_PATH,
     DEFAULT_OUT,
-    INDEX_COLUMNS,
-    LAWS,
     AgentSpec,
     BenchConfig,
-    ConfigError,
-    ControllerSpec,
     FrequencySpec,
-    ReportExistsError,
     ScenarioSpec,
-    known_controllers,
     load_config,
     parse_config,
     sweep_name,
 )
-from controllers.report.directory import check_out_dir, report_dir_lock
+from controllers.report.config_fields import ConfigError
+from controllers.report.controller_specs import LAWS, ControllerSpec, known_controllers
+from controllers.report.directory import ReportExistsError, check_out_dir, report_dir_lock
 from controllers.report.figures import make_figures
 from controllers.report.output import (
     apply_overrides,
@@ -103,7 +101,7 @@ from controllers.report.output import (
     write_report,
 )
 from controllers.report.runner import BenchResult, progress_bar, run_bench
-from controllers.report.tables import best_of, compute_indices, summary_table
+from controllers.report.tables import INDEX_COLUMNS, best_of, compute_indices, summary_table
 
 __all__ = [
     "DEFAULT_CONFIG_PATH", "DEFAULT_OUT", "INDEX_COLUMNS", "LAWS", "AgentSpec", "BenchConfig",

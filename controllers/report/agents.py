@@ -12,7 +12,8 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from controllers.report.config import AGENT_ALGOS, AgentSpec, ConfigError
+from controllers.report.config import AGENT_ALGOS, AgentSpec
+from controllers.report.config_fields import ConfigError
 
 
 def _sb3_algo_from_zip(path: str) -> str | None:

@@ -18,7 +18,13 @@ from pathlib import Path
 from typing import Any
 
 from ces_env.common import files
-from controllers.report.config import REPORT_KIND, ReportExistsError
+from controllers.report.config import REPORT_KIND
+
+
+class ReportExistsError(FileExistsError):
+    """The report directory exists and ``overwrite`` was not given (or it is no report)."""
+
+
 
 #: The marker file that :func:`~controllers.report.output.write_report` writes into every
 #: report directory, and that :func:`check_out_dir` requires before it lets ``--overwrite``

@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from ces_env.common.files import save_figure
-from controllers.report.config import INDEX_COLUMNS, ScenarioSpec
+from controllers.report.config import ScenarioSpec
 from controllers.report.runner import BenchResult
-from controllers.report.tables import index_table_rows
+from controllers.report.tables import INDEX_COLUMNS, index_table_rows
 
 
 # =======================================================================================

@@ -21,18 +21,18 @@ from pathlib import Path
 from typing import Any
 
 from ces_env.common.files import atomic_write_json, atomic_write_records_csv, atomic_write_text
-from controllers.report.config import (
-    DEFAULT_OUT,
-    INDEX_COLUMNS,
-    SCENARIO_METRICS,
-    BenchConfig,
-    _scenario_raw,
-    parse_config,
-)
+from controllers.report.config import DEFAULT_OUT, BenchConfig, _scenario_raw, parse_config
 from controllers.report.directory import REPORT_MARKER, check_out_dir, marker_json
 from controllers.report.figures import make_figures
 from controllers.report.runner import BenchResult, _jsonable, run_bench
-from controllers.report.tables import _fmt, best_of, index_table_rows, scenario_table
+from controllers.report.tables import (
+    INDEX_COLUMNS,
+    SCENARIO_METRICS,
+    _fmt,
+    best_of,
+    index_table_rows,
+    scenario_table,
+)
 
 
 # =======================================================================================

@@ -1,9 +1,9 @@
 """The numbers of the ``ces-bench`` report: indices per controller and the tables.
 
-:func:`compute_indices` (the indices of :data:`controllers.report.config.INDEX_COLUMNS`,
+:func:`compute_indices` (the indices of :data:`INDEX_COLUMNS`,
 relative to the passive reference), :func:`best_of`, and the cells of the indices table,
 the terminal summary and the per-scenario tables, which the files and figures print.  May
-import :mod:`controllers.report.config`, :mod:`ces_env.metrics` and
+import :mod:`ces_env.metrics` and
 :mod:`ces_env.tools.frequency`; a :class:`~controllers.report.runner.BenchResult` is only
 read.
 """
@@ -16,10 +16,49 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from controllers.report.config import _LOWER_IS_BETTER, INDEX_COLUMNS, SCENARIO_METRICS
-
 if TYPE_CHECKING:
     from controllers.report.runner import BenchResult
+
+#: Index columns of the summary: key -> (heading, unit / meaning).
+INDEX_COLUMNS: dict[str, tuple[str, str]] = {
+    "comfort": ("comfort", "Wk RMS / ref., random roads"),
+    "road_holding": ("road hold.", "RMS F_dyn/F_st / ref., random roads"),
+    "travel": ("travel", "dynamic travel, the RMS of the deflection about its own mean "
+                         "(travel_dynamic_rms_m, ride-height change left out) / ref., "
+                         "random roads"),
+    "event_vdv": ("event VDV", "VDV / ref., bump and pothole"),
+    "J_comfort": ("J_comfort", "variance-gain band index 0.5-4 Hz"),
+    "J_road_holding": ("J_road", "variance-gain band index 4-20 Hz"),
+    "awk_rms_m_s2": ("a_wk [m/s^2]", "mean Wk RMS, random roads"),
+    "current_rms_a": ("i_rms [A]", "mean RMS current, all scenarios"),
+}
+#: Columns of the per-scenario tables: metric -> heading (:func:`ces_env.metrics.ride_metrics`:
+#: ``deflection_rms_m`` is measured from the static ride height and so is
+#: ``sqrt(travel_dynamic_rms_m^2 + ride_height_change_m^2)``; ``ride_height_change_m`` is the
+#: mean deflection, negative when packed down; ``travel_bump_usage`` the peak compression
+#: over the bump clearance).
+SCENARIO_METRICS: dict[str, str] = {
+    "awk_rms_m_s2": "a_wk RMS [m/s^2]",
+    "vdv_m_s175": "VDV [m/s^1.75]",
+    "acc_peak_m_s2": "peak acc. [m/s^2]",
+    "tyre_load_rms_ratio": "F_dyn/F_st RMS [-]",
+    "tyre_share_below_10pct": "share F<0.1F_st [-]",
+    "liftoff_events": "lift-offs",
+    "deflection_rms_m": "defl. RMS [m]",
+    "travel_dynamic_rms_m": "dyn. travel RMS [m]",
+    "ride_height_change_m": "ride-height change [m]",
+    "deflection_max_m": "defl. max [m]",
+    "travel_bump_usage": "bump-travel usage [-]",
+    "end_stop_hits": "end-stop hits",
+    "current_rms_a": "i RMS [A]",
+    "solenoid_power_mean_w": "P_sol [W]",
+    "damper_power_mean_w": "P_damper [W]",
+}
+#: Scenario-table metrics whose best is the lowest (``ride_height_change_m`` is signed: not
+#: ranked).
+LOWER_IS_BETTER = ("awk_rms_m_s2", "vdv_m_s175", "acc_peak_m_s2", "tyre_load_rms_ratio",
+                    "tyre_share_below_10pct", "deflection_rms_m", "travel_dynamic_rms_m",
+                    "deflection_max_m", "travel_bump_usage")
 
 
 def compute_indices(result: BenchResult) -> dict[str, dict[str, float]]:
@@ -151,7 +190,7 @@ def scenario_table(result: BenchResult, scenario: str) -> tuple[list[str], list[
     best = {}
     for m in SCENARIO_METRICS:
         vals = [means[n][m] for n in result.controller_names if math.isfinite(means[n][m])]
-        best[m] = min(vals) if (vals and m in _LOWER_IS_BETTER) else None
+        best[m] = min(vals) if (vals and m in LOWER_IS_BETTER) else None
     head = ["controller", *SCENARIO_METRICS.values(), "ISO 2631-1 comfort"]
     body, flags = [], []
     for n in names:

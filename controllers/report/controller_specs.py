@@ -1,0 +1,232 @@
+"""The controllers of a ``ces-bench`` configuration: the laws it knows, their parameters
+checked, and the specs that build them.
+
+:data:`LAWS` (name -> class of :mod:`controllers`), the allowed ranges of the laws'
+numeric parameters (:data:`LAW_PARAMS`; currents lie in the solenoid range of every
+scenario's valve), :class:`ControllerSpec` and :func:`parse_controllers` (the
+``controllers`` list of the file).  May import :mod:`controllers` (the laws, the tuned
+gains), :mod:`ces_env` and :mod:`controllers.report.config_fields`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from ces_env.common.validation import Real, ValidationError, choice
+from controllers.base import MODES
+from controllers.report.config_fields import ConfigError, solenoid_range_a
+
+#: Law name -> (class name in :mod:`controllers`, fixed constructor arguments).
+LAWS: dict[str, tuple[str, dict[str, Any]]] = {
+    "passive_softest": ("PassiveConstant", {"current_a": "softest"}),
+    "passive_hardest": ("PassiveConstant", {"current_a": "hardest"}),
+    "passive": ("PassiveConstant", {}),
+    "skyhook_onoff": ("SkyhookOnOff", {}),
+    "skyhook": ("SkyhookContinuous", {}),
+    "groundhook_onoff": ("GroundhookOnOff", {}),
+    "groundhook": ("GroundhookContinuous", {}),
+    "hybrid": ("HybridSkyGround", {}),
+    "add": ("ADD", {}),
+    "sh_add": ("MixedSHADD", {}),
+    "lqr": ("ClippedLQR", {}),
+}
+#: Names that expand to every law of :func:`controllers.default_laws`.
+ALL_LAWS_ALIASES = ("default_laws", "all")
+#: Allowed values of the laws' numeric parameters (``unit``: the unit or the meaning shown
+#: in the message).  A value must be a real number (not a bool, NaN or inf) in the range;
+#: ``null`` keeps a parameter whose default is None (a gain derived from the car, see
+#: :mod:`controllers.laws`).  Currents (:data:`CURRENT_PARAMS`) must lie in the solenoid
+#: range of every scenario's valve instead.  A negative skyhook or groundhook gain requests
+#: forces that the damper cannot give, so the law silently becomes the softest passive
+#: setting: refused.
+LAW_PARAMS: dict[str, Real] = {
+    "c_sky_n_s_per_m": Real(0.0, math.inf, unit="N s/m"),
+    "c_gnd_n_s_per_m": Real(0.0, math.inf, unit="N s/m"),
+    "alpha": Real(0.0, 1.0, unit="(1 = skyhook, 0 = groundhook)"),
+    "crossover_rad_s": Real(0.0, math.inf, lo_open=True, unit="rad/s"),
+    "comfort_weight": Real(0.0, 1.0e6, unit="(dimensionless)"),
+    "road_holding_weight": Real(0.0, 1.0e6, unit="(dimensionless)"),
+    "travel_weight": Real(0.0, 1.0e6, unit="(dimensionless)"),
+    "force_weight": Real(0.0, 1.0e6, unit="(dimensionless)"),
+}
+#: Parameters that are currents [A], checked against the scenarios' solenoid range.
+CURRENT_PARAMS = ("current_a", "low_current_a", "high_current_a")
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """How to build one controller.
+
+    Attributes
+    ----------
+    name : str
+        Label in the tables (unique).
+    law : str
+        Key of :data:`LAWS`.
+    params : dict
+        Constructor arguments given (units in the parameter names, e.g. ``[N s/m]``).
+    mode : {"oracle", "sensors"}
+        Where the law's measurements come from.
+    """
+
+    name: str
+    law: str
+    params: dict[str, Any]
+    mode: str
+
+    def build(self):
+        """A fresh, unbound controller."""
+        import controllers
+
+        cls_name, fixed = LAWS[self.law]
+        cls = getattr(controllers, cls_name)
+        return cls(**fixed, **self.params, mode=self.mode, name=self.name or None)
+
+
+def known_controllers() -> list[str]:
+    """Every law name a configuration or ``--controllers`` accepts."""
+    return [*LAWS, *ALL_LAWS_ALIASES]
+
+
+def _default_law_names() -> list[str]:
+    from controllers import default_laws
+
+    return [c.name for c in default_laws("oracle")]
+
+def _law_params(law: str) -> list[str]:
+    import controllers
+
+    cls_name, fixed = LAWS[law]
+    sig = inspect.signature(getattr(controllers, cls_name).__init__)
+    return [p for p in sig.parameters if p not in ("self", "mode", "name", *fixed)]
+
+
+def _unknown_controller(where: str, name: Any) -> ConfigError:
+    return ConfigError(f"{where}: unknown controller {name!r}; known controllers: "
+                       f"{', '.join(known_controllers())}")
+
+
+def _range_text(spec: Real) -> str:
+    """``in [lo, hi] unit`` or ``>= lo unit`` of a law parameter (bounds as ``:g``)."""
+    u = f" {spec.unit}" if spec.unit else ""
+    if math.isinf(spec.hi):
+        return f"{'>' if spec.lo_open else '>='} {spec.lo:g}{u}"
+    return f"in {'(' if spec.lo_open else '['}{spec.lo:g}, {spec.hi:g}]{u}"
+
+
+def _check_law_params(where: str, law: str, params: Mapping[str, Any],
+                      current_range_a: tuple[float, float]) -> None:
+    """Refuse a numeric law parameter that is not a finite real number in its range.
+
+    The message names the parameter's dotted path, e.g. ``controllers[1].c_sky_n_s_per_m
+    = -1.0: must be a finite real number >= 0 N s/m (skyhook)`` (:data:`LAW_PARAMS`).
+    """
+    import controllers
+
+    cls_name, _ = LAWS[law]
+    sig = inspect.signature(getattr(controllers, cls_name).__init__).parameters
+    for key, value in params.items():
+        path = f"{where}.{key}"
+        default = sig[key].default if key in sig else inspect.Parameter.empty
+        if value is None and default is None:
+            continue  # the law's derived default
+        if key == "current_a" and value in ("softest", "hardest"):
+            continue
+        if key in CURRENT_PARAMS:
+            spec = Real(*current_range_a, unit="A")
+        elif key in LAW_PARAMS:
+            spec = LAW_PARAMS[key]
+        elif isinstance(value, int | float) and not isinstance(value, bool):
+            spec = Real(unit="")  # a number of a law added later
+        else:
+            continue  # not a number: the law's constructor judges it
+        try:
+            spec.check(path, value)
+        except ValidationError:
+            what = "a finite real number" if math.isinf(spec.lo) and math.isinf(spec.hi) \
+                else f"a finite real number {_range_text(spec)}"
+            extra = " or 'softest' / 'hardest'" if key == "current_a" else ""
+            raise ConfigError(f"{path} = {value!r}: must be {what}{extra} ({law})") from None
+
+
+def _make_spec(where: str, law: str, params: dict[str, Any], mode: str,
+               name: str | None, current_range_a: tuple[float, float] | None = None
+               ) -> ControllerSpec:
+    _check_law_params(where, law, params, current_range_a or solenoid_range_a())
+    spec = ControllerSpec(name or "", law, dict(params), mode)
+    try:
+        ctrl = spec.build()
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"{where} ({law}): {exc}") from None
+    return dataclasses.replace(spec, name=ctrl.name)
+
+
+def parse_controllers(data: Any, mode: str,
+                       current_range_a: tuple[float, float] | None = None
+                       ) -> tuple[ControllerSpec, ...]:
+    """The ``controllers`` list: law names, ``default_laws``, or mappings ``{law: NAME,
+    name: LABEL, mode: MODE, <parameters>}``; currents checked against
+    ``current_range_a`` [A] (default the default solenoid's range)."""
+    current_range_a = current_range_a or solenoid_range_a()
+    if isinstance(data, str):
+        data = [data]
+    if not isinstance(data, list | tuple) or not data:
+        raise ConfigError(f"controllers = {data!r}: must be a non-empty list of names "
+                          f"({', '.join(known_controllers())}) or mappings "
+                          "{law: NAME, name: LABEL, mode: MODE, <parameters>}")
+    specs: list[ControllerSpec] = []
+    for k, entry in enumerate(data):
+        where = f"controllers[{k}]"
+        if isinstance(entry, str):
+            if entry in ALL_LAWS_ALIASES:
+                # the default laws as controllers.default_laws builds them: with the gains
+                # tuned on this valve (controllers/data/tuned_gains.json), written into
+                # each spec so that config.json re-runs exactly these gains
+                # and their default names (a tuned hybrid keeps the name "hybrid")
+                from controllers import default_laws
+                from controllers.tune import load_tuned_gains
+
+                tuned = load_tuned_gains()
+                for law, ctrl in zip(_default_law_names(), default_laws(mode), strict=True):
+                    specs.append(_make_spec(where, law, dict(tuned.get(law, {})), mode,
+                                            ctrl.name, current_range_a))
+                continue
+            if entry not in LAWS:
+                raise _unknown_controller(where, entry)
+            specs.append(_make_spec(where, entry, {}, mode, None, current_range_a))
+            continue
+        if not isinstance(entry, Mapping):
+            raise ConfigError(f"{where} = {entry!r}: must be a law name or a mapping "
+                              "{law: NAME, ...}")
+        entry = dict(entry)
+        if "law" not in entry:
+            raise ConfigError(f"{where}: missing key 'law'; known controllers: "
+                              f"{', '.join(LAWS)}")
+        law = entry.pop("law")
+        if law not in LAWS:
+            raise _unknown_controller(f"{where}.law", law)
+        m = choice(f"{where}.mode", entry.pop("mode", mode), MODES)
+        name = entry.pop("name", None)
+        if name is not None and (not isinstance(name, str) or not name.strip()):
+            raise ConfigError(f"{where}.name = {name!r}: must be a non-empty string")
+        allowed = _law_params(law)
+        for key in entry:
+            if key not in allowed:
+                raise ConfigError(f"{where} ({law}): unknown parameter {key!r}; allowed: "
+                                  f"{['law', 'name', 'mode', *allowed]}")
+        specs.append(_make_spec(where, law, entry, m, name, current_range_a))
+    names = [s.name for s in specs]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ConfigError(f"controllers: the names {dup} occur more than once; give each "
+                          "entry a distinct 'name'")
+    for n in names:
+        if n.startswith("sweep_"):
+            raise ConfigError(f"controllers: the name {n!r} is reserved for the passive sweep "
+                              "(names starting with 'sweep_')")
+    return tuple(specs)
