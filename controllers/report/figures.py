@@ -1,4 +1,9 @@
-"""The figures of the ``ces-bench`` report (matplotlib, Agg backend)."""
+"""The figures of the ``ces-bench`` report (matplotlib, Agg backend).
+
+May import :mod:`controllers.report.config`, :mod:`~controllers.report.tables`,
+:mod:`ces_env` and matplotlib (lazily); a :class:`~controllers.report.runner.BenchResult`
+is only read.
+"""
 
 from __future__ import annotations
 
@@ -7,8 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.report.config import INDEX_COLUMNS, ScenarioSpec
-from controllers.report.runner import BenchResult, index_table_rows
+from ces_env.common.files import save_figure
+from controllers.report.config import ScenarioSpec
+from controllers.report.runner import BenchResult
+from controllers.report.tables import INDEX_COLUMNS, index_table_rows
 
 
 # =======================================================================================
@@ -24,10 +31,7 @@ def _plt():
 
 
 def _save(fig, path: Path) -> Path:
-    plt = _plt()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)
 
 
 def _colors(n: int) -> list:

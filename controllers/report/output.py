@@ -1,4 +1,10 @@
-"""The files of the ``ces-bench`` report, written atomically, and the command-line helpers."""
+"""The files of the ``ces-bench`` report, written atomically, and the command-line helpers.
+
+``metrics.csv``, ``metrics.json``, ``config.json``, ``report.md`` and ``index.html``
+(with :mod:`ces_env.common.files`), the whole directory replaced at once
+(:func:`write_report`); :func:`apply_overrides` and :func:`run_and_write` of ``ces-bench``.
+May import the other modules of :mod:`controllers.report` and :mod:`ces_env.common`.
+"""
 
 from __future__ import annotations
 
@@ -7,32 +13,24 @@ import copy
 import dataclasses
 import html
 import json
-import math
 import os
 import shutil
 import tempfile
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from controllers.report.config import (
-    DEFAULT_OUT,
-    INDEX_COLUMNS,
-    REPORT_KIND,
-    SCENARIO_METRICS,
-    BenchConfig,
-    ReportExistsError,
-    _scenario_raw,
-    parse_config,
-)
+from ces_env.common.files import atomic_write_json, atomic_write_records_csv, atomic_write_text
+from controllers.report.config import DEFAULT_OUT, BenchConfig, _scenario_raw, parse_config
+from controllers.report.directory import REPORT_MARKER, check_out_dir, marker_json
 from controllers.report.figures import make_figures
-from controllers.report.runner import (
-    BenchResult,
+from controllers.report.runner import BenchResult, _jsonable, run_bench
+from controllers.report.tables import (
+    INDEX_COLUMNS,
+    SCENARIO_METRICS,
     _fmt,
-    _jsonable,
     best_of,
     index_table_rows,
-    run_bench,
     scenario_table,
 )
 
@@ -40,21 +38,9 @@ from controllers.report.runner import (
 # =======================================================================================
 # Files: CSV, JSON, Markdown, HTML
 # =======================================================================================
-def _columns(rows: Iterable[Mapping[str, Any]]) -> list[str]:
-    return list(dict.fromkeys(k for r in rows for k in r))
-
-
 def write_csv(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
     """The tidy table (one row per run; empty cells where a run lacks a column)."""
-    import csv
-
-    cols = _columns(rows)
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols, restval="")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if isinstance(v, float) and not math.isfinite(v) else v)
-                        for k, v in r.items()})
+    atomic_write_records_csv(path, rows)
 
 
 def report_json(result: BenchResult) -> dict[str, Any]:
@@ -216,7 +202,7 @@ def write_markdown(result: BenchResult, figs: Mapping[str, Path], path: Path) ->
     out += ["## Scenarios", "", _md_table(*_scenario_settings(result)), ""]
     out += ["## Controllers", "", _md_table(*_controller_settings(result)), ""]
     out += ["## Reproduce", ""] + [f"- {s}" for s in _reproduce(result)] + [""]
-    path.write_text("\n".join(out))
+    atomic_write_text(path, "\n".join(out))
 
 
 _CSS = """body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;
@@ -257,94 +243,7 @@ def write_html(result: BenchResult, figs: Mapping[str, Path], path: Path) -> Non
               "<details><summary>Environment configuration of each scenario</summary><pre>",
               esc(json.dumps(_jsonable(result.env_configs), indent=1)), "</pre></details>",
               "</body></html>"]
-    path.write_text("".join(parts))
-
-
-#: The marker file that :func:`write_report` writes into every report directory, and
-#: that :func:`check_out_dir` requires before it lets ``--overwrite`` replace a directory.
-REPORT_MARKER = "ces-bench-report.json"
-#: The marker's ``schema`` value (a version suffix, so a later format can be told apart).
-REPORT_MARKER_SCHEMA = "ces-bench-report/1"
-
-
-def marker_json(files: Iterable[str]) -> dict[str, Any]:
-    """The content of :data:`REPORT_MARKER` for a report made of ``files``.
-
-    Parameters
-    ----------
-    files : iterable of str
-        The names of the files the report writer wrote into the directory (the marker
-        itself left out).
-
-    Returns
-    -------
-    dict
-        ``{"schema": REPORT_MARKER_SCHEMA, "kind": REPORT_KIND, "files": [sorted names]}``.
-    """
-    return {"schema": REPORT_MARKER_SCHEMA, "kind": REPORT_KIND,
-            "files": sorted(str(f) for f in files if str(f) != REPORT_MARKER)}
-
-
-def _report_dir_problem(path: Path) -> str | None:
-    """Why ``path`` may not be replaced as a ces-bench report, or None if it may.
-
-    It may when it is an empty directory, or one that holds the report writer's marker
-    (:data:`REPORT_MARKER`, a JSON object with ``schema`` :data:`REPORT_MARKER_SCHEMA`,
-    ``kind`` :data:`REPORT_KIND` and the list of the report's ``files``) and nothing but
-    those files: a directory that merely has a ``metrics.json`` is no report, and a file
-    somebody added to a report would be deleted with it.
-    """
-    if path.is_symlink():
-        return "it is a symbolic link"
-    if not path.is_dir():
-        return "it is not a directory"
-    entries = sorted(p.name for p in path.iterdir())
-    if not entries:
-        return None
-    marker = path / REPORT_MARKER
-    try:
-        data = json.loads(marker.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        return f"it has no {REPORT_MARKER} (the marker every ces-bench report carries)"
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        return f"its {REPORT_MARKER} is unreadable ({exc})"
-    files = data.get("files") if isinstance(data, dict) else None
-    if not (isinstance(data, dict) and data.get("schema") == REPORT_MARKER_SCHEMA
-            and data.get("kind") == REPORT_KIND and isinstance(files, list)
-            and all(isinstance(f, str) for f in files)):
-        return (f"its {REPORT_MARKER} is not a ces-bench report marker (schema "
-                f"{REPORT_MARKER_SCHEMA!r})")
-    foreign = [n for n in entries if n != REPORT_MARKER and n not in files]
-    if foreign:
-        shown = ", ".join(foreign[:5]) + (" ..." if len(foreign) > 5 else "")
-        return (f"it holds files the report did not write ({shown}); move them out "
-                "first")
-    return None
-
-
-def check_out_dir(out: str | os.PathLike, overwrite: bool) -> Path:
-    """Refuse an existing output directory unless ``overwrite`` (and it is a report).
-
-    A directory is a ces-bench report when it holds the marker :data:`REPORT_MARKER`
-    written by :func:`write_report` and only the files the marker lists (an empty
-    directory may be replaced too).
-
-    Raises
-    ------
-    ReportExistsError
-        ``out`` exists and ``overwrite`` is false; or ``out`` exists and is not an
-        (empty or ces-bench report) directory, so replacing it could destroy other data.
-    """
-    out = Path(out)
-    if out.exists() or out.is_symlink():
-        if not overwrite:
-            raise ReportExistsError(f"{out} exists; pass --overwrite to replace it (or "
-                                    "choose another --out)")
-        problem = _report_dir_problem(out)
-        if problem is not None:
-            raise ReportExistsError(f"{out} exists and is not a ces-bench report directory "
-                                    f"({problem}); refusing to replace it")
-    return out
+    atomic_write_text(path, "".join(parts))
 
 
 def write_report(result: BenchResult, out: str | os.PathLike = DEFAULT_OUT, *,
@@ -381,13 +280,13 @@ def write_report(result: BenchResult, out: str | os.PathLike = DEFAULT_OUT, *,
         figs = make_figures(result, tmp)
         write_csv(result.rows, tmp / "metrics.csv")
         data = report_json(result)
-        (tmp / "config.json").write_text(json.dumps(_jsonable(result.config.raw), indent=2))
+        atomic_write_json(tmp / "config.json", _jsonable(result.config.raw), indent=2)
         write_markdown(result, figs, tmp / "report.md")
         write_html(result, figs, tmp / "index.html")
-        (tmp / "metrics.json").write_text(json.dumps(data, indent=1, allow_nan=False))
+        atomic_write_json(tmp / "metrics.json", data, indent=1, allow_nan=False)
         # the marker last: it identifies a complete report (check_out_dir)
-        (tmp / REPORT_MARKER).write_text(json.dumps(
-            marker_json(p.name for p in tmp.iterdir()), indent=1))
+        atomic_write_json(tmp / REPORT_MARKER, marker_json(p.name for p in tmp.iterdir()),
+                          indent=1)
         check_out_dir(out, overwrite)
         if out.exists():
             old = out.with_name(f".{out.name}.old-{os.getpid()}")
