@@ -29,8 +29,7 @@ import time
 
 import numpy as np
 
-from ces_env.physics.valve import ValveModel
-from ces_env.tools.flow_bench import LPM
+from ces_env.physics.valve import LPM, ValveModel
 
 N_PERIODS = 40
 RADAU_RTOLS = (0.3, 0.1, 3e-2, 1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 1e-6, 1e-7)

@@ -27,7 +27,7 @@ Noise intensities (all derived, none tuned on the test):
   two-sided intensity ``W_r = G_v / 2`` [m^2/s];
 * suspension force: a random walk whose standard deviation reaches the full reachable
   force span ``dF`` of the valve (softest to hardest map force at 0.5 m/s) in one valve
-  time constant ``tau`` (:attr:`ces_env.physics.system.ReducedValve.lag_time_constant_s`):
+  time constant ``tau`` (:attr:`ces_env.physics.reduction.ReducedValve.lag_time_constant_s`):
   ``W_F = dF^2 / tau`` [N^2/s] [est];
 * sensors: the configured noise of :class:`ces_env.env.config.SensorConfig` plus
   quantisation ``q^2 / 12``, floored at :data:`SENSOR_NOISE_FLOOR` (an ideal sensor

@@ -554,7 +554,7 @@ def best_constant_current(scenario: Scenario = DEFAULT_SCENARIO,
     from controllers.laws import PassiveConstant
 
     if currents_a is None:
-        from ces_env.physics.system import reduced_valve
+        from ces_env.physics.reduction import reduced_valve
 
         cfg = scenario.make_env().config
         currents_a = reduced_valve(cfg.valve, cfg.damper, cfg.map_cache_dir).currents_a

@@ -5,7 +5,8 @@ nearly flat in velocity (blow-off like) and set by the current.  A viscous coeff
 ``c(i)`` therefore describes it badly, and the inverse map works on **force**: given a
 desired force ``F`` and the deflection rate ``v = z_s' - z_u'`` (positive in extension),
 it returns the current whose steady ``map``-fidelity force at ``v``
-(:func:`ces_env.physics.system.map_damper_force`, gas force removed, positive resists extension)
+(:func:`ces_env.physics.reduction.map_damper_force`, gas force removed, positive resists
+extension)
 equals ``F``.
 
 Construction (once per valve and damper):
@@ -32,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ces_env.physics.damper import DamperParams
+from ces_env.physics.reduction import map_damper_force, params_hash, reduced_valve
 from ces_env.physics.valve import ValveParams
 
 
@@ -66,7 +68,7 @@ class InverseValveMap:
     lag_time_constant_s : float
         The valve's identified time constant [s] (for the estimator).
     damping_n_s_per_m : ndarray, shape (ni,)
-        The least-squares viscous fit c(i) of :class:`ces_env.physics.system.ReducedValve` over
+        The least-squares viscous fit c(i) of :class:`ces_env.physics.reduction.ReducedValve` over
         +-0.5 m/s [N s/m]; its ends are the laws' ``c_min`` and ``c_max``.
     """
 
@@ -91,10 +93,8 @@ class InverseValveMap:
         velocities_m_s : ndarray, optional
             Velocity grid [m/s]; default :func:`velocity_grid`.
         cache_dir : str, optional
-            Steady-map cache (:func:`ces_env.physics.system.reduced_valve`).
+            Steady-map cache (:func:`ces_env.physics.reduction.reduced_valve`).
         """
-        from ces_env.physics.system import map_damper_force, reduced_valve
-
         damper = damper or DamperParams()
         valve = valve or ValveParams()
         red = reduced_valve(valve, damper, cache_dir)
@@ -124,8 +124,6 @@ class InverseValveMap:
     @classmethod
     def from_env(cls, env) -> InverseValveMap:
         """The inverse map of an environment's damper and valve (memoised per process)."""
-        from ces_env.tools.flow_bench import params_hash
-
         cfg = env.unwrapped.config
         key = (params_hash(cfg.valve), cfg.damper, str(cfg.map_cache_dir))
         hit = _CACHE.get(key)

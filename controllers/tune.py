@@ -646,7 +646,7 @@ def find_baseline(scenario: Scenario, seeds: Sequence[int], *,
     executor : {"local", "ray"} or Executor, optional
         As :func:`controllers.harness.evaluate`.
     """
-    from ces_env.physics.system import reduced_valve
+    from ces_env.physics.reduction import reduced_valve
 
     cfg = scenario.make_env().config
     # the candidates best_constant_current uses by default, given so the rows can be named

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from ces_env.physics.reduction import steady_map
 from ces_env.physics.valve import ValveModel, ValveParams
-from ces_env.tools.flow_bench import steady_map
 
 
 @pytest.fixture(scope="session")

@@ -182,7 +182,7 @@ def test_inverse_map_saturation_and_passivity(env, imap):
     """The band ends are the valve's physical forces, requests are saturated to them and
     tracked inside them, non-dissipative requests get the softest current, and the
     monotone table only lifts the few non-monotone points of the raw one."""
-    from ces_env.physics.system import map_damper_force, reduced_valve
+    from ces_env.physics.reduction import map_damper_force, reduced_valve
 
     cfg = env.config
     red = reduced_valve(cfg.valve, cfg.damper, cfg.map_cache_dir)

@@ -2,8 +2,8 @@
 calculation (physics.md §3), and the README's F-v table against the command it names.
 
 The dyno, passivity and map-vs-dynamic tests share the routing code of
-``ces_env.physics.system.damper_forces`` on both strokes, so an error in it (the compression-side
-check-valve drop with its sign flipped took the 0.3 A, 1 m/s compression force from
+``ces_env.physics.system_kernel.damper_forces`` on both strokes, so an error in it (the
+compression-side check-valve drop with its sign flipped took the 0.3 A, 1 m/s compression force from
 -843 N to -61 N) moves every one of them together.  Here the force is computed again from
 the equations of physics.md §3 alone, with nothing of the simulation's routing:
 
@@ -21,7 +21,7 @@ with
   piston check passes ``A_p |v|`` in compression (the compression chamber's whole
   displacement);
 * the valve drop ``dp_v`` at its flow from the valve's own steady p-Q curve
-  (:func:`ces_env.tools.flow_bench.steady_map`, read with scipy's interpolator): in compression the
+  (:func:`ces_env.physics.reduction.steady_map`, read with scipy's interpolator): in compression the
   rod volume ``Q = A_r |v|``; in rebound the annulus flow ``(A_p - A_r) v`` less the
   laminar piston leak ``G (dp_v + dp_bc)`` that bypasses the valve
   (``DamperParams.piston_leak_conductance_m3_s_pa``), solved by fixed-point iteration.
@@ -37,9 +37,9 @@ import numpy as np
 import pytest
 
 from ces_env.physics.damper import DamperParams
+from ces_env.physics.reduction import map_currents_a, steady_map
 from ces_env.physics.valve import ValveParams
 from ces_env.tools.dyno import run_dyno
-from ces_env.tools.flow_bench import map_currents_a, steady_map
 
 VELOCITIES = (0.1, 0.26, 0.52, 1.0)
 CURRENTS = (0.3, 0.6, 1.0, 1.6)

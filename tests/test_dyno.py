@@ -176,7 +176,7 @@ def test_cli(tmp_path, capsys):
 def test_equivalent_damping_of_the_linear_fidelity_is_its_c_of_i():
     """A viscous damper's LS fit is its own c: the linear fidelity's c(i), independently."""
     from ces_env.physics.damper import DamperParams
-    from ces_env.physics.system import reduced_valve
+    from ces_env.physics.reduction import reduced_valve
     from ces_env.physics.valve import ValveParams
 
     vels = (0.05, 0.1, 0.25, 0.5)

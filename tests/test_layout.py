@@ -10,7 +10,7 @@ import pytest
 from ces_env.physics import layout
 from ces_env.physics.car import CAR_PRESETS
 from ces_env.physics.damper import DamperParams
-from ces_env.physics.system import pack_car_damper
+from ces_env.physics.system_kernel import pack_car_damper
 from ces_env.physics.valve import ValveModel, ValveParams
 
 

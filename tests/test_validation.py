@@ -40,9 +40,10 @@ from ces_env.physics.integrator import (
     ros2_workspace,
     work_budget,
 )
-from ces_env.physics.system import EV_GAS_BOTTOMED, EVENT_NAMES, QuarterCarSystem, SystemNumerics
-from ces_env.physics.valve import ModelValidityWarning, ValveModel, ValveParams
-from ces_env.tools.flow_bench import LPM, sawtooth_bench
+from ces_env.physics.system import QuarterCarSystem, SystemNumerics
+from ces_env.physics.system_kernel import EV_GAS_BOTTOMED, EVENT_NAMES
+from ces_env.physics.valve import LPM, ModelValidityWarning, ValveModel, ValveParams
+from ces_env.tools.flow_bench import sawtooth_bench
 
 RANGE = (0.3, 1.6)
 

@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 from scipy.optimize import root
 
+from ces_env.physics.reduction import step_response
 from ces_env.physics.valve import (
     AUX_NAMES,
+    LPM,
     STATE_NAMES,
     MainStage,
     Oil,
@@ -13,7 +15,6 @@ from ces_env.physics.valve import (
     ValveModel,
     ValveParams,
 )
-from ces_env.tools.flow_bench import LPM, step_response
 
 Q_IDX = {n: AUX_NAMES.index(n) for n in AUX_NAMES}
 
@@ -240,7 +241,7 @@ def test_state_layout_documented():
 @pytest.mark.parametrize("pilot_only, variant", [(False, "coupled"), (False, "standard"),
                                                  (True, "coupled")])
 def test_analytic_jacobian_matches_central_differences(pilot_only, variant):
-    from ces_env.physics.valve import valve_core_jacobian
+    from ces_env.physics.valve.kernel import valve_core_jacobian
 
     model = ValveModel(ValveParams(variant=variant), pilot_only=pilot_only)
     q_max = 3.0 if pilot_only else 30.0

@@ -39,15 +39,13 @@ from ces_env.env.shell import (
 from ces_env.metrics import WeightingFilter
 from ces_env.physics.integrator import IntegrationError, check_status, compiled_entry
 from ces_env.physics.layout import N_OUT, N_OUT_COMMON, OUTPUT_NAMES
-from ces_env.physics.system import (
+from ces_env.physics.system import QuarterCarSystem, SystemNumerics, check_per_car_field
+from ces_env.physics.system_kernel import (
     EV_BUMP_STOP,
     EV_CAVITATION,
     EV_GAS_BOTTOMED,
     EV_LIFTOFF,
     EV_REBOUND_STOP,
-    QuarterCarSystem,
-    SystemNumerics,
-    check_per_car_field,
 )
 
 #: Where each sensor's true value comes from in the system outputs.

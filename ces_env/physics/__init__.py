@@ -1,9 +1,12 @@
 """The physics: CES valve, triple-tube damper, quarter car and the compiled core.
 
-``valve`` (parameters, compiled kernel, Python model), ``tables`` (valve lift tables),
-``integrator`` (compiled Rosenbrock integrator), ``damper``, ``car``, ``layout`` (every
-packed vector of the compiled core, declared once) and ``system`` (the coupled car +
-damper + valve model for N cars, three fidelities).  Equations cite
-``shared/docs/physics.md``.  May import :mod:`ces_env.common` and :mod:`ces_env.roads`;
-never the environment, the tools or Gymnasium.
+In import order: ``layout`` (every packed vector of the compiled core, declared once),
+``integrator`` (compiled Rosenbrock integrator), ``tables`` (valve lift tables), ``valve``
+(a package: parameters, compiled kernel, Python model), ``damper``, ``car``,
+``system_kernel`` (the compiled right-hand sides and batch kernels of the coupled car +
+damper + valve, three fidelities), ``reduction`` (the steady valve map, the step response
+and the reduced valve of the ``map`` and ``linear`` fidelities) and ``system`` (the
+Python front end for N cars, :class:`~ces_env.physics.system.QuarterCarSystem`).
+Equations cite ``shared/docs/physics.md``.  May import :mod:`ces_env.common` and
+:mod:`ces_env.roads`; never the environment, the tools or Gymnasium.
 """

@@ -25,8 +25,8 @@ integrator; ``v_blend`` is 1 mm/s, far below any ride velocity.
 
 Three fidelities share this routing (they differ only in how ``p_reb`` is found):
 ``dynamic`` (the valve ODE of :mod:`ces_env.physics.valve`, its inlet fed by the kinematic flow),
-``map`` (the steady map p(Q, i) of :func:`ces_env.tools.flow_bench.steady_map` read at a lagged
-current) and ``linear`` (a viscous ``c(i) v`` fitted to the map force).
+``map`` (the steady map p(Q, i) of :func:`ces_env.physics.reduction.steady_map` read at a
+lagged current) and ``linear`` (a viscous ``c(i) v`` fitted to the map force).
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ from ces_env.common.validation import (
     positive,
     replace_fields,
 )
-from ces_env.physics.valve import interval
+from ces_env.physics.valve.kernel import interval
 
 P_ATM_PA = 101325.0  #: atmosphere outside the rod seal [std]
 
@@ -57,7 +57,7 @@ FIDELITIES: tuple[str, ...] = ("dynamic", "map", "linear")
 #: The reservoir gas volume is never taken below this fraction of its static volume
 #: (:func:`gas_pressure_abs`): the rod would have displaced all the gas, a stroke the
 #: polytropic law does not describe.  A period that reaches it sets the event bit
-#: ``gas_bottomed`` (:data:`ces_env.physics.system.EV_GAS_BOTTOMED`).
+#: ``gas_bottomed`` (:data:`ces_env.physics.system_kernel.EV_GAS_BOTTOMED`).
 GAS_MIN_VOLUME_FRACTION = 0.05
 #: Bump-stop penetration [m] beyond ``bump_clearance_m`` that a damper must be able to
 #: take without bottoming its gas: the depth at which the environment ends an episode as

@@ -3,8 +3,12 @@
 The valve volumes have time constants of tens of microseconds while the car lives at
 1-15 Hz, so the coupled system is stiff.  This module provides one L-stable, linearly
 implicit Rosenbrock method (ROS2 of Verwer et al., 1999), compiled with numba and written
-once for any right-hand side: the valve alone (flow bench), the damper and the quarter car
-all call :func:`ros2_advance` with their own ``rhs``.
+once for any right-hand side: the valve alone (flow bench,
+:func:`ces_env.physics.valve.kernel.valve_run`, with its analytic Jacobian) and the quarter
+car with its damper and valve (:mod:`ces_env.physics.system_kernel`, finite-difference
+Jacobian) both call :func:`ros2_advance_ws` with their own ``rhs`` and a workspace kept
+from one control period to the next; :func:`ros2_advance` is the same method on a fresh
+workspace (the tests call it).
 
 The right-hand side is any ``@numba.njit`` function with the signature
 ``rhs(t, y, args, dydt) -> None`` (``args`` is a tuple of arrays and scalars that the rhs
@@ -14,10 +18,9 @@ cavitation) and returns a bit mask of events that happened.
 
 :func:`ros2_advance` and :func:`ros2_advance_ws` are compiled ``inline="always"``: each
 model writes a small cached kernel that calls them with its own global ``rhs`` and
-``project``.  A cached numba function
-must not take functions as *arguments*: its on-disk index would hold references to
-dispatchers of a past process, and saving a new signature then fails with
-"underlying object has vanished".
+``project``.  A cached numba function must not take functions as *arguments*: its on-disk
+index would hold references to dispatchers of a past process, and saving a new signature
+then fails with "underlying object has vanished".
 
 Method (Verwer, Spee, Blom, Hundsdorfer, SIAM J. Sci. Comput. 20(4), 1999, eq. 2.3)::
 
@@ -37,10 +40,12 @@ needs more substeps than that returns ``STATUS_WORK_BUDGET`` with the last accep
 instead of grinding on, since the minimum step (1e-12 s + 1e-9 of the interval) allows a
 billion substeps per control period.  Validated runs need at most a third of it.
 
-The Jacobian is formed by one-sided finite differences, with a per-component scale so that
-pressures (1e6 Pa) and lifts (1e-4 m) are perturbed alike.  The tiny dense LU with partial
-pivoting is written here because numpy's ``linalg.solve`` allocates on every call and
-dominates the cost for 8-14 states; scipy cannot be called from compiled code.
+Without an analytic Jacobian (``jacobian=None``) the Jacobian is formed by one-sided
+finite differences, with a per-component scale so that pressures (1e6 Pa) and lifts
+(1e-4 m) are perturbed alike.  The tiny dense LU with partial pivoting is written here
+because numpy's ``linalg.solve`` allocates on every call and dominates the cost for 8-14
+states; scipy cannot be called from compiled code.  May import numba, numpy and
+:mod:`ces_env.common.validation`; no model.
 """
 
 from __future__ import annotations

@@ -17,7 +17,8 @@ Layouts:
 layout             prefix    what it is
 =================  ========  ==========================================================
 :data:`CAR`        ``C_``    car and damper parameters of one car (per-car row of ``cp``)
-:data:`VALVE`      ``P_``    valve parameters read by :func:`ces_env.physics.valve.valve_core`
+:data:`VALVE`      ``P_``    valve parameters read by
+                             :func:`ces_env.physics.valve.kernel.valve_core`
 :data:`INPUTS`     ``F_``    per-car floats: command, road position, speed, road grid,
                              time (the first five are the right-hand side's inputs)
 :data:`OUTPUTS`    ``O_``    physical truth written by the right-hand side, per car
@@ -311,7 +312,7 @@ VALVE = Layout("valve parameters", "P_", [
          lambda s: 1.0 if s.pilot_only else 0.0),
     Slot("P_XI0", "m", "main.inner_edge_offset_m", lambda s: s.valve.main.inner_edge_offset_m),
     # flow-number blend Cq = Cq_max tanh(2 lambda / lambda_crit) (physics.md §2.1): the
-    # factor b of ces_env.physics.valve.laminar_turbulent
+    # factor b of ces_env.physics.valve.kernel.laminar_turbulent
     Slot("P_BLEED_B", "Pa^-0.5", "main.bleed_diameter_m, oil viscosity, "
          "main.bleed_critical_flow_number",
          lambda s: (2.0 * s.valve.main.bleed_diameter_m * _k2r(s)
@@ -367,7 +368,8 @@ _OUT = [
     ("O_PPC", "pilot_chamber_pressure_pa", "Pa abs"),
 ]
 OUTPUTS = Layout("outputs (physical truth per car)", "O_",
-                 [Slot(c, u, "right-hand side (ces_env.physics.system)") for c, _, u in _OUT],
+                 [Slot(c, u, "right-hand side (ces_env.physics.system_kernel)")
+                  for c, _, u in _OUT],
                  names=[n for _, n, _ in _OUT])
 #: Output names in column order (the env's ``info`` keys of the truth).
 OUTPUT_NAMES: tuple[str, ...] = OUTPUTS.names
@@ -378,7 +380,7 @@ N_OUT_COMMON = OUTPUTS.size - 4
 # Per-car integers and the batch's integration settings
 # ------------------------------------------------------------------------------------
 INTS = Layout("per-car integers", "I_", [
-    Slot("I_EVENTS", "-", "event bits of the period (kernel; ces_env.physics.system.EVENT_NAMES)"),
+    Slot("I_EVENTS", "-", "event bits of the period (ces_env.physics.system_kernel.EVENT_NAMES)"),
     Slot("I_STATUS", "-", "integration status (0 = ok; ces_env.physics.integrator)"),
     Slot("I_ACCEPTED", "-", "accepted substeps since construction"),
     Slot("I_REJECTED", "-", "rejected substeps since construction"),

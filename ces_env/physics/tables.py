@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ces_env.common.validation import Real
+
 #: Reference pressure drop of the ``q_ref`` column [Pa] (10 bar, mid-range of a CES pilot).
 PILOT_DP_REF_PA = 1.0e6
 
@@ -50,15 +52,17 @@ MAIN_COLUMNS: dict[str, str] = {
     "kf_outer": "flow-force coefficient of the outer orifice [-]",
 }
 
-_RANGES: dict[str, tuple[float, float]] = {
-    "x_m": (0.0, 0.01),
-    "q_ref_m3_s": (0.0, 1.0e-2),
-    "n": (0.5, 1.0),
-    "a_eff_m2": (1.0e-9, 1.0e-3),
-    "cq_inf_inner": (0.05, 1.0),
-    "cq_inf_outer": (0.05, 1.0),
-    "kf_inner": (0.0, 2.0),
-    "kf_outer": (0.0, 2.0),
+#: Allowed range and unit of every column's values (checked by
+#: :func:`ces_env.common.validation.check_range`).
+COLUMN_RANGES: dict[str, Real] = {
+    "x_m": Real(0.0, 0.01, unit="m"),
+    "q_ref_m3_s": Real(0.0, 1.0e-2, unit="m^3/s"),
+    "n": Real(0.5, 1.0, unit=""),
+    "a_eff_m2": Real(1.0e-9, 1.0e-3, unit="m^2"),
+    "cq_inf_inner": Real(0.05, 1.0, unit=""),
+    "cq_inf_outer": Real(0.05, 1.0, unit=""),
+    "kf_inner": Real(0.0, 2.0, unit=""),
+    "kf_outer": Real(0.0, 2.0, unit=""),
 }
 
 
@@ -78,20 +82,13 @@ def _validate_columns(kind: str, columns: dict[str, np.ndarray], where: str) -> 
         col = columns[name]
         if col.shape != x.shape:
             raise ValueError(f"{where}: column '{name}' has {col.size} values, x_m has {x.size}")
-        bad = np.flatnonzero(~np.isfinite(col))
+        spec = COLUMN_RANGES[name]
+        # NaN fails both comparisons: the first non-finite or out-of-range row, if any,
+        # goes through the shared range check, which raises naming the column and the row
+        bad = np.flatnonzero(~((col >= spec.lo) & (col <= spec.hi)))
         if bad.size:
-            raise ValueError(
-                f"{where}: column '{name}' row {int(bad[0])} is {col[bad[0]]!r}; "
-                "values must be finite"
-            )
-        lo, hi = _RANGES[name]
-        out = np.flatnonzero((col < lo) | (col > hi))
-        if out.size:
-            i = int(out[0])
-            raise ValueError(
-                f"{where}: column '{name}' row {i} = {col[i]:.6g} is outside the allowed "
-                f"range [{lo:g}, {hi:g}] ({names[name]})"
-            )
+            i = int(bad[0])
+            spec.check(f"{where}: column '{name}' row {i}", float(col[i]))
     steps = np.diff(x)
     if np.any(steps <= 0.0):
         i = int(np.flatnonzero(steps <= 0.0)[0]) + 1

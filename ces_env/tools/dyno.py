@@ -401,7 +401,7 @@ def run_dyno(velocities_m_s: Sequence[float] = DEFAULT_VELOCITIES_M_S,
         a, b = curs.index(i), vels.index(v)
         reb[a, b] = f_reb
         comp[a, b] = f_comp
-    from ces_env.tools.flow_bench import params_hash
+    from ces_env.physics.reduction import params_hash
 
     meta = {"valve_params_hash": params_hash(valve),
             "damper": {k: getattr(damper, k) for k in damper.__dataclass_fields__}}

@@ -5,29 +5,30 @@ What a valve test bench does, on the model:
 * :func:`sawtooth_bench` -- a saw-tooth inlet flow with a stepped solenoid current (paper
   Fig. 21) gives the p-Q curve family of the full valve (Fig. 24) or, with
   ``pilot_only=True``, of the pilot stage alone (Fig. 22);
-* :func:`step_response` -- a current step at constant flow gives delay, rise and settling
-  times (physics.md §2.6: 63 % within about 10 ms);
-* :func:`steady_map` -- the steady pressure drop p(Q, i) on a grid, cached to disk and
-  reused by the fast damper fidelity and the controllers (inverse valve map);
-* :func:`run_default_bench` -- all of it with CSV and PNG files and a one-screen summary
-  (the ``ces-valve bench`` command).
+* :func:`run_default_bench` -- the saw-tooth families, the current-step timing
+  (:func:`ces_env.physics.reduction.step_response`; physics.md §2.6: 63 % within about
+  10 ms) and the steady map p(Q, i) (:func:`ces_env.physics.reduction.steady_map`, the one
+  the fast damper fidelities and the controllers read) with CSV and PNG files and a
+  one-screen summary (the ``ces-valve bench`` command).
+
+The step response and the steady map are model reduction and live with the physics
+(:mod:`ces_env.physics.reduction`); this module runs them as a bench and writes files.
+May import numpy, matplotlib (lazily, for the figures), :mod:`ces_env.common` and
+:mod:`ces_env.physics`.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
-from dataclasses import asdict, dataclass
-from functools import cached_property
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ces_env.common.validation import check_range, real_sequence
-from ces_env.physics.valve import Solenoid, ValveModel, ValveParams, ValveRun
-
-LPM = 1.0 / 60000.0  #: one litre per minute in m^3/s
+from ces_env.common.validation import check_range
+from ces_env.physics.reduction import steady_map, step_response
+from ces_env.physics.valve import LPM, ValveModel, ValveParams, ValveRun
 
 #: Default currents of the bench [A] (spanning the 0.3-1.6 A range of physics.md §2.6).
 BENCH_CURRENTS_A = (0.3, 0.6, 0.9, 1.2, 1.6)
@@ -132,228 +133,6 @@ def sawtooth_bench(
         dp[k] = np.interp(q_grid, q_in[sl] / LPM, (press[sl] - p_out_pa) / 1e5)
     return SawtoothResult(run=run, currents_a=tuple(float(c) for c in currents_a),
                           q_lpm=q_grid, dp_bar=dp)
-
-
-# ------------------------------------------------------------------------------------
-# Step response
-# ------------------------------------------------------------------------------------
-@dataclass
-class StepResponse:
-    """Timing of the valve pressure after a current step (all times from the step) [s].
-
-    Attributes
-    ----------
-    t_s, dp_bar : ndarray
-        Time from the step [s] and pressure drop [bar].
-    t10_s, t63_s, t90_s : float
-        Times to 10 %, 63 % and 90 % of the way from the initial to the final pressure.
-    settling_s : float
-        Time after which the pressure stays within 2 % of the change from its final value.
-    overshoot : float
-        Peak excursion beyond the final value, as a fraction of the change.
-    """
-
-    t_s: np.ndarray
-    dp_bar: np.ndarray
-    i_from_a: float
-    i_to_a: float
-    q_lpm: float
-    t10_s: float
-    t63_s: float
-    t90_s: float
-    settling_s: float
-    overshoot: float
-
-
-def step_response(
-    params: ValveParams | None = None,
-    i_from_a: float = 0.3,
-    i_to_a: float = 1.6,
-    q_lpm: float = 10.0,
-    settle_s: float = 0.1,
-    duration_s: float = 0.05,
-    dt_s: float = 1.0e-4,
-) -> StepResponse:
-    """Current step at constant flow: how fast the valve pressure follows.
-
-    The valve first settles for ``settle_s`` at ``i_from_a``; the step comes at t = 0.
-    Sampled at ``dt_s`` (0.1 ms by default, finer than a control period, to resolve the
-    rise).  Steps down (``i_to_a < i_from_a``) are measured the same way.
-    """
-    q_lpm = check_range("q_lpm", q_lpm, -200.0, 200.0)
-    dt_s = check_range("dt_s", dt_s, 1.0e-6, 1.0, lo_open=True)
-    settle_s = check_range("settle_s", settle_s, dt_s, 3600.0)
-    duration_s = check_range("duration_s", duration_s, 10 * dt_s, 3600.0)
-    model = ValveModel(params)
-    n0 = int(round(settle_s / dt_s))
-    n1 = int(round(duration_s / dt_s))
-    i_cmd = np.concatenate((np.full(n0, i_from_a), np.full(n1, i_to_a)))
-    run = model.simulate(i_cmd, q_lpm * LPM, 1.0e5, dt_s)
-    dp = run.pressure_drop_pa / 1e5
-    p0 = dp[n0 - 1]
-    t = np.arange(n1 + 1) * dt_s
-    trace = dp[n0 - 1:]
-    p1 = trace[-max(5, n1 // 20):].mean()
-    change = p1 - p0
-    if abs(change) < 1e-6:
-        raise ValueError("the step does not change the valve pressure; pick other currents")
-    frac = (trace - p0) / change
-
-    def first_cross(level: float) -> float:
-        idx = np.flatnonzero(frac >= level)
-        if idx.size == 0:
-            return float("nan")
-        k = int(idx[0])
-        if k == 0:
-            return 0.0
-        # linear interpolation between samples
-        return float(t[k - 1] + (level - frac[k - 1]) / (frac[k] - frac[k - 1]) * dt_s)
-
-    outside = np.flatnonzero(np.abs(frac - 1.0) > 0.02)
-    settling = float(t[outside[-1] + 1]) if outside.size and outside[-1] + 1 < t.size else 0.0
-    return StepResponse(
-        t_s=t, dp_bar=trace, i_from_a=i_from_a, i_to_a=i_to_a, q_lpm=q_lpm,
-        t10_s=first_cross(0.1), t63_s=first_cross(0.63), t90_s=first_cross(0.9),
-        settling_s=settling, overshoot=float(max(0.0, frac.max() - 1.0)),
-    )
-
-
-# ------------------------------------------------------------------------------------
-# Steady map p(Q, i)
-# ------------------------------------------------------------------------------------
-@dataclass
-class SteadyMap:
-    """Steady pressure drop of the valve over flow and current.
-
-    Attributes
-    ----------
-    currents_a : ndarray, shape (I,)
-    q_m3_s : ndarray, shape (Q,)
-        Flow grid, starting at 0 [m^3/s].
-    dp_pa : ndarray, shape (I, Q)
-        Steady inlet-minus-outlet pressure [Pa]; increasing in Q, and in i at every
-        flow above the bleed-only region.
-    params_hash : str
-        Cache key: hash of the valve parameters the map was made from and of its grid.
-    """
-
-    currents_a: np.ndarray
-    q_m3_s: np.ndarray
-    dp_pa: np.ndarray
-    params_hash: str
-
-    @cached_property
-    def _interpolator(self):
-        from scipy.interpolate import RegularGridInterpolator
-
-        return RegularGridInterpolator((self.currents_a, self.q_m3_s), self.dp_pa)
-
-    def pressure_drop(self, q_m3_s, current_a):
-        """Bilinear interpolation of the map [Pa] (flows and currents clipped to the grid)."""
-        interp = self._interpolator
-        c = np.clip(current_a, self.currents_a[0], self.currents_a[-1])
-        q = np.clip(q_m3_s, self.q_m3_s[0], self.q_m3_s[-1])
-        c, q = np.broadcast_arrays(c, q)
-        return interp(np.stack([c.ravel(), q.ravel()], axis=-1)).reshape(c.shape)
-
-    def save(self, path: str | Path) -> Path:
-        """Write as ``.npz`` atomically."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".part.npz")
-        np.savez(tmp, currents_a=self.currents_a, q_m3_s=self.q_m3_s, dp_pa=self.dp_pa,
-                 params_hash=np.array(self.params_hash))
-        os.replace(tmp, path)
-        return path
-
-    @classmethod
-    def load(cls, path: str | Path) -> SteadyMap:
-        with np.load(path) as z:
-            return cls(currents_a=z["currents_a"], q_m3_s=z["q_m3_s"], dp_pa=z["dp_pa"],
-                       params_hash=str(z["params_hash"]))
-
-
-def params_hash(params: ValveParams) -> str:
-    """A stable hash of every parameter and table value (keys the map cache)."""
-    d = asdict(params)
-    pt, mt = params.tables()
-    d["pilot_table"] = {k: v.tolist() for k, v in pt.columns.items()}
-    d["main_table"] = {k: v.tolist() for k, v in mt.columns.items()}
-    blob = json.dumps(d, sort_keys=True, default=str).encode()
-    return hashlib.sha256(blob).hexdigest()[:16]
-
-
-def map_currents_a(solenoid: Solenoid) -> tuple[float, ...]:
-    """The steady map's current grid: 14 currents across the solenoid's range [A]."""
-    return tuple(np.round(np.linspace(solenoid.current_min_a, solenoid.current_max_a, 14), 4))
-
-
-DEFAULT_MAP_CURRENTS_A = map_currents_a(Solenoid())
-DEFAULT_MAP_Q_LPM = tuple([0.0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.5,
-                           15.0, 17.5, 20.0, 25.0, 30.0, 35.0, 40.0, 50.0])
-
-
-def default_cache_dir() -> Path:
-    """``$CES_ENV_CACHE`` or ``~/.cache/ces_env``."""
-    return Path(os.environ.get("CES_ENV_CACHE", Path.home() / ".cache" / "ces_env"))
-
-
-def steady_map(
-    params: ValveParams | None = None,
-    currents_a=DEFAULT_MAP_CURRENTS_A,
-    q_lpm=DEFAULT_MAP_Q_LPM,
-    dt_s: float = 1.0e-3,
-    hold_s: float = 0.06,
-    tol_pa: float = 200.0,
-    cache_dir: str | Path | None = None,
-    use_cache: bool = True,
-) -> SteadyMap:
-    """Steady p(Q, i) on a grid, from the dynamic model, cached on disk.
-
-    For each current the flow is stepped up the grid; at each point the valve is held for
-    ``hold_s`` (repeated until the pressure changes by less than ``tol_pa`` over the
-    last 10 ms, up to 10 times) and the final pressure recorded.  Friction hysteresis
-    makes the up-ramp value the one recorded (what a bench does on a rising flow).
-
-    The map is cached as ``<cache_dir>/valve_map_<hash>.npz`` keyed by every parameter,
-    table value and grid point; a cached file is reused only on an exact hash match.
-    """
-    params = params or ValveParams()
-    currents = np.asarray(real_sequence("currents_a", currents_a, 0.0, 5.0, unit="A",
-                                        min_len=2, increasing=True))
-    q = np.asarray(real_sequence("q_lpm", q_lpm, 0.0, 200.0, min_len=2,
-                                 increasing=True)) * LPM
-    if q[0] != 0.0:
-        raise ValueError("currents_a and q_lpm must be strictly increasing; q_lpm starts at 0")
-    dt_s = check_range("dt_s", dt_s, 1.0e-6, 1.0, lo_open=True)
-    hold_s = check_range("hold_s", hold_s, dt_s, 10.0)
-    tol_pa = check_range("tol_pa", tol_pa, 0.0, 1.0e6, lo_open=True)
-    key = params_hash(params) + hashlib.sha256(
-        np.concatenate((currents, q, [dt_s, hold_s, tol_pa])).tobytes()).hexdigest()[:8]
-    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    path = cache / f"valve_map_{key}.npz"
-    if use_cache and path.exists():
-        m = SteadyMap.load(path)
-        if m.params_hash == key:
-            return m
-    model = ValveModel(params)
-    n_hold = max(20, int(round(hold_s / dt_s)))
-    n_tail = max(2, int(round(0.01 / dt_s)))
-    dp = np.zeros((currents.size, q.size))
-    for a, cur in enumerate(currents):
-        y = model.initial_state(float(cur))
-        for b, qq in enumerate(q):
-            for _ in range(10):
-                run = model.simulate(np.full(n_hold, cur), qq, 1.0e5, dt_s, y0=y)
-                y = run.states[-1].copy()
-                trace = run.pressure_drop_pa
-                if abs(trace[-1] - trace[-n_tail]) < tol_pa:
-                    break
-            dp[a, b] = trace[-1]
-    result = SteadyMap(currents_a=currents, q_m3_s=q, dp_pa=dp, params_hash=key)
-    if use_cache:
-        cache.mkdir(parents=True, exist_ok=True)
-        result.save(path)
-    return result
 
 
 # ------------------------------------------------------------------------------------

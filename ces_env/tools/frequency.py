@@ -126,7 +126,7 @@ def valve_damping(current_a: float, damper: DamperParams | None = None,
                   map_cache_dir: str | os.PathLike | None = None) -> float:
     """The viscous ``c(i)`` of the ``linear`` fidelity at a current [N s/m].
 
-    Linear interpolation of :attr:`ces_env.physics.system.ReducedValve.damping_n_s_per_m` (the
+    Linear interpolation of :attr:`ces_env.physics.reduction.ReducedValve.damping_n_s_per_m` (the
     least-squares fit to the ``map`` damper force over +-0.5 m/s) between map currents.
 
     Raises
@@ -134,7 +134,7 @@ def valve_damping(current_a: float, damper: DamperParams | None = None,
     ValueError
         If ``current_a`` is outside the valve's current range.
     """
-    from ces_env.physics.system import reduced_valve
+    from ces_env.physics.reduction import reduced_valve
 
     valve = valve or ValveParams()
     damper = damper or DamperParams()

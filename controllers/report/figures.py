@@ -257,7 +257,7 @@ def plot_traces(result: BenchResult, scenario: ScenarioSpec, path: Path) -> Path
 
 def plot_valve_map(smap, path: Path) -> Path:
     """The steady p(Q, i) map used by the ``map`` fidelity and the inverse valve map."""
-    from ces_env.tools.flow_bench import LPM
+    from ces_env.physics.valve import LPM
 
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.6, 4.4))

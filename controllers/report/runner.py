@@ -235,7 +235,7 @@ class BenchResult:
         ``name -> parameters`` of each controller bound to the first scenario's env.
     env_configs : dict
         ``scenario -> the full EnvConfig`` as a plain mapping.
-    valve_map : ces_env.tools.flow_bench.SteadyMap or None
+    valve_map : ces_env.physics.reduction.SteadyMap or None
         The p-Q map of the first scenario's valve.
     meta : dict
         Versions, command, timing.
@@ -326,7 +326,7 @@ def _env_config_dict(env) -> dict[str, Any]:
     cfg = env.config
     d = _jsonable(dataclasses.asdict(cfg))
     d["car_params"] = _jsonable(dataclasses.asdict(cfg.car_params))
-    from ces_env.tools.flow_bench import params_hash
+    from ces_env.physics.reduction import params_hash
 
     d["valve_params_hash"] = params_hash(cfg.valve)
     return d
@@ -554,7 +554,7 @@ def _run_bench(config: BenchConfig, progress: bool | ProgressBar,
                                "bundle": Path(a.path).is_dir()})
     vmap = None
     try:
-        from ces_env.tools.flow_bench import steady_map
+        from ces_env.physics.reduction import steady_map
 
         cfg = first_env.config
         vmap = steady_map(cfg.valve, cache_dir=cfg.map_cache_dir)

@@ -6,9 +6,10 @@ import json
 import numpy as np
 import pytest
 
-from ces_env.physics.valve import ValveParams
+from ces_env.physics.reduction import SteadyMap, params_hash, steady_map
+from ces_env.physics.valve import LPM, ValveParams
 from ces_env.tools.cli import valve_main
-from ces_env.tools.flow_bench import LPM, SteadyMap, params_hash, sawtooth_bench, steady_map
+from ces_env.tools.flow_bench import sawtooth_bench
 
 
 def test_sawtooth_family_is_ordered_by_current():
