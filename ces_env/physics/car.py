@@ -11,9 +11,10 @@ force above is the *dynamic* tyre force; the total tyre load is ``(m_s + m_u) g`
 A unilateral tyre cannot pull: its total load is limited to ``>= 0`` (lift-off).
 
 This module holds no integrator: the coupled car, damper and valve are integrated by
-:mod:`ces_env.physics.system`.  :func:`quarter_car_ss` is the same car, linear, as a
-``control.StateSpace``: the reference for the ``linear`` fidelity and the plant of the
-LQR designs.
+:mod:`ces_env.physics.system_kernel` (front end :mod:`ces_env.physics.system`).
+:func:`quarter_car_ss` is the same car, linear, as a ``control.StateSpace``: the reference
+for the ``linear`` fidelity and the plant of the LQR designs.  May import numpy,
+python-control (lazily) and :mod:`ces_env.common.validation`.
 """
 
 from __future__ import annotations

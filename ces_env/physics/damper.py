@@ -26,7 +26,10 @@ integrator; ``v_blend`` is 1 mm/s, far below any ride velocity.
 Three fidelities share this routing (they differ only in how ``p_reb`` is found):
 ``dynamic`` (the valve ODE of :mod:`ces_env.physics.valve`, its inlet fed by the kinematic flow),
 ``map`` (the steady map p(Q, i) of :func:`ces_env.physics.reduction.steady_map` read at a
-lagged current) and ``linear`` (a viscous ``c(i) v`` fitted to the map force).
+lagged current) and ``linear`` (a viscous ``c(i) v`` fitted to the map force).  The compiled
+pieces here are scalar functions that :mod:`ces_env.physics.system_kernel` calls.  May
+import numba, numpy, :mod:`ces_env.common.validation` and the compiled helpers of
+:mod:`ces_env.physics.valve.kernel`.
 """
 
 from __future__ import annotations

@@ -18,7 +18,8 @@ Users load their own tables (CFD or bench) with :func:`load_table` without touch
 A CSV file has one optional comment line starting with ``#`` and a header row whose
 column names carry the unit as a suffix, exactly those of :data:`PILOT_COLUMNS` or
 :data:`MAIN_COLUMNS`.  A JSON file is an object ``{"kind": "pilot"|"main", "source": str,
-"columns": {name: [values...]}}`` with the same names.
+"columns": {name: [values...]}}`` with the same names.  May import numpy and
+:mod:`ces_env.common.validation`.
 """
 
 from __future__ import annotations
