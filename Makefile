@@ -1,5 +1,6 @@
 # Two commands on a fresh machine:  `make bench` (main job: the ces-bench report) and
-# `make test` (tests).
+# `make test` (tests, lint and the API reference; `make docs` builds only the reference,
+# into build/docs/index.html).
 # Both create the virtual environment .venv from this repo's own files when it is absent.
 PYTHON ?= python3
 VENV := .venv
@@ -11,7 +12,7 @@ $(BIN)/activate: pyproject.toml
 	$(BIN)/python -m pip install -q -e ".[dev]"
 	touch $(BIN)/activate
 
-.PHONY: venv bench valve-bench test lint clean
+.PHONY: venv bench valve-bench test lint docs clean
 venv: $(BIN)/activate
 
 bench: venv
@@ -23,9 +24,15 @@ valve-bench: venv
 test: venv
 	$(BIN)/python -m pytest -q
 	$(BIN)/ruff check .
+	$(MAKE) docs
+
+# The API reference (docs/api) from the numpydoc docstrings; warnings are errors.
+docs: venv
+	rm -rf docs/api/generated
+	$(BIN)/python -m sphinx -W --keep-going -q -b html docs/api build/docs
 
 lint: venv
 	$(BIN)/ruff check .
 
 clean:
-	rm -rf $(VENV) results .pytest_cache
+	rm -rf $(VENV) results .pytest_cache build docs/api/generated

@@ -41,7 +41,7 @@ def velocity_grid(v_max_m_s: float = 2.0, n_half: int = 60) -> np.ndarray:
     Parameters
     ----------
     v_max_m_s : float
-        Largest |v| on the grid [m/s] (beyond it the last row is used).
+        Largest ``|v|`` on the grid [m/s] (beyond it the last row is used).
     n_half : int
         Points on each side of zero.
     """

@@ -468,5 +468,21 @@ class EnvConfig:
         return CAR_PRESETS[self.car] if isinstance(self.car, str) else self.car
 
     def replace(self, **changes: Any) -> EnvConfig:
-        """A copy with fields changed; nested ones by dicts; unknown keys raise."""
+        """A copy with fields changed.
+
+        Parameters
+        ----------
+        **changes
+            New field values, nested dataclasses by dicts
+            (``replace(road={"road_class": "D"})``).
+
+        Returns
+        -------
+        EnvConfig
+
+        Raises
+        ------
+        ValidationError
+            An unknown key (named, with the known ones) or a bad value.
+        """
         return merge_dataclass(self, changes)

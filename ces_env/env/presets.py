@@ -2,13 +2,13 @@
 
 Importing :mod:`ces_env` registers, beside ``ces_env/SemiActiveQuarterCar-v0``:
 
-==========================================  ==========================================
-id                                          objective (shares of the softest's cost)
-==========================================  ==========================================
+===============================================  ==============================================
+id                                               objective (shares of the softest's cost)
+===============================================  ==============================================
 ``ces_env/SemiActiveQuarterCar-Comfort-v0``      comfort 0.80, road holding 0.15, travel 0.05
 ``ces_env/SemiActiveQuarterCar-RoadHolding-v0``  comfort 0.15, road holding 0.80, travel 0.05
 ``ces_env/SemiActiveQuarterCar-Balanced-v0``     comfort 0.475, road holding 0.475, travel 0.05
-==========================================  ==========================================
+===============================================  ==============================================
 
 Every preset is the default environment (production sensors, Box(-1, 1) action) with:
 
@@ -124,7 +124,17 @@ class TaskPreset:
         return TASK_IDS[self.name]
 
     def reward(self, softest: SoftestCosts = SOFTEST_COSTS) -> RewardConfig:
-        """The preset's reward: per second, each term ``share x cost / softest cost``."""
+        """The preset's reward: per second, each term ``share x cost / softest cost``.
+
+        Parameters
+        ----------
+        softest : SoftestCosts
+            The costs of passive softest that normalise the terms.
+
+        Returns
+        -------
+        RewardConfig
+        """
         return RewardConfig(
             comfort_weight=self.comfort_share,
             comfort_ref_m_s2=math.sqrt(softest.awk_sq_m2_s4),
@@ -134,7 +144,18 @@ class TaskPreset:
             per_second=True)
 
     def config(self, **overrides: Any) -> EnvConfig:
-        """The preset's :class:`EnvConfig`, ``overrides`` merged recursively."""
+        """The preset's :class:`EnvConfig`, ``overrides`` merged recursively.
+
+        Parameters
+        ----------
+        **overrides
+            :class:`EnvConfig` fields, nested ones as dicts; an unknown name raises
+            ValidationError.
+
+        Returns
+        -------
+        EnvConfig
+        """
         cfg = EnvConfig(fidelity=TASK_FIDELITY, control_period_s=TASK_CONTROL_PERIOD_S,
                         episode_duration_s=TASK_EPISODE_S, reward=self.reward()
                         ).replace(road=dict(TASK_ROAD))
@@ -153,7 +174,16 @@ assert tuple(TASKS) == tuple(TASK_IDS), "ces_env.TASK_IDS and TASKS must list th
 
 
 def task_preset(name_or_id: str) -> TaskPreset:
-    """The preset of a task name (``"Comfort"``) or env id (with or without namespace).
+    """The preset of a task name or env id.
+
+    Parameters
+    ----------
+    name_or_id : str
+        A task name (``"Comfort"``) or its env id, with or without namespace.
+
+    Returns
+    -------
+    TaskPreset
 
     Raises
     ------
@@ -187,7 +217,17 @@ def make_task_env(task: str, render_mode: str | None = None, **overrides: Any):
 
 
 def make_task_vector_env(num_envs: int = 1, task: str = "Comfort", **overrides: Any):
-    """The registered vector entry point: :class:`SemiActiveQuarterCarVectorEnv`."""
+    """The registered vector entry point: :class:`SemiActiveQuarterCarVectorEnv`.
+
+    Parameters
+    ----------
+    num_envs : int
+        Cars in the batch.
+    task : str
+        A key of :data:`TASKS`.
+    **overrides
+        :class:`EnvConfig` fields, nested ones as dicts, merged into the preset.
+    """
     from ces_env.env.vector import SemiActiveQuarterCarVectorEnv
 
     return SemiActiveQuarterCarVectorEnv(num_envs, task_preset(task).config(**overrides))

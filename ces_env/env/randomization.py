@@ -51,7 +51,19 @@ class Distribution:
     b: float
 
     def sample(self, rng: np.random.Generator, nominal: float) -> float:
-        """One value for a car whose nominal value is ``nominal``."""
+        """One value for a car.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The car's generator.
+        nominal : float
+            The car's nominal value, in the field's unit (used by ``scale``).
+
+        Returns
+        -------
+        float
+        """
         if self.kind == "uniform":
             return float(rng.uniform(self.a, self.b))
         if self.kind == "loguniform":
@@ -63,7 +75,24 @@ class Distribution:
 
 
 def parse_distribution(path: str, spec: Any) -> Distribution:
-    """A :class:`Distribution` from ``(kind, a, b)``, or ValueError naming ``path``."""
+    """A :class:`Distribution` from ``(kind, a, b)``.
+
+    Parameters
+    ----------
+    path : str
+        The dotted field path, named in the error message.
+    spec : Distribution or sequence
+        ``(kind, a, b)``; a Distribution is returned as it is.
+
+    Returns
+    -------
+    Distribution
+
+    Raises
+    ------
+    ValueError
+        A malformed ``spec``.
+    """
     if isinstance(spec, Distribution):
         return spec
     if (not isinstance(spec, Sequence) or isinstance(spec, str) or len(spec) != 3
@@ -89,9 +118,24 @@ def parse_distribution(path: str, spec: Any) -> Distribution:
 
 
 def resolve(root: Mapping[str, Any], path: str) -> float:
-    """The nominal value at a dotted ``path`` in ``{"car": ..., "damper": ..., "valve": ...}``.
+    """The nominal value at a dotted ``path``.
 
-    Raises ValueError unless the path names a real-valued (not bool) field.
+    Parameters
+    ----------
+    root : mapping
+        ``{"car": ..., "damper": ..., "valve": ...}``.
+    path : str
+        E.g. ``"car.sprung_mass_kg"``.
+
+    Returns
+    -------
+    float
+        In the field's unit.
+
+    Raises
+    ------
+    ValueError
+        The path names no real-valued (not bool) field.
     """
     parts = path.split(".")
     if len(parts) < 2 or parts[0] not in ROOTS:
@@ -116,7 +160,22 @@ def apply(values: Mapping[str, float], car: Any, damper: Any, valve: Any
           ) -> tuple[Any, Any, Any]:
     """The (car, damper, valve) dataclasses with the dotted-path ``values`` set.
 
-    A value the dataclass rejects raises its ValueError prefixed with the path.
+    Parameters
+    ----------
+    values : mapping of str to float
+        Dotted path -> value, in the field's unit.
+    car, damper, valve : dataclass
+        The nominal parameters.
+
+    Returns
+    -------
+    tuple
+        The changed ``(car, damper, valve)``.
+
+    Raises
+    ------
+    ValueError
+        A value the dataclass rejects (its message prefixed with the path).
     """
     roots = {"car": car, "damper": damper, "valve": valve}
     for path, value in values.items():
@@ -135,7 +194,24 @@ def _set(obj: Any, parts: list[str], value: float) -> Any:
 
 
 def check_per_car(per_car: Mapping[str, Any], n_cars: int) -> dict[str, np.ndarray]:
-    """Explicit per-car values ``{path: N values}`` as float arrays, checked."""
+    """Explicit per-car values ``{path: N values}`` as float arrays, checked.
+
+    Parameters
+    ----------
+    per_car : mapping
+        Dotted path -> one value per car.
+    n_cars : int
+        Cars in the batch.
+
+    Returns
+    -------
+    dict of str to ndarray
+
+    Raises
+    ------
+    ValueError
+        Not ``n_cars`` finite numbers.
+    """
     out = {}
     for path, vals in per_car.items():
         arr = np.asarray(vals, dtype=float) if not isinstance(vals, str) else None

@@ -8,7 +8,19 @@ import numpy as np
 def render_frame(history: list[tuple[float, ...]], dt: float, config) -> np.ndarray:
     """An RGB frame (H, W, 3) uint8 of the last state and the last 2 s of traces.
 
-    ``history`` rows are (z_s, z_u, z_r, current, body acceleration) [m, m, m, A, m/s^2].
+    Parameters
+    ----------
+    history : list of tuple
+        Rows (z_s, z_u, z_r, current, body acceleration) [m, m, m, A, m/s^2], one per
+        control step.
+    dt : float
+        Control period [s].
+    config : EnvConfig
+        The environment's configuration.
+
+    Returns
+    -------
+    ndarray
     """
     import matplotlib
 

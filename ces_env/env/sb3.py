@@ -41,8 +41,12 @@ class CesVecEnv(VecEnv):
         ``info`` entries of the single environment to copy into each car's info dict
         every step (e.g. ``("weighted_body_acceleration_m_s2",)``); default none, so a
         step builds no per-car data but the empty dicts SB3 requires.
-    per_car, parallel
-        As for the batched environment.
+    per_car : mapping of str to sequence of float, optional
+        As for :class:`~ces_env.env.vector.SemiActiveQuarterCarVectorEnv`.
+    parallel : bool, optional
+        As for :class:`~ces_env.env.vector.SemiActiveQuarterCarVectorEnv`.
+    **overrides
+        :class:`EnvConfig` fields, nested ones as dicts (as for the single environment).
 
     Notes
     -----
@@ -84,7 +88,13 @@ class CesVecEnv(VecEnv):
         return self.batch.shell.obs.copy()
 
     def step_async(self, actions: np.ndarray) -> None:
-        """Store the actions of the next :meth:`step_wait`."""
+        """Store the actions of the next :meth:`step_wait`.
+
+        Parameters
+        ----------
+        actions : ndarray
+            One action per car.
+        """
         self._actions = np.asarray(actions)
 
     def step_wait(self):
@@ -126,22 +136,72 @@ class CesVecEnv(VecEnv):
         """Nothing to release (no worker processes)."""
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        """The batched environment's attribute, once per selected car."""
+        """The batched environment's attribute, once per selected car.
+
+        Parameters
+        ----------
+        attr_name : str
+            The attribute.
+        indices : int or sequence of int, optional
+            The cars (default all).
+
+        Returns
+        -------
+        list
+        """
         value = getattr(self.venv, attr_name)
         return [value for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        """Set an attribute of the batched environment (shared by every car)."""
+        """Set an attribute of the batched environment (shared by every car).
+
+        Parameters
+        ----------
+        attr_name : str
+            The attribute.
+        value : object
+            Its new value.
+        indices : int or sequence of int, optional
+            The cars (default all).
+        """
         setattr(self.venv, attr_name, value)
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs
                    ) -> list[Any]:
-        """Call a method of the batched environment once; its result once per car."""
+        """Call a method of the batched environment once; its result once per car.
+
+        Parameters
+        ----------
+        method_name : str
+            The method.
+        *method_args
+            Its positional arguments.
+        indices : int or sequence of int, optional
+            The cars (default all).
+        **method_kwargs
+            Its keyword arguments (an unknown one raises the method's TypeError).
+
+        Returns
+        -------
+        list
+        """
         result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
         return [result for _ in self._get_indices(indices)]
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-        """No car is wrapped (there are no per-car environments)."""
+        """No car is wrapped (there are no per-car environments).
+
+        Parameters
+        ----------
+        wrapper_class : type
+            The wrapper asked about.
+        indices : int or sequence of int, optional
+            The cars (default all).
+
+        Returns
+        -------
+        list of bool
+        """
         return [False for _ in self._get_indices(indices)]
 
 

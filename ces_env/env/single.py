@@ -27,16 +27,28 @@ from ces_env.env.shell import TERMINATED, TRUNCATED
 class SemiActiveQuarterCarEnv(gym.Env):
     """Quarter car with a triple-tube damper and a CES-class two-stage solenoid valve.
 
-    Description
-    -----------
+    Parameters
+    ----------
+    config : EnvConfig, optional
+        The configuration (:class:`ces_env.env.config.EnvConfig`); None: the defaults.
+    render_mode : {"rgb_array"}, optional
+        ``render()`` returns an RGB frame (:func:`ces_env.env.render.render_frame`).
+    **overrides
+        Fields of ``config`` to change, nested ones as dicts
+        (``road={"road_class": "D"}``); an unknown key raises ValueError naming it.
+
+    Notes
+    -----
+    .. rubric:: Description
+
     A quarter car (physics.md §4) drives at constant speed over a road (ISO 8608 random,
     discrete events, sines, chirps or a measured profile; physics.md §5).  Its uniflow
     damper (§3) is throttled by a pilot-operated CES valve (§2) whose solenoid current is
     the action.  Three fidelities share the API: ``dynamic`` (the full valve ODE),
     ``map`` (steady valve map plus identified lag) and ``linear`` (viscous c(i)).
 
-    Action space
-    ------------
+    .. rubric:: Action space
+
     ========================  ==========================  ============================
     ``action_mode``           space                       meaning
     ========================  ==========================  ============================
@@ -50,8 +62,8 @@ class SemiActiveQuarterCarEnv(gym.Env):
     inf, bools, complex numbers, strings and extra elements raise.  The command is held
     for one control period.
 
-    Observation space
-    -----------------
+    .. rubric:: Observation space
+
     Box(float32) of the configured sensors (``SensorConfig.names``), in order, then the
     road preview.  Default (a production CES car):
 
@@ -71,8 +83,8 @@ class SemiActiveQuarterCarEnv(gym.Env):
     relative to the wheel (m, +-1).  Noise, bias, delay and quantisation are configurable;
     readings saturate at the sensor range.  ``env.observation_names`` lists the order.
 
-    Rewards
-    -------
+    .. rubric:: Rewards
+
     ``r = r_comfort + r_road_holding + r_travel + r_end_stop + r_effort`` (all <= 0):
     ``-w_c (a_w / a_ref)^2`` with a_w the Wk-weighted body acceleration (ISO 2631-1,
     filtered online), ``-w_rh (F_dyn / F_static)^2``, ``-w_t (deflection / bump
@@ -95,14 +107,14 @@ class SemiActiveQuarterCarEnv(gym.Env):
     bump_clearance^2`` with ``rms^2 = travel_dynamic_rms^2 + ride_height_change^2``
     (:func:`ces_env.metrics.ride_metrics`): dynamic travel and pack-down both count.
 
-    Starting state
-    --------------
+    .. rubric:: Starting state
+
     Static equilibrium (gravity, spring preload, static gas force) at the height where
     the road starts, at rest; valve at rest at the reservoir pressure; current
     ``initial_current_a`` (default mid-range).  A seeded reset draws a new random road.
 
-    Episode end
-    -----------
+    .. rubric:: Episode end
+
     Truncated after ``episode_duration_s`` (10 s).  Terminated only on failure: an
     end-stop rubber crushed by more than 40 mm, an integration that diverged, a
     non-finite reward (the comfort filter) or a road preview that would run off the road
@@ -110,11 +122,8 @@ class SemiActiveQuarterCarEnv(gym.Env):
     observation and has a finite reward.  Stepping an episode that has ended raises
     RuntimeError until ``reset()``.
 
-    Arguments
-    ---------
-    ``SemiActiveQuarterCarEnv(config=None, render_mode=None, **overrides)``:
-    ``config`` an :class:`ces_env.env.config.EnvConfig`; ``overrides`` its fields, nested
-    ones as dicts (``road={"road_class": "D"}``); unknown keys raise ValueError.
+    .. rubric:: Reset options and info
+
     ``reset(options=...)`` accepts ``road`` (a RoadProfile or a road kind),
     ``road_class``, ``speed_m_s`` and ``current_a`` for that episode.
     ``randomize={"car.sprung_mass_kg": ("uniform", 350, 450), ...}`` draws parameters
@@ -127,8 +136,8 @@ class SemiActiveQuarterCarEnv(gym.Env):
     ``tyre_liftoff``, ``gas_bottomed`` (the stroke displaced the reservoir gas to its
     floor: outside the gas spring's validity), ``rewards`` and ``failure``.
 
-    Version history
-    ---------------
+    .. rubric:: Version history
+
     v0: first release.  Later additions that leave v0's behaviour unchanged:
     ``RewardConfig.per_second`` (default off) and the RL task presets registered beside
     it (issue 10); ``randomize`` (default none), the compiled sensor pipeline of every
@@ -187,6 +196,21 @@ class SemiActiveQuarterCarEnv(gym.Env):
 
     # ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start an episode (Gymnasium API).
+
+        Parameters
+        ----------
+        seed : int, optional
+            Seeds the environment's generator (a new road is drawn); None keeps it.
+        options : dict, optional
+            For this episode: ``road`` (a RoadProfile or a road kind), ``road_class``,
+            ``speed_m_s`` [m/s] and ``current_a`` [A] (class docstring).
+
+        Returns
+        -------
+        observation : ndarray
+        info : dict
+        """
         if seed is not None:  # an int (not a bool: seed=True is not seed 1) or None
             seed = integer("seed", seed, 0)
         super().reset(seed=seed)
@@ -201,10 +225,42 @@ class SemiActiveQuarterCarEnv(gym.Env):
         """The current command [A] an action maps to (clipped into the range).
 
         :func:`action_to_current` with this env's ``action_mode`` and current range.
+
+        Parameters
+        ----------
+        action : float or array_like
+            One finite real number (a scalar, shape (1,) or (1, 1)).
+
+        Returns
+        -------
+        float
         """
         return action_to_current(action, self.config.action_mode, self.current_range_a)
 
     def step(self, action):
+        """Hold the action's current for one control period (Gymnasium API).
+
+        Parameters
+        ----------
+        action : float or array_like
+            One finite real number (class docstring, *Action space*).
+
+        Returns
+        -------
+        observation : ndarray
+        reward : float
+        terminated : bool
+            A failure ended the episode (``info["failure"]`` says which).
+        truncated : bool
+            ``episode_duration_s`` reached.
+        info : dict
+            The truth at the end of the step (class docstring).
+
+        Raises
+        ------
+        RuntimeError
+            Before ``reset()`` or after the episode has ended.
+        """
         batch = self.batch
         if self._road is None:
             raise RuntimeError("call reset() before step()")
@@ -229,6 +285,13 @@ class SemiActiveQuarterCarEnv(gym.Env):
 
     # ------------------------------------------------------------------------------
     def render(self):
+        """The RGB frame of the last state and traces, or None without ``render_mode``.
+
+        Returns
+        -------
+        ndarray or None
+            (H, W, 3) uint8 (:func:`ces_env.env.render.render_frame`).
+        """
         if self.render_mode != "rgb_array":
             return None
         from ces_env.env.render import render_frame

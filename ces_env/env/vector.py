@@ -39,6 +39,9 @@ class SemiActiveQuarterCarVectorEnv(VectorEnv):
         (:class:`ces_env.env.batch.CarBatch`).
     parallel : bool, optional
         Spread the physics over numba's threads (default: for 64 cars or more).
+    **overrides
+        Fields of ``config`` to change, nested ones as dicts; an unknown key raises
+        ValueError naming it.
 
     Notes
     -----
@@ -79,7 +82,20 @@ class SemiActiveQuarterCarVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | Sequence[int | None] | None = None,
               options: dict[str, Any] | None = None):
-        """Reset all cars (or those of ``options["reset_mask"]``); returns (obs, infos)."""
+        """Reset all cars, or those of ``options["reset_mask"]``.
+
+        Parameters
+        ----------
+        seed : int or sequence of int or None, optional
+            An int seeds car j with ``seed + j``; a sequence gives one seed per car.
+        options : dict, optional
+            ``reset_mask`` (bool per car) and the single environment's reset options.
+
+        Returns
+        -------
+        observations : ndarray
+        infos : dict
+        """
         opts = dict(options or {})
         mask = opts.pop("reset_mask", None)
         if mask is None:
@@ -106,7 +122,18 @@ class SemiActiveQuarterCarVectorEnv(VectorEnv):
         return self.batch.shell.obs.copy(), self.batch.info_arrays()
 
     def step(self, actions):
-        """Advance every car one control period; returns batched (obs, r, term, trunc, infos)."""
+        """Advance every car one control period.
+
+        Parameters
+        ----------
+        actions : array_like
+            One action per car.
+
+        Returns
+        -------
+        tuple
+            Batched ``(observations, rewards, terminations, truncations, infos)``.
+        """
         if not self._was_reset:
             raise RuntimeError("call reset() before step()")
         batch = self.batch

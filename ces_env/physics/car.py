@@ -43,15 +43,15 @@ class QuarterCarParams:
     Attributes
     ----------
     sprung_mass_kg : float
-        Body mass per corner, 400 kg [std: the common benchmark set of physics.md §4].
+        Body mass per corner [kg], 400 kg [std: the common benchmark set of physics.md §4].
     unsprung_mass_kg : float
-        Wheel, hub and brake, 50 kg [std, same set].
+        Wheel, hub and brake [kg], 50 kg [std, same set].
     spring_rate_n_per_m : float
-        Suspension spring rate at the wheel, 20 kN/m [std, same set].
+        Suspension spring rate at the wheel [N/m], 20 kN/m [std, same set].
     tyre_rate_n_per_m : float
-        Tyre vertical stiffness, 250 kN/m [std, same set].
+        Tyre vertical stiffness [N/m], 250 kN/m [std, same set].
     tyre_damping_n_s_per_m : float
-        Tyre damping, 0 N s/m [std: the benchmark set has none; 500 N s/m in the
+        Tyre damping [N s/m], 0 N s/m [std: the benchmark set has none; 500 N s/m in the
         ``light`` preset].
     unilateral_tyre : bool
         True (default): the tyre cannot pull, the total load is clipped at zero and a
@@ -96,7 +96,22 @@ class QuarterCarParams:
                              / self.unsprung_mass_kg) / (2 * np.pi))
 
     def replace(self, **changes: Any) -> QuarterCarParams:
-        """A copy with some fields changed; unknown names raise ValueError."""
+        """A copy with some fields changed.
+
+        Parameters
+        ----------
+        **changes
+            New field values, by field name.
+
+        Returns
+        -------
+        QuarterCarParams
+
+        Raises
+        ------
+        ValueError
+            An unknown field name (the message lists them).
+        """
         return replace_fields(self, changes)
 
 
@@ -112,7 +127,17 @@ CAR_PRESETS: dict[str, QuarterCarParams] = {
 
 
 def car_preset(name: str) -> QuarterCarParams:
-    """A named quarter car (see :data:`CAR_PRESETS`); an unknown name raises ValueError."""
+    """A named quarter car.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`CAR_PRESETS`; an unknown name raises ValueError.
+
+    Returns
+    -------
+    QuarterCarParams
+    """
     return CAR_PRESETS[choice("car preset", name, tuple(sorted(CAR_PRESETS)))]
 
 
@@ -138,6 +163,20 @@ def quarter_car_matrices(car: QuarterCarParams, damping_n_s_per_m: float = 0.0,
 
     Road *velocity* is the input so that no derivative of ``z_r`` is needed with tyre
     damping; the response to road height is the one to ``z_r'`` times ``s``.
+
+    Parameters
+    ----------
+    car : QuarterCarParams
+        The car.
+    damping_n_s_per_m : float
+        Linear damper rate ``c`` [N s/m].
+    extra_stiffness_n_per_m : float
+        Stiffness in parallel with the main spring, e.g. the gas spring [N/m].
+
+    Returns
+    -------
+    a, b, c, d : ndarray
+        The state-space matrices (4x4, 4x2, 6x4, 6x2).
     """
     if not isinstance(car, QuarterCarParams):
         raise ValidationTypeError("car", car, "must be a QuarterCarParams")
@@ -183,6 +222,19 @@ def quarter_car_ss(car: QuarterCarParams, damping_n_s_per_m: float = 0.0,
 
     Inputs are named ``road_velocity`` and ``actuator_force``; outputs and states carry
     the names of :data:`LINEAR_OUTPUTS` and :data:`LINEAR_STATES`.
+
+    Parameters
+    ----------
+    car : QuarterCarParams
+        The car.
+    damping_n_s_per_m : float
+        Linear damper rate ``c`` [N s/m].
+    extra_stiffness_n_per_m : float
+        Stiffness in parallel with the main spring, e.g. the gas spring [N/m].
+
+    Returns
+    -------
+    control.StateSpace
     """
     import control
 
@@ -196,7 +248,23 @@ def road_transmissibility(car: QuarterCarParams, freq_hz, damping_n_s_per_m: flo
     """Complex frequency responses of every output to road *height* [per m of road].
 
     Computed from :func:`quarter_car_ss` with ``control.frequency_response`` (road
-    velocity input) times ``j omega``.  Keys are :data:`LINEAR_OUTPUTS`.
+    velocity input) times ``j omega``.
+
+    Parameters
+    ----------
+    car : QuarterCarParams
+        The car.
+    freq_hz : array_like
+        Frequencies, finite and > 0 [Hz].
+    damping_n_s_per_m : float
+        Linear damper rate ``c`` [N s/m].
+    extra_stiffness_n_per_m : float
+        Stiffness in parallel with the main spring, e.g. the gas spring [N/m].
+
+    Returns
+    -------
+    dict of str to ndarray
+        One complex response per output, keyed by :data:`LINEAR_OUTPUTS`.
     """
     import control
 

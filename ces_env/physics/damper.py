@@ -72,23 +72,23 @@ class DamperParams:
     Attributes
     ----------
     piston_diameter_m : float
-        36 mm [est: a strut-size triple-tube CES damper, 32-40 mm].
+        Piston bore [m], 36 mm [est: a strut-size triple-tube CES damper, 32-40 mm].
     rod_diameter_m : float
-        20 mm [est: strut rod, 18-22 mm]; rebound/compression area ratio 2.2.
+        Rod diameter [m], 20 mm [est: strut rod, 18-22 mm]; rebound/compression area ratio 2.2.
     gas_pressure_pa : float
-        Reservoir gas pressure at the static ride height, gauge, 4 bar [est: low-pressure
+        Reservoir gas pressure at the static ride height, gauge [Pa], 4 bar [est: low-pressure
         twin/triple-tube dampers run 2-8 bar].
     gas_volume_m3 : float
-        Reservoir gas volume at the static ride height, 150 cm^3 [est].
+        Reservoir gas volume at the static ride height [m^3], 150 cm^3 [est].
     gas_polytropic_index : float
         1.1 [est: between isothermal (1.0) for slow strokes and adiabatic (1.4)].
     base_check_cracking_pa, piston_check_cracking_pa : float
         Cracking pressures of the base (reservoir -> compression chamber) and piston
-        (compression -> rebound chamber) check valves, 0.1 bar each [est: light intake
+        (compression -> rebound chamber) check valves [Pa], 0.1 bar each [est: light intake
         discs; 0.3 and 0.2 bar before the soft-end calibration, which put a 20-30 N
         friction-like floor under the softest force].
     base_check_diameter_m, piston_check_diameter_m : float
-        Equivalent orifice diameter of each check valve fully open: base 10 mm (a
+        Equivalent orifice diameter of each check valve fully open [m]: base 10 mm (a
         low-restriction intake valve, 0.37 bar at 0.5 m/s, so the compression chamber
         does not cavitate in rebound), piston 9 mm (0.57 bar at 0.5 m/s, part of the
         compression damping of a uniflow damper) [est; 8 mm each before].
@@ -96,12 +96,12 @@ class DamperParams:
         0.7 [std: sharp-edged orifice 0.6-0.8].
     check_knee_velocity_m_s : float
         Piston velocity below which a check valve's bleed notch carries the flow and its
-        drop is laminar, 0.02 m/s [est]: ``dp = p_c tanh(q / (A_p v_knee)) + (q/K)^2``
+        drop is laminar [m/s], 0.02 m/s [est]: ``dp = p_c tanh(q / (A_p v_knee)) + (q/K)^2``
         (:func:`check_drop`), so the checks add no friction-like floor at low speed
         (physics.md §3, *Low-speed bleed*).
     piston_leak_conductance_m3_s_pa : float
         Laminar leak past the piston, rebound chamber -> compression chamber,
-        ``Q = G (p_reb - p_comp)``, 1.5e-11 m^3/(s Pa) [est: the annular clearance of a
+        ``Q = G (p_reb - p_comp)`` [m^3/(s Pa)], 1.5e-11 m^3/(s Pa) [est: the annular clearance of a
         36 mm piston, ``G = pi D h^3 / (12 mu L)``, with h = 60 um over a 10 mm land, or a
         bleed notch of the same conductance; laminar, Re about 30 at 10 bar].  In rebound it
         bypasses the valve and softens the hard settings at low speed, where the uniflow
@@ -111,7 +111,7 @@ class DamperParams:
         In compression the piston check is open and the leak only shares its flow (not
         modelled: the check's drop is well under 1 bar).  0 disables it.
     parallel_valve_diameter_m : float
-        Optional passive orifice in parallel with the CES valve (inlet -> reservoir);
+        Optional passive orifice in parallel with the CES valve (inlet -> reservoir) [m];
         0 = none (default).  Real units often add passive valving (physics.md §3).
     parallel_valve_discharge_coefficient : float
         0.7 [std].
@@ -121,18 +121,18 @@ class DamperParams:
         capacitance (hydraulic stiffness ``beta A^2 / V`` of 1-10 MN/m, physics.md §3),
         which adds lag and hysteresis; ``dynamic`` fidelity only.
     rebound_chamber_volume_m3, compression_chamber_volume_m3 : float
-        Oil volumes at static ride height (with the intermediate tube in the first),
+        Oil volumes at static ride height (with the intermediate tube in the first) [m^3],
         100 and 120 cm^3 [est].
     bump_clearance_m, rebound_clearance_m : float
         Free travel from the static ride height to the bump (compression) and rebound
-        rubbers, 60 and 70 mm [est].
+        rubbers [m], 60 and 70 mm [est].
     stop_rate_n_per_m : float
-        Initial rate of the end-stop rubbers, 50 kN/m [est].
+        Initial rate of the end-stop rubbers [N/m], 50 kN/m [est].
     stop_progression_m : float
-        Progressive rubber: ``F = k pen (1 + (pen / progression)^2)``; 10 mm [est]: 5 kN
+        Progressive rubber [m]: ``F = k pen (1 + (pen / progression)^2)``; 10 mm [est]: 5 kN
         at 20 mm penetration.
     stop_damping_n_s_per_m : float
-        Damping of the rubbers while in contact, 1000 N s/m [est], faded in over the
+        Damping of the rubbers while in contact [N s/m], 1000 N s/m [est], faded in over the
         first millimetre of penetration so the force stays continuous.
     blend_velocity_m_s : float
         Rebound/compression blending velocity, 1 mm/s [numerical].
@@ -235,12 +235,38 @@ class DamperParams:
         return self.gas_polytropic_index * p_abs * self.rod_area_m2**2 / self.gas_volume_m3
 
     def replace(self, **changes: Any) -> DamperParams:
-        """A copy with some fields changed; unknown names raise ValueError."""
+        """A copy with some fields changed.
+
+        Parameters
+        ----------
+        **changes
+            New field values, by field name.
+
+        Returns
+        -------
+        DamperParams
+
+        Raises
+        ------
+        ValueError
+            An unknown field name (the message lists them).
+        """
         return replace_fields(self, changes)
 
 
 def check_fidelity(fidelity: str) -> str:
-    """Validate a fidelity name (one of :data:`FIDELITIES`)."""
+    """Validate a fidelity name.
+
+    Parameters
+    ----------
+    fidelity : str
+        One of :data:`FIDELITIES`.
+
+    Returns
+    -------
+    str
+        ``fidelity``; another name raises ValueError.
+    """
     return choice("fidelity", fidelity, FIDELITIES)
 
 
@@ -249,7 +275,15 @@ def check_fidelity(fidelity: str) -> str:
 # ------------------------------------------------------------------------------------
 @numba.njit(cache=True, _nrt=False)
 def rebound_weight(v, v_blend):
-    """Weight of the rebound regime, (1 + tanh(v / v_blend)) / 2."""
+    """Weight of the rebound regime, (1 + tanh(v / v_blend)) / 2 [-].
+
+    Parameters
+    ----------
+    v : float
+        Piston velocity, positive in extension [m/s].
+    v_blend : float
+        Blending velocity [m/s].
+    """
     return 0.5 * (1.0 + math.tanh(v / v_blend))
 
 
@@ -257,7 +291,15 @@ def rebound_weight(v, v_blend):
 def valve_flow(v, a_ann, a_rod, w):
     """Kinematic flow through the CES valve (always one way, >= 0) [m^3/s], physics.md §3.
 
-    ``w`` is :func:`rebound_weight`; the blend keeps the flow continuous through v = 0.
+    Parameters
+    ----------
+    v : float
+        Piston velocity, positive in extension [m/s].
+    a_ann, a_rod : float
+        Annulus (rebound) and rod (compression) areas [m^2].
+    w : float
+        :func:`rebound_weight` at ``v`` [-]; the blend keeps the flow continuous through
+        v = 0.
     """
     return w * a_ann * max(v, 0.0) + (1.0 - w) * a_rod * max(-v, 0.0)
 
@@ -270,8 +312,21 @@ def check_drop(q, cracking, k_orifice, q_knee, w_open):
     disc's bleed notch carries the flow and the drop is laminar (``p_c q / q_knee``, no
     friction-like floor at low speed, physics.md §3 *Low-speed bleed*); above it the disc
     is off its seat, held open at its cracking pressure ``p_c``, and the open port adds a
-    sharp-edged orifice drop.  ``w_open`` (0-1), the regime weight, fades the cracking in
-    so the drop is continuous through v = 0.
+    sharp-edged orifice drop.
+
+    Parameters
+    ----------
+    q : float
+        Flow through the check valve, >= 0 [m^3/s].
+    cracking : float
+        Cracking pressure ``p_c`` [Pa].
+    k_orifice : float
+        ``K`` of the open port, ``Q = K sqrt(dp)`` [m^3/s/Pa^0.5].
+    q_knee : float
+        Knee flow [m^3/s].
+    w_open : float
+        The regime weight (0-1) [-]; it fades the cracking in so the drop is continuous
+        through v = 0.
     """
     return w_open * cracking * math.tanh(q / q_knee) + (q / k_orifice) ** 2
 
@@ -285,6 +340,19 @@ def gas_pressure_abs(deflection, p_g0_abs, v_g0, n_poly, a_rod):
     bottomed: outside the polytropic law's validity); the system flags such a period
     with ``EV_GAS_BOTTOMED`` (:func:`gas_bottomed`) and :class:`DamperParams` refuses a
     gas volume that its bump travel can bottom.
+
+    Parameters
+    ----------
+    deflection : float
+        Deflection from the static height, positive in extension [m].
+    p_g0_abs : float
+        Absolute gas pressure at the static height [Pa].
+    v_g0 : float
+        Gas volume at the static height [m^3].
+    n_poly : float
+        Polytropic index [-].
+    a_rod : float
+        Rod area [m^2].
     """
     vol = max(v_g0 + a_rod * deflection, GAS_MIN_VOLUME_FRACTION * v_g0)
     return p_g0_abs * (v_g0 / vol) ** n_poly
@@ -292,13 +360,39 @@ def gas_pressure_abs(deflection, p_g0_abs, v_g0, n_poly, a_rod):
 
 @numba.njit(cache=True, _nrt=False)
 def gas_bottomed(deflection, v_g0, a_rod):
-    """Whether :func:`gas_pressure_abs` holds the gas volume at its floor at ``deflection``."""
+    """Whether :func:`gas_pressure_abs` holds the gas volume at its floor at ``deflection``.
+
+    Parameters
+    ----------
+    deflection : float
+        Deflection from the static height, positive in extension [m].
+    v_g0 : float
+        Gas volume at the static height [m^3].
+    a_rod : float
+        Rod area [m^2].
+    """
     return v_g0 + a_rod * deflection < GAS_MIN_VOLUME_FRACTION * v_g0
 
 
 @numba.njit(cache=True, _nrt=False)
 def end_stop_force(deflection, rate, bump_clear, reb_clear, k_stop, prog, c_stop):
-    """Force of the bump and rebound rubbers, positive resisting extension [N]."""
+    """Force of the bump and rebound rubbers, positive resisting extension [N].
+
+    Parameters
+    ----------
+    deflection : float
+        Deflection from the static height, positive in extension [m].
+    rate : float
+        Deflection rate [m/s].
+    bump_clear, reb_clear : float
+        Free travel to the bump and rebound rubbers [m].
+    k_stop : float
+        Initial rubber rate [N/m].
+    prog : float
+        Progression length [m].
+    c_stop : float
+        Rubber damping in contact [N s/m].
+    """
     delta = 1.0e-3
     if deflection < -bump_clear:
         pen = -bump_clear - deflection
@@ -320,6 +414,19 @@ def map_pressure_drop(q, current, map_i, map_q, map_dp, row0=0):
     the largest mapped flow the drop is extended as ``dp_last (Q / Q_last)^2``: a fully
     open main stage is a turbulent orifice.  Negative flows (not reached: the valve is
     uniflow) mirror.
+
+    Parameters
+    ----------
+    q : float
+        Valve flow [m^3/s].
+    current : float
+        Solenoid current [A].
+    map_i, map_q : ndarray
+        The current [A] and flow [m^3/s] grids.
+    map_dp : ndarray
+        Drops [Pa], one row per current (several maps stacked).
+    row0 : int
+        First row of this map in ``map_dp``.
     """
     sign = 1.0
     if q < 0.0:
@@ -363,6 +470,21 @@ def parallel_split_drop(q_total, current, map_i, map_q, map_dp, k_par, g_leak, d
     ``f(hi) >= 0`` at ``hi = map(q_total)``; the Illinois variant of regula falsi brackets
     the root and, the map being piecewise linear, lands on it in a few steps once inside
     one map cell (to 1 Pa; a bisection took about 20 map reads).
+
+    Parameters
+    ----------
+    q_total : float
+        Flow into the valve inlet [m^3/s].
+    current : float
+        Solenoid current [A].
+    map_i, map_q, map_dp : ndarray
+        The map (:func:`map_pressure_drop`).
+    k_par : float
+        ``K`` of the parallel orifice [m^3/s/Pa^0.5].
+    g_leak : float
+        Piston leak conductance, weighted by the rebound regime [m^3/(s Pa)].
+    dp_extra : float
+        The base-check drop the leak also sees [Pa].
     """
     if (k_par <= 0.0 and g_leak <= 0.0) or q_total <= 0.0:
         return map_pressure_drop(q_total, current, map_i, map_q, map_dp)
@@ -396,13 +518,31 @@ def parallel_split_drop(q_total, current, map_i, map_q, map_dp, k_par, g_leak, d
 
 def orifice_coefficient(diameter_m: float, discharge_coefficient: float,
                         density_kg_m3: float) -> float:
-    """``K`` of ``Q = K sqrt(dp)`` for a sharp-edged orifice [m^3/s/Pa^0.5]."""
+    """``K`` of ``Q = K sqrt(dp)`` for a sharp-edged orifice [m^3/s/Pa^0.5].
+
+    Parameters
+    ----------
+    diameter_m : float
+        Orifice diameter [m].
+    discharge_coefficient : float
+        Discharge coefficient [-].
+    density_kg_m3 : float
+        Oil density [kg/m^3].
+    """
     non_negative("diameter_m", diameter_m)
     positive("density_kg_m3", density_kg_m3)
     return discharge_coefficient * math.pi / 4 * diameter_m**2 * math.sqrt(2 / density_kg_m3)
 
 
 def kinematic_valve_flow(params: DamperParams, velocity_m_s) -> np.ndarray:
-    """Valve flow of a rigid uniflow damper for piston velocities [m^3/s] (no blending)."""
+    """Valve flow of a rigid uniflow damper for piston velocities [m^3/s] (no blending).
+
+    Parameters
+    ----------
+    params : DamperParams
+        The damper.
+    velocity_m_s : array_like
+        Piston velocities, positive in extension [m/s].
+    """
     v = np.asarray(velocity_m_s, float)
     return np.where(v > 0, params.annulus_area_m2 * v, params.rod_area_m2 * np.abs(v))
