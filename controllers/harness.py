@@ -137,7 +137,18 @@ class MetricsTable:
         return list(dict.fromkeys(k for r in self.rows for k in r))
 
     def column(self, name: str) -> np.ndarray:
-        """One column as an array (NaN / None where a row lacks it)."""
+        """One column as an array (NaN / None where a row lacks it).
+
+        Parameters
+        ----------
+        name : str
+            The column.
+
+        Returns
+        -------
+        ndarray
+            Float when every value is a number, else object.
+        """
         vals = [r.get(name, math.nan) for r in self.rows]
         try:
             return np.array(vals, float)
@@ -145,17 +156,53 @@ class MetricsTable:
             return np.array(vals, object)
 
     def where(self, **equal: Any) -> MetricsTable:
-        """Rows whose columns equal the given values."""
+        """Rows whose columns equal the given values.
+
+        Parameters
+        ----------
+        **equal
+            Column -> required value (a column no row has selects nothing).
+
+        Returns
+        -------
+        MetricsTable
+        """
         return MetricsTable(r for r in self.rows if all(r.get(k) == v for k, v in equal.items()))
 
     def value(self, metric: str, **equal: Any) -> float:
-        """Mean of ``metric`` over the rows matching ``equal`` (e.g. over seeds)."""
+        """Mean of ``metric`` over the rows matching ``equal`` (e.g. over seeds).
+
+        Parameters
+        ----------
+        metric : str
+            The column averaged (NaN ignored), in its own unit.
+        **equal
+            Row selection, as for :meth:`where`.
+
+        Returns
+        -------
+        float
+            NaN when no row matches.
+        """
         x = self.where(**equal).column(metric)
         return float(np.nanmean(x)) if x.size else math.nan
 
     def summary(self, metric: str, by: Sequence[str] = ("controller", "scenario")
                 ) -> dict[tuple, float]:
-        """Mean of ``metric`` per group of ``by`` columns (over seeds)."""
+        """Mean of ``metric`` per group of ``by`` columns (over seeds).
+
+        Parameters
+        ----------
+        metric : str
+            The column averaged, in its own unit.
+        by : sequence of str
+            Grouping columns.
+
+        Returns
+        -------
+        dict of tuple to float
+            Group key -> mean (NaN when every value is NaN).
+        """
         groups: dict[tuple, list[float]] = {}
         for r in self.rows:
             groups.setdefault(tuple(r.get(k) for k in by), []).append(
@@ -164,7 +211,13 @@ class MetricsTable:
                 for k, v in groups.items()}
 
     def to_csv(self, path) -> None:
-        """Write a CSV file with a header row."""
+        """Write a CSV file with a header row.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file.
+        """
         import csv
 
         cols = self.columns
@@ -184,7 +237,19 @@ class MetricsTable:
                                                 "travel_dynamic_rms_m",
                                                 "ride_height_change_m"),
                by: Sequence[str] = ("controller", "scenario")) -> str:
-        """A plain-text table of the means over seeds."""
+        """A plain-text table of the means over seeds.
+
+        Parameters
+        ----------
+        metrics : sequence of str
+            The columns shown.
+        by : sequence of str
+            Grouping columns.
+
+        Returns
+        -------
+        str
+        """
         sums = [self.summary(m, by) for m in metrics]
         keys = list(sums[0]) if sums else []
         head = [*by, *metrics]
@@ -201,7 +266,19 @@ class MetricsTable:
 
 @dataclass
 class RunFailure:
-    """A run that raised: where, and why."""
+    """A run that raised: where, and why.
+
+    Attributes
+    ----------
+    controller, scenario : str
+        Names of the controller and scenario.
+    seed : int
+        The run's seed.
+    error : str
+        The exception, as text.
+    traceback : str
+        The formatted traceback.
+    """
 
     controller: str
     scenario: str
@@ -251,6 +328,13 @@ def run_episode(env, controller, seed: int, *, reset_options: Mapping[str, Any] 
         ``env.reset(seed=seed)``: the road realisation.
     reset_options : mapping, optional
         ``env.reset(options=...)``.
+    bind : bool
+        Bind ``controller`` to ``env`` first.
+
+    Returns
+    -------
+    series : dict of str to ndarray
+    status : str
     """
     u = env.unwrapped
     if bind:
@@ -308,6 +392,19 @@ def episode_metrics(series: Mapping[str, np.ndarray], env, discard_s: float = 0.
     so every row with ride metrics has ``travel_bump_usage`` and ``travel_rebound_usage``
     (peak travel over the free travel to that stop) beside the dynamic travel
     ``travel_dynamic_rms_m`` and the ride-height change ``ride_height_change_m``.
+
+    Parameters
+    ----------
+    series : mapping of str to ndarray
+        The run's time series (:func:`run_episode`).
+    env : gymnasium.Env
+        The environment it ran on.
+    discard_s : float
+        Initial transient left out of the metrics [s].
+
+    Returns
+    -------
+    dict of str to float
     """
     u = env.unwrapped
     t = series["t_s"]

@@ -48,18 +48,36 @@ from controllers.inverse_map import InverseValveMap
 
 
 def body_critical_damping(car) -> float:
-    """``2 sqrt(k_s m_s)`` [N s/m]: critical damping of the body on the sky."""
+    """``2 sqrt(k_s m_s)`` [N s/m]: critical damping of the body on the sky.
+
+    Parameters
+    ----------
+    car : ces_env.physics.car.QuarterCarParams
+        The car.
+    """
     return 2.0 * math.sqrt(car.spring_rate_n_per_m * car.sprung_mass_kg)
 
 
 def wheel_critical_damping(car) -> float:
-    """``2 sqrt((k_s + k_t) m_u)`` [N s/m]: critical damping of the wheel-hop mode."""
+    """``2 sqrt((k_s + k_t) m_u)`` [N s/m]: critical damping of the wheel-hop mode.
+
+    Parameters
+    ----------
+    car : ces_env.physics.car.QuarterCarParams
+        The car.
+    """
     return 2.0 * math.sqrt((car.spring_rate_n_per_m + car.tyre_rate_n_per_m)
                            * car.unsprung_mass_kg)
 
 
 def sh_add_crossover(car) -> float:
-    """``sqrt(w_body w_hop)`` [rad/s], the default SH-ADD crossover (module docstring)."""
+    """``sqrt(w_body w_hop)`` [rad/s], the default SH-ADD crossover (module docstring).
+
+    Parameters
+    ----------
+    car : ces_env.physics.car.QuarterCarParams
+        The car.
+    """
     return 2.0 * math.pi * math.sqrt(car.body_frequency_hz * car.wheel_hop_frequency_hz)
 
 
@@ -73,7 +91,10 @@ class PassiveConstant(Controller):
     ----------
     current_a : float or {"softest", "hardest"}
         The current [A]; ``"softest"``/``"hardest"`` are the env's range ends.
-    mode, name : see :class:`~controllers.base.Controller`.
+    mode : {"oracle", "sensors"}
+        Where measurements come from (:class:`~controllers.base.Controller`).
+    name : str, optional
+        Label in the harness tables; default the class's ``label``.
     """
 
     label = "passive"
@@ -94,7 +115,18 @@ class PassiveConstant(Controller):
         self.estimator = None
 
     def bind(self, env) -> PassiveConstant:
-        """Attach to an env (a passive law needs no estimator)."""
+        """Attach to an env (a passive law needs no estimator).
+
+        Parameters
+        ----------
+        env : gymnasium.Env
+            A :class:`~ces_env.env.single.SemiActiveQuarterCarEnv`, possibly wrapped.
+
+        Returns
+        -------
+        PassiveConstant
+            ``self``.
+        """
         mode, self.mode = self.mode, "oracle"
         try:
             super().bind(env)
@@ -103,7 +135,20 @@ class PassiveConstant(Controller):
         return self
 
     def measure(self, obs, info) -> dict[str, float]:
-        """Nothing to measure."""
+        """Nothing to measure.
+
+        Parameters
+        ----------
+        obs : ndarray
+            The observation (unused).
+        info : mapping or None
+            The step's info (unused).
+
+        Returns
+        -------
+        dict
+            Empty.
+        """
         return {}
 
     def command(self, m: Mapping[str, float]) -> float:
@@ -131,7 +176,10 @@ class _OnOff(Controller):
 
     Parameters
     ----------
-    mode, name : see :class:`~controllers.base.Controller`.
+    mode : {"oracle", "sensors"}
+        Where measurements come from (:class:`~controllers.base.Controller`).
+    name : str, optional
+        Label in the harness tables; default the class's ``label``.
     low_current_a, high_current_a : float, optional
         The soft and hard currents [A]; default the ends ``i_min`` and ``i_max`` of the
         bound env's current range (physics.md §7).  Given, they must lie in that range
@@ -163,6 +211,13 @@ class _OnOff(Controller):
         self._levels = (soft, hard)
 
     def switch(self, m: Mapping[str, float]) -> bool:  # pragma: no cover - abstract
+        """True for the hard current.
+
+        Parameters
+        ----------
+        m : mapping of str to float
+            The measurements (:meth:`~controllers.base.Controller.measure`), SI units.
+        """
         raise NotImplementedError
 
     def command(self, m: Mapping[str, float]) -> float:
@@ -173,7 +228,17 @@ class _OnOff(Controller):
 
 
 class SkyhookOnOff(_OnOff):
-    """On-off skyhook (Karnopp 1974): hardest if ``z_s' v > 0`` else softest."""
+    """On-off skyhook (Karnopp 1974): hardest if ``z_s' v > 0`` else softest.
+
+    Parameters
+    ----------
+    mode : {"oracle", "sensors"}
+        Where measurements come from (:class:`~controllers.base.Controller`).
+    name : str, optional
+        Label in the harness tables; default the class's ``label``.
+    low_current_a, high_current_a : float, optional
+        Soft and hard currents [A]; default ``i_min`` and ``i_max`` (as every on-off law).
+    """
 
     label = "skyhook_onoff"
     needs = ("body_velocity", "deflection_rate")
@@ -183,7 +248,17 @@ class SkyhookOnOff(_OnOff):
 
 
 class GroundhookOnOff(_OnOff):
-    """On-off groundhook (Valasek 1997): hardest if ``-z_u' v > 0`` else softest."""
+    """On-off groundhook (Valasek 1997): hardest if ``-z_u' v > 0`` else softest.
+
+    Parameters
+    ----------
+    mode : {"oracle", "sensors"}
+        Where measurements come from (:class:`~controllers.base.Controller`).
+    name : str, optional
+        Label in the harness tables; default the class's ``label``.
+    low_current_a, high_current_a : float, optional
+        Soft and hard currents [A]; default ``i_min`` and ``i_max`` (as every on-off law).
+    """
 
     label = "groundhook_onoff"
     needs = ("wheel_velocity", "deflection_rate")
@@ -200,7 +275,10 @@ class ADD(_OnOff):
 
     Parameters
     ----------
-    mode, name : see :class:`~controllers.base.Controller`.
+    mode : {"oracle", "sensors"}
+        Where measurements come from (:class:`~controllers.base.Controller`).
+    name : str, optional
+        Label in the harness tables; default the class's ``label``.
     low_current_a, high_current_a : float, optional
         Soft and hard currents [A]; default ``i_min`` and ``i_max`` (as every on-off law).
     """
@@ -221,7 +299,12 @@ class MixedSHADD(_OnOff):
     ----------
     crossover_rad_s : float, optional
         ``a`` [rad/s]; default :func:`sh_add_crossover` of the bound car.
-    mode, name, low_current_a, high_current_a : see :class:`ADD`.
+    mode : {"oracle", "sensors"}
+        Where measurements come from (:class:`~controllers.base.Controller`).
+    name : str, optional
+        Label in the harness tables; default the class's ``label``.
+    low_current_a, high_current_a : float, optional
+        Soft and hard currents [A] (as :class:`ADD`).
     """
 
     label = "sh_add"
@@ -256,6 +339,13 @@ class ForceLaw(Controller):
     Subclasses implement :meth:`desired_force`; the command is
     ``InverseValveMap.current(F, v)`` at the measured deflection rate ``v`` (saturated to
     the reachable band, softest for non-dissipative requests).
+
+    Parameters
+    ----------
+    mode : {"oracle", "sensors"}
+        Where measurements come from (:class:`~controllers.base.Controller`).
+    name : str, optional
+        Label in the harness tables; default the class's ``label``.
     """
 
     def _setup(self, env) -> None:
@@ -266,7 +356,13 @@ class ForceLaw(Controller):
         """Derive the force law's parameters (subclasses)."""
 
     def desired_force(self, m: Mapping[str, float]) -> float:  # pragma: no cover
-        """Desired damper force [N], positive resists extension."""
+        """Desired damper force [N], positive resists extension.
+
+        Parameters
+        ----------
+        m : mapping of str to float
+            The measurements (:meth:`~controllers.base.Controller.measure`), SI units.
+        """
         raise NotImplementedError
 
     def command(self, m: Mapping[str, float]) -> float:
@@ -283,8 +379,10 @@ class ForceTracking(ForceLaw):
         ``force_fn(measurements) -> F`` [N], positive resists extension.
     needs : sequence of str
         Measurements ``force_fn`` reads (``deflection_rate`` is always added).
-    name : str
-        Label.
+    mode : {"oracle", "sensors"}
+        Where measurements come from (:class:`~controllers.base.Controller`).
+    name : str, optional
+        Label in the harness tables; default the class's ``label``.
     """
 
     label = "force_tracking"
@@ -306,6 +404,10 @@ class SkyhookContinuous(ForceLaw):
     ----------
     c_sky_n_s_per_m : float, optional
         Skyhook gain [N s/m]; default :func:`body_critical_damping`.
+    mode : {"oracle", "sensors"}
+        Where measurements come from (:class:`~controllers.base.Controller`).
+    name : str, optional
+        Label in the harness tables; default the class's ``label``.
     """
 
     label = "skyhook"
@@ -333,6 +435,10 @@ class GroundhookContinuous(ForceLaw):
     ----------
     c_gnd_n_s_per_m : float, optional
         Groundhook gain [N s/m]; default :func:`wheel_critical_damping`.
+    mode : {"oracle", "sensors"}
+        Where measurements come from (:class:`~controllers.base.Controller`).
+    name : str, optional
+        Label in the harness tables; default the class's ``label``.
     """
 
     label = "groundhook"
@@ -365,6 +471,10 @@ class HybridSkyGround(ForceLaw):
         Blend in [0, 1]: 1 = skyhook, 0 = groundhook; default 0.5.
     c_sky_n_s_per_m, c_gnd_n_s_per_m : float, optional
         Gains [N s/m]; defaults as :class:`SkyhookContinuous`, :class:`GroundhookContinuous`.
+    mode : {"oracle", "sensors"}
+        Where measurements come from (:class:`~controllers.base.Controller`).
+    name : str, optional
+        Label in the harness tables; default the class's ``label``.
     """
 
     label = "hybrid"
