@@ -161,12 +161,23 @@ class MetricsTable:
         Parameters
         ----------
         **equal
-            Column -> required value (a column no row has selects nothing).
+            Column -> required value.
 
         Returns
         -------
         MetricsTable
+
+        Raises
+        ------
+        KeyError
+            A column no row of a non-empty table has (a misspelt column would otherwise
+            select nothing, and a mean over it be NaN, without a word).
         """
+        if self.rows:
+            unknown = sorted(set(equal) - set(self.columns))
+            if unknown:
+                raise KeyError(f"MetricsTable has no column(s) {unknown}; columns: "
+                               f"{self.columns}")
         return MetricsTable(r for r in self.rows if all(r.get(k) == v for k, v in equal.items()))
 
     def value(self, metric: str, **equal: Any) -> float:

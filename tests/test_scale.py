@@ -87,9 +87,9 @@ def test_evaluate_on_ray_equals_local(ray_local, local_result):
 
 @pytest.mark.slow
 def test_ces_bench_on_ray_equals_local(ray_local, tmp_path):
+    from ces_env.common.provenance import jsonable as _jsonable
     from controllers.report import parse_config, report_json, run_bench
     from controllers.report.cli import main as bench_main
-    from controllers.report.runner import _jsonable
 
     cfg = tmp_path / "tiny.yaml"
     cfg.write_text(TINY_YAML)

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import json
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -289,18 +288,13 @@ def format_evaluation(ev: Mapping[str, Any]) -> str:
 
 
 def write_evaluation(ev: Mapping[str, Any], out: str | Path) -> None:
-    """``evaluation.json`` and ``metrics.csv`` (one row per run) in ``out``."""
-    import csv
-
-    from controllers.report.runner import _jsonable
+    """``evaluation.json``, ``metrics.csv`` (one row per run) and ``evaluation.txt`` in
+    ``out``, each written atomically (:mod:`ces_env.common.files`)."""
+    from ces_env.common.files import atomic_write_json, atomic_write_records_csv, atomic_write_text
+    from ces_env.common.provenance import jsonable
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "evaluation.json").write_text(json.dumps(_jsonable(dict(ev)), indent=1))
-    cols = list(dict.fromkeys(k for r in ev["rows"] for k in r))
-    with open(out / "metrics.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols)
-        w.writeheader()
-        for r in ev["rows"]:
-            w.writerow(r)
-    (out / "evaluation.txt").write_text(format_evaluation(ev) + "\n")
+    atomic_write_json(out / "evaluation.json", jsonable(dict(ev)), indent=1)
+    atomic_write_records_csv(out / "metrics.csv", ev["rows"])
+    atomic_write_text(out / "evaluation.txt", format_evaluation(ev) + "\n")

@@ -206,12 +206,12 @@ def main(argv: Sequence[str] | None = None) -> int:
           "learning curves show), return per second:\n")
     print(markdown(validation).split("\n\n")[0] + "\n")
     if args.write:
-        from controllers.report.runner import _git_revision
+        from ces_env.common.provenance import git_revision
 
         data = {"command": "python -m training.reference_returns --write"
                            + (f" --seeds {args.seeds}" if args.seeds != len(TEST_SEEDS) else ""),
                 "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                "git_revision": _git_revision(),
+                "git_revision": git_revision(),
                 "note": "per second of driving, one episode per test road; laws with the "
                         "gains tuned at 1 ms (controllers/data/tuned_gains.json), played at "
                         "the preset's period; oracle laws read true states",

@@ -21,10 +21,11 @@ from pathlib import Path
 from typing import Any
 
 from ces_env.common.files import atomic_write_json, atomic_write_records_csv, atomic_write_text
+from ces_env.common.provenance import jsonable
 from controllers.report.config import DEFAULT_OUT, BenchConfig, _scenario_raw, parse_config
 from controllers.report.directory import REPORT_MARKER, check_out_dir, marker_json
 from controllers.report.figures import make_figures
-from controllers.report.runner import BenchResult, _jsonable, run_bench
+from controllers.report.runner import BenchResult, run_bench
 from controllers.report.tables import (
     INDEX_COLUMNS,
     SCENARIO_METRICS,
@@ -55,7 +56,7 @@ def report_json(result: BenchResult) -> dict[str, Any]:
         freq[n] = {"freq_hz": r.freq_hz, "gain": r.gain,
                    "meta": {k: v for k, v in r.meta.items()}}
     idx = result.indices()
-    return _jsonable({
+    return jsonable({
         "meta": result.meta,
         "config": cfg.raw,
         "scenarios": [{**_scenario_raw(s), "env_config": result.env_configs[s.name]}
@@ -105,7 +106,7 @@ def _scenario_settings(result: BenchResult) -> tuple[list[str], list[list[str]]]
     for s in result.config.scenarios:
         sc = s.scenario
         road = ", ".join(f"{k}={v}" for k, v in sc.road.items())
-        env = json.dumps(_jsonable(dict(sc.env_kwargs))) if sc.env_kwargs else "-"
+        env = json.dumps(jsonable(dict(sc.env_kwargs))) if sc.env_kwargs else "-"
         body.append([sc.name, road, sc.fidelity, f"{sc.duration_s:g}", f"{sc.discard_s:g}",
                      " ".join(map(str, s.seeds)), env])
     return head, body
@@ -239,9 +240,9 @@ def write_html(result: BenchResult, figs: Mapping[str, Path], path: Path) -> Non
               "<h2>Reproduce</h2><ul>"]
     parts += [f"<li>{esc(s)}</li>" for s in _reproduce(result)]
     parts += ["</ul><details><summary>Resolved configuration (config.json)</summary><pre>",
-              esc(json.dumps(_jsonable(cfg.raw), indent=2)), "</pre></details>",
+              esc(json.dumps(jsonable(cfg.raw), indent=2)), "</pre></details>",
               "<details><summary>Environment configuration of each scenario</summary><pre>",
-              esc(json.dumps(_jsonable(result.env_configs), indent=1)), "</pre></details>",
+              esc(json.dumps(jsonable(result.env_configs), indent=1)), "</pre></details>",
               "</body></html>"]
     atomic_write_text(path, "".join(parts))
 
@@ -280,7 +281,7 @@ def write_report(result: BenchResult, out: str | os.PathLike = DEFAULT_OUT, *,
         figs = make_figures(result, tmp)
         write_csv(result.rows, tmp / "metrics.csv")
         data = report_json(result)
-        atomic_write_json(tmp / "config.json", _jsonable(result.config.raw), indent=2)
+        atomic_write_json(tmp / "config.json", jsonable(result.config.raw), indent=2)
         write_markdown(result, figs, tmp / "report.md")
         write_html(result, figs, tmp / "index.html")
         atomic_write_json(tmp / "metrics.json", data, indent=1, allow_nan=False)

@@ -14,7 +14,6 @@ import dataclasses
 import math
 import os
 import platform
-import subprocess
 import sys
 import time
 import traceback
@@ -26,6 +25,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from ces_env.common.provenance import git_revision, jsonable, package_versions
 from controllers.report.agents import load_agent, make_agent_controller
 from controllers.report.config import (
     REPORT_KIND,
@@ -115,57 +115,16 @@ class BenchResult:
 
 
 def _versions(with_agents: bool) -> dict[str, str]:
-    import importlib.metadata as md
-
     pkgs = ["ces-env", "numpy", "scipy", "gymnasium", "control", "numba", "matplotlib"]
     if with_agents:
         pkgs += ["stable-baselines3", "torch"]
-    out = {"python": platform.python_version()}
-    for p in pkgs:
-        try:
-            out[p] = md.version(p)
-        except md.PackageNotFoundError:
-            out[p] = "not installed"
-    return out
-
-
-def _git_revision() -> str | None:
-    root = Path(__file__).resolve().parents[2]
-    try:
-        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
-                             text=True, timeout=5)
-        if rev.returncode != 0:
-            return None
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               cwd=root, capture_output=True, text=True, timeout=5)
-        return rev.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
-    except (OSError, subprocess.SubprocessError):
-        return None
-
-
-def _jsonable(x: Any) -> Any:
-    """Plain JSON types: numpy to lists/floats, NaN/inf to None, tuples to lists."""
-    if isinstance(x, Mapping):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, np.generic):
-        return _jsonable(x.item())
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, int | str | bool) or x is None:
-        return x
-    if dataclasses.is_dataclass(x) and not isinstance(x, type):
-        return _jsonable(dataclasses.asdict(x))
-    return repr(x)
+    return package_versions(pkgs)
 
 
 def _env_config_dict(env) -> dict[str, Any]:
     cfg = env.config
-    d = _jsonable(dataclasses.asdict(cfg))
-    d["car_params"] = _jsonable(dataclasses.asdict(cfg.car_params))
+    d = jsonable(dataclasses.asdict(cfg))
+    d["car_params"] = jsonable(dataclasses.asdict(cfg.car_params))
     from ces_env.physics.reduction import params_hash
 
     d["valve_params_hash"] = params_hash(cfg.valve)
@@ -185,7 +144,7 @@ def _controller_params(ctrl, env) -> dict[str, Any]:
             continue
         if isinstance(v, int | float | str | bool | tuple | list | dict | np.ndarray) \
                 or v is None:
-            out[k] = _jsonable(v)
+            out[k] = jsonable(v)
     if getattr(ctrl, "estimator", None) is not None:
         out["estimator"] = type(ctrl.estimator).__name__
     return out
@@ -423,7 +382,7 @@ def _run_bench(config: BenchConfig, bar: tqdm | None,
         "command": list(argv) if argv is not None else None,
         "config_source": config.source,
         "versions": _versions(bool(config.agents)),
-        "git_revision": _git_revision(),
+        "git_revision": git_revision(),
         "platform": platform.platform(),
         "cpu_count": os.cpu_count(),
         "processes": config.processes,

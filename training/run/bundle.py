@@ -14,6 +14,7 @@ import platform
 import time
 from typing import TYPE_CHECKING, Any
 
+from ces_env.common.provenance import git_revision, jsonable, package_versions
 from controllers.agent import (
     BUNDLE_FORMAT,
     BUNDLE_VERSION,
@@ -39,18 +40,10 @@ def task_name(env_id: str) -> str:
         return env_id.split("/")[-1].split(":")[-1]
 
 
-def package_versions() -> dict[str, str]:
+def bundle_package_versions() -> dict[str, str]:
     """Versions of Python and of the packages a bundle depends on."""
-    import importlib.metadata as md
-
-    out = {"python": platform.python_version()}
-    for p in ("ces-env", "numpy", "scipy", "gymnasium", "numba", "stable-baselines3",
-              "torch", "sb3-contrib", "tensorboard"):
-        try:
-            out[p] = md.version(p)
-        except md.PackageNotFoundError:
-            out[p] = "not installed"
-    return out
+    return package_versions(("ces-env", "numpy", "scipy", "gymnasium", "numba",
+                             "stable-baselines3", "torch", "sb3-contrib", "tensorboard"))
 
 
 def env_record(env_id: str, env_kwargs: dict[str, Any], wrapper: str | None = None,
@@ -63,7 +56,6 @@ def env_record(env_id: str, env_kwargs: dict[str, Any], wrapper: str | None = No
     """
     import gymnasium as gym
 
-    from controllers.report.runner import _jsonable
 
     env = gym.make(env_id, **json.loads(json.dumps(env_kwargs)))
     if road_randomization is not None:  # validates the draws against this env
@@ -77,14 +69,14 @@ def env_record(env_id: str, env_kwargs: dict[str, Any], wrapper: str | None = No
         from controllers.observers import wrapper_class
 
         names = list(wrapper_class(wrapper)(env).observation_names)
-    rec = {"id": env_id, "kwargs": _jsonable(env_kwargs),
+    rec = {"id": env_id, "kwargs": jsonable(env_kwargs),
            "control_period_s": float(cfg.control_period_s),
            "action_mode": cfg.action_mode, "fidelity": cfg.fidelity,
            "episode_duration_s": float(cfg.episode_duration_s),
-           "road": _jsonable(dataclasses.asdict(cfg.road)),
-           "sensors": _jsonable(dataclasses.asdict(cfg.sensors)),
-           "reward": _jsonable(dataclasses.asdict(cfg.reward)),
-           "car": cfg.car if isinstance(cfg.car, str) else _jsonable(
+           "road": jsonable(dataclasses.asdict(cfg.road)),
+           "sensors": jsonable(dataclasses.asdict(cfg.sensors)),
+           "reward": jsonable(dataclasses.asdict(cfg.reward)),
+           "car": cfg.car if isinstance(cfg.car, str) else jsonable(
                dataclasses.asdict(cfg.car)),
            "observation_names": list(u.observation_names), "policy_inputs": names}
     rec["road_randomization"] = None
@@ -92,24 +84,16 @@ def env_record(env_id: str, env_kwargs: dict[str, Any], wrapper: str | None = No
         from training.envs import ROAD_RANDOMIZATION
 
         rec["road_randomization"] = {
-            **_jsonable(road_randomization), "wrapper": ROAD_RANDOMIZATION,
+            **jsonable(road_randomization), "wrapper": ROAD_RANDOMIZATION,
             "distribution": "class: equal probability over classes; speed: uniform in "
                             "speeds_m_s [m/s]; drawn at every training episode's reset"}
     env.close()
     return rec
 
 
-def clean(x: Any) -> Any:
-    """``x`` as JSON-ready values (:func:`controllers.report.runner._jsonable`)."""
-    from controllers.report.runner import _jsonable
-
-    return _jsonable(x)
-
-
 def manifest(run: RunLoop, env_rec: dict[str, Any], run_cfg: dict[str, Any], t: int
              ) -> dict[str, Any]:
     """The bundle's manifest (``agent.json``) of ``run`` after ``t`` steps."""
-    from controllers.report.runner import _git_revision
 
     hp = run.hp
     sensors = env_rec["sensors"]
@@ -156,6 +140,6 @@ def manifest(run: RunLoop, env_rec: dict[str, Any], run_cfg: dict[str, Any], t: 
         "results": {"best_validation_return_per_s": run.best,
                     "final_validation": run.curve[-1] if run.curve else None},
         "learning_curve": CURVE_FILE,
-        "versions": package_versions(), "git_revision": _git_revision(),
+        "versions": bundle_package_versions(), "git_revision": git_revision(),
         "platform": platform.platform(),
     }

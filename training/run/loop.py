@@ -10,7 +10,6 @@ stable-baselines3 lazily, :mod:`training.envs` and :mod:`training.protocol`.
 from __future__ import annotations
 
 import csv
-import json
 import math
 import shutil
 import time
@@ -20,11 +19,13 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from ces_env.common.files import atomic_write_json
+from ces_env.common.provenance import jsonable
 from controllers.agent import CURVE_FILE, MODEL_FILE, VECNORMALIZE_FILE
 from training.envs import evaluate_on_seeds
 from training.hyperparams import Hyperparams
 from training.protocol import held_out_seeds, validation_seeds
-from training.run.bundle import clean, task_name
+from training.run.bundle import task_name
 from training.run.options import CHECKPOINT_DIR, REPLAY_FILE, STATE_FILE, RunOptions
 
 #: Columns of ``learning_curve.csv``.
@@ -178,7 +179,7 @@ class RunLoop:
         state = {"timesteps": t, "generation": self.generation, "curve": self.curve,
                  "best": self.best, "best_step": self.best_step, "wall_s": self.wall(),
                  "eval_wall_s": self.eval_wall, "episodes": self.episodes()}
-        (tmp / STATE_FILE).write_text(json.dumps(clean(state), indent=1))
+        atomic_write_json(tmp / STATE_FILE, jsonable(state), indent=1)
         if final.exists():
             shutil.rmtree(final)
         tmp.rename(final)

@@ -16,11 +16,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
+from ces_env.common.files import atomic_write_json
+from ces_env.common.provenance import jsonable
 from ces_env.common.validation import integer
 from controllers.agent import MANIFEST_FILE
 from training.hyperparams import Hyperparams, load_hyperparams
 from training.protocol import MAX_RUN_SEED, bootstrap_ci
-from training.run.bundle import clean
 from training.run.options import (
     CHECKPOINT_DIR,
     DEFAULT_OPTIONS,
@@ -156,7 +157,7 @@ def _same_run(run_dir: Path, hp: Hyperparams, seed: int, total: int) -> bool:
         return False
     cfg = json.loads(p.read_text())
     return (cfg.get("algo") == hp.algo and cfg.get("env_id") == hp.env_id
-            and cfg.get("hyperparams") == clean(hp.raw) and cfg.get("seed") == seed
+            and cfg.get("hyperparams") == jsonable(hp.raw) and cfg.get("seed") == seed
             and cfg.get("total_steps") == total)
 
 
@@ -217,7 +218,7 @@ def summarise(out: str | Path, manifests: Sequence[dict[str, Any]],
                "reference_returns": ref,
                "note": "mean over runs with a 95 % percentile bootstrap interval (10 000 "
                        "resamples); the interval needs at least 2 runs"}
-    (out / SUMMARY_FILE).write_text(json.dumps(clean(summary), indent=1))
+    atomic_write_json(out / SUMMARY_FILE, jsonable(summary), indent=1)
     text = summary_markdown(summary)
     (out / "summary.md").write_text(text + "\n")
     if stream is not None:

@@ -20,12 +20,14 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from ces_env.common.files import atomic_write_json
+from ces_env.common.provenance import jsonable
 from ces_env.common.validation import integer
 from controllers.agent import FINAL_DIR, MANIFEST_FILE, MODEL_FILE, VECNORMALIZE_FILE
 from training.envs import evaluate_on_seeds, make_vec_env
 from training.hyperparams import ALGOS, Hyperparams, algorithm_class, model_kwargs, validate
 from training.protocol import MAX_RUN_SEED, training_road_seed
-from training.run.bundle import clean, env_record, manifest
+from training.run.bundle import env_record, manifest
 from training.run.loop import RunLoop
 from training.run.options import (
     CHECKPOINT_DIR,
@@ -127,7 +129,7 @@ def train_run(hp: Hyperparams, out: str | Path, seed: int = 0, total_steps: int 
                "hyperparams_source": hp.source, "seed": seed, "total_steps": total,
                "options": dataclasses.asdict(options),
                "command": list(command) if command is not None else None}
-    (out / RUN_CONFIG_FILE).write_text(json.dumps(clean(run_cfg), indent=1))
+    atomic_write_json(out / RUN_CONFIG_FILE, jsonable(run_cfg), indent=1)
     _setup_torch(options.torch_threads)
     run = RunLoop(hp, out, seed, total, options, stream or sys.stderr)
     run.dt = env_rec["control_period_s"]
@@ -187,7 +189,7 @@ def resume_run(path: str | Path, total_steps: int | None = None,
     cfg["total_steps"] = total
     cfg.setdefault("resumed", []).append({"from": str(ck), "at_step": state["timesteps"],
                                           "command": list(sys.argv)})
-    (out / RUN_CONFIG_FILE).write_text(json.dumps(clean(cfg), indent=1))
+    atomic_write_json(out / RUN_CONFIG_FILE, jsonable(cfg), indent=1)
     env_rec = env_record(hp.env_id, hp.env_kwargs, hp.env_wrapper, hp.road_randomization)
     _setup_torch(opts.torch_threads)
     gen = int(state.get("generation", 0)) + 1
@@ -240,13 +242,13 @@ def _finish(run: RunLoop, env_rec: dict[str, Any], run_cfg: dict[str, Any]) -> d
     from controllers.agent import load_bundle
 
     man = manifest(run, env_rec, run_cfg, t)
-    (run.out / MANIFEST_FILE).write_text(json.dumps(clean(man), indent=1))
+    atomic_write_json(run.out / MANIFEST_FILE, jsonable(man), indent=1)
     bundle = load_bundle(run.out, "best")
     test = evaluate_on_seeds(bundle.model, run.hp.env_id, run.hp.env_kwargs, run.test_seeds,
                              bundle.normaliser, run.hp.frame_stack,
                              wrapper=run.hp.env_wrapper)
     man["results"]["test"] = test
-    (run.out / MANIFEST_FILE).write_text(json.dumps(clean(man), indent=1))
+    atomic_write_json(run.out / MANIFEST_FILE, jsonable(man), indent=1)
     if run.opt.progress:
         print(f"[{run.tag}] done: {t:,} steps in {run.wall() / 60:.1f} min; best validation "
               f"{run.best:+.3f}/s at {run.best_step:,}; test ({len(run.test_seeds)} roads) "
