@@ -55,6 +55,7 @@ from controllers.laws import (
 )
 from controllers.lqr import ClippedLQR
 from controllers.registry import make_default_laws
+from controllers.tune import tuned_default_laws
 
 
 def default_laws(mode: str = "oracle", tuned: bool = True) -> list[Controller]:
@@ -73,8 +74,6 @@ def default_laws(mode: str = "oracle", tuned: bool = True) -> list[Controller]:
         (e.g. ``c_sky = 2 sqrt(k_s m_s)``, documented in :mod:`controllers.laws`).
     """
     if tuned:
-        from controllers.tune import tuned_default_laws
-
         return tuned_default_laws(mode)
     return make_default_laws(mode)
 

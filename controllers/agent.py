@@ -48,6 +48,7 @@ import numpy as np
 
 from ces_env.env.config import PRODUCTION_SENSORS
 from controllers.base import PolicyController, infer_action_mode
+from controllers.observers import wrapper_class
 
 #: ``format`` of a bundle's manifest, and its version.
 BUNDLE_FORMAT = "ces-agent bundle"
@@ -340,8 +341,6 @@ class AgentController(PolicyController):
             import copy
 
             import gymnasium as gym
-
-            from controllers.observers import wrapper_class
 
             e = self.bundle.manifest["env"]
             self._observer = wrapper_class(self.bundle.wrapper)(

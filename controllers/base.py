@@ -40,6 +40,7 @@ import numpy as np
 
 from ces_env.env.single import action_to_current
 from ces_env.physics.valve import Solenoid
+from controllers.estimator import ESTIMATOR_SENSORS, QuarterCarKalmanFilter
 
 #: Measurements a law can ask for: name -> (unit, where ``oracle`` mode reads it).
 MEASUREMENTS: dict[str, tuple[str, str]] = {
@@ -115,8 +116,6 @@ class Controller(ABC):
         if self.mode == "sensors":
             missing = [n for n in self.needs if _DIRECT_SENSORS.get(n) not in self._obs_index]
             if missing:
-                from controllers.estimator import ESTIMATOR_SENSORS, QuarterCarKalmanFilter
-
                 lack = [s for s in ESTIMATOR_SENSORS if s not in self._obs_index]
                 if lack:
                     raise ValueError(

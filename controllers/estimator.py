@@ -47,7 +47,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from ces_env.physics.car import QuarterCarParams
+from ces_env import roads
+from ces_env.physics.car import QuarterCarParams, quarter_car_matrices
+from controllers.inverse_map import InverseValveMap
 
 #: Output names of :meth:`QuarterCarKalmanFilter.update` (units in the names' suffixes
 #: follow :data:`ces_env.physics.car.LINEAR_STATES`).
@@ -108,8 +110,6 @@ def augmented_model(car: QuarterCarParams, extra_stiffness_n_per_m: float = 0.0)
     c : ndarray, shape (3, 5)
         Outputs ``[z_s'', z_u'', z_s - z_u]``.
     """
-    from ces_env.physics.car import quarter_car_matrices
-
     a4, b4, c4, _ = quarter_car_matrices(car, 0.0, extra_stiffness_n_per_m)
     a = np.zeros((5, 5))
     a[:4, :4] = a4
@@ -267,9 +267,6 @@ class QuarterCarKalmanFilter:
             Design road and speed; default the env's configured road (class C if the
             configured road is not ISO 8608).
         """
-        from ces_env import roads
-        from controllers.inverse_map import InverseValveMap
-
         u = env.unwrapped
         cfg = u.config
         road = cfg.road

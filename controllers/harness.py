@@ -40,9 +40,12 @@ from typing import Any
 
 import numpy as np
 
+from ces_env.env.single import SemiActiveQuarterCarEnv
 from ces_env.metrics import ride_metrics
+from ces_env.physics.reduction import reduced_valve
 from controllers.base import Controller, PolicyController, as_controller
 from controllers.executors import Executor, TaskFailure, make_executor
+from controllers.laws import PassiveConstant
 
 #: Columns of the time series of one run (all shape (n,), sampled each control period).
 SERIES_KEYS: dict[str, str] = {
@@ -99,8 +102,6 @@ class Scenario:
 
     def make_env(self):
         """A fresh (unwrapped) environment of this scenario, current in amperes."""
-        from ces_env.env.single import SemiActiveQuarterCarEnv
-
         kw = {"fidelity": self.fidelity, "episode_duration_s": self.duration_s,
               "road": dict(self.road), "action_mode": "amperes", **dict(self.env_kwargs)}
         return SemiActiveQuarterCarEnv(**kw)
@@ -659,11 +660,7 @@ def best_constant_current(scenario: Scenario = DEFAULT_SCENARIO,
     table : MetricsTable
         The rows of all candidates (controller names ``passive_<i>A``).
     """
-    from controllers.laws import PassiveConstant
-
     if currents_a is None:
-        from ces_env.physics.reduction import reduced_valve
-
         cfg = scenario.make_env().config
         currents_a = reduced_valve(cfg.valve, cfg.damper, cfg.map_cache_dir).currents_a
     cands = [PassiveConstant(float(i)) for i in currents_a]

@@ -24,6 +24,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ces_env.common.files import atomic_write_json, atomic_write_records_csv, atomic_write_text
+from ces_env.common.provenance import jsonable
+from controllers import PassiveConstant, best_constant_current, default_laws, evaluate
+from controllers.agent import load_agent, read_manifest
 from controllers.harness import Scenario
 from training.protocol import held_out_seeds
 
@@ -118,8 +122,6 @@ def compare_controllers(names: Sequence[str]) -> dict[str, Any]:
     :func:`controllers.default_laws` (``skyhook``, ``sh_add``, ``lqr``, ...), with a
     ``[sensors]`` suffix for the production-sensor (Kalman filter) version.
     """
-    from controllers import default_laws
-
     oracle = {c.name: c for c in default_laws("oracle")}
     sensors = {c.name: c for c in default_laws("sensors")}
     out = {}
@@ -163,9 +165,6 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
         and tyre-load change against the best constant, met or not; ``met`` overall),
         ``agent`` (name, observes, control period) and ``failures``.
     """
-    from controllers import PassiveConstant, best_constant_current, evaluate
-    from controllers.agent import load_agent, read_manifest
-
     m = read_manifest(path)
     if scenarios is None:
         scenarios = goal_scenarios(m["env"]["id"], m["env"]["kwargs"])
@@ -290,9 +289,6 @@ def format_evaluation(ev: Mapping[str, Any]) -> str:
 def write_evaluation(ev: Mapping[str, Any], out: str | Path) -> None:
     """``evaluation.json``, ``metrics.csv`` (one row per run) and ``evaluation.txt`` in
     ``out``, each written atomically (:mod:`ces_env.common.files`)."""
-    from ces_env.common.files import atomic_write_json, atomic_write_records_csv, atomic_write_text
-    from ces_env.common.provenance import jsonable
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "evaluation.json", jsonable(dict(ev)), indent=1)

@@ -48,6 +48,8 @@ from pathlib import Path
 from typing import Any
 
 from ces_env.common.yaml_io import YamlError, load_yaml, parse_yaml
+from controllers.observers import OBSERVATION_WRAPPERS
+from training.envs import ROAD_RANDOMIZATION, road_randomization_spec
 from training.protocol import MAX_ENVS
 
 #: ``--algo`` name (rl-zoo3's) -> class name (stable-baselines3, or sb3-contrib's TQC and
@@ -386,9 +388,6 @@ def parse_env_wrappers(value: Any) -> tuple[str | None, dict[str, Any] | None]:
         Another wrapper, a malformed entry, kwargs for a wrapper that takes none, a
         repeated wrapper, or bad road randomisation options (naming the field).
     """
-    from controllers.observers import OBSERVATION_WRAPPERS
-    from training.envs import ROAD_RANDOMIZATION, road_randomization_spec
-
     supported = [*OBSERVATION_WRAPPERS, ROAD_RANDOMIZATION]
     if value is None:
         return None, None
@@ -433,8 +432,6 @@ def with_road_randomization(entry: Mapping[str, Any], spec: Mapping[str, Any] | 
     """``entry`` whose ``env_wrapper`` list starts with :class:`RoadRandomization` of
     ``spec`` (replacing one already there; the other wrappers kept in order).  What
     ``ces-train train --road-randomization`` does; the result is rl-zoo3's format."""
-    from training.envs import ROAD_RANDOMIZATION, road_randomization_spec
-
     out = copy.deepcopy(dict(entry))
     try:
         spec = road_randomization_spec(spec)

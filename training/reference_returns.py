@@ -35,6 +35,14 @@ from typing import Any
 
 import numpy as np
 
+from ces_env import TASK_IDS
+from ces_env.common.provenance import git_revision
+from ces_env.env.presets import SOFTEST_COSTS, task_preset
+from ces_env.env.single import SemiActiveQuarterCarEnv
+from controllers import PassiveConstant, evaluate
+from training.evaluate import compare_controllers, scenario_for
+from training.protocol import TEST_SEEDS, VALIDATION_SEEDS, held_out_seeds
+
 #: Where ``--write`` stores the figures.
 REFERENCE_FILE = Path(__file__).resolve().parent / "data" / "reference_returns.json"
 #: Road seeds of the calibration of :data:`ces_env.env.presets.SOFTEST_COSTS`.
@@ -53,9 +61,6 @@ def calibrate(seeds: Sequence[int] = CALIBRATION_SEEDS, task: str = "Comfort"
         :class:`ces_env.env.presets.SoftestCosts` fields, means over every step of one
         episode per seed.
     """
-    from ces_env.env.presets import task_preset
-    from ces_env.env.single import SemiActiveQuarterCarEnv
-
     cfg = task_preset(task).config(action_mode="amperes")
     env = SemiActiveQuarterCarEnv(cfg)
     lo = env.current_range_a[0]
@@ -88,9 +93,6 @@ def _series_figures(series: dict[str, np.ndarray], f_static: float, dt: float
 def measure(env_id: str, seeds: Sequence[int], processes: int | None = None,
             grid_a: Sequence[float] | None = None) -> dict[str, Any]:
     """Reference figures of one preset on ``seeds`` (module docstring)."""
-    from controllers import PassiveConstant, evaluate
-    from training.evaluate import compare_controllers, scenario_for
-
     sc = scenario_for(env_id)
     env = sc.make_env()
     lo, hi = env.current_range_a
@@ -167,10 +169,6 @@ def markdown(results: dict[str, dict[str, Any]]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m training.reference_returns [--write] [--calibrate] [--seeds N]``."""
-    from ces_env import TASK_IDS
-    from ces_env.env.presets import SOFTEST_COSTS
-    from training.protocol import TEST_SEEDS, VALIDATION_SEEDS, held_out_seeds
-
     p = argparse.ArgumentParser(prog="python -m training.reference_returns",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("--seeds", type=int, default=len(TEST_SEEDS),
@@ -206,8 +204,6 @@ def main(argv: Sequence[str] | None = None) -> int:
           "learning curves show), return per second:\n")
     print(markdown(validation).split("\n\n")[0] + "\n")
     if args.write:
-        from ces_env.common.provenance import git_revision
-
         data = {"command": "python -m training.reference_returns --write"
                            + (f" --seeds {args.seeds}" if args.seeds != len(TEST_SEEDS) else ""),
                 "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),

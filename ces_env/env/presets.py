@@ -57,6 +57,8 @@ from typing import Any
 
 from ces_env import TASK_IDS
 from ces_env.env.config import EnvConfig, RewardConfig
+from ces_env.env.single import SemiActiveQuarterCarEnv
+from ces_env.env.vector import SemiActiveQuarterCarVectorEnv
 
 #: Control period of the presets [s] (module docstring: why 5 ms).
 TASK_CONTROL_PERIOD_S = 5.0e-3
@@ -210,8 +212,6 @@ def make_task_env(task: str, render_mode: str | None = None, **overrides: Any):
     **overrides
         :class:`EnvConfig` fields, nested ones as dicts, merged into the preset.
     """
-    from ces_env.env.single import SemiActiveQuarterCarEnv
-
     return SemiActiveQuarterCarEnv(task_preset(task).config(**overrides),
                                    render_mode=render_mode)
 
@@ -228,6 +228,4 @@ def make_task_vector_env(num_envs: int = 1, task: str = "Comfort", **overrides: 
     **overrides
         :class:`EnvConfig` fields, nested ones as dicts, merged into the preset.
     """
-    from ces_env.env.vector import SemiActiveQuarterCarVectorEnv
-
     return SemiActiveQuarterCarVectorEnv(num_envs, task_preset(task).config(**overrides))

@@ -23,7 +23,10 @@ import numpy as np
 from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from ces_env import ENV_ID, ENV_ID_PLAIN, TASK_IDS
+from ces_env.env.batch import actions_to_currents
 from ces_env.env.config import EnvConfig
+from ces_env.env.presets import task_preset
 from ces_env.env.shell import TERMINATED, TRUNCATED
 from ces_env.env.vector import SemiActiveQuarterCarVectorEnv
 
@@ -103,7 +106,6 @@ class CesVecEnv(VecEnv):
             raise RuntimeError("step_async must be called before step_wait")
         venv = self.venv
         batch = self.batch
-        from ces_env.env.batch import actions_to_currents
 
         currents = actions_to_currents(self._actions, self.num_envs, venv.config.action_mode,
                                        batch.current_range_a)
@@ -225,9 +227,6 @@ def make_sb3_vec_env(env_id_or_config: str | EnvConfig | None = None, num_envs: 
     -------
     CesVecEnv
     """
-    from ces_env import ENV_ID, ENV_ID_PLAIN, TASK_IDS
-    from ces_env.env.presets import task_preset
-
     options = {k: kwargs.pop(k) for k in ("info_keys", "per_car", "parallel") if k in kwargs}
     if isinstance(env_id_or_config, str):
         env_id = env_id_or_config

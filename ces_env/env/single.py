@@ -21,6 +21,7 @@ from ces_env.env.batch import (  # noqa: F401  (build_road, action_to_current: p
     build_road,
 )
 from ces_env.env.config import EnvConfig
+from ces_env.env.render import render_frame
 from ces_env.env.shell import TERMINATED, TRUNCATED
 
 
@@ -294,6 +295,5 @@ class SemiActiveQuarterCarEnv(gym.Env):
         """
         if self.render_mode != "rgb_array":
             return None
-        from ces_env.env.render import render_frame
 
         return render_frame(self._history, self.dt, self.config)

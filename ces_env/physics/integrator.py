@@ -55,6 +55,8 @@ import math
 import numba
 import numpy as np
 
+from ces_env.common.validation import integer
+
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 
 #: Status codes returned by :func:`ros2_advance`.
@@ -193,8 +195,6 @@ def ros2_workspace(n: int, max_substeps: int | None = None) -> tuple[np.ndarray,
     work = np.zeros(WS_HEADER + 2 * n * n + 8 * n)
     work[WS_JAC_AGE] = 1.0e18
     if max_substeps is not None:
-        from ces_env.common.validation import integer
-
         work[WS_MAX_SUBSTEPS] = integer("max_substeps", max_substeps, 1)
     return work, np.zeros(n, dtype=np.int64)
 

@@ -40,6 +40,8 @@ from ces_env.common.files import (
     save_figure,
 )
 from ces_env.physics.damper import DamperParams, check_fidelity
+from ces_env.physics.reduction import params_hash
+from ces_env.physics.system import QuarterCarSystem
 from ces_env.physics.valve import ValveParams
 
 #: Peak stroke velocities of the default run [m/s] [std: damper dyno practice quotes
@@ -344,8 +346,6 @@ def run_dyno(velocities_m_s: Sequence[float] = DEFAULT_VELOCITIES_M_S,
     (``k >= settle_cycles + 1``), so faster cases settle for more cycles.  The peak forces
     are interpolated at ``t = k T`` (rebound) and ``(k - 1/2) T`` (compression).
     """
-    from ces_env.physics.system import QuarterCarSystem
-
     check_fidelity(fidelity)
     damper = damper or DamperParams()
     valve = valve or ValveParams()
@@ -407,7 +407,6 @@ def run_dyno(velocities_m_s: Sequence[float] = DEFAULT_VELOCITIES_M_S,
         a, b = curs.index(i), vels.index(v)
         reb[a, b] = f_reb
         comp[a, b] = f_comp
-    from ces_env.physics.reduction import params_hash
 
     meta = {"valve_params_hash": params_hash(valve),
             "damper": {k: getattr(damper, k) for k in damper.__dataclass_fields__}}

@@ -35,9 +35,12 @@ from typing import Any
 
 import numpy as np
 
+from ces_env import roads as _roads
 from ces_env.common.files import save_figure
+from ces_env.env.single import SemiActiveQuarterCarEnv
 from ces_env.physics.car import QuarterCarParams, road_transmissibility
 from ces_env.physics.damper import DamperParams
+from ces_env.physics.reduction import reduced_valve
 from ces_env.physics.valve import ValveParams
 
 #: Outputs measured by default (keys of ``info`` / :data:`ces_env.physics.system.OUTPUT_NAMES`).
@@ -135,8 +138,6 @@ def valve_damping(current_a: float, damper: DamperParams | None = None,
     ValueError
         If ``current_a`` is outside the valve's current range.
     """
-    from ces_env.physics.reduction import reduced_valve
-
     valve = valve or ValveParams()
     damper = damper or DamperParams()
     lo, hi = valve.solenoid.current_min_a, valve.solenoid.current_max_a
@@ -330,9 +331,6 @@ def variance_gain(policy: Policy, freq_hz: Sequence[float] | np.ndarray, *,
     ``round(n / (f dt))`` control periods, with ``y`` and ``z_r`` read at the same
     instants (end of each control period).
     """
-    from ces_env import roads as _roads
-    from ces_env.env.single import SemiActiveQuarterCarEnv
-
     f = _frequencies(freq_hz, 0.1, 50.0)
     outputs = tuple(outputs)
     if not outputs:

@@ -12,6 +12,9 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+from controllers.agent import AgentBundle, is_bundle, load_bundle
+from controllers.agent import AgentController as BundleController
+from controllers.base import PolicyController
 from controllers.report.config import AGENT_ALGOS, AgentSpec
 from controllers.report.config_fields import ConfigError
 
@@ -53,8 +56,6 @@ def load_agent(spec: AgentSpec):
     """
     p = Path(spec.path)
     if p.is_dir():
-        from controllers.agent import is_bundle, load_bundle
-
         if not is_bundle(p):
             raise ConfigError(f"agent {spec.name!r}: {spec.path} is a directory but not an "
                               "agent bundle (no agent.json)")
@@ -112,8 +113,6 @@ def make_agent_controller(spec: AgentSpec, model: Any = None, algo: str | None =
     ConfigError
         The model's action space is not a CES current command.
     """
-    from controllers.base import PolicyController
-
     class AgentController(PolicyController):
         """A trained agent (see :func:`make_agent_controller`)."""
 
@@ -126,8 +125,6 @@ def make_agent_controller(spec: AgentSpec, model: Any = None, algo: str | None =
 
     if model is None:
         model, algo = load_agent(spec)
-    from controllers.agent import AgentBundle
-    from controllers.agent import AgentController as BundleController
 
     try:
         if isinstance(model, AgentBundle):

@@ -32,6 +32,8 @@ from ces_env.common.validation import (
     real_sequence,
     text,
 )
+from ces_env.env.config import EnvConfig, RoadConfig
+from ces_env.physics.valve import ValveParams
 
 #: EnvConfig fields a scenario sets through its own keys (not through ``env``).
 ENV_RESERVED = ("fidelity", "episode_duration_s", "road", "action_mode")
@@ -56,14 +58,10 @@ def check_keys(where: str, data: Any, allowed: Sequence[str]) -> dict[str, Any]:
 
 
 def road_keys() -> list[str]:
-    from ces_env.env.config import RoadConfig
-
     return [f.name for f in dataclasses.fields(RoadConfig)]
 
 
 def env_keys() -> list[str]:
-    from ces_env.env.config import EnvConfig
-
     return [f.name for f in dataclasses.fields(EnvConfig) if f.name not in ENV_RESERVED]
 
 
@@ -174,8 +172,6 @@ def default_reference_current_a() -> float:
 
 def solenoid_range_a() -> tuple[float, float]:
     """The current range of the default valve's solenoid [A]."""
-    from ces_env.physics.valve import ValveParams
-
     sol = ValveParams().solenoid
     return sol.current_min_a, sol.current_max_a
 

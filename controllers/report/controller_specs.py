@@ -18,8 +18,10 @@ from dataclasses import dataclass
 from typing import Any
 
 from ces_env.common.validation import Real, ValidationError, choice
+from controllers import default_laws
 from controllers.base import MODES
 from controllers.report.config_fields import ConfigError, solenoid_range_a
+from controllers.tune import load_tuned_gains
 
 #: Law name -> (class name in :mod:`controllers`, fixed constructor arguments).
 LAWS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -94,8 +96,6 @@ def known_controllers() -> list[str]:
 
 
 def _default_law_names() -> list[str]:
-    from controllers import default_laws
-
     return [c.name for c in default_laws("oracle")]
 
 def _law_params(law: str) -> list[str]:
@@ -188,8 +188,6 @@ def parse_controllers(data: Any, mode: str,
                 # tuned on this valve (controllers/data/tuned_gains.json), written into
                 # each spec so that config.json re-runs exactly these gains
                 # and their default names (a tuned hybrid keeps the name "hybrid")
-                from controllers import default_laws
-                from controllers.tune import load_tuned_gains
 
                 tuned = load_tuned_gains()
                 for law, ctrl in zip(_default_law_names(), default_laws(mode), strict=True):

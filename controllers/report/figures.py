@@ -12,7 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ces_env import roads as _roads
 from ces_env.common.files import save_figure
+from ces_env.physics.valve import LPM
+from ces_env.tools.frequency import plot_frequency_responses
 from controllers.report.config import ScenarioSpec
 from controllers.report.runner import BenchResult
 from controllers.report.tables import INDEX_COLUMNS, index_table_rows
@@ -219,7 +222,6 @@ def plot_traces(result: BenchResult, scenario: ScenarioSpec, path: Path) -> Path
     plt = _plt()
     seed = scenario.seeds[0]
     road = scenario.scenario.road
-    from ces_env import roads as _roads
 
     speed = float(road.get("speed_m_s", 20.0))
     t_event = _roads.DEFAULT_LEAD_IN_M / speed
@@ -261,8 +263,6 @@ def plot_traces(result: BenchResult, scenario: ScenarioSpec, path: Path) -> Path
 
 def plot_valve_map(smap, path: Path) -> Path:
     """The steady p(Q, i) map used by the ``map`` fidelity and the inverse valve map."""
-    from ces_env.physics.valve import LPM
-
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.6, 4.4))
     cols = plt.get_cmap("viridis")(np.linspace(0, 0.95, smap.currents_a.size))
@@ -280,8 +280,6 @@ def plot_valve_map(smap, path: Path) -> Path:
 
 def make_figures(result: BenchResult, out: Path) -> dict[str, Path]:
     """Write every figure of the report into ``out``; name -> path (``title`` key order)."""
-    from ces_env.tools.frequency import plot_frequency_responses
-
     figs: dict[str, Path] = {}
     figs["Indices table (figure)"] = plot_index_table(result, out / "indices_table.png")
     figs["Indices, bar chart"] = plot_index_bars(result, out / "bars_indices.png")

@@ -25,7 +25,14 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from ces_env import roads as _roads
 from ces_env.common.provenance import git_revision, jsonable, package_versions
+from ces_env.env.single import SemiActiveQuarterCarEnv
+from ces_env.physics.reduction import params_hash, steady_map
+from ces_env.tools.frequency import variance_gain
+from controllers import PassiveConstant
+from controllers.executors import LocalExecutor, TaskFailure, make_executor
+from controllers.harness import evaluate
 from controllers.report.agents import load_agent, make_agent_controller
 from controllers.report.config import (
     REPORT_KIND,
@@ -125,7 +132,6 @@ def _env_config_dict(env) -> dict[str, Any]:
     cfg = env.config
     d = jsonable(dataclasses.asdict(cfg))
     d["car_params"] = jsonable(dataclasses.asdict(cfg.car_params))
-    from ces_env.physics.reduction import params_hash
 
     d["valve_params_hash"] = params_hash(cfg.valve)
     return d
@@ -153,10 +159,6 @@ def _controller_params(ctrl, env) -> dict[str, Any]:
 def _frequency_task(name: str, ctrl: Any, fspec: FrequencySpec,
                     initial_current_a: float | None):
     """Variance gain of one controller (runs in a worker process)."""
-    from ces_env import roads as _roads
-    from ces_env.env.single import SemiActiveQuarterCarEnv
-    from ces_env.tools.frequency import variance_gain
-
     try:
         f = np.asarray(fspec.freq_hz, float)
         periods = np.maximum(1, np.round(fspec.measure_s * f))
@@ -194,8 +196,6 @@ def _build_controllers(config: BenchConfig, agent_models: Mapping[str, Any]) -> 
 
 
 def _sweep_controllers(config: BenchConfig) -> dict[str, Any]:
-    from controllers import PassiveConstant
-
     return {sweep_name(i): PassiveConstant(float(i), name=sweep_name(i))
             for i in config.sweep_currents_a}
 
@@ -233,8 +233,6 @@ def run_bench(config: BenchConfig | None = None, *, progress: bool | tqdm = Fals
         A run that raises, or whose worker dies, is kept as a failure row; the others are
         unaffected.
     """
-    from controllers.executors import make_executor
-
     config = config or load_config()
     local = executor is None or executor == "local"
     ex = make_executor(executor, processes=config.processes if local else None)
@@ -269,9 +267,6 @@ def _advance(bar: tqdm | None, label: str) -> None:
 def _run_bench(config: BenchConfig, bar: tqdm | None,
                agent_models: Mapping[str, Any] | None, argv: Sequence[str] | None,
                ex: Any) -> BenchResult:
-    from controllers.executors import LocalExecutor, TaskFailure
-    from controllers.harness import evaluate
-
     t_start = time.time()
     t0 = time.perf_counter()
     models = dict(agent_models or {})
@@ -369,8 +364,6 @@ def _run_bench(config: BenchConfig, bar: tqdm | None,
                                "bundle": Path(a.path).is_dir()})
     vmap = None
     try:
-        from ces_env.physics.reduction import steady_map
-
         cfg = first_env.config
         vmap = steady_map(cfg.valve, cache_dir=cfg.map_cache_dir)
     except Exception as exc:  # noqa: BLE001 - the report goes on without the map

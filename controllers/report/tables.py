@@ -16,6 +16,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ces_env.metrics import comfort_label
+from ces_env.tools.frequency import band_indices
+
 if TYPE_CHECKING:
     from controllers.report.runner import BenchResult
 
@@ -69,8 +72,6 @@ def compute_indices(result: BenchResult) -> dict[str, dict[str, float]]:
     dict
         ``name -> {index key of INDEX_COLUMNS: value}``; NaN where not available.
     """
-    from ces_env.tools.frequency import band_indices
-
     cfg = result.config
     ref = cfg.reference_name
     ride = [s.name for s in cfg.scenarios if not s.is_event]
@@ -183,8 +184,6 @@ def summary_table(result: BenchResult) -> str:
 def scenario_table(result: BenchResult, scenario: str) -> tuple[list[str], list[list[str]],
                                                                  list[list[bool]]]:
     """Means over seeds of :data:`SCENARIO_METRICS` for one scenario (best flagged)."""
-    from ces_env.metrics import comfort_label
-
     names = result.controller_names + [result.config.reference_name]
     means = {n: {m: result.mean(m, n, scenario) for m in SCENARIO_METRICS} for n in names}
     best = {}

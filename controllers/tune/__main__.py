@@ -2,4 +2,5 @@
 
 from controllers.tune.cli import main
 
-raise SystemExit(main())
+if __name__ == "__main__":  # importing this module (the API reference does) runs nothing
+    raise SystemExit(main())

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ces_env.physics.reduction import reduced_valve
 from controllers.executors import Executor
 from controllers.harness import MetricsTable, Scenario, best_constant_current
 from controllers.laws import PassiveConstant
@@ -140,8 +141,6 @@ def find_baseline(scenario: Scenario, seeds: Sequence[int], *,
     executor : {"local", "ray"} or Executor, optional
         As :func:`controllers.harness.evaluate`.
     """
-    from ces_env.physics.reduction import reduced_valve
-
     cfg = scenario.make_env().config
     # the candidates best_constant_current uses by default, given so the rows can be named
     currents = [float(i) for i in reduced_valve(cfg.valve, cfg.damper,

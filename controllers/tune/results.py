@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ces_env import __version__
 from controllers.base import Controller
 from controllers.registry import DEFAULT_LAWS, make_default_laws
 from controllers.tune.space import LAWS, law_spec
@@ -152,8 +153,6 @@ def _write_json_atomic(path: str | os.PathLike, obj: Any) -> Path:
 
 def package_version() -> str:
     """``ces_env.__version__``, recorded in the results and the gains file."""
-    from ces_env import __version__
-
     return str(__version__)
 
 

@@ -15,6 +15,7 @@ import time
 from typing import TYPE_CHECKING, Any
 
 from ces_env.common.provenance import git_revision, jsonable, package_versions
+from ces_env.env.presets import task_preset
 from controllers.agent import (
     BUNDLE_FORMAT,
     BUNDLE_VERSION,
@@ -23,6 +24,8 @@ from controllers.agent import (
     MODEL_FILE,
     observation_label,
 )
+from controllers.observers import wrapper_class
+from training.envs import ROAD_RANDOMIZATION, RoadRandomization
 from training.hyperparams import ALGOS
 from training.protocol import training_road_seed
 
@@ -32,8 +35,6 @@ if TYPE_CHECKING:
 
 def task_name(env_id: str) -> str:
     """``Comfort`` for ``ces_env/SemiActiveQuarterCar-Comfort-v0``, else the id's name."""
-    from ces_env.env.presets import task_preset
-
     try:
         return task_preset(env_id).name
     except ValueError:
@@ -59,15 +60,12 @@ def env_record(env_id: str, env_kwargs: dict[str, Any], wrapper: str | None = No
 
     env = gym.make(env_id, **json.loads(json.dumps(env_kwargs)))
     if road_randomization is not None:  # validates the draws against this env
-        from training.envs import RoadRandomization
 
         RoadRandomization(env, **road_randomization)
     u = env.unwrapped
     cfg = u.config
     names = list(u.observation_names)
     if wrapper is not None:
-        from controllers.observers import wrapper_class
-
         names = list(wrapper_class(wrapper)(env).observation_names)
     rec = {"id": env_id, "kwargs": jsonable(env_kwargs),
            "control_period_s": float(cfg.control_period_s),
@@ -81,8 +79,6 @@ def env_record(env_id: str, env_kwargs: dict[str, Any], wrapper: str | None = No
            "observation_names": list(u.observation_names), "policy_inputs": names}
     rec["road_randomization"] = None
     if road_randomization is not None:
-        from training.envs import ROAD_RANDOMIZATION
-
         rec["road_randomization"] = {
             **jsonable(road_randomization), "wrapper": ROAD_RANDOMIZATION,
             "distribution": "class: equal probability over classes; speed: uniform in "

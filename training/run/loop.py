@@ -25,6 +25,7 @@ from controllers.agent import CURVE_FILE, MODEL_FILE, VECNORMALIZE_FILE
 from training.envs import evaluate_on_seeds
 from training.hyperparams import Hyperparams
 from training.protocol import held_out_seeds, validation_seeds
+from training.reference_returns import reference_for
 from training.run.bundle import task_name
 from training.run.options import CHECKPOINT_DIR, REPLAY_FILE, STATE_FILE, RunOptions
 
@@ -51,7 +52,6 @@ class RunLoop:
         self.val_seeds = validation_seeds(options.n_eval_episodes)
         self.test_seeds = held_out_seeds(options.n_test_episodes)
         self.gamma = float(hp.algo_kwargs.get("gamma", 0.99))
-        from training.reference_returns import reference_for
 
         ref = reference_for(hp.env_id, self.val_seeds, hp.env_kwargs)
         self.val_ref = "" if ref is None else "; on these roads " + ", ".join(

@@ -20,8 +20,10 @@ from ces_env.common.files import atomic_write_json
 from ces_env.common.provenance import jsonable
 from ces_env.common.validation import integer
 from controllers.agent import MANIFEST_FILE
+from controllers.executors import RayExecutor, TaskFailure, make_executor
 from training.hyperparams import Hyperparams, load_hyperparams
 from training.protocol import MAX_RUN_SEED, bootstrap_ci
+from training.reference_returns import reference_for
 from training.run.options import (
     CHECKPOINT_DIR,
     DEFAULT_OPTIONS,
@@ -78,8 +80,6 @@ def train(algo: str, env_id: str, out: str | Path, *, hyperparams: str | Path | 
         A run failed on the executor (the other runs finished and are kept: the same
         command trains only the failed ones again).
     """
-    from controllers.executors import RayExecutor, TaskFailure, make_executor
-
     hp = load_hyperparams(algo, env_id, hyperparams, overrides, road_randomization)
     check_vec_env(hp, options)
     out = Path(out)
@@ -198,8 +198,6 @@ def _dig(d: Any, path: Sequence[str]) -> float:
 def summarise(out: str | Path, manifests: Sequence[dict[str, Any]],
               stream: TextIO | None = None) -> dict[str, Any]:
     """Mean and 95 % bootstrap interval over runs; writes ``summary.json`` and ``.md``."""
-    from training.reference_returns import reference_for
-
     out = Path(out)
     runs = []
     for m in manifests:

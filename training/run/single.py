@@ -23,9 +23,16 @@ import numpy as np
 from ces_env.common.files import atomic_write_json
 from ces_env.common.provenance import jsonable
 from ces_env.common.validation import integer
-from controllers.agent import FINAL_DIR, MANIFEST_FILE, MODEL_FILE, VECNORMALIZE_FILE
+from controllers.agent import FINAL_DIR, MANIFEST_FILE, MODEL_FILE, VECNORMALIZE_FILE, load_bundle
 from training.envs import evaluate_on_seeds, make_vec_env
-from training.hyperparams import ALGOS, Hyperparams, algorithm_class, model_kwargs, validate
+from training.hyperparams import (
+    ALGOS,
+    HyperparamError,
+    Hyperparams,
+    algorithm_class,
+    model_kwargs,
+    validate,
+)
 from training.protocol import MAX_RUN_SEED, training_road_seed
 from training.run.bundle import env_record, manifest
 from training.run.loop import RunLoop
@@ -74,8 +81,6 @@ def _build_model(hp: Hyperparams, venv: Any, seed: int, tb_dir: str | None):
         return cls(hp.policy, venv, seed=seed, device="cpu", verbose=0,
                    tensorboard_log=tb_dir, **kw)
     except (TypeError, ValueError) as exc:
-        from training.hyperparams import HyperparamError
-
         raise HyperparamError(f"{hp.source} [{hp.env_id}]: {ALGOS[hp.algo]} refused the "
                               f"hyperparameters: {exc}") from None
 
@@ -239,7 +244,6 @@ def _finish(run: RunLoop, env_rec: dict[str, Any], run_cfg: dict[str, Any]) -> d
     if run.vn is not None:
         run.vn.save(fin / VECNORMALIZE_FILE)
     # the chosen model (best on validation) on the test roads
-    from controllers.agent import load_bundle
 
     man = manifest(run, env_rec, run_cfg, t)
     atomic_write_json(run.out / MANIFEST_FILE, jsonable(man), indent=1)
