@@ -152,7 +152,27 @@ class LiftTable:
 
 
 def save_table(table: LiftTable, path: str | Path) -> Path:
-    """Write a table as CSV (``.csv``) or JSON (``.json``); returns the path."""
+    """Write a table as CSV (``.csv``) or JSON (``.json``); returns the path.
+
+    The file is written next to ``path`` first (``.part``) and then moved into place.
+
+    Parameters
+    ----------
+    table : LiftTable
+        The table to write.
+    path : str or Path
+        Target file; its suffix (``.csv`` or ``.json``) picks the format.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ValueError
+        For any other suffix.
+    """
     path = Path(path)
     names = list(PILOT_COLUMNS if table.kind == "pilot" else MAIN_COLUMNS)
     tmp = path.with_suffix(path.suffix + ".part")
@@ -179,6 +199,18 @@ def save_table(table: LiftTable, path: str | Path) -> Path:
 
 def load_table(path: str | Path) -> LiftTable:
     """Read a pilot or main-stage table from CSV or JSON (see module docstring).
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.csv`` or ``.json`` file (suffix case-insensitive) in the format of the module
+        docstring.
+
+    Returns
+    -------
+    LiftTable
+        The validated table; its ``source`` is the file's (the CSV comment line or the JSON
+        ``source``), else the path.
 
     Raises
     ------
@@ -267,6 +299,24 @@ def laminar_shim_flow(x_m, dp_pa, inner_radius_m, outer_radius_m, viscosity_pa_s
     """Radial Poiseuille flow through the shim/seat overlap (paper eq. 4) [m^3/s].
 
     ``Q = pi x^3 dp / (6 mu ln(R2/R1))``
+
+    Parameters
+    ----------
+    x_m : float or array_like
+        Shim lift (gap height) x [m].
+    dp_pa : float or array_like
+        Pressure drop across the overlap [Pa]; broadcasts with ``x_m``.
+    inner_radius_m : float
+        Inner radius R1 of the overlap (the seat) [m].
+    outer_radius_m : float
+        Outer radius R2 of the overlap [m], larger than ``inner_radius_m``.
+    viscosity_pa_s : float
+        Dynamic viscosity mu of the oil [Pa s].
+
+    Returns
+    -------
+    float or ndarray
+        Flow Q [m^3/s], the broadcast shape of ``x_m`` and ``dp_pa``.
     """
     return (
         math.pi * np.asarray(x_m) ** 3 * np.asarray(dp_pa)
@@ -305,6 +355,39 @@ def pilot_table_from_geometry(
     equal to the laminar share of the pressure drop blends the two, and a stagnation rise
     of up to 8 % of the seat area at full stroke reproduces the paper's upturn at large
     strokes [est].
+
+    Parameters
+    ----------
+    x_grid_m : array_like
+        Pilot stroke grid [m]: strictly increasing from 0, at most 0.01 m.
+    inner_radius_m : float
+        Seat radius R1 [m].
+    outer_radius_m : float
+        Outer radius R2 of the shim/seat overlap [m].
+    viscosity_pa_s : float
+        Dynamic viscosity mu of the oil [Pa s].
+    density_kg_m3 : float
+        Oil density rho [kg/m^3].
+    discharge_coefficient : float
+        Discharge coefficient Cd of the turbulent entry [-].
+    dp_fit_range_pa : tuple of float
+        Pressure-drop range ``(lo, hi)`` over which ``Kq`` and ``n`` are fitted (25
+        log-spaced points) [Pa].
+    jet_angle_deg : float
+        Jet angle delta to the axis in the turbulent limit [deg].
+    source : str
+        Provenance stored in the table.
+
+    Returns
+    -------
+    LiftTable
+        A ``"pilot"`` table; at zero stroke ``q_ref = 0``, ``n = 1`` and ``A* = A*_lam``.
+
+    Raises
+    ------
+    ValueError
+        When a column leaves its range of :data:`COLUMN_RANGES` or the grid is not strictly
+        increasing from 0 (:class:`LiftTable` validation).
     """
     x = np.asarray(x_grid_m, dtype=float)
     r1, r2 = inner_radius_m, outer_radius_m
@@ -354,6 +437,32 @@ def pilot_table_standard(
     i.e. ``n = 0.5`` at every stroke, and the classic flow force
     ``F = 2 Cq Cv A dp cos(theta)`` at a constant jet angle (physics.md §2.4), expressed as
     an effective area ``A* = pi R1^2 - 2 Cq Cv A(x) cos(theta)``.
+
+    Parameters
+    ----------
+    x_grid_m : array_like
+        Pilot stroke grid [m]: strictly increasing from 0, at most 0.01 m.
+    seat_radius_m : float
+        Seat radius R1 [m].
+    density_kg_m3 : float
+        Oil density rho [kg/m^3].
+    discharge_coefficient : float
+        Constant discharge coefficient Cq [-].
+    velocity_coefficient : float
+        Velocity coefficient Cv of the jet [-].
+    jet_angle_deg : float
+        Constant jet angle theta [deg].
+
+    Returns
+    -------
+    LiftTable
+        A ``"pilot"`` table with ``n = 0.5`` throughout.
+
+    Raises
+    ------
+    ValueError
+        When a column leaves its range of :data:`COLUMN_RANGES` (:class:`LiftTable`
+        validation).
     """
     x = np.asarray(x_grid_m, dtype=float)
     a_gap = 2.0 * math.pi * seat_radius_m * x
@@ -375,7 +484,32 @@ def main_table_standard(
     velocity_coefficient: float,
     jet_angle_deg: float,
 ) -> LiftTable:
-    """Standard-variant main-stage table: constant Cq_inf and jet angle on both orifices."""
+    """Standard-variant main-stage table: constant Cq_inf and jet angle on both orifices.
+
+    Both flow-force coefficients are the classic ``kf = 2 Cq Cv cos(theta)`` (physics.md
+    §2.4).
+
+    Parameters
+    ----------
+    x_grid_m : array_like
+        Main lift grid [m]: strictly increasing from 0, at most 0.01 m.
+    discharge_coefficient : float
+        Constant turbulent flow coefficient Cq_inf of both orifices [-], in [0.05, 1].
+    velocity_coefficient : float
+        Velocity coefficient Cv of the jet [-].
+    jet_angle_deg : float
+        Constant jet angle theta [deg].
+
+    Returns
+    -------
+    LiftTable
+        A ``"main"`` table.
+
+    Raises
+    ------
+    ValueError
+        When a column leaves its range of :data:`COLUMN_RANGES` (``kf`` in [0, 2]).
+    """
     x = np.asarray(x_grid_m, dtype=float)
     kf = 2.0 * discharge_coefficient * velocity_coefficient * math.cos(math.radians(jet_angle_deg))
     return LiftTable(
@@ -400,6 +534,18 @@ def main_table_illustrative(max_lift_m: float, n_points: int = 31) -> LiftTable:
     poppet face); the outer orifice, fed by the vortical toroid flow, sits lower
     (0.58 -> 0.68); the flow-force coefficients fall with lift as the jet angle opens
     (0.55 -> 0.30 inner, 0.45 -> 0.25 outer).
+
+    Parameters
+    ----------
+    max_lift_m : float
+        Full lift of the main poppet, the end of the grid [m], in (0, 0.01].
+    n_points : int
+        Number of grid points, evenly spaced from 0 to ``max_lift_m``.
+
+    Returns
+    -------
+    LiftTable
+        A ``"main"`` table.
     """
     x = np.linspace(0.0, max_lift_m, n_points)
     s = x / max_lift_m

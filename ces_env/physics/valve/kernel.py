@@ -100,7 +100,22 @@ from ces_env.physics.valve.parameters import (
 
 @numba.njit(cache=True)
 def interp1(x, grid, values):
-    """Linear interpolation on an increasing grid, constant beyond its ends."""
+    """Linear interpolation on an increasing grid, constant beyond its ends.
+
+    Parameters
+    ----------
+    x : float
+        Where to interpolate.
+    grid : ndarray
+        Strictly increasing abscissae, shape (n,), n >= 2.
+    values : ndarray
+        Ordinates at ``grid``, shape (n,).
+
+    Returns
+    -------
+    float
+        The interpolated value (``values[0]`` or ``values[-1]`` beyond the ends).
+    """
     lo, w = interval(x, grid)
     return values[lo] + w * (values[lo + 1] - values[lo])
 
@@ -112,6 +127,20 @@ def interval(x, grid):
     ``values[lo] + w * (values[lo + 1] - values[lo])`` equals :func:`interp1`; one search
     serves every column of a table (the pilot and main tables have 3 and 4 columns over the
     same lift).  Bisection: 6 probes on the 61-point default pilot grid, a few ns.
+
+    Parameters
+    ----------
+    x : float
+        Where to look up.
+    grid : ndarray
+        Strictly increasing abscissae, shape (n,), n >= 2.
+
+    Returns
+    -------
+    lo : int
+        Left node of the interval, in ``[0, n - 2]``.
+    w : float
+        Weight in [0, 1] (0 below the grid, 1 above it).
     """
     n = grid.shape[0]
     if x <= grid[0]:
@@ -131,7 +160,23 @@ def interval(x, grid):
 
 @numba.njit(cache=True)
 def signed_sqrt(dp, dp_t):
-    """sign(dp) sqrt(|dp|), turned linear below ``dp_t`` (smooth, odd) [Pa^0.5]."""
+    """``sign(dp) sqrt(|dp|)``, turned linear below ``dp_t`` (smooth, odd) [Pa^0.5].
+
+    Computed as ``dp / (dp^2 + dp_t^2)^(1/4)``: the orifice law of physics.md §2.1 with
+    the laminar regularisation ``Numerics.pressure_regularisation_pa``.
+
+    Parameters
+    ----------
+    dp : float
+        Pressure drop [Pa].
+    dp_t : float
+        Transition pressure drop [Pa], positive.
+
+    Returns
+    -------
+    float
+        [Pa^0.5].
+    """
     return dp / math.sqrt(math.sqrt(dp * dp + dp_t * dp_t))
 
 
@@ -143,6 +188,18 @@ def laminar_turbulent(dp, b):
     sqrt(2 |dp| / rho)`` with ``lambda = (d / nu) sqrt(2 |dp| / rho)`` (physics.md §2.1
     [std]) when ``b = 2 d sqrt(2 / rho) / (nu lambda_crit)``: laminar (``b dp``) at small
     drops, the turbulent ``sqrt(dp)`` at large ones; smooth and odd, no regularisation.
+
+    Parameters
+    ----------
+    dp : float
+        Pressure drop [Pa].
+    b : float
+        Laminar coefficient ``2 d sqrt(2 / rho) / (nu lambda_crit)`` [Pa^-0.5], >= 0.
+
+    Returns
+    -------
+    float
+        [Pa^0.5].
     """
     u = math.sqrt(abs(dp))
     return math.copysign(u * math.tanh(b * u), dp)
@@ -150,7 +207,22 @@ def laminar_turbulent(dp, b):
 
 @numba.njit(cache=True)
 def laminar_turbulent_slope(dp, b):
-    """d/d(dp) of :func:`laminar_turbulent`: ``(tanh(b u) / u + b sech^2(b u)) / 2``."""
+    """d/d(dp) of :func:`laminar_turbulent`: ``(tanh(b u) / u + b sech^2(b u)) / 2``.
+
+    With ``u = sqrt(|dp|)``; its limit ``b`` where ``b u < 1e-6``.
+
+    Parameters
+    ----------
+    dp : float
+        Pressure drop [Pa].
+    b : float
+        Laminar coefficient of :func:`laminar_turbulent` [Pa^-0.5].
+
+    Returns
+    -------
+    float
+        [Pa^-0.5].
+    """
     u = math.sqrt(abs(dp))
     if b * u < 1.0e-6:
         return b
@@ -160,13 +232,55 @@ def laminar_turbulent_slope(dp, b):
 
 @numba.njit(cache=True)
 def signed_power(r, n, r_t):
-    """sign(r) |r|^n, turned linear below ``r_t`` (smooth, odd)."""
+    """``sign(r) |r|^n``, turned linear below ``r_t`` (smooth, odd).
+
+    Computed as ``r (r^2 + r_t^2)^((n - 1) / 2)``: the pilot flow law ``(dp / dp_ref)^n``
+    of paper eq. 3 with the laminar regularisation.
+
+    Parameters
+    ----------
+    r : float
+        Argument (the pilot pressure drop over ``dp_ref``) [-].
+    n : float
+        Exponent [-], in [0.5, 1] for the pilot tables.
+    r_t : float
+        Transition value [-], positive.
+
+    Returns
+    -------
+    float
+        [-].
+    """
     return r * (r * r + r_t * r_t) ** (0.5 * (n - 1.0))
 
 
 @numba.njit(cache=True)
 def stop_force(x, v, x_max, k_c, c_c, delta):
-    """Force of the seat (x < 0) and stroke end (x > x_max) contacts, + = opening [N]."""
+    """Force of the seat (x < 0) and stroke end (x > x_max) contacts, + = opening [N].
+
+    A one-sided penalty contact (physics.md §2.5): ``k_c pen`` plus damping ``c_c v``
+    ramped in over the first ``delta`` of penetration, never pulling.
+
+    Parameters
+    ----------
+    x : float
+        Poppet lift [m].
+    v : float
+        Poppet velocity [m/s].
+    x_max : float
+        Stroke end [m].
+    k_c : float
+        Contact stiffness [N/m].
+    c_c : float
+        Contact damping [N s/m].
+    delta : float
+        Penetration over which the damping ramps in [m], positive.
+
+    Returns
+    -------
+    float
+        Contact force [N], 0 between the seat and the stroke end.
+    """
     f = 0.0
     if x < 0.0:
         pen = -x
@@ -207,6 +321,36 @@ def valve_core(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, dydt, 
       F_return``, negative at the soft end: a normally-open pilot);
     * volumes: ``dp/dt = beta/V (sum Q_in - sum Q_out - dV/dt)`` with V following the
       poppets (§2.5); pressures are clamped at saturation by :func:`valve_project`.
+
+    Parameters
+    ----------
+    y : ndarray
+        State vector of the embedding model; the valve's 8 states
+        (:data:`~ces_env.physics.valve.parameters.STATE_NAMES`) start at ``off``.
+    off : int
+        Index of the valve's first state in ``y`` and ``dydt`` (0 on the flow bench).
+    i_cmd : float
+        Current command [A].
+    q_in : float
+        Inflow into the inlet volume [m^3/s] (into the pilot chamber with
+        ``pilot_only``).
+    p_out : float
+        Outlet pressure [Pa abs].
+    p : ndarray
+        Valve parameters, packed by :data:`ces_env.physics.layout.VALVE` (``P_*``).
+    px, ptab : ndarray
+        Pilot table: stroke grid [m], shape (n,), and the rows ``q_ref``, ``n``, ``A*``,
+        shape (3, n) (:meth:`ces_env.physics.tables.LiftTable.matrix`).
+    mx, mtab : ndarray
+        Main-stage table: lift grid [m], shape (m,), and the rows ``Cq_inf`` inner and
+        outer, ``kf`` inner and outer, shape (4, m).
+    si, sf : ndarray
+        Solenoid force curve: current grid [A] and force [N], same shape.
+    dydt : ndarray
+        Written at ``dydt[off:off+8]``; its other entries are untouched.
+    aux : ndarray
+        Diagnostics, shape (N_AUX,), written in the order of
+        :data:`~ces_env.physics.valve.parameters.AUX_NAMES`.
     """
     i = y[off + S_I]
     xp = y[off + S_XP]
@@ -315,6 +459,22 @@ def interval_slope(x, grid):
 
     The derivative of the interpolated column is ``(values[lo + 1] - values[lo]) * inv``
     (zero beyond the ends, where the interpolation is constant).
+
+    Parameters
+    ----------
+    x : float
+        Where to look up.
+    grid : ndarray
+        Strictly increasing abscissae, shape (n,), n >= 2.
+
+    Returns
+    -------
+    lo : int
+        Left node of the interval.
+    w : float
+        Weight in [0, 1].
+    inv : float
+        Inverse width of the interval, 0 at and beyond the ends.
     """
     n = grid.shape[0]
     if x <= grid[0]:
@@ -327,14 +487,41 @@ def interval_slope(x, grid):
 
 @numba.njit(cache=True)
 def signed_sqrt_slope(dp, dp_t):
-    """d/d(dp) of :func:`signed_sqrt`: ``(dp^2/2 + dp_t^2) / (dp^2 + dp_t^2)^(5/4)``."""
+    """d/d(dp) of :func:`signed_sqrt`: ``(dp^2/2 + dp_t^2) / (dp^2 + dp_t^2)^(5/4)``.
+
+    Parameters
+    ----------
+    dp : float
+        Pressure drop [Pa].
+    dp_t : float
+        Transition pressure drop [Pa], positive.
+
+    Returns
+    -------
+    float
+        [Pa^-0.5].
+    """
     s = dp * dp + dp_t * dp_t
     return (0.5 * dp * dp + dp_t * dp_t) / (s * math.sqrt(math.sqrt(s)))
 
 
 @numba.njit(cache=True)
 def stop_force_slopes(x, v, x_max, k_c, c_c, delta):
-    """Partial derivatives (d/dx, d/dv) of :func:`stop_force`."""
+    """Partial derivatives (d/dx, d/dv) of :func:`stop_force`.
+
+    Parameters
+    ----------
+    x, v, x_max, k_c, c_c, delta : float
+        As for :func:`stop_force`: lift [m], velocity [m/s], stroke end [m], contact
+        stiffness [N/m], damping [N s/m] and damping ramp depth [m].
+
+    Returns
+    -------
+    dfdx : float
+        [N/m], 0 out of contact (and where the contact force is clipped at zero).
+    dfdv : float
+        [N s/m], likewise.
+    """
     if x < 0.0:
         pen = -x
         m = min(pen / delta, 1.0)
@@ -362,6 +549,13 @@ def valve_core_jacobian(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, s
     seat) the slope of the side the state is on is used.  Tested against central finite
     differences.  Costs about 1.5 right-hand sides instead of the 8 of forward
     differences.
+
+    Parameters
+    ----------
+    y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf
+        As for :func:`valve_core`.
+    jac : ndarray
+        Square Jacobian of the embedding model; ``jac[off:off+8, off:off+8]`` is written.
     """
     for r in range(N_STATES):
         for c in range(N_STATES):
@@ -525,7 +719,19 @@ def valve_core_jacobian(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, s
 
 @numba.njit(cache=True, _nrt=False)
 def valve_jacobian(t, y, args, jac):
-    """Analytic Jacobian of :func:`valve_rhs`, for the integrator's ``ros2_advance_ws``."""
+    """Analytic Jacobian of :func:`valve_rhs`, for the integrator's ``ros2_advance_ws``.
+
+    Parameters
+    ----------
+    t : float
+        Time [s] (unused: the valve is autonomous).
+    y : ndarray
+        The 8 valve states.
+    args : tuple
+        As for :func:`valve_rhs`.
+    jac : ndarray
+        Shape (8, 8), overwritten with ``d f_r / d y_c``.
+    """
     u, p, px, ptab, mx, mtab, si, sf, aux = args
     valve_core_jacobian(y, 0, u[B_ICMD], u[B_QIN], u[B_POUT], p, px, ptab, mx, mtab, si, sf, jac)
 
@@ -535,6 +741,20 @@ def valve_rhs(t, y, args, dydt):
     """Right-hand side of the valve on a flow bench; ``args`` from :class:`ValveModel`.
 
     ``args = (u, p, px, ptab, mx, mtab, si, sf, aux)`` with ``u = [i_cmd, q_in, p_out]``.
+
+    Parameters
+    ----------
+    t : float
+        Time [s] (unused: the valve is autonomous).
+    y : ndarray
+        The 8 valve states (:data:`~ces_env.physics.valve.parameters.STATE_NAMES`).
+    args : tuple
+        ``(u, p, px, ptab, mx, mtab, si, sf, aux)``: ``u`` the bench inputs packed by
+        :data:`ces_env.physics.layout.VALVE_IN` (``[i_cmd, q_in, p_out]``: [A], [m^3/s],
+        [Pa abs]), ``aux`` the diagnostics written, the others as for
+        :func:`valve_core`.
+    dydt : ndarray
+        Shape (8,), overwritten with the derivatives.
     """
     u, p, px, ptab, mx, mtab, si, sf, aux = args
     valve_core(y, 0, u[B_ICMD], u[B_QIN], u[B_POUT], p, px, ptab, mx, mtab, si, sf, dydt, aux)
@@ -542,7 +762,20 @@ def valve_rhs(t, y, args, dydt):
 
 @numba.njit(cache=True, _nrt=False)
 def valve_project(y, args):
-    """Clamp the three pressures at saturation; returns EVENT_CAVITATION if any was."""
+    """Clamp the three pressures at saturation; returns EVENT_CAVITATION if any was.
+
+    Parameters
+    ----------
+    y : ndarray
+        The 8 valve states, changed in place.
+    args : tuple
+        As for :func:`valve_rhs`; ``args[1]`` is the packed parameter vector (``P_PSAT``).
+
+    Returns
+    -------
+    int
+        ``EVENT_CAVITATION`` when a pressure was clamped, else 0.
+    """
     p = args[1]
     ev = 0
     for k in (S_PIN, S_PTOR, S_PPC):
@@ -555,8 +788,48 @@ def valve_project(y, args):
 @numba.njit(cache=True)
 def valve_run(y, t0, dt, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, yscale, h_max,
               atol, rtol, jac_max_age, out_states, out_aux, stats):
-    """Flow-bench run of :func:`valve_rhs` with the analytic :func:`valve_jacobian` (see
-    :func:`_valve_run`), on one fresh integrator workspace."""
+    """Flow-bench run of :func:`valve_rhs` with the analytic :func:`valve_jacobian`.
+
+    Advances the valve over ``len(i_cmd)`` control periods of ``dt`` with the inputs held
+    in each, on one fresh integrator workspace (the body is ``_valve_run``, inlined).
+
+    Parameters
+    ----------
+    y : ndarray
+        The 8 initial valve states; overwritten with the last state reached.
+    t0 : float
+        Start time [s].
+    dt : float
+        Control period [s].
+    i_cmd, q_in, p_out : ndarray
+        Per-period current command [A], inflow [m^3/s] and outlet pressure [Pa abs],
+        shape (N,) each.
+    p, px, ptab, mx, mtab, si, sf : ndarray
+        Packed parameters and tables, as for :func:`valve_core`.
+    yscale : ndarray
+        Typical magnitude of each state, shape (8,).
+    h_max : float
+        Largest substep [s].
+    atol, rtol : float
+        Error tolerances (see :func:`ces_env.physics.integrator.ros2_advance`).
+    jac_max_age : int
+        Accepted substeps between Jacobian refreshes.
+    out_states : ndarray
+        Shape (N, 8), the state at the end of each period.
+    out_aux : ndarray
+        Shape (N, N_AUX), the diagnostics there.
+    stats : ndarray of int64
+        Shape (5,), incremented as by :func:`ces_env.physics.integrator.ros2_advance`.
+
+    Returns
+    -------
+    status : int
+        ``STATUS_OK`` (0) or the integrator's failure code.
+    t_fail : float
+        Time reached [s].
+    k : int
+        Number of periods completed.
+    """
     work = np.zeros(WS_HEADER + 2 * N_STATES * N_STATES + 8 * N_STATES)
     work[WS_JAC_AGE] = 1.0e18
     iwork = np.zeros(N_STATES, dtype=np.int64)

@@ -67,7 +67,8 @@ class ValveRun:
     aux : ndarray
         Shape (N, N_AUX), columns :data:`AUX_NAMES`.
     i_cmd_a, q_in_m3_s, p_out_pa : ndarray
-        Inputs held over each period.
+        Inputs held over each period, shape (N,): current command [A], inflow [m^3/s] and
+        outlet pressure [Pa abs].
     cavitation : bool
         True if any pressure was clamped at saturation during the run.
     substeps : int
@@ -96,11 +97,43 @@ class ValveRun:
         return not self.validity
 
     def state(self, name: str) -> np.ndarray:
-        """One state column by name (see :data:`STATE_NAMES`)."""
+        """One state column by name (see :data:`STATE_NAMES`).
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`STATE_NAMES` (``"i"``, ``"x_p"``, ..., ``"p_pc"``).
+
+        Returns
+        -------
+        ndarray
+            Shape (N,), in SI units.
+
+        Raises
+        ------
+        ValueError
+            An unknown name.
+        """
         return self.states[:, STATE_NAMES.index(name)]
 
     def output(self, name: str) -> np.ndarray:
-        """One diagnostic column by name (see :data:`AUX_NAMES`)."""
+        """One diagnostic column by name (see :data:`AUX_NAMES`).
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`AUX_NAMES` (``"q_inner_m3_s"``, ..., ``"a_eff_pilot_m2"``).
+
+        Returns
+        -------
+        ndarray
+            Shape (N,), in the unit its name ends with.
+
+        Raises
+        ------
+        ValueError
+            An unknown name.
+        """
         return self.aux[:, AUX_NAMES.index(name)]
 
     @property
@@ -174,7 +207,21 @@ class ValveModel:
         ])
 
     def check_current(self, current_a: np.ndarray | float, name: str = "current") -> None:
-        """Raise ValueError unless every current is finite and inside the control range."""
+        """Raise ValueError unless every current is finite and inside the control range.
+
+        Parameters
+        ----------
+        current_a : float or ndarray
+            Current(s) [A], each in ``[current_min_a, current_max_a]`` of the solenoid
+            (with 1e-12 A of slack).
+        name : str
+            What the error message calls the value.
+
+        Raises
+        ------
+        ValueError
+            A NaN or inf, or a current outside the range (the message gives the first).
+        """
         s = self.params.solenoid
         arr = np.asarray(current_a, dtype=float)
         lo, hi = s.current_min_a, s.current_max_a
@@ -188,7 +235,20 @@ class ValveModel:
             raise ValueError(f"{name} = {val:.6g} A is outside the allowed range [{lo}, {hi}] A")
 
     def initial_state(self, current_a: float, p_out_pa: float = 1.0e5) -> np.ndarray:
-        """Valve at rest: poppets on their seats, pressures at the outlet pressure."""
+        """Valve at rest: poppets on their seats, pressures at the outlet pressure.
+
+        Parameters
+        ----------
+        current_a : float
+            Delivered current of the initial state [A], checked by :meth:`check_current`.
+        p_out_pa : float
+            Outlet pressure [Pa abs], the initial pressure of the three volumes.
+
+        Returns
+        -------
+        ndarray
+            The 8 states (:data:`STATE_NAMES`), SI units.
+        """
         self.check_current(current_a, "current_a")
         y = np.zeros(N_STATES)
         y[S_I] = current_a
@@ -197,7 +257,31 @@ class ValveModel:
 
     def derivatives(self, y: np.ndarray, i_cmd: float, q_in: float, p_out: float,
                     t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """Right-hand side and diagnostics at one state (for analysis and the reference)."""
+        """Right-hand side and diagnostics at one state (for analysis and the reference).
+
+        Calls the compiled :func:`ces_env.physics.valve.kernel.valve_rhs`; the inputs are
+        not checked.
+
+        Parameters
+        ----------
+        y : ndarray
+            The 8 states (:data:`STATE_NAMES`), SI units.
+        i_cmd : float
+            Current command [A].
+        q_in : float
+            Inflow into the valve inlet [m^3/s].
+        p_out : float
+            Outlet pressure [Pa abs].
+        t : float
+            Time [s] (the valve is autonomous; unused).
+
+        Returns
+        -------
+        dydt : ndarray
+            Time derivatives of the 8 states.
+        aux : ndarray
+            The :data:`AUX_NAMES` diagnostics, shape (N_AUX,).
+        """
         dydt = np.zeros(N_STATES)
         aux = np.zeros(N_AUX)
         args = (np.array([i_cmd, q_in, p_out], float), *self.arrays, aux)
@@ -258,7 +342,8 @@ class ValveModel:
         Parameters
         ----------
         q_in_m3_s : array_like
-            Inflows into the valve inlet (into the pilot chamber with ``pilot_only``).
+            Inflows into the valve inlet (into the pilot chamber with ``pilot_only``)
+            [m^3/s].
 
         Returns
         -------
@@ -288,6 +373,38 @@ class ValveModel:
 
         Each control period is one ``solve_ivp`` call with the inputs held, tolerances
         ``rtol`` and ``atol = atol_scale * yscale``; slow, for tests and benchmarks.
+        Pressures are not clamped at saturation; ``cavitation`` reports a period-end
+        pressure at or below it.
+
+        Parameters
+        ----------
+        i_cmd_a : array_like
+            Current command per period [A], shape (N,).
+        q_in_m3_s : array_like
+            Inflow into the valve inlet per period [m^3/s], shape (N,) or scalar.
+        p_out_pa : array_like
+            Outlet pressure per period [Pa abs], shape (N,) or scalar.
+        dt_s : float
+            Control period [s].
+        y0 : ndarray, optional
+            Initial state; defaults to :meth:`initial_state` at the first command.
+        rtol : float
+            Relative tolerance of Radau [-].
+        atol_scale : float
+            Absolute tolerance in units of :attr:`yscale` [-].
+
+        Returns
+        -------
+        ValveRun
+            With ``substeps = 0`` (not counted) and no validity check.
+
+        Raises
+        ------
+        ValueError
+            A current outside the control range, a NaN or inf input, or inputs of
+            mismatched shapes.
+        ces_env.physics.integrator.IntegrationError
+            When a ``solve_ivp`` call fails.
         """
         from scipy.integrate import solve_ivp
 

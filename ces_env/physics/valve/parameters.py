@@ -69,20 +69,20 @@ class Oil:
     Attributes
     ----------
     density_kg_m3 : float
-        870 kg/m^3 [std: mineral damper oil 850-880].
+        Density [kg/m^3], 870 kg/m^3 [std: mineral damper oil 850-880]; in [600, 1200].
     bulk_modulus_pa : float
-        Effective bulk modulus, 1.0e9 Pa [std: 1.5 GPa for the pure oil, 0.5-1.2 GPa
-        effective with entrained air and wall compliance].
+        Effective bulk modulus [Pa], 1.0e9 Pa [std: 1.5 GPa for the pure oil, 0.5-1.2 GPa
+        effective with entrained air and wall compliance]; in [1e7, 3e9].
     kinematic_viscosity_m2_s : float
-        15e-6 m^2/s (15 cSt at 40 C) [std].
+        Kinematic viscosity [m^2/s], 15e-6 m^2/s (15 cSt at 40 C) [std]; in [1e-7, 1e-3].
     saturation_pressure_pa : float
-        1.0e4 Pa absolute [paper: the CFD's Zwart-Gerber saturation pressure].  A volume
-        pressure that would fall below it is clamped there after each substep and the
-        run is flagged as cavitating (physics.md §2.5); the vapour volume is not
-        tracked, so while a volume is clamped its liquid mass balance is not conserved.
-        (A bulk modulus that falls towards zero near saturation was tried and rejected:
-        it gives the Jacobian a large positive eigenvalue, on which a linearly implicit
-        method steps the wrong way.)
+        Saturation pressure [Pa abs], 1.0e4 Pa [paper: the CFD's Zwart-Gerber saturation
+        pressure]; in [0, 1e5].  A volume pressure that would fall below it is clamped there
+        after each substep and the run is flagged as cavitating (physics.md §2.5); the
+        vapour volume is not tracked, so while a volume is clamped its liquid mass balance
+        is not conserved. (A bulk modulus that falls towards zero near saturation was tried
+        and rejected: it gives the Jacobian a large positive eigenvalue, on which a linearly
+        implicit method steps the wrong way.)
     """
 
     density_kg_m3: float = 870.0
@@ -123,19 +123,24 @@ class Solenoid:
     Attributes
     ----------
     current_min_a, current_max_a : float
-        Control range, 0.3-1.6 A [est, physics.md §2.6; 0 A is a separate fail-safe
-        state in real valves, not modelled].  Commands outside it raise ValueError.
+        Control range [A], 0.3-1.6 A [est, physics.md §2.6; 0 A is a separate fail-safe
+        state in real valves, not modelled]; each in [0, 5], ``current_max_a`` above
+        ``current_min_a``.  Commands outside it raise ValueError.
     time_constant_s : float
-        First-order lag of the delivered current behind the command, 2 ms [est: 1-5 ms].
+        First-order lag of the delivered current behind the command [s], 2 ms [est: 1-5 ms];
+        in [1e-5, 0.1].
     resistance_ohm : float
-        Coil resistance, 3.5 ohm [est], for the electrical power i^2 R.
+        Coil resistance [ohm], 3.5 ohm [est], for the electrical power i^2 R; in
+        [0.01, 100].
     current_grid_a, force_grid_n : tuple of float
-        Force-current curve, linearly interpolated (strictly increasing) [est].
+        Force-current curve, currents [A] and forces [N], linearly interpolated [est]: the
+        same number of points (two or more) in each, both strictly increasing, currents in
+        [0, 100] covering the control range, forces in [0, 1e4].
     stroke_gradient_n_per_m : float
-        Change of solenoid force with pilot stroke (a nearly flat proportional
-        solenoid), -2000 N/m [est]: -0.2 N over 0.1 mm.
+        Change of solenoid force with pilot stroke (a nearly flat proportional solenoid)
+        [N/m], -2000 N/m [est]: -0.2 N over 0.1 mm; in [-1e6, 1e6].
     force_gain : float
-        Multiplies the force curve, 1.0 (the nominal unit) [est: the unit-to-unit spread
+        Multiplies the force curve [-], 1.0 (the nominal unit) [est: the unit-to-unit spread
         of proportional solenoids and coil temperature is a few per cent; a per-car
         domain-randomisation knob, in [0.5, 1.5]].
     """
@@ -179,7 +184,18 @@ class Solenoid:
                 f"[{ig[0]!r}, {ig[-1]!r}] A")
 
     def force(self, current_a: np.ndarray | float) -> np.ndarray:
-        """Solenoid force at zero stroke [N] for a delivered current [A]."""
+        """Solenoid force at zero stroke [N] for a delivered current [A].
+
+        Parameters
+        ----------
+        current_a : float or ndarray
+            Delivered current [A]; beyond the grid the curve is held at its end values.
+
+        Returns
+        -------
+        ndarray
+            ``force_gain`` times the interpolated :attr:`force_grid_n` [N].
+        """
         return self.force_gain * np.interp(current_a, self.current_grid_a, self.force_grid_n)
 
 
@@ -193,60 +209,63 @@ class PilotStage:
     Attributes
     ----------
     seat_radius_m : float
-        Inner radius R1 of the shim/seat overlap, 1.25 mm [est: seat 1.5-4 mm diameter].
+        Inner radius R1 of the shim/seat overlap [m], 1.25 mm [est: seat 1.5-4 mm diameter];
+        in (1e-4, 1e-2].
     overlap_outer_radius_m : float
-        Outer radius R2 of the overlap, 1.6 mm [est]; the long overlap makes the laminar
-        gap of paper eq. 4.
+        Outer radius R2 of the overlap [m], 1.6 mm [est]; the long overlap makes the laminar
+        gap of paper eq. 4.  In (1e-4, 2e-2], above ``seat_radius_m``.
     max_stroke_m : float
-        Stroke end, 0.3 mm [est: 0.05-0.5 mm].
+        Stroke end [m], 0.3 mm [est: 0.05-0.5 mm]; in (1e-6, 5e-3].
     moving_mass_kg : float
-        Poppet + shim + armature, 3 g [est: physics.md §2.6 gives 2-20 g; a light
-        plunger armature].  With the normally-open pilot the current step up ends with
-        the pilot cracking open against a fast pressure rise, and its inertia sets part
-        of the overshoot: 8 g (the previous default) with 100 N s/m gives 85-100 %, 3 g
+        Poppet + shim + armature [kg], 3 g [est: physics.md §2.6 gives 2-20 g; a light
+        plunger armature]; in (1e-4, 0.2].  With the normally-open pilot the current step up
+        ends with the pilot cracking open against a fast pressure rise, and its inertia sets
+        part of the overshoot: 8 g (the previous default) with 100 N s/m gives 85-100 %, 3 g
         with 40 N s/m 19-42 % (0.3 -> 1.6 A at 5-20 L/min).
     shim_rate_n_per_m : float
-        Shim spring rate, 16 N/mm [est: 5-50 N/mm].  At the softest current the solenoid
-        force is small and the shim alone holds the pilot pressure (a shim relief valve
-        at about 0.1 mm of stroke), so its rate sets the soft-end pilot pressure: 16 N/mm
-        gives about 4 bar at the softest setting's pilot flow (20 N/mm: about 5 bar, and
-        0.05 m/s rebound forces above 250 N).
+        Shim spring rate [N/m], 16 N/mm [est: 5-50 N/mm]; in [0, 1e6].  At the softest
+        current the solenoid force is small and the shim alone holds the pilot pressure (a
+        shim relief valve at about 0.1 mm of stroke), so its rate sets the soft-end pilot
+        pressure: 16 N/mm gives about 4 bar at the softest setting's pilot flow (20 N/mm:
+        about 5 bar, and 0.05 m/s rebound forces above 250 N).
     shim_preload_n : float
-        Shim force at zero stroke, 0.1 N [est]: a nearly flat, just-seated shim.
+        Shim force at zero stroke [N], 0.1 N [est]: a nearly flat, just-seated shim; in
+        [0, 100].
     return_spring_force_n : float
-        Armature return spring, 3.5 N [est], pushing the pilot poppet *open* against the
-        solenoid (proportional pilot valves carry one; it is what makes the valve's
-        softest setting a current-controlled bleed).  The net closing preload at zero
-        stroke is ``shim_preload + F_sol(i) - return_spring``: negative below about
-        0.55 A, where the shim rests off its seat by ``-net / shim_rate`` (0.18 mm at
-        0.3 A) and the pilot path (feed orifice -> pilot chamber -> open pilot gap) keeps
-        the pilot chamber near the outlet pressure, so the balanced main poppet opens at
-        almost no pressure: the low-speed bleed of physics.md §3 *Low-speed bleed*,
-        set by the current.  A larger value softens the soft end (4.5 N: about 0.5 bar at
-        2 L/min instead of 0.6) but lengthens the pilot's closing stroke and so the
-        current step up (t63 20 ms at 4.5 N with 1000 N s/m of pilot damping).
+        Armature return spring [N], 3.5 N [est], in [0, 100], pushing the pilot poppet
+        *open* against the solenoid (proportional pilot valves carry one; it is what makes
+        the valve's softest setting a current-controlled bleed).  The net closing preload at
+        zero stroke is ``shim_preload + F_sol(i) - return_spring``: negative below about
+        0.55 A, where the shim rests off its seat by ``-net / shim_rate`` (0.18 mm at 0.3 A)
+        and the pilot path (feed orifice -> pilot chamber -> open pilot gap) keeps the pilot
+        chamber near the outlet pressure, so the balanced main poppet opens at almost no
+        pressure: the low-speed bleed of physics.md §3 *Low-speed bleed*, set by the
+        current.  A larger value softens the soft end (4.5 N: about 0.5 bar at 2 L/min
+        instead of 0.6) but lengthens the pilot's closing stroke and so the current step up
+        (t63 20 ms at 4.5 N with 1000 N s/m of pilot damping).
     viscous_damping_n_s_per_m : float
-        Armature damping, 40 N s/m [est]: the armature (about 10 mm diameter) moves in
-        an oil-filled chamber with a generous exchange path (a 0.6 mm x 1.5 mm capillary
-        gives ``c = A^2 * 128 mu L / (pi d^4)`` of about 40 N s/m).  It sets how fast
-        the normally-open pilot closes on a current step up (1000 N s/m: t63 about 20 ms)
-        and how much the pressure overshoots when the pilot cracks (the damping resists
-        its opening: 60 N s/m gives 40-50 %).  Too little destabilises the pilot-main
-        loop at the hard settings: with 3 g, 25 N s/m begins a limit cycle at 1.6 A and
-        2-8 L/min; at the default the least damped linear mode has a damping ratio of
-        0.26 (450 Hz, 1.6 A, 2 L/min; 0.10 for the standard variant).  A test checks the
+        Armature damping [N s/m], 40 N s/m [est], in [0, 1000]: the armature (about 10 mm
+        diameter) moves in an oil-filled chamber with a generous exchange path (a 0.6 mm x
+        1.5 mm capillary gives ``c = A^2 * 128 mu L / (pi d^4)`` of about 40 N s/m).  It
+        sets how fast the normally-open pilot closes on a current step up (1000 N s/m: t63
+        about 20 ms) and how much the pressure overshoots when the pilot cracks (the damping
+        resists its opening: 60 N s/m gives 40-50 %).  Too little destabilises the
+        pilot-main loop at the hard settings: with 3 g, 25 N s/m begins a limit cycle at
+        1.6 A and 2-8 L/min; at the default the least damped linear mode has a damping ratio
+        of 0.26 (450 Hz, 1.6 A, 2 L/min; 0.10 for the standard variant).  A test checks the
         linearised valve's eigenvalues over the current-flow envelope at the default.
     coulomb_friction_n : float
-        Coulomb friction of the armature guide, 0.15 N [est]; the paper names friction
-        hysteresis as its remaining error.  Used when ``ValveParams.friction`` is True.
+        Coulomb friction of the armature guide [N], 0.15 N [est], in [0, 20]; the paper
+        names friction hysteresis as its remaining error.  Used when
+        ``ValveParams.friction`` is True.
     discharge_coefficient : float
-        Turbulent Cq of the gap, 0.7 [std]; used by the standard variant and for the
-        turbulent limit of the coupled tables.
+        Turbulent Cq of the gap [-], 0.7 [std], in [0.05, 1]; used by the standard variant
+        and for the turbulent limit of the coupled tables.
     velocity_coefficient : float
-        Cv of the jet, 0.98 [std], for the standard flow force.
+        Cv of the jet [-], 0.98 [std], in [0.5, 1], for the standard flow force.
     jet_angle_deg : float
-        Constant jet angle of the standard variant, 69 deg [std: the classic sharp-edged
-        poppet value].
+        Constant jet angle of the standard variant [deg], 69 deg [std: the classic
+        sharp-edged poppet value]; in [0, 90].
     """
 
     seat_radius_m: float = 1.25e-3
@@ -295,80 +314,86 @@ class MainStage:
     Attributes
     ----------
     inner_seat_diameter_m, outer_seat_diameter_m : float
-        Diameters of the inner and outer metering edges, 10 and 12 mm [est: main seat
-        8-16 mm]; the toroid lies between them.
+        Diameters of the inner and outer metering edges [m], 10 and 12 mm [est: main seat
+        8-16 mm]; the toroid lies between them.  Each in (1e-3, 0.05], the outer larger than
+        the inner.
     back_diameter_m : float
-        Diameter of the poppet's back face in the pilot chamber, 12 mm [est]; with the
-        inner seat it sets the area ratio that amplifies the pilot pressure.
+        Diameter of the poppet's back face in the pilot chamber [m], 12 mm [est]; with the
+        inner seat it sets the area ratio that amplifies the pilot pressure.  In
+        (1e-3, 0.06], at least ``outer_seat_diameter_m``.
     max_lift_m : float
-        1.0 mm [est: 0.5-2 mm]; the softest setting reaches it near 35 L/min (about
-        0.8 m/s of rebound), above which the valve acts as a fixed orifice.
+        Full lift [m], 1.0 mm [est: 0.5-2 mm], in (1e-5, 0.01]; the softest setting reaches
+        it near 35 L/min (about 0.8 m/s of rebound), above which the valve acts as a fixed
+        orifice.
     moving_mass_kg : float
-        5 g [est: 2-15 g].
+        Moving mass of the main poppet [kg], 5 g [est: 2-15 g]; in (1e-4, 0.5].
     spring_rate_n_per_m, spring_preload_n : float
-        Main spring, 20 N/mm with 0.2 N preload [est].  The rate is above the 0.5-10 N/mm
-        of a coil spring (physics.md §2.6): it stands for a light clamped disc stack on
-        the main poppet, as in damper valves.  With the pilot open (the soft end) the
-        poppet is a spring-loaded blow-off whose lift grows with flow, about 0.5 mm at
-        20 L/min, so the softest force rises with velocity (3 bar at 21 L/min, about
-        290 N of rebound force at 0.5 m/s: physics.md §2.6 gives 200-400 N); 25 N/mm
-        gives about 3.4 bar, 100 N/mm (the previous calibration) 10 bar.  A softer spring
-        lengthens the closing stroke on a current step up (20 N/mm: t63 about 9 ms).
-        The small preload keeps the soft cracking pressure under 0.02 bar on the
-        balanced poppet (see ``inner_edge_offset_m``).
+        Main spring rate [N/m] and preload [N], 20 N/mm with 0.2 N preload [est]; in
+        [0, 1e6] and [0, 500].  The rate is above the 0.5-10 N/mm of a coil spring
+        (physics.md §2.6): it stands for a light clamped disc stack on the main poppet, as
+        in damper valves.  With the pilot open (the soft end) the poppet is a spring-loaded
+        blow-off whose lift grows with flow, about 0.5 mm at 20 L/min, so the softest force
+        rises with velocity (3 bar at 21 L/min, about 290 N of rebound force at 0.5 m/s:
+        physics.md §2.6 gives 200-400 N); 25 N/mm gives about 3.4 bar, 100 N/mm (the
+        previous calibration) 10 bar.  A softer spring lengthens the closing stroke on a
+        current step up (20 N/mm: t63 about 9 ms). The small preload keeps the soft cracking
+        pressure under 0.02 bar on the balanced poppet (see ``inner_edge_offset_m``).
     viscous_damping_n_s_per_m : float
-        400 N s/m [est]: squeeze film under the poppet's back face and in the close
-        guide clearance; the squeeze film of a 12 mm disc, ``3 pi mu R^4 / (2 h^3)``, is
-        about 400 N s/m at a 60 um film (it grows as h^-3 towards the seat), modelled as
-        a constant.  Less damping speeds the current step up but raises its overshoot
-        (with the heavier 8 g pilot: 300 N s/m t63 9.2 ms, overshoot 180 %; 400: 8.9 ms,
-        100 %; 500: 11 ms, 80 %).
+        Viscous damping [N s/m], 400 N s/m [est], in [0, 1e4]: squeeze film under the
+        poppet's back face and in the close guide clearance; the squeeze film of a 12 mm
+        disc, ``3 pi mu R^4 / (2 h^3)``, is about 400 N s/m at a 60 um film (it grows as
+        h^-3 towards the seat), modelled as a constant.  Less damping speeds the current
+        step up but raises its overshoot (with the heavier 8 g pilot: 300 N s/m t63 9.2 ms,
+        overshoot 180 %; 400: 8.9 ms, 100 %; 500: 11 ms, 80 %).
     coulomb_friction_n : float
-        Guide friction, 0.3 N [est]; used when ``ValveParams.friction`` is True.
+        Guide friction [N], 0.3 N [est], in [0, 50]; used when ``ValveParams.friction`` is
+        True.
     x_crit_m : float
-        Laminar/turbulent transition lift of eq. 2, 1.0e-6 m [paper].
+        Laminar/turbulent transition lift of eq. 2 [m], 1.0e-6 m [paper]; in (1e-9, 1e-3].
     cq_inf : float
-        Constant von Mises coefficient of the standard variant, 0.7 [std].
+        Constant von Mises coefficient of the standard variant [-], 0.7 [std]; in [0.05, 1].
     velocity_coefficient, jet_angle_deg : float
-        Cv = 0.98 and 69 deg for the standard flow force [std].
+        Cv [-] and jet angle [deg] of the standard flow force, 0.98 and 69 deg [std]; in
+        [0.5, 1] and [0, 90].
     feed_orifice_diameter_m : float
-        Feed orifice from the inlet into the pilot chamber, 1.4 mm [est: physics.md §2.6
-        gives 0.5-1.2 mm; this is above it].  The main poppet can close only as fast as
-        the feed fills the pilot chamber behind it, and on a current step up from the
-        soft end the inlet pressure is low, so the feed sets the closing time: 1.0 mm
-        gives t63 about 14 ms, 1.4 mm 9 ms.  A larger feed passes more pilot flow at the
-        soft end and so raises the softest pressure (1.6 mm: 4.0 bar at 21 L/min instead
-        of 3.2).
+        Diameter of the feed orifice from the inlet into the pilot chamber [m], 1.4 mm [est:
+        physics.md §2.6 gives 0.5-1.2 mm; this is above it]; in (1e-5, 5e-3].  The main
+        poppet can close only as fast as the feed fills the pilot chamber behind it, and on
+        a current step up from the soft end the inlet pressure is low, so the feed sets the
+        closing time: 1.0 mm gives t63 about 14 ms, 1.4 mm 9 ms.  A larger feed passes more
+        pilot flow at the soft end and so raises the softest pressure (1.6 mm: 4.0 bar at
+        21 L/min instead of 3.2).
     feed_discharge_coefficient : float
-        0.7 [std].
+        Discharge coefficient of the feed orifice [-], 0.7 [std]; in [0.05, 1].
     bleed_diameter_m : float
-        Fixed bleed from the inlet to the outlet in parallel with the main stage, 0.6 mm
-        [est]; 0 disables it.  It carries the flow of the hard settings below their
-        cracking pressure, so the force goes to zero with velocity at every current
-        (laminar, ``dp ~ Q``, below about 1 bar: see ``bleed_critical_flow_number``).  It
-        cannot be much larger: at the hard currents it would carry the whole flow up to
-        2-3 L/min, and the 1:20 hard/soft force ratio at low speed would be lost.  The
-        low-speed softness of the softest setting comes from the open pilot (see
-        ``PilotStage.return_spring_force_n``), not from this bleed.
+        Diameter of the fixed bleed from the inlet to the outlet in parallel with the main
+        stage [m], 0.6 mm [est], in [0, 5e-3]; 0 disables it.  It carries the flow of the
+        hard settings below their cracking pressure, so the force goes to zero with velocity
+        at every current (laminar, ``dp ~ Q``, below about 1 bar: see
+        ``bleed_critical_flow_number``).  It cannot be much larger: at the hard currents it
+        would carry the whole flow up to 2-3 L/min, and the 1:20 hard/soft force ratio at
+        low speed would be lost.  The low-speed softness of the softest setting comes from
+        the open pilot (see ``PilotStage.return_spring_force_n``), not from this bleed.
     bleed_discharge_coefficient : float
-        Turbulent Cq_max of the bleed, 0.7 [std].
+        Turbulent Cq_max of the bleed [-], 0.7 [std]; in [0.05, 1].
     bleed_critical_flow_number : float
-        lambda_crit of the bleed's laminar-turbulent blend, 1000 [std, physics.md §2.1]:
+        lambda_crit of the bleed's laminar-turbulent blend [-], 1000 [std, physics.md §2.1],
+        in [1, 1e5]:
         ``Q = Cq_max tanh(2 lambda / lambda_crit) A sqrt(2 dp / rho)`` with the flow
         number ``lambda = (d / nu) sqrt(2 dp / rho)``, so the bleed is laminar
         (``Q ~ dp``) at small drops (below about 1 bar for 0.6 mm in 15 cSt oil) and a
         sharp-edged orifice at large ones.  A very small value gives the turbulent law at
         every drop.
     inner_edge_offset_m : float
-        Stand-off of the inner metering edge from its land with the poppet seated,
-        0.03 mm [est]: only the outer edge seals, as in a two-edge poppet machined so
-        that one edge seats.  The toroid then stays at the inlet pressure while the
-        poppet is closed, the poppet is pressure-balanced (inlet on the outer seat area
-        against the pilot chamber on the back face of equal diameter) and it cracks at
-        the pilot pressure instead of 1.44 times it.  This removes the cracking hump
-        and the history-dependent steady states of the previous calibration (0 mm:
-        1.0 A gives 20 bar at 2 L/min and 17 bar at 4 L/min), giving the smooth
-        characteristic the paper credits to the toroid (Pelosi et al. 2013, §2).
+        Stand-off of the inner metering edge from its land with the poppet seated [m],
+        0.03 mm [est], in [0, 1e-3]: only the outer edge seals, as in a two-edge poppet
+        machined so that one edge seats.  The toroid then stays at the inlet pressure while
+        the poppet is closed, the poppet is pressure-balanced (inlet on the outer seat area
+        against the pilot chamber on the back face of equal diameter) and it cracks at the
+        pilot pressure instead of 1.44 times it.  This removes the cracking hump and the
+        history-dependent steady states of the previous calibration (0 mm: 1.0 A gives
+        20 bar at 2 L/min and 17 bar at 4 L/min), giving the smooth characteristic the paper
+        credits to the toroid (Pelosi et al. 2013, §2).
     """
 
     inner_seat_diameter_m: float = 10.0e-3
@@ -431,11 +456,12 @@ class Volumes:
     Attributes
     ----------
     inlet_m3 : float
-        Valve inlet gallery, 2 cm^3 [est: ~2 cm^3].
+        Valve inlet gallery [m^3], 2 cm^3 [est: ~2 cm^3]; in (1e-9, 1e-3].
     toroid_m3 : float
-        Toroid between the main orifices, 0.3 cm^3 [est].
+        Toroid between the main orifices [m^3], 0.3 cm^3 [est]; in (1e-10, 1e-4].
     pilot_chamber_m3 : float
-        Behind the main poppet, 0.2 cm^3 [est: ~0.2 cm^3].
+        Pilot chamber behind the main poppet [m^3], 0.2 cm^3 [est: ~0.2 cm^3]; in
+        (1e-10, 1e-4].
     """
 
     inlet_m3: float = 2.0e-6
@@ -457,38 +483,38 @@ class Numerics:
     Attributes
     ----------
     contact_stiffness_n_per_m : float
-        Penalty stiffness of seats and stroke ends, 1e8 N/m [est]: under 1 um of
-        penetration at the valve's largest seat forces.  The hard limits of physics.md
-        §2.5 are modelled as stiff, damped one-sided contacts so that one smooth
+        Penalty stiffness of seats and stroke ends [N/m], 1e8 N/m [est], in [1e4, 1e12]:
+        under 1 um of penetration at the valve's largest seat forces.  The hard limits of
+        physics.md §2.5 are modelled as stiff, damped one-sided contacts so that one smooth
         right-hand side serves both the compiled integrator and the Radau reference.
     contact_damping_ratio : float
-        Damping of the contact, 0.7 of critical [est].
+        Damping of the contact [-], 0.7 of critical [est]; in [0, 10].
     contact_damping_depth_m : float
-        Penetration over which the contact damping ramps in, 1e-7 m [est], so that the
-        contact force is continuous.
+        Penetration over which the contact damping ramps in [m], 1e-7 m [est], so that the
+        contact force is continuous; in (1e-10, 1e-4].
     friction_velocity_m_s : float
-        Velocity scale of the regularised Coulomb friction ``Fc tanh(v / v_s)``,
-        1e-3 m/s [est].
+        Velocity scale of the regularised Coulomb friction ``Fc tanh(v / v_s)`` [m/s],
+        1e-3 m/s [est]; in (1e-6, 1].
     pressure_regularisation_pa : float
-        Below this pressure drop the orifice laws turn linear (laminar), 1e3 Pa [est];
-        keeps dQ/d(dp) finite at zero drop.
+        Below this pressure drop the orifice laws turn linear (laminar) [Pa], 1e3 Pa [est],
+        in [1, 1e5]; keeps dQ/d(dp) finite at zero drop.
     max_substep_s : float
-        Largest internal substep of the ROS2 integrator, 1e-3 s (one control period); the
-        error control shortens it wherever the dynamics need.  At steady state one
-        substep per period suffices (L-stable ROS2 with the exact Jacobian); 5e-4 s gave
-        the same NRMSE against Radau and 13 % more substeps on a current step.
+        Largest internal substep of the ROS2 integrator [s], 1e-3 s (one control period), in
+        (1e-7, 1e-2]; the error control shortens it wherever the dynamics need.  At steady
+        state one substep per period suffices (L-stable ROS2 with the exact Jacobian);
+        5e-4 s gave the same NRMSE against Radau and 13 % more substeps on a current step.
     rtol, atol : float
         Local error tolerance of the substep control (relative, and absolute in units of
-        each state's typical magnitude), 3e-3: against a Radau reference at rtol 1e-10
-        this gives about 0.3 % NRMSE of inlet pressure and main lift on a 0.3 -> 1.6 A
-        current step (the tests require 1 %).  5e-3 (the default before issue 9) gives
-        0.6 % on the calibrated valve (1.0 % with the heavier pilot of its first
-        calibration), whose step up is harder to follow (the open pilot closes, the main
-        poppet overshoots), for 25 % less cost; see ``benchmarks/valve_step_cost.py``.
+        each state's typical magnitude) [-], 3e-3, each in (1e-10, 0.1]: against a Radau
+        reference at rtol 1e-10 this gives about 0.3 % NRMSE of inlet pressure and main lift
+        on a 0.3 -> 1.6 A current step (the tests require 1 %).  5e-3 (the default before
+        issue 9) gives 0.6 % on the calibrated valve (1.0 % with the heavier pilot of its
+        first calibration), whose step up is harder to follow (the open pilot closes, the
+        main poppet overshoots), for 25 % less cost; see ``benchmarks/valve_step_cost.py``.
     jacobian_max_age : int
-        Accepted substeps between Jacobian refreshes, 10 (see
-        :func:`ces_env.physics.integrator.ros2_advance_ws`, which carries the Jacobian from one
-        control period to the next): a fresh one after each rejected substep and at
+        Accepted substeps between Jacobian refreshes, 10, in [1, 1000] (see
+        :func:`ces_env.physics.integrator.ros2_advance_ws`, which carries the Jacobian from
+        one control period to the next): a fresh one after each rejected substep and at
         least every 10 substeps.
     """
 
@@ -529,7 +555,27 @@ DEFAULT_MAIN_TABLE_CSV = DATA_DIR / "main_table_coupled.csv"
 def make_default_tables(
     oil: Oil | None = None, pilot: PilotStage | None = None, main: MainStage | None = None
 ) -> tuple[_tables.LiftTable, _tables.LiftTable]:
-    """Regenerate the shipped coupled-variant tables from geometry (illustrative)."""
+    """Regenerate the shipped coupled-variant tables from geometry (illustrative).
+
+    The pilot table comes from :func:`ces_env.physics.tables.pilot_table_from_geometry`
+    on a stroke grid dense at small openings, the main-stage table from
+    :func:`ces_env.physics.tables.main_table_illustrative`.
+
+    Parameters
+    ----------
+    oil : Oil, optional
+        Viscosity and density of the pilot gap flow; default ``Oil()``.
+    pilot : PilotStage, optional
+        Seat and overlap radii, stroke and discharge coefficient; default
+        ``PilotStage()``.
+    main : MainStage, optional
+        Its ``max_lift_m`` ends the main grid; default ``MainStage()``.
+
+    Returns
+    -------
+    tuple of LiftTable
+        ``(pilot_table, main_table)``.
+    """
     oil = oil or Oil()
     pilot = pilot or PilotStage()
     main = main or MainStage()
@@ -614,7 +660,23 @@ class ValveParams:
     def replace(self, **changes: object) -> ValveParams:
         """A copy with fields replaced; nested dataclasses by ``{"pilot": {...}}`` dicts.
 
-        Unknown keys raise ValueError (no silently ignored settings).
+        Parameters
+        ----------
+        **changes
+            New field values by name; a nested dataclass (``oil``, ``solenoid``,
+            ``pilot``, ``main``, ``volumes``, ``numerics``) takes a dict of its own fields
+            and keeps the others.
+
+        Returns
+        -------
+        ValveParams
+            The validated copy.
+
+        Raises
+        ------
+        ValueError
+            An unknown key, at any depth (no silently ignored settings), or a value that
+            fails validation (the message names its dotted path).
         """
         return merge_dataclass(self, changes)
 
