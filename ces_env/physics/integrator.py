@@ -290,12 +290,35 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
                     jac_max_age, stats, work, iwork):
     """:func:`ros2_advance` with a persistent workspace and a pluggable Jacobian.
 
-    Same method, arguments, error control and return values as :func:`ros2_advance`, plus
+    Same method, error control and return values as :func:`ros2_advance`.
 
+    Parameters
+    ----------
+    rhs, project : numba functions
+        ``rhs(t, y, args, dydt)`` and ``project(y, args) -> int`` (see module docstring).
     jacobian : numba function or None
         ``jacobian(t, y, args, jac)`` writes ``jac[i, j] = d f_i / d y_j`` at ``(t, y)``
         (an analytic Jacobian of ``rhs``, same ``args``).  None selects the generic
-        forward differences of :func:`_jacobian` (one ``rhs`` per state).
+        forward differences of ``_jacobian`` (one ``rhs`` per state).
+    t0 : float
+        Start time [s].
+    y : ndarray
+        State, overwritten with the state at ``t0 + duration``.
+    duration : float
+        Length of the interval [s] (one control period).
+    h_max : float
+        Largest substep [s].
+    args : tuple
+        Passed through to ``rhs``, ``project`` and ``jacobian``.
+    yscale : ndarray
+        Typical magnitude of each state (for the error norm and the Jacobian increments).
+    atol, rtol : float
+        Error tolerance, as for :func:`ros2_advance`.
+    jac_max_age : int
+        Accepted substeps after which the Jacobian is refreshed (and after every rejected
+        substep).
+    stats : ndarray of int64, shape (4,) or (5,)
+        Incremented in place, as for :func:`ros2_advance`.
     work, iwork : ndarray
         From :func:`ros2_workspace`, kept by the caller between consecutive calls on the
         same trajectory.  They carry over (i) the step size that the error control
@@ -305,6 +328,13 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
         rejection, not at every interval start, and (iii) the LU factors of W, reused
         while neither h nor J changed.  ROS2 is a W-method: any J keeps its second order,
         and a rejection still refreshes J where the dynamics change fast.
+
+    Returns
+    -------
+    status : int
+        A ``STATUS_*`` code, as for :func:`ros2_advance`.
+    t_fail : float
+        Time reached [s] (``t0 + duration`` on success).
     """
     n = y.shape[0]
     o = WS_HEADER
@@ -431,6 +461,18 @@ def compiled_entry(dispatcher, args: tuple):
     point skips that.  Later calls must pass arguments of the same types (the callers
     own their arrays: float64, C-contiguous).  Compiles (or loads from numba's cache)
     the overload for these types when none exists yet; runs nothing.
+
+    Parameters
+    ----------
+    dispatcher : numba dispatcher
+        An ``@numba.njit`` function.
+    args : tuple
+        Sample arguments whose numba types select the overload (not called).
+
+    Returns
+    -------
+    callable
+        The overload's entry point; call it with arguments of the same types.
     """
     sig = tuple(numba.typeof(a) for a in args)
     cres = dispatcher.overloads.get(sig)
@@ -442,6 +484,17 @@ def compiled_entry(dispatcher, args: tuple):
 
 class IntegrationError(RuntimeError):
     """Raised when the integrator diverges; carries the time and the last state.
+
+    Parameters
+    ----------
+    message : str
+        What failed; the time and the state are appended.
+    time_s : float
+        Simulation time at which the failure was detected [s].
+    state : array_like
+        The last finite state (copied).
+    state_names : tuple of str
+        Names of the state components, for the message; empty: the bare array.
 
     Attributes
     ----------

@@ -61,13 +61,20 @@ class StepResponse:
     Attributes
     ----------
     t_s, dp_bar : ndarray
-        Time from the step [s] and pressure drop [bar].
+        Time from the step [s] and pressure drop [bar]; the first sample is the settled
+        pressure just before the step.
+    i_from_a, i_to_a : float
+        Current before and after the step [A].
+    q_lpm : float
+        Constant valve flow [L/min].
     t10_s, t63_s, t90_s : float
-        Times to 10 %, 63 % and 90 % of the way from the initial to the final pressure.
+        Times to 10 %, 63 % and 90 % of the way from the initial to the final pressure
+        [s], interpolated between samples; NaN if never reached.
     settling_s : float
-        Time after which the pressure stays within 2 % of the change from its final value.
+        Time after which the pressure stays within 2 % of the change from its final value
+        [s].
     overshoot : float
-        Peak excursion beyond the final value, as a fraction of the change.
+        Peak excursion beyond the final value, as a fraction of the change [-].
     """
 
     t_s: np.ndarray
@@ -95,7 +102,33 @@ def step_response(
 
     The valve first settles for ``settle_s`` at ``i_from_a``; the step comes at t = 0.
     Sampled at ``dt_s`` (0.1 ms by default, finer than a control period, to resolve the
-    rise).  Steps down (``i_to_a < i_from_a``) are measured the same way.
+    rise).  Steps down (``i_to_a < i_from_a``) are measured the same way.  The final
+    pressure is the mean of the last 5 % of the trace (at least 5 samples).
+
+    Parameters
+    ----------
+    params : ValveParams, optional
+        The valve; default ``ValveParams()``.
+    i_from_a, i_to_a : float
+        Current before and after the step [A], inside the solenoid's control range.
+    q_lpm : float
+        Constant inflow [L/min], in [-200, 200] (the valve is validated for 0-50 L/min).
+    settle_s : float
+        Time at ``i_from_a`` before the step [s], in [dt_s, 3600].
+    duration_s : float
+        Time recorded after the step [s], in [10 dt_s, 3600].
+    dt_s : float
+        Sample (control) period [s], in (1e-6, 1].
+
+    Returns
+    -------
+    StepResponse
+
+    Raises
+    ------
+    ValueError
+        An argument out of range, a current outside the control range, or a step that
+        does not change the pressure.
     """
     q_lpm = check_range("q_lpm", q_lpm, -200.0, 200.0)
     dt_s = check_range("dt_s", dt_s, 1.0e-6, 1.0, lo_open=True)
@@ -145,6 +178,7 @@ class SteadyMap:
     Attributes
     ----------
     currents_a : ndarray, shape (I,)
+        Current grid [A], strictly increasing.
     q_m3_s : ndarray, shape (Q,)
         Flow grid, starting at 0 [m^3/s].
     dp_pa : ndarray, shape (I, Q)
@@ -166,7 +200,20 @@ class SteadyMap:
         return RegularGridInterpolator((self.currents_a, self.q_m3_s), self.dp_pa)
 
     def pressure_drop(self, q_m3_s, current_a):
-        """Bilinear interpolation of the map [Pa] (flows and currents clipped to the grid)."""
+        """Bilinear interpolation of the map [Pa] (flows and currents clipped to the grid).
+
+        Parameters
+        ----------
+        q_m3_s : float or array_like
+            Valve flow [m^3/s].
+        current_a : float or array_like
+            Current [A]; broadcasts with ``q_m3_s``.
+
+        Returns
+        -------
+        ndarray
+            Pressure drop [Pa], the broadcast shape.
+        """
         interp = self._interpolator
         c = np.clip(current_a, self.currents_a[0], self.currents_a[-1])
         q = np.clip(q_m3_s, self.q_m3_s[0], self.q_m3_s[-1])
@@ -174,7 +221,18 @@ class SteadyMap:
         return interp(np.stack([c.ravel(), q.ravel()], axis=-1)).reshape(c.shape)
 
     def save(self, path: str | Path) -> Path:
-        """Write as ``.npz`` atomically."""
+        """Write as ``.npz`` atomically (through a ``.part.npz`` file next to it).
+
+        Parameters
+        ----------
+        path : str or Path
+            Target file.
+
+        Returns
+        -------
+        Path
+            ``path``.
+        """
         path = Path(path)
         tmp = path.with_name(path.name + ".part.npz")
         np.savez(tmp, currents_a=self.currents_a, q_m3_s=self.q_m3_s, dp_pa=self.dp_pa,
@@ -184,13 +242,35 @@ class SteadyMap:
 
     @classmethod
     def load(cls, path: str | Path) -> SteadyMap:
+        """Read a map written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or Path
+            An ``.npz`` file with the four fields.
+
+        Returns
+        -------
+        SteadyMap
+        """
         with np.load(path) as z:
             return cls(currents_a=z["currents_a"], q_m3_s=z["q_m3_s"], dp_pa=z["dp_pa"],
                        params_hash=str(z["params_hash"]))
 
 
 def params_hash(params: ValveParams) -> str:
-    """A stable hash of every parameter and table value (keys the map cache)."""
+    """A stable hash of every parameter and table value (keys the map cache).
+
+    Parameters
+    ----------
+    params : ValveParams
+        The valve; its tables are those of its variant (:meth:`ValveParams.tables`).
+
+    Returns
+    -------
+    str
+        The first 16 hex digits of a SHA-256 of the parameters as sorted JSON.
+    """
     d = asdict(params)
     pt, mt = params.tables()
     d["pilot_table"] = {k: v.tolist() for k, v in pt.columns.items()}
@@ -200,7 +280,18 @@ def params_hash(params: ValveParams) -> str:
 
 
 def map_currents_a(solenoid: Solenoid) -> tuple[float, ...]:
-    """The steady map's current grid: 14 currents across the solenoid's range [A]."""
+    """The steady map's current grid: 14 currents across the solenoid's range [A].
+
+    Parameters
+    ----------
+    solenoid : Solenoid
+        Its ``current_min_a`` and ``current_max_a`` are the ends of the grid.
+
+    Returns
+    -------
+    tuple of float
+        Evenly spaced currents [A], rounded to 1e-4 A.
+    """
     return tuple(np.round(np.linspace(solenoid.current_min_a, solenoid.current_max_a, 14), 4))
 
 
@@ -233,6 +324,35 @@ def steady_map(
 
     The map is cached as ``<cache_dir>/valve_map_<hash>.npz`` keyed by every parameter,
     table value and grid point; a cached file is reused only on an exact hash match.
+
+    Parameters
+    ----------
+    params : ValveParams, optional
+        The valve; default ``ValveParams()``.
+    currents_a : sequence of float
+        Current grid [A]: two or more, strictly increasing, in [0, 5] and inside the
+        solenoid's control range.
+    q_lpm : sequence of float
+        Flow grid [L/min]: two or more, strictly increasing from 0, at most 200.
+    dt_s : float
+        Control period of the simulation [s], in (1e-6, 1].
+    hold_s : float
+        Hold time per grid point [s], in [dt_s, 10] (at least 20 periods are run).
+    tol_pa : float
+        Steadiness tolerance [Pa], in (0, 1e6].
+    cache_dir : str or Path, optional
+        Cache directory; default :func:`default_cache_dir`.
+    use_cache : bool
+        Read and write the cache; False always recomputes and writes nothing.
+
+    Returns
+    -------
+    SteadyMap
+
+    Raises
+    ------
+    ValueError
+        A grid or setting out of range.
     """
     params = params or ValveParams()
     currents = np.asarray(real_sequence("currents_a", currents_a, 0.0, 5.0, unit="A",
@@ -283,19 +403,21 @@ class ReducedValve:
     Attributes
     ----------
     currents_a, q_m3_s, dp_pa : ndarray
-        The steady map p(Q, i) (:func:`steady_map`).
+        The steady map p(Q, i) (:func:`steady_map`): currents [A], flows [m^3/s] and
+        pressure drops [Pa].
     lag_time_constant_s : float
-        First-order lag of the effective current, the t63 of the valve's pressure step
-        response 0.3 -> 1.6 A at 10 L/min (:func:`step_response`).
+        First-order lag of the effective current [s], the t63 of the valve's pressure
+        step response 0.3 -> 1.6 A at 10 L/min (:func:`step_response`).
     damping_n_s_per_m : ndarray
         ``c(i)`` of the ``linear`` fidelity: least-squares slope through the origin of the
         ``map`` damper force (gas force removed) over piston velocities in
         ``[-fit_velocity, +fit_velocity]``, per map current.
     fit_velocity_m_s : float
-        0.5 m/s [est: the velocity at which physics.md §2.6 quotes damper forces].
+        Half-width of the fit's velocity range [m/s], 0.5 m/s [est: the velocity at
+        which physics.md §2.6 quotes damper forces].
     damper_dp_pa : ndarray, shape (2 I, Q)
         What the ``map`` fidelity reads: the rebound-chamber pressure above the reservoir
-        against the kinematic valve flow ``Q`` (physics.md §3), with the damper's passive
+        [Pa] against the kinematic valve flow ``Q`` (physics.md §3), with the damper's passive
         paths solved in (:func:`ces_env.physics.damper.parallel_split_drop`).  Rows ``0..I-1``:
         compression (the valve and the optional parallel orifice); rows ``I..2I-1``:
         rebound (also the laminar piston leak, which sees the valve drop plus the base
@@ -317,7 +439,31 @@ _REDUCED_CACHE: dict[tuple, ReducedValve] = {}
 
 def reduced_valve(valve_params: ValveParams, damper: DamperParams,
                   cache_dir=None) -> ReducedValve:
-    """Steady map, identified lag and c(i) for a valve in a damper (memoised per process)."""
+    """Steady map, identified lag and c(i) for a valve in a damper (memoised per process).
+
+    The map spans the valve's own current range (:func:`map_currents_a`); the lag is the
+    t63 of :func:`step_response` from its lowest to its highest current at 10 L/min; c(i)
+    is fitted over 41 velocities in ``[-fit_velocity_m_s, fit_velocity_m_s]``.
+
+    Parameters
+    ----------
+    valve_params : ValveParams
+        The valve.
+    damper : DamperParams
+        The damper it sits in.
+    cache_dir : str or Path, optional
+        Directory of the steady-map cache (:func:`steady_map`).
+
+    Returns
+    -------
+    ReducedValve
+        Shared between calls with equal arguments: do not modify it.
+
+    Raises
+    ------
+    ValueError
+        When the step response has no finite, positive t63.
+    """
     key = (params_hash(valve_params), damper, str(cache_dir))
     if key in _REDUCED_CACHE:
         return _REDUCED_CACHE[key]
@@ -353,6 +499,20 @@ def damper_side_maps(damper: DamperParams, reduced: ReducedValve,
     solves ``Q_valve(dp) + K_par sqrt(dp) + G (dp + dp_bc) = Q`` with the base-check drop
     ``dp_bc`` at its flow ``A_p Q / (A_p - A_r)`` (physics.md §3, docs/low-speed-and-
     soft-end.md).
+
+    Parameters
+    ----------
+    damper : DamperParams
+        The damper (parallel orifice, piston leak, base check).
+    reduced : ReducedValve
+        Its steady valve map is read (``currents_a``, ``q_m3_s``, ``dp_pa``).
+    density_kg_m3 : float
+        Oil density [kg/m^3].
+
+    Returns
+    -------
+    ndarray, shape (2 I, Q)
+        Compression rows, then rebound rows [Pa].
     """
     cp = pack_car_damper(QuarterCarParams(), damper, reduced.lag_time_constant_s,
                          density_kg_m3)
@@ -374,6 +534,24 @@ def map_damper_force(damper: DamperParams, reduced: ReducedValve, velocity_m_s,
 
     Positive resists extension.  Evaluated by the same compiled routing as the
     simulation (:func:`ces_env.physics.system_kernel.rhs_map` with the lag at rest).
+
+    Parameters
+    ----------
+    damper : DamperParams
+        The damper.
+    reduced : ReducedValve
+        Its ``damper_dp_pa`` must be filled (:func:`damper_side_maps`).
+    velocity_m_s : float or array_like
+        Piston velocity [m/s], positive in extension.
+    current_a : float
+        Effective valve current [A] (clipped to the map).
+    density_kg_m3 : float
+        Oil density [kg/m^3].
+
+    Returns
+    -------
+    ndarray
+        Force [N], shape ``(len(velocity),)``.
     """
     v = np.atleast_1d(np.asarray(velocity_m_s, float))
     cp = pack_car_damper(QuarterCarParams(), damper, reduced.lag_time_constant_s,

@@ -125,8 +125,22 @@ PER_CAR_VALVE_FIELDS = frozenset(f"valve.{n}" for n in (
 def check_per_car_field(path: str, fidelity: str) -> None:
     """ValueError when ``fidelity`` cannot give one car of a batch its own ``path``.
 
-    ``path`` is a dotted field (``car.*``, ``damper.*``, ``valve.<group>.*``); see
-    :meth:`QuarterCarSystem.set_car_params` for what each fidelity allows and why.
+    See :meth:`QuarterCarSystem.set_car_params` for what each fidelity allows and why.
+
+    Parameters
+    ----------
+    path : str
+        A dotted field (``car.*``, ``damper.*``, ``valve.<group>.*``); ``car.*`` is always
+        allowed.
+    fidelity : {"dynamic", "map", "linear"}
+        The batch's fidelity.
+
+    Raises
+    ------
+    ValueError
+        A valve field with ``map`` or ``linear``, a valve field outside
+        :data:`PER_CAR_VALVE_FIELDS`, or a damper field outside
+        :data:`REDUCED_FREE_DAMPER_FIELDS` with ``map`` or ``linear``.
     """
     if path.startswith("valve."):
         if fidelity != "dynamic":
@@ -143,7 +157,22 @@ def check_per_car_field(path: str, fidelity: str) -> None:
 
 
 def differing_fields(a: object, b: object, prefix: str) -> list[str]:
-    """Dotted paths of the leaf fields in which two (nested) dataclasses differ."""
+    """Dotted paths of the leaf fields in which two (nested) dataclasses differ.
+
+    Parameters
+    ----------
+    a, b : object
+        Two values, usually dataclasses of the same type; nested dataclass fields are
+        compared field by field, other values with ``==``.
+    prefix : str
+        Path of ``a`` and ``b`` themselves (``"damper"``), the start of every path.
+
+    Returns
+    -------
+    list of str
+        ``prefix.field.subfield`` of each differing leaf; ``[prefix]`` when the types
+        differ or two leaves are unequal.
+    """
     from dataclasses import fields, is_dataclass
 
     if type(a) is not type(b):
@@ -365,7 +394,20 @@ class QuarterCarSystem:
                 "atol": self.atol}
 
     def command_and_events(self, j: int) -> tuple[float, int]:
-        """Car j's command [A] of the last period and its event bits (two scalars)."""
+        """Car j's command [A] of the last period and its event bits (two scalars).
+
+        Parameters
+        ----------
+        j : int
+            Car index, in [0, n_envs).
+
+        Returns
+        -------
+        command : float
+            Current command [A].
+        events : int
+            Event bits (:data:`ces_env.physics.system_kernel.EVENT_NAMES`).
+        """
         return float(self.envf[j, F_CMD]), int(self.ints[j, I_EVENTS])
 
     @property
@@ -398,7 +440,23 @@ class QuarterCarSystem:
 
     # -- set-up ---------------------------------------------------------------------
     def set_roads(self, heights: list[np.ndarray], start_m, dx_m) -> None:
-        """Give each car its road (heights on a uniform distance grid) [m]."""
+        """Give each car its road (heights on a uniform distance grid) [m].
+
+        Parameters
+        ----------
+        heights : list of ndarray
+            One 1-D array of road heights [m] per car (``n_envs`` of them), each finite
+            with at least 2 samples.
+        start_m : float or array_like
+            Distance of each road's first sample [m], scalar or one per car.
+        dx_m : float or array_like
+            Sample spacing [m], positive, scalar or one per car.
+
+        Raises
+        ------
+        ValueError
+            The wrong number of roads or a road that :meth:`set_road` refuses.
+        """
         if len(heights) != self.n_envs:
             raise ValueError(f"need {self.n_envs} road profiles, got {len(heights)}")
         starts = np.broadcast_to(np.asarray(start_m, float), self.n_envs)
@@ -410,6 +468,22 @@ class QuarterCarSystem:
         """Replace car j's road, keeping the others (pads or re-sizes the store).
 
         Beyond its last sample a road holds its end height (the store is padded with it).
+
+        Parameters
+        ----------
+        j : int
+            Car index, in [0, n_envs).
+        heights : ndarray
+            Road heights [m], 1-D, finite, at least 2 samples.
+        start_m : float
+            Distance of the first sample [m].
+        dx_m : float
+            Sample spacing [m], finite and positive.
+
+        Raises
+        ------
+        ValueError
+            Heights that are not a finite 1-D array of two or more, or a bad ``dx_m``.
         """
         h = np.asarray(heights, float)
         if h.ndim != 1 or h.size < 2 or not np.all(np.isfinite(h)):
@@ -432,6 +506,20 @@ class QuarterCarSystem:
 
         ``frequency_hz = 0`` returns it to a car.  The stroke is about the static ride
         height; ``reset`` afterwards starts the valve at rest.
+
+        Parameters
+        ----------
+        j : int
+            Car index, in [0, n_envs).
+        amplitude_m : float
+            Stroke amplitude X [m], in [0, 0.2].
+        frequency_hz : float
+            Stroke frequency f [Hz], in [0, 100].
+
+        Raises
+        ------
+        ValueError
+            An amplitude or frequency out of range (or not finite).
         """
         if not (math.isfinite(amplitude_m) and 0.0 <= amplitude_m <= 0.2):
             raise ValueError(f"amplitude_m = {amplitude_m!r} is outside [0, 0.2] m")
@@ -450,6 +538,22 @@ class QuarterCarSystem:
         The car starts at rest in its static equilibrium (gravity, spring preload and the
         static gas force in balance); the valve at rest at the reservoir pressure, its
         current at ``current_a``.  The road height at the start is taken as the datum.
+
+        Parameters
+        ----------
+        j : int
+            Car index, in [0, n_envs).
+        current_a : float
+            Initial current and command [A], inside the solenoid's control range.
+        speed_m_s : float
+            Driving speed [m/s], in [0, 100].
+        distance_m : float
+            Road position at t = 0 [m].
+
+        Raises
+        ------
+        ValueError
+            A current or speed out of range (or not finite).
         """
         lo, hi = self.current_range_a
         if not (math.isfinite(current_a) and lo <= current_a <= hi):
@@ -501,10 +605,23 @@ class QuarterCarSystem:
         :data:`PER_CAR_VALVE_FIELDS` (the scalar parameters of the packed vector; the
         lift tables and the solenoid curve's shape are shared by the batch).
 
+        Parameters
+        ----------
+        j : int
+            Car index, in [0, n_envs).
+        car : QuarterCarParams, optional
+            The car's own car parameters.
+        damper : DamperParams, optional
+            Its own damper parameters.
+        valve : ValveParams, optional
+            Its own valve parameters.
+
         Raises
         ------
         ValueError
             A field that this fidelity cannot give one car alone, named with its path.
+        TypeError
+            A parameter object of the wrong type.
         """
         old_car, old_damper, old_valve = self.car_params[j]
         car = car or old_car
@@ -539,7 +656,19 @@ class QuarterCarSystem:
         self._rhs(self.envf[j, F_T], self.y[j], self._args(j), dydt)
 
     def derivatives(self, j: int = 0) -> np.ndarray:
-        """Right-hand side at car j's current state and command (for analysis)."""
+        """Right-hand side at car j's current state and command (for analysis).
+
+        Parameters
+        ----------
+        j : int
+            Car index, in [0, n_envs).
+
+        Returns
+        -------
+        ndarray
+            Time derivatives of the car's states (``state_names``), shape
+            (n_states,); the state is not changed.
+        """
         dydt = np.zeros(self.n_states)
         self._rhs(self.envf[j, F_T], self.y[j].copy(), self._args(j), dydt)
         return dydt
@@ -553,6 +682,23 @@ class QuarterCarSystem:
         Returns the number of cars whose integration failed (their ``ints[:, I_STATUS]``
         is non-zero); with ``raise_on_failure`` the first failure raises
         :class:`ces_env.physics.integrator.IntegrationError` instead.
+
+        Parameters
+        ----------
+        current_cmd_a : ndarray or None
+            Command per car [A], shape (N,) (or a scalar for all), not checked here.
+        raise_on_failure : bool
+            Raise on the first failed car instead of returning the count.
+
+        Returns
+        -------
+        int
+            Number of cars whose integration failed in this period.
+
+        Raises
+        ------
+        ces_env.physics.integrator.IntegrationError
+            With ``raise_on_failure``, for the first failed car.
         """
         if current_cmd_a is not None:
             self.envf[:, F_CMD] = current_cmd_a
@@ -570,6 +716,22 @@ class QuarterCarSystem:
         return int(n_failed)
 
     def output(self, name: str) -> np.ndarray:
-        """One output column by name (:data:`OUTPUT_NAMES`), shape (N,)."""
+        """One output column by name (:data:`OUTPUT_NAMES`), shape (N,).
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`OUTPUT_NAMES`.
+
+        Returns
+        -------
+        ndarray
+            A view of the column, updated by each :meth:`step`.
+
+        Raises
+        ------
+        ValueError
+            An unknown name.
+        """
         return self.out[:, OUTPUT_NAMES.index(name)]
 

@@ -165,12 +165,33 @@ def _road(t, u, road):
 def damper_forces(defl, rate, p_reb, w, f_lin, linear, cp, p_res):
     """Uniflow routing of physics.md §3 at a deflection, rate and rebound pressure.
 
-    ``p_res`` is the reservoir gas pressure at ``defl`` (:func:`ces_env.physics.damper.
-    gas_pressure_abs`, computed once by the caller).
-    Returns ``(f_hyd, f_gas, f_stop, p_res, p_reb, p_comp)``: the hydraulic rod force
-    (gas included; + resists extension), the gas part of it, the end-stop force [N], the
-    reservoir, rebound- and compression-chamber pressures [Pa abs].  ``linear``: the
-    viscous ``f_lin`` replaces the chambers.
+    Parameters
+    ----------
+    defl : float
+        Suspension deflection [m], positive in extension.
+    rate : float
+        Deflection rate [m/s], positive in extension.
+    p_reb : float
+        Rebound-chamber pressure (the valve inlet) [Pa abs].
+    w : float
+        Rebound weight [-] in [0, 1] (:func:`ces_env.physics.damper.rebound_weight`).
+    f_lin : float
+        Viscous force of the ``linear`` fidelity [N].
+    linear : bool
+        True: the viscous ``f_lin`` replaces the chambers.
+    cp : ndarray
+        Car and damper parameters, packed by :data:`ces_env.physics.layout.CAR`.
+    p_res : float
+        Reservoir gas pressure at ``defl`` [Pa abs]
+        (:func:`ces_env.physics.damper.gas_pressure_abs`, computed once by the caller).
+
+    Returns
+    -------
+    tuple of float
+        ``(f_hyd, f_gas, f_stop, p_res, p_reb, p_comp)``: the hydraulic rod force (gas
+        included; + resists extension), the gas part of it, the end-stop force [N], the
+        reservoir, rebound- and compression-chamber pressures [Pa abs] (the compression
+        chamber clamped at saturation).
     """
     f_gas = -(p_res - _d.P_ATM_PA) * cp[C_AR]
     ap = cp[C_AP]
@@ -274,7 +295,29 @@ def _kinematics(t, y, cp):
 
 @numba.njit(cache=True, _nrt=False)
 def rhs_dynamic(t, y, args, dydt):
-    """Car + damper + the full valve ODE (physics.md §2-4)."""
+    """Car + damper + the full valve ODE (physics.md §2-4).
+
+    Parameters
+    ----------
+    t : float
+        Time since the car's reset [s].
+    y : ndarray
+        State, shape (N_DYNAMIC,): the car (:data:`CAR_STATE_NAMES`) then the valve's 8 states
+        (:data:`ces_env.physics.valve.parameters.STATE_NAMES`).
+    args : tuple
+        ``(u, cp, vp, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, road, vaux, aux)``:
+        ``u`` the car's floats packed by :data:`ces_env.physics.layout.INPUTS` (``F_*``),
+        ``cp`` its car and damper parameters (:data:`ces_env.physics.layout.CAR`), ``vp``
+        its valve parameters (:data:`ces_env.physics.layout.VALVE`), ``px`` to ``sf`` the
+        valve tables and solenoid curve (as for
+        :func:`ces_env.physics.valve.kernel.valve_core`), ``mi``, ``mq``, ``mdp`` the
+        damper-side maps (:attr:`ces_env.physics.reduction.ReducedValve.damper_dp_pa`
+        on its current [A] and flow [m^3/s] grids), ``lc`` the damping c(i) [N s/m],
+        ``road`` the road heights [m], ``vaux`` a scratch of the valve diagnostics (16)
+        and ``aux`` the outputs written (:data:`ces_env.physics.layout.OUTPUTS`).
+    dydt : ndarray
+        Shape (N_DYNAMIC,), overwritten with the derivatives.
+    """
     u, cp, vp, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, road, vaux, aux = args
     defl, rate = _kinematics(t, y, cp)
     w = _d.rebound_weight(rate, cp[C_VBLEND])
@@ -301,7 +344,32 @@ def rhs_dynamic(t, y, args, dydt):
 
 @numba.njit(cache=True, _nrt=False)
 def rhs_map(t, y, args, dydt):
-    """Car + damper with the steady valve map at a lagged current."""
+    """Car + damper with the steady valve map at a lagged current.
+
+    The effective current follows the command with the first-order lag ``C_TAU_LAG``; the
+    rebound-chamber pressure is read from the damper-side maps.
+
+    Parameters
+    ----------
+    t : float
+        Time since the car's reset [s].
+    y : ndarray
+        State, shape (N_REDUCED,): the car (:data:`CAR_STATE_NAMES`) then the effective current
+        ``i_eff`` [A].
+    args : tuple
+        ``(u, cp, vp, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, road, vaux, aux)``:
+        ``u`` the car's floats packed by :data:`ces_env.physics.layout.INPUTS` (``F_*``),
+        ``cp`` its car and damper parameters (:data:`ces_env.physics.layout.CAR`), ``vp``
+        its valve parameters (:data:`ces_env.physics.layout.VALVE`), ``px`` to ``sf`` the
+        valve tables and solenoid curve (as for
+        :func:`ces_env.physics.valve.kernel.valve_core`), ``mi``, ``mq``, ``mdp`` the
+        damper-side maps (:attr:`ces_env.physics.reduction.ReducedValve.damper_dp_pa`
+        on its current [A] and flow [m^3/s] grids), ``lc`` the damping c(i) [N s/m],
+        ``road`` the road heights [m], ``vaux`` a scratch of the valve diagnostics (16)
+        and ``aux`` the outputs written (:data:`ces_env.physics.layout.OUTPUTS`).
+    dydt : ndarray
+        Shape (N_REDUCED,), overwritten with the derivatives.
+    """
     u, cp, vp, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, road, vaux, aux = args
     defl, rate = _kinematics(t, y, cp)
     w = _d.rebound_weight(rate, cp[C_VBLEND])
@@ -328,7 +396,29 @@ def rhs_map(t, y, args, dydt):
 
 @numba.njit(cache=True, _nrt=False)
 def rhs_linear(t, y, args, dydt):
-    """Car with a viscous damper c(i_eff) v plus the gas spring (no hydraulics)."""
+    """Car with a viscous damper c(i_eff) v plus the gas spring (no hydraulics).
+
+    Parameters
+    ----------
+    t : float
+        Time since the car's reset [s].
+    y : ndarray
+        State, shape (N_REDUCED,): the car (:data:`CAR_STATE_NAMES`) then the effective current
+        ``i_eff`` [A].
+    args : tuple
+        ``(u, cp, vp, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, road, vaux, aux)``:
+        ``u`` the car's floats packed by :data:`ces_env.physics.layout.INPUTS` (``F_*``),
+        ``cp`` its car and damper parameters (:data:`ces_env.physics.layout.CAR`), ``vp``
+        its valve parameters (:data:`ces_env.physics.layout.VALVE`), ``px`` to ``sf`` the
+        valve tables and solenoid curve (as for
+        :func:`ces_env.physics.valve.kernel.valve_core`), ``mi``, ``mq``, ``mdp`` the
+        damper-side maps (:attr:`ces_env.physics.reduction.ReducedValve.damper_dp_pa`
+        on its current [A] and flow [m^3/s] grids), ``lc`` the damping c(i) [N s/m],
+        ``road`` the road heights [m], ``vaux`` a scratch of the valve diagnostics (16)
+        and ``aux`` the outputs written (:data:`ces_env.physics.layout.OUTPUTS`).
+    dydt : ndarray
+        Shape (N_REDUCED,), overwritten with the derivatives.
+    """
     u, cp, vp, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, road, vaux, aux = args
     defl, rate = _kinematics(t, y, cp)
     i_eff = y[N_CAR]
@@ -359,7 +449,20 @@ def _flags(y, cp, aux):
 
 @numba.njit(cache=True, _nrt=False)
 def project_dynamic(y, args):
-    """Clamp the valve pressures at saturation and flag events (see EVENT_NAMES)."""
+    """Clamp the valve pressures at saturation and flag events (see EVENT_NAMES).
+
+    Parameters
+    ----------
+    y : ndarray
+        State of :func:`rhs_dynamic`, changed in place.
+    args : tuple
+        As for :func:`rhs_dynamic`; ``aux`` must hold the outputs at ``y``.
+
+    Returns
+    -------
+    int
+        Event bits (:data:`EVENT_NAMES`).
+    """
     cp = args[1]
     vp = args[2]
     aux = args[15]
@@ -373,7 +476,20 @@ def project_dynamic(y, args):
 
 @numba.njit(cache=True, _nrt=False)
 def project_reduced(y, args):
-    """Flag events for the map and linear fidelities (nothing to clamp)."""
+    """Flag events for the map and linear fidelities (nothing to clamp).
+
+    Parameters
+    ----------
+    y : ndarray
+        State of :func:`rhs_map` or :func:`rhs_linear` (not changed).
+    args : tuple
+        As for :func:`rhs_map`; ``aux`` must hold the outputs at ``y``.
+
+    Returns
+    -------
+    int
+        Event bits (:data:`EVENT_NAMES`).
+    """
     return _flags(y, args[1], args[15])
 
 
@@ -386,6 +502,20 @@ def pack_valve(arrays: tuple) -> tuple[np.ndarray, np.ndarray]:
     Returns ``(vbuf, vidx)``: the concatenated values and, per array, its start offset
     followed by the row counts of the two tables (so the kernel call has few arguments:
     numba's dispatch costs about 0.15 us per argument).
+
+    Parameters
+    ----------
+    arrays : tuple of ndarray
+        ``(p, px, ptab, mx, mtab, si, sf)`` as in
+        :attr:`ces_env.physics.valve.ValveModel.arrays`.
+
+    Returns
+    -------
+    vbuf : ndarray
+        The values, float64.
+    vidx : ndarray of int64
+        Shape (10,): 8 offsets (the last is the total size), then the row counts of
+        ``ptab`` and ``mtab``.
     """
     p, px, ptab, mx, mtab, si, sf = (np.ascontiguousarray(a, float) for a in arrays)
     parts = (p, px, ptab.ravel(), mx, mtab.ravel(), si, sf)
@@ -395,14 +525,55 @@ def pack_valve(arrays: tuple) -> tuple[np.ndarray, np.ndarray]:
 
 
 def pack_maps(mi, mq, mdp, lc) -> tuple[np.ndarray, np.ndarray]:
-    """Pack the reduced-valve arrays (map currents, flows, drops, c(i)) like :func:`pack_valve`."""
+    """Pack the reduced-valve arrays (map currents, flows, drops, c(i)) like :func:`pack_valve`.
+
+    Parameters
+    ----------
+    mi : array_like
+        Map currents [A], shape (I,).
+    mq : array_like
+        Map flows [m^3/s], shape (Q,).
+    mdp : array_like
+        Damper-side maps [Pa], shape (2 I, Q) (raveled).
+    lc : array_like
+        Damping c(i) [N s/m], shape (I,).
+
+    Returns
+    -------
+    mbuf : ndarray
+        The values, float64.
+    midx : ndarray of int64
+        Shape (5,): the start offsets, the last the total size.
+    """
     parts = tuple(np.ascontiguousarray(a, float).ravel() for a in (mi, mq, mdp, lc))
     offs = np.cumsum([0] + [a.size for a in parts])
     return np.concatenate(parts), np.asarray(offs, np.int64)
 
 
 def pack_static(num, yscale, vbuf, vidx, mbuf, midx) -> np.ndarray:
-    """The read-only kernel data in one float buffer (layout read by :func:`_advance_cars`)."""
+    """The read-only kernel data in one float buffer (layout read by ``_advance_cars``).
+
+    Parameters
+    ----------
+    num : ndarray
+        Integration settings, packed by :data:`ces_env.physics.layout.NUMERICS`.
+    yscale : ndarray
+        Typical magnitude of each state, shape (n,).
+    vbuf, vidx : ndarray
+        From :func:`pack_valve`.
+    mbuf, midx : ndarray
+        From :func:`pack_maps`.
+
+    Returns
+    -------
+    ndarray
+        ``num``, ``yscale``, both index vectors (as floats), ``vbuf``, ``mbuf``.
+
+    Raises
+    ------
+    ValueError
+        Index vectors or settings of the wrong length.
+    """
     if vidx.size != 10 or midx.size != 5 or num.size != N_NUM:
         raise ValueError("pack_static: unexpected index layout")
     return np.ascontiguousarray(np.concatenate(
@@ -412,7 +583,28 @@ def pack_static(num, yscale, vbuf, vidx, mbuf, midx) -> np.ndarray:
 def pack_car_damper(car: QuarterCarParams, damper: DamperParams, lag_s: float,
                     density_kg_m3: float, psat_pa: float = 1.0e4,
                     unilateral: bool | None = None) -> np.ndarray:
-    """The flat parameter vector of the car and damper read by the compiled code."""
+    """The flat parameter vector of the car and damper read by the compiled code.
+
+    Parameters
+    ----------
+    car : QuarterCarParams
+        The car.
+    damper : DamperParams
+        The damper.
+    lag_s : float
+        Lag time constant of the effective current [s] (``map`` and ``linear``).
+    density_kg_m3 : float
+        Oil density [kg/m^3].
+    psat_pa : float
+        Saturation pressure [Pa abs].
+    unilateral : bool, optional
+        Overrides ``car.unilateral_tyre``; None keeps it.
+
+    Returns
+    -------
+    ndarray
+        Shape (N_CP,), packed by :data:`ces_env.physics.layout.CAR`.
+    """
     return CAR.pack(car=car, damper=damper, lag_s=lag_s, density=density_kg_m3,
                     psat=psat_pa, unilateral=unilateral)
 
@@ -531,20 +723,81 @@ def _range_linear(lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwo
 
 @numba.njit(cache=True)
 def step_dynamic(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
-    """One control period of the ``dynamic`` fidelity for a batch (see :func:`_advance_cars`)."""
+    """One control period of the ``dynamic`` fidelity for a batch, inputs held.
+
+    The body is ``_advance_cars`` (inlined): each car is integrated alone with ROS2 and
+    its workspace carried over; a failed car keeps its last finite state and the outputs
+    there.
+
+    Parameters
+    ----------
+    y : ndarray
+        States, shape (N, n), one row per car; advanced in place.
+    envf : ndarray
+        Per-car floats, shape (N, N_F), packed by :data:`ces_env.physics.layout.INPUTS`
+        (command, road position, speed, road grid, time); the time is advanced.
+    cp : ndarray
+        Car and damper parameters, shape (N, N_CP), rows packed by
+        :data:`ces_env.physics.layout.CAR`.
+    vpar : ndarray
+        Valve parameters, shape (N, N_PARAMS), rows packed by
+        :data:`ces_env.physics.layout.VALVE`.
+    static : ndarray
+        The batch's read-only data, from :func:`pack_static`.
+    roads : ndarray
+        Road heights [m], shape (N, L), one row per car.
+    out : ndarray
+        Outputs, shape (N, N_OUT) (:data:`ces_env.physics.layout.OUTPUTS`), written at the
+        end of the period.
+    ints : ndarray of int64
+        Per-car integers, shape (N, N_I) (:data:`ces_env.physics.layout.INTS`): events and
+        status written, substep counts incremented; a car with ``I_SKIP`` set is left
+        alone.
+    work, iwork : ndarray
+        Per-car integrator workspaces, shape (N, ...), rows from
+        :func:`ces_env.physics.integrator.ros2_workspace`.
+
+    Returns
+    -------
+    int
+        Number of cars whose integration failed (status non-zero; the other cars are still
+        advanced).
+    """
     return _range_dynamic(0, y.shape[0], y, envf, cp, vpar, static, roads, out, ints, work,
                           iwork)
 
 
 @numba.njit(cache=True)
 def step_map(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
-    """One control period of the ``map`` fidelity (see :func:`_advance_cars`)."""
+    """One control period of the ``map`` fidelity (see :func:`step_dynamic`).
+
+    Parameters
+    ----------
+    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
+        As for :func:`step_dynamic` (with this fidelity's states).
+
+    Returns
+    -------
+    int
+        Number of cars whose integration failed.
+    """
     return _range_map(0, y.shape[0], y, envf, cp, vpar, static, roads, out, ints, work, iwork)
 
 
 @numba.njit(cache=True)
 def step_linear(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
-    """One control period of the ``linear`` fidelity (see :func:`_advance_cars`)."""
+    """One control period of the ``linear`` fidelity (see :func:`step_dynamic`).
+
+    Parameters
+    ----------
+    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
+        As for :func:`step_dynamic` (with this fidelity's states).
+
+    Returns
+    -------
+    int
+        Number of cars whose integration failed.
+    """
     return _range_linear(0, y.shape[0], y, envf, cp, vpar, static, roads, out, ints, work,
                          iwork)
 
@@ -560,7 +813,18 @@ PARALLEL_CHUNKS = 64
 
 @numba.njit(cache=True, parallel=True)
 def step_dynamic_parallel(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
-    """:func:`step_dynamic` with the cars spread over numba's threads (large batches)."""
+    """:func:`step_dynamic` with the cars spread over numba's threads (large batches).
+
+    Parameters
+    ----------
+    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
+        As for :func:`step_dynamic` (with this fidelity's states).
+
+    Returns
+    -------
+    int
+        Number of cars whose integration failed.
+    """
     n_env = y.shape[0]
     n_chunks = min(n_env, PARALLEL_CHUNKS)
     n_failed = 0
@@ -572,7 +836,18 @@ def step_dynamic_parallel(y, envf, cp, vpar, static, roads, out, ints, work, iwo
 
 @numba.njit(cache=True, parallel=True)
 def step_map_parallel(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
-    """:func:`step_map` with the cars spread over numba's threads (large batches)."""
+    """:func:`step_map` with the cars spread over numba's threads (large batches).
+
+    Parameters
+    ----------
+    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
+        As for :func:`step_dynamic` (with this fidelity's states).
+
+    Returns
+    -------
+    int
+        Number of cars whose integration failed.
+    """
     n_env = y.shape[0]
     n_chunks = min(n_env, PARALLEL_CHUNKS)
     n_failed = 0
@@ -584,7 +859,18 @@ def step_map_parallel(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
 
 @numba.njit(cache=True, parallel=True)
 def step_linear_parallel(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
-    """:func:`step_linear` with the cars spread over numba's threads (large batches)."""
+    """:func:`step_linear` with the cars spread over numba's threads (large batches).
+
+    Parameters
+    ----------
+    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
+        As for :func:`step_dynamic` (with this fidelity's states).
+
+    Returns
+    -------
+    int
+        Number of cars whose integration failed.
+    """
     n_env = y.shape[0]
     n_chunks = min(n_env, PARALLEL_CHUNKS)
     n_failed = 0
