@@ -70,7 +70,25 @@ def check_out_dir(out: str | os.PathLike, overwrite: bool, *,
 
 
 def make_out_dir(out: str | os.PathLike, overwrite: bool) -> Path:
-    """:func:`check_out_dir`, then create the directory (and its parents) if missing."""
+    """:func:`check_out_dir`, then create the directory (and its parents) if missing.
+
+    Parameters
+    ----------
+    out : path-like
+        The output directory (need not exist).
+    overwrite : bool
+        Whether an existing, non-empty directory may have its files replaced.
+
+    Returns
+    -------
+    Path
+        ``out``, which now exists.
+
+    Raises
+    ------
+    FileExistsError
+        As for :func:`check_out_dir`.
+    """
     out = check_out_dir(out, overwrite)
     out.mkdir(parents=True, exist_ok=True)
     return out
@@ -111,7 +129,22 @@ def atomic_write_text(path: str | os.PathLike, text: str, *, newline: str | None
 
 
 def atomic_write_json(path: str | os.PathLike, data: Any, **dumps: Any) -> Path:
-    """``json.dumps(data, **dumps)`` written by :func:`atomic_write_text`."""
+    """``json.dumps(data, **dumps)`` written by :func:`atomic_write_text`.
+
+    Parameters
+    ----------
+    path : path-like
+        The file; its folder must exist.
+    data : Any
+        A JSON-serialisable object.
+    **dumps
+        Keyword arguments of :func:`json.dumps` (``indent``, ``sort_keys``, ...).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     return atomic_write_text(path, json.dumps(data, **dumps))
 
 
@@ -139,6 +172,18 @@ def atomic_write_records_csv(path: str | os.PathLike, rows: Sequence[Mapping[str
 
     The columns are every key of every row, in order of first appearance; a row that lacks
     a column, and a NaN or infinite float, is an empty cell.
+
+    Parameters
+    ----------
+    path : path-like
+        The file; its folder must exist.
+    rows : sequence of mapping
+        The records, column name to value.
+
+    Returns
+    -------
+    Path
+        ``path``.
     """
     cols = list(dict.fromkeys(k for r in rows for k in r))
     buf = io.StringIO(newline="")

@@ -67,6 +67,17 @@ def _num(x: float) -> str:
 class ValidationError(ValueError):
     """A value rejected by the validation layer.
 
+    Parameters
+    ----------
+    path : str
+        Dotted path of the field (``EnvConfig.reward.comfort_ref_m_s2``).
+    value : Any
+        The rejected value.
+    problem : str
+        What is wrong with it and what is allowed.
+    message : str, optional
+        The whole message; default ``"<path> = <value> <problem>"``.
+
     Attributes
     ----------
     path : str
@@ -90,7 +101,23 @@ class ValidationError(ValueError):
         return (type(self), (self.path, self.value, self.problem, self._message))
 
     def rebased(self, old_root: str, new_root: str) -> ValidationError:
-        """The same error with the path's root ``old_root`` replaced by ``new_root``."""
+        """The same error with the path's root ``old_root`` replaced by ``new_root``.
+
+        A path that does not start with ``old_root`` is prefixed with ``new_root.``; a
+        custom message that starts with ``old_root`` has that root replaced too.
+
+        Parameters
+        ----------
+        old_root : str
+            The root the path has now (a class name, ``EnvConfig``).
+        new_root : str
+            The dotted path it takes instead (``EnvConfig.reward``).
+
+        Returns
+        -------
+        ValidationError
+            A new error of the same type.
+        """
         path = self.path
         if path == old_root or path.startswith(old_root + ".") \
                 or path.startswith(old_root + "["):
@@ -104,7 +131,19 @@ class ValidationError(ValueError):
 
 
 class ValidationTypeError(ValidationError, TypeError):
-    """A value of the wrong type (a ``TypeError`` that is also a :class:`ValidationError`)."""
+    """A value of the wrong type (a ``TypeError`` that is also a :class:`ValidationError`).
+
+    Parameters
+    ----------
+    path : str
+        Dotted path of the field.
+    value : Any
+        The rejected value.
+    problem : str
+        What is wrong with it and what is allowed.
+    message : str, optional
+        The whole message; default ``"<path> = <value> <problem>"``.
+    """
 
 
 # ------------------------------------------------------------------------------------
@@ -125,6 +164,16 @@ def unit_of(name: str) -> str:
     """The unit a field's name carries (``"speed_m_s"`` -> ``"m/s"``; ``""`` if none).
 
     Only the last component of a dotted path counts; an index (``[k]``) is ignored.
+
+    Parameters
+    ----------
+    name : str
+        Field name or dotted path (``EnvConfig.road.speed_m_s``, ``noise_std_m[0]``).
+
+    Returns
+    -------
+    str
+        The unit (``"N s/m"``, ``"m^3/s"``) of the longest matching suffix, or ``""``.
     """
     leaf = name.rsplit(".", 1)[-1].split("[", 1)[0].lower()
     for suffix, unit in _UNIT_SUFFIXES:
@@ -190,7 +239,28 @@ def real(name: str, value: Any, unit: str | None = None) -> float:
 
 
 def finite(name: str, value: Any, unit: str | None = None) -> float:
-    """``value`` as a finite float, or an error naming ``name`` (see :func:`real`)."""
+    """``value`` as a finite float, or an error naming ``name`` (see :func:`real`).
+
+    Parameters
+    ----------
+    name : str
+        Dotted path of the field, for the message.
+    value : Any
+        ``int``, ``float``, numpy real scalar or 0-d real array.
+    unit : str, optional
+        Unit for the message; default :func:`unit_of` ``(name)``.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ValidationTypeError
+        Not a real number.
+    ValidationError
+        NaN or infinite.
+    """
     return real(name, value, unit)
 
 
@@ -232,12 +302,56 @@ def check_range(name: str, value: Any, lo: float = -math.inf, hi: float = math.i
 
 
 def in_range(name: str, value: Any, lo: float, hi: float, unit: str | None = None) -> float:
-    """``value`` as a finite float in ``[lo, hi]`` (:func:`check_range`)."""
+    """``value`` as a finite float in ``[lo, hi]`` (:func:`check_range`).
+
+    Parameters
+    ----------
+    name : str
+        Dotted path of the field, for the message.
+    value : Any
+        A real number (:func:`real`).
+    lo, hi : float
+        Closed bounds, in the field's unit.
+    unit : str, optional
+        Unit for the message; default :func:`unit_of` ``(name)``.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ValidationTypeError
+        Not a real number.
+    ValidationError
+        NaN, infinite or out of range.
+    """
     return check_range(name, value, lo, hi, unit=unit)
 
 
 def positive(name: str, value: Any, unit: str | None = None) -> float:
-    """``value`` as a finite float > 0 (:func:`check_range` on ``(0, inf)``)."""
+    """``value`` as a finite float > 0 (:func:`check_range` on ``(0, inf)``).
+
+    Parameters
+    ----------
+    name : str
+        Dotted path of the field, for the message.
+    value : Any
+        A real number (:func:`real`).
+    unit : str, optional
+        Unit for the message; default :func:`unit_of` ``(name)``.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ValidationTypeError
+        Not a real number.
+    ValidationError
+        NaN, infinite or out of range.
+    """
     unit = unit_of(name) if unit is None else unit
     x = real(name, value, unit)
     if x <= 0.0:
@@ -247,7 +361,28 @@ def positive(name: str, value: Any, unit: str | None = None) -> float:
 
 
 def non_negative(name: str, value: Any, unit: str | None = None) -> float:
-    """``value`` as a finite float >= 0 (:func:`check_range` on ``[0, inf)``)."""
+    """``value`` as a finite float >= 0 (:func:`check_range` on ``[0, inf)``).
+
+    Parameters
+    ----------
+    name : str
+        Dotted path of the field, for the message.
+    value : Any
+        A real number (:func:`real`).
+    unit : str, optional
+        Unit for the message; default :func:`unit_of` ``(name)``.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ValidationTypeError
+        Not a real number.
+    ValidationError
+        NaN, infinite or out of range.
+    """
     unit = unit_of(name) if unit is None else unit
     x = real(name, value, unit)
     if x < 0.0:
@@ -258,7 +393,30 @@ def non_negative(name: str, value: Any, unit: str | None = None) -> float:
 
 def integer(name: str, value: Any, lo: int | None = None, hi: int | None = None,
             unit: str | None = None) -> int:
-    """``value`` as a Python int in ``[lo, hi]``: an int or numpy integer, not a bool."""
+    """``value`` as a Python int in ``[lo, hi]``: an int or numpy integer, not a bool.
+
+    Parameters
+    ----------
+    name : str
+        Dotted path of the field, for the message.
+    value : Any
+        An ``int`` or numpy integer (``2.0`` and ``True`` are rejected).
+    lo, hi : int, optional
+        Closed bounds; None: unbounded on that side.
+    unit : str, optional
+        Unit for the message; default :func:`unit_of` ``(name)``.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    ValidationTypeError
+        Not an integer.
+    ValidationError
+        Out of range.
+    """
     unit = unit_of(name) if unit is None else unit
     if not isinstance(value, numbers.Integral) or _is_bool(value):
         raise ValidationTypeError(name, value, f"is not an integer (got {_type_name(value)})")
@@ -271,7 +429,24 @@ def integer(name: str, value: Any, lo: int | None = None, hi: int | None = None,
 
 
 def boolean(name: str, value: Any) -> bool:
-    """``value`` as a bool: only ``True`` or ``False`` (or a numpy bool)."""
+    """``value`` as a bool: only ``True`` or ``False`` (or a numpy bool).
+
+    Parameters
+    ----------
+    name : str
+        Dotted path of the field, for the message.
+    value : Any
+        ``True``, ``False`` or a numpy bool (not ``0``/``1``, not ``"no"``).
+
+    Returns
+    -------
+    bool
+
+    Raises
+    ------
+    ValidationTypeError
+        Not a bool.
+    """
     if not _is_bool(value):
         raise ValidationTypeError(name, value, f"must be True or False (got "
                                   f"{_type_name(value)})")
@@ -279,7 +454,30 @@ def boolean(name: str, value: Any) -> bool:
 
 
 def choice(name: str, value: Any, allowed: Sequence[Any]) -> Any:
-    """``value`` if it is one of ``allowed`` (compared with the same type), else an error."""
+    """``value`` if it is one of ``allowed`` (compared with the same type), else an error.
+
+    Parameters
+    ----------
+    name : str
+        Dotted path of the field, for the message.
+    value : Any
+        The candidate; it matches an option of the same type only (``1`` is not ``True``,
+        ``1.0`` is not ``1``).
+    allowed : sequence
+        The options.
+
+    Returns
+    -------
+    Any
+        The matching option.
+
+    Raises
+    ------
+    ValidationTypeError
+        Not a string where every option is one.
+    ValidationError
+        Not one of ``allowed``.
+    """
     for a in allowed:
         same = isinstance(value, str) if isinstance(a, str) else type(value) is type(a)
         if same and value == a:
@@ -291,7 +489,28 @@ def choice(name: str, value: Any, allowed: Sequence[Any]) -> Any:
 
 
 def text(name: str, value: Any, *, empty: bool = True) -> str:
-    """``value`` if it is a ``str`` (non-empty unless ``empty``)."""
+    """``value`` if it is a ``str`` (non-empty unless ``empty``).
+
+    Parameters
+    ----------
+    name : str
+        Dotted path of the field, for the message.
+    value : Any
+        The candidate string.
+    empty : bool
+        Whether an empty (or all-whitespace) string is allowed.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ValidationTypeError
+        Not a ``str``.
+    ValidationError
+        Empty or blank while ``empty`` is false.
+    """
     if not isinstance(value, str):
         raise ValidationTypeError(name, value, f"must be a string (got {_type_name(value)})")
     if not empty and not value.strip():
@@ -300,7 +519,27 @@ def text(name: str, value: Any, *, empty: bool = True) -> str:
 
 
 def path_like(name: str, value: Any) -> str:
-    """``value`` (a ``str`` or ``os.PathLike``) as a non-empty ``str``."""
+    """``value`` (a ``str`` or ``os.PathLike``) as a non-empty ``str``.
+
+    Parameters
+    ----------
+    name : str
+        Dotted path of the field, for the message.
+    value : Any
+        A ``str`` or ``os.PathLike``.
+
+    Returns
+    -------
+    str
+        ``os.fspath(value)``.
+
+    Raises
+    ------
+    ValidationTypeError
+        Neither a ``str`` nor path-like (a bytes path is rejected too).
+    ValidationError
+        The empty path.
+    """
     if isinstance(value, os.PathLike):
         value = os.fspath(value)
     if not isinstance(value, str):
@@ -333,6 +572,35 @@ def real_sequence(name: str, value: Any, lo: float = -math.inf, hi: float = math
 
     A scalar and a string are rejected (``noise_std = 0.1`` where a sequence belongs).
     Items are named ``name[k]``; ``increasing`` requires strictly increasing values.
+
+    Parameters
+    ----------
+    name : str
+        Dotted path of the field, for the message.
+    value : Any
+        A list, tuple or 1-d array of real numbers.
+    lo, hi : float
+        Closed bounds of every item, in the field's unit.
+    unit : str, optional
+        Unit for the message; default :func:`unit_of` ``(name)``.
+    min_len : int
+        Fewest items allowed.
+    max_len : int, optional
+        Most items allowed; None: no limit.
+    increasing : bool
+        Require strictly increasing items.
+
+    Returns
+    -------
+    tuple of float
+
+    Raises
+    ------
+    ValidationTypeError
+        Not a sequence (a scalar, a string, a mapping, an array that is not 1-d), or an
+        item that is not a real number.
+    ValidationError
+        Wrong length, an item that is not finite or out of range, or not increasing.
     """
     unit = unit_of(name) if unit is None else unit
     items = _as_sequence(name, value, "real numbers")
@@ -347,7 +615,28 @@ def real_sequence(name: str, value: Any, lo: float = -math.inf, hi: float = math
 
 def text_sequence(name: str, value: Any, allowed: Sequence[str] | None = None
                   ) -> tuple[str, ...]:
-    """A list or tuple of strings (each one of ``allowed`` if given), not a single str."""
+    """A list or tuple of strings (each one of ``allowed`` if given), not a single str.
+
+    Parameters
+    ----------
+    name : str
+        Dotted path of the field, for the message.
+    value : Any
+        A list, tuple or 1-d array of strings; items are named ``name[k]``.
+    allowed : sequence of str, optional
+        The options of every item (:func:`choice`); None: any string.
+
+    Returns
+    -------
+    tuple of str
+
+    Raises
+    ------
+    ValidationTypeError
+        Not a sequence (a single string included), or an item that is not a string.
+    ValidationError
+        An item not in ``allowed``.
+    """
     items = _as_sequence(name, value, "strings")
     out = []
     for k, v in enumerate(items):
@@ -357,7 +646,27 @@ def text_sequence(name: str, value: Any, allowed: Sequence[str] | None = None
 
 
 def mapping(name: str, value: Any, what: str = "key: value") -> dict[Any, Any]:
-    """``value`` as a dict if it is a mapping (not a scalar, list or string)."""
+    """``value`` as a dict if it is a mapping (not a scalar, list or string).
+
+    Parameters
+    ----------
+    name : str
+        Dotted path of the field, for the message.
+    value : Any
+        The candidate mapping.
+    what : str
+        What the mapping holds, for the message (``"sensor: std"``).
+
+    Returns
+    -------
+    dict
+        A shallow copy.
+
+    Raises
+    ------
+    ValidationTypeError
+        Not a mapping.
+    """
     if not isinstance(value, Mapping):
         raise ValidationTypeError(name, value, f"must be a mapping {{{what}}} (got "
                                   f"{_type_name(value)})")
@@ -369,7 +678,19 @@ def mapping(name: str, value: Any, what: str = "key: value") -> dict[Any, Any]:
 # ------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Real:
-    """A real-valued field in a range (``optional``: None is allowed too)."""
+    """A real-valued field in a range (``optional``: None is allowed too).
+
+    Attributes
+    ----------
+    lo, hi : float
+        Bounds, in the field's unit; infinite bounds are allowed.
+    lo_open, hi_open : bool
+        Exclude the bound.
+    optional : bool
+        Whether None is accepted (and kept).
+    unit : str, optional
+        Unit for the message; default :func:`unit_of` of the field name.
+    """
 
     lo: float = -math.inf
     hi: float = math.inf
@@ -379,6 +700,24 @@ class Real:
     unit: str | None = None
 
     def check(self, name: str, value: Any) -> float | None:
+        """``value`` as a finite float in this range, or None if optional.
+
+        Parameters
+        ----------
+        name : str
+            Dotted path of the field, for the message.
+        value : Any
+            The field's value.
+
+        Returns
+        -------
+        float or None
+
+        Raises
+        ------
+        ValidationTypeError, ValidationError
+            As for :func:`check_range`.
+        """
         if value is None and self.optional:
             return None
         return check_range(name, value, self.lo, self.hi, unit=self.unit,
@@ -387,12 +726,36 @@ class Real:
 
 @dataclass(frozen=True)
 class Int:
-    """An integer field in ``[lo, hi]``."""
+    """An integer field in ``[lo, hi]``.
+
+    Attributes
+    ----------
+    lo, hi : int, optional
+        Closed bounds; None: unbounded on that side.
+    """
 
     lo: int | None = None
     hi: int | None = None
 
     def check(self, name: str, value: Any) -> int:
+        """``value`` as an int in ``[lo, hi]`` (:func:`integer`).
+
+        Parameters
+        ----------
+        name : str
+            Dotted path of the field, for the message.
+        value : Any
+            The field's value.
+
+        Returns
+        -------
+        int
+
+        Raises
+        ------
+        ValidationTypeError, ValidationError
+            As for :func:`integer`.
+        """
         return integer(name, value, self.lo, self.hi)
 
 
@@ -401,16 +764,58 @@ class Bool:
     """A bool field."""
 
     def check(self, name: str, value: Any) -> bool:
+        """``value`` as a bool (:func:`boolean`).
+
+        Parameters
+        ----------
+        name : str
+            Dotted path of the field, for the message.
+        value : Any
+            The field's value.
+
+        Returns
+        -------
+        bool
+
+        Raises
+        ------
+        ValidationTypeError
+            As for :func:`boolean`.
+        """
         return boolean(name, value)
 
 
 @dataclass(frozen=True)
 class Choice:
-    """A field that takes one of ``options``."""
+    """A field that takes one of ``options``.
+
+    Attributes
+    ----------
+    options : tuple
+        The allowed values.
+    """
 
     options: tuple[Any, ...]
 
     def check(self, name: str, value: Any) -> Any:
+        """The option ``value`` matches (:func:`choice`).
+
+        Parameters
+        ----------
+        name : str
+            Dotted path of the field, for the message.
+        value : Any
+            The field's value.
+
+        Returns
+        -------
+        Any
+
+        Raises
+        ------
+        ValidationTypeError, ValidationError
+            As for :func:`choice`.
+        """
         return choice(name, value, self.options)
 
 
@@ -438,7 +843,26 @@ def check_fields(obj: Any, specs: Mapping[str, Any]) -> None:
 # Overrides
 # ------------------------------------------------------------------------------------
 def replace_fields(obj: Any, changes: Mapping[str, Any]) -> Any:
-    """``dataclasses.replace`` of flat fields; unknown names raise ValueError listing them."""
+    """``dataclasses.replace`` of flat fields; unknown names raise ValueError listing them.
+
+    Parameters
+    ----------
+    obj : dataclass instance
+        What is changed (not modified: a new instance is returned).
+    changes : mapping
+        Field name -> new value (no merging of nested dataclasses:
+        :func:`merge_dataclass` does that).
+
+    Returns
+    -------
+    dataclass instance
+        A new instance, validated by its class's ``__post_init__``.
+
+    Raises
+    ------
+    ValueError
+        An unknown field name (the known ones are listed).
+    """
     known = {f.name for f in fields(obj)}
     unknown = sorted(str(k) for k in set(changes) - known)
     if unknown:
