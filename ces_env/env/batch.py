@@ -77,7 +77,24 @@ ACTION_MODES = ("normalised", "amperes")
 
 
 def build_road(cfg: RoadConfig, length_m: float, rng: np.random.Generator) -> _roads.RoadProfile:
-    """The road profile of one episode (random roads drawn from ``rng``)."""
+    """The road profile of one episode (random roads drawn from ``rng``).
+
+    Parameters
+    ----------
+    cfg : RoadConfig
+        The road's kind and settings (``kind``: iso8608, flat, bump, pothole, step, sine,
+        chirp or csv).
+    length_m : float
+        Distance the episode needs [m]; generated roads are at least 20 m long (an
+        ISO 8608 road at least 100 m, to hold the band's longest wavelength).  A CSV road
+        is read as it is.
+    rng : numpy.random.Generator
+        Source of the random road (ISO 8608 only).
+
+    Returns
+    -------
+    RoadProfile
+    """
     k = cfg.kind
     total = max(length_m, 20.0)
     if k == "iso8608":
@@ -198,6 +215,22 @@ def actions_to_currents(actions: Any, n_cars: int, action_mode: str,
 
     ``actions`` must be an array (or nested list) of a real dtype (float or int; not
     bool, complex, strings or objects) of shape ``(N,)`` or ``(N, 1)``.
+
+    Parameters
+    ----------
+    actions : array_like
+        One action per car, shape ``(N,)`` or ``(N, 1)``.
+    n_cars : int
+        Batch size N.
+    action_mode : {"normalised", "amperes"}
+        As for :func:`action_to_current`.
+    current_range_a : (float, float)
+        ``(i_min, i_max)`` [A] of the valve's solenoid.
+
+    Returns
+    -------
+    ndarray (N,)
+        The currents [A], clipped into ``current_range_a``.
 
     Raises
     ------
@@ -345,7 +378,34 @@ class CarBatch:
     # -- episodes -------------------------------------------------------------------
     def reset_car(self, j: int, rng: np.random.Generator,
                   options: Mapping[str, Any] | None = None) -> _roads.RoadProfile:
-        """Start car j's episode; returns its road.  ``options``: :data:`RESET_OPTIONS`."""
+        """Start car j's episode; returns its road.  ``options``: :data:`RESET_OPTIONS`.
+
+        Every option is checked before the car is touched: a refused reset leaves the car
+        as it was.
+
+        Parameters
+        ----------
+        j : int
+            Car index, ``0 <= j < N``.
+        rng : numpy.random.Generator
+            Car j's generator: its random road, parameter draws and sensor noise.
+        options : mapping, optional
+            ``road`` (a :class:`ces_env.roads.RoadProfile`, or a road kind),
+            ``road_class`` (an ISO 8608 class; sets the kind to iso8608), ``speed_m_s``
+            [m/s] and ``current_a`` (the initial current [A], in the solenoid's range;
+            default the configured one, else mid-range).
+
+        Returns
+        -------
+        RoadProfile
+            The road of the episode.
+
+        Raises
+        ------
+        ValueError
+            An unknown option, a current outside the solenoid's range, or a first
+            observation that is not finite or whose preview reaches beyond the road.
+        """
         cfg = self.config
         road_cfg = cfg.road
         current = cfg.initial_current_a
@@ -388,14 +448,33 @@ class CarBatch:
 
     def set_commands(self, currents_a: np.ndarray | float, mask: np.ndarray | None = None
                      ) -> None:
-        """Current commands [A] (already clipped) for the next step; ``mask``: only these."""
+        """Current commands [A] (already clipped) for the next step; ``mask``: only these.
+
+        Parameters
+        ----------
+        currents_a : ndarray (N,) or float
+            The commands [A], within the solenoid's range (not checked here).
+        mask : ndarray of bool (N,), optional
+            Only the cars where it is true take their command; None: every car.
+        """
         if mask is None:
             self.system.commands[:] = currents_a
         else:
             self.system.commands[mask] = np.asarray(currents_a)[mask]
 
     def step(self, rngs: Sequence[np.random.Generator]) -> int:
-        """Physics then shell for every car not marked ``I_SKIP``; returns cars that ended."""
+        """Physics then shell for every car not marked ``I_SKIP``; returns cars that ended.
+
+        Parameters
+        ----------
+        rngs : sequence of numpy.random.Generator
+            One per car: refills the sensor noise of a car that has used its rows up.
+
+        Returns
+        -------
+        int
+            The number of cars whose episode ended (terminated or truncated) this step.
+        """
         sysm = self.system
         sh = self.shell
         bound = self._bound
@@ -412,11 +491,33 @@ class CarBatch:
         return int(bound[1]())
 
     def done(self, j: int) -> bool:
-        """Whether car j's episode has ended (terminated or truncated)."""
+        """Whether car j's episode has ended (terminated or truncated).
+
+        Parameters
+        ----------
+        j : int
+            Car index, ``0 <= j < N``.
+
+        Returns
+        -------
+        bool
+        """
         return bool(self.shell.done[j] != 0)
 
     def failure(self, j: int) -> str | None:
-        """Why car j's episode terminated, in words (None: it did not)."""
+        """Why car j's episode terminated, in words (None: it did not).
+
+        Parameters
+        ----------
+        j : int
+            Car index, ``0 <= j < N``.
+
+        Returns
+        -------
+        str or None
+            The reason (an integration failure says what the integrator reports, a crushed
+            end stop the deflection [m]).
+        """
         code = int(self.shell.failure_code[j])
         if code == 0:
             return None
@@ -432,7 +533,21 @@ class CarBatch:
         return FAILURES[code]
 
     def info_row(self, j: int, with_rewards: bool = True) -> dict[str, Any]:
-        """Car j's ``info`` dict (env class docstring) after a step or a reset."""
+        """Car j's ``info`` dict (env class docstring) after a step or a reset.
+
+        Parameters
+        ----------
+        j : int
+            Car index, ``0 <= j < N``.
+        with_rewards : bool
+            Whether ``info["rewards"]`` holds the reward terms (else an empty dict).
+
+        Returns
+        -------
+        dict
+            The true outputs, the weighted body acceleration [m/s^2], the current command
+            [A], the time [s], the event flags, the reward terms and the failure.
+        """
         sysm = self.system
         vals = sysm.out[j, :self.n_truth].tolist()
         terms, (steps, _, fail, _) = self.shell.summary(j)
@@ -465,5 +580,11 @@ class CarBatch:
         return info
 
     def skip(self, mask: np.ndarray | None) -> None:
-        """Mark cars the next step leaves alone (None: none)."""
+        """Mark cars the next step leaves alone (None: none).
+
+        Parameters
+        ----------
+        mask : ndarray (N,), optional
+            Non-zero for the cars to skip; None: step every car.
+        """
         self.system.skip[:] = 0 if mask is None else mask

@@ -186,8 +186,24 @@ def _observe(j, reset, out, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
 def shell_reset(j, out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
     """Start car j's episode: clear its filter, terms and counters, write its first obs.
 
-    Returns the :func:`_observe` code of the first observation (the caller raises on a
-    non-zero one: a reset never starts a broken episode).
+    Parameters
+    ----------
+    j : int
+        Car index, ``0 <= j < N``.
+    out, ints, envf, roads : ndarray
+        The system's outputs, integers, per-car floats and road store, as for
+        :func:`shell_step` (after the system's reset of car j).
+    sc, sk, cfg, icfg, noise, delay, obs : ndarray
+        The shell buffers of :func:`shell_step` (:meth:`ShellBuffers.args` gives all
+        eleven arrays in this order); car j's filter state, reward terms, counters,
+        delay ring and observation row are written.
+
+    Returns
+    -------
+    int
+        ``FAIL_NONE``, ``FAIL_NONFINITE`` (a reading is not finite) or ``FAIL_PREVIEW``
+        (a preview point beyond the road); the caller raises on a non-zero one: a reset
+        never starts a broken episode.
     """
     for k in range(SC_PREV_DEFL, N_SC + 2 * icfg[SN_NSOS]):  # the weights stay
         sc[j, k] = 0.0
@@ -284,7 +300,18 @@ def shell_step(out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
 
 @numba.njit(cache=True, parallel=True)
 def shell_step_parallel(out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
-    """:func:`shell_step` with the cars spread over numba's threads (large batches)."""
+    """:func:`shell_step` with the cars spread over numba's threads (large batches).
+
+    Parameters
+    ----------
+    out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs : ndarray
+        As for :func:`shell_step`.
+
+    Returns
+    -------
+    int
+        The number of cars whose episode ended (terminated or truncated) this step.
+    """
     n_done = 0
     for j in numba.prange(out.shape[0]):
         n_done += _shell_car(j, out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs)
@@ -362,7 +389,17 @@ class ShellBuffers:
         self._n_sens = n_sens
 
     def refill_noise(self, j: int, rng: np.random.Generator) -> None:
-        """Draw car j's next rows of standard normal sensor noise from its RNG."""
+        """Draw car j's next rows of standard normal sensor noise from its RNG.
+
+        Nothing is drawn when no sensor has noise.
+
+        Parameters
+        ----------
+        j : int
+            Car index, ``0 <= j < N``.
+        rng : numpy.random.Generator
+            Car j's generator.
+        """
         if self.noisy:
             self.noise[j] = rng.standard_normal(self.noise.shape[1:])
             self.sk[j, SK_NOISE_POS] = 0
@@ -376,14 +413,33 @@ class ShellBuffers:
     # -- per-car settings and named views (callers never index the buffers) ----------
     def set_car(self, j: int, weights: tuple[float, float, float, float, float],
                 crush_lo_m: float, crush_hi_m: float) -> None:
-        """Car j's reward weights (comfort, road holding, travel, end stop, effort, each
-        over the square of its reference) and its crush limits [m]."""
+        """Car j's reward weights and its end-stop crush limits.
+
+        Parameters
+        ----------
+        j : int
+            Car index, ``0 <= j < N``.
+        weights : tuple of 5 float
+            Comfort, road holding, travel, end stop and effort, each over the square of
+            its reference (times the control period with ``RewardConfig.per_second``).
+        crush_lo_m, crush_hi_m : float
+            Deflections beyond which the end stop counts as crushed [m] (the episode
+            terminates with ``FAIL_CRUSH``).
+        """
         self.sc[j, SC_W_COMFORT:SC_W_EFFORT + 1] = weights
         self.sc[j, SC_CRUSH_LO] = crush_lo_m
         self.sc[j, SC_CRUSH_HI] = crush_hi_m
 
     def set_road_end(self, j: int, end_m: float) -> None:
-        """Distance of car j's last road sample [m] (the preview must stay before it)."""
+        """Distance of car j's last road sample [m] (the preview must stay before it).
+
+        Parameters
+        ----------
+        j : int
+            Car index, ``0 <= j < N``.
+        end_m : float
+            Road distance of the last sample [m].
+        """
         self.sc[j, SC_ROAD_END] = end_m
 
     @property
@@ -397,7 +453,17 @@ class ShellBuffers:
         return self.sc[:, SC_AW]
 
     def term(self, name: str) -> np.ndarray:
-        """One reward term of every car (a view); ``name`` a key of :data:`REWARD_TERMS`."""
+        """One reward term of every car (a view); ``name`` a key of :data:`REWARD_TERMS`.
+
+        Parameters
+        ----------
+        name : str
+            ``comfort``, ``road_holding``, ``travel``, ``end_stop`` or ``effort``.
+
+        Returns
+        -------
+        ndarray (N,)
+        """
         return self.sc[:, REWARD_TERMS[name]]
 
     @property
@@ -416,10 +482,34 @@ class ShellBuffers:
         return self.sk[:, SK_STEP]
 
     def summary(self, j: int) -> tuple[list[float], list[int]]:
-        """Car j's ``[a_w, five reward terms, reward]`` and ``[steps, done, failure, -]``."""
+        """Car j's ``[a_w, five reward terms, reward]`` and ``[steps, done, failure, -]``.
+
+        Parameters
+        ----------
+        j : int
+            Car index, ``0 <= j < N``.
+
+        Returns
+        -------
+        floats : list of float
+            ``a_w`` [m/s^2], the five terms of :data:`REWARD_TERMS` and their sum.
+        ints : list of int
+            Steps since the reset, ``SK_DONE`` state, ``SK_FAIL`` code, noise position.
+        """
         return self.sc[j, SC_AW:SC_REWARD + 1].tolist(), self.sk[j].tolist()
 
     def args(self, system: Any) -> tuple:
-        """The argument tuple of :func:`shell_step` on a system's arrays."""
+        """The argument tuple of :func:`shell_step` on a system's arrays.
+
+        Parameters
+        ----------
+        system : QuarterCarSystem
+            The physics whose ``out``, ``ints``, ``envf`` and ``roads`` the shell reads.
+
+        Returns
+        -------
+        tuple of ndarray
+            ``(out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs)``.
+        """
         return (system.out, system.ints, system.envf, system.roads, self.sc, self.sk,
                 self.cfg, self.icfg, self.noise, self.delay, self.obs)
