@@ -84,20 +84,20 @@ def weighted_rms(acc: ArrayLike, fs_hz: float, kind: str = "Wk", discard_s: floa
     Parameters
     ----------
     acc : array_like, shape (n,)
-        Unweighted acceleration, m/s^2, sampled at ``fs_hz``.
+        Unweighted acceleration [m/s^2], sampled at ``fs_hz``.
     fs_hz : float
-        Sampling rate, Hz, in [:data:`FS_MIN_HZ`, :data:`FS_MAX_HZ`].
+        Sampling rate [Hz], in [:data:`FS_MIN_HZ`, :data:`FS_MAX_HZ`].
     kind : {"Wk", "Wd", "Wf"}
         Weighting.
     discard_s : float, default 0.0
-        Length of the start of the weighted signal left out of the r.m.s., s (e.g. the
+        Length of the start of the weighted signal left out of the r.m.s. [s] (e.g. the
         filter's settling, see :class:`WeightingFilter`). Default 0: ISO 2631-1
         integrates over the whole measurement.
 
     Returns
     -------
     float
-        ``a_w``, m/s^2.
+        ``a_w`` [m/s^2].
     """
     a_w = weight_signal(acc, fs_hz, kind)
     return rms(a_w[_discard_index(discard_s, fs_hz, a_w.size) :])
@@ -117,14 +117,14 @@ def vdv(a_w: ArrayLike, fs_hz: float) -> float:
     Parameters
     ----------
     a_w : array_like, shape (n,)
-        Frequency-weighted acceleration, m/s^2.
+        Frequency-weighted acceleration [m/s^2].
     fs_hz : float
-        Sampling rate, Hz, > 0.
+        Sampling rate [Hz], > 0.
 
     Returns
     -------
     float
-        VDV, m/s^1.75.
+        VDV [m/s^1.75].
 
     Notes
     -----
@@ -143,18 +143,18 @@ def running_rms(a_w: ArrayLike, fs_hz: float, window_s: float = 1.0) -> FloatArr
     Parameters
     ----------
     a_w : array_like, shape (n,)
-        Frequency-weighted acceleration, m/s^2.
+        Frequency-weighted acceleration [m/s^2].
     fs_hz : float
-        Sampling rate, Hz, > 0.
+        Sampling rate [Hz], > 0.
     window_s : float, default 1.0
-        Integration time tau, s. Default 1 s: the value ISO 2631-1:1997 clause 6.3.1
+        Integration time tau [s]. Default 1 s: the value ISO 2631-1:1997 clause 6.3.1
         recommends (physics.md §6). Rounded to ``m = round(window_s fs)`` samples,
         1 <= m <= n.
 
     Returns
     -------
     ndarray, shape (n - m + 1,)
-        ``a_w(t0) = (1/tau integral_{t0-tau}^{t0} a_w^2 dt)^(1/2)``, m/s^2, for every
+        ``a_w(t0) = (1/tau integral_{t0-tau}^{t0} a_w^2 dt)^(1/2)`` [m/s^2], for every
         full window; element ``k`` is the window that ends at sample ``k + m - 1``.
 
     Notes
@@ -188,16 +188,16 @@ def mtvv(a_w: ArrayLike, fs_hz: float, window_s: float = 1.0) -> float:
     Parameters
     ----------
     a_w : array_like, shape (n,)
-        Frequency-weighted acceleration, m/s^2.
+        Frequency-weighted acceleration [m/s^2].
     fs_hz : float
-        Sampling rate, Hz, > 0.
+        Sampling rate [Hz], > 0.
     window_s : float, default 1.0
-        Integration time, s (see :func:`running_rms`; 1 s per ISO 2631-1 clause 6.3.1).
+        Integration time [s] (see :func:`running_rms`; 1 s per ISO 2631-1 clause 6.3.1).
 
     Returns
     -------
     float
-        MTVV = max over t0 of ``a_w(t0)``, m/s^2 (ISO 2631-1:1997 clause 6.3.1).
+        MTVV = max over t0 of ``a_w(t0)`` [m/s^2] (ISO 2631-1:1997 clause 6.3.1).
     """
     return float(np.max(running_rms(a_w, fs_hz, window_s)))
 
@@ -208,12 +208,12 @@ def crest_factor(a_w: ArrayLike) -> float:
     Parameters
     ----------
     a_w : array_like, shape (n,)
-        Frequency-weighted acceleration, m/s^2; not all zero.
+        Frequency-weighted acceleration [m/s^2]; not all zero.
 
     Returns
     -------
     float
-        ``max|a_w| / rms(a_w)``, dimensionless (ISO 2631-1:1997 clause 6.2.1; physics.md
+        ``max|a_w| / rms(a_w)`` [-] (ISO 2631-1:1997 clause 6.2.1; physics.md
         §6). sqrt(2) for a sine sampled at its peaks.
     """
     a = _array("a_w", a_w)
@@ -229,7 +229,7 @@ def comfort_label(a_w_rms: float) -> tuple[str, ...]:
     Parameters
     ----------
     a_w_rms : float
-        Frequency-weighted r.m.s. acceleration, m/s^2, >= 0.
+        Frequency-weighted r.m.s. acceleration [m/s^2], >= 0.
 
     Returns
     -------

@@ -65,14 +65,14 @@ def dynamic_tyre_load_ratio_rms(f_tyre_dynamic: ArrayLike, static_load_n: float)
     Parameters
     ----------
     f_tyre_dynamic : array_like, shape (n,)
-        Tyre force minus its static value, N.
+        Tyre force minus its static value [N].
     static_load_n : float
-        Static wheel load, N, > 0.
+        Static wheel load [N], > 0.
 
     Returns
     -------
     float
-        ``rms(F_dyn) / F_static``, dimensionless (physics.md §8, road holding).
+        ``rms(F_dyn) / F_static`` [-] (physics.md §8, road holding).
     """
     f = _array("f_tyre_dynamic", f_tyre_dynamic)
     return _rms(f) / _positive("static_load_n", static_load_n)
@@ -84,9 +84,9 @@ def time_share_below(f_tyre_total: ArrayLike, static_load_n: float, fraction: fl
     Parameters
     ----------
     f_tyre_total : array_like, shape (n,)
-        Total tyre contact force, N (compression positive), uniformly sampled.
+        Total tyre contact force [N] (compression positive), uniformly sampled.
     static_load_n : float
-        Static wheel load, N, > 0.
+        Static wheel load [N], > 0.
     fraction : float, default 0.1
         Threshold as a fraction of the static load, in (0, 1]. Default 0.1: physics.md
         §8 ("time share with tyre force below 10 % of static").
@@ -116,7 +116,7 @@ def liftoff_events(f_tyre_total: ArrayLike) -> int:
     Parameters
     ----------
     f_tyre_total : array_like, shape (n,)
-        Total tyre contact force, N (compression positive).
+        Total tyre contact force [N] (compression positive).
 
     Returns
     -------
@@ -134,7 +134,7 @@ def deflection_rms_max(deflection: ArrayLike) -> tuple[float, float]:
     Parameters
     ----------
     deflection : array_like, shape (n,)
-        Suspension deflection from the static ride height, m (extension positive).
+        Suspension deflection from the static ride height [m] (extension positive).
 
     Returns
     -------
@@ -154,7 +154,7 @@ def ride_height_change(deflection: ArrayLike) -> float:
     Parameters
     ----------
     deflection : array_like, shape (n,)
-        Suspension deflection from the static ride height, m (extension positive).
+        Suspension deflection from the static ride height [m] (extension positive).
 
     Returns
     -------
@@ -173,7 +173,7 @@ def travel_dynamic_rms(deflection: ArrayLike) -> float:
     Parameters
     ----------
     deflection : array_like, shape (n,)
-        Suspension deflection, m; any constant offset (static height, pack-down) drops
+        Suspension deflection [m]; any constant offset (static height, pack-down) drops
         out.
 
     Returns
@@ -194,7 +194,7 @@ def travel_peaks(deflection: ArrayLike) -> tuple[float, float]:
     Parameters
     ----------
     deflection : array_like, shape (n,)
-        Suspension deflection from the static ride height, m (extension positive, so
+        Suspension deflection from the static ride height [m] (extension positive, so
         compression towards the bump stop is negative).
 
     Returns
@@ -226,10 +226,10 @@ def travel_usage(peak_m: float, clearance_m: float, name: str = "clearance_m") -
     Parameters
     ----------
     peak_m : float
-        Peak travel towards the stop from the static ride height, m, >= 0 (one of
+        Peak travel towards the stop from the static ride height [m], >= 0 (one of
         :func:`travel_peaks`).
     clearance_m : float
-        Free travel from the static ride height to that stop, m, > 0 and finite (e.g.
+        Free travel from the static ride height to that stop [m], > 0 and finite (e.g.
         ``DamperParams.bump_clearance_m``).
     name : str, default "clearance_m"
         Name of ``clearance_m`` in the error message.
@@ -237,7 +237,7 @@ def travel_usage(peak_m: float, clearance_m: float, name: str = "clearance_m") -
     Returns
     -------
     float
-        ``peak_m / clearance_m``, dimensionless: 1 at the stop, > 1 into the rubber.
+        ``peak_m / clearance_m`` [-]: 1 at the stop, > 1 into the rubber.
     """
     c = _clearance(name, clearance_m)
     return _non_negative("peak_m", peak_m) / c
@@ -274,12 +274,12 @@ def dissipated_energy(force: ArrayLike, velocity: ArrayLike, dt: float) -> float
     Parameters
     ----------
     force : array_like, shape (n,)
-        Damper force, N, signed so that ``force * velocity > 0`` while it dissipates
+        Damper force [N], signed so that ``force * velocity > 0`` while it dissipates
         (e.g. ``F = c v`` for a linear damper).
     velocity : array_like, shape (n,)
-        Deflection rate ``z_s' - z_u'``, m/s (physics.md §7); n >= 2.
+        Deflection rate ``z_s' - z_u'`` [m/s] (physics.md §7); n >= 2.
     dt : float
-        Sample interval, s, > 0.
+        Sample interval [s], > 0.
 
     Returns
     -------
@@ -302,14 +302,14 @@ def solenoid_power(current: ArrayLike, resistance_ohm: float) -> FloatArray:
     Parameters
     ----------
     current : array_like, shape (n,)
-        Coil current, A.
+        Coil current [A].
     resistance_ohm : float
-        Coil resistance, ohm, > 0.
+        Coil resistance [ohm], > 0.
 
     Returns
     -------
     ndarray, shape (n,)
-        Instantaneous resistive power ``i^2 R``, W (physics.md §8).
+        Instantaneous resistive power ``i^2 R`` [W] (physics.md §8).
     """
     i = _array("current", current)
     return i * i * _positive("resistance_ohm", resistance_ohm)
@@ -321,9 +321,9 @@ def current_rms_and_rate(current: ArrayLike, dt: float) -> tuple[float, float]:
     Parameters
     ----------
     current : array_like, shape (n,)
-        Coil current, A; n >= 2.
+        Coil current [A]; n >= 2.
     dt : float
-        Sample interval, s, > 0.
+        Sample interval [s], > 0.
 
     Returns
     -------
@@ -359,36 +359,36 @@ def ride_metrics(
     Parameters
     ----------
     t : array_like, shape (n,)
-        Uniformly spaced sample times, s (relative spacing error < 1e-6), with
+        Uniformly spaced sample times [s] (relative spacing error < 1e-6), with
         ``1 / dt`` in [:data:`FS_MIN_HZ`, :data:`FS_MAX_HZ`].
     body_acc : array_like, shape (n,)
-        Vertical body (sprung-mass) acceleration, m/s^2, unweighted.
+        Vertical body (sprung-mass) acceleration [m/s^2], unweighted.
     tyre_force : array_like, shape (n,)
-        Total tyre contact force, N (compression positive; 0 when the wheel is off the
+        Total tyre contact force [N] (compression positive; 0 when the wheel is off the
         ground).
     deflection : array_like, shape (n,)
-        Suspension deflection from the static ride height (static equilibrium), m,
+        Suspension deflection from the static ride height (static equilibrium) [m],
         extension positive (compression towards the bump stop negative).
     static_load_n : float
-        Static wheel load, N, > 0.
+        Static wheel load [N], > 0.
     damper_force, deflection_rate : array_like, shape (n,), optional
-        Damper force, N, and deflection rate, m/s (see :func:`dissipated_energy`); both
+        Damper force [N] and deflection rate [m/s] (see :func:`dissipated_energy`); both
         or neither.
     current : array_like, shape (n,), optional
-        Solenoid current, A.
+        Solenoid current [A].
     resistance_ohm : float, optional
-        Solenoid resistance, ohm; needs ``current``.
+        Solenoid resistance [ohm]; needs ``current``.
     end_stop : array_like of bool, shape (n,), optional
         True while an end stop is in contact.
     bump_clearance_m, rebound_clearance_m : float, optional
         Free travel from the static ride height to the bump (compression) and to the
-        rebound stop, m, finite and > 0 (``DamperParams.bump_clearance_m`` and
+        rebound stop [m], finite and > 0 (``DamperParams.bump_clearance_m`` and
         ``rebound_clearance_m``); each gives its travel-usage metric.
     discard_s : float, default 0.0
-        Start of the record left out of every metric, s. The Wk filter runs from the
+        Start of the record left out of every metric [s]. The Wk filter runs from the
         first sample, so its state is settled at the cut. Default 0: the whole record.
     mtvv_window_s : float, default 1.0
-        Running-r.m.s. window for MTVV, s (1 s per ISO 2631-1 clause 6.3.1).
+        Running-r.m.s. window for MTVV [s] (1 s per ISO 2631-1 clause 6.3.1).
 
     Returns
     -------
@@ -424,7 +424,7 @@ def ride_metrics(
 
         With the clearances: ``travel_bump_usage = travel_peak_bump_m /
         bump_clearance_m`` and ``travel_rebound_usage = travel_peak_rebound_m /
-        rebound_clearance_m``, dimensionless (1 at the stop, > 1 into the rubber).
+        rebound_clearance_m`` [-] (1 at the stop, > 1 into the rubber).
 
         With the other optional inputs: ``end_stop_hits``; ``damper_energy_j`` and
         ``damper_power_mean_w`` (the energy over the ``(n - 1) dt`` it is integrated
