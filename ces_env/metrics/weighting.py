@@ -133,14 +133,17 @@ class WeightingParameters:
     Attributes
     ----------
     f1_hz, f2_hz : float
-        High-pass and low-pass band-limiting corners, Hz (Q1 = Q2 = 1/sqrt(2)).
+        High-pass and low-pass band-limiting corners [Hz] (Q1 = Q2 = 1/sqrt(2)).
     f3_hz, f4_hz : float
-        a-v transition zero and pole frequencies, Hz; ``f3_hz = inf`` means no zero.
+        a-v transition zero and pole frequencies [Hz]; ``f3_hz = inf`` means no zero.
     q4 : float
         Quality factor of the a-v transition pole pair.
-    f5_hz, q5, f6_hz, q6 : float or None
-        Upward-step zero and pole pairs (Hz and quality factors); ``None`` when the
-        weighting has no upward step (Wd).
+    f5_hz, f6_hz : float or None
+        Upward-step zero and pole frequencies [Hz]; ``None`` when the weighting has no
+        upward step (Wd).
+    q5, q6 : float or None
+        Quality factors of the upward-step zero and pole pairs; ``None`` as for
+        ``f5_hz``.
     """
 
     f1_hz: float
@@ -316,14 +319,14 @@ def weighting_gain(freq_hz: ArrayLike, kind: str = "Wk") -> Any:
     Parameters
     ----------
     freq_hz : float or array_like
-        Frequencies, Hz, >= 0.
+        Frequencies [Hz], >= 0.
     kind : {"Wk", "Wd", "Wf"}
         Weighting (see :func:`weighting_tf`).
 
     Returns
     -------
     float or ndarray
-        Dimensionless gain, same shape as ``freq_hz`` (a float for a scalar input).
+        Gain [-], same shape as ``freq_hz`` (a float for a scalar input).
 
     Notes
     -----
@@ -358,18 +361,18 @@ class WeightingDesign:
     kind : str
         Weighting name.
     fs_hz : float
-        Sampling rate, Hz.
+        Sampling rate [Hz].
     sos : ndarray, shape (n_sections, 6)
         Second-order sections in the ``scipy.signal.sosfilt`` layout (read-only).
     method : str
         The design chosen: ``"bilinear"``, ``"complex-fit-N"`` or ``"magnitude-fit-N"``
         (N numerator taps of the fitted part; module docstring).
     band_hz : tuple of float
-        Verification band, Hz: the band of :data:`VERIFICATION_BAND_HZ` capped at 0.4 fs.
+        Verification band [Hz]: the band of :data:`VERIFICATION_BAND_HZ` capped at 0.4 fs.
     max_gain_error : float
         Largest ``| |H_digital| / |H_analog| - 1 |`` over ``band_hz`` (a fraction).
     max_phase_error_deg : float
-        Largest ``|angle(H_digital / H_analog)|`` over ``band_hz``, degrees.
+        Largest ``|angle(H_digital / H_analog)|`` over ``band_hz`` [deg].
     """
 
     kind: str
@@ -504,7 +507,7 @@ def design_weighting(kind: str, fs_hz: float) -> WeightingDesign:
     kind : {"Wk", "Wd", "Wf"}
         Weighting.
     fs_hz : float
-        Sampling rate, Hz, in [:data:`FS_MIN_HZ`, :data:`FS_MAX_HZ`].
+        Sampling rate [Hz], in [:data:`FS_MIN_HZ`, :data:`FS_MAX_HZ`].
 
     Returns
     -------
@@ -526,7 +529,7 @@ class WeightingFilter:
     kind : {"Wk", "Wd", "Wf"}
         Weighting.
     fs_hz : float
-        Sampling rate of the input, Hz, in [:data:`FS_MIN_HZ`, :data:`FS_MAX_HZ`].
+        Sampling rate of the input [Hz], in [:data:`FS_MIN_HZ`, :data:`FS_MAX_HZ`].
 
     Notes
     -----
@@ -561,7 +564,7 @@ class WeightingFilter:
 
     @property
     def fs_hz(self) -> float:
-        """Sampling rate, Hz."""
+        """Sampling rate [Hz]."""
         return self.design.fs_hz
 
     def reset(self) -> None:
@@ -602,7 +605,7 @@ def weight_signal(signal: ArrayLike, fs_hz: float, kind: str = "Wk") -> FloatArr
     signal : array_like, shape (n,)
         Uniformly sampled signal, e.g. acceleration in m/s^2.
     fs_hz : float
-        Sampling rate, Hz, in [:data:`FS_MIN_HZ`, :data:`FS_MAX_HZ`].
+        Sampling rate [Hz], in [:data:`FS_MIN_HZ`, :data:`FS_MAX_HZ`].
     kind : {"Wk", "Wd", "Wf"}
         Weighting.
 
