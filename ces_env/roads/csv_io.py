@@ -33,7 +33,7 @@ def road_from_csv(
         m) and at least 2 data rows; distance strictly increasing, all values finite.
         Blank lines are skipped.
     dx_m : float, optional
-        Grid spacing, m, > 0. Default: the median spacing of the file's distances.
+        Grid spacing [m], > 0. Default: the median spacing of the file's distances.
     name : str, optional
         Profile name. Default: the file name without extension.
 

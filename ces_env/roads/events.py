@@ -97,16 +97,16 @@ def cosine_bump(
     Parameters
     ----------
     height_m : float, optional
-        Peak height H, m, > 0. Default 0.05 m [est: a prefabricated rubber speed bump
+        Peak height H [m], > 0. Default 0.05 m [est: a prefabricated rubber speed bump
         is about 50 mm high and 0.3-0.6 m long].
     length_m : float, optional
-        Bump length L_b, m, > 0. Default 0.5 m [est, as above].
+        Bump length L_b [m], > 0. Default 0.5 m [est, as above].
     lead_in_m : float, optional
-        Flat distance before the bump, m, >= 0. Default 10 m [est].
+        Flat distance before the bump [m], >= 0. Default 10 m [est].
     total_length_m : float, optional
-        Road length, m; >= lead_in_m + length_m. Default 60 m [est].
+        Road length [m]; >= lead_in_m + length_m. Default 60 m [est].
     dx_m : float, optional
-        Grid spacing, m, > 0. Default 0.01 m [est].
+        Grid spacing [m], > 0. Default 0.01 m [est].
 
     Returns
     -------
@@ -133,16 +133,16 @@ def pothole(
     Parameters
     ----------
     depth_m : float, optional
-        Depth D, m, > 0. Default 0.05 m [est: road potholes are typically 25-100 mm
+        Depth D [m], > 0. Default 0.05 m [est: road potholes are typically 25-100 mm
         deep and 0.3-1 m across].
     length_m : float, optional
-        Length L_p, m, > 0. Default 0.6 m [est, as above].
+        Length L_p [m], > 0. Default 0.6 m [est, as above].
     lead_in_m : float, optional
-        Flat distance before the pothole, m, >= 0. Default 10 m [est].
+        Flat distance before the pothole [m], >= 0. Default 10 m [est].
     total_length_m : float, optional
-        Road length, m; >= lead_in_m + length_m. Default 60 m [est].
+        Road length [m]; >= lead_in_m + length_m. Default 60 m [est].
     dx_m : float, optional
-        Grid spacing, m, > 0. Default 0.01 m [est].
+        Grid spacing [m], > 0. Default 0.01 m [est].
 
     Returns
     -------
@@ -169,17 +169,17 @@ def step(
     Parameters
     ----------
     height_m : float, optional
-        Step height H, m, non-zero (negative steps down). Default 0.03 m [est: a kerb
+        Step height H [m], non-zero (negative steps down). Default 0.03 m [est: a kerb
         ramp or pavement joint of 20-40 mm].
     rise_length_m : float, optional
-        Rise length L_r, m, > 0. Default 0.1 m [est: of the order of a car tyre's
+        Rise length L_r [m], > 0. Default 0.1 m [est: of the order of a car tyre's
         contact-patch length, 0.1-0.2 m, over which a real tyre smooths a sharp edge].
     lead_in_m : float, optional
-        Flat distance before the step, m, >= 0. Default 10 m [est].
+        Flat distance before the step [m], >= 0. Default 10 m [est].
     total_length_m : float, optional
-        Road length, m; >= lead_in_m + rise_length_m. Default 60 m [est].
+        Road length [m]; >= lead_in_m + rise_length_m. Default 60 m [est].
     dx_m : float, optional
-        Grid spacing, m, > 0. Default 0.01 m [est].
+        Grid spacing [m], > 0. Default 0.01 m [est].
 
     Returns
     -------
@@ -211,17 +211,17 @@ def sine_road(
     Parameters
     ----------
     amplitude_m : float, optional
-        Amplitude A, m, > 0. Default 0.01 m [est: a mild steady-state test input].
+        Amplitude A [m], > 0. Default 0.01 m [est: a mild steady-state test input].
     wavelength_m : float, optional
-        Wavelength lambda, m, > 0. Default 10 m [est: 1 Hz at 10 m/s, near the body
+        Wavelength lambda [m], > 0. Default 10 m [est: 1 Hz at 10 m/s, near the body
         mode of the benchmark quarter car, physics.md §4].
     lead_in_m : float, optional
-        Flat distance before the sine, m, >= 0. Default 10 m [est].
+        Flat distance before the sine [m], >= 0. Default 10 m [est].
     total_length_m : float, optional
-        Road length, m; > lead_in_m. Default 210 m [est: 20 wavelengths after the
+        Road length [m]; > lead_in_m. Default 210 m [est: 20 wavelengths after the
         lead-in].
     dx_m : float, optional
-        Grid spacing, m, > 0. Default 0.01 m [est].
+        Grid spacing [m], > 0. Default 0.01 m [est].
 
     Returns
     -------
@@ -268,19 +268,19 @@ def log_chirp(
     Parameters
     ----------
     amplitude_m : float, optional
-        Amplitude A, m, > 0. Default 0.01 m [est].
+        Amplitude A [m], > 0. Default 0.01 m [est].
     wavelength_start_m : float, optional
-        Local wavelength at the start of the sweep, m, > 0. Default 20 m [est: 0.5 Hz at
+        Local wavelength at the start of the sweep [m], > 0. Default 20 m [est: 0.5 Hz at
         10 m/s].
     wavelength_end_m : float, optional
-        Local wavelength at the end of the sweep, m, > 0 and != start. Default 0.5 m
+        Local wavelength at the end of the sweep [m], > 0 and != start. Default 0.5 m
         [est: 20 Hz at 10 m/s, above the 11.7 Hz wheel hop of physics.md §4].
     sweep_length_m : float, optional
-        Length of the sweep, m, > 0. Default 500 m [est].
+        Length of the sweep [m], > 0. Default 500 m [est].
     lead_in_m : float, optional
-        Flat distance before the sweep, m, >= 0. Default 10 m [est].
+        Flat distance before the sweep [m], >= 0. Default 10 m [est].
     dx_m : float, optional
-        Grid spacing, m, > 0; must resolve the shortest wavelength
+        Grid spacing [m], > 0; must resolve the shortest wavelength
         (``dx_m <= wavelength / 4``). Default 0.01 m [est].
 
     Returns

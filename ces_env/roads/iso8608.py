@@ -105,16 +105,16 @@ def iso8608_psd(
     Parameters
     ----------
     n_cycles_per_m : array_like
-        Spatial frequency n, cycles/m, > 0.
+        Spatial frequency n [cycles/m], > 0.
     gd_n0_m3 : float
-        ``Gd(n0)`` at n0 = 0.1 cycles/m, m^3, > 0.
+        ``Gd(n0)`` at n0 = 0.1 cycles/m [m^3], > 0.
     waviness : float, optional
         Exponent w, > 0. Default 2 (ISO 8608:2016).
 
     Returns
     -------
     numpy.ndarray or numpy.float64
-        One-sided ``Gd(n)``, m^3.
+        One-sided ``Gd(n)`` [m^3].
 
     Notes
     -----
@@ -150,11 +150,11 @@ def iso8608_band_variance(
     Parameters
     ----------
     gd_n0_m3 : float
-        ``Gd(n0)``, m^3, > 0.
+        ``Gd(n0)`` [m^3], > 0.
     waviness : float, optional
         Exponent w, > 0. Default 2 (ISO 8608:2016).
     band : (float, float), optional
-        ``(n_low, n_high)``, cycles/m. Default: the ISO 8608 classification band.
+        ``(n_low, n_high)`` [cycles/m]. Default: the ISO 8608 classification band.
 
     Returns
     -------
@@ -212,15 +212,15 @@ def iso8608_road(
         (:data:`ISO8608_GD_N0_M3`). Default "C" (average road). Pass ``None`` with
         ``gd_n0_m3``.
     gd_n0_m3 : float, optional
-        Custom ``Gd(n0)`` at n0 = 0.1 cycles/m, m^3, > 0 (requires ``road_class=None``).
+        Custom ``Gd(n0)`` at n0 = 0.1 cycles/m [m^3], > 0 (requires ``road_class=None``).
     waviness : float, optional
         Exponent w in ``Gd(n) = Gd(n0) (n/n0)^-w``, > 0. Default 2 (ISO 8608:2016).
     length_m : float
-        Road length, m, > 0; rounded up to a whole number of ``dx_m``.
+        Road length [m], > 0; rounded up to a whole number of ``dx_m``.
     dx_m : float, optional
-        Grid spacing, m, > 0. Default 0.01 m [est, see :data:`DEFAULT_DX_M`].
+        Grid spacing [m], > 0. Default 0.01 m [est, see :data:`DEFAULT_DX_M`].
     band : (float, float), optional
-        Generated spatial-frequency band ``(n_low, n_high)``, cycles/m. Default
+        Generated spatial-frequency band ``(n_low, n_high)`` [cycles/m]. Default
         (0.011, 2.83), the ISO 8608 classification band (physics.md §5): beyond
         2.83 cycles/m (wavelengths under 0.35 m) a real tyre envelopes the road, and
         extending the ``n^-2`` law there would feed a point-contact tyre model an
@@ -229,7 +229,7 @@ def iso8608_road(
         ``n_high <= 1 / (2 dx_m)`` (Nyquist) and ``n_low >= 1 / (2 length_m)`` (the
         longest wavelength the road can hold).
     fade_in_m : float, optional
-        Length, m, of a half-cosine fade-in ``(1 - cos(pi s / fade_in_m)) / 2`` applied
+        Length [m] of a half-cosine fade-in ``(1 - cos(pi s / fade_in_m)) / 2`` applied
         to the start of the road, so that both height and slope start at zero. Default 0
         (no fade: the spectrum is untouched and only the height starts at zero).
     rng : numpy.random.Generator
@@ -345,9 +345,9 @@ def spatial_psd(profile: RoadProfile, nperseg: int | None = None) -> tuple[Float
     Returns
     -------
     n_cycles_per_m : numpy.ndarray
-        Spatial frequencies, cycles/m (from 0 to 1/(2 dx)).
+        Spatial frequencies [cycles/m] (from 0 to 1/(2 dx)).
     gd_m3 : numpy.ndarray
-        One-sided ``Gd(n)``, m^3 (``integral of Gd dn = height variance``).
+        One-sided ``Gd(n)`` [m^3] (``integral of Gd dn = height variance``).
 
     Notes
     -----
@@ -399,14 +399,14 @@ def iso8608_fit(
         Fixed exponent w (> 0), or ``None`` to fit it too. Default 2, as ISO 8608 uses
         for classification.
     band : (float, float), optional
-        Fit band, cycles/m. Default: the ISO 8608 classification band (0.011, 2.83).
+        Fit band [cycles/m]. Default: the ISO 8608 classification band (0.011, 2.83).
     nperseg : int, optional
         Welch segment length, see :func:`spatial_psd`.
 
     Returns
     -------
     gd_n0_m3 : float
-        Fitted ``Gd(n0)`` at n0 = 0.1 cycles/m, m^3.
+        Fitted ``Gd(n0)`` at n0 = 0.1 cycles/m [m^3].
     waviness : float
         The fixed or fitted exponent w.
 

@@ -85,11 +85,11 @@ class RoadProfile:
     name : str
         Human-readable label (e.g. ``"iso8608-C"``).
     start_m : float
-        Distance of the first sample, m.
+        Distance of the first sample [m].
     dx_m : float
-        Grid spacing, m; > 0.
+        Grid spacing [m]; > 0.
     heights_m : numpy.ndarray
-        Road heights, m, 1-D, finite, at least 2 samples. Copied to float64 and made
+        Road heights [m], 1-D, finite, at least 2 samples. Copied to float64 and made
         read-only.
 
     Notes
@@ -204,12 +204,12 @@ class RoadProfile:
         Parameters
         ----------
         distance_m : array_like
-            Distance(s) along the road, m, within ``[start_m, end_m]``.
+            Distance(s) along the road [m], within ``[start_m, end_m]``.
 
         Returns
         -------
         numpy.ndarray or numpy.float64
-            Height(s), m, same shape as ``distance_m``.
+            Height(s) [m], same shape as ``distance_m``.
 
         Raises
         ------
@@ -234,7 +234,7 @@ class RoadProfile:
         Parameters
         ----------
         distance_m : array_like
-            Distance(s) along the road, m, within ``[start_m, end_m]``.
+            Distance(s) along the road [m], within ``[start_m, end_m]``.
 
         Returns
         -------
@@ -254,15 +254,15 @@ class RoadProfile:
         Parameters
         ----------
         distance_m : array_like
-            Current distance(s) of the wheel, m; shape ``S`` (scalar for one car).
+            Current distance(s) of the wheel [m]; shape ``S`` (scalar for one car).
         preview_m : array_like
-            Preview offsets ahead of the wheel, m, 1-D of length ``P`` (>= 0 looks
+            Preview offsets ahead of the wheel [m], 1-D of length ``P`` (>= 0 looks
             ahead).
 
         Returns
         -------
         numpy.ndarray
-            Heights ``h(distance_m + preview_m)``, m, shape ``S + (P,)``.
+            Heights ``h(distance_m + preview_m)`` [m], shape ``S + (P,)``.
 
         Raises
         ------
@@ -291,23 +291,23 @@ class RoadProfile:
         Parameters
         ----------
         speed_m_s : float
-            Vehicle speed v, m/s, >= 0.
+            Vehicle speed v [m/s], >= 0.
         dt_s : float
-            Sample period, s, > 0.
+            Sample period [s], > 0.
         duration_s : float
-            Duration, s, >= 0. Samples are ``t_k = k dt`` for
+            Duration [s], >= 0. Samples are ``t_k = k dt`` for
             ``k = 0 .. floor(duration / dt)``.
         start_distance_m : float, optional
-            Distance at ``t = 0``, m. Default: ``start_m``.
+            Distance at ``t = 0`` [m]. Default: ``start_m``.
 
         Returns
         -------
         t : numpy.ndarray
-            Times, s.
+            Times [s].
         z_r : numpy.ndarray
-            Road displacement ``h(s0 + v t)``, m.
+            Road displacement ``h(s0 + v t)`` [m].
         zdot_r : numpy.ndarray
-            Road velocity ``v dh/ds``, m/s (physics.md §5: time follows from distance
+            Road velocity ``v dh/ds`` [m/s] (physics.md §5: time follows from distance
             at speed v). Piecewise constant, exactly the derivative of ``z_r`` between
             grid crossings.
 
@@ -369,20 +369,20 @@ def road_height_and_slope(
     Parameters
     ----------
     s : float
-        Distance, m.
+        Distance [m].
     start_m : float
-        Distance of the first sample, m.
+        Distance of the first sample [m].
     dx_m : float
-        Grid spacing, m (> 0; not checked here).
+        Grid spacing [m] (> 0; not checked here).
     heights : numpy.ndarray
-        Heights, m, 1-D float64 with at least 2 samples (not checked here).
+        Heights [m], 1-D float64 with at least 2 samples (not checked here).
 
     Returns
     -------
     h : float
-        Height, m.
+        Height [m].
     dhds : float
-        Slope dh/ds, dimensionless.
+        Slope dh/ds [-].
 
     Notes
     -----
