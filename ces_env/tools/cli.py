@@ -18,7 +18,22 @@ _FILES_COMPLETE = "; finished files are complete, none is half-written"
 
 
 def valve_main(argv: list[str] | None = None) -> int:
-    """``ces-valve bench [--out DIR] [--variant coupled|standard] [--overwrite]``."""
+    """``ces-valve bench [--out DIR] [--variant coupled|standard] [--overwrite]``.
+
+    Runs the virtual flow bench (:func:`ces_env.tools.flow_bench.run_default_bench`),
+    writes its files to ``--out`` and prints the pressure-drop and step-response table.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments without the program name; None: ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        Exit status: 0 done, 2 an existing output directory (without ``--overwrite``),
+        130 interrupted.
+    """
     parser = argparse.ArgumentParser(
         prog="ces-valve", description="Virtual flow bench of the CES valve model."
     )
@@ -63,6 +78,17 @@ def damper_main(argv: list[str] | None = None) -> int:
     Runs the virtual damper dyno (:mod:`ces_env.tools.dyno`), writes CSV, PNG and
     ``summary.json`` to ``--out`` and prints the peak-velocity table.  Exit status 2 on
     bad input or an existing output directory (without ``--overwrite``).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments without the program name; None: ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        Exit status: 0 done, 2 bad input or an existing output directory, 130
+        interrupted.
     """
     from ces_env.tools.dyno import (
         DEFAULT_AMPLITUDE_M,

@@ -165,7 +165,24 @@ class DynoResult:
         return np.asarray(self.velocities_m_s) / (2 * math.pi * self.amplitude_m)
 
     def loop(self, current_a: float, velocity_m_s: float) -> DynoLoop:
-        """The loop recorded at this current [A] and peak velocity [m/s]."""
+        """The loop recorded at this current [A] and peak velocity [m/s].
+
+        Parameters
+        ----------
+        current_a : float
+            A current of the grid [A] (matched to a relative 1e-9).
+        velocity_m_s : float
+            A peak velocity of the grid [m/s] (matched to a relative 1e-9).
+
+        Returns
+        -------
+        DynoLoop
+
+        Raises
+        ------
+        KeyError
+            The pair is not on the grid.
+        """
         for lp in self.loops:
             if (math.isclose(lp.current_a, current_a, rel_tol=1e-9, abs_tol=1e-12)
                     and math.isclose(lp.peak_velocity_m_s, velocity_m_s, rel_tol=1e-9,
@@ -217,11 +234,27 @@ class DynoResult:
         ``secant_<v>`` is the mean of the rebound and compression secants ``|F_h| / v`` at
         each dyno velocity ``v``; ``ratio_<v>`` the rebound/compression force ratio.
 
+        Parameters
+        ----------
+        current_a : float
+            A current of the grid [A].
+        fit_velocity_m_s : float
+            Upper end of the least-squares fit [m/s]; at most the largest dyno velocity.
+        n_fit : int
+            Number of fit velocities in ``(0, fit_velocity_m_s]``.
+
+        Returns
+        -------
+        dict of str to float
+            ``ls``, ``secant_<v>`` [N s/m] and ``ratio_<v>`` [-] (inf where the
+            compression force is not positive).
+
         Raises
         ------
         KeyError
-            If the current is not on the grid; ValueError if the grid does not reach
-            ``fit_velocity_m_s``.
+            If the current is not on the grid.
+        ValueError
+            If the grid does not reach ``fit_velocity_m_s``.
         """
         k = [i for i, c in enumerate(self.currents_a)
              if math.isclose(c, current_a, rel_tol=1e-9, abs_tol=1e-12)]
@@ -270,6 +303,24 @@ def _grid(name: str, values, lo: float, hi: float, unit: str, lo_open: bool) -> 
 def check_dyno_inputs(velocities_m_s, currents_a, amplitude_m: float, settle_cycles: int,
                       current_range_a: tuple[float, float]) -> tuple[tuple, tuple]:
     """Validate a dyno grid; returns the sorted velocities and currents.
+
+    Parameters
+    ----------
+    velocities_m_s : sequence of float
+        Peak stroke velocities [m/s], distinct, in ``(0, min(5, 2 pi X 100 Hz)]``.
+    currents_a : sequence of float
+        Solenoid currents [A], distinct, inside ``current_range_a``.
+    amplitude_m : float
+        Stroke amplitude ``X`` [m], in ``(0, 0.2]``.
+    settle_cycles : int
+        Cycles run before the recorded one, in ``[0, 50]``.
+    current_range_a : (float, float)
+        ``(i_min, i_max)`` of the solenoid [A].
+
+    Returns
+    -------
+    velocities, currents : tuple of float
+        Both sorted ascending.
 
     Raises
     ------
@@ -431,6 +482,21 @@ def write_dyno(result: DynoResult, out_dir: str | os.PathLike,
     Each file is written under a ``.part`` name and renamed when complete, so an
     interrupted run leaves no complete-looking file.
 
+    Parameters
+    ----------
+    result : DynoResult
+        The run to write.
+    out_dir : path-like
+        Output directory, created if missing.
+    overwrite : bool
+        Whether the files of an existing, non-empty directory may be replaced.
+
+    Returns
+    -------
+    dict of str to Path
+        ``loops_csv``, ``force_velocity_csv``, ``force_displacement_png``,
+        ``force_velocity_png`` and ``summary_json``.
+
     Raises
     ------
     FileExistsError
@@ -460,6 +526,16 @@ def write_dyno(result: DynoResult, out_dir: str | os.PathLike,
 def read_dyno_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read a dyno CSV (either file of :func:`write_dyno`) into columns by name.
 
+    Parameters
+    ----------
+    path : path-like
+        ``dyno_loops.csv`` or ``dyno_force_velocity.csv``.
+
+    Returns
+    -------
+    dict of str to ndarray
+        One 1-d array per column, named as in the header.
+
     Raises
     ------
     ValueError
@@ -477,7 +553,17 @@ def read_dyno_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
 
 def plot_dyno(result: DynoResult, fx_path: str | os.PathLike,
               fv_path: str | os.PathLike) -> None:
-    """Draw the F-x loops (one panel per current) and the F-v loops with the peak curve."""
+    """Draw the F-x loops (one panel per current) and the F-v loops with the peak curve.
+
+    Parameters
+    ----------
+    result : DynoResult
+        The run to draw.
+    fx_path : path-like
+        PNG of the force-displacement loops.
+    fv_path : path-like
+        PNG of the force-velocity loops and the force at peak velocity.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -538,6 +624,24 @@ def run_default_dyno(out_dir: str | os.PathLike, *, overwrite: bool = False,
     """:func:`run_dyno` (keyword arguments passed on) then :func:`write_dyno`.
 
     The output directory is checked *before* the run, so a refusal costs nothing.
+
+    Parameters
+    ----------
+    out_dir : path-like
+        Output directory (:func:`write_dyno`).
+    overwrite : bool
+        Whether the files of an existing, non-empty directory may be replaced.
+    **kwargs
+        Arguments of :func:`run_dyno`; an unknown one raises ``TypeError``.
+
+    Returns
+    -------
+    DynoResult
+
+    Raises
+    ------
+    FileExistsError
+        The output directory is refused (:func:`ces_env.common.files.check_out_dir`).
     """
     check_out_dir(out_dir, overwrite)
     result = run_dyno(**kwargs)
