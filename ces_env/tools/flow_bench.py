@@ -45,7 +45,7 @@ class SawtoothResult:
     run : ValveRun
         The whole time history.
     currents_a : tuple of float
-        Current level of each saw tooth.
+        Current level of each saw tooth [A].
     q_lpm : ndarray
         Flow grid of the curves [L/min].
     dp_bar : ndarray
@@ -64,6 +64,31 @@ def sawtooth_inputs(currents_a, q_max_lpm: float, ramp_s: float, dt_s: float):
 
     Each current level holds for one tooth: the flow rises linearly from 0 to q_max over
     ``ramp_s`` and drops back to 0, then the next (higher) current starts.
+
+    Parameters
+    ----------
+    currents_a : sequence of float
+        Current of each tooth [A] (not checked here: the valve model checks the range).
+    q_max_lpm : float
+        Peak flow of each tooth [L/min], in ``(0, 200]``.
+    ramp_s : float
+        Duration of each ramp [s], in ``(0, 3600]``.
+    dt_s : float
+        Sampling period [s], in ``(1e-6, 1]``; at least 10 samples per ramp.
+
+    Returns
+    -------
+    i_cmd : ndarray
+        Current command per sample [A], one tooth per current.
+    q_in : ndarray
+        Inlet flow per sample [m^3/s].
+
+    Raises
+    ------
+    ValidationError
+        A value that is not a real number or is out of its range (a ``ValueError``).
+    ValueError
+        Fewer than 10 samples per ramp.
     """
     ramp_s = check_range("ramp_s", ramp_s, 0.0, 3600.0, lo_open=True)
     dt_s = check_range("dt_s", dt_s, 1.0e-6, 1.0, lo_open=True)
@@ -109,6 +134,14 @@ def sawtooth_bench(
     n_curve_points : int
         Points per extracted curve.
 
+    Returns
+    -------
+    SawtoothResult
+        The run and the pressure drop of each tooth on the flow grid
+        ``linspace(0, q_max_lpm, n_curve_points)``.
+
+    Notes
+    -----
     A peak flow beyond the validated range of the valve (50 L/min) or of the pilot stage
     (5 L/min, :data:`ces_env.physics.valve.VALID_PILOT_FLOW_M3_S`) is run but reported in
     ``result.run.validity`` and as a :class:`ces_env.physics.valve.ModelValidityWarning`.
@@ -148,6 +181,16 @@ def run_default_bench(out_dir: str | Path, params: ValveParams | None = None,
     variants), ``pq_pilot_stage.csv`` / ``.png``, ``step_response.csv`` / ``.png``,
     ``steady_map.csv`` and ``summary.json``.  Each file is written to a ``.part`` name
     and renamed when complete, so an interrupted run leaves no complete-looking file.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Output directory, created if missing.
+    params : ValveParams, optional
+        Valve parameters (default valve if None); the standard-variant curves use the
+        same parameters with ``variant="standard"``.
+    overwrite : bool
+        Whether the files of an existing, non-empty directory may be replaced.
 
     Raises
     ------
