@@ -130,6 +130,22 @@ def valve_damping(current_a: float, damper: DamperParams | None = None,
     Linear interpolation of :attr:`ces_env.physics.reduction.ReducedValve.damping_n_s_per_m` (the
     least-squares fit to the ``map`` damper force over +-0.5 m/s) between map currents.
 
+    Parameters
+    ----------
+    current_a : float
+        Solenoid current [A], inside the valve's current range.
+    damper : DamperParams, optional
+        Default: the default damper.
+    valve : ValveParams, optional
+        Default: the default valve.
+    map_cache_dir : path, optional
+        Cache of the steady valve map.
+
+    Returns
+    -------
+    float
+        ``c(i)`` [N s/m].
+
     Raises
     ------
     ValueError
@@ -162,11 +178,11 @@ def transmissibility(freq_hz: Sequence[float] | np.ndarray, *,
     Parameters
     ----------
     freq_hz : array_like
-        Frequencies, strictly increasing, in [1e-3, 200] Hz.
+        Frequencies [Hz], strictly increasing, in [1e-3, 200].
     damping_n_s_per_m : float, optional
         Viscous damping ``c`` [N s/m]; give it or ``current_a``.
     current_a : float, optional
-        Use the valve's ``c(i)`` at this current (:func:`valve_damping`).
+        Use the valve's ``c(i)`` at this current [A] (:func:`valve_damping`).
     car, damper, valve : parameter dataclasses, optional
         Defaults: the benchmark car, the default damper and valve.
     extra_stiffness_n_per_m : float, optional
@@ -230,6 +246,16 @@ class ConstantCurrent:
 
     Its ``initial_current_a`` makes :func:`variance_gain` reset the car at that current,
     so no current step disturbs the start.
+
+    Parameters
+    ----------
+    current_a : float
+        The current [A], finite (the env clips it into the solenoid's range).
+
+    Raises
+    ------
+    ValueError
+        ``current_a`` is not finite.
     """
 
     def __init__(self, current_a: float) -> None:
@@ -248,12 +274,40 @@ class ConstantCurrent:
 
 
 def constant_current(current_a: float) -> ConstantCurrent:
-    """The passive policy ``policy(obs, info) -> [current_a]`` (amperes)."""
+    """The passive policy ``policy(obs, info) -> [current_a]`` (amperes).
+
+    Parameters
+    ----------
+    current_a : float
+        The current [A], finite.
+
+    Returns
+    -------
+    ConstantCurrent
+    """
     return ConstantCurrent(current_a)
 
 
 def steady_state_gain(y: np.ndarray, road: np.ndarray) -> float:
-    """``sqrt(sum y^2 / sum z_r^2)`` over samples already cut to whole road periods."""
+    """``sqrt(sum y^2 / sum z_r^2)`` over samples already cut to whole road periods.
+
+    Parameters
+    ----------
+    y : ndarray
+        The output's samples [its unit].
+    road : ndarray
+        Road height at the same instants [m].
+
+    Returns
+    -------
+    float
+        The gain [output unit per m].
+
+    Raises
+    ------
+    ValueError
+        The road height is zero over the window.
+    """
     y = np.asarray(y, float)
     z = np.asarray(road, float)
     den = float(np.dot(z, z))
@@ -420,6 +474,20 @@ def band_integral(response: FrequencyResponse, output: str,
 
     The gain is interpolated linearly at the band edges, which must lie inside the grid.
 
+    Parameters
+    ----------
+    response : FrequencyResponse
+        The gains.
+    output : str
+        A key of ``response.gain``.
+    band_hz : (float, float)
+        ``(low, high)`` [Hz], ``0 <= low < high``.
+
+    Returns
+    -------
+    float
+        The integral [gain unit times Hz].
+
     Raises
     ------
     ValueError
@@ -452,10 +520,27 @@ def band_indices(response: FrequencyResponse, reference: FrequencyResponse, *,
     from the body acceleration gain over the body band, road holding from the dynamic
     tyre force gain over the wheel band.  The reference scores exactly 1.
 
+    Parameters
+    ----------
+    response : FrequencyResponse
+        The controller to score.
+    reference : FrequencyResponse
+        The passive reference (it must have a non-zero gain over both bands).
+    comfort_band_hz, road_holding_band_hz : (float, float)
+        The bands [Hz].
+    comfort_output, road_holding_output : str
+        The outputs integrated over each band.
+
     Returns
     -------
     dict
         ``{"comfort": J_c, "road_holding": J_rh}`` (dimensionless).
+
+    Raises
+    ------
+    ValueError
+        An output missing, a band the grid does not cover, or a reference with zero gain
+        over a band (:func:`band_integral`).
     """
     out = {}
     for key, output, band in (("comfort", comfort_output, comfort_band_hz),
@@ -488,10 +573,29 @@ def plot_frequency_responses(responses: Sequence[FrequencyResponse], path: str |
     markers; the comfort and road-holding bands are shaded.  The PNG is written under a
     ``.part`` name and renamed when complete (matplotlib's Agg backend).
 
+    Parameters
+    ----------
+    responses : sequence of FrequencyResponse
+        The curves, one colour each; a response without an output is left out of that
+        panel.
+    path : path-like
+        The PNG; its folder is created if missing.
+    outputs : sequence of str
+        One panel per output.
+    bands : bool
+        Shade the comfort and road-holding bands.
+    title : str, optional
+        Title of the top panel.
+
     Returns
     -------
     Path
         The file written.
+
+    Raises
+    ------
+    ValueError
+        ``responses`` is empty.
     """
     import matplotlib
 
