@@ -69,12 +69,32 @@ RECURRENT_ALGOS = ("RecurrentPPO",)
 
 
 def is_bundle(path: str | Path) -> bool:
-    """True when ``path`` is a directory with an agent manifest."""
+    """True when ``path`` is a directory with an agent manifest.
+
+    Parameters
+    ----------
+    path : str or Path
+        A directory (or any path; a non-directory gives False).
+
+    Returns
+    -------
+    bool
+    """
     return (Path(path) / MANIFEST_FILE).is_file()
 
 
 def read_manifest(path: str | Path) -> dict[str, Any]:
     """The manifest of a bundle (no torch needed).
+
+    Parameters
+    ----------
+    path : str or Path
+        The bundle directory (holding ``agent.json``).
+
+    Returns
+    -------
+    dict
+        The parsed ``agent.json``.
 
     Raises
     ------
@@ -135,7 +155,18 @@ def observation_label(names: Sequence[str], preview_m: Sequence[float] = (),
 
 
 def bundle_label(path: str | Path) -> str:
-    """The default table label of a bundle, ``<name>[<mode>]`` (no torch needed)."""
+    """The default table label of a bundle, ``<name>[<mode>]`` (no torch needed).
+
+    Parameters
+    ----------
+    path : str or Path
+        The bundle directory.
+
+    Returns
+    -------
+    str
+        Mode as in :func:`observation_label`.
+    """
     m = read_manifest(path)
     obs = m["observation"]
     mode, _ = observation_label(obs["names"], obs.get("preview_distances_m", ()),
@@ -167,10 +198,12 @@ class AgentBundle:
 
     @property
     def name(self) -> str:
+        """The agent's name in the manifest."""
         return str(self.manifest["name"])
 
     @property
     def algo(self) -> str:
+        """The algorithm, a key of :data:`AGENT_CLASSES` (e.g. ``"SAC"``)."""
         return str(self.manifest["algo"])
 
     @property
@@ -180,6 +213,7 @@ class AgentBundle:
 
     @property
     def action_mode(self) -> str:
+        """The action mode the agent was trained in (the training env's)."""
         return str(self.manifest["env"]["action_mode"])
 
     @property
@@ -194,6 +228,7 @@ class AgentBundle:
 
     @property
     def frame_stack(self) -> int:
+        """How many observations the policy input stacks (1: none)."""
         return int(self.manifest["observation"].get("frame_stack", 1))
 
     @property
@@ -209,6 +244,7 @@ class AgentBundle:
 
     @property
     def mode_and_text(self) -> tuple[str, str]:
+        """What the agent observes: ``(mode, text)`` of :func:`observation_label`."""
         obs = self.manifest["observation"]
         return observation_label(obs["names"], obs.get("preview_distances_m", ()),
                                  obs.get("wrapper"))
@@ -319,6 +355,18 @@ class AgentController(PolicyController):
     def bind(self, env) -> AgentController:
         """Attach to an environment; refuse one whose observation differs from training.
 
+        Warns when the sensor delay, noise, bias or quantisation differ from training.
+
+        Parameters
+        ----------
+        env : gymnasium.Env
+            The scenario's environment (possibly wrapped; its ``unwrapped`` is read).
+
+        Returns
+        -------
+        AgentController
+            ``self``.
+
         Raises
         ------
         ValueError
@@ -372,6 +420,17 @@ class AgentController(PolicyController):
         previous decision back and ``episode_start=[True]`` at the episode's first
         decision (its memory starts from zero, as in training, where the vector env
         flags each episode start); the others ignore both.
+
+        Parameters
+        ----------
+        obs : array_like
+            The environment's observation at the decision (before wrapping,
+            normalisation and stacking, which this method applies).
+
+        Returns
+        -------
+        numpy.ndarray
+            The flat ``float32`` action, in the agent's action mode.
         """
         x = self._policy_input(obs)
         act, state = self.policy.predict(x, state=self._state,

@@ -163,6 +163,24 @@ class Controller(ABC):
         """The measurements of :attr:`needs`, from ``info`` or the observation.
 
         Call once per control period (in ``sensors`` mode it advances the estimator).
+
+        Parameters
+        ----------
+        obs : array_like
+            The env's observation (read in ``sensors`` mode, by position in
+            ``env.observation_names``).
+        info : mapping or None
+            The env's info dict (the true states; required in ``oracle`` mode).
+
+        Returns
+        -------
+        dict of str to float
+            Measurement name -> value, in the units of :data:`MEASUREMENTS`.
+
+        Raises
+        ------
+        ValueError
+            ``oracle`` mode without ``info``.
         """
         if self.mode == "oracle":
             if info is None:
@@ -185,7 +203,18 @@ class Controller(ABC):
 
     @abstractmethod
     def command(self, m: Mapping[str, float]) -> float:
-        """The law: measurements to a current command [A] (before clipping)."""
+        """The law: measurements to a current command [A] (before clipping).
+
+        Parameters
+        ----------
+        m : mapping of str to float
+            The measurements of :attr:`needs` (from :meth:`measure`).
+
+        Returns
+        -------
+        float
+            The current command [A]; :meth:`__call__` clips it to :attr:`current_range_a`.
+        """
 
     def __call__(self, obs, info: Mapping[str, Any] | None = None) -> float:
         """Current command [A] for this period, inside :attr:`current_range_a`."""
@@ -197,7 +226,20 @@ class Controller(ABC):
         return min(max(i, lo), hi)
 
     def action(self, obs, info: Mapping[str, Any] | None = None) -> np.ndarray:
-        """The command as an action of the bound env's action space (float32, (1,))."""
+        """The command as an action of the bound env's action space (float32, (1,)).
+
+        Parameters
+        ----------
+        obs : array_like
+            The env's observation.
+        info : mapping, optional
+            The env's info dict (required in ``oracle`` mode).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (1,), float32, as :func:`current_to_action` gives it.
+        """
         return current_to_action(self._env, self(obs, info))
 
     def __repr__(self) -> str:
@@ -212,7 +254,21 @@ def _from_info(name: str, info: Mapping[str, Any]) -> float:
 
 def current_to_action(env, current_a: float) -> np.ndarray:
     """A current [A] as an action of ``env``'s action space (inverse of
-    ``env.action_to_current``)."""
+    ``env.action_to_current``).
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        A ``ces_env`` environment, wrapped or not (its action mode and current range
+        are read).
+    current_a : float
+        The current [A]; clipped to the env's current range.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (1,), float32: in [-1, 1] in ``normalised`` mode, else the current [A].
+    """
     u = env.unwrapped
     lo, hi = u.current_range_a
     if u.config.action_mode == "normalised":
@@ -354,6 +410,16 @@ class PolicyController:
     def bind(self, env) -> PolicyController:
         """Attach to an environment (returns ``self``).
 
+        Parameters
+        ----------
+        env : gymnasium.Env
+            A ``ces_env`` environment, wrapped or not.
+
+        Returns
+        -------
+        PolicyController
+            ``self``.
+
         Raises
         ------
         ValueError
@@ -370,7 +436,15 @@ class PolicyController:
         return self
 
     def reset(self, seed: int | None = None, obs=None, info=None) -> None:
-        """Start an episode (clears a recurrent state and the held action)."""
+        """Start an episode (clears a recurrent state and the held action).
+
+        Parameters
+        ----------
+        seed : int, optional
+            Unused (the policy's own randomness is not reseeded here).
+        obs, info : optional
+            The env's reset output; unused.
+        """
         self._state = None
         self._start = True
         self._k = 0
@@ -381,7 +455,21 @@ class PolicyController:
         return obs
 
     def policy_action(self, obs) -> np.ndarray:
-        """The policy's raw action for ``obs`` (in the policy's own action space)."""
+        """The policy's raw action for ``obs`` (in the policy's own action space).
+
+        ``predict`` gets the previous ``state`` and ``episode_start`` when it accepts
+        them, else only ``deterministic``.
+
+        Parameters
+        ----------
+        obs : array_like
+            The environment's observation at the decision.
+
+        Returns
+        -------
+        numpy.ndarray
+            The flat ``float32`` action.
+        """
         x = self._policy_input(obs)
         try:
             act, state = self.policy.predict(x, state=self._state,
@@ -406,7 +494,20 @@ class PolicyController:
         return self._current_a
 
     def action(self, obs, info=None) -> np.ndarray:
-        """The command as an action of the bound env's action space (float32, (1,))."""
+        """The command as an action of the bound env's action space (float32, (1,)).
+
+        Parameters
+        ----------
+        obs : array_like
+            The env's observation.
+        info : mapping, optional
+            Unused (a policy sees only the observation).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (1,), float32, as :func:`current_to_action` gives it.
+        """
         return current_to_action(self._env, self(obs, info))
 
     def __repr__(self) -> str:
@@ -416,6 +517,20 @@ class PolicyController:
 def decision_hold_steps(policy_period_s: float | None, env_dt_s: float, name: str = "policy"
                         ) -> int:
     """Environment steps per decision of a policy with period ``policy_period_s`` [s].
+
+    Parameters
+    ----------
+    policy_period_s : float or None
+        The policy's decision period [s]; None: it decides every step.
+    env_dt_s : float
+        The environment's control period [s].
+    name : str
+        The policy's name, for the error message.
+
+    Returns
+    -------
+    int
+        ``policy_period_s / env_dt_s`` rounded (>= 1); 1 when ``policy_period_s`` is None.
 
     Raises
     ------
@@ -437,7 +552,22 @@ def decision_hold_steps(policy_period_s: float | None, env_dt_s: float, name: st
 
 def as_controller(obj: Any) -> Controller | PolicyController:
     """A :class:`Controller` as is; anything with ``predict`` wrapped in
-    :class:`PolicyController`."""
+    :class:`PolicyController`.
+
+    Parameters
+    ----------
+    obj : object
+        A :class:`Controller`, a :class:`PolicyController`, or a policy with ``predict``.
+
+    Returns
+    -------
+    Controller or PolicyController
+
+    Raises
+    ------
+    TypeError
+        Neither a controller nor a policy with ``predict``.
+    """
     if isinstance(obj, Controller | PolicyController):
         return obj
     if callable(getattr(obj, "predict", None)):

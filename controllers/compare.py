@@ -20,7 +20,18 @@ from controllers.harness import Scenario, best_constant_current, evaluate
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point (see the module docstring)."""
+    """Command-line entry point (see the module docstring).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status: 0, or 1 when a run failed.
+    """
     p = argparse.ArgumentParser(prog="python -m controllers.compare", description=__doc__)
     p.add_argument("--fidelity", default="dynamic", choices=FIDELITIES)
     p.add_argument("--road-class", default="C")

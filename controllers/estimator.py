@@ -78,7 +78,7 @@ def road_velocity_intensity(gd_n0_m3: float, speed_m_s: float, n0_cycles_per_m: 
     speed_m_s : float
         Forward speed [m/s].
     n0_cycles_per_m : float
-        Reference spatial frequency, 0.1 cycles/m [std: ISO 8608].
+        Reference spatial frequency [1/m], 0.1 cycles/m [std: ISO 8608].
 
     Returns
     -------
@@ -263,9 +263,15 @@ class QuarterCarKalmanFilter:
         ----------
         env : gymnasium.Env
             A ``ces_env`` environment (wrapped or not).
-        gd_n0_m3, speed_m_s : float, optional
-            Design road and speed; default the env's configured road (class C if the
-            configured road is not ISO 8608).
+        gd_n0_m3 : float, optional
+            Design road: ISO 8608 displacement PSD at ``n0`` [m^3]; default the env's
+            configured road (class C if the configured road is not ISO 8608).
+        speed_m_s : float, optional
+            Design speed [m/s]; default the env's configured road speed.
+
+        Returns
+        -------
+        QuarterCarKalmanFilter
         """
         from ces_env import roads
         from controllers.inverse_map import InverseValveMap

@@ -109,7 +109,30 @@ class InverseValveMap:
     @classmethod
     def from_table(cls, velocities_m_s, currents_a, force_n, lag_time_constant_s: float,
                    damping_n_s_per_m) -> InverseValveMap:
-        """An inverse map from a tabulated force ``F(v, i)`` [N] (rows v, columns i)."""
+        """An inverse map from a tabulated force ``F(v, i)`` [N] (rows v, columns i).
+
+        Parameters
+        ----------
+        velocities_m_s : array_like, shape (nv,)
+            Velocity grid, increasing [m/s].
+        currents_a : array_like, shape (ni,)
+            Current grid, increasing [A].
+        force_n : array_like, shape (nv, ni)
+            Steady damper force [N].
+        lag_time_constant_s : float
+            The valve's time constant [s].
+        damping_n_s_per_m : array_like, shape (ni,)
+            Viscous equivalent c(i) [N s/m].
+
+        Returns
+        -------
+        InverseValveMap
+
+        Raises
+        ------
+        ValueError
+            ``force_n`` is not of shape (nv, ni).
+        """
         v = np.asarray(velocities_m_s, float)
         cur = np.asarray(currents_a, float)
         f = np.asarray(force_n, float)
@@ -123,7 +146,18 @@ class InverseValveMap:
 
     @classmethod
     def from_env(cls, env) -> InverseValveMap:
-        """The inverse map of an environment's damper and valve (memoised per process)."""
+        """The inverse map of an environment's damper and valve (memoised per process).
+
+        Parameters
+        ----------
+        env : gymnasium.Env
+            A ``ces_env`` environment, wrapped or not (its config's damper, valve and
+            map cache directory are read).
+
+        Returns
+        -------
+        InverseValveMap
+        """
         cfg = env.unwrapped.config
         key = (params_hash(cfg.valve), cfg.damper, str(cfg.map_cache_dir))
         hit = _CACHE.get(key)
@@ -163,7 +197,20 @@ class InverseValveMap:
         return (1.0 - w) * table[k] + w * table[k + 1]
 
     def force(self, velocity_m_s: float, current_a: float) -> float:
-        """Steady damper force at (v, i) from the raw table [N] (bilinear)."""
+        """Steady damper force at (v, i) from the raw table [N] (bilinear).
+
+        Parameters
+        ----------
+        velocity_m_s : float
+            Deflection rate, positive in extension [m/s]; clamped to the grid.
+        current_a : float
+            Solenoid current [A]; clamped to the grid.
+
+        Returns
+        -------
+        float
+            The force [N].
+        """
         row = self._row(float(velocity_m_s), self.force_n)
         return float(np.interp(current_a, self.currents_a, row))
 
@@ -171,6 +218,16 @@ class InverseValveMap:
         """Reachable force at v: (softest, hardest) of the monotone map [N].
 
         For ``v < 0`` both are negative and the hardest is the most negative.
+
+        Parameters
+        ----------
+        velocity_m_s : float
+            Deflection rate, positive in extension [m/s]; clamped to the grid.
+
+        Returns
+        -------
+        (float, float)
+            The forces at ``i_min`` and ``i_max`` of :attr:`monotone_force_n` [N].
         """
         row = self._row(float(velocity_m_s), self.monotone_force_n)
         return float(row[0]), float(row[-1])

@@ -78,12 +78,35 @@ class EstimatorObservation(gym.Wrapper):
                                             dtype=np.float32)
 
     def start(self, obs) -> np.ndarray:
-        """Reset the filter at an episode's first observation; the augmented observation."""
+        """Reset the filter at an episode's first observation; the augmented observation.
+
+        Parameters
+        ----------
+        obs : array_like
+            The env's reset observation (its ``deflection`` starts the filter).
+
+        Returns
+        -------
+        numpy.ndarray
+            As :meth:`augment`.
+        """
         self.filter.reset(float(obs[self._idx[2]]))
         return self.augment(obs)
 
     def augment(self, obs) -> np.ndarray:
-        """One filter update with ``obs``'s sensors; ``obs`` with the estimates appended."""
+        """One filter update with ``obs``'s sensors; ``obs`` with the estimates appended.
+
+        Parameters
+        ----------
+        obs : array_like
+            The env's observation.
+
+        Returns
+        -------
+        numpy.ndarray
+            float32, ``obs`` then the estimates of :attr:`ESTIMATES` [m/s], each clipped
+            to its bound.
+        """
         e = self.filter.update(*(float(obs[k]) for k in self._idx))
         extra = [min(max(e[key], -b), b) for _, key, b in self.ESTIMATES]
         return np.concatenate([np.asarray(obs, np.float32), np.array(extra, np.float32)])
@@ -99,6 +122,16 @@ class EstimatorObservation(gym.Wrapper):
 
 def wrapper_class(name: str) -> type[gym.Wrapper]:
     """The class of one of :data:`OBSERVATION_WRAPPERS`.
+
+    Parameters
+    ----------
+    name : str
+        The dotted class name (as in a bundle's manifest or ``env_wrapper``).
+
+    Returns
+    -------
+    type
+        The wrapper class.
 
     Raises
     ------

@@ -60,7 +60,22 @@ class Law:
 
     def make(self, mode: str = "oracle", name: str | None = None, **params: Any
              ) -> Controller:
-        """A fresh, unbound instance: ``cls(**fixed, **params, mode=mode, name=name)``."""
+        """A fresh, unbound instance: ``cls(**fixed, **params, mode=mode, name=name)``.
+
+        Parameters
+        ----------
+        mode : {"oracle", "sensors"}
+            Where the law's measurements come from (:mod:`controllers.base`).
+        name : str, optional
+            Label in the tables; default the class's.
+        **params
+            Further constructor arguments of :attr:`cls` (gains); an unknown one, or one
+            of :attr:`fixed`, raises the constructor's TypeError.
+
+        Returns
+        -------
+        Controller
+        """
         return self.cls(**self.fixed, **params, mode=mode, name=name)
 
 
@@ -87,7 +102,22 @@ DEFAULT_LAWS: tuple[str, ...] = ("passive_softest", "passive_hardest", "skyhook_
 
 
 def law(name: str) -> Law:
-    """The law called ``name``; ValueError listing the known names otherwise."""
+    """The law called ``name``; ValueError listing the known names otherwise.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`LAWS`.
+
+    Returns
+    -------
+    Law
+
+    Raises
+    ------
+    ValueError
+        Not a key of :data:`LAWS`.
+    """
     if name not in LAWS:
         raise ValueError(f"unknown law {name!r}; allowed: {list(LAWS)}")
     return LAWS[name]
@@ -95,7 +125,18 @@ def law(name: str) -> Law:
 
 def make_default_laws(mode: str = "oracle") -> list[Controller]:
     """:data:`DEFAULT_LAWS` with the defaults their classes derive (passive ends in
-    ``oracle`` mode, the others in ``mode``)."""
+    ``oracle`` mode, the others in ``mode``).
+
+    Parameters
+    ----------
+    mode : {"oracle", "sensors"}
+        The mode of the laws that measure.
+
+    Returns
+    -------
+    list of Controller
+        Fresh, unbound, in :data:`DEFAULT_LAWS` order.
+    """
     return [LAWS[n].make(mode if LAWS[n].measures else "oracle") for n in DEFAULT_LAWS]
 
 

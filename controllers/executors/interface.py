@@ -40,7 +40,21 @@ class TaskFailure:
 
 def failure_from(exc: BaseException, kind: str = "exception", attempts: int = 1
                  ) -> TaskFailure:
-    """The :class:`TaskFailure` of an exception (its one-line error and traceback)."""
+    """The :class:`TaskFailure` of an exception (its one-line error and traceback).
+
+    Parameters
+    ----------
+    exc : BaseException
+        The exception the task raised.
+    kind : {"crash", "exception"}
+        As :attr:`TaskFailure.kind`.
+    attempts : int
+        How many times the task was started.
+
+    Returns
+    -------
+    TaskFailure
+    """
     tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
     return TaskFailure(kind, f"{type(exc).__name__}: {exc}", tb, attempts)
 
@@ -111,7 +125,23 @@ class Executor:
 
 def call_in_process(fn: Callable[..., Any], shared: Sequence[Any], task: Sequence[Any]
                     ) -> Any:
-    """``fn(*shared, *task)`` in this process; what escapes it (but Ctrl-C) as a failure."""
+    """``fn(*shared, *task)`` in this process; what escapes it (but Ctrl-C) as a failure.
+
+    Parameters
+    ----------
+    fn : callable
+        The task function.
+    shared : sequence
+        Positional arguments common to every task (first).
+    task : sequence
+        This task's positional arguments (after ``shared``).
+
+    Returns
+    -------
+    object
+        ``fn``'s return value, or a :class:`TaskFailure` (``kind="exception"``) for any
+        exception but :class:`KeyboardInterrupt`, which propagates.
+    """
     try:
         return fn(*shared, *task)
     except KeyboardInterrupt:

@@ -194,7 +194,25 @@ class LocalExecutor(Executor):
     def map_groups(self, fn: Callable[..., Any], tasks: Sequence[Sequence[Any]], *,
                    shared: Sequence[Any] = (),
                    on_result: Callable[[int, Any], None] | None = None) -> list[Any]:
-        """See :meth:`Executor.map_groups`."""
+        """See :meth:`Executor.map_groups`; in this process with ``processes <= 1``.
+
+        Parameters
+        ----------
+        fn : callable
+            A picklable (module-level) function, unless :attr:`in_process`.
+        tasks : sequence of tuple
+            The per-task positional arguments.
+        shared : sequence
+            Positional arguments common to every task.
+        on_result : callable, optional
+            ``on_result(index, outcome)`` in this process as each task finishes.
+
+        Returns
+        -------
+        list
+            Per task, in task order: the function's return value, or a
+            :class:`TaskFailure`.
+        """
         tasks = [tuple(t) for t in tasks]
         shared = tuple(shared)
         if self.in_process:

@@ -130,7 +130,25 @@ class RayExecutor(Executor):
     def map_groups(self, fn: Callable[..., Any], tasks: Sequence[Sequence[Any]], *,
                    shared: Sequence[Any] = (),
                    on_result: Callable[[int, Any], None] | None = None) -> list[Any]:
-        """See :meth:`Executor.map_groups`; a lost worker reruns its task (``max_retries``)."""
+        """See :meth:`Executor.map_groups`; a lost worker reruns its task (``max_retries``).
+
+        Parameters
+        ----------
+        fn : callable
+            A picklable (module-level) function, unless :attr:`in_process`.
+        tasks : sequence of tuple
+            The per-task positional arguments.
+        shared : sequence
+            Positional arguments common to every task (put in the object store once).
+        on_result : callable, optional
+            ``on_result(index, outcome)`` in this process as each task finishes.
+
+        Returns
+        -------
+        list
+            Per task, in task order: the function's return value, or a
+            :class:`TaskFailure`.
+        """
         ray = self._ray()
         from ray import cloudpickle
 
