@@ -30,6 +30,16 @@ def main(argv: list[str] | None = None) -> int:
     and nothing is left at ``--out``).  Hidden ``.<out>.partial-*`` directories that a
     killed run (SIGKILL) left are removed at the start of the next run
     (:func:`controllers.report.directory.report_dir_lock`).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status (above).
     """
     from controllers.report import DEFAULT_CONFIG_PATH, DEFAULT_OUT, known_controllers
 

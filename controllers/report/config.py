@@ -109,14 +109,17 @@ class ScenarioSpec:
 
     @property
     def name(self) -> str:
+        """The scenario's name."""
         return self.scenario.name
 
     @property
     def road_kind(self) -> str:
+        """The road's ``kind`` (default ``"iso8608"``)."""
         return str(self.scenario.road.get("kind", "iso8608"))
 
     @property
     def is_event(self) -> bool:
+        """True on an event road (:data:`EVENT_ROAD_KINDS`: shock metrics)."""
         return self.road_kind in EVENT_ROAD_KINDS
 
 
@@ -261,6 +264,29 @@ class BenchFile:
     The sections are read by their own dataclasses and functions (:class:`ScenarioEntry`,
     :func:`parse_controllers`, :func:`_parse_agents`, :class:`PassiveSweep`,
     :class:`FrequencySpec`); here their shapes are checked.
+
+    Attributes
+    ----------
+    title : str
+        Report title (non-empty).
+    seeds : tuple of int
+        Default road realisations of every scenario (a list, or n for ``range(n)``).
+    processes : int
+        Worker processes, 1 to 256.
+    mode : {"oracle", "sensors"}
+        Default mode of every law.
+    defaults : dict
+        Scenario keys (:data:`DEFAULT_KEYS`) applied to every scenario.
+    scenarios : list of mapping
+        The scenario entries (keys :data:`SCENARIO_KEYS`), at least one.
+    controllers : object
+        The ``controllers`` section, read by :func:`parse_controllers`.
+    agents : object
+        The ``agents`` section (list of :class:`AgentSpec` mappings) or None.
+    passive_sweep : dict
+        The ``passive_sweep`` section (:class:`PassiveSweep`).
+    frequency : dict
+        The ``frequency`` section (:class:`FrequencySpec`).
     """
 
     title: str = DEFAULT_TITLE
@@ -342,13 +368,40 @@ class BenchConfig:
         return sweep_name(self.reference_current_a)
 
     def replace(self, **changes: Any) -> BenchConfig:
-        """Re-validate with top-level keys changed (e.g. ``seeds``, ``controllers``)."""
+        """Re-validate with top-level keys changed (e.g. ``seeds``, ``controllers``).
+
+        Parameters
+        ----------
+        **changes
+            Top-level keys (:data:`TOP_KEYS`) and their new raw values.
+
+        Returns
+        -------
+        BenchConfig
+            A new configuration, from :attr:`raw` with ``changes`` applied.
+
+        Raises
+        ------
+        ConfigError
+            An unknown key or a bad value (as :func:`parse_config`).
+        """
         raw = copy.deepcopy(self.raw)
         raw.update(changes)
         return parse_config(raw, source=self.source)
 
 def sweep_name(current_a: float) -> str:
-    """Controller name of a passive-sweep run at ``current_a`` [A]."""
+    """Controller name of a passive-sweep run at ``current_a`` [A].
+
+    Parameters
+    ----------
+    current_a : float
+        The constant current [A].
+
+    Returns
+    -------
+    str
+        ``sweep_<current, 2 decimals>A``, e.g. ``sweep_1.00A``.
+    """
     return f"sweep_{float(current_a):.2f}A"
 
 def _read_file(path: Path) -> dict[str, Any]:

@@ -44,7 +44,28 @@ class ConfigError(ValueError):
 # Field specs of the file (beside those of ces_env.common.validation)
 # =======================================================================================
 def check_keys(where: str, data: Any, allowed: Sequence[str]) -> dict[str, Any]:
-    """``data`` as a dict if it is a mapping whose keys are all ``allowed``."""
+    """``data`` as a dict if it is a mapping whose keys are all ``allowed``.
+
+    Parameters
+    ----------
+    where : str
+        The mapping's name in messages.
+    data : object
+        The raw value.
+    allowed : sequence of str
+        The allowed keys.
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    ValidationTypeError
+        ``data`` is not a mapping.
+    ValidationError
+        An unknown key (the message lists the allowed ones).
+    """
     if not isinstance(data, Mapping):
         raise ValidationTypeError(where, data, "is not a mapping", message=(
             f"{where} must be a mapping with keys {list(allowed)}, got {data!r}"))
@@ -56,12 +77,15 @@ def check_keys(where: str, data: Any, allowed: Sequence[str]) -> dict[str, Any]:
 
 
 def road_keys() -> list[str]:
+    """The keys of a scenario's ``road``: the :class:`ces_env.env.config.RoadConfig` fields."""
     from ces_env.env.config import RoadConfig
 
     return [f.name for f in dataclasses.fields(RoadConfig)]
 
 
 def env_keys() -> list[str]:
+    """The keys of a scenario's ``env``: the :class:`ces_env.env.config.EnvConfig` fields
+    but :data:`ENV_RESERVED`."""
     from ces_env.env.config import EnvConfig
 
     return [f.name for f in dataclasses.fields(EnvConfig) if f.name not in ENV_RESERVED]
@@ -69,12 +93,36 @@ def env_keys() -> list[str]:
 
 @dataclass(frozen=True)
 class Keys:
-    """A mapping (None: empty) whose keys are among ``names`` (a sequence, or a function
-    that returns one: the EnvConfig and RoadConfig fields are looked up when needed)."""
+    """A mapping (None: empty) whose keys are among ``names``.
+
+    Parameters
+    ----------
+    names : sequence of str or callable
+        The allowed keys, or a function that returns them (the EnvConfig and RoadConfig
+        fields are looked up when needed).
+    """
 
     names: Any
 
     def check(self, name: str, value: Any) -> dict[str, Any]:
+        """The mapping as a dict ({} for None), its keys checked (:func:`check_keys`).
+
+        Parameters
+        ----------
+        name : str
+            The value's dotted name in messages (``BenchFile.seeds``).
+        value : object
+            The raw value from the file.
+
+        Returns
+        -------
+        dict
+
+        Raises
+        ------
+        ValidationError
+            Not a mapping, or an unknown key.
+        """
         names = self.names() if callable(self.names) else self.names
         return check_keys(name, {} if value is None else value, names)
 
@@ -84,12 +132,42 @@ class Text:
     """A string."""
 
     def check(self, name: str, value: Any) -> str:
+        """The value if it is a string (:func:`~ces_env.common.validation.text`).
+
+        Parameters
+        ----------
+        name : str
+            The value's dotted name in messages (``BenchFile.seeds``).
+        value : object
+            The raw value from the file.
+
+        Returns
+        -------
+        str
+
+        Raises
+        ------
+        ValidationError
+            Not a string.
+        """
         return text(name, value)
 
 
 @dataclass(frozen=True)
 class Reals:
-    """A list of real numbers in ``[lo, hi]`` (:func:`~ces_env.common.validation.real_sequence`)."""
+    """A list of real numbers in ``[lo, hi]`` (:func:`~ces_env.common.validation.real_sequence`).
+
+    Parameters
+    ----------
+    lo, hi : float
+        The closed range of each item.
+    min_len : int
+        The fewest items.
+    increasing : bool
+        Require strictly increasing items.
+    unit : str, optional
+        The unit in messages; default from ``name``'s suffix.
+    """
 
     lo: float
     hi: float
@@ -98,17 +176,60 @@ class Reals:
     unit: str | None = None
 
     def check(self, name: str, value: Any) -> tuple[float, ...]:
+        """The items as a tuple of floats, each checked.
+
+        Parameters
+        ----------
+        name : str
+            The value's dotted name in messages (``BenchFile.seeds``).
+        value : object
+            The raw value from the file.
+
+        Returns
+        -------
+        tuple of float
+
+        Raises
+        ------
+        ValidationError
+            Not a sequence, too few items, an item out of range or not increasing.
+        """
         return real_sequence(name, value, self.lo, self.hi, unit=self.unit,
                              min_len=self.min_len, increasing=self.increasing)
 
 
 @dataclass(frozen=True)
 class Seeds:
-    """Road seeds: a non-empty list of distinct integers >= 0, or ``n`` for 0..n-1."""
+    """Road seeds: a non-empty list of distinct integers >= 0, or ``n`` for 0..n-1.
+
+    Parameters
+    ----------
+    optional : bool
+        Accept None (the section's seeds are then the file's default).
+    """
 
     optional: bool = False
 
     def check(self, name: str, value: Any) -> tuple[int, ...] | None:
+        """The seeds as a tuple of int (``n``, 1 to 10000, gives ``range(n)``).
+
+        Parameters
+        ----------
+        name : str
+            The value's dotted name in messages (``BenchFile.seeds``).
+        value : object
+            The raw value from the file.
+
+        Returns
+        -------
+        tuple of int or None
+            None only for None with :attr:`optional`.
+
+        Raises
+        ------
+        ValidationError
+            Not a non-empty list of integers in [0, 2**31 - 1], or duplicates.
+        """
         if value is None and self.optional:
             return None
         if isinstance(value, int) and not isinstance(value, bool):
@@ -127,6 +248,24 @@ class Names:
     """``all`` (or None): every controller; else a list of controller names."""
 
     def check(self, name: str, value: Any) -> tuple[str, ...] | None:
+        """The names as a tuple, or None for ``all`` (or None).
+
+        Parameters
+        ----------
+        name : str
+            The value's dotted name in messages (``BenchFile.seeds``).
+        value : object
+            The raw value from the file.
+
+        Returns
+        -------
+        tuple of str or None
+
+        Raises
+        ------
+        ValidationError
+            Neither ``all`` nor a list of strings.
+        """
         if value == "all" or value is None:
             return None
         if isinstance(value, list | tuple) and all(isinstance(c, str) for c in value):
@@ -136,11 +275,35 @@ class Names:
 
 @dataclass(frozen=True)
 class NonEmptyList:
-    """A non-empty list (its items are read by their own section)."""
+    """A non-empty list (its items are read by their own section).
+
+    Parameters
+    ----------
+    what : str
+        What the items are, in the message (``mappings with keys [...]``).
+    """
 
     what: str
 
     def check(self, name: str, value: Any) -> Any:
+        """The value, unchanged, if it is a non-empty list or tuple.
+
+        Parameters
+        ----------
+        name : str
+            The value's dotted name in messages (``BenchFile.seeds``).
+        value : object
+            The raw value from the file.
+
+        Returns
+        -------
+        list or tuple
+
+        Raises
+        ------
+        ValidationError
+            Not a non-empty list or tuple.
+        """
         if not isinstance(value, list | tuple) or not value:
             raise ValidationTypeError(name, value, f"must be a non-empty list of {self.what}")
         return value
@@ -157,7 +320,20 @@ def _allowed(spec: Any) -> str:
 
 
 def check_section_fields(obj: Any, specs: Mapping[str, Any]) -> None:
-    """:func:`~ces_env.common.validation.check_fields`; every refusal names the range."""
+    """:func:`~ces_env.common.validation.check_fields`; every refusal names the range.
+
+    Parameters
+    ----------
+    obj : dataclass instance
+        Its fields named in ``specs`` are checked and stored normalised.
+    specs : mapping
+        Field name -> spec (those of :mod:`ces_env.common.validation` or of this module).
+
+    Raises
+    ------
+    ValidationError
+        A field's refusal, with the spec's allowed range added when the message has none.
+    """
     try:
         check_fields(obj, specs)
     except ValidationError as exc:
@@ -169,6 +345,7 @@ def check_section_fields(obj: Any, specs: Mapping[str, Any]) -> None:
 
 
 def default_reference_current_a() -> float:
+    """The default reference current of the passive sweep [A]: the solenoid's minimum."""
     return solenoid_range_a()[0]
 
 
@@ -189,11 +366,11 @@ def section_keys(cls: type) -> tuple[str, ...]:
 def read_section(cls: type, where: str, data: Any, root: str | None = None) -> Any:
     """The one loader: a mapping of the file as the typed dataclass ``cls``.
 
+    ``cls`` (a dataclass type) checks its fields on construction (``__post_init__``, with
+    :func:`~ces_env.common.validation.check_fields`); its fields are the section's keys.
+
     Parameters
     ----------
-    cls : dataclass type
-        Checks its fields on construction (``__post_init__``, with
-        :func:`~ces_env.common.validation.check_fields`).
     where : str
         The section's name in messages about its keys (``scenarios[2] (C-25mps)``).
     data : mapping or None
@@ -201,6 +378,11 @@ def read_section(cls: type, where: str, data: Any, root: str | None = None) -> A
     root : str, optional
         The dotted path of the section's fields in messages (default ``where``; ``""``:
         the top level, whose fields are named alone: ``seeds = ...``).
+
+    Returns
+    -------
+    object
+        An instance of ``cls``.
 
     Raises
     ------

@@ -171,7 +171,31 @@ def parse_controllers(data: Any, mode: str,
                        ) -> tuple[ControllerSpec, ...]:
     """The ``controllers`` list: law names, ``default_laws``, or mappings ``{law: NAME,
     name: LABEL, mode: MODE, <parameters>}``; currents checked against
-    ``current_range_a`` [A] (default the default solenoid's range)."""
+    ``current_range_a`` [A] (default the default solenoid's range).
+
+    Parameters
+    ----------
+    data : object
+        The raw ``controllers`` section (a name alone counts as a one-item list).
+    mode : {"oracle", "sensors"}
+        The mode of an entry that sets none.
+    current_range_a : (float, float), optional
+        The current range the laws' currents must lie in [A]; default the default
+        solenoid's.
+
+    Returns
+    -------
+    tuple of ControllerSpec
+        In the file's order (``default_laws`` expanded, with the tuned gains).
+
+    Raises
+    ------
+    ConfigError
+        Not a non-empty list, an unknown law or parameter, a bad parameter value, or a
+        name that occurs twice or starts with ``sweep_`` (reserved for the passive sweep).
+    ValidationError
+        A ``mode`` that is not one of :data:`~controllers.base.MODES`.
+    """
     current_range_a = current_range_a or solenoid_range_a()
     if isinstance(data, str):
         data = [data]

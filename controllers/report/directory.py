@@ -99,6 +99,18 @@ def check_out_dir(out: str | os.PathLike, overwrite: bool) -> Path:
     that holds the marker :data:`REPORT_MARKER` written by the report writer and only the
     files the marker lists.
 
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The output directory.
+    overwrite : bool
+        Whether an existing report there may be replaced.
+
+    Returns
+    -------
+    Path
+        ``out`` as a path.
+
     Raises
     ------
     ReportExistsError

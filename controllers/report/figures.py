@@ -41,7 +41,20 @@ def _colors(n: int) -> list:
 
 
 def plot_index_table(result: BenchResult, path: Path) -> Path:
-    """The indices table as a figure, best cells highlighted."""
+    """The indices table as a figure, best cells highlighted.
+
+    Parameters
+    ----------
+    result : BenchResult
+        The benchmark's result.
+    path : Path
+        The PNG written.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     plt = _plt()
     head, body, flags = index_table_rows(result)
     fig, ax = plt.subplots(figsize=(13.0, 0.3 * (len(body) + 1) + 0.7))
@@ -66,7 +79,20 @@ def plot_index_table(result: BenchResult, path: Path) -> Path:
 
 
 def plot_index_bars(result: BenchResult, path: Path) -> Path:
-    """Horizontal bars of the indices per controller, the reference line at 1."""
+    """Horizontal bars of the indices per controller, the reference line at 1.
+
+    Parameters
+    ----------
+    result : BenchResult
+        The benchmark's result.
+    path : Path
+        The PNG written.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     plt = _plt()
     idx = result.indices()
     names = result.controller_names
@@ -95,7 +121,20 @@ def plot_index_bars(result: BenchResult, path: Path) -> Path:
 
 def plot_scenario_bars(result: BenchResult, path: Path) -> Path:
     """Grouped bars per scenario: Wk RMS, dynamic tyre load ratio, dynamic travel (RMS of
-    the deflection about its mean) and ride-height change (mean deflection)."""
+    the deflection about its mean) and ride-height change (mean deflection).
+
+    Parameters
+    ----------
+    result : BenchResult
+        The benchmark's result.
+    path : Path
+        The PNG written.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     plt = _plt()
     names = result.controller_names
     scens = [s.name for s in result.config.scenarios]
@@ -215,7 +254,22 @@ def plot_pareto(result: BenchResult, path: Path, against: str = "road_holding") 
 
 def plot_traces(result: BenchResult, scenario: ScenarioSpec, path: Path) -> Path:
     """Time traces of an event scenario (first seed): body acceleration, dynamic tyre
-    load ratio, deflection, current, around the event."""
+    load ratio, deflection, current, around the event.
+
+    Parameters
+    ----------
+    result : BenchResult
+        The benchmark's result, with the scenario's kept time series.
+    scenario : ScenarioSpec
+        The scenario; its event is taken at the road's lead-in distance over its speed.
+    path : Path
+        The PNG written.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     plt = _plt()
     seed = scenario.seeds[0]
     road = scenario.scenario.road
@@ -260,7 +314,20 @@ def plot_traces(result: BenchResult, scenario: ScenarioSpec, path: Path) -> Path
 
 
 def plot_valve_map(smap, path: Path) -> Path:
-    """The steady p(Q, i) map used by the ``map`` fidelity and the inverse valve map."""
+    """The steady p(Q, i) map used by the ``map`` fidelity and the inverse valve map.
+
+    Parameters
+    ----------
+    smap : ces_env.physics.reduction.SteadyMap
+        The steady map (``currents_a``, ``q_m3_s``, ``dp_pa``, ``params_hash``).
+    path : Path
+        The PNG written.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     from ces_env.physics.valve import LPM
 
     plt = _plt()
@@ -279,7 +346,20 @@ def plot_valve_map(smap, path: Path) -> Path:
 
 
 def make_figures(result: BenchResult, out: Path) -> dict[str, Path]:
-    """Write every figure of the report into ``out``; name -> path (``title`` key order)."""
+    """Write every figure of the report into ``out``; name -> path (``title`` key order).
+
+    Parameters
+    ----------
+    result : BenchResult
+        The benchmark's result.
+    out : Path
+        The directory the PNG files are written into (it must exist).
+
+    Returns
+    -------
+    dict of str to Path
+        Figure title -> file, in the order the report shows them.
+    """
     from ces_env.tools.frequency import plot_frequency_responses
 
     figs: dict[str, Path] = {}

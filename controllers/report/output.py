@@ -39,12 +39,31 @@ from controllers.report.tables import (
 # Files: CSV, JSON, Markdown, HTML
 # =======================================================================================
 def write_csv(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
-    """The tidy table (one row per run; empty cells where a run lacks a column)."""
+    """The tidy table (one row per run; empty cells where a run lacks a column).
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        One mapping per run (column -> value).
+    path : Path
+        The CSV file written (atomically).
+    """
     atomic_write_records_csv(path, rows)
 
 
 def report_json(result: BenchResult) -> dict[str, Any]:
-    """Everything of ``metrics.json``: meta, configuration, parameters, rows, summaries."""
+    """Everything of ``metrics.json``: meta, configuration, parameters, rows, summaries.
+
+    Parameters
+    ----------
+    result : BenchResult
+        The benchmark's result.
+
+    Returns
+    -------
+    dict
+        JSON-ready (NaN and infinities as None, arrays as lists).
+    """
     cfg = result.config
     scen_means = {
         n: {s.name: {m: result.mean(m, n, s.name) for m in SCENARIO_METRICS}
@@ -187,7 +206,17 @@ def _reproduce(result: BenchResult) -> list[str]:
 
 
 def write_markdown(result: BenchResult, figs: Mapping[str, Path], path: Path) -> None:
-    """``report.md``: the tables, figures linked by file name."""
+    """``report.md``: the tables, figures linked by file name.
+
+    Parameters
+    ----------
+    result : BenchResult
+        The benchmark's result.
+    figs : mapping of str to Path
+        Figure title -> PNG file (:func:`~controllers.report.figures.make_figures`).
+    path : Path
+        The file written (atomically).
+    """
     cfg = result.config
     out = [f"# {cfg.title}", ""]
     out += [f"- {s}" for s in _narrative(result)] + [""]
@@ -217,7 +246,17 @@ h2{border-bottom:1px solid #ddd;padding-bottom:0.2em;margin-top:1.6em}"""
 
 
 def write_html(result: BenchResult, figs: Mapping[str, Path], path: Path) -> None:
-    """``index.html``: self-contained (figures as base64 PNG, no external resources)."""
+    """``index.html``: self-contained (figures as base64 PNG, no external resources).
+
+    Parameters
+    ----------
+    result : BenchResult
+        The benchmark's result.
+    figs : mapping of str to Path
+        Figure title -> PNG file (:func:`~controllers.report.figures.make_figures`).
+    path : Path
+        The file written (atomically).
+    """
     cfg = result.config
     esc = html.escape
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"

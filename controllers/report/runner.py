@@ -99,7 +99,22 @@ class BenchResult:
         return [c.name for c in self.config.controllers] + [a.name for a in self.config.agents]
 
     def mean(self, metric: str, controller: str, scenario: str) -> float:
-        """Mean of ``metric`` over seeds (NaN where no run has it)."""
+        """Mean of ``metric`` over seeds (NaN where no run has it).
+
+        Parameters
+        ----------
+        metric : str
+            A metric column of :attr:`rows` (e.g. ``awk_rms_m_s2``); non-finite values
+            are left out.
+        controller : str
+            A controller name (a sweep run's included).
+        scenario : str
+            A scenario name.
+
+        Returns
+        -------
+        float
+        """
         vals = [float(r[metric]) for r in self.rows
                 if r["controller"] == controller and r["scenario"] == scenario
                 and isinstance(r.get(metric), int | float) and math.isfinite(float(r[metric]))]

@@ -64,6 +64,11 @@ LOWER_IS_BETTER = ("awk_rms_m_s2", "vdv_m_s175", "acc_peak_m_s2", "tyre_load_rms
 def compute_indices(result: BenchResult) -> dict[str, dict[str, float]]:
     """Indices per controller and for the sweep (see :mod:`controllers.report`).
 
+    Parameters
+    ----------
+    result : BenchResult
+        The benchmark's result.
+
     Returns
     -------
     dict
@@ -117,6 +122,19 @@ def best_of(indices: Mapping[str, Mapping[str, float]], names: Sequence[str]
     """Per index column, the controller(s) with the lowest finite value.
 
     ``current_rms_a`` is not ranked (a cost, not a goal).
+
+    Parameters
+    ----------
+    indices : mapping
+        ``name -> {index key: value}``, as :func:`compute_indices` gives.
+    names : sequence of str
+        The controllers ranked.
+
+    Returns
+    -------
+    dict of str to set of str
+        Index key of :data:`INDEX_COLUMNS` -> the best names (ties within 1e-9
+        relative); empty where none is finite.
     """
     best: dict[str, set[str]] = {}
     for key in INDEX_COLUMNS:
@@ -147,7 +165,23 @@ def _status_counts(result: BenchResult, name: str) -> str:
 
 
 def index_table_rows(result: BenchResult) -> tuple[list[str], list[list[str]], list[list[bool]]]:
-    """Heading, cells and best flags of the indices table (controllers, then reference)."""
+    """Heading, cells and best flags of the indices table (controllers, then reference).
+
+    Parameters
+    ----------
+    result : BenchResult
+        The benchmark's result.
+
+    Returns
+    -------
+    head : list of str
+        Column headings.
+    body : list of list of str
+        Formatted cells, one row per controller, then the reference (``-`` where not
+        available).
+    flags : list of list of bool
+        True where a cell is the best of the controllers in its column.
+    """
     idx = result.indices()
     names = result.controller_names
     best = best_of(idx, names)
@@ -163,7 +197,17 @@ def index_table_rows(result: BenchResult) -> tuple[list[str], list[list[str]], l
 
 
 def summary_table(result: BenchResult) -> str:
-    """Plain-text indices table for the terminal; ``*`` marks the best of each column."""
+    """Plain-text indices table for the terminal; ``*`` marks the best of each column.
+
+    Parameters
+    ----------
+    result : BenchResult
+        The benchmark's result.
+
+    Returns
+    -------
+    str
+    """
     head, body, flags = index_table_rows(result)
     cells = [[c + ("*" if f else "") for c, f in zip(row, fl, strict=True)]
              for row, fl in zip(body, flags, strict=True)]
@@ -182,7 +226,24 @@ def summary_table(result: BenchResult) -> str:
 
 def scenario_table(result: BenchResult, scenario: str) -> tuple[list[str], list[list[str]],
                                                                  list[list[bool]]]:
-    """Means over seeds of :data:`SCENARIO_METRICS` for one scenario (best flagged)."""
+    """Means over seeds of :data:`SCENARIO_METRICS` for one scenario (best flagged).
+
+    Parameters
+    ----------
+    result : BenchResult
+        The benchmark's result.
+    scenario : str
+        The scenario's name.
+
+    Returns
+    -------
+    head : list of str
+        Column headings.
+    body : list of list of str
+        Formatted cells, one row per controller, then the reference (``-`` where not available).
+    flags : list of list of bool
+        True where a cell is the best of the controllers in its column.
+    """
     from ces_env.metrics import comfort_label
 
     names = result.controller_names + [result.config.reference_name]
