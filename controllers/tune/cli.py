@@ -100,7 +100,18 @@ def _table(results: Sequence[TuneResult]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command-line entry point: tune the laws, write the gains file, print a table."""
+    """Command-line entry point: tune the laws, write the gains file, print a table.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default: ``sys.argv[1:]``; see :func:`build_parser`).
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     a = build_parser().parse_args(argv)
     command = shlex.join(["python", "-m", "controllers.tune", *argv])

@@ -30,14 +30,45 @@ TRAVEL_METRICS = ("travel_dynamic_rms_m", "deflection_rms_m")
 
 
 def check_objective(name: str) -> str:
-    """``name`` if it is one of :data:`OBJECTIVES`; ValueError listing them otherwise."""
+    """``name`` if it is one of :data:`OBJECTIVES`; ValueError listing them otherwise.
+
+    Parameters
+    ----------
+    name : str
+        An objective name.
+
+    Returns
+    -------
+    str
+        ``name``.
+
+    Raises
+    ------
+    ValueError
+        Not one of :data:`OBJECTIVES`.
+    """
     if name not in OBJECTIVES:
         raise ValueError(f"unknown objective {name!r}; allowed: {list(OBJECTIVES)}")
     return name
 
 
 def travel_metric(table: MetricsTable) -> str:
-    """The dynamic-travel column of ``table`` (:data:`TRAVEL_METRICS`, first present)."""
+    """The dynamic-travel column of ``table`` (:data:`TRAVEL_METRICS`, first present).
+
+    Parameters
+    ----------
+    table : MetricsTable
+        A harness metrics table.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ValueError
+        The table has none of :data:`TRAVEL_METRICS`.
+    """
     cols = table.columns
     for name in TRAVEL_METRICS:
         if name in cols:
@@ -46,7 +77,23 @@ def travel_metric(table: MetricsTable) -> str:
 
 
 def run_means(table: MetricsTable, controller: str, travel: str) -> dict[str, float] | None:
-    """Means over seeds of the three metrics; None when any run is not ``ok``."""
+    """Means over seeds of the three metrics; None when any run is not ``ok``.
+
+    Parameters
+    ----------
+    table : MetricsTable
+        A harness metrics table.
+    controller : str
+        The controller whose rows are averaged.
+    travel : str
+        The travel column (:func:`travel_metric`).
+
+    Returns
+    -------
+    dict of str to float or None
+        ``awk_rms_m_s2`` [m/s^2], ``tyre_load_rms_ratio`` [-] and ``travel_m`` [m]; None
+        when the controller has no rows, a run is not ``ok`` or a mean is not finite.
+    """
     rows = table.where(controller=controller)
     if not len(rows) or any(r.get("status") != "ok" for r in rows):
         return None
@@ -75,9 +122,12 @@ class Baseline:
         The best constant current for ``awk_rms_m_s2`` (from
         :func:`~controllers.harness.best_constant_current`) and for
         ``tyre_load_rms_ratio`` [A].
-    awk_ref_m_s2, tyre_ref, travel_ref_m : float
-        ``a_wk`` of the comfort current, tyre load ratio of the road-holding current, and
-        travel of the comfort current (the objectives' ``a_ref``, ``F_ref``, ``x_ref``).
+    awk_ref_m_s2 : float
+        ``a_wk`` of the comfort current [m/s^2] (the objectives' ``a_ref``).
+    tyre_ref : float
+        Tyre load ratio of the road-holding current [-] (``F_ref``).
+    travel_ref_m : float
+        Travel of the comfort current [m] (``x_ref``).
     """
 
     fidelity: str
@@ -92,13 +142,29 @@ class Baseline:
 
     def objective(self, name: str, m: Mapping[str, float] | None, *,
                   penalty_weight: float = 10.0, comfort_share: float = 0.5) -> float:
-        """Objective ``name`` (module docstring) of run means ``m`` (None: failed run).
+        """Objective ``name`` (:mod:`controllers.tune` docstring) of run means ``m``.
+
+        Parameters
+        ----------
+        name : {"comfort", "road_holding", "balanced"}
+            The objective (:data:`OBJECTIVES`).
+        m : mapping of str to float or None
+            Run means as :func:`run_means` gives them; None for a failed run.
+        penalty_weight : float
+            ``P``, the travel penalty's weight [-].
+        comfort_share : float
+            ``w`` of ``balanced``, the comfort term's share [-].
 
         Returns
         -------
         float
             [m/s^2] for ``comfort``, dimensionless otherwise; :data:`FAILURE_VALUE` for a
             failed run.
+
+        Raises
+        ------
+        ValueError
+            ``name`` is not one of :data:`OBJECTIVES`.
         """
         check_objective(name)
         if m is None:
@@ -114,7 +180,22 @@ class Baseline:
         return float(j * (1.0 + penalty_weight * excess))
 
     def best_value(self, name: str, **options: float) -> tuple[float, float]:
-        """(current [A], objective value) of the best constant current for ``name``."""
+        """(current [A], objective value) of the best constant current for ``name``.
+
+        Parameters
+        ----------
+        name : {"comfort", "road_holding", "balanced"}
+            The objective.
+        **options : float
+            ``penalty_weight``, ``comfort_share`` of :meth:`objective` (another key
+            raises TypeError).
+
+        Returns
+        -------
+        (float, float)
+            The candidate of :attr:`currents_a` [A] with the lowest objective, and that
+            value.
+        """
         vals = [self.objective(name, m, **options) for m in self.metrics]
         k = int(np.argmin(vals))
         return self.currents_a[k], vals[k]

@@ -112,7 +112,24 @@ class TuneResult:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> TuneResult:
-        """Inverse of :meth:`to_dict`; unknown or missing fields raise."""
+        """Inverse of :meth:`to_dict`; unknown or missing fields raise.
+
+        Parameters
+        ----------
+        d : mapping
+            The fields, as :meth:`to_dict` gives them.
+
+        Returns
+        -------
+        TuneResult
+
+        Raises
+        ------
+        ValueError
+            An unknown field.
+        TypeError
+            A missing field.
+        """
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
@@ -122,12 +139,33 @@ class TuneResult:
         return cls(**kw)
 
     def save(self, path: str | os.PathLike) -> Path:
-        """Write JSON atomically (a temp file in the same folder, then ``os.replace``)."""
+        """Write JSON atomically (a temp file in the same folder, then ``os.replace``).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file; its folder is created if needed.
+
+        Returns
+        -------
+        Path
+            ``path``.
+        """
         return _write_json_atomic(path, self.to_dict())
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> TuneResult:
-        """Read a file written by :meth:`save`."""
+        """Read a file written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The JSON file.
+
+        Returns
+        -------
+        TuneResult
+        """
         return cls.from_dict(json.loads(Path(path).read_text()))
 
 
@@ -163,6 +201,20 @@ def save_tuned_gains(results: Sequence[TuneResult], path: str | os.PathLike, *,
 
     Layout: ``{"format", "version", "command", "created_utc", "gains": {law: gains},
     "results": {law: TuneResult fields}}``.
+
+    Parameters
+    ----------
+    results : sequence of TuneResult
+        One per law (a later result of the same law wins).
+    path : str or os.PathLike
+        The file; its folder is created if needed.
+    command : str, optional
+        The command line that produced the results (recorded).
+
+    Returns
+    -------
+    Path
+        ``path``.
     """
     doc = {"format": _FORMAT, "version": package_version(), "command": command,
            "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),

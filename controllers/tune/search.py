@@ -165,7 +165,18 @@ def minimise(fun: Callable[[list[dict[str, float]]], Sequence[float]],
 
 
 def format_point(p: Mapping[str, float]) -> str:
-    """``name=value, ...`` of a point, for progress lines and tables."""
+    """``name=value, ...`` of a point, for progress lines and tables.
+
+    Parameters
+    ----------
+    p : mapping of str to float
+        Variable name -> value.
+
+    Returns
+    -------
+    str
+        Values to 4 significant digits, in ``p``'s order.
+    """
     return ", ".join(f"{k}={v:.4g}" for k, v in p.items())
 
 

@@ -54,7 +54,19 @@ class Variable:
                              f" got {self.lower}")
 
     def from_unit(self, u: float) -> float:
-        """The value at ``u`` in [0, 1] (clipped) of the unit interval."""
+        """The value at ``u`` in [0, 1] (clipped) of the unit interval.
+
+        Parameters
+        ----------
+        u : float
+            Position in the box, 0 at :attr:`lower`, 1 at :attr:`upper` (linear in
+            ``log(x)`` when :attr:`log`).
+
+        Returns
+        -------
+        float
+            The variable's value, in its unit.
+        """
         u = min(max(float(u), 0.0), 1.0)
         if self.log:
             return float(math.exp(math.log(self.lower)
@@ -62,7 +74,18 @@ class Variable:
         return float(self.lower + u * (self.upper - self.lower))
 
     def to_unit(self, x: float) -> float:
-        """Inverse of :meth:`from_unit` (clipped to [0, 1])."""
+        """Inverse of :meth:`from_unit` (clipped to [0, 1]).
+
+        Parameters
+        ----------
+        x : float
+            The variable's value, in its unit (> 0 when :attr:`log`).
+
+        Returns
+        -------
+        float
+            Its position in the box, in [0, 1].
+        """
         if self.log:
             u = (math.log(x) - math.log(self.lower)) / (math.log(self.upper)
                                                          - math.log(self.lower))
@@ -72,6 +95,19 @@ class Variable:
 
 
 def _identity_kwargs(values: Mapping[str, float], env) -> dict[str, float]:
+    """The default :attr:`LawSpec.to_kwargs`: each search variable is a keyword.
+
+    Parameters
+    ----------
+    values : mapping of str to float
+        Search variable name -> value.
+    env : gymnasium.Env
+        The (unwrapped) env; unused.
+
+    Returns
+    -------
+    dict of str to float
+    """
     return {k: float(v) for k, v in values.items()}
 
 
@@ -105,7 +141,22 @@ class LawSpec:
     to_kwargs: Callable[[Mapping[str, float], Any], dict[str, float]] = _identity_kwargs
 
     def check_gains(self, gains: Mapping[str, Any]) -> dict[str, float]:
-        """``gains`` as floats; ValueError naming any keyword the law does not take."""
+        """``gains`` as floats; ValueError naming any keyword the law does not take.
+
+        Parameters
+        ----------
+        gains : mapping of str to float
+            Constructor keyword -> value (a subset of :attr:`keywords`).
+
+        Returns
+        -------
+        dict of str to float
+
+        Raises
+        ------
+        ValueError
+            A keyword not in :attr:`keywords`.
+        """
         unknown = sorted(set(gains) - set(self.keywords))
         if unknown:
             raise ValueError(f"law {self.name!r} has no gain(s) {unknown}; its gains are "
@@ -114,7 +165,27 @@ class LawSpec:
 
     def make(self, mode: str = "oracle", name: str | None = None,
              **gains: float) -> Controller:
-        """A law instance with ``gains`` (constructor keywords; others keep defaults)."""
+        """A law instance with ``gains`` (constructor keywords; others keep defaults).
+
+        Parameters
+        ----------
+        mode : {"oracle", "sensors"}
+            Where the law's measurements come from.
+        name : str, optional
+            Label in the tables; default the class's.
+        **gains : float
+            Constructor keywords of :attr:`keywords`.
+
+        Returns
+        -------
+        Controller
+            Fresh, unbound.
+
+        Raises
+        ------
+        ValueError
+            A keyword not in :attr:`keywords` (:meth:`check_gains`).
+        """
         kw = self.check_gains(gains)
         return self.cls(**kw, mode=mode, name=name)
 
@@ -187,7 +258,22 @@ LAWS: dict[str, LawSpec] = {s.name: s for s in (
 
 
 def law_spec(name: str) -> LawSpec:
-    """The :class:`LawSpec` of ``name``; ValueError listing the tunable laws otherwise."""
+    """The :class:`LawSpec` of ``name``; ValueError listing the tunable laws otherwise.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`LAWS`.
+
+    Returns
+    -------
+    LawSpec
+
+    Raises
+    ------
+    ValueError
+        Not a key of :data:`LAWS`.
+    """
     if name not in LAWS:
         raise ValueError(f"unknown law {name!r}; allowed: {sorted(LAWS)}")
     return LAWS[name]
