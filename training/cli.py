@@ -40,6 +40,17 @@ def parse_road_randomization(text: str) -> dict:
     [10, 30] m/s per episode; ``D@15``: class D at 15 m/s; ``B,C,D``: those classes at
     the default speeds (10-30 m/s).
 
+    Parameters
+    ----------
+    text : str
+        The option's value, ``CLASSES[@LO[-HI]]`` (speeds [m/s]).
+
+    Returns
+    -------
+    dict
+        ``{"classes": [...], "speeds_m_s": [lo, hi]}``, checked by
+        :func:`training.envs.road_randomization_spec`.
+
     Raises
     ------
     ValueError
@@ -175,7 +186,19 @@ def _keys(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """The ``ces-train`` console script."""
+    """The ``ces-train`` console script.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments after the program name (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status (module docstring: 0 done, 1 failed runs, 2 bad input, 130
+        interrupted).
+    """
     from training.evaluate import DEFAULT_COMPARE
     from training.hyperparams import ALGOS
     from training.run import RunOptions

@@ -226,10 +226,34 @@ class RoadRandomization(gym.Wrapper):
 def make_env(env_id: str, env_kwargs: Mapping[str, Any], index: int = 0,
              skip_errors: bool = True, wrapper: str | None = None,
              road_randomization: Mapping[str, Any] | None = None) -> gym.Env:
-    """One environment of ``env_id`` with ``env_kwargs`` (merged recursively by the
-    ces_env entry points), its road randomisation (:class:`RoadRandomization`, innermost),
-    its observation wrapper (:data:`controllers.observers.OBSERVATION_WRAPPERS`),
-    crash-isolated and monitored."""
+    """One environment, road-randomised, observation-wrapped, crash-isolated, monitored.
+
+    The wrappers, innermost first: :class:`RoadRandomization`, the observation wrapper
+    (:data:`controllers.observers.OBSERVATION_WRAPPERS`), :class:`SkipEpisodeOnError`,
+    SB3's ``Monitor``.
+
+    Parameters
+    ----------
+    env_id : str
+        A registered Gymnasium id (a ces_env task).
+    env_kwargs : mapping
+        Arguments of ``gym.make`` (copied; merged recursively by the ces_env entry
+        points).
+    index : int
+        The env's index in its vector env (for :class:`SkipEpisodeOnError`'s log).
+    skip_errors : bool
+        Wrap in :class:`SkipEpisodeOnError` (training); False lets an error raise.
+    wrapper : str, optional
+        Name of the observation wrapper (:func:`controllers.observers.wrapper_class`).
+    road_randomization : mapping, optional
+        :class:`RoadRandomization` options (:func:`road_randomization_spec`); None: the
+        env id's own road.
+
+    Returns
+    -------
+    gymnasium.Env
+        The ``Monitor`` outermost.
+    """
     from stable_baselines3.common.monitor import Monitor
 
     env = gym.make(env_id, **copy.deepcopy(dict(env_kwargs)))
@@ -258,10 +282,19 @@ def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, road_s
 
     Parameters
     ----------
+    env_id, env_kwargs
+        The environment (:func:`make_env`).
+    n_envs : int
+        Number of environments (cars of the batch).
     road_seed : int
         Env k's first reset uses ``road_seed + k``; later episodes continue its stream.
     normalize : mapping or None
-        ``VecNormalize`` arguments (``gamma`` defaults to the algorithm's).
+        ``VecNormalize`` arguments (``gamma`` defaults to the algorithm's); None: no
+        normalisation.
+    frame_stack : int
+        Observations stacked by ``VecFrameStack``; 1 or less: no stacking.
+    gamma : float
+        The algorithm's discount, ``VecNormalize``'s default ``gamma``.
     training : bool
         False: frozen statistics and raw rewards (evaluation).
     wrapper : str, optional
@@ -280,6 +313,12 @@ def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, road_s
     -------
     venv, vecnormalize
         The outermost wrapper, and the ``VecNormalize`` (or None).
+
+    Raises
+    ------
+    ValueError
+        ``vec_env`` not in :data:`VEC_ENVS`, or ``batched`` with a ``wrapper`` or a
+        ``road_randomization``.
     """
     from stable_baselines3.common.vec_env import (
         DummyVecEnv,
@@ -340,12 +379,17 @@ def evaluate_on_seeds(model: Any, env_id: str, env_kwargs: Mapping[str, Any],
     Parameters
     ----------
     model : stable_baselines3 model
+        The policy (``predict`` with ``state`` and ``episode_start``).
+    env_id, env_kwargs
+        The training environment (:func:`make_env`).
     seeds : sequence of int
         Road seeds (:mod:`training.protocol`: validation or test).
     normalizer : VecNormalize, optional
         The training statistics (copied, not updated).
     frame_stack, wrapper
         As in training (:func:`make_vec_env`).
+    deterministic : bool
+        Deterministic actions (``model.predict``).
 
     Returns
     -------
@@ -354,8 +398,13 @@ def evaluate_on_seeds(model: Any, env_id: str, env_kwargs: Mapping[str, Any],
         ``returns_per_s`` (each episode), ``terms_per_s`` (each reward term, mean),
         ``awk_rms_m_s2`` and ``tyre_load_rms_ratio`` (RMS over all steps of the env's
         online Wk-weighted body acceleration and of F_dyn / F_static, mean over
-        episodes), ``terminated`` (episodes ended by a physical failure) and
-        ``seeds``.
+        episodes), ``terminated`` (episodes ended by a physical failure), ``seeds`` and
+        ``duration_s`` (mean episode duration).
+
+    Raises
+    ------
+    ValueError
+        No seeds.
     """
     n = len(seeds)
     if n == 0:
@@ -417,7 +466,18 @@ def evaluate_on_seeds(model: Any, env_id: str, env_kwargs: Mapping[str, Any],
 
 
 def finite_or_nan(x: Any) -> float:
-    """``x`` as a float, NaN when it is not a finite number."""
+    """``x`` as a float, NaN when it is not a finite number.
+
+    Parameters
+    ----------
+    x : object
+        Anything ``float()`` may take.
+
+    Returns
+    -------
+    float
+        ``float(x)``, or NaN when that fails or is infinite or NaN.
+    """
     try:
         v = float(x)
     except (TypeError, ValueError):

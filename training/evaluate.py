@@ -40,7 +40,20 @@ _SCENARIO_FIELDS = ("fidelity", "episode_duration_s", "road", "action_mode")
 
 
 def env_config(env_id: str, env_kwargs: Mapping[str, Any] | None = None):
-    """The :class:`ces_env.env.config.EnvConfig` that ``gym.make(env_id, **env_kwargs)`` builds."""
+    """The :class:`ces_env.env.config.EnvConfig` that ``gym.make(env_id, **env_kwargs)`` builds.
+
+    Parameters
+    ----------
+    env_id : str
+        A registered ces_env id.
+    env_kwargs : mapping, optional
+        Its arguments (copied).
+
+    Returns
+    -------
+    ces_env.env.config.EnvConfig
+        The built environment's ``config`` (the environment is closed).
+    """
     import gymnasium as gym
 
     env = gym.make(env_id, **copy.deepcopy(dict(env_kwargs or {})))
@@ -63,12 +76,26 @@ def scenario_for(env_id: str, env_kwargs: Mapping[str, Any] | None = None, *,
         The id's overrides (a bundle's ``env.kwargs``).
     name : str, optional
         Scenario label; default the id's name.
-    fidelity, duration_s, control_period_s : optional
-        Replace the id's.
+    fidelity : {"dynamic", "map", "linear"}, optional
+        Replaces the id's valve fidelity.
+    duration_s : float, optional
+        Replaces the id's episode duration [s].
+    control_period_s : float, optional
+        Replaces the id's control period [s].
     road : mapping, optional
         :class:`ces_env.env.config.RoadConfig` fields merged into the id's road.
     discard_s : float
         Start of each record left out of the ride metrics [s].
+
+    Returns
+    -------
+    controllers.Scenario
+        The scenario (``action_mode="amperes"``, the harness's).
+
+    Raises
+    ------
+    RuntimeError
+        Without changes, the scenario's configuration differs from the id's.
 
     Notes
     -----
@@ -103,7 +130,29 @@ def goal_scenarios(env_id: str, env_kwargs: Mapping[str, Any] | None = None,
                    fidelity: str = "dynamic", duration_s: float = 10.0,
                    control_period_s: float = 1e-3, discard_s: float = 1.0,
                    roads: Sequence[tuple[str, str, float]] = GOAL_ROADS) -> list[Scenario]:
-    """The goal's scenarios with the agent's environment (sensors, reward, car)."""
+    """The goal's scenarios with the agent's environment (sensors, reward, car).
+
+    Parameters
+    ----------
+    env_id, env_kwargs
+        The agent's environment (:func:`scenario_for`; a bundle's ``env`` record).
+    fidelity : {"dynamic", "map", "linear"}
+        Valve fidelity of the scenarios.
+    duration_s : float
+        Record length [s].
+    control_period_s : float
+        Scenario control period [s] (the agent's must be a multiple of it).
+    discard_s : float
+        Start of each record left out of the ride metrics [s].
+    roads : sequence of (name, class, speed)
+        ISO 8608 roads: scenario name, class, speed [m/s] (default
+        :data:`GOAL_ROADS`).
+
+    Returns
+    -------
+    list of controllers.Scenario
+        One per road.
+    """
     return [scenario_for(env_id, env_kwargs, name=n, fidelity=fidelity,
                          duration_s=duration_s, control_period_s=control_period_s,
                          discard_s=discard_s,
@@ -117,6 +166,21 @@ def compare_controllers(names: Sequence[str]) -> dict[str, Any]:
     Names: ``passive_softest``, ``passive_hardest`` and the tuned laws of
     :func:`controllers.default_laws` (``skyhook``, ``sh_add``, ``lqr``, ...), with a
     ``[sensors]`` suffix for the production-sensor (Kalman filter) version.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Controller names (``best_constant`` is skipped).
+
+    Returns
+    -------
+    dict
+        Name -> controller instance.
+
+    Raises
+    ------
+    ValueError
+        An unknown name.
     """
     from controllers import default_laws
 
@@ -153,6 +217,8 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
     which : {"best", "final"}
     processes : int, optional
         Worker processes for the laws (the agent runs in this process).
+    progress : bool
+        A line per run (the harness's ``progress``).
 
     Returns
     -------
@@ -225,9 +291,23 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
 
 
 def trained_roads(manifest: Mapping[str, Any]) -> str:
-    """The roads a bundle trained on, in words (its env record's road and road
-    randomisation), e.g. ``"ISO 8608 class C at 20 m/s"`` or ``"ISO 8608 class B, C or D
-    (equally likely) at 10-30 m/s (uniform), drawn per episode"``."""
+    """The roads a bundle trained on, in words.
+
+    From its env record's road and road randomisation, e.g.
+    ``"ISO 8608 class C at 20 m/s"`` or
+    ``"ISO 8608 class B, C or D (equally likely) at 10-30 m/s (uniform), drawn per episode"``.
+
+    Parameters
+    ----------
+    manifest : mapping
+        A bundle manifest (:func:`controllers.agent.read_manifest`), read for its
+        ``env`` record.
+
+    Returns
+    -------
+    str
+        The description.
+    """
     env = manifest["env"]
     rr = env.get("road_randomization")
     if rr:
@@ -244,7 +324,19 @@ def trained_roads(manifest: Mapping[str, Any]) -> str:
 
 
 def format_evaluation(ev: Mapping[str, Any]) -> str:
-    """A plain-text table of :func:`evaluate_bundle`'s means and the goal check."""
+    """A plain-text table of :func:`evaluate_bundle`'s means and the goal check.
+
+    Parameters
+    ----------
+    ev : mapping
+        :func:`evaluate_bundle`'s result.
+
+    Returns
+    -------
+    str
+        The table: per scenario and controller Wk RMS, tyre load, travel, return per
+        second and change against the best constant; then the goal and failed runs.
+    """
     a = ev["agent"]
     lines = [f"agent {a['name']} ({a['algo']}, decides every {a['control_period_s'] * 1e3:g} "
              f"ms, observes {a['observes']}); road seeds {ev['seeds']}"]
@@ -289,7 +381,15 @@ def format_evaluation(ev: Mapping[str, Any]) -> str:
 
 def write_evaluation(ev: Mapping[str, Any], out: str | Path) -> None:
     """``evaluation.json``, ``metrics.csv`` (one row per run) and ``evaluation.txt`` in
-    ``out``, each written atomically (:mod:`ces_env.common.files`)."""
+    ``out``, each written atomically (:mod:`ces_env.common.files`).
+
+    Parameters
+    ----------
+    ev : mapping
+        :func:`evaluate_bundle`'s result.
+    out : str or Path
+        Output directory (created if missing; the files are replaced).
+    """
     from ces_env.common.files import atomic_write_json, atomic_write_records_csv, atomic_write_text
     from ces_env.common.provenance import jsonable
 

@@ -141,11 +141,29 @@ class Hyperparams:
 
 @dataclass(frozen=True)
 class NNName:
-    """A ``torch.nn`` attribute named in ``policy_kwargs`` (e.g. ``nn.ReLU``)."""
+    """A ``torch.nn`` attribute named in ``policy_kwargs`` (e.g. ``nn.ReLU``).
+
+    Attributes
+    ----------
+    name : str
+        The attribute's name in ``torch.nn`` (``"ReLU"``).
+    """
 
     name: str
 
     def resolve(self) -> Any:
+        """The ``torch.nn`` attribute (imports torch).
+
+        Returns
+        -------
+        Any
+            ``getattr(torch.nn, name)``, e.g. the class ``torch.nn.ReLU``.
+
+        Raises
+        ------
+        HyperparamError
+            ``torch.nn`` has no such attribute.
+        """
         import torch.nn as nn
 
         try:
@@ -157,6 +175,16 @@ class NNName:
 def algorithm_class(algo: str):
     """The class of ``algo`` (imports stable-baselines3 and torch; sb3-contrib for
     :data:`CONTRIB_ALGOS`).
+
+    Parameters
+    ----------
+    algo : str
+        Key of :data:`ALGOS`.
+
+    Returns
+    -------
+    type
+        The algorithm class, e.g. ``stable_baselines3.SAC``.
 
     Raises
     ------
@@ -180,13 +208,41 @@ def algorithm_class(algo: str):
 
 
 def allowed_keys(algo: str) -> list[str]:
-    """Every key an entry for ``algo`` may have, sorted."""
+    """Every key an entry for ``algo`` may have, sorted.
+
+    Parameters
+    ----------
+    algo : str
+        Key of :data:`ALGOS` (imports its class, :func:`algorithm_class`).
+
+    Returns
+    -------
+    list of str
+        :data:`ZOO_KEYS` and the algorithm's constructor arguments that ``ces-train``
+        does not set itself.
+    """
     params = inspect.signature(algorithm_class(algo).__init__).parameters
     return sorted(set(ZOO_KEYS) | {p for p in params if p not in _OWN_ARGS})
 
 
 def default_hyperparams_path(algo: str) -> Path:
-    """The shipped file of ``algo``."""
+    """The shipped file of ``algo``.
+
+    Parameters
+    ----------
+    algo : str
+        Key of :data:`ALGOS`.
+
+    Returns
+    -------
+    Path
+        ``training/hyperparams/<algo>.yml``.
+
+    Raises
+    ------
+    HyperparamError
+        An unknown algorithm.
+    """
     if algo not in ALGOS:
         raise HyperparamError(f"algo = {algo!r} is not one of {sorted(ALGOS)}")
     return HYPERPARAMS_DIR / f"{algo}.yml"
@@ -197,6 +253,24 @@ def parse_policy_kwargs(value: Any, where: str = "policy_kwargs") -> dict[str, A
 
     The string is parsed, not evaluated: ``dict(...)`` / ``{...}``, lists, tuples,
     numbers, strings, booleans and ``nn.<Name>`` (kept as :class:`NNName`).
+
+    Parameters
+    ----------
+    value : mapping or str
+        The entry's ``policy_kwargs``.
+    where : str
+        The key named in error messages.
+
+    Returns
+    -------
+    dict
+        The keyword arguments (a mapping is copied shallowly).
+
+    Raises
+    ------
+    HyperparamError
+        Neither a mapping nor a string, a string that does not parse, uses anything else
+        or is not a dict.
     """
     if isinstance(value, Mapping):
         return dict(value)
@@ -245,7 +319,25 @@ def parse_policy_kwargs(value: Any, where: str = "policy_kwargs") -> dict[str, A
 
 
 def parse_normalize(value: Any, where: str = "normalize") -> dict[str, Any] | None:
-    """rl-zoo3's ``normalize``: a bool, a mapping or a string of one -> VecNormalize kwargs."""
+    """rl-zoo3's ``normalize``: a bool, a mapping or a string of one -> VecNormalize kwargs.
+
+    Parameters
+    ----------
+    value : bool, mapping or str
+        The entry's ``normalize`` (a string is a Python literal or ``dict(...)``).
+    where : str
+        The key named in error messages.
+
+    Returns
+    -------
+    dict or None
+        ``VecNormalize`` arguments (``{}`` for true); None for false.
+
+    Raises
+    ------
+    HyperparamError
+        Another type, or a key not in :data:`NORMALIZE_KEYS`.
+    """
     if isinstance(value, bool):
         return {} if value else None
     if isinstance(value, str):
@@ -276,7 +368,19 @@ def _int(where: str, value: Any, lo: int, hi: int) -> int:
 
 
 def parse_value(text: str) -> Any:
-    """A ``--set`` value: YAML, with ``1e-4``-style floats (YAML 1.1 reads them as text)."""
+    """A ``--set`` value: YAML, with ``1e-4``-style floats (YAML 1.1 reads them as text).
+
+    Parameters
+    ----------
+    text : str
+        The text after ``=``.
+
+    Returns
+    -------
+    Any
+        The YAML value; a string that reads as a float becomes one; text that is not
+        valid YAML is returned unchanged.
+    """
     try:
         v = parse_yaml(text, source="--set")
     except YamlError:
@@ -291,6 +395,13 @@ def parse_value(text: str) -> Any:
 
 def apply_overrides(entry: Mapping[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
     """``entry`` with ``key=value`` overrides applied (dotted keys reach into mappings).
+
+    Parameters
+    ----------
+    entry : mapping
+        A hyperparameter entry (copied).
+    overrides : sequence of str
+        ``key=value`` items (``--set``; values by :func:`parse_value`).
 
     Raises
     ------
@@ -380,6 +491,18 @@ def parse_env_wrappers(value: Any) -> tuple[str | None, dict[str, Any] | None]:
     at most once.  ces-train always applies the road randomisation innermost (rl-zoo3
     applies the list in order; both orders give the same episodes).
 
+    Parameters
+    ----------
+    value : None, str or list
+        The entry's ``env_wrapper``.
+
+    Returns
+    -------
+    wrapper : str or None
+        The observation wrapper's name.
+    road_randomization : dict or None
+        The road randomisation options (:func:`training.envs.road_randomization_spec`).
+
     Raises
     ------
     HyperparamError
@@ -431,8 +554,28 @@ def parse_env_wrappers(value: Any) -> tuple[str | None, dict[str, Any] | None]:
 def with_road_randomization(entry: Mapping[str, Any], spec: Mapping[str, Any] | None
                             ) -> dict[str, Any]:
     """``entry`` whose ``env_wrapper`` list starts with :class:`RoadRandomization` of
-    ``spec`` (replacing one already there; the other wrappers kept in order).  What
-    ``ces-train train --road-randomization`` does; the result is rl-zoo3's format."""
+    ``spec`` (replacing one already there; the other wrappers kept in order).
+
+    What ``ces-train train --road-randomization`` does; the result is rl-zoo3's format.
+
+    Parameters
+    ----------
+    entry : mapping
+        A hyperparameter entry (copied).
+    spec : mapping or None
+        Road randomisation options (:func:`training.envs.road_randomization_spec`; None:
+        its defaults).
+
+    Returns
+    -------
+    dict
+        The entry with the new ``env_wrapper`` list.
+
+    Raises
+    ------
+    HyperparamError
+        Bad options (naming the field).
+    """
     from training.envs import ROAD_RANDOMIZATION, road_randomization_spec
 
     out = copy.deepcopy(dict(entry))
@@ -450,7 +593,31 @@ def with_road_randomization(entry: Mapping[str, Any], spec: Mapping[str, Any] | 
 
 def validate(algo: str, env_id: str, entry: Mapping[str, Any], source: str = "<dict>"
              ) -> Hyperparams:
-    """Validate one entry (see :func:`load_hyperparams`)."""
+    """Validate one entry (see :func:`load_hyperparams`).
+
+    Parameters
+    ----------
+    algo : str
+        Key of :data:`ALGOS`.
+    env_id : str
+        The environment id the entry is for.
+    entry : mapping
+        The entry, overrides applied.
+    source : str
+        Where it came from (recorded in :attr:`Hyperparams.source`).
+
+    Returns
+    -------
+    Hyperparams
+        The validated hyperparameters.
+
+    Raises
+    ------
+    HyperparamError
+        An unknown or unsupported key (the message lists the allowed ones), a missing
+        ``n_timesteps``, or a bad value (naming the key; ``n_envs`` in [1,
+        :data:`training.protocol.MAX_ENVS`], ``frame_stack`` in [1, 1000]).
+    """
     if algo not in ALGOS:
         raise HyperparamError(f"algo = {algo!r} is not one of {sorted(ALGOS)}")
     entry = dict(entry)
@@ -510,7 +677,22 @@ def validate(algo: str, env_id: str, entry: Mapping[str, Any], source: str = "<d
 
 def model_kwargs(hp: Hyperparams, n_actions: int = 1) -> dict[str, Any]:
     """The algorithm's constructor arguments: schedules, action noise and ``nn`` classes
-    built (imports torch)."""
+    built (imports torch).
+
+    Parameters
+    ----------
+    hp : Hyperparams
+        Validated hyperparameters.
+    n_actions : int
+        Action dimension (of the action noise).
+
+    Returns
+    -------
+    dict
+        ``hp.algo_kwargs`` (copied) with ``lin_<value>`` schedules as SB3
+        ``LinearSchedule``, :class:`NNName` resolved and ``action_noise`` when
+        ``hp.noise`` is set.
+    """
     kw = copy.deepcopy(hp.algo_kwargs)
     for key in _SCHEDULE_KEYS:
         v = kw.get(key)

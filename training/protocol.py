@@ -45,12 +45,34 @@ MAX_RUN_SEED = 999
 
 
 def validation_seeds(n: int) -> list[int]:
-    """The first ``n`` validation road seeds."""
+    """The first ``n`` validation road seeds.
+
+    Parameters
+    ----------
+    n : int
+        How many.
+
+    Returns
+    -------
+    list of int
+        ``VALIDATION_SEED_BASE + j`` for ``j < n``.
+    """
     return [VALIDATION_SEED_BASE + j for j in range(int(n))]
 
 
 def held_out_seeds(n: int) -> list[int]:
-    """The first ``n`` test road seeds (named so that pytest does not collect it)."""
+    """The first ``n`` test road seeds (named so that pytest does not collect it).
+
+    Parameters
+    ----------
+    n : int
+        How many.
+
+    Returns
+    -------
+    list of int
+        ``TEST_SEED_BASE + j`` for ``j < n``.
+    """
     return [TEST_SEED_BASE + j for j in range(int(n))]
 
 

@@ -47,6 +47,13 @@ def calibrate(seeds: Sequence[int] = CALIBRATION_SEEDS, task: str = "Comfort"
               ) -> dict[str, float]:
     """The softest setting's mean per-step costs on the presets' road.
 
+    Parameters
+    ----------
+    seeds : sequence of int
+        Road seeds, one episode each (default :data:`CALIBRATION_SEEDS`).
+    task : str
+        The preset whose configuration is played (:func:`ces_env.env.presets.task_preset`).
+
     Returns
     -------
     dict
@@ -87,7 +94,28 @@ def _series_figures(series: dict[str, np.ndarray], f_static: float, dt: float
 
 def measure(env_id: str, seeds: Sequence[int], processes: int | None = None,
             grid_a: Sequence[float] | None = None) -> dict[str, Any]:
-    """Reference figures of one preset on ``seeds`` (module docstring)."""
+    """Reference figures of one preset on ``seeds`` (module docstring).
+
+    Parameters
+    ----------
+    env_id : str
+        The preset's env id.
+    seeds : sequence of int
+        Road seeds, one episode each.
+    processes : int, optional
+        Worker processes of the harness.
+    grid_a : sequence of float, optional
+        Constant currents searched for the best constant [A]; default the valve's range
+        in 0.1 A steps.
+
+    Returns
+    -------
+    dict
+        ``seeds``, ``best_constant_a`` (best return) and ``best_constant_comfort_a``
+        (lowest Wk RMS) [A], ``returns_per_s``, ``awk_rms_m_s2`` and
+        ``tyre_load_rms_ratio`` per reference, ``passive_curve`` (every grid current) and
+        ``failures``.
+    """
     from controllers import PassiveConstant, evaluate
     from training.evaluate import compare_controllers, scenario_for
 
@@ -130,8 +158,26 @@ def measure(env_id: str, seeds: Sequence[int], processes: int | None = None,
 def reference_for(env_id: str, seeds: Sequence[int], env_kwargs: Any = None,
                   path: Path = REFERENCE_FILE) -> dict[str, Any] | None:
     """The stored reference of ``env_id`` on exactly ``seeds`` (the test or the validation
-    roads); None if absent, measured on other roads, or if ``env_kwargs`` change the
-    preset (then the figures belong to another environment)."""
+    roads).
+
+    Parameters
+    ----------
+    env_id : str
+        The preset's env id.
+    seeds : sequence of int
+        The road seeds the figures must have been measured on.
+    env_kwargs : mapping, optional
+        A run's environment overrides; any makes the result None.
+    path : Path
+        The reference file (default :data:`REFERENCE_FILE`).
+
+    Returns
+    -------
+    dict or None
+        :func:`measure`'s figures; None if absent (or the file unreadable), measured on
+        other roads, or if ``env_kwargs`` change the preset (then the figures belong to
+        another environment).
+    """
     if env_kwargs:
         return None
     try:
@@ -145,7 +191,18 @@ def reference_for(env_id: str, seeds: Sequence[int], env_kwargs: Any = None,
 
 
 def markdown(results: dict[str, dict[str, Any]]) -> str:
-    """One table per measure: rows the references, columns the presets."""
+    """One table per measure: rows the references, columns the presets.
+
+    Parameters
+    ----------
+    results : dict
+        Env id -> :func:`measure`'s figures.
+
+    Returns
+    -------
+    str
+        Markdown tables of return per second, Wk RMS and RMS F_dyn / F_static.
+    """
     ids = list(results)
     names = list(next(iter(results.values()))["returns_per_s"])
     short = [i.split("-")[1] for i in ids]
@@ -166,7 +223,18 @@ def markdown(results: dict[str, dict[str, Any]]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m training.reference_returns [--write] [--calibrate] [--seeds N]``."""
+    """``python -m training.reference_returns [--write] [--calibrate] [--seeds N]``.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0.
+    """
     from ces_env import TASK_IDS
     from ces_env.env.presets import SOFTEST_COSTS
     from training.protocol import TEST_SEEDS, VALIDATION_SEEDS, held_out_seeds

@@ -31,7 +31,18 @@ if TYPE_CHECKING:
 
 
 def task_name(env_id: str) -> str:
-    """``Comfort`` for ``ces_env/SemiActiveQuarterCar-Comfort-v0``, else the id's name."""
+    """``Comfort`` for ``ces_env/SemiActiveQuarterCar-Comfort-v0``, else the id's name.
+
+    Parameters
+    ----------
+    env_id : str
+        An env id (with or without namespace).
+
+    Returns
+    -------
+    str
+        The task preset's name, or the id without namespace.
+    """
     from ces_env.env.presets import task_preset
 
     try:
@@ -53,6 +64,24 @@ def env_record(env_id: str, env_kwargs: dict[str, Any], wrapper: str | None = No
     ``road`` is the id's road (validation, test, and every training episode unless
     ``road_randomization`` says otherwise: ``{"classes": [...], "speeds_m_s": [lo, hi],
     "wrapper": ...}``, what the training episodes drew from, or None).
+
+    Parameters
+    ----------
+    env_id : str
+        The registered env id.
+    env_kwargs : dict
+        Its arguments (JSON-ready values).
+    wrapper : str, optional
+        The observation wrapper; its names are recorded as ``policy_inputs``.
+    road_randomization : dict, optional
+        :class:`training.envs.RoadRandomization` options (checked against the env).
+
+    Returns
+    -------
+    dict
+        ``id``, ``kwargs``, ``control_period_s``, ``action_mode``, ``fidelity``,
+        ``episode_duration_s``, ``road``, ``sensors``, ``reward``, ``car``,
+        ``observation_names``, ``policy_inputs`` and ``road_randomization``.
     """
     import gymnasium as gym
 
@@ -93,7 +122,25 @@ def env_record(env_id: str, env_kwargs: dict[str, Any], wrapper: str | None = No
 
 def manifest(run: RunLoop, env_rec: dict[str, Any], run_cfg: dict[str, Any], t: int
              ) -> dict[str, Any]:
-    """The bundle's manifest (``agent.json``) of ``run`` after ``t`` steps."""
+    """The bundle's manifest (``agent.json``) of ``run`` after ``t`` steps.
+
+    Parameters
+    ----------
+    run : RunLoop
+        The run (hyperparameters, seeds, curve, best model, wall times).
+    env_rec : dict
+        :func:`env_record` of its environment.
+    run_cfg : dict
+        The run's configuration (``run_config.json``: ``total_steps``, ``options``,
+        ``command``, ``resumed``).
+    t : int
+        Training steps done.
+
+    Returns
+    -------
+    dict
+        The manifest that :func:`controllers.agent.read_manifest` reads.
+    """
 
     hp = run.hp
     sensors = env_rec["sensors"]

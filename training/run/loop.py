@@ -35,7 +35,31 @@ CURVE_COLUMNS = ("timesteps", "wall_s", "episodes", "train_return_per_s", "val_r
 
 
 class RunLoop:
-    """The state of one run while it trains (model, envs, curve, best, timing)."""
+    """The state of one run while it trains (model, envs, curve, best, timing).
+
+    The caller sets ``model``, ``venv``, ``vn`` (the ``VecNormalize`` or None) and ``dt``
+    before :meth:`validate` and :meth:`learn`; a resume restores ``curve``, ``best``,
+    ``best_step``, ``wall_before``, ``eval_wall`` and ``episodes_before`` from the
+    checkpoint.
+
+    Parameters
+    ----------
+    hp : Hyperparams
+        The run's hyperparameters.
+    out : Path
+        The run (bundle) directory.
+    seed : int
+        The run seed.
+    total_steps : int
+        Training steps of the whole run (resumes included).
+    options : RunOptions
+        Validation, checkpoint and progress options.
+    stream : file-like
+        Where progress lines go.
+    generation : int
+        0 for a fresh run, incremented by every resume (recorded in checkpoints;
+        :func:`training.protocol.training_road_seed`).
+    """
 
     def __init__(self, hp: Hyperparams, out: Path, seed: int, total_steps: int,
                  options: RunOptions, stream: TextIO, generation: int = 0) -> None:
@@ -70,10 +94,17 @@ class RunLoop:
 
     # -- timing ---------------------------------------------------------------------------
     def wall(self) -> float:
+        """Wall time of the run so far, earlier sessions included [s]."""
         return self.wall_before + time.perf_counter() - self.t0
 
     def schedule(self, t: int) -> None:
-        """The next validation, checkpoint and progress line after step ``t``."""
+        """The next validation, checkpoint and progress line after step ``t``.
+
+        Parameters
+        ----------
+        t : int
+            Training steps done.
+        """
         ef, cf = self.opt.eval_freq, self.opt.checkpoint_freq
         self.next_eval = (t // ef + 1) * ef if ef else self.total
         self.next_ckpt = (t // cf + 1) * cf if cf else math.inf
@@ -82,6 +113,13 @@ class RunLoop:
 
     # -- evaluation -----------------------------------------------------------------------
     def train_return_per_s(self) -> float:
+        """Mean return per second of the last 20 training episodes (NaN before any).
+
+        Returns
+        -------
+        float
+            From the model's ``ep_info_buffer`` (return / (length * ``dt``)).
+        """
         buf = list(getattr(self.model, "ep_info_buffer", None) or [])[-20:]
         vals = [e["r"] / (e["l"] * self.dt) for e in buf if e.get("l")]
         return float(np.mean(vals)) if vals else math.nan
@@ -96,6 +134,23 @@ class RunLoop:
         return self.episodes_before + n
 
     def validate(self, t: int) -> dict[str, Any]:
+        """Validate at step ``t``: a curve row, the best model saved if it improved.
+
+        Plays one episode per validation road (:func:`training.envs.evaluate_on_seeds`,
+        on the id's own road), saves the model (and normalisation) as the bundle's
+        ``model.zip`` when the return per second beats the best, appends the row to
+        the learning curve and TensorBoard, and prints a progress line.
+
+        Parameters
+        ----------
+        t : int
+            Training steps done.
+
+        Returns
+        -------
+        dict
+            :func:`training.envs.evaluate_on_seeds`'s result.
+        """
         t1 = time.perf_counter()
         res = evaluate_on_seeds(self.model, self.hp.env_id, self.hp.env_kwargs,
                                 self.val_seeds, self.vn, self.hp.frame_stack,
@@ -126,6 +181,7 @@ class RunLoop:
         return res
 
     def write_curve(self) -> None:
+        """Write ``learning_curve.csv`` (:data:`CURVE_COLUMNS`) from the curve so far."""
         with open(self.out / CURVE_FILE, "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=list(CURVE_COLUMNS))
             w.writeheader()
@@ -134,7 +190,15 @@ class RunLoop:
                             for k, v in r.items()})
 
     def print_progress(self, t: int, validated: bool = False) -> None:
-        """A progress line: at every validation, else at most one per 15 s."""
+        """A progress line: at every validation, else at most one per 15 s.
+
+        Parameters
+        ----------
+        t : int
+            Training steps done.
+        validated : bool
+            The line follows a validation (printed always, with its figures).
+        """
         if not self.opt.progress:
             return
         now = time.perf_counter()
@@ -159,10 +223,27 @@ class RunLoop:
               f"{tr:+.3f}/s{val}", file=self.stream, flush=True)
 
     def eval_wall_since_start(self) -> float:
+        """Validation wall time since :meth:`learn` started this session [s]."""
         return self.eval_wall - self.eval_wall_at_start
 
     # -- checkpoints ----------------------------------------------------------------------
     def checkpoint(self, t: int) -> Path:
+        """Write a checkpoint at step ``t`` and keep the newest ``keep_checkpoints``.
+
+        The model, the normalisation statistics, the replay buffer (off-policy) and the
+        loop's state (curve, best, wall times, episodes, generation) go to a partial
+        directory renamed to ``checkpoints/step_<t>`` when complete.
+
+        Parameters
+        ----------
+        t : int
+            Training steps done.
+
+        Returns
+        -------
+        Path
+            The checkpoint directory.
+        """
         root = self.out / CHECKPOINT_DIR
         root.mkdir(exist_ok=True)
         final = root / f"step_{t:010d}"
@@ -190,6 +271,20 @@ class RunLoop:
 
     # -- the learning loop ----------------------------------------------------------------
     def learn(self, start_step: int, extra_callbacks: Sequence[Any] = ()) -> None:
+        """Train from ``start_step`` to the total, validating, checkpointing, reporting.
+
+        Parameters
+        ----------
+        start_step : int
+            Steps already done (0 for a fresh run, the checkpoint's on resume).
+        extra_callbacks : sequence of stable-baselines3 callbacks
+            Run after the loop's own callback at every step.
+
+        Raises
+        ------
+        KeyboardInterrupt
+            Re-raised after a checkpoint is written and the resume command printed.
+        """
         from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
         run = self

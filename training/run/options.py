@@ -102,7 +102,20 @@ DEFAULT_OPTIONS = RunOptions()
 
 
 def check_vec_env(hp: Hyperparams, options: RunOptions) -> None:
-    """Refuse, before anything is written, what the batched vec env cannot take."""
+    """Refuse, before anything is written, what the batched vec env cannot take.
+
+    Parameters
+    ----------
+    hp : Hyperparams
+        The run's hyperparameters.
+    options : RunOptions
+        The run's options; only ``vec_env = "batched"`` is checked.
+
+    Raises
+    ------
+    ValueError
+        ``batched`` with an ``env_wrapper`` or a road randomisation.
+    """
     if options.vec_env != "batched":
         return
     if hp.env_wrapper is not None:

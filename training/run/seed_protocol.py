@@ -48,6 +48,33 @@ def train(algo: str, env_id: str, out: str | Path, *, hyperparams: str | Path | 
 
     Parameters
     ----------
+    algo : str
+        Key of :data:`training.hyperparams.ALGOS`.
+    env_id : str
+        The environment id (the hyperparameter file's key).
+    out : str or Path
+        The protocol's directory (created): ``seed_<s>`` per run, then the summary.
+    hyperparams : str or Path, optional
+        The hyperparameter file; default the shipped one
+        (:func:`training.hyperparams.load_hyperparams`).
+    overrides : sequence of str
+        ``key=value`` overrides (``--set``).
+    total_steps : int, optional
+        Training steps per run; default the file's ``n_timesteps``.
+    seeds : int
+        Number of runs, at least 1.
+    first_seed : int
+        Run seed of the first run; the run seeds ``first_seed .. first_seed + seeds - 1``
+        must lie in [0, :data:`training.protocol.MAX_RUN_SEED`].
+    options : RunOptions
+        Validation, checkpoint and progress options of every run.
+    command : sequence of str, optional
+        The command line, recorded in each bundle.
+    overwrite : bool
+        Retrain every run, replacing its directory.
+    stream : file-like, optional
+        Progress lines and the summary table; default stderr (no summary printed when
+        ``options.progress`` is false).
     executor : {"local", "ray"} or controllers.executors.Executor, optional
         Where the runs go.  None or ``"local"``: one after the other in this process;
         ``"ray"``: one Ray task per run (``options.torch_threads`` CPUs each) on a local
@@ -162,7 +189,25 @@ def _same_run(run_dir: Path, hp: Hyperparams, seed: int, total: int) -> bool:
 
 
 def summarise_dir(out: str | Path, stream: TextIO | None = None) -> dict[str, Any]:
-    """:func:`summarise` of every finished run ``out/seed_*`` (after a resume)."""
+    """:func:`summarise` of every finished run ``out/seed_*`` (after a resume).
+
+    Parameters
+    ----------
+    out : str or Path
+        The protocol's directory.
+    stream : file-like, optional
+        Where the summary table is printed; None: not printed.
+
+    Returns
+    -------
+    dict
+        :func:`summarise`'s summary.
+
+    Raises
+    ------
+    FileNotFoundError
+        No finished run (``seed_*/agent.json``).
+    """
     out = Path(out)
     runs = sorted((p for p in out.glob("seed_*") if (p / MANIFEST_FILE).is_file()),
                   key=lambda p: int(p.name.split("_")[1]))
@@ -197,7 +242,26 @@ def _dig(d: Any, path: Sequence[str]) -> float:
 
 def summarise(out: str | Path, manifests: Sequence[dict[str, Any]],
               stream: TextIO | None = None) -> dict[str, Any]:
-    """Mean and 95 % bootstrap interval over runs; writes ``summary.json`` and ``.md``."""
+    """Mean and 95 % bootstrap interval over runs; writes ``summary.json`` and ``.md``.
+
+    Parameters
+    ----------
+    out : str or Path
+        Where ``summary.json`` and ``summary.md`` are written.
+    manifests : sequence of dict
+        The runs' manifests (``agent.json``), at least one; the first gives the algorithm,
+        env and test roads.
+    stream : file-like, optional
+        Where the Markdown table is printed; None: not printed.
+
+    Returns
+    -------
+    dict
+        ``algo``, ``env_id``, ``n_runs``, ``runs`` (per run the
+        :data:`SUMMARY_FIGURES`), ``over_runs`` (per figure ``mean``, ``ci95_low``,
+        ``ci95_high``), ``test_road_seeds``, ``reference_returns``
+        (:func:`training.reference_returns.reference_for`) and ``note``.
+    """
     from training.reference_returns import reference_for
 
     out = Path(out)
@@ -227,7 +291,18 @@ def summarise(out: str | Path, manifests: Sequence[dict[str, Any]],
 
 
 def summary_markdown(summary: dict[str, Any]) -> str:
-    """The summary as a Markdown table (runs, then mean [95 % CI])."""
+    """The summary as a Markdown table (runs, then mean [95 % CI]).
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`summarise`'s summary.
+
+    Returns
+    -------
+    str
+        The table, then the reference returns on the same roads when known.
+    """
     keys = list(SUMMARY_FIGURES)
     head = ["run", *(SUMMARY_FIGURES[k][1] for k in keys)]
     lines = [f"{summary['algo']} on {summary['env_id']}: {summary['n_runs']} run(s); test "

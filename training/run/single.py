@@ -109,6 +109,8 @@ def train_run(hp: Hyperparams, out: str | Path, seed: int = 0, total_steps: int 
         The command line, recorded.
     callbacks : sequence of stable-baselines3 callbacks
         Extra callbacks (tests record transitions with one).
+    overwrite : bool
+        Replace ``out`` if it holds a previous run (a directory with ``run_config.json``).
     stream : file-like, optional
         Progress lines; default stderr.
 
@@ -116,6 +118,14 @@ def train_run(hp: Hyperparams, out: str | Path, seed: int = 0, total_steps: int 
     -------
     dict
         The bundle's manifest (``agent.json``).
+
+    Raises
+    ------
+    FileExistsError
+        ``out`` is not empty and not replaced (no ``overwrite``, or not a run directory).
+    ValueError
+        A seed or ``total_steps`` out of range, options the batched vec env cannot take,
+        or TensorBoard asked for but not installed.
     """
     seed = integer("seed", seed, 0, MAX_RUN_SEED)
     out = Path(out)
@@ -146,7 +156,23 @@ def train_run(hp: Hyperparams, out: str | Path, seed: int = 0, total_steps: int 
 
 
 def latest_checkpoint(run_dir: str | Path) -> Path:
-    """The newest checkpoint of a run directory (or ``run_dir`` itself if it is one)."""
+    """The newest checkpoint of a run directory (or ``run_dir`` itself if it is one).
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        A run directory, or a checkpoint (a directory with ``state.json``).
+
+    Returns
+    -------
+    Path
+        The checkpoint directory (``checkpoints/step_<t>``).
+
+    Raises
+    ------
+    FileNotFoundError
+        No checkpoint.
+    """
     p = Path(run_dir)
     if (p / STATE_FILE).is_file():
         return p
@@ -176,6 +202,22 @@ def resume_run(path: str | Path, total_steps: int | None = None,
         New total (default the run's); must exceed the checkpoint's steps to train on.
     options : RunOptions, optional
         Default the run's.
+    callbacks : sequence of stable-baselines3 callbacks
+        Extra callbacks (as in :func:`train_run`).
+    stream : file-like, optional
+        Progress lines; default stderr.
+
+    Returns
+    -------
+    dict
+        The bundle's manifest (``agent.json``).
+
+    Raises
+    ------
+    FileNotFoundError
+        No checkpoint to resume from.
+    ValueError
+        ``total_steps`` not above the checkpoint's steps.
     """
     from stable_baselines3.common.vec_env import VecNormalize
 
