@@ -73,8 +73,8 @@ def train(algo: str, env_id: str, out: str | Path, *, hyperparams: str | Path | 
     overwrite : bool
         Retrain every run, replacing its directory.
     stream : file-like, optional
-        Progress lines and the summary table; default stderr (no summary printed when
-        ``options.progress`` is false).
+        Progress lines (default stderr); the summary table is printed there only when
+        it is given and ``options.progress`` is true.
     executor : {"local", "ray"} or controllers.executors.Executor, optional
         Where the runs go.  None or ``"local"``: one after the other in this process;
         ``"ray"``: one Ray task per run (``options.torch_threads`` CPUs each) on a local
