@@ -32,12 +32,13 @@ autosummary_imported_members = False
 autodoc_default_options = {
     "members": True,
     "show-inheritance": True,
+    # a package's __all__ re-exports names its modules define: document each name once,
+    # where it is defined (its module's page), not again on the package's page
+    "ignore-module-all": True,
 }
 autodoc_member_order = "bysource"
 # the type hints are in the signatures; the docstrings say the units
 autodoc_typehints = "signature"
-
-
 
 # numpydoc: one entry per documented member on the module page instead of a member table
 numpydoc_show_class_members = False
