@@ -1,4 +1,4 @@
-# Two commands on a fresh machine:  `make bench` (main job: the ces-bench report) and
+# Two commands on a fresh machine:  `make report` (main job: the ces-bench report) and
 # `make test` (tests, lint and the API reference; `make docs` builds only the reference,
 # into build/docs/index.html).
 # Both create the virtual environment .venv from this repo's own files when it is absent.
@@ -12,13 +12,13 @@ $(BIN)/activate: pyproject.toml
 	$(BIN)/python -m pip install -q -e ".[dev]"
 	touch $(BIN)/activate
 
-.PHONY: venv bench valve-bench test lint docs clean
+.PHONY: venv report flow-bench test lint docs clean
 venv: $(BIN)/activate
 
-bench: venv
+report: venv
 	$(BIN)/ces-bench --out results/bench --overwrite
 
-valve-bench: venv
+flow-bench: venv
 	$(BIN)/ces-valve bench --out results/valve-bench --overwrite
 
 test: venv

@@ -35,6 +35,9 @@ An unknown key is an error that lists the allowed ones; rl-zoo3 keys that
 
 ``policy_kwargs`` strings are read by a small safe evaluator (``dict(...)``, lists,
 numbers, strings and ``nn.<Module>`` names), not by ``eval``.
+
+Why it is over 700 lines: one reader of rl-zoo3-format hyperparameter files; about 390
+lines are code and the rest the documentation of every key and override rule.
 """
 
 from __future__ import annotations

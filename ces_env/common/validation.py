@@ -29,6 +29,10 @@ range and the unit.  What they guarantee:
 :func:`check_range` is the one range check; :func:`finite`, :func:`positive`,
 :func:`non_negative` and :func:`in_range` are its common forms.  A field's unit is read
 from its name (``_m``, ``_kg``, ``_n_per_m``, ...; :func:`unit_of`).
+
+Why it is over 700 lines: the one validation layer is one idea; about 350 lines are code
+and the rest the numpydoc docstrings of its helpers, which the API reference and every
+error message the package gives rest on.
 """
 
 from __future__ import annotations

@@ -75,7 +75,7 @@ STATUS_WORK_BUDGET = 3
 #: 1e-7).  Measured needs, the most substeps of one call: the test suite 6 444 (1 ms of
 #: the valve slamming shut into cavitation, ``test_cavitation_is_clamped_and_flagged``;
 #: next 549, the pilot stage on its bench), 1 489 at tolerance 1e-5 (149 after the
-#: tolerance factor), ``make bench`` 41 (dynamic, 1 ms) and 114 (the valve's step
+#: tolerance factor), ``make report`` 41 (dynamic, 1 ms) and 114 (the valve's step
 #: response); 12 is typical of a current step.  The budget is 3 times the largest and
 #: 36 times the next.  What exceeds it is an input outside the model's range: a negative
 #: valve flow holds the inlet at the saturation pressure, and -30 L/min took 24 000

@@ -19,6 +19,10 @@ event bits are in :mod:`ces_env.physics.system_kernel`, the reduced valve of ``m
 ``linear`` in :mod:`ces_env.physics.reduction`.  May import numba (its thread count),
 numpy, :mod:`ces_env.common.validation` and the physics modules below it; nothing here
 knows about Gymnasium.
+
+Why it is over 700 lines: one front end (QuarterCarSystem and its numerics); about 440
+lines are code and the rest the documentation of each method's arguments, units and
+ranges.
 """
 
 from __future__ import annotations

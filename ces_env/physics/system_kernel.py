@@ -14,6 +14,10 @@ cached function must not take functions as arguments (see
 numpy, :mod:`ces_env.physics.damper` (its compiled pieces), :mod:`ces_env.physics.integrator`,
 :mod:`ces_env.physics.layout`, :mod:`ces_env.physics.valve` (kernel and state layout) and
 :mod:`ces_env.roads`; no validation, no Gymnasium.
+
+Why it is over 700 lines: the compiled right-hand sides of the three fidelities and the
+batch kernels that step them belong together (one integration loop, one packed layout);
+about 520 lines are code and the rest the documentation of every packed argument.
 """
 
 from __future__ import annotations

@@ -16,6 +16,11 @@ Everything here is ``@numba.njit(cache=True)``.  May import numba, numpy,
 :mod:`ces_env.physics.integrator`, :mod:`ces_env.physics.layout` (the packed parameter
 indices) and the state layout of :mod:`ces_env.physics.valve.parameters`; no dataclass,
 no validation.
+
+Why it is over 700 lines: the valve's compiled right-hand side and its hand-written
+analytic Jacobian are kept in one file on purpose, so that an edit of one sits beside
+the other; about 510 lines are code and the rest the documentation of every packed
+argument.
 """
 
 from __future__ import annotations

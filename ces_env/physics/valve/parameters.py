@@ -12,6 +12,9 @@ stale.  Defaults land where physics.md §2.6 puts CES-class valves; each says wh
 from: [paper], [std] (standard or textbook value) or [est] (engineering estimate, a default
 to tune).  May import numpy, :mod:`ces_env.common.validation` and
 :mod:`ces_env.physics.tables`; no compiled code.
+
+Why it is over 700 lines: the valve's parameter dataclasses are one idea; about 370
+lines are code and the rest the documented fields, each with its unit, range and source.
 """
 
 from __future__ import annotations
