@@ -27,6 +27,8 @@ from pathlib import Path
 
 from ces_env import TASK_IDS
 from ces_env.common.cli import exit_status
+from ces_env.physics.damper import FIDELITIES
+from training.envs import VEC_ENVS
 
 DEFAULT_ENV_ID = TASK_IDS["Comfort"]
 #: ``--road-randomization`` without a value.
@@ -249,7 +251,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="TensorBoard logs in RUN/tb (default: when tensorboard is installed)")
     tb.add_argument("--no-tensorboard", dest="tensorboard", action="store_false")
     t.add_argument("--no-progress", action="store_true", help="no progress lines")
-    t.add_argument("--vec-env", choices=("dummy", "batched"), default=None,
+    t.add_argument("--vec-env", choices=VEC_ENVS, default=None,
                    help="training envs: dummy (SB3 DummyVecEnv over single envs, default; "
                         "takes env_wrapper) or batched (all cars in two compiled calls a "
                         "step, ces_env.env.sb3; the same episodes; no observation wrapper or "
@@ -265,7 +267,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                         "tuned laws, on held-out roads")
     e.add_argument("path", help="the bundle directory (OUT/seed_<s>)")
     e.add_argument("--which", choices=("best", "final"), default="best")
-    e.add_argument("--fidelity", choices=("dynamic", "map", "linear"), default="dynamic")
+    e.add_argument("--fidelity", choices=FIDELITIES, default="dynamic")
     e.add_argument("--control-period", type=float, default=1e-3, metavar="S",
                    help="scenario control period [s] (default 0.001; must divide the agent's)")
     e.add_argument("--duration", type=float, default=10.0, metavar="S")

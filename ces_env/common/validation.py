@@ -50,7 +50,7 @@ __all__ = [
     "ValidationError", "ValidationTypeError", "unit_of", "real", "finite", "check_range",
     "in_range", "positive", "non_negative", "integer", "boolean", "choice", "text",
     "path_like", "real_sequence", "text_sequence", "mapping", "Real", "Int", "Bool",
-    "Choice", "check_fields", "replace_fields", "merge_dataclass",
+    "Choice", "Text", "Reals", "check_fields", "replace_fields", "merge_dataclass",
 ]
 
 
@@ -765,10 +765,18 @@ class Int:
 
 @dataclass(frozen=True)
 class Bool:
-    """A bool field."""
+    """A bool field (``optional``: None is allowed too).
 
-    def check(self, name: str, value: Any) -> bool:
-        """``value`` as a bool (:func:`boolean`).
+    Attributes
+    ----------
+    optional : bool
+        Accept None (e.g. "decided at run time").
+    """
+
+    optional: bool = False
+
+    def check(self, name: str, value: Any) -> bool | None:
+        """``value`` as a bool (:func:`boolean`), or None when optional.
 
         Parameters
         ----------
@@ -779,14 +787,95 @@ class Bool:
 
         Returns
         -------
-        bool
+        bool or None
 
         Raises
         ------
         ValidationTypeError
             As for :func:`boolean`.
         """
+        if value is None and self.optional:
+            return None
         return boolean(name, value)
+
+
+@dataclass(frozen=True)
+class Text:
+    """A string field (:func:`text`).
+
+    Attributes
+    ----------
+    empty : bool
+        Accept the empty string.
+    """
+
+    empty: bool = True
+
+    def check(self, name: str, value: Any) -> str:
+        """``value`` if it is a string.
+
+        Parameters
+        ----------
+        name : str
+            Dotted path of the field, for the message.
+        value : Any
+            The field's value.
+
+        Returns
+        -------
+        str
+
+        Raises
+        ------
+        ValidationTypeError, ValidationError
+            As for :func:`text`.
+        """
+        return text(name, value, empty=self.empty)
+
+
+@dataclass(frozen=True)
+class Reals:
+    """A sequence of real numbers in ``[lo, hi]`` (:func:`real_sequence`).
+
+    Attributes
+    ----------
+    lo, hi : float
+        The closed range of each item.
+    min_len : int
+        The fewest items.
+    increasing : bool
+        Require strictly increasing items.
+    unit : str, optional
+        The unit in messages; default from the field name's suffix.
+    """
+
+    lo: float = -math.inf
+    hi: float = math.inf
+    min_len: int = 0
+    increasing: bool = False
+    unit: str | None = None
+
+    def check(self, name: str, value: Any) -> tuple[float, ...]:
+        """The items as a tuple of floats, each checked.
+
+        Parameters
+        ----------
+        name : str
+            Dotted path of the field, for the message.
+        value : Any
+            The field's value.
+
+        Returns
+        -------
+        tuple of float
+
+        Raises
+        ------
+        ValidationTypeError, ValidationError
+            As for :func:`real_sequence`.
+        """
+        return real_sequence(name, value, self.lo, self.hi, unit=self.unit,
+                             min_len=self.min_len, increasing=self.increasing)
 
 
 @dataclass(frozen=True)

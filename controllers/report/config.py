@@ -29,7 +29,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
-from ces_env.common.validation import Bool, Choice, Int, Real, ValidationError, choice
+from ces_env.common.validation import (
+    Bool,
+    Choice,
+    Int,
+    Real,
+    Reals,
+    Text,
+    ValidationError,
+    choice,
+)
 from ces_env.physics.damper import FIDELITIES
 from controllers.base import MODES
 from controllers.report.config_fields import (
@@ -37,9 +46,7 @@ from controllers.report.config_fields import (
     Keys,
     Names,
     NonEmptyList,
-    Reals,
     Seeds,
-    Text,
     check_keys,
     check_section_fields,
     default_reference_current_a,

@@ -25,12 +25,11 @@ from typing import Any
 from ces_env.common.validation import (
     Int,
     Real,
+    Reals,
     ValidationError,
     ValidationTypeError,
     check_fields,
     integer,
-    real_sequence,
-    text,
 )
 from ces_env.env.config import EnvConfig, RoadConfig
 from ces_env.physics.valve import ValveParams
@@ -123,77 +122,6 @@ class Keys:
         """
         names = self.names() if callable(self.names) else self.names
         return check_keys(name, {} if value is None else value, names)
-
-
-@dataclass(frozen=True)
-class Text:
-    """A string."""
-
-    def check(self, name: str, value: Any) -> str:
-        """The value if it is a string (:func:`~ces_env.common.validation.text`).
-
-        Parameters
-        ----------
-        name : str
-            The value's dotted name in messages (``BenchFile.seeds``).
-        value : object
-            The raw value from the file.
-
-        Returns
-        -------
-        str
-
-        Raises
-        ------
-        ValidationError
-            Not a string.
-        """
-        return text(name, value)
-
-
-@dataclass(frozen=True)
-class Reals:
-    """A list of real numbers in ``[lo, hi]`` (:func:`~ces_env.common.validation.real_sequence`).
-
-    Parameters
-    ----------
-    lo, hi : float
-        The closed range of each item.
-    min_len : int
-        The fewest items.
-    increasing : bool
-        Require strictly increasing items.
-    unit : str, optional
-        The unit in messages; default from ``name``'s suffix.
-    """
-
-    lo: float
-    hi: float
-    min_len: int = 0
-    increasing: bool = False
-    unit: str | None = None
-
-    def check(self, name: str, value: Any) -> tuple[float, ...]:
-        """The items as a tuple of floats, each checked.
-
-        Parameters
-        ----------
-        name : str
-            The value's dotted name in messages (``BenchFile.seeds``).
-        value : object
-            The raw value from the file.
-
-        Returns
-        -------
-        tuple of float
-
-        Raises
-        ------
-        ValidationError
-            Not a sequence, too few items, an item out of range or not increasing.
-        """
-        return real_sequence(name, value, self.lo, self.hi, unit=self.unit,
-                             min_len=self.min_len, increasing=self.increasing)
 
 
 @dataclass(frozen=True)

@@ -18,25 +18,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from ces_env.common.validation import Real, ValidationError, choice
-from controllers import default_laws
+from controllers import default_laws, registry
 from controllers.base import MODES
 from controllers.report.config_fields import ConfigError, solenoid_range_a
 from controllers.tune import load_tuned_gains
 
-#: Law name -> (class name in :mod:`controllers`, fixed constructor arguments).
-LAWS: dict[str, tuple[str, dict[str, Any]]] = {
-    "passive_softest": ("PassiveConstant", {"current_a": "softest"}),
-    "passive_hardest": ("PassiveConstant", {"current_a": "hardest"}),
-    "passive": ("PassiveConstant", {}),
-    "skyhook_onoff": ("SkyhookOnOff", {}),
-    "skyhook": ("SkyhookContinuous", {}),
-    "groundhook_onoff": ("GroundhookOnOff", {}),
-    "groundhook": ("GroundhookContinuous", {}),
-    "hybrid": ("HybridSkyGround", {}),
-    "add": ("ADD", {}),
-    "sh_add": ("MixedSHADD", {}),
-    "lqr": ("ClippedLQR", {}),
-}
+#: Law name -> :class:`controllers.registry.Law` (class, fixed constructor arguments): the
+#: one list of law names, :data:`controllers.registry.LAWS`.
+LAWS = registry.LAWS
 #: Names that expand to every law of :func:`controllers.default_laws`.
 ALL_LAWS_ALIASES = ("default_laws", "all")
 #: Allowed values of the laws' numeric parameters (``unit``: the unit or the meaning shown
@@ -83,11 +72,7 @@ class ControllerSpec:
 
     def build(self):
         """A fresh, unbound controller."""
-        import controllers
-
-        cls_name, fixed = LAWS[self.law]
-        cls = getattr(controllers, cls_name)
-        return cls(**fixed, **self.params, mode=self.mode, name=self.name or None)
+        return LAWS[self.law].make(self.mode, self.name or None, **self.params)
 
 
 def known_controllers() -> list[str]:
@@ -99,11 +84,9 @@ def _default_law_names() -> list[str]:
     return [c.name for c in default_laws("oracle")]
 
 def _law_params(law: str) -> list[str]:
-    import controllers
-
-    cls_name, fixed = LAWS[law]
-    sig = inspect.signature(getattr(controllers, cls_name).__init__)
-    return [p for p in sig.parameters if p not in ("self", "mode", "name", *fixed)]
+    entry = LAWS[law]
+    sig = inspect.signature(entry.cls.__init__)
+    return [p for p in sig.parameters if p not in ("self", "mode", "name", *entry.fixed)]
 
 
 def _unknown_controller(where: str, name: Any) -> ConfigError:
@@ -126,10 +109,7 @@ def _check_law_params(where: str, law: str, params: Mapping[str, Any],
     The message names the parameter's dotted path, e.g. ``controllers[1].c_sky_n_s_per_m
     = -1.0: must be a finite real number >= 0 N s/m (skyhook)`` (:data:`LAW_PARAMS`).
     """
-    import controllers
-
-    cls_name, _ = LAWS[law]
-    sig = inspect.signature(getattr(controllers, cls_name).__init__).parameters
+    sig = inspect.signature(LAWS[law].cls.__init__).parameters
     for key, value in params.items():
         path = f"{where}.{key}"
         default = sig[key].default if key in sig else inspect.Parameter.empty

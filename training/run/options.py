@@ -10,16 +10,11 @@ list of vec envs.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
-
-import numpy as np
 
 from ces_env.common.validation import (
     Bool,
     Choice,
     Int,
-    ValidationTypeError,
-    boolean,
     check_fields,
 )
 from training.envs import VEC_ENVS
@@ -35,21 +30,10 @@ REPLAY_FILE = "replay_buffer.pkl"
 SUMMARY_FILE = "summary.json"
 
 
-@dataclass(frozen=True)
-class _OptionalBool:
-    """A field that takes True, False or None (``None``: decided at run time)."""
-
-    def check(self, name: str, value: Any) -> bool | None:
-        if value is None or isinstance(value, bool | np.bool_):
-            return None if value is None else boolean(name, value)
-        raise ValidationTypeError(name, value, f"must be True, False or None (got "
-                                  f"{type(value).__name__})")
-
-
 #: The allowed values of the :class:`RunOptions` fields.
 _FIELDS = {"eval_freq": Int(0), "n_eval_episodes": Int(1), "n_test_episodes": Int(1),
            "checkpoint_freq": Int(0), "keep_checkpoints": Int(1), "progress": Bool(),
-           "tensorboard": _OptionalBool(), "torch_threads": Int(1),
+           "tensorboard": Bool(optional=True), "torch_threads": Int(1),
            "vec_env": Choice(VEC_ENVS)}
 
 
