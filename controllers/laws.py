@@ -81,6 +81,21 @@ def sh_add_crossover(car) -> float:
     return 2.0 * math.pi * math.sqrt(car.body_frequency_hz * car.wheel_hop_frequency_hz)
 
 
+def _gain(given: float | None, default: Callable[[object], float], car) -> float:
+    """A law's gain: ``given`` as a float, or ``default(car)`` when None."""
+    return default(car) if given is None else float(given)
+
+
+def _skyhook_force(c_sky_n_s_per_m: float, vs: float, v: float) -> float:
+    """Skyhook force [N]: ``c_sky z_s'`` when ``z_s' v > 0`` (dissipative), else 0."""
+    return c_sky_n_s_per_m * vs if vs * v > 0.0 else 0.0
+
+
+def _groundhook_force(c_gnd_n_s_per_m: float, vu: float, v: float) -> float:
+    """Groundhook force [N]: ``-c_gnd z_u'`` when ``-z_u' v > 0`` (dissipative), else 0."""
+    return -c_gnd_n_s_per_m * vu if -vu * v > 0.0 else 0.0
+
+
 # ---------------------------------------------------------------------------------------
 # Passive
 # ---------------------------------------------------------------------------------------
@@ -320,8 +335,7 @@ class MixedSHADD(_OnOff):
 
     def _setup(self, env) -> None:
         super()._setup(env)
-        a = self._crossover_arg
-        self.crossover_rad_s = sh_add_crossover(self.car) if a is None else float(a)
+        self.crossover_rad_s = _gain(self._crossover_arg, sh_add_crossover, self.car)
 
     def switch(self, m: Mapping[str, float]) -> bool:
         acc, vs, v = m["body_acceleration"], m["body_velocity"], m["deflection_rate"]
@@ -420,12 +434,10 @@ class SkyhookContinuous(ForceLaw):
         self.c_sky_n_s_per_m = c_sky_n_s_per_m
 
     def _setup_force(self, env) -> None:
-        c = self._c_arg
-        self.c_sky_n_s_per_m = body_critical_damping(self.car) if c is None else float(c)
+        self.c_sky_n_s_per_m = _gain(self._c_arg, body_critical_damping, self.car)
 
     def desired_force(self, m: Mapping[str, float]) -> float:
-        vs = m["body_velocity"]
-        return self.c_sky_n_s_per_m * vs if vs * m["deflection_rate"] > 0.0 else 0.0
+        return _skyhook_force(self.c_sky_n_s_per_m, m["body_velocity"], m["deflection_rate"])
 
 
 class GroundhookContinuous(ForceLaw):
@@ -451,12 +463,11 @@ class GroundhookContinuous(ForceLaw):
         self.c_gnd_n_s_per_m = c_gnd_n_s_per_m
 
     def _setup_force(self, env) -> None:
-        c = self._c_arg
-        self.c_gnd_n_s_per_m = wheel_critical_damping(self.car) if c is None else float(c)
+        self.c_gnd_n_s_per_m = _gain(self._c_arg, wheel_critical_damping, self.car)
 
     def desired_force(self, m: Mapping[str, float]) -> float:
-        vu = m["wheel_velocity"]
-        return -self.c_gnd_n_s_per_m * vu if -vu * m["deflection_rate"] > 0.0 else 0.0
+        return _groundhook_force(self.c_gnd_n_s_per_m, m["wheel_velocity"],
+                                 m["deflection_rate"])
 
 
 class HybridSkyGround(ForceLaw):
@@ -494,13 +505,11 @@ class HybridSkyGround(ForceLaw):
         self.c_gnd_n_s_per_m = c_gnd_n_s_per_m
 
     def _setup_force(self, env) -> None:
-        self.c_sky_n_s_per_m = body_critical_damping(self.car) if self._cs is None else float(
-            self._cs)
-        self.c_gnd_n_s_per_m = wheel_critical_damping(self.car) if self._cg is None else float(
-            self._cg)
+        self.c_sky_n_s_per_m = _gain(self._cs, body_critical_damping, self.car)
+        self.c_gnd_n_s_per_m = _gain(self._cg, wheel_critical_damping, self.car)
 
     def desired_force(self, m: Mapping[str, float]) -> float:
         vs, vu, v = m["body_velocity"], m["wheel_velocity"], m["deflection_rate"]
-        f_sky = self.c_sky_n_s_per_m * vs if vs * v > 0.0 else 0.0
-        f_gnd = -self.c_gnd_n_s_per_m * vu if -vu * v > 0.0 else 0.0
+        f_sky = _skyhook_force(self.c_sky_n_s_per_m, vs, v)
+        f_gnd = _groundhook_force(self.c_gnd_n_s_per_m, vu, v)
         return self.alpha * f_sky + (1.0 - self.alpha) * f_gnd

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
+from ces_env.common.validation import lookup
 from controllers.base import Controller
 from controllers.laws import (
     ADD,
@@ -118,9 +119,7 @@ def law(name: str) -> Law:
     ValueError
         Not a key of :data:`LAWS`.
     """
-    if name not in LAWS:
-        raise ValueError(f"unknown law {name!r}; allowed: {list(LAWS)}")
-    return LAWS[name]
+    return lookup("law", name, LAWS)
 
 
 def make_default_laws(mode: str = "oracle") -> list[Controller]:

@@ -177,6 +177,12 @@ class NNName:
             raise HyperparamError(f"policy_kwargs: torch.nn has no {self.name!r}") from None
 
 
+def _check_algo(algo: str) -> None:
+    """The one check of an algorithm name: HyperparamError unless a key of ALGOS."""
+    if algo not in ALGOS:
+        raise HyperparamError(f"algo = {algo!r} is not one of {sorted(ALGOS)}")
+
+
 def algorithm_class(algo: str):
     """The class of ``algo`` (imports stable-baselines3 and torch; sb3-contrib for
     :data:`CONTRIB_ALGOS`).
@@ -198,8 +204,7 @@ def algorithm_class(algo: str):
     ImportError
         sb3-contrib is not installed (the message says how to install it).
     """
-    if algo not in ALGOS:
-        raise HyperparamError(f"algo = {algo!r} is not one of {sorted(ALGOS)}")
+    _check_algo(algo)
     if algo in CONTRIB_ALGOS:
         try:
             import sb3_contrib
@@ -248,8 +253,7 @@ def default_hyperparams_path(algo: str) -> Path:
     HyperparamError
         An unknown algorithm.
     """
-    if algo not in ALGOS:
-        raise HyperparamError(f"algo = {algo!r} is not one of {sorted(ALGOS)}")
+    _check_algo(algo)
     return HYPERPARAMS_DIR / f"{algo}.yml"
 
 
@@ -618,8 +622,7 @@ def validate(algo: str, env_id: str, entry: Mapping[str, Any], source: str = "<d
         ``n_timesteps``, or a bad value (naming the key; ``n_envs`` in [1,
         :data:`training.protocol.MAX_ENVS`], ``frame_stack`` in [1, 1000]).
     """
-    if algo not in ALGOS:
-        raise HyperparamError(f"algo = {algo!r} is not one of {sorted(ALGOS)}")
+    _check_algo(algo)
     entry = dict(entry)
     allowed = allowed_keys(algo)
     for key in entry:

@@ -48,7 +48,7 @@ import numpy as np
 
 __all__ = [
     "ValidationError", "ValidationTypeError", "unit_of", "real", "finite", "check_range",
-    "in_range", "positive", "non_negative", "integer", "boolean", "choice", "text",
+    "in_range", "positive", "non_negative", "integer", "boolean", "choice", "lookup", "text",
     "path_like", "real_sequence", "text_sequence", "mapping", "Real", "Int", "Bool",
     "Choice", "Text", "Reals", "check_fields", "replace_fields", "merge_dataclass",
 ]
@@ -333,6 +333,17 @@ def in_range(name: str, value: Any, lo: float, hi: float, unit: str | None = Non
     return check_range(name, value, lo, hi, unit=unit)
 
 
+def _above_zero(name: str, value: Any, unit: str | None, strict: bool) -> float:
+    """:func:`positive` (``strict``) or :func:`non_negative`: one check, one message."""
+    unit = unit_of(name) if unit is None else unit
+    x = real(name, value, unit)
+    if x <= 0.0 if strict else x < 0.0:
+        sign, rng = ("> 0", "(0, inf)") if strict else (">= 0", "[0, inf)")
+        raise ValidationError(name, value, f"must be {sign} (allowed range "
+                              + _with_unit(rng, unit) + ")")
+    return x
+
+
 def positive(name: str, value: Any, unit: str | None = None) -> float:
     """``value`` as a finite float > 0 (:func:`check_range` on ``(0, inf)``).
 
@@ -356,12 +367,7 @@ def positive(name: str, value: Any, unit: str | None = None) -> float:
     ValidationError
         NaN, infinite or out of range.
     """
-    unit = unit_of(name) if unit is None else unit
-    x = real(name, value, unit)
-    if x <= 0.0:
-        raise ValidationError(name, value, "must be > 0 (allowed range "
-                              + _with_unit("(0, inf)", unit) + ")")
-    return x
+    return _above_zero(name, value, unit, strict=True)
 
 
 def non_negative(name: str, value: Any, unit: str | None = None) -> float:
@@ -387,12 +393,7 @@ def non_negative(name: str, value: Any, unit: str | None = None) -> float:
     ValidationError
         NaN, infinite or out of range.
     """
-    unit = unit_of(name) if unit is None else unit
-    x = real(name, value, unit)
-    if x < 0.0:
-        raise ValidationError(name, value, "must be >= 0 (allowed range "
-                              + _with_unit("[0, inf)", unit) + ")")
-    return x
+    return _above_zero(name, value, unit, strict=False)
 
 
 def integer(name: str, value: Any, lo: int | None = None, hi: int | None = None,
@@ -492,6 +493,38 @@ def choice(name: str, value: Any, allowed: Sequence[Any]) -> Any:
     raise ValidationError(name, value, f"is not one of {tuple(allowed)}")
 
 
+def lookup(what: str, name: Any, table: Mapping[Any, Any] | Sequence[Any]) -> Any:
+    """``table[name]`` (or ``name``, for a sequence of names), or a ValueError that names
+    ``what`` and lists the allowed names.
+
+    The one lookup of a name among named things (laws, objectives, ...).
+
+    Parameters
+    ----------
+    what : str
+        What the names are, for the message (``"law"``: ``unknown law 'x'; allowed:
+        [...]``).
+    name : Any
+        The name looked up.
+    table : mapping or sequence
+        The named things (name -> thing), or just their names, in the order the message
+        lists them.
+
+    Returns
+    -------
+    Any
+        ``table[name]`` for a mapping, ``name`` for a sequence.
+
+    Raises
+    ------
+    ValueError
+        ``name`` is not in ``table``.
+    """
+    if name not in table:
+        raise ValueError(f"unknown {what} {name!r}; allowed: {list(table)}")
+    return table[name] if isinstance(table, Mapping) else name
+
+
 def text(name: str, value: Any, *, empty: bool = True) -> str:
     """``value`` if it is a ``str`` (non-empty unless ``empty``).
 
@@ -555,15 +588,12 @@ def path_like(name: str, value: Any) -> str:
 
 
 def _as_sequence(name: str, value: Any, what: str) -> list[Any]:
-    if isinstance(value, str | bytes) or isinstance(value, Mapping):
-        raise ValidationTypeError(name, value, f"must be a sequence of {what} (a list or "
-                                  f"tuple), not a {_type_name(value)}")
     if isinstance(value, np.ndarray):
         if value.ndim != 1:
             raise ValidationTypeError(name, value, f"must be a 1-d sequence of {what}, got "
                                       f"an array of shape {value.shape}")
         return list(value)
-    if not isinstance(value, Sequence):
+    if isinstance(value, str | bytes | Mapping) or not isinstance(value, Sequence):
         raise ValidationTypeError(name, value, f"must be a sequence of {what} (a list or "
                                   f"tuple), not a {_type_name(value)}")
     return list(value)

@@ -55,6 +55,15 @@ def _event_grid(
     return dx * np.arange(m + 1, dtype=np.float64), dx, lead
 
 
+def _check_resolved(dx: float, wavelength_m: float, what: str) -> None:
+    """ValueError unless the grid spacing ``dx`` [m] gives 4 samples per ``wavelength_m``."""
+    if dx > 0.25 * wavelength_m:
+        raise ValueError(
+            f"dx_m={dx!r} m does not resolve {what}: allowed dx_m <= "
+            f"{0.25 * wavelength_m!r} m (4 samples per wavelength)"
+        )
+
+
 def _raised_cosine_event(
     name: str,
     sign: float,
@@ -229,11 +238,7 @@ def sine_road(
     """
     a = _positive("amplitude_m", amplitude_m)
     lam = _positive("wavelength_m", wavelength_m)
-    if _positive("dx_m", dx_m) > 0.25 * lam:
-        raise ValueError(
-            f"dx_m={dx_m!r} m does not resolve wavelength_m={lam!r} m: allowed dx_m <= "
-            f"{0.25 * lam!r} m (4 samples per wavelength)"
-        )
+    _check_resolved(_positive("dx_m", dx_m), lam, f"wavelength_m={lam!r} m")
     lead_in = _non_negative("lead_in_m", lead_in_m)
     total = _positive("total_length_m", total_length_m)
     if not total > lead_in:
@@ -297,11 +302,7 @@ def log_chirp(
         )
     ls = _positive("sweep_length_m", sweep_length_m)
     dx = _positive("dx_m", dx_m)
-    if dx > 0.25 * min(la, lb):
-        raise ValueError(
-            f"dx_m={dx!r} m does not resolve the shortest wavelength {min(la, lb)!r} m: "
-            f"allowed dx_m <= {0.25 * min(la, lb)!r} m (4 samples per wavelength)"
-        )
+    _check_resolved(dx, min(la, lb), f"the shortest wavelength {min(la, lb)!r} m")
     lead = _non_negative("lead_in_m", lead_in_m)
     s, dx, lead = _event_grid(lead + ls, dx, lead, ls, "sweep_length_m")
     x = np.clip(s - lead, 0.0, ls)

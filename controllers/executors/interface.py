@@ -7,6 +7,7 @@ task in task order: the function's value or a :class:`TaskFailure`
 
 from __future__ import annotations
 
+import pickle
 import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -148,3 +149,37 @@ def call_in_process(fn: Callable[..., Any], shared: Sequence[Any], task: Sequenc
         raise
     except BaseException as exc:  # noqa: BLE001 - SystemExit & co.: a failed task
         return failure_from(exc)
+
+
+def task_message(call: Callable[[], Any], tag: tuple[Any, ...] = ()) -> bytes:
+    """A worker's pickled report of ``call()``: its value, its exception or an interrupt.
+
+    The one message a worker process (local pool or Ray task) sends back for a task:
+    ``("ok", *tag, value)``, ``("err", *tag, error, traceback)`` (an exception, or a
+    value that does not pickle) or ``("interrupt", *tag)`` (a ``KeyboardInterrupt``).
+
+    Parameters
+    ----------
+    call : callable
+        Runs the task (unpickling its function and arguments included) and returns its
+        value.
+    tag : tuple
+        What follows the kind in every message (the local pool's task index).
+
+    Returns
+    -------
+    bytes
+        The pickled message.
+    """
+    try:
+        out: tuple[Any, ...] = ("ok", *tag, call())
+    except KeyboardInterrupt:
+        out = ("interrupt", *tag)
+    except BaseException as exc:  # noqa: BLE001 - SystemExit & co.: a failed task
+        f = failure_from(exc)
+        out = ("err", *tag, f.error, f.traceback)
+    try:
+        return pickle.dumps(out, protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception as exc:  # noqa: BLE001 - any pickling error of a result
+        f = failure_from(exc)
+        return pickle.dumps(("err", *tag, f"result does not pickle: {f.error}", f.traceback))

@@ -23,6 +23,7 @@ from controllers.executors.interface import (
     TaskFailure,
     call_in_process,
     failure_from,
+    task_message,
 )
 
 
@@ -57,6 +58,12 @@ def _die_with_parent(parent_pid: int | None) -> None:
         os._exit(1)
 
 
+def _call(payload: bytes, task: tuple) -> Any:
+    """``fn(*shared, *task)`` with ``(fn, shared)`` unpickled from ``payload``."""
+    fn, shared = pickle.loads(payload)
+    return fn(*shared, *task)
+
+
 def _worker_main(conn, parent_pid: int | None) -> None:
     """Loop of a local worker: the payload once, then ``(index, task)`` messages.
 
@@ -75,21 +82,7 @@ def _worker_main(conn, parent_pid: int | None) -> None:
                 return
             i, task = msg
             conn.send(("start", i))
-            try:
-                fn, shared = pickle.loads(payload)
-                out = ("ok", i, fn(*shared, *task))
-            except KeyboardInterrupt:
-                out = ("interrupt", i)
-            except BaseException as exc:  # noqa: BLE001 - SystemExit & co.: a failed task
-                f = failure_from(exc)
-                out = ("err", i, f.error, f.traceback)
-            try:
-                blob = pickle.dumps(out, protocol=pickle.HIGHEST_PROTOCOL)
-            except Exception as exc:  # noqa: BLE001 - any pickling error of a result
-                f = failure_from(exc)
-                blob = pickle.dumps(("err", i, f"result does not pickle: {f.error}",
-                                     f.traceback))
-            conn.send_bytes(blob)
+            conn.send_bytes(task_message(lambda task=task: _call(payload, task), (i,)))
     except (EOFError, OSError):
         return  # the parent went away
 

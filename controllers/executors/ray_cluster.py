@@ -12,7 +12,7 @@ import pickle
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from controllers.executors.interface import Executor, TaskFailure, failure_from
+from controllers.executors.interface import Executor, TaskFailure, failure_from, task_message
 
 #: How to install Ray (the ``scale`` extra).
 RAY_INSTALL_HINT = 'pip install "ces-env[scale]"'
@@ -29,20 +29,12 @@ def _import_ray():
 
 def _ray_task(payload: bytes, task: bytes) -> bytes:
     """Body of a Ray task: everything pickled by us, so results are plain objects."""
-    try:
+    def call() -> Any:
         fn, shared = pickle.loads(payload)
         args = pickle.loads(task)
-        out: tuple = ("ok", fn(*shared, *args))
-    except KeyboardInterrupt:
-        out = ("interrupt",)
-    except BaseException as exc:  # noqa: BLE001 - SystemExit & co.: not a worker loss
-        f = failure_from(exc)
-        out = ("err", f.error, f.traceback)
-    try:
-        return pickle.dumps(out, protocol=pickle.HIGHEST_PROTOCOL)
-    except Exception as exc:  # noqa: BLE001 - a result that does not pickle
-        f = failure_from(exc)
-        return pickle.dumps(("err", f"result does not pickle: {f.error}", f.traceback))
+        return fn(*shared, *args)
+
+    return task_message(call)
 
 
 class RayExecutor(Executor):

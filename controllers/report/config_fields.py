@@ -79,13 +79,13 @@ def check_keys(where: str, data: Any, allowed: Sequence[str]) -> dict[str, Any]:
 
 def road_keys() -> list[str]:
     """The keys of a scenario's ``road``: the :class:`ces_env.env.config.RoadConfig` fields."""
-    return [f.name for f in dataclasses.fields(RoadConfig)]
+    return list(section_keys(RoadConfig))
 
 
 def env_keys() -> list[str]:
     """The keys of a scenario's ``env``: the :class:`ces_env.env.config.EnvConfig` fields
     but :data:`ENV_RESERVED`."""
-    return [f.name for f in dataclasses.fields(EnvConfig) if f.name not in ENV_RESERVED]
+    return [k for k in section_keys(EnvConfig) if k not in ENV_RESERVED]
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ces_env.common.validation import lookup
 from ces_env.physics.reduction import reduced_valve
 from controllers.executors import Executor
 from controllers.harness import MetricsTable, Scenario, best_constant_current
@@ -48,9 +49,7 @@ def check_objective(name: str) -> str:
     ValueError
         Not one of :data:`OBJECTIVES`.
     """
-    if name not in OBJECTIVES:
-        raise ValueError(f"unknown objective {name!r}; allowed: {list(OBJECTIVES)}")
-    return name
+    return lookup("objective", name, OBJECTIVES)
 
 
 def travel_metric(table: MetricsTable) -> str:

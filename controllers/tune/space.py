@@ -14,6 +14,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from ces_env.common.validation import lookup
 from controllers.base import Controller
 from controllers.laws import body_critical_damping, sh_add_crossover, wheel_critical_damping
 from controllers.registry import law
@@ -274,6 +275,4 @@ def law_spec(name: str) -> LawSpec:
     ValueError
         Not a key of :data:`LAWS`.
     """
-    if name not in LAWS:
-        raise ValueError(f"unknown law {name!r}; allowed: {sorted(LAWS)}")
-    return LAWS[name]
+    return lookup("law", name, LAWS)

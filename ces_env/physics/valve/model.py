@@ -288,6 +288,19 @@ class ValveModel:
         valve_rhs(t, np.asarray(y, float), args, dydt)
         return dydt, aux
 
+    def _run_inputs(self, i_cmd_a, q_in_m3_s, p_out_pa
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The inputs of a run as arrays (:func:`_inputs`), the currents checked."""
+        i_cmd, q_in, p_out = _inputs(i_cmd_a, q_in_m3_s, p_out_pa)
+        self.check_current(i_cmd, "i_cmd_a")
+        return i_cmd, q_in, p_out
+
+    def _start_state(self, i_cmd: np.ndarray, p_out: np.ndarray, y0) -> np.ndarray:
+        """``y0`` as a float array, or :meth:`initial_state` at the first inputs."""
+        if y0 is None:
+            return self.initial_state(float(i_cmd[0]), float(p_out[0]))
+        return np.array(y0, dtype=float)
+
     def simulate(self, i_cmd_a, q_in_m3_s, p_out_pa=1.0e5, dt_s: float = 1.0e-3,
                  y0: np.ndarray | None = None) -> ValveRun:
         """Integrate with the compiled ROS2 path; inputs are held over each period ``dt_s``.
@@ -305,11 +318,9 @@ class ValveModel:
         y0 : ndarray, optional
             Initial state; defaults to :meth:`initial_state` at the first command.
         """
-        i_cmd, q_in, p_out = _inputs(i_cmd_a, q_in_m3_s, p_out_pa)
-        self.check_current(i_cmd, "i_cmd_a")
+        i_cmd, q_in, p_out = self._run_inputs(i_cmd_a, q_in_m3_s, p_out_pa)
         check_range("dt_s", dt_s, 1.0e-6, 1.0, lo_open=True)
-        y = self.initial_state(float(i_cmd[0]), float(p_out[0])) if y0 is None else np.array(
-            y0, dtype=float)
+        y = self._start_state(i_cmd, p_out, y0)
         if y.shape != (N_STATES,) or not np.all(np.isfinite(y)):
             raise ValueError(f"y0 must be {N_STATES} finite values, got {y0!r}")
         n = i_cmd.shape[0]
@@ -408,10 +419,8 @@ class ValveModel:
         """
         from scipy.integrate import solve_ivp
 
-        i_cmd, q_in, p_out = _inputs(i_cmd_a, q_in_m3_s, p_out_pa)
-        self.check_current(i_cmd, "i_cmd_a")
-        y = self.initial_state(float(i_cmd[0]), float(p_out[0])) if y0 is None else np.array(
-            y0, dtype=float)
+        i_cmd, q_in, p_out = self._run_inputs(i_cmd_a, q_in_m3_s, p_out_pa)
+        y = self._start_state(i_cmd, p_out, y0)
         n = i_cmd.shape[0]
         out_states = np.zeros((n, N_STATES))
         out_aux = np.zeros((n, N_AUX))
