@@ -28,7 +28,8 @@ range and the unit.  What they guarantee:
 
 :func:`check_range` is the one range check; :func:`finite`, :func:`positive`,
 :func:`non_negative` and :func:`in_range` are its common forms.  A field's unit is read
-from its name (``_m``, ``_kg``, ``_n_per_m``, ...; :func:`unit_of`).
+from its name (``_m``, ``_kg``, ``_n_per_m``, ...; :func:`unit_of`).  :func:`lookup` is the one
+lookup of a name among named things (laws, objectives), with its one message.
 
 Why it is over 700 lines: the one validation layer is one idea; about 350 lines are code
 and the rest the numpydoc docstrings of its helpers, which the API reference and every
