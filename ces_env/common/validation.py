@@ -31,7 +31,7 @@ range and the unit.  What they guarantee:
 from its name (``_m``, ``_kg``, ``_n_per_m``, ...; :func:`unit_of`).  :func:`lookup` is the one
 lookup of a name among named things (laws, objectives), with its one message.
 
-Why it is over 700 lines: the one validation layer is one idea; about 350 lines are code
+Why it is over 700 lines: the one validation layer is one idea; about 380 lines are code
 and the rest the numpydoc docstrings of its helpers, which the API reference and every
 error message the package gives rest on.
 """
