@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from ces_env.common.validation import choice
 from ces_env.env.config import PRODUCTION_SENSORS
 from controllers.base import PolicyController, infer_action_mode
 from controllers.observers import wrapper_class
@@ -252,8 +253,7 @@ class AgentBundle:
 
 
 def _model_class(algo: str):
-    if algo not in AGENT_CLASSES:
-        raise ValueError(f"algorithm {algo!r} is not one of {sorted(AGENT_CLASSES)}")
+    choice("algorithm", algo, tuple(sorted(AGENT_CLASSES)))
     mod, cls = AGENT_CLASSES[algo]
     try:
         module = __import__(mod, fromlist=[cls])
@@ -280,8 +280,7 @@ def load_bundle(path: str | Path, which: str = "best") -> AgentBundle:
     ValueError
         Not a bundle, or a file is missing.
     """
-    if which not in ("best", "final"):
-        raise ValueError(f"which = {which!r} is not one of ('best', 'final')")
+    choice("which", which, ("best", "final"))
     root = Path(path)
     m = read_manifest(root)
     where = root if which == "best" else root / FINAL_DIR

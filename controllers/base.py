@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from ces_env.common.validation import choice
 from ces_env.env.single import action_to_current
 from ces_env.physics.valve import Solenoid
 from controllers.estimator import ESTIMATOR_SENSORS, QuarterCarKalmanFilter
@@ -82,8 +83,7 @@ class Controller(ABC):
     label: str = "controller"
 
     def __init__(self, mode: str = "oracle", name: str | None = None) -> None:
-        if mode not in MODES:
-            raise ValueError(f"mode = {mode!r} is not one of {MODES}")
+        choice("mode", mode, MODES)
         for n in self.needs:
             if n not in MEASUREMENTS:
                 raise ValueError(f"{type(self).__name__}.needs has unknown {n!r}")
@@ -376,9 +376,8 @@ class PolicyController:
                  ) -> None:
         if not callable(getattr(policy, "predict", None)):
             raise TypeError(f"{policy!r} has no predict(obs, deterministic=...) method")
-        if action_mode is not None and action_mode not in POLICY_ACTION_MODES:
-            raise ValueError(f"action_mode = {action_mode!r} is not one of "
-                             f"{POLICY_ACTION_MODES}")
+        if action_mode is not None:
+            choice("action_mode", action_mode, POLICY_ACTION_MODES)
         self.policy = policy
         self.name = name or type(policy).__name__
         self.deterministic = deterministic

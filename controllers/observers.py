@@ -25,6 +25,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ces_env.common.validation import choice
 from controllers.estimator import ESTIMATOR_SENSORS, QuarterCarKalmanFilter
 
 #: The wrappers ``ces-train`` accepts as ``env_wrapper`` (dotted class names).
@@ -138,6 +139,5 @@ def wrapper_class(name: str) -> type[gym.Wrapper]:
     ValueError
         Not one of them.
     """
-    if name not in OBSERVATION_WRAPPERS:
-        raise ValueError(f"env_wrapper {name!r} is not one of {list(OBSERVATION_WRAPPERS)}")
+    choice("env_wrapper", name, tuple(OBSERVATION_WRAPPERS))
     return EstimatorObservation

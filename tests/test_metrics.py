@@ -543,5 +543,5 @@ def test_bad_input_raises_naming_the_field(call, field):
 def test_error_message_gives_value_and_range():
     with pytest.raises(ValueError, match=r"fs_hz must be in \[50, 100000\] Hz.*got 40\.0"):
         m.weight_signal(ONES, 40.0)
-    with pytest.raises(ValueError, match=r"kind must be one of \['Wk', 'Wd', 'Wf'\]"):
+    with pytest.raises(ValueError, match=r"kind = 'Wb' is not one of \('Wk', 'Wd', 'Wf'\)"):
         m.weighting_gain(1.0, "Wb")

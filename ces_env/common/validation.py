@@ -495,16 +495,16 @@ def choice(name: str, value: Any, allowed: Sequence[Any]) -> Any:
 
 
 def lookup(what: str, name: Any, table: Mapping[Any, Any] | Sequence[Any]) -> Any:
-    """``table[name]`` (or ``name``, for a sequence of names), or a ValueError that names
-    ``what`` and lists the allowed names.
+    """``table[name]`` (or ``name``, for a sequence of names), checked by :func:`choice`.
 
-    The one lookup of a name among named things (laws, objectives, ...).
+    The one lookup of a name among named things (laws, objectives, ...): an unknown name
+    raises :func:`choice`'s error, which names ``what`` and lists the allowed names.
 
     Parameters
     ----------
     what : str
-        What the names are, for the message (``"law"``: ``unknown law 'x'; allowed:
-        [...]``).
+        What the names are, for the message (``"law"``: ``law = 'x' is not one of
+        (...)``).
     name : Any
         The name looked up.
     table : mapping or sequence
@@ -521,9 +521,8 @@ def lookup(what: str, name: Any, table: Mapping[Any, Any] | Sequence[Any]) -> An
     ValueError
         ``name`` is not in ``table``.
     """
-    if name not in table:
-        raise ValueError(f"unknown {what} {name!r}; allowed: {list(table)}")
-    return table[name] if isinstance(table, Mapping) else name
+    key = choice(what, name, tuple(table))
+    return table[key] if isinstance(table, Mapping) else key
 
 
 def text(name: str, value: Any, *, empty: bool = True) -> str:

@@ -14,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ces_env.common.validation import integer
+from ces_env.common.validation import choice, integer
 from ces_env.env.batch import (  # noqa: F401  (build_road, action_to_current: public here too)
     CarBatch,
     action_to_current,
@@ -153,9 +153,7 @@ class SemiActiveQuarterCarEnv(gym.Env):
                  **overrides: Any) -> None:
         cfg = EnvConfig.from_arguments(config, overrides)  # config="dynamic" is a TypeError
         self.config = cfg
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode = {render_mode!r} is not one of "
-                             f"{self.metadata['render_modes']} or None")
+        choice("render_mode", render_mode, (*self.metadata["render_modes"], None))
         self.render_mode = render_mode
         self.batch = CarBatch(cfg, 1)
         self.system = self.batch.system

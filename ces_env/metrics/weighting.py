@@ -102,6 +102,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal as sps
 
+from ces_env.common.validation import choice
 from ces_env.common.validation import finite as _finite
 from ces_env.metrics._arrays import FloatArray, _array
 from ces_env.metrics.sos import sos_coefficients, sos_step
@@ -223,9 +224,7 @@ def _sample_rate(fs_hz: Any) -> float:
 
 
 def _kind(kind: Any) -> str:
-    if not isinstance(kind, str) or kind not in WEIGHTING_PARAMETERS:
-        raise ValueError(f"kind must be one of {list(KNOWN_WEIGHTINGS)}, got {kind!r}")
-    return kind
+    return choice("kind", kind, KNOWN_WEIGHTINGS)
 
 
 # ---------------------------------------------------------------------------------------

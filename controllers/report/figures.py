@@ -14,6 +14,7 @@ import numpy as np
 
 from ces_env import roads as _roads
 from ces_env.common.files import save_figure
+from ces_env.common.validation import choice
 from ces_env.physics.valve import LPM
 from ces_env.tools.frequency import plot_frequency_responses
 from controllers.report.config import ScenarioSpec
@@ -200,8 +201,7 @@ def plot_pareto(result: BenchResult, path: Path, against: str = "road_holding") 
     The first panel uses the indices over the random-road scenarios; one panel per
     scenario follows (absolute values, mean over seeds).
     """
-    if against not in PARETO_AXES:
-        raise ValueError(f"against must be one of {list(PARETO_AXES)}, got {against!r}")
+    against = choice("against", against, tuple(PARETO_AXES))
     key, metric, idx_label, metric_label, title_text = PARETO_AXES[against]
     plt = _plt()
     cfg = result.config

@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+from ces_env.common.validation import choice
 from controllers.executors import Executor, make_executor
 from controllers.harness import Scenario, evaluate
 from controllers.tune.objective import (
@@ -150,8 +151,7 @@ def tune(law: str, *, scenario: Scenario | None = None, seeds: Sequence[int] = (
     ValueError
         An unknown law, objective, search or executor, or a bad option value.
     """
-    if search not in SEARCHES:
-        raise ValueError(f"search: unknown value {search!r}; allowed: {list(SEARCHES)}")
+    choice("search", search, tuple(SEARCHES))
     ex = make_executor(executor, processes=processes)
     try:
         return _tune(law, scenario, seeds, objective, fidelity, check_fidelity, mode,
