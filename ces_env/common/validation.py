@@ -707,6 +707,29 @@ def mapping(name: str, value: Any, what: str = "key: value") -> dict[Any, Any]:
     return dict(value)
 
 
+def _range_text(lo: float | None, hi: float | None, lo_open: bool = False,
+                hi_open: bool = False, suffix: str = "") -> str:
+    """``[lo, hi]`` as the messages write it; empty when neither end bounds anything."""
+    lo_inf = lo is None or (isinstance(lo, float) and math.isinf(lo))
+    hi_inf = hi is None or (isinstance(hi, float) and math.isinf(hi))
+    if lo_inf and hi_inf:
+        return ""
+    lo_s = "-inf" if lo is None else repr(lo)
+    hi_s = "inf" if hi is None else repr(hi)
+    return (f"{'(' if lo_open else '['}{lo_s}, {hi_s}{')' if hi_open else ']'}{suffix}")
+
+
+def _with_allowed_range(exc: ValidationError, allowed: str) -> ValidationError:
+    """``exc`` with "; allowed range ..." added when its message does not say the range.
+
+    A field spec's refusal of a wrong type or a NaN names the range the field takes too,
+    so that one message says what would have been accepted.
+    """
+    if not allowed or exc._message is not None or "range" in exc.problem:
+        return exc
+    return type(exc)(exc.path, exc.value, f"{exc.problem}; allowed range {allowed}")
+
+
 # ------------------------------------------------------------------------------------
 # Field specifications for dataclasses
 # ------------------------------------------------------------------------------------
@@ -754,8 +777,12 @@ class Real:
         """
         if value is None and self.optional:
             return None
-        return check_range(name, value, self.lo, self.hi, unit=self.unit,
-                           lo_open=self.lo_open, hi_open=self.hi_open)
+        try:
+            return check_range(name, value, self.lo, self.hi, unit=self.unit,
+                               lo_open=self.lo_open, hi_open=self.hi_open)
+        except ValidationError as exc:
+            raise _with_allowed_range(exc, _range_text(
+                self.lo, self.hi, self.lo_open, self.hi_open)) from None
 
 
 @dataclass(frozen=True)
@@ -790,7 +817,11 @@ class Int:
         ValidationTypeError, ValidationError
             As for :func:`integer`.
         """
-        return integer(name, value, self.lo, self.hi)
+        try:
+            return integer(name, value, self.lo, self.hi)
+        except ValidationError as exc:
+            raise _with_allowed_range(exc, _range_text(self.lo, self.hi,
+                                                       suffix=" (an integer)")) from None
 
 
 @dataclass(frozen=True)
@@ -904,8 +935,11 @@ class Reals:
         ValidationTypeError, ValidationError
             As for :func:`real_sequence`.
         """
-        return real_sequence(name, value, self.lo, self.hi, unit=self.unit,
-                             min_len=self.min_len, increasing=self.increasing)
+        try:
+            return real_sequence(name, value, self.lo, self.hi, unit=self.unit,
+                                 min_len=self.min_len, increasing=self.increasing)
+        except ValidationError as exc:
+            raise _with_allowed_range(exc, _range_text(self.lo, self.hi)) from None
 
 
 @dataclass(frozen=True)

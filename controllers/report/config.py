@@ -37,6 +37,7 @@ from ces_env.common.validation import (
     Reals,
     Text,
     ValidationError,
+    check_fields,
     choice,
 )
 from ces_env.physics.damper import FIDELITIES
@@ -48,7 +49,6 @@ from controllers.report.config_fields import (
     NonEmptyList,
     Seeds,
     check_keys,
-    check_section_fields,
     default_reference_current_a,
     env_keys,
     read_section,
@@ -172,7 +172,7 @@ class FrequencySpec:
     }
 
     def __post_init__(self) -> None:
-        check_section_fields(self, self.FIELDS)
+        check_fields(self, self.FIELDS)
         wavelength = self.speed_m_s / self.freq_hz[-1]
         if wavelength < 0.1:
             raise ValidationError(
@@ -222,19 +222,19 @@ class ScenarioEntry:
     }
 
     def __post_init__(self) -> None:
-        check_section_fields(self, self.FIELDS)
+        check_fields(self, self.FIELDS)
         if self.duration_s < self.discard_s + 1.0:
             raise ValidationError(
                 "ScenarioEntry.duration_s", self.duration_s, "is too short", message=(
                     f"ScenarioEntry.duration_s = {self.duration_s:g} s must be at least "
                     f"discard_s + 1 s = {self.discard_s + 1.0:g} s (the 1 s MTVV window)"))
-        check_section_fields(self, self.MORE_FIELDS)
+        check_fields(self, self.MORE_FIELDS)
         road = dict(self.road)
         road.setdefault("kind", "iso8608")
         object.__setattr__(self, "road", road)
         if self.traces is None:
             object.__setattr__(self, "traces", road["kind"] in EVENT_ROAD_KINDS)
-        check_section_fields(self, {"traces": Bool()})
+        check_fields(self, {"traces": Bool()})
 
 
 @dataclass(frozen=True)
@@ -254,7 +254,7 @@ class PassiveSweep:
 
     def __post_init__(self) -> None:
         lo, hi = solenoid_range_a()
-        check_section_fields(self, {"currents_a": Reals(lo, hi, unit="A"),
+        check_fields(self, {"currents_a": Reals(lo, hi, unit="A"),
                              "reference_current_a": Real(lo, hi, unit="A")})
 
     @property
@@ -308,7 +308,7 @@ class BenchFile:
     frequency: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        check_section_fields(self, {
+        check_fields(self, {
             "title": Text(), "seeds": Seeds(), "processes": Int(1, 256),
             "mode": Choice(MODES), "defaults": Keys(DEFAULT_KEYS),
             "scenarios": NonEmptyList(f"mappings with keys {list(SCENARIO_KEYS)}")})

@@ -2,11 +2,11 @@
 
 :func:`read_section` turns a mapping of the file into a typed dataclass (unknown keys
 refused, listing the allowed ones), whose ``__post_init__`` checks its fields with
-:func:`check_section_fields`: :func:`ces_env.common.validation.check_fields` with the
-specs of the validation layer (:class:`~ces_env.common.validation.Real`,
-:class:`~ces_env.common.validation.Int`, :class:`~ces_env.common.validation.Bool`,
-:class:`~ces_env.common.validation.Choice`) and the few of the file defined here (key sets,
-seeds, text, number lists, name lists); a refusal names the range.  A
+:func:`ces_env.common.validation.check_fields` and the specs of the validation layer
+(:class:`~ces_env.common.validation.Real`, :class:`~ces_env.common.validation.Int`,
+:class:`~ces_env.common.validation.Bool`, :class:`~ces_env.common.validation.Choice`, ...)
+and the few of the file defined here
+(key sets, seeds, name lists); a refusal names the range (the specs add it).  A
 :class:`~ces_env.common.validation.ValidationError` becomes a :class:`ConfigError` under the
 key's dotted path in the file (``scenarios[2] (C-25mps).duration_s = -1 is outside the
 allowed range (0.0, 3600.0] s``).
@@ -17,18 +17,13 @@ May import :mod:`ces_env` only.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from ces_env.common.validation import (
-    Int,
-    Real,
-    Reals,
     ValidationError,
     ValidationTypeError,
-    check_fields,
     integer,
 )
 from ces_env.env.config import EnvConfig, RoadConfig
@@ -233,41 +228,6 @@ class NonEmptyList:
         if not isinstance(value, list | tuple) or not value:
             raise ValidationTypeError(name, value, f"must be a non-empty list of {self.what}")
         return value
-
-
-def _allowed(spec: Any) -> str:
-    """The allowed range of a :class:`Real`, :class:`Int` or :class:`Reals` spec."""
-    if isinstance(spec, Real | Reals) and not (math.isinf(spec.lo) and math.isinf(spec.hi)):
-        lo_open, hi_open = (spec.lo_open, spec.hi_open) if isinstance(spec, Real) else (0, 0)
-        return f"{'(' if lo_open else '['}{spec.lo!r}, {spec.hi!r}{')' if hi_open else ']'}"
-    if isinstance(spec, Int) and (spec.lo is not None or spec.hi is not None):
-        return f"[{spec.lo}, {spec.hi}] (an integer)"
-    return ""
-
-
-def check_section_fields(obj: Any, specs: Mapping[str, Any]) -> None:
-    """:func:`~ces_env.common.validation.check_fields`; every refusal names the range.
-
-    Parameters
-    ----------
-    obj : dataclass instance
-        Its fields named in ``specs`` are checked and stored normalised.
-    specs : mapping
-        Field name -> spec (those of :mod:`ces_env.common.validation` or of this module).
-
-    Raises
-    ------
-    ValidationError
-        A field's refusal, with the spec's allowed range added when the message has none.
-    """
-    try:
-        check_fields(obj, specs)
-    except ValidationError as exc:
-        field_name = exc.path.rsplit(".", 1)[-1].split("[", 1)[0]
-        rng = _allowed(specs.get(field_name))
-        if not rng or exc._message is not None or "range" in exc.problem:
-            raise
-        raise type(exc)(exc.path, exc.value, f"{exc.problem}; allowed range {rng}") from None
 
 
 def default_reference_current_a() -> float:
