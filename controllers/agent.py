@@ -151,6 +151,8 @@ def observation_label(names: Sequence[str], preview_m: Sequence[float] = (),
         text += " (" + ", ".join(names) + ")"
     if wrapper == "controllers.observers.EstimatorObservation":
         text += " + Kalman velocity estimates"
+    elif wrapper == "controllers.observers.RoughnessObservation":
+        text += " + Kalman velocity estimates + wheel acceleration RMS"
     if preview_m:
         return "preview", text + " + preview " + ", ".join(f"{d:g}" for d in preview_m) + " m"
     return "sensors", text

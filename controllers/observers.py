@@ -21,6 +21,8 @@ training.
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -29,7 +31,8 @@ from ces_env.common.validation import choice
 from controllers.estimator import ESTIMATOR_SENSORS, QuarterCarKalmanFilter
 
 #: The wrappers ``ces-train`` accepts as ``env_wrapper`` (dotted class names).
-OBSERVATION_WRAPPERS = ("controllers.observers.EstimatorObservation",)
+OBSERVATION_WRAPPERS = ("controllers.observers.EstimatorObservation",
+                        "controllers.observers.RoughnessObservation")
 
 
 class EstimatorObservation(gym.Wrapper):
@@ -140,4 +143,90 @@ def wrapper_class(name: str) -> type[gym.Wrapper]:
         Not one of them.
     """
     choice("env_wrapper", name, tuple(OBSERVATION_WRAPPERS))
-    return EstimatorObservation
+    return {"controllers.observers.EstimatorObservation": EstimatorObservation,
+            "controllers.observers.RoughnessObservation": RoughnessObservation}[name]
+
+
+class RoughnessObservation(EstimatorObservation):
+    """:class:`EstimatorObservation` plus the wheel accelerometer's running RMS.
+
+    How rough the road is decides the best trade-off between comfort and tyre load (a
+    skyhook-like law on a smooth road, more groundhook on a rough one: docs/training.md),
+    and one frame of the sensors does not tell it.  The running RMS of the wheel
+    accelerometer does, from a production sensor: road-adaptive semi-active
+    controllers estimate the road class from the unsprung acceleration in the same way
+    (e.g. Savaresi, Poussot-Vassal, Spelta, Sename and Dugard, *Semi-Active
+    Suspension Control Design for Vehicles*, Butterworth-Heinemann 2010, ch. 6).
+
+    The mean square is an exponential moving average over :attr:`TIME_CONSTANT_S`,
+    ``m_k = m_{k-1} + b (a_k^2 - m_{k-1})`` with ``b = dt / TIME_CONSTANT_S`` (``dt`` the
+    environment's control period), bias-corrected as ``m_k / (1 - (1 - b)^k)`` so that it
+    is the weighted mean of the samples seen so far from the first observation of an
+    episode on (``k`` counts the observations, the reset observation included); its
+    square root is appended, clipped to the accelerometer's range.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        As for :class:`EstimatorObservation`.
+
+    Attributes
+    ----------
+    observation_names : tuple of str
+        :class:`EstimatorObservation`'s, then ``wheel_acceleration_rms`` [m/s^2].
+    """
+
+    #: Time constant of the running mean square [s] [est: five periods of the 1 Hz body
+    #: mode, ten of the wheel hop].
+    TIME_CONSTANT_S = 1.0
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        names = tuple(env.unwrapped.observation_names)
+        self._wheel = names.index("wheel_acceleration")
+        self._beta = float(env.unwrapped.dt) / self.TIME_CONSTANT_S
+        self._bound = float(env.observation_space.high[self._wheel])
+        self.observation_names = self.observation_names + ("wheel_acceleration_rms",)
+        base = self.observation_space
+        self.observation_space = spaces.Box(np.append(base.low, np.float32(0.0)),
+                                            np.append(base.high, np.float32(self._bound)),
+                                            dtype=np.float32)
+        self._mean_sq = 0.0
+        self._count = 0
+
+    def start(self, obs) -> np.ndarray:
+        """Reset the filter and the running RMS at an episode's first observation.
+
+        Parameters
+        ----------
+        obs : array_like
+            The env's reset observation.
+
+        Returns
+        -------
+        numpy.ndarray
+            As :meth:`augment`.
+        """
+        self._mean_sq = 0.0
+        self._count = 0
+        return super().start(obs)
+
+    def augment(self, obs) -> np.ndarray:
+        """:meth:`EstimatorObservation.augment`, then the running RMS updated with ``obs``.
+
+        Parameters
+        ----------
+        obs : array_like
+            The env's observation.
+
+        Returns
+        -------
+        numpy.ndarray
+            float32, the estimates' observation then ``wheel_acceleration_rms`` [m/s^2].
+        """
+        x = super().augment(obs)
+        a = float(obs[self._wheel])
+        self._count += 1
+        self._mean_sq += self._beta * (a * a - self._mean_sq)
+        rms = math.sqrt(self._mean_sq / (1.0 - (1.0 - self._beta) ** self._count))
+        return np.append(x, np.float32(min(rms, self._bound)))

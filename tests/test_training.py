@@ -358,7 +358,9 @@ KF = "controllers.observers.EstimatorObservation"
     ("td3", ["learning_starts=200"]),
     ("ppo", ["n_steps=150", "batch_size=50", "n_epochs=2", "frame_stack=2", "n_envs=2",
              "env_wrapper=null"]),
-], ids=["td3", "ppo-framestack-no-kalman"])
+    ("ppo", ["n_steps=150", "batch_size=50", "n_epochs=2", "n_envs=2",
+             "env_wrapper=controllers.observers.RoughnessObservation"]),
+], ids=["td3", "ppo-framestack-no-kalman", "ppo-roughness"])
 def test_smoke_other_algorithms(algo, sets, tmp_path):
     """Train, save the bundle, load it, evaluate it through the harness: it plays as in
     training (TD3 with the default Kalman observation: the agent runs the training
@@ -375,7 +377,13 @@ def test_smoke_other_algorithms(algo, sets, tmp_path):
     assert res.table.rows[0]["return"] / 2.5 == pytest.approx(
         m["results"]["test"]["return_per_s"], rel=1e-6)
     assert m["observation"]["frame_stack"] == (2 if "frame_stack=2" in sets else 1)
-    if "env_wrapper=null" not in sets:
+    if "env_wrapper=controllers.observers.RoughnessObservation" in sets:
+        # the harness rebuilds the running RMS as training computed it (the return above)
+        assert m["observation"]["policy_inputs"][-3:] == [
+            "body_velocity_estimate", "wheel_velocity_estimate", "wheel_acceleration_rms"]
+        assert agent.observes == ("production sensors + Kalman velocity estimates + wheel "
+                                  "acceleration RMS")
+    elif "env_wrapper=null" not in sets:
         assert m["observation"]["wrapper"] == KF
         assert m["observation"]["policy_inputs"][-2:] == ["body_velocity_estimate",
                                                           "wheel_velocity_estimate"]
@@ -537,14 +545,15 @@ def test_core_package_imports_without_torch():
     assert r.returncode == 0, r.stderr
 
 
-def test_shipped_agent_bundle_plays_in_the_harness():
-    """The agent shipped in training/agents (issue 10 §3) loads and plays on `dynamic`."""
+@pytest.mark.parametrize("bundle", ["ppo-comfort-s0", "ppo-road-relative-s0"])
+def test_shipped_agent_bundle_plays_in_the_harness(bundle):
+    """The agents shipped in training/agents (issue 10 §3) load and play on `dynamic`."""
     from pathlib import Path
 
     import controllers
     from controllers.harness import Scenario, evaluate
 
-    path = Path(__file__).resolve().parents[1] / "training" / "agents" / "ppo-comfort-s0"
+    path = Path(__file__).resolve().parents[1] / "training" / "agents" / bundle
     agent = controllers.load_agent(path)
     sc = Scenario(name="C-short", fidelity="dynamic", duration_s=3.0, discard_s=0.5)
     res = evaluate([agent], sc, seeds=[20000])

@@ -232,7 +232,7 @@ def test_road_randomization_is_validated(tmp_path):
            ({"speeds_m_s": 61}, "road_randomization.speeds_m_s"),
            ({"speeds_m_s": "fast"}, "road_randomization.speeds_m_s"),
            ({"speed_m_s": [10, 20]}, r"unknown key\(s\) \['speed_m_s'\]; allowed: "
-                                     r"\['classes', 'speeds_m_s'\]")]
+                                     r"\['classes', 'speeds_m_s', 'reward'\]")]
     for spec, msg in bad:
         with pytest.raises(ValueError, match=msg):
             road_randomization_spec(spec)

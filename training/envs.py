@@ -83,6 +83,15 @@ ROAD_RANDOMIZATION = "training.envs.RoadRandomization"
 #: Keys of a road randomisation and their defaults.
 ROAD_RANDOMIZATION_DEFAULTS: dict[str, Any] = {"classes": ["B", "C", "D"],
                                                "speeds_m_s": [10.0, 30.0]}
+#: Keys of a road randomisation's optional ``reward`` (the road-relative reward of
+#: :class:`RoadRandomization`) and their defaults.
+ROAD_REWARD_DEFAULTS: dict[str, float] = {"tyre_price": 1.0, "price_rate": 0.0,
+                                          "target_tyre_ratio": 1.0}
+#: Allowed range of each ``reward`` key: tyre price [-], its step per episode [-] and the
+#: target RMS tyre load over the best constant's [-].
+ROAD_REWARD_RANGES: dict[str, tuple[float, float]] = {"tyre_price": (0.0, 100.0),
+                                                      "price_rate": (0.0, 10.0),
+                                                      "target_tyre_ratio": (0.5, 2.0)}
 #: Speeds a road randomisation may draw [m/s] (``RoadConfig.speed_m_s``'s range).
 ROAD_SPEED_RANGE_M_S = (0.5, 60.0)
 #: Added to the reset seed for the draws' stream (independent of the road's own stream).
@@ -115,10 +124,10 @@ def road_randomization_spec(value: Any, where: str = "road_randomization") -> di
     if not isinstance(value, Mapping):
         raise ValueError(f"{where} = {value!r}: must be a mapping of "
                          f"{list(ROAD_RANDOMIZATION_DEFAULTS)}")
-    bad = sorted(set(value) - set(ROAD_RANDOMIZATION_DEFAULTS))
+    allowed = [*ROAD_RANDOMIZATION_DEFAULTS, "reward"]
+    bad = sorted(set(value) - set(allowed))
     if bad:
-        raise ValueError(f"{where}: unknown key(s) {bad}; allowed: "
-                         f"{list(ROAD_RANDOMIZATION_DEFAULTS)}")
+        raise ValueError(f"{where}: unknown key(s) {bad}; allowed: {allowed}")
     spec = {**copy.deepcopy(ROAD_RANDOMIZATION_DEFAULTS), **dict(value)}
     classes = spec["classes"]
     if isinstance(classes, str):
@@ -142,7 +151,51 @@ def road_randomization_spec(value: Any, where: str = "road_randomization") -> di
     if not (s_lo <= lo <= hi <= s_hi):
         raise ValueError(f"{where}.speeds_m_s = {list(speeds)!r}: must satisfy "
                          f"{s_lo:g} <= lo <= hi <= {s_hi:g} m/s")
-    return {"classes": list(dict.fromkeys(str(c) for c in classes)), "speeds_m_s": [lo, hi]}
+    out: dict[str, Any] = {"classes": list(dict.fromkeys(str(c) for c in classes)),
+                           "speeds_m_s": [lo, hi]}
+    if spec.get("reward") is not None:
+        out["reward"] = road_reward_spec(spec["reward"], f"{where}.reward")
+    return out
+
+
+def road_reward_spec(value: Any, where: str = "road_randomization.reward"
+                     ) -> dict[str, float]:
+    """The options of the road-relative reward validated, defaults filled in.
+
+    Parameters
+    ----------
+    value : mapping
+        ``tyre_price`` (the price of the relative tyre term against the relative comfort
+        term, [0, 100], default 1), ``price_rate`` (the price's step per episode of
+        dual ascent, [0, 10], default 0: a fixed price) and ``target_tyre_ratio`` (the
+        RMS tyre load over the best constant's that dual ascent aims for, [0.5, 2],
+        default 1); :class:`RoadRandomization` says how they enter the reward.
+    where : str
+        The option's name in error messages.
+
+    Returns
+    -------
+    dict
+        Every key, as float.
+
+    Raises
+    ------
+    ValueError
+        Not a mapping, an unknown key (the allowed ones listed), or a value that is not a
+        real number in its range (naming the field, the value and the range).
+    """
+    from ces_env.common.validation import check_range
+
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where} = {value!r}: must be a mapping of "
+                         f"{list(ROAD_REWARD_DEFAULTS)}")
+    bad = sorted(set(value) - set(ROAD_REWARD_DEFAULTS))
+    if bad:
+        raise ValueError(f"{where}: unknown key(s) {bad}; allowed: {list(ROAD_REWARD_DEFAULTS)}")
+    out = {**ROAD_REWARD_DEFAULTS, **dict(value)}
+    for key, (lo, hi) in ROAD_REWARD_RANGES.items():
+        out[key] = float(check_range(f"{where}.{key}", out[key], lo, hi))
+    return out
 
 
 class RoadRandomization(gym.Wrapper):
@@ -167,12 +220,44 @@ class RoadRandomization(gym.Wrapper):
           - training.envs.RoadRandomization: {classes: [B, C, D], speeds_m_s: [10, 30]}
           - controllers.observers.EstimatorObservation
 
+    .. rubric:: Road-relative reward (``reward: {...}``)
+
+    The goal of issue 10 is relative to each road's best constant current.  With
+    ``reward`` given, the environment's comfort and road-holding terms are replaced by
+    the same costs relative to the drawn road's yardstick
+    (:class:`training.road_references.RoadReferences`: the comfort-best constant current
+    on that class and speed, and its mean per-step costs ``A^2 = mean(a_w^2)`` and
+    ``F^2 = mean(F_dyn^2)``)::
+
+        r = -dt (a_w^2 / A^2 + lambda_c F_dyn^2 / F^2) / (1 + lambda_c)
+            + the environment's travel, end-stop and effort terms
+
+    (``dt`` the control period if the env's reward is per second, else 1), so that the
+    best constant scores about -1 per second on every road and an episode's return
+    measures comfort and tyre load *relative to that road's best constant*, the goal's
+    own measure.  ``lambda_c`` is the tyre price of class c: ``tyre_price`` at the start;
+    with ``price_rate`` > 0 it follows dual ascent on the constraint "RMS tyre load at
+    most ``target_tyre_ratio`` times the best constant's" (the Lagrangian relaxation of
+    constrained RL: Tessler, Mankowitz and Mannor, *Reward Constrained Policy
+    Optimization*, ICLR 2019): at every episode end,
+    ``lambda_c <- clip(lambda_c + price_rate (mean(F_dyn^2) / F^2 - target^2), 0, 100)``,
+    each environment with its own prices.  The prices are not checkpointed: a resumed
+    run starts again from ``tyre_price``.  The last step of an episode carries
+    ``info["road_relative"]``: the class, the price the episode was charged, its mean
+    relative comfort and tyre costs.  The reward uses the drawn road (privileged
+    training information); the agent's observation does not change.
+
     Parameters
     ----------
     env : gymnasium.Env
         A ces_env environment (or a wrapper of one).
     classes, speeds_m_s
         See :func:`road_randomization_spec` (defaults B, C, D and [10, 30] m/s).
+    reward : mapping, optional
+        The road-relative reward's options (:func:`road_reward_spec`); None: the
+        environment's own reward.
+    references : training.road_references.RoadReferences, optional
+        The yardstick table; default the shipped one.
 
     Raises
     ------
@@ -183,10 +268,11 @@ class RoadRandomization(gym.Wrapper):
     """
 
     def __init__(self, env: gym.Env, classes: Sequence[str] | None = None,
-                 speeds_m_s: Sequence[float] | float | None = None) -> None:
+                 speeds_m_s: Sequence[float] | float | None = None,
+                 reward: Mapping[str, Any] | None = None, references: Any = None) -> None:
         super().__init__(env)
-        given = {k: v for k, v in (("classes", classes), ("speeds_m_s", speeds_m_s))
-                 if v is not None}
+        given = {k: v for k, v in (("classes", classes), ("speeds_m_s", speeds_m_s),
+                                   ("reward", reward)) if v is not None}
         self.randomization = road_randomization_spec(given)
         self.classes: tuple[str, ...] = tuple(self.randomization["classes"])
         self.speed_range_m_s: tuple[float, float] = tuple(self.randomization["speeds_m_s"])
@@ -201,6 +287,11 @@ class RoadRandomization(gym.Wrapper):
                                      f"not fit the environment: {exc}") from None
         self._rng: np.random.Generator | None = None
         self.draws: list[tuple[str, float]] = []
+        self.reward_spec: dict[str, float] | None = self.randomization.get("reward")
+        #: Tyre price of each class (road-relative reward only).
+        self.tyre_prices: dict[str, float] = {}
+        if self.reward_spec is not None:
+            self._init_road_relative(references, cfg)
 
     def draw(self) -> tuple[str, float]:
         """The next (class, speed [m/s]) of the wrapper's stream."""
@@ -211,6 +302,22 @@ class RoadRandomization(gym.Wrapper):
         speed = float(self._rng.uniform(lo, hi)) if hi > lo else lo
         return cls, speed
 
+    def _init_road_relative(self, references: Any, cfg: Any) -> None:
+        from training.road_references import RoadReferences
+
+        self._refs = RoadReferences() if references is None else references
+        if cfg is None:
+            raise ValueError("road-relative reward: needs a ces_env environment (its "
+                             "configuration says the control period and the reward)")
+        self._refs.check_env(cfg)
+        lo, hi = self.speed_range_m_s
+        for cls in self.classes:  # every draw must have a yardstick
+            self._refs.lookup(cls, lo)
+            self._refs.lookup(cls, hi)
+        self.tyre_prices = {c: self.reward_spec["tyre_price"] for c in self.classes}
+        self._dt = float(cfg.control_period_s) if cfg.reward.per_second else 1.0
+        self._episode: list[float] | None = None  # [class, A^2, F^2, sum a^2/A^2, ...]
+
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
             self._rng = np.random.default_rng([int(seed), _DRAW_STREAM])
@@ -220,7 +327,45 @@ class RoadRandomization(gym.Wrapper):
         obs, info = self.env.reset(seed=seed, options=opts)
         info = dict(info)
         info["road_class"], info["speed_m_s"] = self.draws[-1]
+        if self.reward_spec is not None:
+            ref = self._refs.lookup(*self.draws[-1])
+            self._ref = ref
+            self._sums = [0.0, 0.0, 0]
+            self._class = info["road_class"]
         return obs, info
+
+    def step(self, action):
+        obs, env_reward, term, trunc, info = self.env.step(action)
+        if self.reward_spec is None:
+            return obs, env_reward, term, trunc, info
+        ref = self._ref
+        comfort = float(info["weighted_body_acceleration_m_s2"]) ** 2 / ref.awk_sq_mean_m2_s4
+        tyre = float(info["tyre_force_dynamic_n"]) ** 2 / ref.tyre_force_sq_mean_n2
+        price = self.tyre_prices[self._class]
+        terms = info["rewards"]
+        kept = terms["travel"] + terms["end_stop"] + terms["effort"]
+        reward = kept - self._dt * (comfort + price * tyre) / (1.0 + price)
+        if not math.isfinite(reward):
+            # a failing step (non-finite filter or force): the env's own reward is finite
+            # by its contract and the episode ends here
+            reward = float(env_reward)
+        else:
+            self._sums[0] += comfort
+            self._sums[1] += tyre
+            self._sums[2] += 1
+        sums = self._sums
+        if term or trunc:
+            n = max(sums[2], 1)
+            c_mean, t_mean = sums[0] / n, sums[1] / n
+            info = dict(info)
+            info["road_relative"] = {"road_class": self._class, "tyre_price": price,
+                                     "comfort_ratio_sq": c_mean, "tyre_ratio_sq": t_mean}
+            rate = self.reward_spec["price_rate"]
+            if rate > 0.0:
+                target = self.reward_spec["target_tyre_ratio"] ** 2
+                self.tyre_prices[self._class] = min(max(
+                    price + rate * (t_mean - target), 0.0), ROAD_REWARD_RANGES["tyre_price"][1])
+        return obs, float(reward), term, trunc, info
 
 
 def make_env(env_id: str, env_kwargs: Mapping[str, Any], index: int = 0,

@@ -315,7 +315,14 @@ def trained_roads(manifest: Mapping[str, Any]) -> str:
             "(equally likely)"
         lo, hi = rr["speeds_m_s"]
         speed = f"{lo:g} m/s" if lo == hi else f"{lo:g}-{hi:g} m/s (uniform)"
-        return f"ISO 8608 class {cls_text} at {speed}, drawn per episode"
+        text = f"ISO 8608 class {cls_text} at {speed}, drawn per episode"
+        rw = rr.get("reward")
+        if rw:
+            text += (", reward relative to each road's best constant (tyre price "
+                     f"{rw['tyre_price']:g}" + (f", dual ascent at {rw['price_rate']:g} per "
+                     f"episode to {rw['target_tyre_ratio']:g} x its tyre load"
+                     if rw["price_rate"] > 0 else "") + ")")
+        return text
     road = env.get("road") or {}
     if road.get("kind") == "iso8608":
         return f"ISO 8608 class {road.get('road_class')} at {road.get('speed_m_s'):g} m/s"

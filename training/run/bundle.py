@@ -111,7 +111,11 @@ def env_record(env_id: str, env_kwargs: dict[str, Any], wrapper: str | None = No
         rec["road_randomization"] = {
             **jsonable(road_randomization), "wrapper": ROAD_RANDOMIZATION,
             "distribution": "class: equal probability over classes; speed: uniform in "
-                            "speeds_m_s [m/s]; drawn at every training episode's reset"}
+                            "speeds_m_s [m/s]; drawn at every training episode's reset"
+                            + ("; reward: comfort and tyre load relative to the drawn "
+                               "road's best constant current (training.envs."
+                               "RoadRandomization)" if road_randomization.get("reward")
+                               else "")}
     env.close()
     return rec
 

@@ -32,7 +32,7 @@ from training.run.options import CHECKPOINT_DIR, REPLAY_FILE, STATE_FILE, RunOpt
 #: Columns of ``learning_curve.csv``.
 CURVE_COLUMNS = ("timesteps", "wall_s", "episodes", "train_return_per_s", "val_return_per_s",
                  "val_return_per_s_std", "val_awk_rms_m_s2", "val_tyre_load_rms_ratio",
-                 "val_terminated", "best_val_return_per_s")
+                 "val_terminated", "best_val_return_per_s", "tyre_prices")
 
 
 class RunLoop:
@@ -168,7 +168,8 @@ class RunLoop:
                "val_return_per_s_std": res["return_per_s_std"],
                "val_awk_rms_m_s2": res["awk_rms_m_s2"],
                "val_tyre_load_rms_ratio": res["tyre_load_rms_ratio"],
-               "val_terminated": res["terminated"], "best_val_return_per_s": self.best}
+               "val_terminated": res["terminated"], "best_val_return_per_s": self.best,
+               "tyre_prices": self.tyre_prices()}
         self.curve.append(row)
         self.write_curve()
         logger = getattr(self.model, "_logger", None)
@@ -179,6 +180,15 @@ class RunLoop:
             logger.dump(t)
         self.print_progress(t, validated=True)
         return res
+
+    def tyre_prices(self) -> str:
+        """The road-relative reward's tyre price of each class, mean over the training
+        envs (``"C:0.12 D:1.4"``; empty without that reward: docs/training.md)."""
+        rr = self.hp.road_randomization
+        if not rr or not rr.get("reward") or self.venv is None:
+            return ""
+        prices = self.venv.get_attr("tyre_prices")
+        return " ".join(f"{c}:{np.mean([p[c] for p in prices]):.4g}" for c in rr["classes"])
 
     def write_curve(self) -> None:
         """Write ``learning_curve.csv`` (:data:`CURVE_COLUMNS`) from the curve so far."""
@@ -216,6 +226,8 @@ class RunLoop:
             val = (f"  val {self.curve[-1]['val_return_per_s']:+.3f}/s, a_wk "
                    f"{self.curve[-1]['val_awk_rms_m_s2']:.3f} (best {self.best:+.3f} at "
                    f"{self.best_step:,}){self.val_ref}")
+            if self.curve[-1].get("tyre_prices"):
+                val += f"  tyre prices {self.curve[-1]['tyre_prices']}"
         tr = self.train_return_per_s()
         print(f"[{self.tag}] {t:>9,}/{self.total:,} {pct:3.0f}%  {sps:6.0f} steps/s  "
               f"elapsed {el / 60:5.1f} min (training {train_s / 60:.1f}), ETA "

@@ -1,0 +1,240 @@
+"""The road-relative reward of the training episodes, its yardstick table and the road
+roughness observation (issue 10): each checked against its formula written out here, not
+against the code's own numbers."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ces_env  # noqa: F401  (registers the presets)
+from ces_env import TASK_IDS
+
+COMFORT = TASK_IDS["Comfort"]
+
+
+def _table(a_c=(0.5, 0.8), f_c=(1.5e6, 2.5e6), speeds=(15.0, 20.0)):
+    """A hand-made yardstick table on the presets' environment (costs chosen, not measured)."""
+    from training.road_references import RoadReferences
+
+    rows = {"speeds_m_s": list(speeds), "best_current_a": [0.4, 0.5],
+            "awk_sq_mean_m2_s4": list(a_c), "tyre_force_sq_mean_n2": list(f_c)}
+    d_rows = {**rows, "awk_sq_mean_m2_s4": [2 * a for a in a_c],
+              "tyre_force_sq_mean_n2": [3 * f for f in f_c]}
+    return RoadReferences({"env": {"task": "Comfort", "fidelity": "map",
+                                   "control_period_s": 0.005, "episode_duration_s": 5.0},
+                           "classes": {"C": rows, "D": d_rows}})
+
+
+def test_reward_spec_is_validated():
+    from training.envs import road_randomization_spec, road_reward_spec
+
+    assert "reward" not in road_randomization_spec(None)  # the default run is unchanged
+    spec = road_randomization_spec({"classes": ["C"], "reward": {"price_rate": 0.5}})
+    assert spec["reward"] == {"tyre_price": 1.0, "price_rate": 0.5, "target_tyre_ratio": 1.0}
+    bad = [({"price": 1}, r"unknown key\(s\) \['price'\]; allowed: \['tyre_price', "
+                          r"'price_rate', 'target_tyre_ratio'\]"),
+           ({"tyre_price": -1},
+            r"road_randomization.reward.tyre_price = -1 is outside .*\[0.0, 100.0\]"),
+           ({"target_tyre_ratio": 3}, r"target_tyre_ratio = 3 is outside .*\[0.5, 2.0\]"),
+           ({"price_rate": "fast"}, "road_randomization.reward.price_rate"),
+           ([1.0], "must be a mapping")]
+    for value, msg in bad:
+        with pytest.raises(ValueError, match=msg):
+            road_reward_spec(value)
+    with pytest.raises(ValueError, match=r"road_randomization.reward.tyre_price"):
+        road_randomization_spec({"reward": {"tyre_price": math.nan}})
+
+
+def test_yardstick_lookup_interpolates_a_power_law_exactly_and_refuses_outside():
+    """Costs proportional to a power of the speed are reproduced between the tabled
+    speeds (the log-log interpolation's design case); outside the table, an unknown class
+    and another environment are refused, naming the field."""
+    from ces_env.env.presets import task_preset
+
+    v = np.array([15.0, 20.0])
+    tab = _table(a_c=tuple(0.3 * (v / 15.0) ** 1.3), f_c=tuple(1e6 * (v / 15.0) ** 0.7))
+    ref = tab.lookup("C", 17.0)
+    assert ref.awk_sq_mean_m2_s4 == pytest.approx(0.3 * (17.0 / 15.0) ** 1.3, rel=1e-12)
+    assert ref.tyre_force_sq_mean_n2 == pytest.approx(1e6 * (17.0 / 15.0) ** 0.7, rel=1e-12)
+    assert ref.best_current_a == 0.4 and tab.lookup("C", 19.0).best_current_a == 0.5
+    with pytest.raises(ValueError, match=r"speed_m_s = 21 is outside .* class C \[15, 20\]"):
+        tab.lookup("C", 21.0)
+    with pytest.raises(ValueError, match="road_class = 'B' is not one of"):
+        tab.lookup("B", 17.0)
+    tab.check_env(task_preset("Comfort").config())
+    with pytest.raises(ValueError, match=r"control_period_s = 0.001.*measured at 0.005"):
+        tab.check_env(task_preset("Comfort").config(control_period_s=1e-3))
+
+
+def test_road_relative_reward_follows_its_formula_and_the_price_its_dual_ascent():
+    """Each step: r = travel + end_stop + effort (the env's terms) - dt (a_w^2 / A^2 +
+    lambda F_dyn^2 / F^2) / (1 + lambda) with the drawn road's yardstick; at each episode
+    end the class's price moves by rate x (mean F_dyn^2 / F^2 - target^2), floored at 0."""
+    from training.envs import RoadRandomization
+
+    tab = _table()
+    env = RoadRandomization(gym.make(COMFORT, episode_duration_s=0.5), classes=["C", "D"],
+                            speeds_m_s=[15, 20], references=tab,
+                            reward={"tyre_price": 0.7, "price_rate": 0.4,
+                                    "target_tyre_ratio": 0.9})
+    dt = 0.005
+    prices = {"C": 0.7, "D": 0.7}
+    seen = set()
+    for ep in range(6):
+        _, info = env.reset(seed=ep if ep == 0 else None)
+        cls, speed = info["road_class"], info["speed_m_s"]
+        seen.add(cls)
+        ref = tab.lookup(cls, speed)
+        lam = prices[cls]
+        assert env.tyre_prices == pytest.approx(prices)
+        tyre_sum, comfort_sum, n, done = 0.0, 0.0, 0, False
+        act = np.array([0.8 if ep % 2 else -0.8], np.float32)  # stiff, then soft
+        while not done:
+            _, r, term, trunc, info = env.step(act)
+            c = info["weighted_body_acceleration_m_s2"] ** 2 / ref.awk_sq_mean_m2_s4
+            t = info["tyre_force_dynamic_n"] ** 2 / ref.tyre_force_sq_mean_n2
+            terms = info["rewards"]
+            want = (terms["travel"] + terms["end_stop"] + terms["effort"]
+                    - dt * (c + lam * t) / (1.0 + lam))
+            assert r == pytest.approx(want, rel=1e-12, abs=1e-15)
+            comfort_sum, tyre_sum, n = comfort_sum + c, tyre_sum + t, n + 1
+            done = term or trunc
+        rel = info["road_relative"]
+        assert rel["road_class"] == cls and rel["tyre_price"] == lam
+        assert rel["tyre_ratio_sq"] == pytest.approx(tyre_sum / n, rel=1e-12)
+        assert rel["comfort_ratio_sq"] == pytest.approx(comfort_sum / n, rel=1e-12)
+        prices[cls] = max(0.0, lam + 0.4 * (tyre_sum / n - 0.81))
+    assert seen == {"C", "D"}
+    assert env.tyre_prices == pytest.approx(prices)
+    # a fixed price (rate 0) never moves
+    fixed = RoadRandomization(gym.make(COMFORT, episode_duration_s=0.5), classes=["D"],
+                              speeds_m_s=15, references=tab, reward={"tyre_price": 2.0})
+    for _ in range(2):
+        fixed.reset(seed=1)
+        done = False
+        while not done:
+            *_, term, trunc, _ = fixed.step(np.array([1.0], np.float32))
+            done = term or trunc
+    assert fixed.tyre_prices == {"D": 2.0}
+
+
+def test_road_relative_reward_refuses_draws_without_a_yardstick():
+    from training.envs import RoadRandomization
+
+    with pytest.raises(ValueError, match=r"speed_m_s = 25 is outside"):
+        RoadRandomization(gym.make(COMFORT), classes=["C"], speeds_m_s=[15, 25],
+                          references=_table(), reward={})
+    with pytest.raises(ValueError, match="road_class = 'B'"):
+        RoadRandomization(gym.make(COMFORT), classes=["B", "C"], speeds_m_s=[15, 20],
+                          references=_table(), reward={})
+    with pytest.raises(ValueError, match="control_period_s"):
+        RoadRandomization(gym.make(COMFORT, control_period_s=0.01), classes=["C"],
+                          speeds_m_s=[15, 20], references=_table(), reward={})
+
+
+def test_shipped_yardstick_reproduces_in_the_training_env():
+    """The shipped table's training-env costs of its best current, re-measured on its own
+    seeds for one road (re-run ``python -m training.road_references --write`` after a
+    physics change), and the best currents are a physical ordering: a rougher road's
+    comfort-best constant is no softer."""
+    from ces_env.env.presets import task_preset
+    from ces_env.env.single import SemiActiveQuarterCarEnv
+    from training.road_references import RoadReferences
+
+    refs = RoadReferences()
+    rows = refs.table["classes"]["C"]
+    k = rows["speeds_m_s"].index(20.0)
+    env = SemiActiveQuarterCarEnv(task_preset("Comfort").config(action_mode="amperes"))
+    refs.check_env(env.config)
+    act = np.array([rows["best_current_a"][k]], np.float32)
+    a, f = [], []
+    for s in refs.table["seeds"]:
+        env.reset(seed=s, options={"road_class": "C", "speed_m_s": 20.0})
+        done = False
+        while not done:
+            _, _, term, trunc, info = env.step(act)
+            a.append(info["weighted_body_acceleration_m_s2"] ** 2)
+            f.append(info["tyre_force_dynamic_n"] ** 2)
+            done = term or trunc
+    assert np.mean(a) == pytest.approx(rows["awk_sq_mean_m2_s4"][k], rel=1e-9)
+    assert np.mean(f) == pytest.approx(rows["tyre_force_sq_mean_n2"][k], rel=1e-9)
+    c, d = refs.table["classes"]["C"], refs.table["classes"]["D"]
+    assert all(x <= y for x, y in zip(c["best_current_a"], d["best_current_a"], strict=True))
+
+
+@pytest.mark.slow
+def test_shipped_best_current_is_the_goal_scenarios_comfort_best():
+    """The best constant of one tabled road, searched again in the goal's scenario on the
+    table's seeds (the harness's search, as ``ces-train evaluate`` runs it)."""
+    from controllers import best_constant_current
+    from training.road_references import RoadReferences, _goal_scenario
+
+    refs = RoadReferences()
+    rows = refs.table["classes"]["D"]
+    k = rows["speeds_m_s"].index(15.0)
+    best, _ = best_constant_current(_goal_scenario("D", 15.0), refs.table["seeds"],
+                                    processes=2)
+    assert best == pytest.approx(rows["best_current_a"][k])
+
+
+def test_roughness_observation_is_the_bias_corrected_running_rms():
+    """The appended entry against the weighted mean written out: sqrt(sum_i w_i a_i^2 /
+    sum_i w_i), w_i = (1 - b)^(k - i), over the wheel accelerometer's readings since the
+    reset; the estimates before it are EstimatorObservation's."""
+    from controllers.observers import EstimatorObservation, RoughnessObservation
+
+    env = RoughnessObservation(gym.make(COMFORT, episode_duration_s=2.5))
+    ref = EstimatorObservation(gym.make(COMFORT, episode_duration_s=2.5))
+    assert env.observation_names[-1] == "wheel_acceleration_rms"
+    assert env.observation_space.shape == (ref.observation_space.shape[0] + 1,)
+    names = env.unwrapped.observation_names
+    j = names.index("wheel_acceleration")
+    b = env.unwrapped.dt / RoughnessObservation.TIME_CONSTANT_S
+    rng = np.random.default_rng(0)
+    for seed in (3, 4):
+        obs, _ = env.reset(seed=seed)
+        r_obs, _ = ref.reset(seed=seed)
+        readings = [float(obs[j])]
+        for step in range(300):
+            assert np.array_equal(obs[:-1], r_obs)
+            w = (1.0 - b) ** np.arange(len(readings) - 1, -1, -1)
+            want = math.sqrt(np.sum(w * np.square(readings)) / np.sum(w))
+            assert obs[-1] == pytest.approx(want, rel=1e-5), step
+            act = rng.uniform(-1, 1, 1).astype(np.float32)
+            obs, *_ = env.step(act)
+            r_obs, *_ = ref.step(act)
+            readings.append(float(obs[j]))
+    assert env.observation_space.contains(obs)
+
+
+def test_road_relative_hyperparameter_file_trains_and_records_its_reward(tmp_path):
+    """The shipped file (the shipped agent's) loads, trains a few steps, and the bundle
+    records the road-relative reward and the prices on its learning curve."""
+    import csv
+    from pathlib import Path
+
+    from training.evaluate import trained_roads
+    from training.hyperparams import load_hyperparams
+    from training.run import RunOptions, train_run
+
+    path = Path(__file__).resolve().parents[1] / "training" / "hyperparams" / \
+        "road_relative" / "ppo.yml"
+    hp = load_hyperparams("ppo", COMFORT, path=path,
+                          overrides=["n_steps=128", "batch_size=64", "n_epochs=1",
+                                     "n_envs=2"])
+    assert hp.road_randomization == {"classes": ["C", "D"], "speeds_m_s": [15.0, 20.0],
+                                     "reward": {"tyre_price": 1.0, "price_rate": 0.0,
+                                                "target_tyre_ratio": 1.0}}
+    assert hp.env_wrapper == "controllers.observers.RoughnessObservation"
+    opts = RunOptions(eval_freq=256, n_eval_episodes=1, n_test_episodes=1,
+                      checkpoint_freq=0, progress=False, tensorboard=False)
+    m = train_run(hp, tmp_path / "seed_0", 0, 512, opts)
+    assert m["env"]["road_randomization"]["reward"]["tyre_price"] == 1.0
+    assert "reward relative to each road's best constant (tyre price 1)" in trained_roads(m)
+    with open(tmp_path / "seed_0" / "learning_curve.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert rows and all(r["tyre_prices"] == "C:1 D:1" for r in rows)
