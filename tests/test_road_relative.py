@@ -70,10 +70,11 @@ def test_yardstick_lookup_interpolates_a_power_law_exactly_and_refuses_outside()
         tab.check_env(task_preset("Comfort").config(control_period_s=1e-3))
 
 
-def test_road_relative_reward_follows_its_formula_and_the_price_its_dual_ascent():
+def test_road_relative_reward_follows_its_formula():
     """Each step: r = travel + end_stop + effort (the env's terms) - dt (a_w^2 / A^2 +
-    lambda F_dyn^2 / F^2) / (1 + lambda) with the drawn road's yardstick; at each episode
-    end the class's price moves by rate x (mean F_dyn^2 / F^2 - target^2), floored at 0."""
+    lambda F_dyn^2 / F^2) / (1 + lambda) with the drawn road's yardstick and its class's
+    price (set between episodes as the run's dual ascent sets it); the episode's mean
+    relative costs at its end."""
     from training.envs import RoadRandomization
 
     tab = _table()
@@ -82,15 +83,16 @@ def test_road_relative_reward_follows_its_formula_and_the_price_its_dual_ascent(
                             reward={"tyre_price": 0.7, "price_rate": 0.4,
                                     "target_tyre_ratio": 0.9})
     dt = 0.005
-    prices = {"C": 0.7, "D": 0.7}
+    assert env.tyre_prices == {"C": 0.7, "D": 0.7}
     seen = set()
     for ep in range(6):
+        prices = {"C": 0.3 * ep, "D": 2.0 - 0.2 * ep}
+        env.set_tyre_prices(prices)
         _, info = env.reset(seed=ep if ep == 0 else None)
         cls, speed = info["road_class"], info["speed_m_s"]
         seen.add(cls)
         ref = tab.lookup(cls, speed)
         lam = prices[cls]
-        assert env.tyre_prices == pytest.approx(prices)
         tyre_sum, comfort_sum, n, done = 0.0, 0.0, 0, False
         act = np.array([0.8 if ep % 2 else -0.8], np.float32)  # stiff, then soft
         while not done:
@@ -107,19 +109,75 @@ def test_road_relative_reward_follows_its_formula_and_the_price_its_dual_ascent(
         assert rel["road_class"] == cls and rel["tyre_price"] == lam
         assert rel["tyre_ratio_sq"] == pytest.approx(tyre_sum / n, rel=1e-12)
         assert rel["comfort_ratio_sq"] == pytest.approx(comfort_sum / n, rel=1e-12)
-        prices[cls] = max(0.0, lam + 0.4 * (tyre_sum / n - 0.81))
+        assert env.tyre_prices == prices  # the wrapper itself never moves a price
     assert seen == {"C", "D"}
-    assert env.tyre_prices == pytest.approx(prices)
-    # a fixed price (rate 0) never moves
-    fixed = RoadRandomization(gym.make(COMFORT, episode_duration_s=0.5), classes=["D"],
-                              speeds_m_s=15, references=tab, reward={"tyre_price": 2.0})
-    for _ in range(2):
-        fixed.reset(seed=1)
-        done = False
-        while not done:
-            *_, term, trunc, _ = fixed.step(np.array([1.0], np.float32))
-            done = term or trunc
-    assert fixed.tyre_prices == {"D": 2.0}
+    with pytest.raises(ValueError, match="road_class = 'B' is not one of"):
+        env.set_tyre_prices({"B": 1.0})
+    with pytest.raises(ValueError, match=r"tyre_prices.C = 101 is outside"):
+        env.set_tyre_prices({"C": 101})
+    with pytest.raises(ValueError, match="has no reward"):
+        RoadRandomization(gym.make(COMFORT)).set_tyre_prices({"C": 1.0})
+
+
+class _ConstantPolicy:
+    """A stand-in model: the same action at every decision."""
+
+    def __init__(self, action: float) -> None:
+        self.action = action
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.full((len(obs), 1), self.action, np.float32), None
+
+
+def test_dual_ascent_moves_each_price_by_its_deterministic_validation_episodes(tmp_path):
+    """RunLoop.update_tyre_prices: for each class, r = the mean over the validation roads
+    at the lowest and highest speed of RMS F_dyn over the yardstick's; the new price is
+    clip(lambda + rate (r^2 - target^2), 0, 100), written into every training env.  The
+    tyre forces are re-measured here with plain environments at the policy's constant
+    current, on the same roads."""
+    import io
+
+    from training.envs import make_vec_env
+    from training.hyperparams import load_hyperparams
+    from training.road_references import RoadReferences
+    from training.run import RunOptions
+    from training.run.loop import RunLoop
+
+    rr = {"classes": ["C", "D"], "speeds_m_s": [15, 20],
+          "reward": {"tyre_price": 1.5, "price_rate": 2.0, "target_tyre_ratio": 0.98}}
+    hp = load_hyperparams("ppo", COMFORT, road_randomization=rr,
+                          overrides=["env_wrapper=null", "normalize=false", "n_envs=2",
+                                     "env_kwargs.episode_duration_s=1.0"])
+    opts = RunOptions(n_eval_episodes=2, progress=False, tensorboard=False)
+    run = RunLoop(hp, tmp_path, 0, 1000, opts, io.StringIO())
+    run.venv, run.vn = make_vec_env(hp.env_id, hp.env_kwargs, 2, 0, None, 1, 0.99,
+                                    road_randomization=hp.road_randomization)
+    run.model = _ConstantPolicy(0.5)  # action 0.5: 1.275 A
+    new = run.update_tyre_prices()
+    refs = RoadReferences()
+    env = gym.make(COMFORT, episode_duration_s=1.0)
+    want = {}
+    for cls, lam in (("C", 1.5), ("D", 1.5)):
+        ratios = []
+        for speed in (15.0, 20.0):
+            rms = []
+            for seed in run.val_seeds:
+                env.reset(seed=seed, options={"road_class": cls, "speed_m_s": speed})
+                f2, done = [], False
+                while not done:
+                    *_, term, trunc, info = env.step(np.array([0.5], np.float32))
+                    f2.append(info["tyre_force_dynamic_n"] ** 2)
+                    done = term or trunc
+                rms.append(math.sqrt(np.mean(f2)))
+            ratios.append(np.mean(rms) / math.sqrt(
+                refs.lookup(cls, speed).tyre_force_sq_mean_n2))
+        r = float(np.mean(ratios))
+        want[cls] = min(max(lam + 2.0 * (r * r - 0.98 ** 2), 0.0), 100.0)
+    assert new == pytest.approx(want, rel=1e-9)
+    assert want["C"] < 1.5  # a stiff damper holds the tyre on C: its price falls
+    for prices in run.venv.get_attr("tyre_prices"):
+        assert prices == pytest.approx(want, rel=1e-9)
+    assert run.tyre_prices() == " ".join(f"{c}:{want[c]:.4g}" for c in ("C", "D"))
 
 
 def test_road_relative_reward_refuses_draws_without_a_yardstick():

@@ -166,7 +166,7 @@ def road_reward_spec(value: Any, where: str = "road_randomization.reward"
     ----------
     value : mapping
         ``tyre_price`` (the price of the relative tyre term against the relative comfort
-        term, [0, 100], default 1), ``price_rate`` (the price's step per episode of
+        term, [0, 100], default 1), ``price_rate`` (the price's step per validation of
         dual ascent, [0, 10], default 0: a fixed price) and ``target_tyre_ratio`` (the
         RMS tyre load over the best constant's that dual ascent aims for, [0.5, 2],
         default 1); :class:`RoadRandomization` says how they enter the reward.
@@ -236,16 +236,15 @@ class RoadRandomization(gym.Wrapper):
     best constant scores about -1 per second on every road and an episode's return
     measures comfort and tyre load *relative to that road's best constant*, the goal's
     own measure.  ``lambda_c`` is the tyre price of class c: ``tyre_price`` at the start;
-    with ``price_rate`` > 0 it follows dual ascent on the constraint "RMS tyre load at
-    most ``target_tyre_ratio`` times the best constant's" (the Lagrangian relaxation of
-    constrained RL: Tessler, Mankowitz and Mannor, *Reward Constrained Policy
-    Optimization*, ICLR 2019): at every episode end,
-    ``lambda_c <- clip(lambda_c + price_rate (mean(F_dyn^2) / F^2 - target^2), 0, 100)``,
-    each environment with its own prices.  The prices are not checkpointed: a resumed
-    run starts again from ``tyre_price``.  The last step of an episode carries
-    ``info["road_relative"]``: the class, the price the episode was charged, its mean
-    relative comfort and tyre costs.  The reward uses the drawn road (privileged
-    training information); the agent's observation does not change.
+with ``price_rate`` > 0 the training run moves it by dual ascent on the constraint "RMS
+tyre load at most ``target_tyre_ratio`` times the best constant's" (the Lagrangian
+relaxation of constrained RL: Tessler, Mankowitz and Mannor, *Reward Constrained Policy
+Optimization*, ICLR 2019), measured on deterministic validation episodes of each class
+(:func:`training.run.loop.RunLoop.update_tyre_prices`), and sets it here with
+:meth:`set_tyre_prices`.  The last step of an episode carries ``info["road_relative"]``:
+the class, the price the episode was charged, its mean relative comfort and tyre
+costs.  The reward uses the drawn road (privileged training information); the agent's
+observation does not change.
 
     Parameters
     ----------
@@ -356,16 +355,33 @@ class RoadRandomization(gym.Wrapper):
         sums = self._sums
         if term or trunc:
             n = max(sums[2], 1)
-            c_mean, t_mean = sums[0] / n, sums[1] / n
             info = dict(info)
             info["road_relative"] = {"road_class": self._class, "tyre_price": price,
-                                     "comfort_ratio_sq": c_mean, "tyre_ratio_sq": t_mean}
-            rate = self.reward_spec["price_rate"]
-            if rate > 0.0:
-                target = self.reward_spec["target_tyre_ratio"] ** 2
-                self.tyre_prices[self._class] = min(max(
-                    price + rate * (t_mean - target), 0.0), ROAD_REWARD_RANGES["tyre_price"][1])
+                                     "comfort_ratio_sq": sums[0] / n,
+                                     "tyre_ratio_sq": sums[1] / n}
         return obs, float(reward), term, trunc, info
+
+    def set_tyre_prices(self, prices: Mapping[str, float]) -> None:
+        """Set the tyre price of some classes (the run's dual ascent calls it).
+
+        Parameters
+        ----------
+        prices : mapping
+            Class -> price, each in ``ROAD_REWARD_RANGES["tyre_price"]``.
+
+        Raises
+        ------
+        ValueError
+            No road-relative reward, a class not drawn, or a price out of range.
+        """
+        from ces_env.common.validation import check_range, choice
+
+        if self.reward_spec is None:
+            raise ValueError("set_tyre_prices: this road randomisation has no reward")
+        lo, hi = ROAD_REWARD_RANGES["tyre_price"]
+        for cls, price in prices.items():
+            choice("set_tyre_prices: road_class", cls, self.classes)
+            self.tyre_prices[cls] = check_range(f"tyre_prices.{cls}", price, lo, hi)
 
 
 def make_env(env_id: str, env_kwargs: Mapping[str, Any], index: int = 0,
@@ -505,7 +521,8 @@ def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, road_s
 
 def evaluate_on_seeds(model: Any, env_id: str, env_kwargs: Mapping[str, Any],
                       seeds: Sequence[int], normalizer: Any = None, frame_stack: int = 1,
-                      deterministic: bool = True, wrapper: str | None = None
+                      deterministic: bool = True, wrapper: str | None = None,
+                      road_randomization: Mapping[str, Any] | None = None
                       ) -> dict[str, Any]:
     """One episode per road seed, all at once, with frozen normalisation statistics.
 
@@ -535,6 +552,9 @@ def evaluate_on_seeds(model: Any, env_id: str, env_kwargs: Mapping[str, Any],
         As in training (:func:`make_vec_env`).
     deterministic : bool
         Deterministic actions (``model.predict``).
+    road_randomization : mapping, optional
+        Play on these roads instead of the id's own (:class:`RoadRandomization`; the
+        dual ascent of the road-relative reward validates each class this way).
 
     Returns
     -------
@@ -558,7 +578,8 @@ def evaluate_on_seeds(model: Any, env_id: str, env_kwargs: Mapping[str, Any],
         "norm_obs": normalizer.norm_obs, "clip_obs": normalizer.clip_obs,
         "epsilon": normalizer.epsilon}
     venv, vn = make_vec_env(env_id, env_kwargs, n, 0, norm, frame_stack, 0.99,
-                            training=False, wrapper=wrapper)
+                            training=False, wrapper=wrapper,
+                            road_randomization=road_randomization)
     if vn is not None:
         vn.obs_rms = copy.deepcopy(normalizer.obs_rms)
     base = venv.unwrapped

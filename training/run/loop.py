@@ -152,6 +152,7 @@ class RunLoop:
             :func:`training.envs.evaluate_on_seeds`'s result.
         """
         t1 = time.perf_counter()
+        self.update_tyre_prices()
         res = evaluate_on_seeds(self.model, self.hp.env_id, self.hp.env_kwargs,
                                 self.val_seeds, self.vn, self.hp.frame_stack,
                                 wrapper=self.hp.env_wrapper)  # the id's road
@@ -180,6 +181,56 @@ class RunLoop:
             logger.dump(t)
         self.print_progress(t, validated=True)
         return res
+
+    def update_tyre_prices(self) -> dict[str, float] | None:
+        """One dual-ascent step of the road-relative reward's tyre prices (at a validation).
+
+        Only with a road-relative reward whose ``price_rate`` is above 0.  For each class of
+        the road randomisation the deterministic policy plays the validation roads at the
+        lowest and the highest speed drawn; ``r_c`` is the mean over those episodes of
+        the RMS dynamic tyre force over the best constant's (the yardstick,
+        :class:`training.road_references.RoadReferences`), and the price moves to
+        ``clip(lambda_c + price_rate (r_c^2 - target_tyre_ratio^2), 0, 100)`` in every
+        training env.  Deterministic episodes measure the constraint of the policy that
+        is shipped: the training episodes carry the exploration noise, whose switching
+        alone raises the tyre load (prices driven by them climbed on both classes).
+
+        Returns
+        -------
+        dict or None
+            The new price of each class, or None when there is nothing to update.
+        """
+        rr = self.hp.road_randomization
+        rw = (rr or {}).get("reward")
+        if not rw or rw["price_rate"] <= 0.0 or self.venv is None or self.model is None:
+            return None
+        from training.road_references import RoadReferences
+
+        refs = RoadReferences()
+        f_static = self._static_tyre_load_n()
+        lo, hi = rr["speeds_m_s"]
+        current = self.venv.get_attr("tyre_prices")[0]
+        new: dict[str, float] = {}
+        for cls in rr["classes"]:
+            ratios = []
+            for speed in sorted({lo, hi}):
+                one = {"classes": [cls], "speeds_m_s": [speed, speed],
+                       "reward": {**rw, "price_rate": 0.0}}
+                res = evaluate_on_seeds(self.model, self.hp.env_id, self.hp.env_kwargs,
+                                        self.val_seeds, self.vn, self.hp.frame_stack,
+                                        wrapper=self.hp.env_wrapper, road_randomization=one)
+                ref = refs.lookup(cls, speed)
+                ratios.append(res["tyre_load_rms_ratio"] * f_static
+                              / math.sqrt(ref.tyre_force_sq_mean_n2))
+            r = float(np.mean(ratios))
+            new[cls] = min(max(current[cls] + rw["price_rate"] * (
+                r * r - rw["target_tyre_ratio"] ** 2), 0.0), 100.0)
+        self.venv.env_method("set_tyre_prices", new)
+        return new
+
+    def _static_tyre_load_n(self) -> float:
+        env0 = self.venv.unwrapped.envs[0].unwrapped
+        return float(env0.config.car_params.static_tyre_load_n)
 
     def tyre_prices(self) -> str:
         """The road-relative reward's tyre price of each class, mean over the training
