@@ -288,6 +288,10 @@ def test_road_relative_hyperparameter_file_trains_and_records_its_reward(tmp_pat
                                      "reward": {"tyre_price": 1.0, "price_rate": 0.0,
                                                 "target_tyre_ratio": 1.0}}
     assert hp.env_wrapper == "controllers.observers.RoughnessObservation"
+    dual = load_hyperparams("ppo", COMFORT, path=path.with_name("ppo_dual_ascent.yml"))
+    assert dual.road_randomization["reward"] == {"tyre_price": 1.0, "price_rate": 2.0,
+                                                 "target_tyre_ratio": 0.98}
+    assert dual.raw["env_wrapper"][1] == hp.raw["env_wrapper"][1]
     opts = RunOptions(eval_freq=256, n_eval_episodes=1, n_test_episodes=1,
                       checkpoint_freq=0, progress=False, tensorboard=False)
     m = train_run(hp, tmp_path / "seed_0", 0, 512, opts)
