@@ -236,15 +236,15 @@ class RoadRandomization(gym.Wrapper):
     best constant scores about -1 per second on every road and an episode's return
     measures comfort and tyre load *relative to that road's best constant*, the goal's
     own measure.  ``lambda_c`` is the tyre price of class c: ``tyre_price`` at the start;
-with ``price_rate`` > 0 the training run moves it by dual ascent on the constraint "RMS
-tyre load at most ``target_tyre_ratio`` times the best constant's" (the Lagrangian
-relaxation of constrained RL: Tessler, Mankowitz and Mannor, *Reward Constrained Policy
-Optimization*, ICLR 2019), measured on deterministic validation episodes of each class
-(:func:`training.run.loop.RunLoop.update_tyre_prices`), and sets it here with
-:meth:`set_tyre_prices`.  The last step of an episode carries ``info["road_relative"]``:
-the class, the price the episode was charged, its mean relative comfort and tyre
-costs.  The reward uses the drawn road (privileged training information); the agent's
-observation does not change.
+    with ``price_rate`` > 0 the training run moves it by dual ascent on the constraint "RMS
+    tyre load at most ``target_tyre_ratio`` times the best constant's" (the Lagrangian
+    relaxation of constrained RL: Tessler, Mankowitz and Mannor, *Reward Constrained Policy
+    Optimization*, ICLR 2019), measured on deterministic validation episodes of each class
+    (:meth:`training.run.loop.RunLoop.update_tyre_prices`), and sets it here with
+    :meth:`set_tyre_prices`.  The last step of an episode carries ``info["road_relative"]``:
+    the class, the price the episode was charged, its mean relative comfort and tyre
+    costs.  The reward uses the drawn road (privileged training information); the agent's
+    observation does not change.
 
     Parameters
     ----------
