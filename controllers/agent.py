@@ -49,7 +49,7 @@ import numpy as np
 from ces_env.common.validation import choice
 from ces_env.env.config import PRODUCTION_SENSORS
 from controllers.base import PolicyController, infer_action_mode
-from controllers.observers import wrapper_class
+from controllers.observers import WRAPPER_CLASSES, wrapper_class
 
 #: ``format`` of a bundle's manifest, and its version.
 BUNDLE_FORMAT = "ces-agent bundle"
@@ -149,10 +149,8 @@ def observation_label(names: Sequence[str], preview_m: Sequence[float] = (),
     text = "production sensors"
     if len(names) < len(PRODUCTION_SENSORS):
         text += " (" + ", ".join(names) + ")"
-    if wrapper == "controllers.observers.EstimatorObservation":
-        text += " + Kalman velocity estimates"
-    elif wrapper == "controllers.observers.RoughnessObservation":
-        text += " + Kalman velocity estimates + wheel acceleration RMS"
+    if wrapper in WRAPPER_CLASSES:
+        text += " + " + WRAPPER_CLASSES[wrapper].ADDS
     if preview_m:
         return "preview", text + " + preview " + ", ".join(f"{d:g}" for d in preview_m) + " m"
     return "sensors", text

@@ -30,10 +30,6 @@ from gymnasium import spaces
 from ces_env.common.validation import choice
 from controllers.estimator import ESTIMATOR_SENSORS, QuarterCarKalmanFilter
 
-#: The wrappers ``ces-train`` accepts as ``env_wrapper`` (dotted class names).
-OBSERVATION_WRAPPERS = ("controllers.observers.EstimatorObservation",
-                        "controllers.observers.RoughnessObservation")
-
 
 class EstimatorObservation(gym.Wrapper):
     """The observation plus the Kalman filter's body and wheel velocity estimates.
@@ -60,6 +56,8 @@ class EstimatorObservation(gym.Wrapper):
     velocity sensors of :data:`ces_env.env.config.SENSORS`.
     """
 
+    #: What the wrapper adds to the sensors, in words (the bundles' ``observes`` label).
+    ADDS = "Kalman velocity estimates"
     #: Appended entries: (name, estimate key, bound [m/s]).
     ESTIMATES = (("body_velocity_estimate", "body_velocity", 5.0),
                  ("wheel_velocity_estimate", "wheel_velocity", 10.0))
@@ -142,9 +140,8 @@ def wrapper_class(name: str) -> type[gym.Wrapper]:
     ValueError
         Not one of them.
     """
-    choice("env_wrapper", name, tuple(OBSERVATION_WRAPPERS))
-    return {"controllers.observers.EstimatorObservation": EstimatorObservation,
-            "controllers.observers.RoughnessObservation": RoughnessObservation}[name]
+    choice("env_wrapper", name, OBSERVATION_WRAPPERS)
+    return WRAPPER_CLASSES[name]
 
 
 class RoughnessObservation(EstimatorObservation):
@@ -176,6 +173,7 @@ class RoughnessObservation(EstimatorObservation):
         :class:`EstimatorObservation`'s, then ``wheel_acceleration_rms`` [m/s^2].
     """
 
+    ADDS = "Kalman velocity estimates + wheel acceleration RMS"
     #: Time constant of the running mean square [s] [est: five periods of the 1 Hz body
     #: mode, ten of the wheel hop].
     TIME_CONSTANT_S = 1.0
@@ -230,3 +228,10 @@ class RoughnessObservation(EstimatorObservation):
         self._mean_sq += self._beta * (a * a - self._mean_sq)
         rms = math.sqrt(self._mean_sq / (1.0 - (1.0 - self._beta) ** self._count))
         return np.append(x, np.float32(min(rms, self._bound)))
+
+
+#: The wrappers ``ces-train`` accepts as ``env_wrapper``, by dotted class name.
+WRAPPER_CLASSES: dict[str, type[EstimatorObservation]] = {
+    f"{__name__}.{c.__name__}": c for c in (EstimatorObservation, RoughnessObservation)}
+#: Their names (what ``env_wrapper`` may say).
+OBSERVATION_WRAPPERS = tuple(WRAPPER_CLASSES)

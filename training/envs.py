@@ -87,8 +87,8 @@ ROAD_RANDOMIZATION_DEFAULTS: dict[str, Any] = {"classes": ["B", "C", "D"],
 #: :class:`RoadRandomization`) and their defaults.
 ROAD_REWARD_DEFAULTS: dict[str, float] = {"tyre_price": 1.0, "price_rate": 0.0,
                                           "target_tyre_ratio": 1.0}
-#: Allowed range of each ``reward`` key: tyre price [-], its step per episode [-] and the
-#: target RMS tyre load over the best constant's [-].
+#: Allowed range of each ``reward`` key: tyre price [-], its step per validation [-] and
+#: the target RMS tyre load over the best constant's [-].
 ROAD_REWARD_RANGES: dict[str, tuple[float, float]] = {"tyre_price": (0.0, 100.0),
                                                       "price_rate": (0.0, 10.0),
                                                       "target_tyre_ratio": (0.5, 2.0)}
@@ -96,6 +96,19 @@ ROAD_REWARD_RANGES: dict[str, tuple[float, float]] = {"tyre_price": (0.0, 100.0)
 ROAD_SPEED_RANGE_M_S = (0.5, 60.0)
 #: Added to the reset seed for the draws' stream (independent of the road's own stream).
 _DRAW_STREAM = 0x524F4144  # "ROAD"
+
+
+def _mapping_with_keys(value: Any, allowed: Sequence[str], where: str) -> None:
+    """Refuse ``value`` unless it is a mapping whose keys are among ``allowed``.
+
+    The one check of the road randomisation's options and of its ``reward``: the message
+    names the field and lists the allowed keys.
+    """
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where} = {value!r}: must be a mapping of {list(allowed)}")
+    bad = sorted(set(value) - set(allowed))
+    if bad:
+        raise ValueError(f"{where}: unknown key(s) {bad}; allowed: {list(allowed)}")
 
 
 def road_randomization_spec(value: Any, where: str = "road_randomization") -> dict[str, Any]:
@@ -121,13 +134,7 @@ def road_randomization_spec(value: Any, where: str = "road_randomization") -> di
 
     if value is None:
         value = {}
-    if not isinstance(value, Mapping):
-        raise ValueError(f"{where} = {value!r}: must be a mapping of "
-                         f"{list(ROAD_RANDOMIZATION_DEFAULTS)}")
-    allowed = [*ROAD_RANDOMIZATION_DEFAULTS, "reward"]
-    bad = sorted(set(value) - set(allowed))
-    if bad:
-        raise ValueError(f"{where}: unknown key(s) {bad}; allowed: {allowed}")
+    _mapping_with_keys(value, [*ROAD_RANDOMIZATION_DEFAULTS, "reward"], where)
     spec = {**copy.deepcopy(ROAD_RANDOMIZATION_DEFAULTS), **dict(value)}
     classes = spec["classes"]
     if isinstance(classes, str):
@@ -186,12 +193,7 @@ def road_reward_spec(value: Any, where: str = "road_randomization.reward"
     """
     from ces_env.common.validation import check_range
 
-    if not isinstance(value, Mapping):
-        raise ValueError(f"{where} = {value!r}: must be a mapping of "
-                         f"{list(ROAD_REWARD_DEFAULTS)}")
-    bad = sorted(set(value) - set(ROAD_REWARD_DEFAULTS))
-    if bad:
-        raise ValueError(f"{where}: unknown key(s) {bad}; allowed: {list(ROAD_REWARD_DEFAULTS)}")
+    _mapping_with_keys(value, list(ROAD_REWARD_DEFAULTS), where)
     out = {**ROAD_REWARD_DEFAULTS, **dict(value)}
     for key, (lo, hi) in ROAD_REWARD_RANGES.items():
         out[key] = float(check_range(f"{where}.{key}", out[key], lo, hi))
@@ -315,7 +317,6 @@ class RoadRandomization(gym.Wrapper):
             self._refs.lookup(cls, hi)
         self.tyre_prices = {c: self.reward_spec["tyre_price"] for c in self.classes}
         self._dt = float(cfg.control_period_s) if cfg.reward.per_second else 1.0
-        self._episode: list[float] | None = None  # [class, A^2, F^2, sum a^2/A^2, ...]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
@@ -326,11 +327,10 @@ class RoadRandomization(gym.Wrapper):
         obs, info = self.env.reset(seed=seed, options=opts)
         info = dict(info)
         info["road_class"], info["speed_m_s"] = self.draws[-1]
-        if self.reward_spec is not None:
-            ref = self._refs.lookup(*self.draws[-1])
-            self._ref = ref
-            self._sums = [0.0, 0.0, 0]
+        if self.reward_spec is not None:  # the episode's yardstick and cost sums
             self._class = info["road_class"]
+            self._ref = self._refs.lookup(*self.draws[-1])
+            self._sums = [0.0, 0.0, 0]
         return obs, info
 
     def step(self, action):
@@ -352,8 +352,8 @@ class RoadRandomization(gym.Wrapper):
             self._sums[0] += comfort
             self._sums[1] += tyre
             self._sums[2] += 1
-        sums = self._sums
         if term or trunc:
+            sums = self._sums
             n = max(sums[2], 1)
             info = dict(info)
             info["road_relative"] = {"road_class": self._class, "tyre_price": price,

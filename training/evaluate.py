@@ -320,7 +320,7 @@ def trained_roads(manifest: Mapping[str, Any]) -> str:
         if rw:
             text += (", reward relative to each road's best constant (tyre price "
                      f"{rw['tyre_price']:g}" + (f", dual ascent at {rw['price_rate']:g} per "
-                     f"episode to {rw['target_tyre_ratio']:g} x its tyre load"
+                     f"validation to {rw['target_tyre_ratio']:g} x its tyre load"
                      if rw["price_rate"] > 0 else "") + ")")
         return text
     road = env.get("road") or {}

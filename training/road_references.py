@@ -52,6 +52,7 @@ import numpy as np
 
 from ces_env.common.files import atomic_write_text
 from ces_env.common.provenance import git_revision
+from ces_env.common.validation import choice
 
 #: Where ``--write`` stores the table.
 REFERENCE_FILE = Path(__file__).resolve().parent / "data" / "road_references.json"
@@ -246,8 +247,6 @@ class RoadReferences:
         return float(speeds[0]), float(speeds[-1])
 
     def _rows(self, road_class: str) -> dict[str, Any]:
-        from ces_env.common.validation import choice
-
         choice("road-relative reward: road_class", road_class, tuple(self.table["classes"]))
         return self.table["classes"][road_class]
 

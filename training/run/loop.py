@@ -22,7 +22,7 @@ import numpy as np
 from ces_env.common.files import atomic_write_json
 from ces_env.common.provenance import jsonable
 from controllers.agent import CURVE_FILE, MODEL_FILE, VECNORMALIZE_FILE
-from training.envs import evaluate_on_seeds
+from training.envs import ROAD_REWARD_RANGES, evaluate_on_seeds
 from training.hyperparams import Hyperparams
 from training.protocol import held_out_seeds, validation_seeds
 from training.reference_returns import reference_for
@@ -206,6 +206,7 @@ class RunLoop:
             return None
         from training.road_references import RoadReferences
 
+        price_lo, price_hi = ROAD_REWARD_RANGES["tyre_price"]
         refs = RoadReferences()
         f_static = self._static_tyre_load_n()
         lo, hi = rr["speeds_m_s"]
@@ -224,7 +225,7 @@ class RunLoop:
                               / math.sqrt(ref.tyre_force_sq_mean_n2))
             r = float(np.mean(ratios))
             new[cls] = min(max(current[cls] + rw["price_rate"] * (
-                r * r - rw["target_tyre_ratio"] ** 2), 0.0), 100.0)
+                r * r - rw["target_tyre_ratio"] ** 2), price_lo), price_hi)
         self.venv.env_method("set_tyre_prices", new)
         return new
 
