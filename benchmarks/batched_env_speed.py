@@ -5,9 +5,11 @@ Run:  .venv/bin/python benchmarks/batched_env_speed.py [--cars 1024] [--steps 20
 Prints, for each fidelity at the default 1 ms control period: the batched env's cost per
 car-step at N = ``--cars`` and its ratio to one ``Pendulum-v1`` step measured in the
 same run; where the time goes (physics kernel, shell kernel, the rest: action mapping,
-info arrays, Python) and the integrator's substeps per period; the single env's cost
-per step; and, at N = 256 on ``dynamic``,
-the batched env's throughput over Gymnasium's ``SyncVectorEnv`` of 256 single envs.
+info arrays, Python) and the integrator's substeps per period; then where the physics
+time goes (accepted and rejected substeps, Jacobians and right-hand sides per period, the
+CPU time per right-hand side, and how many right-hand sides the target would allow); the
+single env's cost per step; and, at N = 256 on ``dynamic``, the batched env's throughput
+over Gymnasium's ``SyncVectorEnv`` of 256 single envs.
 Targets (issue 11): batched ``map`` <= 0.10x, ``dynamic`` <= 0.35x a Pendulum step;
 ``dynamic`` batched >= 10x SyncVectorEnv at N = 256.  Figures, not assertions: the
 machine's load moves them; the ratios are what to compare.
@@ -24,6 +26,9 @@ import numpy as np
 
 import ces_env
 from ces_env.env.vector import SemiActiveQuarterCarVectorEnv
+from ces_env.physics.integrator import _lu_factor, _lu_solve
+from ces_env.physics.layout import I_ACCEPTED, I_FACTORIZATIONS, I_JACOBIANS, I_REJECTED
+from ces_env.physics.system_kernel import N_DYNAMIC, N_REDUCED
 
 #: The action of every car (normalised: 1.08 A), as in benchmarks/env_step_cost.py.
 ACTION = 0.2
@@ -44,12 +49,14 @@ def pendulum_us(steps: int) -> float:
     return best
 
 
-def batched_us(fid: str, n: int, steps: int) -> tuple[float, float, float, float]:
-    """(per car-step total, physics kernel, shell kernel [us], substeps per period).
+def batched_us(fid: str, n: int, steps: int) -> tuple[float, float, float, np.ndarray]:
+    """(per car-step total, physics kernel, shell kernel [us], integrator counts).
 
     Timed on the rough road after the 5 m fade-in (600 warm-up periods), in three
     interleaved rounds of the whole step, the physics call alone and the shell call
-    alone, so that all three see the same part of the road; best round of each.
+    alone, so that all three see the same part of the road; best round of each.  The
+    counts are per control period and car: accepted and rejected substeps, Jacobians, LU
+    factorisations.
     """
     vec = SemiActiveQuarterCarVectorEnv(n, fidelity=fid, episode_duration_s=60.0)
     vec.reset(seed=0)
@@ -59,7 +66,8 @@ def batched_us(fid: str, n: int, steps: int) -> tuple[float, float, float, float
     sysm, batch = vec.system, vec.batch
     phys_call, shell_call = batch._bound[0], batch._bound[1]
     best = [np.inf, np.inf, np.inf]
-    sub0 = sysm.substeps.sum()
+    cols = [I_ACCEPTED, I_REJECTED, I_JACOBIANS, I_FACTORIZATIONS]
+    counts0 = sysm.ints[:, cols].sum(axis=0)
     periods = 0
     for _ in range(3):
         for k, fn in enumerate((lambda: vec.step(acts), phys_call, shell_call)):
@@ -68,8 +76,61 @@ def batched_us(fid: str, n: int, steps: int) -> tuple[float, float, float, float
                 fn()
             best[k] = min(best[k], (time.perf_counter() - t0) / (steps * n) * 1e6)
             periods += steps if k < 2 else 0
-    substeps = (sysm.substeps.sum() - sub0) / (periods * n)
-    return best[0], best[1], best[2], float(substeps)
+    counts = (sysm.ints[:, cols].sum(axis=0) - counts0) / (periods * n)
+    return best[0], best[1], best[2], counts
+
+
+#: Right-hand sides of one Jacobian: ``dynamic`` takes forward differences in the car's
+#: four states and the valve inlet pressure and the valve's own slopes analytically
+#: (``jacobian_dynamic``, about 1.5 right-hand sides more); ``map`` and ``linear`` take
+#: forward differences in all five states.
+RHS_PER_JACOBIAN = {"dynamic": 5, "map": N_REDUCED, "linear": N_REDUCED}
+
+
+def rhs_per_period(counts: np.ndarray, fid: str) -> tuple[float, float]:
+    """Right-hand sides per control period, all of them and those of the Jacobians.
+
+    ``ros2_advance_ws`` evaluates the right-hand side once per accepted substep (at its
+    start; a rejected retry reuses it), once per attempt (the second stage), the
+    Jacobian's finite-difference columns (:data:`RHS_PER_JACOBIAN`), and the batch kernel
+    once more at the end of the period for the outputs.
+    """
+    acc, rej, jac, _ = counts
+    return acc + (acc + rej) + jac * RHS_PER_JACOBIAN[fid] + 1.0, jac * RHS_PER_JACOBIAN[fid]
+
+
+@numba.njit
+def _lu_loop(a0: np.ndarray, a: np.ndarray, piv: np.ndarray, reps: int) -> None:
+    for _ in range(reps):
+        a[:, :] = a0
+        _lu_factor(a, piv)
+
+
+@numba.njit
+def _solve_loop(a: np.ndarray, piv: np.ndarray, b: np.ndarray, reps: int) -> None:
+    for k in range(reps):
+        b[0] = k
+        _lu_solve(a, piv, b)
+
+
+def linear_algebra_us(n: int, reps: int = 200_000) -> tuple[float, float]:
+    """One LU factorisation and one pair of solves (a substep's two stages) [us], n x n.
+
+    The integrator's own kernels on a well-conditioned n x n matrix, best of three.
+    """
+    a0 = np.eye(n) * (n + 1.0) + np.arange(n * n).reshape((n, n)) % 7 / 7.0
+    a, piv, b = np.empty((n, n)), np.zeros(n, dtype=np.int64), np.ones(n)
+    _lu_loop(a0, a, piv, 10)
+    _solve_loop(a, piv, b, 10)
+    best = [np.inf, np.inf]
+    for _ in range(3):
+        t0 = time.perf_counter()
+        _lu_loop(a0, a, piv, reps)
+        t1 = time.perf_counter()
+        _solve_loop(a, piv, b, reps)
+        t2 = time.perf_counter()
+        best = [min(best[0], (t1 - t0) / reps * 1e6), min(best[1], 2 * (t2 - t1) / reps * 1e6)]
+    return best[0], best[1]
 
 
 def single_us(fid: str, steps: int) -> float:
@@ -120,11 +181,36 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nbatched, N = {args.cars}, per car-step [us] (x Pendulum):")
     print(f"{'fidelity':<10}{'total':>9}{'x Pend':>9}{'target':>9}{'physics':>10}{'shell':>9}"
           f"{'rest':>9}{'car-steps/s':>14}{'substeps':>10}")
+    threads = numba.get_num_threads()
+    budget_rows = []
     for fid, target in targets.items():
-        tot, phys, shell, sub = batched_us(fid, args.cars, args.steps)
+        tot, phys, shell, counts = batched_us(fid, args.cars, args.steps)
         tgt = f"{target:.2f}" if target else "-"
         print(f"{fid:<10}{tot:>9.3f}{tot / ref:>9.3f}{tgt:>9}{phys:>10.3f}{shell:>9.3f}"
-              f"{max(tot - phys - shell, 0.0):>9.3f}{1e6 / tot:>14,.0f}{sub:>10.2f}")
+              f"{max(tot - phys - shell, 0.0):>9.3f}{1e6 / tot:>14,.0f}{counts[0]:>10.2f}")
+        n_states = N_DYNAMIC if fid == "dynamic" else N_REDUCED
+        rhs, rhs_jac = rhs_per_period(counts, fid)
+        # CPU time per period (threads assumed to scale), split by the integrator's counts:
+        # LU factorisations and solves at their own measured cost, the rest is the
+        # right-hand sides (with the error norm and the projection)
+        lu_us, solve_us = linear_algebra_us(n_states)
+        cpu = phys * threads
+        t_lu = counts[3] * lu_us
+        t_solve = (counts[0] + counts[1]) * solve_us
+        per_rhs = max(cpu - t_lu - t_solve, 0.0) / rhs
+        budget = target * ref * threads if target else float("nan")
+        budget_rows.append((fid, *counts, rhs, rhs_jac, cpu, t_lu, t_solve, per_rhs, budget))
+    print("\nwhere the physics time goes, per control period and car (CPU time = physics x "
+          f"{threads} threads; LU and solves at their cost timed alone):")
+    print(f"{'fidelity':<10}{'accepted':>9}{'rejected':>9}{'Jacobians':>10}{'LU':>6}{'rhs':>7}"
+          f"{'of J':>7}{'CPU us':>8}{'LU us':>7}{'solve us':>9}{'us/rhs':>8}{'CPU at target':>15}")
+    for (fid, acc, rej, jac, lu, rhs, rhs_jac, cpu, t_lu, t_solve, per_rhs,
+         budget) in budget_rows:
+        b = f"{budget:.1f}" if np.isfinite(budget) else "-"
+        print(f"{fid:<10}{acc:>9.2f}{rej:>9.2f}{jac:>10.2f}{lu:>6.2f}{rhs:>7.1f}{rhs_jac:>7.1f}"
+              f"{cpu:>8.2f}{t_lu:>7.2f}{t_solve:>9.2f}{per_rhs:>8.3f}{b:>15}")
+    print("(rhs: right-hand sides per period, 'of J' those of the Jacobians; CPU at target: "
+          "the CPU time per period and car the target allows)")
     print("\nsingle env per step [us] (x Pendulum):")
     for fid in ("dynamic", "map", "linear"):
         us = single_us(fid, 3000)

@@ -110,7 +110,7 @@ def test_workspace_path_equals_ros2_advance_on_a_fresh_workspace():
 
 
 @numba.njit
-def linear_jacobian(t, y, args, jac):
+def linear_jacobian(t, y, args, f0, yscale, jac, ytmp, ftmp):
     jac[:, :] = args[0]
 
 

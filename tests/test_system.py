@@ -274,3 +274,48 @@ def test_parallel_split_drop_solves_the_flow_balance():
         hi = map_pressure_drop(q, cur, mi, mq, mdp)
         ref = 0.0 if f(0.0) >= 0 else brentq(f, 0.0, hi, xtol=1e-6)
         assert dp == pytest.approx(ref, abs=2.0), (q, cur, k_par, g)
+
+
+@pytest.mark.parametrize("damper", [
+    DamperParams(),
+    DamperParams(chamber_compressibility=True, parallel_valve_diameter_m=0.8e-3)],
+    ids=["default", "compressible-parallel-orifice"])
+def test_dynamic_jacobian_matches_central_differences(class_c_road, damper):
+    """`jacobian_dynamic` (analytic valve slopes, forward differences in the car states and
+    the inlet pressure) against central differences of the right-hand side in every
+    column, at 40 states of a class C drive with the current switched between 0.37 and
+    1.53 A (off the nodes of the solenoid's force curve, where its slope jumps).
+
+    A table node, a seat or a stop inside the difference increment makes the two differ
+    legitimately there (the analytic slope is one side's), hence percentiles; a wrong
+    coupling term (the inflow, the outlet pressure, the compressibility factor) misses
+    at every state."""
+    from ces_env.physics.layout import F_T
+    from ces_env.physics.system_kernel import jacobian_dynamic, rhs_dynamic
+
+    sysm = QuarterCarSystem(damper=damper, fidelity="dynamic")
+    sysm.set_roads([class_c_road.heights_m], class_c_road.start_m, class_c_road.dx_m)
+    sysm.reset(0, 0.8, 20.0)
+    n = sysm.n_states
+    worst = []
+    for k in range(800):
+        sysm.step(np.array([0.37 if (k // 50) % 2 else 1.53]))
+        if k % 20 != 19:
+            continue
+        args, t, y = sysm._args(0), float(sysm.envf[0, F_T]), sysm.y[0].copy()
+        f0, ja = np.zeros(n), np.zeros((n, n))
+        rhs_dynamic(t, y, args, f0)
+        jacobian_dynamic(t, y, args, f0, sysm.yscale, ja, np.zeros(n), np.zeros(n))
+        ref = np.zeros((n, n))
+        for c in range(n):
+            dy = 1e-6 * max(abs(y[c]), sysm.yscale[c])
+            fp, fm, yp, ym = np.zeros(n), np.zeros(n), y.copy(), y.copy()
+            yp[c] += dy
+            ym[c] -= dy
+            rhs_dynamic(t, yp, args, fp)
+            rhs_dynamic(t, ym, args, fm)
+            ref[:, c] = (fp - fm) / (2 * dy)
+        scale = np.abs(ref).max(axis=0) + 1e-300
+        worst.append((np.abs(ja - ref) / scale).max())
+    assert np.median(worst) < 1e-5, worst
+    assert np.percentile(worst, 90) < 1e-3, worst

@@ -5,8 +5,10 @@ The valve volumes have time constants of tens of microseconds while the car live
 implicit Rosenbrock method (ROS2 of Verwer et al., 1999), compiled with numba and written
 once for any right-hand side: the valve alone (flow bench,
 :func:`ces_env.physics.valve.kernel.valve_run`, with its analytic Jacobian) and the quarter
-car with its damper and valve (:mod:`ces_env.physics.system_kernel`, finite-difference
-Jacobian) both call :func:`ros2_advance_ws` with their own ``rhs`` and a workspace kept
+car with its damper and valve (:mod:`ces_env.physics.system_kernel`: the valve's slopes
+analytic, forward differences in the car and its coupling to the valve, and forward
+differences for the reduced fidelities) both call :func:`ros2_advance_ws` with their own
+``rhs`` and a workspace kept
 from one control period to the next; :func:`ros2_advance` is the same method on a fresh
 workspace (the tests call it).
 
@@ -41,8 +43,9 @@ instead of grinding on, since the minimum step (1e-12 s + 1e-9 of the interval) 
 billion substeps per control period.  Validated runs need at most a third of it.
 
 Without an analytic Jacobian (``jacobian=None``) the Jacobian is formed by one-sided
-finite differences, with a per-component scale so that pressures (1e6 Pa) and lifts
-(1e-4 m) are perturbed alike.  The tiny dense LU with partial pivoting is written here
+finite differences (:func:`fd_columns`), with a per-component scale so that pressures
+(1e6 Pa) and lifts (1e-4 m) are perturbed alike; a model's own Jacobian may take them in
+some columns only.  The tiny dense LU with partial pivoting is written here
 because numpy's ``linalg.solve`` allocates on every call and dominates the cost for 8-14
 states; scipy cannot be called from compiled code.  May import numba, numpy and
 :mod:`ces_env.common.validation`; no model.
@@ -143,10 +146,43 @@ def _lu_solve(a: np.ndarray, piv: np.ndarray, b: np.ndarray) -> None:
 @numba.njit(inline="always")
 def _jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp) -> None:
     """Forward-difference Jacobian ``jac[i, j] = d f_i / d y_j``."""
+    fd_columns(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp, 0, y.shape[0])
+
+
+@numba.njit(inline="always")
+def fd_columns(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp, lo, hi) -> None:
+    """Forward differences in columns ``lo..hi-1`` of the Jacobian: one ``rhs`` each.
+
+    ``jac[i, j] = (rhs(t, y + dy e_j)_i - f0_i) / dy`` with ``dy = 1e-7 max(|y_j|,
+    yscale_j)``.  The generic Jacobian (:func:`ros2_advance_ws` with ``jacobian=None``) is
+    all columns of it; a model's own ``jacobian`` may call it for the columns it has no
+    analytic derivative of.
+
+    Parameters
+    ----------
+    rhs : numba function
+        ``rhs(t, y, args, dydt)`` (module docstring).
+    t : float
+        Time [s].
+    y : ndarray
+        State, shape (n,) (not changed).
+    args : tuple
+        Passed through to ``rhs``.
+    f0 : ndarray
+        ``rhs(t, y)``, shape (n,).
+    yscale : ndarray
+        Typical magnitude of each state, shape (n,) (sets the increments).
+    jac : ndarray
+        Shape (n, n); columns ``lo..hi-1`` are overwritten, every row.
+    ytmp, ftmp : ndarray
+        Scratch, shape (n,).
+    lo, hi : int
+        The columns, ``0 <= lo <= hi <= n``.
+    """
     n = y.shape[0]
     for j in range(n):
         ytmp[j] = y[j]
-    for j in range(n):
+    for j in range(lo, hi):
         dy = 1.0e-7 * max(abs(y[j]), yscale[j])
         ytmp[j] = y[j] + dy
         rhs(t, ytmp, args, ftmp)
@@ -262,10 +298,11 @@ def ros2_advance(rhs, project, t0, y, duration, h_max, args, yscale, atol, rtol,
         and after ``jac_max_age`` accepted substeps (1 = every substep).  Reuse is sound
         because ROS2 keeps its order for any J; rejection triggers a fresh J, which keeps
         the method's stability where the dynamics change fast (a poppet hitting a seat).
-    stats : ndarray of int64, shape (4,) or (5,)
+    stats : ndarray of int64, shape (4,), (5,) or (6,)
         Incremented in place: accepted substeps, rejected substeps, Jacobians, event mask
         (bitwise OR of the ``project`` results); a fifth entry, when present, keeps the
-        largest number of substeps (accepted and rejected) that one call took.
+        largest number of substeps (accepted and rejected) that one call took, a sixth
+        counts the LU factorisations of ``W`` (one whenever h or J changed).
 
     Returns
     -------
@@ -297,9 +334,12 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
     rhs, project : numba functions
         ``rhs(t, y, args, dydt)`` and ``project(y, args) -> int`` (see module docstring).
     jacobian : numba function or None
-        ``jacobian(t, y, args, jac)`` writes ``jac[i, j] = d f_i / d y_j`` at ``(t, y)``
-        (an analytic Jacobian of ``rhs``, same ``args``).  None selects the generic
-        forward differences of ``_jacobian`` (one ``rhs`` per state).
+        ``jacobian(t, y, args, f0, yscale, jac, ytmp, ftmp)`` writes ``jac[i, j] = d f_i
+        / d y_j`` at ``(t, y)``: an analytic Jacobian of ``rhs`` (same ``args``), or one
+        that is analytic in some columns and takes forward differences in others, for
+        which it gets ``f0 = rhs(t, y)``, the state scales and two scratch vectors of
+        length n (:func:`fd_columns`).  None selects the generic forward differences of
+        ``_jacobian`` (one ``rhs`` per state).
     t0 : float
         Start time [s].
     y : ndarray
@@ -317,7 +357,7 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
     jac_max_age : int
         Accepted substeps after which the Jacobian is refreshed (and after every rejected
         substep).
-    stats : ndarray of int64, shape (4,) or (5,)
+    stats : ndarray of int64, shape (4,), (5,) or (6,)
         Incremented in place, as for :func:`ros2_advance`.
     work, iwork : ndarray
         From :func:`ros2_workspace`, kept by the caller between consecutive calls on the
@@ -373,7 +413,7 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
             if jacobian is None:
                 _jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
             else:
-                jacobian(t, y, args, jac)
+                jacobian(t, y, args, f0, yscale, jac, ytmp, ftmp)
             stats[2] += 1
             jac_age = 0
             h_lu = 0.0
@@ -390,6 +430,8 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
                     for j in range(n):
                         w[i, j] = -GAMMA * h * jac[i, j]
                     w[i, i] += 1.0
+                if stats.shape[0] > 5:
+                    stats[5] += 1
                 if not _lu_factor(w, piv):
                     work[WS_H_LU] = 0.0
                     return STATUS_NONFINITE, t
@@ -441,7 +483,7 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
                     if jacobian is None:
                         _jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
                     else:
-                        jacobian(t, y, args, jac)
+                        jacobian(t, y, args, f0, yscale, jac, ytmp, ftmp)
                     stats[2] += 1
                     jac_age = 0
                     h_lu = 0.0

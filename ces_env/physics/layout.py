@@ -385,6 +385,7 @@ INTS = Layout("per-car integers", "I_", [
     Slot("I_ACCEPTED", "-", "accepted substeps since construction"),
     Slot("I_REJECTED", "-", "rejected substeps since construction"),
     Slot("I_JACOBIANS", "-", "Jacobian evaluations since construction"),
+    Slot("I_FACTORIZATIONS", "-", "LU factorisations of the ROS2 matrix W since construction"),
     Slot("I_SKIP", "-", "1: the kernel leaves this car alone this period (autoreset)"),
 ])
 

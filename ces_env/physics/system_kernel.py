@@ -3,8 +3,10 @@
 One right-hand side per fidelity (:func:`rhs_dynamic`: car, damper and the full valve ODE of
 :func:`ces_env.physics.valve.kernel.valve_core`; :func:`rhs_map`: the steady valve map at a
 lagged current; :func:`rhs_linear`: a viscous damper), their projections
-(:func:`project_dynamic`, :func:`project_reduced`) and the batch kernels that advance N cars
-by one control period with the ROS2 integrator (:func:`_advance_cars`, inlined into the
+(:func:`project_dynamic`, :func:`project_reduced`), the Jacobian of the ``dynamic`` one
+(:func:`jacobian_dynamic`; the reduced fidelities take forward differences) and the
+batch kernels that advance N cars by one control period with the ROS2 integrator
+(:func:`_advance_cars`, inlined into the
 cached :func:`step_dynamic`, :func:`step_map`, :func:`step_linear` and their ``prange``
 twins).  Also the state layout and the event bits, and the ``pack_*`` helpers that lay out
 the read-only data the kernels unpack.  The Python front end is
@@ -15,9 +17,10 @@ numpy, :mod:`ces_env.physics.damper` (its compiled pieces), :mod:`ces_env.physic
 :mod:`ces_env.physics.layout`, :mod:`ces_env.physics.valve` (kernel and state layout) and
 :mod:`ces_env.roads`; no validation, no Gymnasium.
 
-Why it is over 700 lines: the compiled right-hand sides of the three fidelities and the
-batch kernels that step them belong together (one integration loop, one packed layout);
-about 520 lines are code and the rest the documentation of every packed argument.
+Why it is over 700 lines: the compiled right-hand sides of the three fidelities, the
+Jacobian of the coupled one and the batch kernels that step them belong together (one
+integration loop, one packed layout); about 560 lines are code and the rest the
+documentation of every packed argument.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ import numpy as np
 from ces_env.physics import damper as _d
 from ces_env.physics.car import QuarterCarParams
 from ces_env.physics.damper import DamperParams
-from ces_env.physics.integrator import ros2_advance_ws
+from ces_env.physics.integrator import fd_columns, ros2_advance_ws
 from ces_env.physics.layout import (  # the packed vectors: names, units and sources there
     C_AANN,
     C_AP,
@@ -76,6 +79,7 @@ from ces_env.physics.layout import (  # the packed vectors: names, units and sou
     F_TFAIL,
     I_ACCEPTED,
     I_EVENTS,
+    I_FACTORIZATIONS,
     I_JACOBIANS,
     I_REJECTED,
     I_SKIP,
@@ -118,7 +122,12 @@ from ces_env.physics.layout import (  # the packed vectors: names, units and sou
     P_PSAT,
     P_VIN,
 )
-from ces_env.physics.valve.kernel import interp1, signed_sqrt, valve_core
+from ces_env.physics.valve.kernel import (
+    interp1,
+    signed_sqrt,
+    valve_core,
+    valve_core_jacobian,
+)
 from ces_env.physics.valve.parameters import (
     EVENT_CAVITATION,
     S_I,
@@ -298,6 +307,25 @@ def _kinematics(t, y, cp):
 
 
 @numba.njit(cache=True, _nrt=False)
+def _parallel_flow(p_reb, p_res, p_comp, w, cp):
+    """Flow past the CES valve [m^3/s]: the parallel orifice to the reservoir and the
+    laminar piston leak, rebound only (physics.md §3;
+    ``DamperParams.piston_leak_conductance_m3_s_pa``)."""
+    q_par = cp[C_K_PAR] * signed_sqrt(p_reb - p_res, 1.0e3)
+    return q_par + w * cp[C_G_LEAK] * max(p_reb - p_comp, 0.0)
+
+
+@numba.njit(cache=True, _nrt=False)
+def _compress_factor(y, w, cp, vp):
+    """Share of the inlet-pressure rate left when the damper chamber's oil is compressed
+    with the valve's inlet volume: ``V_valve / (V_valve + V_chamber)`` [-] (physics.md §3,
+    ``DamperParams.chamber_compressibility``)."""
+    v_valve = vp[P_VIN] + vp[P_AI] * y[N_CAR + S_XM]
+    v_ch = cp[C_VREB] + (1.0 - w) * cp[C_VCOMP]
+    return v_valve / (v_valve + v_ch)
+
+
+@numba.njit(cache=True, _nrt=False)
 def rhs_dynamic(t, y, args, dydt):
     """Car + damper + the full valve ODE (physics.md §2-4).
 
@@ -329,21 +357,74 @@ def rhs_dynamic(t, y, args, dydt):
     p_res = _d.gas_pressure_abs(defl, cp[C_PRES0], cp[C_VG0], cp[C_NPOLY], cp[C_AR])
     _car(t, y, u, cp, road, p_reb, w, 0.0, False, dydt, aux, p_res)
     q_kin = _d.valve_flow(rate, cp[C_AANN], cp[C_AR], w)
-    q_par = cp[C_K_PAR] * signed_sqrt(p_reb - p_res, 1.0e3)
-    # laminar piston leak, rebound only (DamperParams.piston_leak_conductance_m3_s_pa)
-    q_par += w * cp[C_G_LEAK] * max(p_reb - aux[O_PCOMP], 0.0)
-    valve_core(y, N_CAR, u[F_CMD], q_kin - q_par, p_res, vp, px, ptab, mx, mtab, si, sf,
-               dydt, vaux)
+    q_in = q_kin - _parallel_flow(p_reb, p_res, aux[O_PCOMP], w, cp)
+    valve_core(y, N_CAR, u[F_CMD], q_in, p_res, vp, px, ptab, mx, mtab, si, sf, dydt, vaux)
     if cp[C_COMPRESS] != 0.0:
-        v_valve = vp[P_VIN] + vp[P_AI] * y[N_CAR + S_XM]
-        v_ch = cp[C_VREB] + (1.0 - w) * cp[C_VCOMP]
-        dydt[N_CAR + S_PIN] *= v_valve / (v_valve + v_ch)
+        dydt[N_CAR + S_PIN] *= _compress_factor(y, w, cp, vp)
     aux[O_Q] = q_kin
     aux[O_CUR] = y[N_CAR + S_I]
     aux[O_XP] = y[N_CAR + 1]
     aux[O_XM] = y[N_CAR + S_XM]
     aux[O_PTOR] = y[N_CAR + S_PTOR]
     aux[O_PPC] = y[N_CAR + S_PPC]
+
+
+@numba.njit(cache=True, _nrt=False)
+def jacobian_dynamic(t, y, args, f0, yscale, jac, ytmp, ftmp):
+    """Jacobian of :func:`rhs_dynamic` at ``(t, y)``: analytic where the valve has it.
+
+    The car's four states and the valve inlet pressure (the valve's coupling to the car:
+    the rebound-chamber pressure, the parallel flows, the chamber compressibility) take
+    forward differences (:func:`ces_env.physics.integrator.fd_columns`, as the generic
+    Jacobian does); the other seven valve states move only the valve's own derivatives,
+    whose slopes are :func:`ces_env.physics.valve.kernel.valve_core_jacobian` at the
+    inflow and outlet pressure that :func:`rhs_dynamic` feeds the valve, the inlet row
+    scaled by :func:`_compress_factor` (and its slope in the main lift added).  Five
+    right-hand sides and one valve Jacobian instead of twelve right-hand sides; tested
+    against the forward differences of every column.
+
+    Parameters
+    ----------
+    t : float
+        Time since the car's reset [s].
+    y : ndarray
+        State, shape (N_DYNAMIC,).
+    args : tuple
+        As for :func:`rhs_dynamic`.
+    f0 : ndarray
+        ``rhs_dynamic(t, y)``, shape (N_DYNAMIC,).
+    yscale : ndarray
+        Typical magnitude of each state (the finite-difference increments).
+    jac : ndarray
+        Shape (N_DYNAMIC, N_DYNAMIC), overwritten with ``d f_r / d y_c``.
+    ytmp, ftmp : ndarray
+        Scratch, shape (N_DYNAMIC,).
+    """
+    u, cp, vp, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, road, vaux, aux = args
+    n = y.shape[0]
+    defl, rate = _kinematics(t, y, cp)
+    w = _d.rebound_weight(rate, cp[C_VBLEND])
+    p_reb = y[N_CAR + S_PIN]
+    p_res = _d.gas_pressure_abs(defl, cp[C_PRES0], cp[C_VG0], cp[C_NPOLY], cp[C_AR])
+    p_comp = damper_forces(defl, rate, p_reb, w, 0.0, False, cp, p_res)[5]
+    q_in = (_d.valve_flow(rate, cp[C_AANN], cp[C_AR], w)
+            - _parallel_flow(p_reb, p_res, p_comp, w, cp))
+    valve_core_jacobian(y, N_CAR, u[F_CMD], q_in, p_res, vp, px, ptab, mx, mtab, si, sf, jac)
+    r_in = N_CAR + S_PIN
+    if cp[C_COMPRESS] != 0.0:
+        factor = _compress_factor(y, w, cp, vp)
+        for c in range(N_CAR, n):
+            jac[r_in, c] *= factor
+        # d(factor)/d(x_m) times the unscaled inlet-pressure rate f0 / factor
+        v_valve = vp[P_VIN] + vp[P_AI] * y[N_CAR + S_XM]
+        v_ch = cp[C_VREB] + (1.0 - w) * cp[C_VCOMP]
+        jac[r_in, N_CAR + S_XM] += (f0[r_in] / factor * vp[P_AI] * v_ch
+                                    / ((v_valve + v_ch) * (v_valve + v_ch)))
+    for r in range(N_CAR):  # the car feels the valve through p_in alone
+        for c in range(N_CAR, n):
+            jac[r, c] = 0.0
+    fd_columns(rhs_dynamic, t, y, args, f0, yscale, jac, ytmp, ftmp, 0, N_CAR)
+    fd_columns(rhs_dynamic, t, y, args, f0, yscale, jac, ytmp, ftmp, r_in, r_in + 1)
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -617,8 +698,8 @@ def pack_car_damper(car: QuarterCarParams, damper: DamperParams, lag_s: float,
 # Batch kernels: one control period for N cars, serial and parallel
 # ------------------------------------------------------------------------------------
 @numba.njit(inline="always")
-def _advance_cars(rhs, project, lo, hi, y, envf, cp, vpar, static, roads, out, ints, work,
-                  iwork):
+def _advance_cars(rhs, project, jacobian, lo, hi, y, envf, cp, vpar, static, roads, out,
+                  ints, work, iwork):
     """Advance cars ``lo..hi-1`` by one control period ``dt`` (inputs held).
 
     ``rhs``/``project`` are one fidelity's pair (:func:`rhs_dynamic` and
@@ -674,7 +755,7 @@ def _advance_cars(rhs, project, lo, hi, y, envf, cp, vpar, static, roads, out, i
     jac_age = int(num[NUM_JAC_AGE])
     dydt = np.zeros(n)
     vaux = np.zeros(16)
-    stats = np.zeros(4, dtype=np.int64)
+    stats = np.zeros(6, dtype=np.int64)
     n_failed = 0
     for j in range(lo, hi):
         if ints[j, I_SKIP] != 0:
@@ -683,10 +764,10 @@ def _advance_cars(rhs, project, lo, hi, y, envf, cp, vpar, static, roads, out, i
         aux = out[j]
         args = (u, cp[j], vpar[j], px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc, roads[j],
                 vaux, aux)
-        for k in range(4):
+        for k in range(6):
             stats[k] = 0
         yj = y[j]
-        st, tf = ros2_advance_ws(rhs, project, None, u[F_T], yj, dt, h_max, args, yscale,
+        st, tf = ros2_advance_ws(rhs, project, jacobian, u[F_T], yj, dt, h_max, args, yscale,
                                  atol, rtol, jac_age, stats, work[j], iwork[j])
         ints[j, I_STATUS] = st
         u[F_TFAIL] = tf
@@ -701,27 +782,28 @@ def _advance_cars(rhs, project, lo, hi, y, envf, cp, vpar, static, roads, out, i
         ints[j, I_ACCEPTED] += stats[0]
         ints[j, I_REJECTED] += stats[1]
         ints[j, I_JACOBIANS] += stats[2]
+        ints[j, I_FACTORIZATIONS] += stats[5]
     return n_failed
 
 
 @numba.njit(cache=True)
 def _range_dynamic(lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork):
     """Cars ``lo..hi-1`` of the ``dynamic`` fidelity (see :func:`_advance_cars`)."""
-    return _advance_cars(rhs_dynamic, project_dynamic, lo, hi, y, envf, cp, vpar, static,
-                         roads, out, ints, work, iwork)
+    return _advance_cars(rhs_dynamic, project_dynamic, jacobian_dynamic, lo, hi, y, envf, cp,
+                         vpar, static, roads, out, ints, work, iwork)
 
 
 @numba.njit(cache=True)
 def _range_map(lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork):
     """Cars ``lo..hi-1`` of the ``map`` fidelity (see :func:`_advance_cars`)."""
-    return _advance_cars(rhs_map, project_reduced, lo, hi, y, envf, cp, vpar, static,
+    return _advance_cars(rhs_map, project_reduced, None, lo, hi, y, envf, cp, vpar, static,
                          roads, out, ints, work, iwork)
 
 
 @numba.njit(cache=True)
 def _range_linear(lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork):
     """Cars ``lo..hi-1`` of the ``linear`` fidelity (see :func:`_advance_cars`)."""
-    return _advance_cars(rhs_linear, project_reduced, lo, hi, y, envf, cp, vpar, static,
+    return _advance_cars(rhs_linear, project_reduced, None, lo, hi, y, envf, cp, vpar, static,
                          roads, out, ints, work, iwork)
 
 

@@ -723,7 +723,7 @@ def valve_core_jacobian(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, s
 
 
 @numba.njit(cache=True, _nrt=False)
-def valve_jacobian(t, y, args, jac):
+def valve_jacobian(t, y, args, f0, yscale, jac, ytmp, ftmp):
     """Analytic Jacobian of :func:`valve_rhs`, for the integrator's ``ros2_advance_ws``.
 
     Parameters
@@ -734,6 +734,9 @@ def valve_jacobian(t, y, args, jac):
         The 8 valve states.
     args : tuple
         As for :func:`valve_rhs`.
+    f0, yscale, ytmp, ftmp : ndarray
+        The integrator's ``rhs(t, y)``, state scales and scratch (unused: every column
+        is analytic).
     jac : ndarray
         Shape (8, 8), overwritten with ``d f_r / d y_c``.
     """
