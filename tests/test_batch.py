@@ -15,7 +15,7 @@ from scipy.integrate import solve_ivp
 from ces_env import ENV_ID
 from ces_env.env.vector import SemiActiveQuarterCarVectorEnv
 from ces_env.metrics import weight_signal
-from ces_env.physics.layout import F_T, I_SKIP
+from ces_env.physics.layout import F_CMD, F_T, I_SKIP
 
 
 def make(**kw):
@@ -286,6 +286,52 @@ def test_batched_physics_matches_a_tight_radau_solution():
     for k, scale in ((0, 0.01), (1, 0.1), (2, 0.01), (3, 0.1)):
         err = np.sqrt(np.mean((traj[:, k] - ref[:, k]) ** 2))
         assert err < 3e-3 * max(np.sqrt(np.mean(ref[:, k] ** 2)), scale), (k, err)
+
+
+@pytest.mark.slow
+def test_batched_dynamic_physics_matches_a_tight_radau_solution():
+    """The ``dynamic`` batch kernel (prange, the analytic valve Jacobian) on a class C road
+    against solve_ivp Radau (rtol 1e-8) of the same right-hand side, restarted every
+    control period with that period's command (0.5 and 1.3 A in turns, every 50 ms): the
+    NRMSE of each state over 0.2 s, relative to its range, within 1 % (5 % for the pilot
+    poppet's lift and velocity, whose openings are short spikes).  Measured: 0.01-0.15 %
+    for the car, the current, the main poppet and the pressures, 1.0-1.4 % for the pilot;
+    the same before the Jacobian was analytic."""
+    vec = SemiActiveQuarterCarVectorEnv(4, fidelity="dynamic", episode_duration_s=1.0,
+                                        action_mode="amperes", parallel=True)
+    vec.reset(seed=4)
+    sysm = vec.system
+    j = 2
+    y = sysm.y[j].copy()
+    n = 200
+    commands = [0.5 if (k // 50) % 2 == 0 else 1.3 for k in range(n)]
+    traj = []
+    for cmd in commands:
+        vec.step(np.full((4, 1), cmd, np.float32))
+        traj.append(sysm.y[j].copy())
+    probe = SemiActiveQuarterCarVectorEnv(4, fidelity="dynamic", episode_duration_s=1.0,
+                                          action_mode="amperes", parallel=False)
+    probe.reset(seed=4)
+    ps = probe.system
+    ps.ints[:, I_SKIP] = 0
+
+    def f(t, yy):
+        ps.y[j] = yy
+        ps.envf[j, F_T] = t
+        return ps.derivatives(j)
+
+    ref = []
+    for k, cmd in enumerate(commands):
+        ps.envf[j, F_CMD] = cmd
+        sol = solve_ivp(f, (k * sysm.dt, (k + 1) * sysm.dt), y, method="Radau", rtol=1e-8,
+                        atol=1e-11, max_step=1e-3)
+        assert sol.success
+        y = sol.y[:, -1].copy()
+        ref.append(y)
+    traj, ref = np.array(traj), np.array(ref)
+    for k, name in enumerate(sysm.state_names):
+        nrmse = np.sqrt(np.mean((traj[:, k] - ref[:, k]) ** 2)) / np.ptp(ref[:, k])
+        assert nrmse < (0.05 if name in ("x_p", "v_p") else 0.01), (name, nrmse)
 
 
 def test_randomisation_is_seeded_and_covers_its_range():
