@@ -248,15 +248,34 @@ def test_sb3_trains_on_the_batched_env():
     assert action.shape == (4, 1)
 
 
+def _batch_and_reference_rhs(fidelity: str, j: int):
+    """A 4-car batch (prange) reset on road seed 4 and, from a twin reset alike, car j's
+    right-hand side ``f(t, y)`` through the system's own front end (its command set by
+    the caller in ``probe.envf[j, F_CMD]``)."""
+    vec = SemiActiveQuarterCarVectorEnv(4, fidelity=fidelity, episode_duration_s=1.0,
+                                        action_mode="amperes", parallel=True)
+    vec.reset(seed=4)
+    probe = SemiActiveQuarterCarVectorEnv(4, fidelity=fidelity, episode_duration_s=1.0,
+                                          action_mode="amperes", parallel=False)
+    probe.reset(seed=4)
+    ps = probe.system
+    ps.ints[:, I_SKIP] = 0
+
+    def f(t, y):
+        ps.y[j] = y
+        ps.envf[j, F_T] = t
+        return ps.derivatives(j)
+
+    return vec, ps, f
+
+
 def test_batched_physics_matches_a_tight_radau_solution():
     """The batch kernel (prange) on a class C road against solve_ivp Radau (rtol 1e-9) of
     the same right-hand side with the command held: a speed change cannot silently change
     the physics."""
-    vec = SemiActiveQuarterCarVectorEnv(4, fidelity="map", episode_duration_s=1.0,
-                                        action_mode="amperes", parallel=True)
-    vec.reset(seed=4)
-    sysm = vec.system
     j = 2
+    vec, ps, f = _batch_and_reference_rhs("map", j)
+    sysm = vec.system
     y0 = sysm.y[j].copy()
     t_end = 0.3
     n = int(round(t_end / sysm.dt))
@@ -265,19 +284,7 @@ def test_batched_physics_matches_a_tight_radau_solution():
         vec.step(np.full((4, 1), 0.8, np.float32))
         traj.append(sysm.y[j, :4].copy())
     traj = np.array(traj)
-    # the same car's right-hand side, evaluated through the system's own front end
-    probe = SemiActiveQuarterCarVectorEnv(4, fidelity="map", episode_duration_s=1.0,
-                                          action_mode="amperes", parallel=False)
-    probe.reset(seed=4)
-    ps = probe.system
-    ps.envf[:, 0] = 0.8
-    ps.ints[:, I_SKIP] = 0
-
-    def f(t, y):
-        ps.y[j] = y
-        ps.envf[j, F_T] = t
-        return ps.derivatives(j)
-
+    ps.envf[:, F_CMD] = 0.8
     t_eval = sysm.dt * np.arange(1, n + 1)
     sol = solve_ivp(f, (0.0, t_end), y0, method="Radau", rtol=1e-9, atol=1e-12,
                     t_eval=t_eval, max_step=1e-3)
@@ -297,29 +304,15 @@ def test_batched_dynamic_physics_matches_a_tight_radau_solution():
     poppet's lift and velocity, whose openings are short spikes).  Measured: 0.01-0.15 %
     for the car, the current, the main poppet and the pressures, 1.0-1.4 % for the pilot;
     the same before the Jacobian was analytic."""
-    vec = SemiActiveQuarterCarVectorEnv(4, fidelity="dynamic", episode_duration_s=1.0,
-                                        action_mode="amperes", parallel=True)
-    vec.reset(seed=4)
-    sysm = vec.system
     j = 2
+    vec, ps, f = _batch_and_reference_rhs("dynamic", j)
+    sysm = vec.system
     y = sysm.y[j].copy()
-    n = 200
-    commands = [0.5 if (k // 50) % 2 == 0 else 1.3 for k in range(n)]
+    commands = [0.5 if (k // 50) % 2 == 0 else 1.3 for k in range(200)]
     traj = []
     for cmd in commands:
         vec.step(np.full((4, 1), cmd, np.float32))
         traj.append(sysm.y[j].copy())
-    probe = SemiActiveQuarterCarVectorEnv(4, fidelity="dynamic", episode_duration_s=1.0,
-                                          action_mode="amperes", parallel=False)
-    probe.reset(seed=4)
-    ps = probe.system
-    ps.ints[:, I_SKIP] = 0
-
-    def f(t, yy):
-        ps.y[j] = yy
-        ps.envf[j, F_T] = t
-        return ps.derivatives(j)
-
     ref = []
     for k, cmd in enumerate(commands):
         ps.envf[j, F_CMD] = cmd
