@@ -381,7 +381,7 @@ def jacobian_dynamic(t, y, args, f0, yscale, jac, ytmp, ftmp):
     inflow and outlet pressure that :func:`rhs_dynamic` feeds the valve, the inlet row
     scaled by :func:`_compress_factor` (and its slope in the main lift added).  Five
     right-hand sides and one valve Jacobian instead of twelve right-hand sides; tested
-    against the forward differences of every column.
+    against central differences of every column (``tests/test_system.py``).
 
     Parameters
     ----------
