@@ -28,7 +28,7 @@ import ces_env
 from ces_env.env.vector import SemiActiveQuarterCarVectorEnv
 from ces_env.physics.integrator import _lu_factor, _lu_solve
 from ces_env.physics.layout import I_ACCEPTED, I_FACTORIZATIONS, I_JACOBIANS, I_REJECTED
-from ces_env.physics.system_kernel import N_DYNAMIC, N_REDUCED
+from ces_env.physics.system_kernel import N_DYNAMIC, N_FD_COLUMNS_DYNAMIC, N_REDUCED
 
 #: The action of every car (normalised: 1.08 A), as in benchmarks/env_step_cost.py.
 ACTION = 0.2
@@ -84,7 +84,7 @@ def batched_us(fid: str, n: int, steps: int) -> tuple[float, float, float, np.nd
 #: four states and the valve inlet pressure and the valve's own slopes analytically
 #: (``jacobian_dynamic``, about 1.5 right-hand sides more); ``map`` and ``linear`` take
 #: forward differences in all five states.
-RHS_PER_JACOBIAN = {"dynamic": 5, "map": N_REDUCED, "linear": N_REDUCED}
+RHS_PER_JACOBIAN = {"dynamic": N_FD_COLUMNS_DYNAMIC, "map": N_REDUCED, "linear": N_REDUCED}
 
 
 def rhs_per_period(counts: np.ndarray, fid: str) -> tuple[float, float]:

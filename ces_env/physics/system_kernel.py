@@ -318,11 +318,12 @@ def _parallel_flow(p_reb, p_res, p_comp, w, cp):
 @numba.njit(cache=True, _nrt=False)
 def _compress_factor(y, w, cp, vp):
     """Share of the inlet-pressure rate left when the damper chamber's oil is compressed
-    with the valve's inlet volume: ``V_valve / (V_valve + V_chamber)`` [-] (physics.md §3,
-    ``DamperParams.chamber_compressibility``)."""
+    with the valve's inlet volume, ``V_valve / (V_valve + V_chamber)`` [-], and its slope
+    in the main lift [1/m] (physics.md §3, ``DamperParams.chamber_compressibility``)."""
     v_valve = vp[P_VIN] + vp[P_AI] * y[N_CAR + S_XM]
     v_ch = cp[C_VREB] + (1.0 - w) * cp[C_VCOMP]
-    return v_valve / (v_valve + v_ch)
+    v_tot = v_valve + v_ch
+    return v_valve / v_tot, vp[P_AI] * v_ch / (v_tot * v_tot)
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -360,13 +361,18 @@ def rhs_dynamic(t, y, args, dydt):
     q_in = q_kin - _parallel_flow(p_reb, p_res, aux[O_PCOMP], w, cp)
     valve_core(y, N_CAR, u[F_CMD], q_in, p_res, vp, px, ptab, mx, mtab, si, sf, dydt, vaux)
     if cp[C_COMPRESS] != 0.0:
-        dydt[N_CAR + S_PIN] *= _compress_factor(y, w, cp, vp)
+        dydt[N_CAR + S_PIN] *= _compress_factor(y, w, cp, vp)[0]
     aux[O_Q] = q_kin
     aux[O_CUR] = y[N_CAR + S_I]
     aux[O_XP] = y[N_CAR + 1]
     aux[O_XM] = y[N_CAR + S_XM]
     aux[O_PTOR] = y[N_CAR + S_PTOR]
     aux[O_PPC] = y[N_CAR + S_PPC]
+
+
+#: Right-hand sides one :func:`jacobian_dynamic` spends on forward differences: the car's
+#: four states and the valve inlet pressure.
+N_FD_COLUMNS_DYNAMIC = N_CAR + 1
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -412,17 +418,15 @@ def jacobian_dynamic(t, y, args, f0, yscale, jac, ytmp, ftmp):
     valve_core_jacobian(y, N_CAR, u[F_CMD], q_in, p_res, vp, px, ptab, mx, mtab, si, sf, jac)
     r_in = N_CAR + S_PIN
     if cp[C_COMPRESS] != 0.0:
-        factor = _compress_factor(y, w, cp, vp)
+        factor, dfactor_dxm = _compress_factor(y, w, cp, vp)
         for c in range(N_CAR, n):
             jac[r_in, c] *= factor
-        # d(factor)/d(x_m) times the unscaled inlet-pressure rate f0 / factor
-        v_valve = vp[P_VIN] + vp[P_AI] * y[N_CAR + S_XM]
-        v_ch = cp[C_VREB] + (1.0 - w) * cp[C_VCOMP]
-        jac[r_in, N_CAR + S_XM] += (f0[r_in] / factor * vp[P_AI] * v_ch
-                                    / ((v_valve + v_ch) * (v_valve + v_ch)))
+        # the factor's slope times the unscaled inlet-pressure rate f0 / factor
+        jac[r_in, N_CAR + S_XM] += f0[r_in] / factor * dfactor_dxm
     for r in range(N_CAR):  # the car feels the valve through p_in alone
         for c in range(N_CAR, n):
             jac[r, c] = 0.0
+    # the N_FD_COLUMNS_DYNAMIC columns of forward differences: the car, then p_in
     fd_columns(rhs_dynamic, t, y, args, f0, yscale, jac, ytmp, ftmp, 0, N_CAR)
     fd_columns(rhs_dynamic, t, y, args, f0, yscale, jac, ytmp, ftmp, r_in, r_in + 1)
 
