@@ -81,6 +81,26 @@ def test_wrong_types_are_type_errors_naming_the_dotted_path(overrides, path):
         EnvConfig().replace(**overrides)
     assert isinstance(err.value, ValueError)  # old `except ValueError` keeps working
     assert str(err.value).startswith(path + " = "), str(err.value)
+    # the front door: gymnasium.make re-raises a TypeError as type(e)(message + context);
+    # the message must survive whole (issue 22: it used to end in "missing 2 required
+    # positional arguments")
+    with pytest.raises(TypeError) as err:
+        gym.make("ces_env/SemiActiveQuarterCar-v0", **overrides)
+    assert isinstance(err.value, ValidationError)
+    assert str(err.value).startswith(path + " = "), str(err.value)
+    assert "was raised from the environment creator" in str(err.value)
+
+
+def test_validation_errors_are_constructible_from_one_message():
+    for cls in (ValidationError, ValidationTypeError):
+        e = cls("EnvConfig.x = 1 is wrong")
+        assert str(e) == "EnvConfig.x = 1 is wrong" and e.path == "" and e.value is None
+        assert str(pickle.loads(pickle.dumps(e))) == str(e)
+        full = cls("EnvConfig.x", 1, "is wrong")
+        assert (full.path, full.value, full.problem) == ("EnvConfig.x", 1, "is wrong")
+        assert str(type(full)(str(full))) == str(full)  # the re-raise form
+        with pytest.raises(TypeError, match="takes"):
+            cls("EnvConfig.x", 1)  # a problem is needed with a value
 
 
 @pytest.mark.parametrize(("overrides", "message"), [
@@ -112,6 +132,8 @@ def test_wrong_types_are_type_errors_naming_the_dotted_path(overrides, path):
 def test_wrong_values_name_the_dotted_path_range_and_unit(overrides, message):
     with pytest.raises(ValueError, match=message):
         EnvConfig().replace(**overrides)
+    with pytest.raises(ValueError, match=message):  # and through the front door
+        gym.make("ces_env/SemiActiveQuarterCar-v0", **overrides)
 
 
 def test_the_environment_constructor_names_config_and_rejects_bool_seeds(env):
@@ -119,6 +141,8 @@ def test_the_environment_constructor_names_config_and_rejects_bool_seeds(env):
         SemiActiveQuarterCarEnv(config="dynamic")
     with pytest.raises(TypeError, match=r"^config = "):
         SemiActiveQuarterCarEnv(config={"fidelity": "map"})
+    with pytest.raises(TypeError, match=r"^config = 'dynamic' must be an EnvConfig or None"):
+        gym.make("ces_env/SemiActiveQuarterCar-v0", config="dynamic")
     for bad in (True, 1.0, "1", -1, [1]):
         with pytest.raises((TypeError, ValueError), match=r"^seed = "):
             env.reset(seed=bad)

@@ -69,19 +69,33 @@ def _num(x: float) -> str:
     return repr(float(x)) if math.isfinite(x) else ("inf" if x > 0 else "-inf")
 
 
+#: Default of :class:`ValidationError`'s ``value``: told apart from a rejected None.
+_MESSAGE_ONLY = object()
+
+
 class ValidationError(ValueError):
     """A value rejected by the validation layer.
 
     Parameters
     ----------
     path : str
-        Dotted path of the field (``EnvConfig.reward.comfort_ref_m_s2``).
-    value : Any
+        Dotted path of the field (``EnvConfig.reward.comfort_ref_m_s2``); given alone, the
+        whole message (see Notes).
+    value : Any, optional
         The rejected value.
-    problem : str
+    problem : str, optional
         What is wrong with it and what is allowed.
     message : str, optional
         The whole message; default ``"<path> = <value> <problem>"``.
+
+    Notes
+    -----
+    ``ValidationError("some message")`` (one argument) is the form Python's own
+    exceptions take, and the one libraries use to re-raise an exception with more
+    context: ``gymnasium.make`` re-raises a ``TypeError`` from the environment creator
+    as ``type(e)(f"{e} was raised from the environment creator ...")``.  Such an error
+    keeps the message whole; its ``path`` is ``""``, its ``value`` None and its
+    ``problem`` the message.
 
     Attributes
     ----------
@@ -93,8 +107,14 @@ class ValidationError(ValueError):
         What is wrong with it and what is allowed (``is outside the allowed range ...``).
     """
 
-    def __init__(self, path: str, value: Any, problem: str, message: str | None = None
-                 ) -> None:
+    def __init__(self, path: str, value: Any = _MESSAGE_ONLY, problem: str | None = None,
+                 message: str | None = None) -> None:
+        if value is _MESSAGE_ONLY and problem is None and message is None:
+            # one argument: a whole message (Python's exception form, used by re-raisers)
+            path, value, problem, message = "", None, str(path), str(path)
+        elif value is _MESSAGE_ONLY or problem is None:
+            raise TypeError("ValidationError takes (message) or (path, value, problem"
+                            "[, message])")
         self.path = path
         self.value = value
         self.problem = problem
@@ -142,12 +162,16 @@ class ValidationTypeError(ValidationError, TypeError):
     ----------
     path : str
         Dotted path of the field.
-    value : Any
+    value : Any, optional
         The rejected value.
-    problem : str
+    problem : str, optional
         What is wrong with it and what is allowed.
     message : str, optional
         The whole message; default ``"<path> = <value> <problem>"``.
+
+    Notes
+    -----
+    Like :class:`ValidationError`, constructible from a single message.
     """
 
 
