@@ -436,6 +436,9 @@ class AgentController(PolicyController):
                                          deterministic=self.deterministic)
         self._state = state if self.recurrent else None
         self._start = False
+        act = np.asarray(act, np.float32)
+        if hasattr(self._observer, "combine"):  # a residual policy: prior + residual
+            act = self._observer.combine(act)
         return np.asarray(act, np.float32).reshape(-1)
 
     def _policy_input(self, obs) -> np.ndarray:

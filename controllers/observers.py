@@ -230,8 +230,121 @@ class RoughnessObservation(EstimatorObservation):
         return np.append(x, np.float32(min(rms, self._bound)))
 
 
+class SkyhookResidual(RoughnessObservation):
+    """A residual policy on the tuned skyhook: the policy's action is *added* to the
+    action of the project's tuned continuous skyhook in ``sensors`` mode.
+
+    Residual policy learning (Johannink et al., "Residual reinforcement learning for
+    robot control", ICRA 2019; Silver et al., "Residual policy learning", arXiv
+    1812.06298, 2018) starts the agent from a good classical controller instead of from
+    noise: a residual of zero *is* the tuned skyhook, and the agent learns only what the
+    law misses (on this testbed: how to trade comfort for tyre load on rougher roads,
+    which skyhook ignores).  The prior is the law every comparison table calls
+    ``skyhook[sensors]`` (:class:`controllers.laws.SkyhookContinuous` with the gain of
+    ``controllers/data/tuned_gains.json``, its Kalman filter on the production sensors),
+    run at the agent's decisions on the agent's observation; nothing it reads is
+    privileged.
+
+    The observation is :class:`RoughnessObservation`'s with the prior's action appended
+    (``skyhook_action``, in the env's action units), so the policy knows what it
+    corrects.  :meth:`step` applies ``clip(prior + residual)`` to the env's action box
+    (the only clipping; the env's own action mapping follows), and :meth:`combine` does
+    the same for a bundle played in the harness
+    (:class:`controllers.agent.AgentController`).
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        As for :class:`EstimatorObservation` (skyhook reads the body velocity estimate
+        and the deflection-rate sensor, ``deflection_rate_estimate``).
+
+    Attributes
+    ----------
+    prior : controllers.laws.SkyhookContinuous
+        The tuned skyhook in ``sensors`` mode, bound to the env.
+    prior_action : numpy.ndarray
+        The prior's action at the latest observation (float32, the action space's
+        shape).
+    """
+
+    ADDS = ("Kalman velocity estimates + wheel acceleration RMS + tuned skyhook's action "
+            "(residual policy)")
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        from controllers.laws import SkyhookContinuous
+        from controllers.tune.results import load_tuned_gains
+
+        u = env.unwrapped
+        gains = load_tuned_gains().get("skyhook", {})
+        self.prior = SkyhookContinuous(mode="sensors", **gains).bind(u)
+        space = env.action_space
+        self._low = np.asarray(space.low, np.float32)
+        self._high = np.asarray(space.high, np.float32)
+        self.prior_action = np.zeros(space.shape, np.float32)
+        self.observation_names = self.observation_names + ("skyhook_action",)
+        base = self.observation_space
+        self.observation_space = spaces.Box(np.append(base.low, self._low.min()),
+                                            np.append(base.high, self._high.max()),
+                                            dtype=np.float32)
+
+    def start(self, obs) -> np.ndarray:
+        """Reset the filters and the prior at an episode's first observation.
+
+        Parameters
+        ----------
+        obs : array_like
+            The env's reset observation.
+
+        Returns
+        -------
+        numpy.ndarray
+            As :meth:`augment`.
+        """
+        self.prior.reset(obs=obs)
+        return super().start(obs)
+
+    def augment(self, obs) -> np.ndarray:
+        """:meth:`RoughnessObservation.augment`, then the prior's action at ``obs``.
+
+        Parameters
+        ----------
+        obs : array_like
+            The env's observation.
+
+        Returns
+        -------
+        numpy.ndarray
+            float32, the roughness observation then ``skyhook_action``.
+        """
+        x = super().augment(obs)
+        self.prior_action = np.asarray(self.prior.action(obs), np.float32).reshape(
+            self._low.shape)
+        return np.append(x, self.prior_action.reshape(-1)[0])
+
+    def combine(self, residual) -> np.ndarray:
+        """The action the env receives: ``clip(prior_action + residual)`` to the box.
+
+        Parameters
+        ----------
+        residual : array_like
+            The policy's action (the action space's shape).
+
+        Returns
+        -------
+        numpy.ndarray
+            float32, inside the env's action box.
+        """
+        r = np.asarray(residual, np.float32).reshape(self._low.shape)
+        return np.clip(self.prior_action + r, self._low, self._high)
+
+    def step(self, action):
+        return super().step(self.combine(action))
+
+
 #: The wrappers ``ces-train`` accepts as ``env_wrapper``, by dotted class name.
 WRAPPER_CLASSES: dict[str, type[EstimatorObservation]] = {
-    f"{__name__}.{c.__name__}": c for c in (EstimatorObservation, RoughnessObservation)}
+    f"{__name__}.{c.__name__}": c
+    for c in (EstimatorObservation, RoughnessObservation, SkyhookResidual)}
 #: Their names (what ``env_wrapper`` may say).
 OBSERVATION_WRAPPERS = tuple(WRAPPER_CLASSES)

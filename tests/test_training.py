@@ -176,6 +176,80 @@ def test_protocol_seeds_are_disjoint_and_bootstrap():
     assert m1 == 0.7 and np.isnan(lo1) and np.isnan(hi1)
 
 
+def test_reserved_test_and_calibration_roads_are_disjoint_from_every_other_use():
+    """Issue 21: claims are made on reserved test roads that nothing else uses."""
+    from controllers.tune.driver import default_scenario  # noqa: F401 - importable
+    from training.protocol import (
+        SEED_RANGE_SIZE,
+        TEST_SEEDS,
+        calibration_seeds,
+        reserved_test_seeds,
+        training_road_seed,
+        validation_seeds,
+    )
+    from training.road_references import REFERENCE_SEEDS
+
+    reserved = set(reserved_test_seeds(SEED_RANGE_SIZE))
+    cal = set(calibration_seeds(SEED_RANGE_SIZE))
+    others = (set(validation_seeds(SEED_RANGE_SIZE)) | set(TEST_SEEDS) | set(REFERENCE_SEEDS)
+              | {0, 1, 2}  # the gain tuning's and ces-bench's roads
+              | {training_road_seed(s, g) + k for s in (0, 999) for g in (0, 1)
+                 for k in (0, 999)})
+    assert not reserved & cal and not reserved & others and not cal & others
+    assert reserved_test_seeds() == list(range(40_000, 40_020))  # 20 by default
+    with pytest.raises(ValueError, match=r"n = 0 is outside the allowed range"):
+        reserved_test_seeds(0)
+
+
+def test_paired_ratio_ci_against_an_independent_bootstrap():
+    """The paired interval of a ratio of means against a hand-written percentile
+    bootstrap that resamples the pairs (and its point estimate against the formula)."""
+    from training.protocol import paired_ratio_ci
+
+    rng = np.random.default_rng(3)
+    y = rng.uniform(0.7, 1.7, 20)            # per-road Wk RMS of the yardstick
+    x = y * (0.94 + 0.02 * rng.standard_normal(20))  # an agent about 6 % better
+    change, lo, hi = paired_ratio_ci(x, y)
+    assert change == pytest.approx(x.mean() / y.mean() - 1.0, rel=1e-12)
+    idx = np.random.default_rng(7).integers(0, 20, size=(20_000, 20))
+    boot = x[idx].mean(axis=1) / y[idx].mean(axis=1) - 1.0
+    ref_lo, ref_hi = np.quantile(boot, [0.025, 0.975])
+    assert lo < change < hi
+    assert lo == pytest.approx(ref_lo, abs=0.003) and hi == pytest.approx(ref_hi, abs=0.003)
+    # pairing matters: the unpaired spread of the roads is far wider than the paired one
+    assert hi - lo < 0.3 * (np.std(x) / x.mean() + np.std(y) / y.mean())
+    assert paired_ratio_ci(y, y) == (0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="pair"):
+        paired_ratio_ci([1.0], [1.0])
+    with pytest.raises(ValueError, match="finite"):
+        paired_ratio_ci([1.0, np.nan], [1.0, 1.0])
+
+
+def test_goal_check_needs_the_gain_its_lower_bound_and_the_tyre_load():
+    from training.evaluate import goal_check
+
+    def rows(factor_wk, factor_tyre, noise=0.0):
+        out = []
+        for seed in range(20):
+            a = 0.8 + 0.01 * seed
+            f = 0.4 + 0.005 * seed
+            out.append({"scenario": "C", "controller": "best_constant", "seed": seed,
+                        "status": "ok", "awk_rms_m_s2": a, "tyre_load_rms_ratio": f})
+            out.append({"scenario": "C", "controller": "agent", "seed": seed, "status": "ok",
+                        "awk_rms_m_s2": a * (factor_wk + noise * (-1) ** seed),
+                        "tyre_load_rms_ratio": f * factor_tyre})
+        return out
+
+    ok = goal_check(rows(0.93, 1.01), "C", "agent")
+    assert ok["met"] and ok["comfort_gain"] == pytest.approx(0.07)
+    assert ok["comfort"]["roads"] == 20
+    assert not goal_check(rows(0.96, 1.0), "C", "agent")["met"]     # gain below 5 %
+    assert not goal_check(rows(0.93, 1.03), "C", "agent")["met"]    # tyre load +3 %
+    wide = goal_check(rows(0.94, 1.0, noise=0.15), "C", "agent")    # 6 %, +-15 % a road
+    assert wide["comfort_gain"] >= 0.05 and wide["comfort_gain_low"] < 0.03
+    assert not wide["met"]
+
+
 # -- training runs --------------------------------------------------------------------------
 class Recorder:
     """A stable-baselines3 callback recording every step's actions and rewards."""
@@ -439,15 +513,22 @@ def test_seed_protocol_and_cli_evaluate(tmp_path):
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         rc = main(["evaluate", str(out / "seed_0"), "--fidelity", "map", "--duration", "2",
-                   "--discard", "0.5", "--road", "C@25", "--n-seeds", "1", "--compare",
+                   "--discard", "0.5", "--road", "C@25", "--n-seeds", "2",
+                   "--calibration-roads", "2", "--compare",
                    "passive_softest", "best_constant", "skyhook", "--out",
                    str(tmp_path / "ev")])
     text = buf.getvalue()
     assert rc == 0, text
-    assert "observes production sensors" in text and "goal on C-25mps" in text
+    assert "observes production sensors" in text
+    assert "test roads: 2 per scenario, seeds 40000-40001" in text
+    assert "goal against the best constant on these roads" in text
+    assert "goal against the best constant on the calibration roads" in text
     ev = json.loads((tmp_path / "ev" / "evaluation.json").read_text())
     assert set(ev["means"]["C-25mps"]) == {"sac-Comfort-s0[sensors]", "passive_softest",
-                                           "best_constant", "skyhook"}
+                                           "best_constant", "skyhook",
+                                           "best_constant[calibrated]"}
+    assert ev["seeds"] == [40000, 40001] and ev["calibration_seeds"] == [30000, 30001]
+    assert ev["goal"]["C-25mps"]["comfort"]["roads"] == 2
     assert ev["scenarios"][0]["control_period_s"] == 1e-3
 
 

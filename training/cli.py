@@ -146,7 +146,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         goal_scenarios,
         write_evaluation,
     )
-    from training.protocol import held_out_seeds
+    from training.protocol import calibration_seeds, reserved_test_seeds
 
     with exit_status("ces-train", bad_input=(ValueError, FileNotFoundError,
                                              ImportError)) as status:
@@ -165,9 +165,11 @@ def _evaluate(args: argparse.Namespace) -> int:
         scen = goal_scenarios(m["env"]["id"], m["env"]["kwargs"], fidelity=args.fidelity,
                               duration_s=args.duration, control_period_s=args.control_period,
                               discard_s=args.discard, roads=roads)
-        seeds = args.seeds if args.seeds else held_out_seeds(args.n_seeds)
+        seeds = args.seeds if args.seeds else reserved_test_seeds(args.n_seeds)
+        cal = calibration_seeds(args.calibration_roads) if args.calibration_roads else []
         ev = evaluate_bundle(args.path, scen, seeds, compare=args.compare, which=args.which,
-                             processes=args.processes, progress=args.progress)
+                             processes=args.processes, progress=args.progress,
+                             calibration=cal)
     if status.code is not None:
         return status.code
     print(format_evaluation(ev))
@@ -203,6 +205,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     from training.evaluate import DEFAULT_COMPARE
     from training.hyperparams import ALGOS
+    from training.protocol import DEFAULT_TEST_ROADS, RESERVED_TEST_SEED_BASE
     from training.run import RunOptions
 
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -275,8 +278,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     e.add_argument("--road", nargs="+", default=None, metavar="CLASS@SPEED",
                    help="ISO 8608 roads, e.g. C@20 D@15 (default: the goal's)")
     e.add_argument("--seeds", type=int, nargs="+", default=None,
-                   help="road seeds (default the first --n-seeds test seeds)")
-    e.add_argument("--n-seeds", type=int, default=5)
+                   help="road seeds (default the first --n-seeds reserved test seeds, "
+                        f"{RESERVED_TEST_SEED_BASE} on: training.protocol)")
+    e.add_argument("--n-seeds", type=int, default=DEFAULT_TEST_ROADS,
+                   help=f"reserved test roads per scenario (default {DEFAULT_TEST_ROADS})")
+    e.add_argument("--calibration-roads", type=int, default=DEFAULT_TEST_ROADS, metavar="N",
+                   help="roads (seeds from 30000) on which best_constant[calibrated] is "
+                        f"searched (default {DEFAULT_TEST_ROADS}; 0: not run)")
     e.add_argument("--compare", nargs="*", default=list(DEFAULT_COMPARE),
                    help=f"laws beside the agent (default {' '.join(DEFAULT_COMPARE)})")
     e.add_argument("--processes", type=int, default=None)

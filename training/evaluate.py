@@ -29,13 +29,15 @@ from ces_env.common.provenance import jsonable
 from controllers import PassiveConstant, best_constant_current, default_laws, evaluate
 from controllers.agent import load_agent, read_manifest
 from controllers.harness import Scenario
-from training.protocol import held_out_seeds
+from training.protocol import calibration_seeds, paired_ratio_ci, reserved_test_seeds
 
 #: The goal scenarios of issue 10: (name, ISO 8608 class, speed [m/s]).
 GOAL_ROADS = (("C-20mps", "C", 20.0), ("D-15mps", "D", 15.0))
 #: Goal thresholds: comfort gain over the best constant, tyre-load increase allowed.
 GOAL_COMFORT_GAIN = 0.05
 GOAL_TYRE_LOAD_INCREASE = 0.02
+#: The comfort gain's 95 % interval must start at least this far below the yardstick.
+GOAL_COMFORT_LOWER_BOUND = 0.03
 #: Comparison controllers of ``ces-train evaluate`` (names of :func:`compare_controllers`).
 DEFAULT_COMPARE = ("passive_softest", "best_constant", "skyhook", "skyhook[sensors]",
                    "sh_add", "lqr")
@@ -200,10 +202,158 @@ def compare_controllers(names: Sequence[str]) -> dict[str, Any]:
     return out
 
 
+#: Name of the best constant current searched on the calibration roads (then played on
+#: the test roads): the yardstick one could deploy, reported beside ``best_constant``.
+CALIBRATED_CONSTANT = "best_constant[calibrated]"
+#: The law an agent is also judged against (issue 21): the tuned skyhook on the
+#: production sensors.
+REFERENCE_LAW = "skyhook[sensors]"
+
+
+def _ok_rows(rows: Sequence[Mapping[str, Any]], scenario: str, controller: str
+             ) -> dict[int, Mapping[str, Any]]:
+    return {int(r["seed"]): r for r in rows if r["scenario"] == scenario
+            and r["controller"] == controller and r["status"] == "ok"}
+
+
+def paired_change(rows: Sequence[Mapping[str, Any]], scenario: str, controller: str,
+                  reference: str, key: str) -> dict[str, Any]:
+    """``controller``'s mean ``key`` relative to ``reference``'s on the roads both ran.
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        Harness rows (``scenario``, ``controller``, ``seed``, ``status``, metrics).
+    scenario, controller, reference : str
+        Which rows to pair (by road seed).
+    key : str
+        The metric (``awk_rms_m_s2``, ``tyre_load_rms_ratio``, ...).
+
+    Returns
+    -------
+    dict
+        ``change`` (``mean(x) / mean(y) - 1``), ``low`` and ``high`` (its 95 % paired
+        bootstrap interval, :func:`training.protocol.paired_ratio_ci`), ``per_road_min``
+        and ``per_road_max`` (the range of the per-road ratios minus one) and ``roads``
+        (the number of pairs); NaN figures with fewer than two pairs.
+    """
+    a = _ok_rows(rows, scenario, controller)
+    b = _ok_rows(rows, scenario, reference)
+    common = sorted(set(a) & set(b))
+    x = [float(a[k][key]) for k in common]
+    y = [float(b[k][key]) for k in common]
+    out = {"change": math.nan, "low": math.nan, "high": math.nan,
+           "per_road_min": math.nan, "per_road_max": math.nan, "roads": len(common)}
+    if len(common) >= 2:
+        out["change"], out["low"], out["high"] = paired_ratio_ci(x, y)
+        per = [u / v - 1.0 for u, v in zip(x, y, strict=True)]
+        out["per_road_min"], out["per_road_max"] = min(per), max(per)
+    return out
+
+
+def goal_check(rows: Sequence[Mapping[str, Any]], scenario: str, agent: str,
+               reference: str = "best_constant") -> dict[str, Any]:
+    """The goal of issue 21 on one scenario, from paired comparisons.
+
+    Met when the Wk RMS is at least :data:`GOAL_COMFORT_GAIN` below ``reference``'s with
+    the 95 % interval's upper end of the change at most ``-GOAL_COMFORT_LOWER_BOUND``
+    (the gain's lower bound at least 3 %), and the RMS tyre load at most
+    :data:`GOAL_TYRE_LOAD_INCREASE` above it (point estimate).
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        Harness rows.
+    scenario, agent : str
+        The scenario and the agent's controller name.
+    reference : str
+        The yardstick (``best_constant`` or :data:`CALIBRATED_CONSTANT`).
+
+    Returns
+    -------
+    dict
+        ``comfort`` and ``tyre_load`` (:func:`paired_change`), ``comfort_gain`` (minus
+        the comfort change), ``comfort_gain_low`` (the gain's lower bound),
+        ``tyre_load_change``, ``met``.
+    """
+    c = paired_change(rows, scenario, agent, reference, "awk_rms_m_s2")
+    t = paired_change(rows, scenario, agent, reference, "tyre_load_rms_ratio")
+    gain, gain_low = -c["change"], -c["high"]
+    met = bool(gain >= GOAL_COMFORT_GAIN and gain_low >= GOAL_COMFORT_LOWER_BOUND
+               and t["change"] <= GOAL_TYRE_LOAD_INCREASE)
+    return {"reference": reference, "comfort": c, "tyre_load": t, "comfort_gain": gain,
+            "comfort_gain_low": gain_low, "tyre_load_change": t["change"], "met": met}
+
+
+def evaluate_baselines(scenarios: Sequence[Scenario], seeds: Sequence[int],
+                       calibration: Sequence[int] | None = None,
+                       compare: Sequence[str] = DEFAULT_COMPARE,
+                       processes: int | None = None, progress: bool = False
+                       ) -> dict[str, Any]:
+    """The comparison laws and the best constant currents on the test roads.
+
+    Computed once and shared by every agent evaluated on the same scenarios and roads
+    (:func:`evaluate_bundle`'s ``baselines``).
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+        The scenarios.
+    seeds : sequence of int
+        The test road seeds.
+    calibration : sequence of int, optional
+        Road seeds on which :data:`CALIBRATED_CONSTANT` is searched (default the first
+        ``len(seeds)`` calibration seeds of :mod:`training.protocol`); empty: not run.
+    compare : sequence of str
+        :data:`DEFAULT_COMPARE` names (``best_constant``: searched on the test roads).
+    processes : int, optional
+        Worker processes of the harness.
+    progress : bool
+        A line per run.
+
+    Returns
+    -------
+    dict
+        ``rows`` (harness rows), ``failures``, ``best_constant_a`` and
+        ``calibrated_constant_a`` (per scenario name), ``seeds``, ``calibration_seeds``
+        and ``scenarios`` (names).
+    """
+    seeds = [int(s) for s in seeds]
+    calibration = (calibration_seeds(len(seeds)) if calibration is None
+                   else [int(s) for s in calibration])
+    overlap = set(seeds) & set(calibration)
+    if overlap:
+        raise ValueError(f"calibration roads {sorted(overlap)} are also test roads")
+    laws = compare_controllers(compare)
+    rows: list[dict[str, Any]] = []
+    failures: list[dict[str, Any]] = []
+    best_a: dict[str, float] = {}
+    calibrated_a: dict[str, float] = {}
+    for sc in scenarios:
+        ctrls = dict(laws)
+        if "best_constant" in compare:
+            best_a[sc.name], _ = best_constant_current(sc, seeds, processes=processes)
+            ctrls["best_constant"] = PassiveConstant(best_a[sc.name], name="best_constant")
+            if calibration:
+                calibrated_a[sc.name], _ = best_constant_current(sc, calibration,
+                                                                 processes=processes)
+                ctrls[CALIBRATED_CONSTANT] = PassiveConstant(calibrated_a[sc.name],
+                                                             name=CALIBRATED_CONSTANT)
+        res = evaluate(ctrls, sc, seeds, processes=processes, keep_series=False,
+                       progress=progress)
+        rows += res.table.rows
+        failures += [dataclasses.asdict(f) for f in res.failures]
+    return {"rows": rows, "failures": failures, "best_constant_a": best_a,
+            "calibrated_constant_a": calibrated_a, "seeds": seeds,
+            "calibration_seeds": calibration, "scenarios": [s.name for s in scenarios]}
+
+
 def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = None,
                     seeds: Sequence[int] | None = None,
                     compare: Sequence[str] = DEFAULT_COMPARE, which: str = "best",
-                    processes: int | None = None, progress: bool = False) -> dict[str, Any]:
+                    processes: int | None = None, progress: bool = False,
+                    calibration: Sequence[int] | None = None,
+                    baselines: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Evaluate a bundle through the harness beside the comparison laws.
 
     Parameters
@@ -213,7 +363,8 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
     scenarios : sequence of Scenario, optional
         Default :func:`goal_scenarios` of the bundle's environment.
     seeds : sequence of int, optional
-        Road seeds; default the first 5 test seeds (:mod:`training.protocol`).
+        Road seeds; default :data:`training.protocol.DEFAULT_TEST_ROADS` reserved test
+        roads (:func:`training.protocol.reserved_test_seeds`).
     compare : sequence of str
         :data:`DEFAULT_COMPARE` names.
     which : {"best", "final"}
@@ -221,42 +372,52 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
         Worker processes for the laws (the agent runs in this process).
     progress : bool
         A line per run (the harness's ``progress``).
+    calibration : sequence of int, optional
+        Calibration roads of :data:`CALIBRATED_CONSTANT` (:func:`evaluate_baselines`).
+    baselines : mapping, optional
+        :func:`evaluate_baselines` of the same scenarios and seeds, to share between
+        agents; default computed here.
 
     Returns
     -------
     dict
         ``rows`` (one per controller, scenario and seed: the harness table), ``means``
         (per scenario and controller: Wk RMS, tyre load, dynamic travel, return per
-        second), ``best_constant_a`` per scenario, ``goal`` (per scenario: comfort gain
-        and tyre-load change against the best constant, met or not; ``met`` overall),
-        ``agent`` (name, observes, control period) and ``failures``.
+        second, runs), ``paired`` (per scenario and controller: :func:`paired_change` of
+        Wk RMS and tyre load against ``best_constant``, and the agent's against
+        :data:`CALIBRATED_CONSTANT` and :data:`REFERENCE_LAW`), ``best_constant_a`` and
+        ``calibrated_constant_a`` per scenario, ``goal`` (per scenario
+        :func:`goal_check` against ``best_constant``, ``calibrated`` the same against
+        :data:`CALIBRATED_CONSTANT`, ``vs_skyhook`` the agent against
+        :data:`REFERENCE_LAW`: Wk and tyre-load changes, ``matched`` when neither is
+        above; ``met`` overall), ``agent`` and ``failures``.
     """
     m = read_manifest(path)
     if scenarios is None:
         scenarios = goal_scenarios(m["env"]["id"], m["env"]["kwargs"])
-    seeds = list(seeds) if seeds is not None else held_out_seeds(5)
+    seeds = [int(s) for s in seeds] if seeds is not None else reserved_test_seeds()
+    if baselines is None:
+        baselines = evaluate_baselines(scenarios, seeds, calibration, compare,
+                                       processes=processes, progress=progress)
+    elif (list(baselines["seeds"]) != seeds
+          or list(baselines["scenarios"]) != [s.name for s in scenarios]):
+        raise ValueError("baselines were computed on other roads or scenarios")
     agent = load_agent(path, which=which)
-    laws = compare_controllers(compare)
-    rows: list[dict[str, Any]] = []
-    failures = []
-    best_a: dict[str, float] = {}
+    rows: list[dict[str, Any]] = list(baselines["rows"])
+    failures = list(baselines["failures"])
     for sc in scenarios:
-        ctrls = dict(laws)
-        if "best_constant" in compare:
-            best_a[sc.name], _ = best_constant_current(sc, seeds, processes=processes)
-            ctrls["best_constant"] = PassiveConstant(best_a[sc.name], name="best_constant")
-        res = evaluate(ctrls, sc, seeds, processes=processes, keep_series=False,
-                       progress=progress)
         res_a = evaluate({agent.name: agent}, sc, seeds, keep_series=False, progress=progress)
-        rows += res.table.rows + res_a.table.rows
-        failures += [dataclasses.asdict(f) for f in res.failures + res_a.failures]
-    names = [agent.name, *(n for n in compare if n in {r["controller"] for r in rows})]
+        rows += res_a.table.rows
+        failures += [dataclasses.asdict(f) for f in res_a.failures]
+    present = {r["controller"] for r in rows}
+    names = [agent.name, *(n for n in (*compare, CALIBRATED_CONSTANT) if n in present)]
     means: dict[str, dict[str, dict[str, float]]] = {}
+    paired: dict[str, dict[str, dict[str, Any]]] = {}
     for sc in scenarios:
         means[sc.name] = {}
+        paired[sc.name] = {}
         for n in names:
-            sel = [r for r in rows if r["scenario"] == sc.name and r["controller"] == n
-                   and r["status"] == "ok"]
+            sel = list(_ok_rows(rows, sc.name, n).values())
 
             def mean(key, sel=sel):
                 v = [float(r[key]) for r in sel if key in r]
@@ -267,25 +428,39 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
                                  "travel_dynamic_rms_m": mean("travel_dynamic_rms_m"),
                                  "return_per_s": mean("return") / sc.duration_s,
                                  "runs_ok": len(sel)}
+            if "best_constant" in present and n != "best_constant":
+                paired[sc.name][n] = {
+                    key: paired_change(rows, sc.name, n, "best_constant", key)
+                    for key in ("awk_rms_m_s2", "tyre_load_rms_ratio")}
     goal: dict[str, Any] = {}
-    if "best_constant" in compare:
-        met = True
+    if "best_constant" in present:
+        goal = {sc.name: goal_check(rows, sc.name, agent.name) for sc in scenarios}
+        goal["met"] = all(goal[sc.name]["met"] for sc in scenarios)
+        if CALIBRATED_CONSTANT in present:
+            cal = {sc.name: goal_check(rows, sc.name, agent.name, CALIBRATED_CONSTANT)
+                   for sc in scenarios}
+            cal["met"] = all(cal[sc.name]["met"] for sc in scenarios)
+            goal["calibrated"] = cal
+    if REFERENCE_LAW in present:
+        vs: dict[str, Any] = {}
         for sc in scenarios:
-            a, b = means[sc.name][agent.name], means[sc.name]["best_constant"]
-            gain = 1.0 - a["awk_rms_m_s2"] / b["awk_rms_m_s2"]
-            tyre = a["tyre_load_rms_ratio"] / b["tyre_load_rms_ratio"] - 1.0
-            ok = bool(gain >= GOAL_COMFORT_GAIN and tyre <= GOAL_TYRE_LOAD_INCREASE)
-            met = met and ok
-            goal[sc.name] = {"comfort_gain": gain, "tyre_load_change": tyre, "met": ok}
-        goal["met"] = met
+            c = paired_change(rows, sc.name, agent.name, REFERENCE_LAW, "awk_rms_m_s2")
+            t = paired_change(rows, sc.name, agent.name, REFERENCE_LAW, "tyre_load_rms_ratio")
+            vs[sc.name] = {"comfort": c, "tyre_load": t,
+                           "matched": bool(c["change"] <= 0.0 and t["change"] <= 0.0)}
+        vs["matched"] = all(vs[sc.name]["matched"] for sc in scenarios)
+        goal["vs_skyhook"] = vs
     return {"bundle": str(path), "which": which, "seeds": seeds,
+            "calibration_seeds": list(baselines["calibration_seeds"]),
             "agent": {"name": agent.name, "observes": agent.observes, "mode": agent.mode,
                       "algo": agent.algo, "control_period_s": agent.control_period_s,
                       "trained_on": trained_roads(m)},
             "scenarios": [{"name": s.name, "fidelity": s.fidelity, "duration_s": s.duration_s,
                            "discard_s": s.discard_s, "road": dict(s.road),
                            "control_period_s": s.make_env().dt} for s in scenarios],
-            "best_constant_a": best_a, "means": means, "goal": goal, "rows": rows,
+            "best_constant_a": dict(baselines["best_constant_a"]),
+            "calibrated_constant_a": dict(baselines["calibrated_constant_a"]),
+            "means": means, "paired": paired, "goal": goal, "rows": rows,
             "failures": failures}
 
 
@@ -329,8 +504,17 @@ def trained_roads(manifest: Mapping[str, Any]) -> str:
     return f"{road.get('kind', 'its env id')} road at {road.get('speed_m_s', math.nan):g} m/s"
 
 
+def _pct(x: float) -> str:
+    return f"{100 * x:+.1f}" if math.isfinite(x) else "nan"
+
+
+def _interval(c: Mapping[str, Any]) -> str:
+    """``-5.1 % [-6.0, -4.2]`` of a :func:`paired_change` result."""
+    return f"{_pct(c['change'])} % [{_pct(c['low'])}, {_pct(c['high'])}]"
+
+
 def format_evaluation(ev: Mapping[str, Any]) -> str:
-    """A plain-text table of :func:`evaluate_bundle`'s means and the goal check.
+    """A plain-text table of :func:`evaluate_bundle`'s means, intervals and goal check.
 
     Parameters
     ----------
@@ -340,44 +524,72 @@ def format_evaluation(ev: Mapping[str, Any]) -> str:
     Returns
     -------
     str
-        The table: per scenario and controller Wk RMS, tyre load, travel, return per
-        second and change against the best constant; then the goal and failed runs.
+        Per scenario and controller: Wk RMS, tyre load, travel, return per second, and
+        the paired change of Wk RMS and tyre load against the best constant with its 95 %
+        interval; then the goal checks, the agent against the tuned skyhook, the roads
+        and failed runs.
     """
     a = ev["agent"]
+    seeds = list(ev["seeds"])
+    cal = list(ev.get("calibration_seeds") or [])
     lines = [f"agent {a['name']} ({a['algo']}, decides every {a['control_period_s'] * 1e3:g} "
-             f"ms, observes {a['observes']}); road seeds {ev['seeds']}"]
+             f"ms, observes {a['observes']})",
+             f"test roads: {len(seeds)} per scenario, seeds {seeds[0]}-{seeds[-1]}"
+             if seeds == list(range(seeds[0], seeds[0] + len(seeds)))
+             else f"test roads: {len(seeds)} per scenario, seeds {seeds}"]
+    if cal:
+        lines.append(f"calibration roads (best_constant[calibrated]): {len(cal)}, seeds "
+                     f"{cal[0]}-{cal[-1]}")
     if a.get("trained_on"):
         lines.append(f"trained on {a['trained_on']}")
+    lines.append("changes are paired (same roads) means, 95 % paired-bootstrap intervals "
+                 "in brackets")
     for sc in ev["scenarios"]:
         name = sc["name"]
         bc = ev["best_constant_a"].get(name)
+        cc = (ev.get("calibrated_constant_a") or {}).get(name)
         lines += ["", f"{name}: {sc['fidelity']}, {sc['control_period_s'] * 1e3:g} ms, "
                       f"{sc['duration_s']:g} s (first {sc['discard_s']:g} s discarded)"
-                      + (f"; best constant {bc:.2f} A" if bc is not None else "")]
-        head = f"  {'controller':28s} {'a_wk [m/s^2]':>12s} {'F_dyn/F_st':>11s} " \
-               f"{'travel [mm]':>11s} {'return/s':>9s} {'vs best const.':>15s}"
-        lines.append(head)
-        ref = ev["means"][name].get("best_constant")
+                      + (f"; best constant {bc:.2f} A on these roads" if bc is not None
+                         else "")
+                      + (f", {cc:.2f} A on the calibration roads" if cc is not None else "")]
+        lines.append(f"  {'controller':28s} {'a_wk [m/s^2]':>12s} {'F_dyn/F_st':>11s} "
+                     f"{'travel [mm]':>11s} {'return/s':>9s}  {'Wk vs best const.':>24s}  "
+                     f"{'tyre load vs best const.':>24s}")
+        pair = (ev.get("paired") or {}).get(name, {})
         for n, v in ev["means"][name].items():
-            rel = ""
-            if ref is not None and ref["awk_rms_m_s2"] > 0:
-                rel = (f"{100 * (v['awk_rms_m_s2'] / ref['awk_rms_m_s2'] - 1):+.1f}% / "
-                       f"{100 * (v['tyre_load_rms_ratio'] / ref['tyre_load_rms_ratio'] - 1):+.1f}%")
+            p = pair.get(n)
+            rel = (f"  {_interval(p['awk_rms_m_s2']):>24s}  "
+                   f"{_interval(p['tyre_load_rms_ratio']):>24s}") if p else ""
             lines.append(f"  {n:28s} {v['awk_rms_m_s2']:12.4f} {v['tyre_load_rms_ratio']:11.4f} "
-                         f"{1e3 * v['travel_dynamic_rms_m']:11.2f} {v['return_per_s']:9.3f} "
-                         f"{rel:>15s}")
+                         f"{1e3 * v['travel_dynamic_rms_m']:11.2f} {v['return_per_s']:9.3f}"
+                         + rel)
     g = ev.get("goal") or {}
-    if g:
-        lines.append("")
+    need = (f"need gain >= {100 * GOAL_COMFORT_GAIN:g} % with its lower bound >= "
+            f"{100 * GOAL_COMFORT_LOWER_BOUND:g} %, tyre load <= "
+            f"{100 * GOAL_TYRE_LOAD_INCREASE:+g} %")
+    for label, block in (("best constant on these roads", g),
+                         ("best constant on the calibration roads", g.get("calibrated"))):
+        if not block:
+            continue
+        lines += ["", f"goal against the {label} ({need}):"]
         for sc in ev["scenarios"]:
-            x = g[sc["name"]]
-            lines.append(f"goal on {sc['name']}: comfort {100 * x['comfort_gain']:+.1f} % "
-                         f"(need >= {100 * GOAL_COMFORT_GAIN:g}), tyre load "
-                         f"{100 * x['tyre_load_change']:+.1f} % (need <= "
-                         f"{100 * GOAL_TYRE_LOAD_INCREASE:g}): "
-                         f"{'met' if x['met'] else 'not met'}")
-        lines.append(f"goal {'MET' if g['met'] else 'NOT MET'} (vs best constant current; "
-                     "'vs best const.' columns: Wk RMS / tyre load change)")
+            x = block[sc["name"]]
+            c = x["comfort"]
+            lines.append(f"  {sc['name']}: Wk gain {_pct(x['comfort_gain'])} % "
+                         f"[{_pct(-c['high'])}, {_pct(-c['low'])}], per road "
+                         f"{_pct(-c['per_road_max'])} to {_pct(-c['per_road_min'])} %; tyre "
+                         f"load {_interval(x['tyre_load'])}: "
+                         f"{'met' if x['met'] else 'not met'} ({c['roads']} roads)")
+        lines.append(f"  goal {'MET' if block['met'] else 'NOT MET'}")
+    vs = g.get("vs_skyhook")
+    if vs:
+        lines += ["", f"agent against {REFERENCE_LAW} (match: Wk and tyre load not above):"]
+        for sc in ev["scenarios"]:
+            x = vs[sc["name"]]
+            lines.append(f"  {sc['name']}: Wk {_interval(x['comfort'])}, tyre load "
+                         f"{_interval(x['tyre_load'])}: "
+                         f"{'matched' if x['matched'] else 'not matched'}")
     if ev["failures"]:
         lines.append(f"{len(ev['failures'])} run(s) failed: " + "; ".join(
             f"{f['controller']} | {f['scenario']} | seed {f['seed']}: {f['error']}"
