@@ -180,6 +180,70 @@ def test_dual_ascent_moves_each_price_by_its_deterministic_validation_episodes(t
     assert run.tyre_prices() == " ".join(f"{c}:{want[c]:.4g}" for c in ("C", "D"))
 
 
+class _SavingConstantPolicy(_ConstantPolicy):
+    """A constant stand-in model that records where it was saved."""
+
+    def save(self, path) -> None:
+        self.saved_to = path
+
+    _logger = None
+
+
+def test_best_model_is_chosen_by_the_road_relative_score_on_every_class(tmp_path):
+    """select_by='road_relative' (the default with a road-relative reward): the score is
+    the mean road-relative return per second over the randomisation's classes at its
+    lowest and highest speed, re-measured here with plain environments and the reward's
+    formula; the model kept is the one with the best score, whatever the preset's own
+    return says."""
+    import io
+
+    from training.envs import RoadRandomization, make_vec_env
+    from training.hyperparams import load_hyperparams
+    from training.run import RunOptions
+    from training.run.loop import RunLoop
+
+    rr = {"classes": ["C", "D"], "speeds_m_s": [15, 20], "reward": {"tyre_price": 1.0}}
+    hp = load_hyperparams("ppo", COMFORT, road_randomization=rr,
+                          overrides=["env_wrapper=null", "normalize=false", "n_envs=2",
+                                     "env_kwargs.episode_duration_s=1.0"])
+    opts = RunOptions(n_eval_episodes=2, progress=False, tensorboard=False)
+    run = RunLoop(hp, tmp_path, 0, 1000, opts, io.StringIO())
+    assert run.select_by == "road_relative"
+    run.venv, run.vn = make_vec_env(hp.env_id, hp.env_kwargs, 2, 0, None, 1, 0.99,
+                                    road_randomization=hp.road_randomization)
+    run.dt = 5e-3
+    scores = {}
+    for step, action in enumerate((-1.0, -0.6, 0.6)):  # 0.3, 0.56, 1.34 A
+        run.model = _SavingConstantPolicy(action)
+        run.validate(step)
+        # the score re-measured: the road-relative reward of plain wrapped envs
+        per = []
+        for cls in ("C", "D"):
+            for speed in (15.0, 20.0):
+                env = RoadRandomization(gym.make(COMFORT, episode_duration_s=1.0),
+                                        classes=[cls], speeds_m_s=[speed, speed],
+                                        reward=rr["reward"])
+                rets = []
+                for seed in run.val_seeds:
+                    env.reset(seed=seed)
+                    total, n, done = 0.0, 0, False
+                    while not done:
+                        _, r, term, trunc, _ = env.step(np.array([action], np.float32))
+                        total, n, done = total + r, n + 1, term or trunc
+                    rets.append(total / (n * 5e-3))
+                per.append(np.mean(rets))
+        scores[step] = float(np.mean(per))
+        assert run.curve[-1]["val_score"] == pytest.approx(scores[step], rel=1e-6)  # float32
+        assert run.curve[-1]["val_road_relative_per_s"] == run.curve[-1]["val_score"]
+    best = max(scores, key=scores.get)
+    assert run.best_step == best and run.best_score == pytest.approx(scores[best])
+    own = [r["val_return_per_s"] for r in run.curve]
+    assert int(np.argmax(own)) != best  # the preset's return would have kept another
+    with pytest.raises(ValueError, match="needs a road-relative reward"):
+        RunLoop(load_hyperparams("ppo", COMFORT), tmp_path, 0, 1000,
+                RunOptions(select_by="road_relative", progress=False), io.StringIO())
+
+
 def test_road_relative_reward_refuses_draws_without_a_yardstick():
     from training.envs import RoadRandomization
 
@@ -226,17 +290,22 @@ def test_shipped_yardstick_reproduces_in_the_training_env():
 
 @pytest.mark.slow
 def test_shipped_best_current_is_the_goal_scenarios_comfort_best():
-    """The best constant of one tabled road, searched again in the goal's scenario on the
-    table's seeds (the harness's search, as ``ces-train evaluate`` runs it)."""
+    """The best constant of one tabled road is still the best of its grid neighbours when
+    searched again in the goal's scenario on the table's seeds (the harness's search, as
+    ``ces-train evaluate`` runs it, over the tabled current and the currents 0.1 A either
+    side: 60 episodes instead of the whole grid's 280, which took 5 minutes; the whole
+    table is re-measured by ``python -m training.road_references --check``)."""
     from controllers import best_constant_current
     from training.road_references import RoadReferences, _goal_scenario
 
     refs = RoadReferences()
     rows = refs.table["classes"]["D"]
     k = rows["speeds_m_s"].index(15.0)
+    tabled = rows["best_current_a"][k]
+    near = [round(tabled + d, 6) for d in (-0.1, 0.0, 0.1)]
     best, _ = best_constant_current(_goal_scenario("D", 15.0), refs.table["seeds"],
-                                    processes=2)
-    assert best == pytest.approx(rows["best_current_a"][k])
+                                    currents_a=near, processes=2)
+    assert best == pytest.approx(tabled)
 
 
 def test_roughness_observation_is_the_bias_corrected_running_rms():

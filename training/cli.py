@@ -83,7 +83,8 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
     opts = dict(eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes,
                 n_test_episodes=args.test_episodes, checkpoint_freq=args.checkpoint_freq,
                 progress=not args.no_progress, tensorboard=args.tensorboard,
-                torch_threads=args.torch_threads, vec_env=args.vec_env)
+                torch_threads=args.torch_threads, vec_env=args.vec_env,
+                select_by=args.select_by)
     opts = {k: v for k, v in opts.items() if v is not None}
     command = ["ces-train", *argv]
     with exit_status("ces-train", failed=(RuntimeError,),
@@ -207,6 +208,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from training.hyperparams import ALGOS
     from training.protocol import DEFAULT_TEST_ROADS, RESERVED_TEST_SEED_BASE
     from training.run import RunOptions
+    from training.run.options import SELECTION_SCORES
 
     argv = list(sys.argv[1:] if argv is None else argv)
     d = RunOptions()
@@ -247,6 +249,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help=f"test roads of the final evaluation (default {d.n_test_episodes})")
     t.add_argument("--checkpoint-freq", type=int, default=None,
                    help=f"steps between checkpoints (default {d.checkpoint_freq})")
+    t.add_argument("--select-by", choices=("auto", *SELECTION_SCORES), default=None,
+                   help="what chooses the bundle's best model: validation_return (the env "
+                        "id's return on its own road) or road_relative (the road-relative "
+                        "return on every class of the road randomisation, goal-aligned); "
+                        "default auto: road_relative when the run has a road-relative "
+                        "reward")
     t.add_argument("--torch-threads", type=int, default=None,
                    help=f"torch threads (default {d.torch_threads})")
     tb = t.add_mutually_exclusive_group()

@@ -32,7 +32,8 @@ from training.run.options import CHECKPOINT_DIR, REPLAY_FILE, STATE_FILE, RunOpt
 #: Columns of ``learning_curve.csv``.
 CURVE_COLUMNS = ("timesteps", "wall_s", "episodes", "train_return_per_s", "val_return_per_s",
                  "val_return_per_s_std", "val_awk_rms_m_s2", "val_tyre_load_rms_ratio",
-                 "val_terminated", "best_val_return_per_s", "tyre_prices")
+                 "val_terminated", "best_val_return_per_s", "tyre_prices",
+                 "val_road_relative_per_s", "val_score", "best_val_score")
 
 
 class RunLoop:
@@ -76,6 +77,15 @@ class RunLoop:
         self.val_seeds = validation_seeds(options.n_eval_episodes)
         self.test_seeds = held_out_seeds(options.n_test_episodes)
         self.gamma = float(hp.algo_kwargs.get("gamma", 0.99))
+        has_rr = bool((hp.road_randomization or {}).get("reward"))
+        self.select_by = options.select_by if options.select_by != "auto" else (
+            "road_relative" if has_rr else "validation_return")
+        if self.select_by == "road_relative" and not has_rr:
+            raise ValueError("select_by = 'road_relative' needs a road-relative reward (a "
+                             "road randomisation with a 'reward' key); use "
+                             "'validation_return'")
+        #: The best selection score so far (``best`` keeps the best validation return).
+        self.best_score = -math.inf
 
         ref = reference_for(hp.env_id, self.val_seeds, hp.env_kwargs)
         self.val_ref = "" if ref is None else "; on these roads " + ", ".join(
@@ -152,12 +162,16 @@ class RunLoop:
             :func:`training.envs.evaluate_on_seeds`'s result.
         """
         t1 = time.perf_counter()
-        self.update_tyre_prices()
+        per_road = self.road_relative_validation()
+        self.update_tyre_prices(per_road)
         res = evaluate_on_seeds(self.model, self.hp.env_id, self.hp.env_kwargs,
                                 self.val_seeds, self.vn, self.hp.frame_stack,
                                 wrapper=self.hp.env_wrapper)  # the id's road
-        if res["return_per_s"] > self.best:
-            self.best, self.best_step = res["return_per_s"], t
+        rel = (float(np.mean([r["return_per_s"] for r in per_road.values()]))
+               if per_road else math.nan)
+        score = rel if self.select_by == "road_relative" else res["return_per_s"]
+        if score > self.best_score:
+            self.best_score, self.best, self.best_step = score, res["return_per_s"], t
             self.model.save(self.out / MODEL_FILE)
             if self.vn is not None:
                 self.vn.save(self.out / VECNORMALIZE_FILE)
@@ -170,30 +184,72 @@ class RunLoop:
                "val_awk_rms_m_s2": res["awk_rms_m_s2"],
                "val_tyre_load_rms_ratio": res["tyre_load_rms_ratio"],
                "val_terminated": res["terminated"], "best_val_return_per_s": self.best,
-               "tyre_prices": self.tyre_prices()}
+               "tyre_prices": self.tyre_prices(), "val_road_relative_per_s": rel,
+               "val_score": score, "best_val_score": self.best_score}
         self.curve.append(row)
         self.write_curve()
         logger = getattr(self.model, "_logger", None)
         if logger is not None:
             for k in ("val_return_per_s", "val_awk_rms_m_s2", "val_tyre_load_rms_ratio",
-                      "train_return_per_s"):
-                logger.record(f"eval/{k}", row[k])
+                      "train_return_per_s", "val_road_relative_per_s", "val_score"):
+                if math.isfinite(row[k]):
+                    logger.record(f"eval/{k}", row[k])
             logger.dump(t)
         self.print_progress(t, validated=True)
         return res
 
-    def update_tyre_prices(self) -> dict[str, float] | None:
+    def road_relative_validation(self) -> dict[tuple[str, float], dict[str, Any]]:
+        """The validation roads on every class of a road-relative reward's randomisation.
+
+        For each class of the road randomisation the deterministic policy plays the
+        validation roads at the lowest and the highest speed drawn, priced by the
+        road-relative reward at its *starting* tyre price (``tyre_price``; a dual ascent's
+        moving prices would make scores of different validations incomparable).  The
+        mean of the returns per second is the goal-aligned selection score
+        (:class:`~training.run.options.RunOptions` ``select_by="road_relative"``): each
+        road's comfort and tyre load relative to its best constant current, on both
+        roads, instead of one preset's return on one road.
+
+        Returns
+        -------
+        dict
+            ``(class, speed)`` -> :func:`training.envs.evaluate_on_seeds`'s result; empty
+            without a road-relative reward (or before the model and envs exist).
+        """
+        rr = self.hp.road_randomization
+        rw = (rr or {}).get("reward")
+        if not rw or self.venv is None or self.model is None:
+            return {}
+        lo, hi = rr["speeds_m_s"]
+        out: dict[tuple[str, float], dict[str, Any]] = {}
+        for cls in rr["classes"]:
+            for speed in sorted({lo, hi}):
+                one = {"classes": [cls], "speeds_m_s": [speed, speed],
+                       "reward": {**rw, "price_rate": 0.0}}
+                out[(cls, float(speed))] = evaluate_on_seeds(
+                    self.model, self.hp.env_id, self.hp.env_kwargs, self.val_seeds, self.vn,
+                    self.hp.frame_stack, wrapper=self.hp.env_wrapper, road_randomization=one)
+        return out
+
+    def update_tyre_prices(self, per_road: dict[tuple[str, float], dict[str, Any]] | None = None
+                           ) -> dict[str, float] | None:
         """One dual-ascent step of the road-relative reward's tyre prices (at a validation).
 
         Only with a road-relative reward whose ``price_rate`` is above 0.  For each class of
-        the road randomisation the deterministic policy plays the validation roads at the
-        lowest and the highest speed drawn; ``r_c`` is the mean over those episodes of
-        the RMS dynamic tyre force over the best constant's (the yardstick,
-        :class:`training.road_references.RoadReferences`), and the price moves to
-        ``clip(lambda_c + price_rate (r_c^2 - target_tyre_ratio^2), 0, 100)`` in every
-        training env.  Deterministic episodes measure the constraint of the policy that
-        is shipped: the training episodes carry the exploration noise, whose switching
-        alone raises the tyre load (prices driven by them climbed on both classes).
+        the road randomisation, ``r_c`` is the mean over the episodes of
+        :meth:`road_relative_validation` (the validation roads at the lowest and the
+        highest speed drawn, deterministic policy) of the RMS dynamic tyre force over the
+        best constant's (the yardstick, :class:`training.road_references.RoadReferences`),
+        and the price moves to ``clip(lambda_c + price_rate (r_c^2 -
+        target_tyre_ratio^2), 0, 100)`` in every training env.  Deterministic episodes
+        measure the constraint of the policy that is shipped: the training episodes carry
+        the exploration noise, whose switching alone raises the tyre load (prices driven
+        by them climbed on both classes).
+
+        Parameters
+        ----------
+        per_road : dict, optional
+            :meth:`road_relative_validation`'s result (measured here when not given).
 
         Returns
         -------
@@ -206,23 +262,17 @@ class RunLoop:
             return None
         from training.road_references import RoadReferences
 
+        if per_road is None:
+            per_road = self.road_relative_validation()
         price_lo, price_hi = ROAD_REWARD_RANGES["tyre_price"]
         refs = RoadReferences()
         f_static = self._static_tyre_load_n()
-        lo, hi = rr["speeds_m_s"]
         current = self.venv.get_attr("tyre_prices")[0]
         new: dict[str, float] = {}
         for cls in rr["classes"]:
-            ratios = []
-            for speed in sorted({lo, hi}):
-                one = {"classes": [cls], "speeds_m_s": [speed, speed],
-                       "reward": {**rw, "price_rate": 0.0}}
-                res = evaluate_on_seeds(self.model, self.hp.env_id, self.hp.env_kwargs,
-                                        self.val_seeds, self.vn, self.hp.frame_stack,
-                                        wrapper=self.hp.env_wrapper, road_randomization=one)
-                ref = refs.lookup(cls, speed)
-                ratios.append(res["tyre_load_rms_ratio"] * f_static
-                              / math.sqrt(ref.tyre_force_sq_mean_n2))
+            ratios = [res["tyre_load_rms_ratio"] * f_static
+                      / math.sqrt(refs.lookup(cls, speed).tyre_force_sq_mean_n2)
+                      for (c, speed), res in per_road.items() if c == cls]
             r = float(np.mean(ratios))
             new[cls] = min(max(current[cls] + rw["price_rate"] * (
                 r * r - rw["target_tyre_ratio"] ** 2), price_lo), price_hi)
@@ -275,9 +325,16 @@ class RunLoop:
         pct = 100.0 * t / self.total
         val = ""
         if validated and self.curve:
-            val = (f"  val {self.curve[-1]['val_return_per_s']:+.3f}/s, a_wk "
-                   f"{self.curve[-1]['val_awk_rms_m_s2']:.3f} (best {self.best:+.3f} at "
-                   f"{self.best_step:,}){self.val_ref}")
+            last = self.curve[-1]
+            if self.select_by == "road_relative":
+                val = (f"  val road-relative {last['val_road_relative_per_s']:+.3f}/s (best "
+                       f"{self.best_score:+.3f} at {self.best_step:,}; best constant about "
+                       f"-1); own road {last['val_return_per_s']:+.3f}/s, a_wk "
+                       f"{last['val_awk_rms_m_s2']:.3f}{self.val_ref}")
+            else:
+                val = (f"  val {last['val_return_per_s']:+.3f}/s, a_wk "
+                       f"{last['val_awk_rms_m_s2']:.3f} (best {self.best:+.3f} at "
+                       f"{self.best_step:,}){self.val_ref}")
             if self.curve[-1].get("tyre_prices"):
                 val += f"  tyre prices {self.curve[-1]['tyre_prices']}"
         tr = self.train_return_per_s()
@@ -322,7 +379,8 @@ class RunLoop:
                 getattr(self.model, "replay_buffer", None) is not None:
             self.model.save_replay_buffer(tmp / REPLAY_FILE)
         state = {"timesteps": t, "generation": self.generation, "curve": self.curve,
-                 "best": self.best, "best_step": self.best_step, "wall_s": self.wall(),
+                 "best": self.best, "best_step": self.best_step,
+                 "best_score": self.best_score, "wall_s": self.wall(),
                  "eval_wall_s": self.eval_wall, "episodes": self.episodes()}
         atomic_write_json(tmp / STATE_FILE, jsonable(state), indent=1)
         if final.exists():

@@ -30,11 +30,13 @@ REPLAY_FILE = "replay_buffer.pkl"
 SUMMARY_FILE = "summary.json"
 
 
+#: What chooses the bundle's best model (:class:`RunOptions`'s ``select_by``).
+SELECTION_SCORES = ("validation_return", "road_relative")
 #: The allowed values of the :class:`RunOptions` fields.
 _FIELDS = {"eval_freq": Int(0), "n_eval_episodes": Int(1), "n_test_episodes": Int(1),
            "checkpoint_freq": Int(0), "keep_checkpoints": Int(1), "progress": Bool(),
            "tensorboard": Bool(optional=True), "torch_threads": Int(1),
-           "vec_env": Choice(VEC_ENVS)}
+           "vec_env": Choice(VEC_ENVS), "select_by": Choice(("auto", *SELECTION_SCORES))}
 
 
 @dataclass(frozen=True)
@@ -65,6 +67,16 @@ class RunOptions:
         The training envs: SB3's ``DummyVecEnv`` over single envs (default; takes the
         observation wrappers) or the compiled batch (:class:`ces_env.env.sb3.CesVecEnv`,
         the same episodes in two compiled calls a step; :func:`training.envs.make_vec_env`).
+    select_by : {"auto", "validation_return", "road_relative"}
+        What chooses the best model (the bundle's ``model.zip``) at each validation:
+        ``validation_return``, the env id's return per second on its own road (the
+        preset's reward, e.g. the Comfort preset on class C at 20 m/s);
+        ``road_relative``, the goal-aligned score of a road-relative reward (the mean
+        road-relative return per second over every class of the road randomisation at
+        its lowest and highest speed, on the validation roads, at the reward's
+        starting tyre price: :meth:`training.run.loop.RunLoop.road_relative_validation`);
+        ``auto`` (default), ``road_relative`` when the run has a road-relative reward,
+        else ``validation_return``.
     """
 
     eval_freq: int = 20_000
@@ -76,6 +88,7 @@ class RunOptions:
     tensorboard: bool | None = None
     torch_threads: int = 1
     vec_env: str = "dummy"
+    select_by: str = "auto"
 
     def __post_init__(self) -> None:
         check_fields(self, _FIELDS)

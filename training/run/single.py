@@ -244,6 +244,8 @@ def resume_run(path: str | Path, total_steps: int | None = None,
     run.dt = env_rec["control_period_s"]
     run.curve = list(state["curve"])
     run.best, run.best_step = float(state["best"]), int(state["best_step"])
+    # a checkpoint from before select_by chose by the validation return
+    run.best_score = float(state.get("best_score", state["best"]))
     run.wall_before = float(state["wall_s"])
     run.eval_wall = float(state.get("eval_wall_s", 0.0))
     road = training_road_seed(run.seed, gen)
