@@ -477,3 +477,47 @@ def test_report_directory_copy_is_self_contained(cli_report, tmp_path):
     md = (moved / "report.md").read_text()
     for link in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md):
         assert (moved / link).is_file(), link
+
+
+def test_one_name_one_law_the_tuned_gains_by_name_everywhere():
+    """Issue 21 §3: ``skyhook`` in a ces-bench file is the law ``ces-train evaluate`` and
+    ``default_laws`` call ``skyhook`` (the tuned gains), for every tuned law and either
+    mode; ``<law>_derived`` keeps the gains derived from the car (and its own name)."""
+    import gymnasium as gym
+
+    from controllers import default_laws
+    from controllers.report.controller_specs import DERIVED_LAWS, parse_controllers
+    from controllers.tune import TUNED_LAWS, load_tuned_gains
+    from training.evaluate import compare_controllers
+
+    env = gym.make("ces_env/SemiActiveQuarterCar-v0", fidelity="map")
+    tuned = load_tuned_gains()
+    assert set(DERIVED_LAWS) == {f"{n}_derived" for n in TUNED_LAWS}
+
+    def gains(ctrl, law):
+        ctrl.bind(env)  # the LQR keeps its weights in a dict
+        return {k: getattr(ctrl, k) if hasattr(ctrl, k)
+                else ctrl.weights[k.removesuffix("_weight")] for k in tuned[law]}
+
+    for mode in ("oracle", "sensors"):
+        by_default = {c.name: c for c in default_laws(mode)}
+        for law in TUNED_LAWS:
+            (spec,) = parse_controllers([law], mode)
+            name = law if mode == "oracle" else f"{law}[sensors]"
+            assert spec.name == name
+            got = gains(spec.build(), law)
+            assert got == pytest.approx(tuned[law])
+            assert got == pytest.approx(gains(by_default[name], law))
+            assert got == pytest.approx(gains(compare_controllers([name])[name], law))
+            (d,) = parse_controllers([f"{law}_derived"], mode)
+            assert d.name == f"{law}_derived" + ("" if mode == "oracle" else "[sensors]")
+            derived = gains(d.build(), law)
+            assert derived != pytest.approx(got)  # the derived defaults differ
+    # a mapping fills only the gains it does not set
+    (h,) = parse_controllers([{"law": "hybrid", "alpha": 0.5}], "oracle")
+    assert h.params == {**tuned["hybrid"], "alpha": 0.5}
+    # the body's critical damping, 2 sqrt(k_s m_s), for the derived skyhook
+    (d,) = parse_controllers(["skyhook_derived"], "oracle")
+    car = env.unwrapped.config.car_params
+    c = d.build().bind(env).c_sky_n_s_per_m
+    assert c == pytest.approx(2.0 * (car.spring_rate_n_per_m * car.sprung_mass_kg) ** 0.5)

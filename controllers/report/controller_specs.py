@@ -21,7 +21,7 @@ from ces_env.common.validation import Real, ValidationError, choice
 from controllers import default_laws, registry
 from controllers.base import MODES
 from controllers.report.config_fields import ConfigError, solenoid_range_a
-from controllers.tune import load_tuned_gains
+from controllers.tune import TUNED_LAWS, load_tuned_gains
 
 #: Law name -> :class:`controllers.registry.Law` (class, fixed constructor arguments): the
 #: one list of law names, :data:`controllers.registry.LAWS`.
@@ -58,7 +58,8 @@ class ControllerSpec:
     name : str
         Label in the tables (unique).
     law : str
-        Key of :data:`LAWS`.
+        Key of :data:`LAWS`, or one of :data:`DERIVED_LAWS` (the law with its derived
+        gains).
     params : dict
         Constructor arguments given (units in the parameter names, e.g. ``[N s/m]``).
     mode : {"oracle", "sensors"}
@@ -72,12 +73,40 @@ class ControllerSpec:
 
     def build(self):
         """A fresh, unbound controller."""
-        return LAWS[self.law].make(self.mode, self.name or None, **self.params)
+        return LAWS[_split_derived(self.law)[0]].make(self.mode, self.name or None,
+                                                      **self.params)
+
+
+#: Suffix of the name of a tuned law with the gains derived from the car and valve alone
+#: (``skyhook_derived``: ``c_sky = 2 sqrt(k_s m_s)``, :mod:`controllers.laws`).
+DERIVED_SUFFIX = "_derived"
+#: The derived variants' names (one per tuned law of :data:`controllers.tune.TUNED_LAWS`).
+DERIVED_LAWS = tuple(f"{n}{DERIVED_SUFFIX}" for n in TUNED_LAWS)
 
 
 def known_controllers() -> list[str]:
     """Every law name a configuration or ``--controllers`` accepts."""
-    return [*LAWS, *ALL_LAWS_ALIASES]
+    return [*LAWS, *DERIVED_LAWS, *ALL_LAWS_ALIASES]
+
+
+def _split_derived(law: str) -> tuple[str, bool]:
+    """``("skyhook", True)`` for ``skyhook_derived``; ``(law, False)`` otherwise."""
+    if law in DERIVED_LAWS:
+        return law[:-len(DERIVED_SUFFIX)], True
+    return law, False
+
+
+def _with_tuned_gains(law: str, params: Mapping[str, Any], derived: bool) -> dict[str, Any]:
+    """``params`` with the tuned gains of ``law`` filled in where not given (one name, one
+    law: ``skyhook`` is the tuned skyhook in a file as in ``default_laws`` and ``ces-train
+    evaluate``); unchanged for a derived variant."""
+    if derived:
+        return dict(params)
+    return {**load_tuned_gains().get(law, {}), **dict(params)}
+
+
+def _derived_name(law: str, mode: str) -> str:
+    return f"{law}{DERIVED_SUFFIX}" + ("" if mode == "oracle" else "[sensors]")
 
 
 def _default_law_names() -> list[str]:
@@ -137,7 +166,8 @@ def _check_law_params(where: str, law: str, params: Mapping[str, Any],
 def _make_spec(where: str, law: str, params: dict[str, Any], mode: str,
                name: str | None, current_range_a: tuple[float, float] | None = None
                ) -> ControllerSpec:
-    _check_law_params(where, law, params, current_range_a or solenoid_range_a())
+    _check_law_params(where, _split_derived(law)[0], params,
+                      current_range_a or solenoid_range_a())
     spec = ControllerSpec(name or "", law, dict(params), mode)
     try:
         ctrl = spec.build()
@@ -166,7 +196,13 @@ def parse_controllers(data: Any, mode: str,
     Returns
     -------
     tuple of ControllerSpec
-        In the file's order (``default_laws`` expanded, with the tuned gains).
+        In the file's order (``default_laws`` expanded).  A tuned law given by name
+        (``skyhook``, or ``{law: skyhook, ...}``) gets the gains of
+        ``controllers/data/tuned_gains.json`` for every gain the entry does not set, as
+        :func:`controllers.default_laws` and ``ces-train evaluate`` build it (one name,
+        one law); ``<law>_derived`` (``skyhook_derived``, ...) is the same law with the
+        gains derived from the car and valve alone, named so in the tables.  The gains
+        are written into each spec, so ``config.json`` re-runs exactly these.
 
     Raises
     ------
@@ -198,9 +234,16 @@ def parse_controllers(data: Any, mode: str,
                     specs.append(_make_spec(where, law, dict(tuned.get(law, {})), mode,
                                             ctrl.name, current_range_a))
                 continue
-            if entry not in LAWS:
+            law, derived = _split_derived(entry)
+            if law not in LAWS:
                 raise _unknown_controller(where, entry)
-            specs.append(_make_spec(where, entry, {}, mode, None, current_range_a))
+            # a tuned law by name is named as default_laws names it (a tuned hybrid is
+            # "hybrid", not "hybrid_0.79"); its derived variant "<law>_derived"
+            name = (_derived_name(law, mode) if derived else
+                    (law if mode == "oracle" else f"{law}[sensors]") if law in TUNED_LAWS
+                    else None)
+            specs.append(_make_spec(where, entry, _with_tuned_gains(law, {}, derived), mode,
+                                    name, current_range_a))
             continue
         if not isinstance(entry, Mapping):
             raise ConfigError(f"{where} = {entry!r}: must be a law name or a mapping "
@@ -209,11 +252,14 @@ def parse_controllers(data: Any, mode: str,
         if "law" not in entry:
             raise ConfigError(f"{where}: missing key 'law'; known controllers: "
                               f"{', '.join(LAWS)}")
-        law = entry.pop("law")
+        given = entry.pop("law")
+        law, derived = _split_derived(given)
         if law not in LAWS:
-            raise _unknown_controller(f"{where}.law", law)
+            raise _unknown_controller(f"{where}.law", given)
         m = choice(f"{where}.mode", entry.pop("mode", mode), MODES)
         name = entry.pop("name", None)
+        if name is None and derived:
+            name = _derived_name(law, m)
         if name is not None and (not isinstance(name, str) or not name.strip()):
             raise ConfigError(f"{where}.name = {name!r}: must be a non-empty string")
         allowed = _law_params(law)
@@ -221,7 +267,8 @@ def parse_controllers(data: Any, mode: str,
             if key not in allowed:
                 raise ConfigError(f"{where} ({law}): unknown parameter {key!r}; allowed: "
                                   f"{['law', 'name', 'mode', *allowed]}")
-        specs.append(_make_spec(where, law, entry, m, name, current_range_a))
+        specs.append(_make_spec(where, given, _with_tuned_gains(law, entry, derived), m,
+                                name, current_range_a))
     names = [s.name for s in specs]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
