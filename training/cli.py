@@ -12,9 +12,11 @@ lists the hyperparameter keys a file may use.
 
 Exit status: 0 done; 1 evaluation with failed runs, or a run that failed on the
 executor; 2 bad input (an unknown hyperparameter key, an existing output directory,
-...); 130 interrupted (a checkpoint is left to ``--resume`` from); the messages and
-statuses come from :class:`ces_env.common.cli.exit_status`.  May import :mod:`training`
-and :mod:`controllers` (lazily, after the arguments are read) and :mod:`ces_env`.
+...); 130 interrupted (Ctrl-C), 143 terminated (SIGTERM): in both cases a training run
+writes a checkpoint to ``--resume`` from first (SIGTERM is raised as Ctrl-C is); the
+messages and statuses come from :class:`ces_env.common.cli.exit_status`.  May import
+:mod:`training` and :mod:`controllers` (lazily, after the arguments are read) and
+:mod:`ces_env`.
 """
 
 from __future__ import annotations
@@ -86,7 +88,7 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 torch_threads=args.torch_threads, vec_env=args.vec_env)
     opts = {k: v for k, v in opts.items() if v is not None}
     command = ["ces-train", *argv]
-    with exit_status("ces-train", failed=(RuntimeError,),
+    with exit_status("ces-train", failed=(RuntimeError,), sigterm=True,
                      bad_input=(HyperparamError, FileExistsError, FileNotFoundError,
                                 ValueError, ImportError)) as status:
         if args.resume:
@@ -148,8 +150,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     )
     from training.protocol import held_out_seeds
 
-    with exit_status("ces-train", bad_input=(ValueError, FileNotFoundError,
-                                             ImportError)) as status:
+    with exit_status("ces-train", bad_input=(ValueError, FileNotFoundError, ImportError),
+                     sigterm=True) as status:
         m = read_manifest(args.path)
         roads = GOAL_ROADS
         if args.road:
@@ -199,7 +201,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     -------
     int
         The exit status (module docstring: 0 done, 1 failed runs, 2 bad input, 130
-        interrupted).
+        interrupted, 143 terminated).
     """
     from training.evaluate import DEFAULT_COMPARE
     from training.hyperparams import ALGOS

@@ -1,7 +1,8 @@
 """Command-line entry points of the physics tools: ``ces-valve`` and ``ces-damper``.
 
 Exit statuses and messages come from :class:`ces_env.common.cli.exit_status`: 0 done,
-2 bad input or an existing output directory (without ``--overwrite``), 130 interrupted.
+2 bad input or an existing output directory (without ``--overwrite``), 130 interrupted
+(Ctrl-C), 143 terminated (SIGTERM; handled as Ctrl-C is, finished files are complete).
 ``ces-bench`` (the controller report) lives in :mod:`controllers.report.cli`.  May import
 the tools (lazily, after the arguments are read) and :mod:`ces_env.common`.
 """
@@ -32,7 +33,7 @@ def valve_main(argv: list[str] | None = None) -> int:
     -------
     int
         Exit status: 0 done, 2 an existing output directory (without ``--overwrite``),
-        130 interrupted.
+        130 interrupted, 143 terminated (SIGTERM).
     """
     parser = argparse.ArgumentParser(
         prog="ces-valve", description="Virtual flow bench of the CES valve model."
@@ -49,7 +50,7 @@ def valve_main(argv: list[str] | None = None) -> int:
     from ces_env.tools.flow_bench import run_default_bench
 
     t0 = time.perf_counter()
-    with exit_status("ces-valve", bad_input=(FileExistsError,),
+    with exit_status("ces-valve", bad_input=(FileExistsError,), sigterm=True,
                      interrupted=_FILES_COMPLETE) as status:
         s = run_default_bench(args.out, ValveParams(variant=args.variant),
                               overwrite=args.overwrite)
@@ -88,7 +89,7 @@ def damper_main(argv: list[str] | None = None) -> int:
     -------
     int
         Exit status: 0 done, 2 bad input or an existing output directory, 130
-        interrupted.
+        interrupted, 143 terminated (SIGTERM).
     """
     from ces_env.tools.dyno import (
         DEFAULT_AMPLITUDE_M,
@@ -119,7 +120,7 @@ def damper_main(argv: list[str] | None = None) -> int:
     from ces_env.tools.dyno import run_default_dyno
 
     t0 = time.perf_counter()
-    with exit_status("ces-damper", bad_input=(FileExistsError, ValueError),
+    with exit_status("ces-damper", bad_input=(FileExistsError, ValueError), sigterm=True,
                      interrupted=_FILES_COMPLETE) as status:
         res = run_default_dyno(args.out, overwrite=args.overwrite,
                                velocities_m_s=args.velocities, currents_a=args.currents,

@@ -9,9 +9,9 @@ During a run, every ``eval_freq`` steps the deterministic policy plays one episo
 each validation road (:data:`training.protocol.VALIDATION_SEEDS`) with the training
 normalisation statistics frozen; the validation return per second goes to the learning
 curve and, when it is the best so far, the model and its statistics become the bundle's
-``model.zip`` and ``vecnormalize.pkl``.  Every ``checkpoint_freq`` steps (and on Ctrl-C)
-a checkpoint holds the model, the statistics, the replay buffer (off-policy) and the
-curve so far.  At the end the chosen model is tested on the test roads
+``model.zip`` and ``vecnormalize.pkl``.  Every ``checkpoint_freq`` steps (and on Ctrl-C
+or SIGTERM) a checkpoint holds the model, the statistics, the replay buffer (off-policy)
+and the curve so far.  At the end the chosen model is tested on the test roads
 (:data:`training.protocol.TEST_SEEDS`), which nothing before has seen.
 
 Modules: :mod:`~training.run.options` (:class:`RunOptions`, validated, and the run

@@ -3,7 +3,7 @@
 :class:`RunLoop` holds a run's state while it trains (model, envs, curve, best model,
 timing) and drives stable-baselines3's ``learn`` with one callback that validates every
 ``eval_freq`` steps (the best model becomes the bundle's ``model.zip``), checkpoints every
-``checkpoint_freq`` steps (and on Ctrl-C) and prints progress lines.  Imports
+``checkpoint_freq`` steps (and on Ctrl-C or SIGTERM) and prints progress lines.  Imports
 stable-baselines3 lazily, :mod:`training.envs` and :mod:`training.protocol`.
 """
 
@@ -19,6 +19,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from ces_env.common.cli import Terminated
 from ces_env.common.files import atomic_write_json
 from ces_env.common.provenance import jsonable
 from controllers.agent import CURVE_FILE, MODEL_FILE, VECNORMALIZE_FILE
@@ -347,7 +348,8 @@ class RunLoop:
         Raises
         ------
         KeyboardInterrupt
-            Re-raised after a checkpoint is written and the resume command printed.
+            Re-raised after a checkpoint is written and the resume command printed (also
+            :class:`ces_env.common.cli.Terminated`, SIGTERM under ``ces-train``).
         """
         from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
@@ -380,9 +382,10 @@ class RunLoop:
         try:
             self.model.learn(remaining, callback=cb, reset_num_timesteps=start_step == 0,
                              tb_log_name=self.hp.algo, progress_bar=False)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (exit_status raises it so)
             ck = self.checkpoint(int(self.model.num_timesteps))
-            print(f"\n[{self.tag}] interrupted at {self.model.num_timesteps:,} steps; "
+            what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+            print(f"\n[{self.tag}] {what} at {self.model.num_timesteps:,} steps; "
                   f"checkpoint {ck}; continue with: ces-train train --resume {self.out}",
                   file=self.stream, flush=True)
             raise
