@@ -118,3 +118,26 @@ def test_sigterm_of_ces_train_writes_an_intact_checkpoint_and_exits_143(tmp_path
     assert (ck / "vecnormalize.pkl").is_file()
     assert not (run_dir / "agent.json").exists()  # not finished: resumable, not kept
     assert not [p for p in ck.parent.iterdir() if p.name.endswith(".partial")]
+
+
+@pytest.mark.slow
+def test_sigterm_of_the_tuning_keeps_the_finished_laws_and_exits_143(tmp_path):
+    """SIGTERM while the second law is searched: exit 143, the message says where the
+    first law's gains are (the partial file beside --out), --out is not written."""
+    out = tmp_path / "g.json"
+    code = ("import sys; from controllers.tune.cli import main; "
+            "sys.exit(main(sys.argv[1:]))")
+    proc = _start(code, "--laws", "passive", "lqr", "--objective", "road_holding",
+                  "--seeds", "0", "--duration-s", "5", "--discard-s", "0.5", "--speed-m-s",
+                  "30", "--fidelity", "linear", "--check-fidelity", "none",
+                  "--grid-points", "3", "--max-refine-evals", "2", "--out", str(out),
+                  cwd=tmp_path)
+    text, err = _terminate_when(proc, "[passive] done", timeout_s=120)
+    assert proc.returncode == 143, (text, err)
+    partial = tmp_path / "g.partial.json"
+    assert err.strip() == (f"python -m controllers.tune: terminated (SIGTERM); the finished "
+                           f"laws (passive) are in {partial}"), err
+    from controllers.tune import load_tuned_gains
+
+    assert set(load_tuned_gains(partial)) == {"passive"}
+    assert not out.exists()

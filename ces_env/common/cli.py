@@ -1,8 +1,9 @@
 """Exit statuses of the command-line entry points: the one error handler they share.
 
-``ces-valve``, ``ces-damper``, ``ces-bench`` and ``ces-train`` run their work inside
-:class:`exit_status`, which turns what goes wrong into the exit status and the one-line
-message of every command:
+``ces-valve``, ``ces-damper``, ``ces-bench``, ``ces-train`` and ``python -m
+controllers.tune`` run their work inside :class:`exit_status` (all with ``sigterm=True``),
+which turns what goes wrong into the exit status and the one-line message of every
+command:
 
 * an exception listed as ``failed`` (e.g. a run that failed on an executor): ``prog:
   <message>`` on stderr, status 1;

@@ -84,9 +84,12 @@ number of workers: the same command gives the same history on a laptop and on a 
 Every evaluated set of gains and its value is kept in :attr:`TuneResult.history`, saved
 with the best gains in the gains file.
 
-Tuned gains live in ``controllers/data/tuned_gains.json`` (:data:`DEFAULT_GAINS_PATH`,
-package data), written by the command line and read by :func:`load_tuned_gains`;
-:func:`tuned_default_laws` is :func:`controllers.default_laws` with those gains.
+The shipped tuned gains live in ``controllers/data/tuned_gains.json``
+(:data:`DEFAULT_GAINS_PATH`, package data), read by :func:`load_tuned_gains`;
+:func:`tuned_default_laws` is :func:`controllers.default_laws` with those gains.  The
+command line writes ``results/tune/tuned_gains.json`` by default and never replaces an
+existing file without ``--overwrite``: the shipped file is produced by
+``python -m controllers.tune --out controllers/data/tuned_gains.json --overwrite``.
 :func:`tune` and the file record the scenario, seeds, objective, search options, the
 search history, the package version and the exact command line, so a run can be redone.
 

@@ -1,10 +1,12 @@
 """What a tuning run produces: :class:`TuneResult` and the tuned-gains file.
 
-Tuned gains live in ``controllers/data/tuned_gains.json`` (:data:`DEFAULT_GAINS_PATH`,
-package data), written by :func:`save_tuned_gains` (atomically) and read by
-:func:`load_tuned_gains`; :func:`tuned_default_laws` is :func:`controllers.default_laws`
-with those gains.  Imports the search space (to check a file's laws and keywords) and the
-registry.
+The shipped tuned gains live in ``controllers/data/tuned_gains.json``
+(:data:`DEFAULT_GAINS_PATH`, package data), read by :func:`load_tuned_gains`; a gains
+file is written by :func:`save_tuned_gains` (atomically).  The command line writes
+``results/tune/tuned_gains.json`` by default; it rewrites the shipped file only when
+told to, ``--out controllers/data/tuned_gains.json --overwrite``.
+:func:`tuned_default_laws` is :func:`controllers.default_laws` with the shipped gains.
+Imports the search space (to check a file's laws, keywords and values) and the registry.
 """
 
 from __future__ import annotations
@@ -20,11 +22,12 @@ from pathlib import Path
 from typing import Any
 
 from ces_env import __version__
+from ces_env.common.validation import ValidationError
 from controllers.base import Controller
 from controllers.registry import DEFAULT_LAWS, make_default_laws
 from controllers.tune.space import LAWS, law_spec
 
-#: Where the command line writes, and :func:`load_tuned_gains` reads, the tuned gains.
+#: The shipped gains file, which :func:`load_tuned_gains` reads by default.
 DEFAULT_GAINS_PATH = Path(__file__).resolve().parent.parent / "data" / "tuned_gains.json"
 _FORMAT = "ces_env tuned gains v1"
 
@@ -215,11 +218,29 @@ def save_tuned_gains(results: Sequence[TuneResult], path: str | os.PathLike, *,
     Path
         ``path``.
     """
-    doc = {"format": _FORMAT, "version": package_version(), "command": command,
-           "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-           "gains": {r.law: dict(r.gains) for r in results},
-           "results": {r.law: r.to_dict() for r in results}}
-    return _write_json_atomic(path, doc)
+    return _write_json_atomic(path, tuned_gains_document(results, command=command))
+
+
+def tuned_gains_document(results: Sequence[TuneResult], *, command: str | None = None
+                         ) -> dict[str, Any]:
+    """The content of the gains file :func:`save_tuned_gains` writes.
+
+    Parameters
+    ----------
+    results : sequence of TuneResult
+        One per law (a later result of the same law wins).
+    command : str, optional
+        The command line that produced the results (recorded).
+
+    Returns
+    -------
+    dict
+        ``{"format", "version", "command", "created_utc", "gains", "results"}``.
+    """
+    return {"format": _FORMAT, "version": package_version(), "command": command,
+            "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "gains": {r.law: dict(r.gains) for r in results},
+            "results": {r.law: r.to_dict() for r in results}}
 
 
 def load_tuned_gains(path: str | os.PathLike | None = None) -> dict[str, dict[str, float]]:
@@ -236,15 +257,37 @@ def load_tuned_gains(path: str | os.PathLike | None = None) -> dict[str, dict[st
     FileNotFoundError
         A given ``path`` does not exist.
     ValueError
-        Not a gains file, or a law or keyword that :data:`LAWS` does not know.
+        Not JSON or not a gains file, a law or keyword that :data:`LAWS` does not know,
+        or a gain that is not a real number in its range (NaN, negative, a string, ...;
+        :data:`controllers.tune.space.GAIN_RANGES`): the message starts with the file
+        and names the law, the gain and the allowed range
+        (``<file>: skyhook.c_sky_n_s_per_m = -1.0 is outside the allowed range ...``).
     """
     p = DEFAULT_GAINS_PATH if path is None else Path(path)
     if path is None and not p.exists():
         return {}
-    doc = json.loads(p.read_text())
+    try:
+        doc = json.loads(p.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{p}: not a tuned-gains file (not JSON: {exc})") from None
     if not isinstance(doc, dict) or doc.get("format") != _FORMAT:
         raise ValueError(f"{p} is not a tuned-gains file (format {_FORMAT!r})")
-    return {law: law_spec(law).check_gains(g) for law, g in doc["gains"].items()}
+    gains = doc.get("gains")
+    if not isinstance(gains, dict):
+        raise ValueError(f"{p}: 'gains' must be a mapping law -> {{gain: value}}, got "
+                         f"{type(gains).__name__}")
+    out = {}
+    for law, g in gains.items():
+        try:
+            if not isinstance(g, dict):
+                raise ValueError(f"gains of law {law!r} must be a mapping gain -> value, "
+                                 f"got {type(g).__name__}")
+            out[law] = law_spec(law).check_gains(g)
+        except ValidationError as exc:
+            raise type(exc)(f"{p}: {exc}") from None
+        except ValueError as exc:
+            raise ValueError(f"{p}: {exc}") from None
+    return out
 
 
 def tuned_default_laws(mode: str = "oracle", path: str | os.PathLike | None = None,

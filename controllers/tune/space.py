@@ -14,13 +14,26 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from ces_env.common.validation import lookup
+from ces_env.common.validation import check_range, lookup
 from controllers.base import Controller
 from controllers.laws import body_critical_damping, sh_add_crossover, wheel_critical_damping
 from controllers.registry import law
 
 #: Laws the command line tunes by default (``passive`` is there to check the search).
 TUNED_LAWS = ("skyhook", "groundhook", "hybrid", "add", "sh_add", "lqr")
+
+#: The allowed range of each gain a gains file may set, ``(lower, upper, lower_open)``:
+#: the damping gains and the crossover above 0, the blend in [0, 1], the currents and the
+#: LQR weights at least 0 (a law checks its currents against the valve's range when it is
+#: bound to an env).
+GAIN_RANGES: dict[str, tuple[float, float, bool]] = {
+    "c_sky_n_s_per_m": (0.0, math.inf, True), "c_gnd_n_s_per_m": (0.0, math.inf, True),
+    "crossover_rad_s": (0.0, math.inf, True), "alpha": (0.0, 1.0, False),
+    "current_a": (0.0, math.inf, False), "low_current_a": (0.0, math.inf, False),
+    "high_current_a": (0.0, math.inf, False), "comfort_weight": (0.0, math.inf, False),
+    "road_holding_weight": (0.0, math.inf, False), "travel_weight": (0.0, math.inf, False),
+    "force_weight": (0.0, math.inf, False),
+}
 
 
 @dataclass(frozen=True)
@@ -142,7 +155,7 @@ class LawSpec:
     to_kwargs: Callable[[Mapping[str, float], Any], dict[str, float]] = _identity_kwargs
 
     def check_gains(self, gains: Mapping[str, Any]) -> dict[str, float]:
-        """``gains`` as floats; ValueError naming any keyword the law does not take.
+        """``gains`` as floats, each a real number in its range (:data:`GAIN_RANGES`).
 
         Parameters
         ----------
@@ -157,12 +170,23 @@ class LawSpec:
         ------
         ValueError
             A keyword not in :attr:`keywords`.
+        ValidationTypeError
+            A value that is not a real number (a str, a bool, None, ...), naming
+            ``<law>.<keyword>``.
+        ValidationError
+            A NaN, infinite or out-of-range value, naming ``<law>.<keyword>`` and the
+            allowed range.
         """
         unknown = sorted(set(gains) - set(self.keywords))
         if unknown:
             raise ValueError(f"law {self.name!r} has no gain(s) {unknown}; its gains are "
                              f"{list(self.keywords)}")
-        return {k: float(v) for k, v in gains.items()}
+        out = {}
+        for k, v in gains.items():
+            lo, hi, lo_open = GAIN_RANGES.get(k, (-math.inf, math.inf, False))
+            out[k] = check_range(f"{self.name}.{k}", v, lo, hi, lo_open=lo_open,
+                                 hi_open=math.isinf(hi))
+        return out
 
     def make(self, mode: str = "oracle", name: str | None = None,
              **gains: float) -> Controller:
