@@ -3,7 +3,9 @@
 mid-run is retried or reported without losing the others; the core package imports
 without Ray.
 
-One local Ray with 2 CPUs serves the module (started once, shut down after).
+One local Ray with 2 CPUs serves the module (started once, shut down after): a new one,
+``ray.init(address="local")`` with ``RAY_ADDRESS`` unset, never a cluster another program
+left running on this machine.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import contextlib
 import dataclasses
 import io
 import json
+import os
 import subprocess
 import sys
 
@@ -37,7 +40,12 @@ from test_report import TINY_YAML  # noqa: E402  (the same tiny set)
 
 @pytest.fixture(scope="module")
 def ray_local():
-    """A local Ray with 2 CPUs for the module (the executors use it and leave it up)."""
+    """A new local Ray with 2 CPUs for the module (the executors use it and leave it up).
+
+    ``address="local"`` starts one even when a cluster is running on this machine, and
+    ``RAY_ADDRESS`` is unset meanwhile so nothing the tests start (a ``RayExecutor``
+    without an address) joins another program's cluster.
+    """
     import ray
     from ray import cloudpickle
 
@@ -45,11 +53,16 @@ def ray_local():
     # process's path only): their controllers travel by value.
     for name in ("test_sweep_faults", __name__):
         cloudpickle.register_pickle_by_value(sys.modules[name])
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    yield ray
-    ray.shutdown()
-    for name in ("test_sweep_faults", __name__):
-        cloudpickle.unregister_pickle_by_value(sys.modules[name])
+    saved = os.environ.pop("RAY_ADDRESS", None)
+    try:
+        ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+        yield ray
+    finally:
+        ray.shutdown()
+        if saved is not None:
+            os.environ["RAY_ADDRESS"] = saved
+        for name in ("test_sweep_faults", __name__):
+            cloudpickle.unregister_pickle_by_value(sys.modules[name])
 
 
 def _rows(res):

@@ -79,6 +79,7 @@ def parse_road_randomization(text: str) -> dict:
 
 
 def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    from controllers.executors import RayConnectionError
     from training.hyperparams import HyperparamError
     from training.run import RunOptions, resume_run, summarise_dir, train
 
@@ -129,11 +130,15 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
             return 2
         road = (parse_road_randomization(args.road_randomization)
                 if args.road_randomization else None)
-        train(algo, env_id, out, hyperparams=args.hyperparams, overrides=sets,
-              total_steps=args.total_steps, seeds=args.seeds or 1,
-              first_seed=args.first_seed, options=RunOptions(**opts), command=command,
-              overwrite=args.overwrite, stream=sys.stdout, executor=args.executor,
-              address=args.address, road_randomization=road)
+        try:
+            train(algo, env_id, out, hyperparams=args.hyperparams, overrides=sets,
+                  total_steps=args.total_steps, seeds=args.seeds or 1,
+                  first_seed=args.first_seed, options=RunOptions(**opts), command=command,
+                  overwrite=args.overwrite, stream=sys.stdout, executor=args.executor,
+                  address=args.address, road_randomization=road)
+        except RayConnectionError as exc:
+            print(f"ces-train: --address {args.address}: {exc.reason}", file=sys.stderr)
+            return 2
     if status.code is not None:
         return status.code
     return 0

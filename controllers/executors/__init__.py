@@ -17,8 +17,10 @@ one outcome per task, **in task order**, whatever the engine and the number of w
   (``PR_SET_PDEATHSIG``), and are terminated when :meth:`~Executor.map_groups` leaves,
   normally or by an exception, so no worker outlives a run.
 * :class:`RayExecutor` (``"ray"``): the tasks are Ray remote tasks on ``ray.init(address)``
-  (a local Ray started on demand when no address is given and none is running, or an
-  existing cluster: ``ray start --head`` then ``address="auto"`` or ``"HOST:6379"``).
+  (a new local Ray started on demand when no address is given and none is running in
+  this process, never a cluster left running; or an existing cluster: ``ray start
+  --head`` then ``address="auto"`` or ``"HOST:6379"``; an address where nothing answers
+  raises :class:`RayConnectionError` within ``CONNECT_TIMEOUT_S``).
   A lost worker or node reruns its tasks (Ray's ``max_retries``, system failures only:
   ``retry_exceptions=False``); a task still failing is a :class:`TaskFailure`.
   Ray is imported only here, lazily: the core package imports without it
@@ -47,7 +49,11 @@ re-exports their public names.
 from controllers.executors.factory import EXECUTORS, make_executor
 from controllers.executors.interface import Executor, TaskFailure
 from controllers.executors.local import LocalExecutor
-from controllers.executors.ray_cluster import RAY_INSTALL_HINT, RayExecutor
+from controllers.executors.ray_cluster import (
+    RAY_INSTALL_HINT,
+    RayConnectionError,
+    RayExecutor,
+)
 
-__all__ = ["EXECUTORS", "RAY_INSTALL_HINT", "Executor", "LocalExecutor", "RayExecutor",
-           "TaskFailure", "make_executor"]
+__all__ = ["EXECUTORS", "RAY_INSTALL_HINT", "Executor", "LocalExecutor",
+           "RayConnectionError", "RayExecutor", "TaskFailure", "make_executor"]

@@ -1,14 +1,21 @@
 """The Ray executor: tasks as Ray remote tasks on a local Ray or an existing cluster.
 
 Ray is imported only here, and only when a :class:`RayExecutor` is made (``pip install
-"ces-env[scale]"``); the core package imports without it.  Imports
-:mod:`controllers.executors.interface` (and Ray, lazily).
+"ces-env[scale]"``); the core package imports without it.  An address where no cluster
+answers fails in one line (:class:`RayConnectionError`) within
+:data:`CONNECT_TIMEOUT_S`, before any run; without an address a fresh local Ray is
+started (``ray.init(address="local")``), never one another program left running (unless
+``RAY_ADDRESS`` names it).  Imports :mod:`controllers.executors.interface` (and Ray,
+lazily).
 """
 
 from __future__ import annotations
 
 import math
+import os
 import pickle
+import socket
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -16,6 +23,109 @@ from controllers.executors.interface import Executor, TaskFailure, failure_from,
 
 #: How to install Ray (the ``scale`` extra).
 RAY_INSTALL_HINT = 'pip install "ces-env[scale]"'
+
+#: Longest wait [s] for a cluster's address to accept a connection (checked before
+#: ``ray.init``, which can retry for minutes).
+CONNECT_TIMEOUT_S = 10.0
+
+
+class RayConnectionError(ConnectionError, ValueError):
+    """No Ray cluster answers at the address (a ``ConnectionError`` and a ``ValueError``).
+
+    Parameters
+    ----------
+    address : str
+        The address asked for.
+    reason : str
+        One line: what was tried and what happened.
+
+    Attributes
+    ----------
+    address, reason : str
+        As given; the message is ``address '<address>': <reason>``.
+    """
+
+    def __init__(self, address: str, reason: str) -> None:
+        self.address = address
+        self.reason = reason
+        super().__init__(f"address {address!r}: {reason}")
+
+    def __reduce__(self):  # picklable with its two fields
+        return (type(self), (self.address, self.reason))
+
+
+def _host_port(text: str) -> tuple[str, int] | None:
+    """``HOST:PORT`` (``[v6]:PORT``) as (host, port); None when it is not of that form."""
+    host, sep, port = text.rpartition(":")
+    host = host.strip("[]")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        return None
+    return host, int(port)
+
+
+def check_address(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+    """Check that something accepts connections at a Ray address, within ``timeout_s``.
+
+    ``"auto"`` is resolved as Ray resolves it (``RAY_ADDRESS``, then the cluster ``ray
+    start`` left on this machine); ``ray://HOST:PORT`` and ``HOST:PORT`` are tried with a
+    TCP connection (also at the address Ray uses for this machine's own host names).
+
+    Parameters
+    ----------
+    address : str
+        ``"auto"``, ``"HOST:PORT"`` or ``"ray://HOST:PORT"`` (``"local"``, a new local
+        Ray, passes unchecked).
+    timeout_s : float
+        The longest wait, all attempts together [s].
+
+    Raises
+    ------
+    RayConnectionError
+        Not of those forms, no cluster found (``"auto"``), or nothing accepts a
+        connection there within ``timeout_s`` (refused, unreachable, timed out).
+    """
+    target = address
+    if address == "local":  # ray.init starts a new local Ray
+        return
+    if address == "auto":
+        try:
+            from ray._private.services import canonicalize_bootstrap_address
+
+            target = canonicalize_bootstrap_address("auto")
+        except ConnectionError as exc:
+            raise RayConnectionError(address, str(exc).splitlines()[0]) from None
+        except Exception:  # noqa: BLE001 - a Ray without this helper: ray.init decides
+            return
+        if target is None:
+            return
+    parsed = _host_port(target[len("ray://"):] if target.startswith("ray://") else target)
+    if parsed is None:
+        raise RayConnectionError(address, "is not auto, HOST:PORT or ray://HOST:PORT "
+                                 "(e.g. 127.0.0.1:6379)")
+    hosts = [parsed[0]]
+    if not target.startswith("ray://"):
+        try:  # Ray connects to this machine's own names at its node address
+            from ray._private.services import resolve_ip_for_localhost
+
+            hosts.append(resolve_ip_for_localhost(parsed[0]))
+        except Exception:  # noqa: BLE001, S110 - the given host is tried anyway
+            pass
+    deadline = time.monotonic() + float(timeout_s)
+    errors = []
+    for host in dict.fromkeys(hosts):
+        left = deadline - time.monotonic()
+        if left <= 0:
+            break
+        try:
+            with socket.create_connection((host, parsed[1]), timeout=left):
+                return
+        except TimeoutError:
+            errors.append(f"{host}:{parsed[1]}: no answer")
+        except OSError as exc:
+            errors.append(f"{host}:{parsed[1]}: {exc.strerror or exc}")
+    raise RayConnectionError(address, (
+        f"no Ray cluster answers ({'; '.join(errors) or 'no time left'}; waited up to "
+        f"{float(timeout_s):g} s): start one with `ray start --head` or check the address"))
 
 
 def _import_ray():
@@ -65,6 +175,15 @@ class RayExecutor(Executor):
     ValueError
         ``num_cpus`` with ``address``, ``num_cpus`` < 1, ``max_retries`` < 0 or
         ``cpus_per_task`` <= 0.
+    RayConnectionError
+        Nothing answers at ``address`` within :data:`CONNECT_TIMEOUT_S`
+        (:func:`check_address`); a ``ValueError`` too.
+
+    Notes
+    -----
+    Without ``address`` and with no Ray running in this process, a new local Ray is
+    started (``address="local"``): a cluster another program left running on this
+    machine is never joined, unless the ``RAY_ADDRESS`` environment variable names it.
     """
 
     name = "ray"
@@ -83,6 +202,8 @@ class RayExecutor(Executor):
         if not float(cpus_per_task) > 0:
             raise ValueError(f"cpus_per_task: {cpus_per_task}; allowed: a number > 0")
         _import_ray()  # fail here, before any run, when Ray is missing
+        if address is not None:
+            check_address(address)  # and when nothing answers at the address
         self.address = address
         self.num_cpus = None if num_cpus is None else int(num_cpus)
         self.max_retries = int(max_retries)
@@ -102,11 +223,36 @@ class RayExecutor(Executor):
             kw.update(self.init_kwargs)
             if self.address is not None:
                 kw["address"] = self.address
-            elif self.num_cpus is not None:
-                kw["num_cpus"] = self.num_cpus
-            ray.init(**kw)
+            else:  # a fresh local Ray, not a cluster left running (unless RAY_ADDRESS)
+                kw.setdefault("address", None if os.environ.get("RAY_ADDRESS") else "local")
+                if self.num_cpus is not None:
+                    kw["num_cpus"] = self.num_cpus
+            try:
+                ray.init(**kw)
+            except Exception as exc:
+                if self.address is None:
+                    raise
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+                raise RayConnectionError(self.address, f"ray.init failed: "
+                                         f"{type(exc).__name__}: {first}") from None
             self._started_here = True
         return ray
+
+    def connect(self) -> RayExecutor:
+        """Start or join Ray now (otherwise done by the first :meth:`map_groups`).
+
+        Returns
+        -------
+        RayExecutor
+            ``self``.
+
+        Raises
+        ------
+        RayConnectionError
+            ``ray.init`` failed at the given address.
+        """
+        self._ray()
+        return self
 
     @property
     def workers(self) -> int:

@@ -25,7 +25,9 @@ def main(argv: list[str] | None = None) -> int:
     tasks (:mod:`controllers.executors`) on a local Ray started here or, with
     ``--address``, on a running cluster; the rows are the same as a local run's.
     Exit status 0 when the report is written, 1 when it is written but some runs raised,
-    2 on bad input or a non-empty output directory (without ``--overwrite``), 130 when
+    2 on bad input, a non-empty output directory (without ``--overwrite``) or an
+    ``--address`` where no cluster answers (within
+    :data:`controllers.executors.ray_cluster.CONNECT_TIMEOUT_S`), 130 when
     interrupted (Ctrl-C), 143 on SIGTERM (in both cases the worker processes are stopped
     and nothing is left at ``--out``).  Hidden ``.<out>.partial-*`` directories that a
     killed run (SIGKILL) left are removed at the start of the next run
@@ -102,10 +104,15 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     executor = None
     if args.executor == "ray":
-        from controllers.executors import RayExecutor
+        from controllers.executors import RayConnectionError, RayExecutor
 
         try:
             executor = RayExecutor(address=args.address, num_cpus=args.processes)
+            if args.address is not None:
+                executor.connect()  # a cluster that is not there: one line, before any run
+        except RayConnectionError as exc:
+            print(f"ces-bench: --address {args.address}: {exc.reason}", file=sys.stderr)
+            return 2
         except (ImportError, ValueError) as exc:
             print(f"ces-bench: --executor ray: {exc}", file=sys.stderr)
             return 2

@@ -39,7 +39,7 @@ from ces_env.common.validation import ValidationError, check_range, integer, pat
 from ces_env.physics.damper import FIDELITIES
 from ces_env.roads.iso8608 import ISO8608_BAND_CYCLES_PER_M
 from controllers.base import MODES
-from controllers.executors import EXECUTORS, make_executor
+from controllers.executors import EXECUTORS, RayConnectionError, make_executor
 from controllers.tune.driver import default_scenario, tune
 from controllers.tune.objective import OBJECTIVES, Baseline
 from controllers.tune.results import TuneResult, save_tuned_gains, tuned_gains_document
@@ -382,10 +382,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         ex = make_executor(a.executor, address=a.address,
                            processes=None if a.executor == "ray" and
                            (a.address is not None or a.processes == 1) else a.processes)
+        if a.address is not None:
+            ex.connect()  # a cluster that is not there: one line, before any run
+    except RayConnectionError as exc:
+        print(f"{PROG}: error: --address {a.address}: {exc.reason}", file=sys.stderr)
+        return 2
     except (ImportError, ValueError) as exc:
-        what = f"--address {a.address}" if a.address is not None else \
-            f"--executor {a.executor}"
-        print(f"{PROG}: error: {what}: {exc}", file=sys.stderr)
+        print(f"{PROG}: error: --executor {a.executor}: {exc}", file=sys.stderr)
         return 2
 
     print(f"tuning {a.laws} for {a.objective or 'each law its own objective'!r} on "
