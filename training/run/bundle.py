@@ -29,6 +29,9 @@ from training.envs import ROAD_RANDOMIZATION, RoadRandomization
 from training.hyperparams import ALGOS
 from training.protocol import training_road_seed
 
+#: The learning-curve figure of a bundle (beside ``learning_curve.csv``).
+CURVE_FIGURE = "learning_curve.png"
+
 if TYPE_CHECKING:
     from training.run.loop import RunLoop
 
@@ -190,3 +193,65 @@ def manifest(run: RunLoop, env_rec: dict[str, Any], run_cfg: dict[str, Any], t: 
         "versions": bundle_package_versions(), "git_revision": git_revision(),
         "platform": platform.platform(),
     }
+
+
+def plot_learning_curve(curve: list[dict[str, Any]], path: Any, title: str = "",
+                        best_step: int | None = None, select_by: str = "validation_return"
+                        ) -> None:
+    """Draw a run's learning curve (``learning_curve.png`` of the bundle).
+
+    Top: the validation return per second on the env id's road and the training return
+    (last 20 episodes), and, with a road-relative reward, the road-relative validation
+    score (best constant current about -1); the model kept (``best_step``) marked.
+    Bottom: the validation Wk RMS and the tyre load.
+
+    Parameters
+    ----------
+    curve : list of dict
+        The rows of ``learning_curve.csv`` (:data:`training.run.loop.CURVE_COLUMNS`).
+    path : path-like
+        The PNG to write (replaced).
+    title : str
+        Figure title (the bundle's name).
+    best_step : int, optional
+        The step of the model kept.
+    select_by : str
+        What chose it (:class:`~training.run.options.RunOptions`), for the legend.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import math
+
+    import matplotlib.pyplot as plt
+
+    if not curve:
+        return
+    t = [r["timesteps"] / 1e6 for r in curve]
+
+    def col(k):
+        return [float(r.get(k, math.nan)) if r.get(k) is not None else math.nan
+                for r in curve]
+
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True,
+                                 constrained_layout=True)
+    ax.plot(t, col("val_return_per_s"), "o-", ms=3, label="validation, own road")
+    ax.plot(t, col("train_return_per_s"), "-", alpha=0.6, label="training (last 20 ep.)")
+    rel = col("val_road_relative_per_s")
+    if any(math.isfinite(v) for v in rel):
+        ax.plot(t, rel, "s-", ms=3, label="validation, road-relative (all classes)")
+    if best_step is not None and best_step >= 0:
+        ax.axvline(best_step / 1e6, color="k", ls=":", lw=1,
+                   label=f"model kept ({select_by})")
+    ax.set_ylabel("return [1/s]")
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(title, fontsize=10)
+    bx.plot(t, col("val_awk_rms_m_s2"), "o-", ms=3, color="C0", label="Wk RMS [m/s^2]")
+    bx.set_ylabel("validation Wk RMS [m/s^2]")
+    cx = bx.twinx()
+    cx.plot(t, col("val_tyre_load_rms_ratio"), "s-", ms=3, color="C3",
+            label="tyre load RMS / static")
+    cx.set_ylabel("tyre load RMS / static", color="C3")
+    bx.set_xlabel("training steps [millions]")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -87,6 +87,7 @@ class RunLoop:
                              "'validation_return'")
         #: The best selection score so far (``best`` keeps the best validation return).
         self.best_score = -math.inf
+        self._logged: set[int] = set()  # curve steps already written to TensorBoard
 
         ref = reference_for(hp.env_id, self.val_seeds, hp.env_kwargs)
         self.val_ref = "" if ref is None else "; on these roads " + ", ".join(
@@ -189,15 +190,30 @@ class RunLoop:
                "val_score": score, "best_val_score": self.best_score}
         self.curve.append(row)
         self.write_curve()
-        logger = getattr(self.model, "_logger", None)
-        if logger is not None:
-            for k in ("val_return_per_s", "val_awk_rms_m_s2", "val_tyre_load_rms_ratio",
-                      "train_return_per_s", "val_road_relative_per_s", "val_score"):
-                if math.isfinite(row[k]):
-                    logger.record(f"eval/{k}", row[k])
-            logger.dump(t)
+        self.log_curve()
         self.print_progress(t, validated=True)
         return res
+
+    def log_curve(self) -> None:
+        """Write the curve rows not yet in TensorBoard (``eval/...`` scalars at their step).
+
+        The validation at step 0 runs before ``learn`` has made the model's logger, so
+        its row waits here until the logger exists (:meth:`learn` calls this at the
+        training start) instead of being lost.
+        """
+        logger = getattr(self.model, "_logger", None)
+        if logger is None:
+            return
+        for row in self.curve:
+            if row["timesteps"] in self._logged:
+                continue
+            for k in ("val_return_per_s", "val_awk_rms_m_s2", "val_tyre_load_rms_ratio",
+                      "train_return_per_s", "val_road_relative_per_s", "val_score"):
+                v = row.get(k)
+                if isinstance(v, float) and math.isfinite(v):
+                    logger.record(f"eval/{k}", v)
+            logger.dump(row["timesteps"])
+            self._logged.add(row["timesteps"])
 
     def road_relative_validation(self) -> dict[tuple[str, float], dict[str, Any]]:
         """The validation roads on every class of a road-relative reward's randomisation.
@@ -339,10 +355,14 @@ class RunLoop:
             if self.curve[-1].get("tyre_prices"):
                 val += f"  tyre prices {self.curve[-1]['tyre_prices']}"
         tr = self.train_return_per_s()
-        print(f"[{self.tag}] {t:>9,}/{self.total:,} {pct:3.0f}%  {sps:6.0f} steps/s  "
+        # before the first step and the first finished episode there is no rate, no ETA
+        # and no training return: say so instead of printing nan
+        rate = f"{sps:6.0f} steps/s" if done > 0 else "   -- steps/s"
+        eta_text = f"{eta / 60:5.1f} min" if math.isfinite(eta) else "   -- min"
+        train = f"{tr:+.3f}/s" if math.isfinite(tr) else "-- (no episode yet)"
+        print(f"[{self.tag}] {t:>9,}/{self.total:,} {pct:3.0f}%  {rate}  "
               f"elapsed {el / 60:5.1f} min (training {train_s / 60:.1f}), ETA "
-              f"{eta / 60 if math.isfinite(eta) else math.nan:5.1f} min  train "
-              f"{tr:+.3f}/s{val}", file=self.stream, flush=True)
+              f"{eta_text}  train {train}{val}", file=self.stream, flush=True)
 
     def eval_wall_since_start(self) -> float:
         """Validation wall time since :meth:`learn` started this session [s]."""
@@ -421,6 +441,9 @@ class RunLoop:
         self.t0 = now
 
         class _Callback(BaseCallback):
+            def _on_training_start(self) -> None:
+                run.log_curve()  # the validation at the start, now that a logger exists
+
             def _on_step(self) -> bool:
                 t = self.num_timesteps
                 if t >= run.next_eval and t < run.total:

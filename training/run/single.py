@@ -34,7 +34,7 @@ from training.hyperparams import (
     validate,
 )
 from training.protocol import MAX_RUN_SEED, training_road_seed
-from training.run.bundle import env_record, manifest
+from training.run.bundle import CURVE_FIGURE, env_record, manifest, plot_learning_curve
 from training.run.loop import RunLoop
 from training.run.options import (
     CHECKPOINT_DIR,
@@ -234,8 +234,12 @@ def resume_run(path: str | Path, total_steps: int | None = None,
     opts = options or RunOptions(**cfg["options"])
     total = int(total_steps if total_steps is not None else cfg["total_steps"])
     cfg["total_steps"] = total
+    # what the resume ran with: its command, its total and its options (which the
+    # manifest's training.options then reports: the run's options are the latest ones)
     cfg.setdefault("resumed", []).append({"from": str(ck), "at_step": state["timesteps"],
-                                          "command": list(sys.argv)})
+                                          "command": list(sys.argv), "total_steps": total,
+                                          "options": dataclasses.asdict(opts)})
+    cfg["options"] = dataclasses.asdict(opts)
     atomic_write_json(out / RUN_CONFIG_FILE, jsonable(cfg), indent=1)
     env_rec = env_record(hp.env_id, hp.env_kwargs, hp.env_wrapper, hp.road_randomization)
     _setup_torch(opts.torch_threads)
@@ -243,6 +247,7 @@ def resume_run(path: str | Path, total_steps: int | None = None,
     run = RunLoop(hp, out, int(cfg["seed"]), total, opts, stream or sys.stderr, gen)
     run.dt = env_rec["control_period_s"]
     run.curve = list(state["curve"])
+    run._logged = {int(r["timesteps"]) for r in run.curve}  # in TensorBoard already
     run.best, run.best_step = float(state["best"]), int(state["best_step"])
     # a checkpoint from before select_by chose by the validation return
     run.best_score = float(state.get("best_score", state["best"]))
@@ -277,6 +282,12 @@ def resume_run(path: str | Path, total_steps: int | None = None,
     return _finish(run, env_rec, cfg)
 
 
+def _rollout_steps(hp: Hyperparams) -> int:
+    """Steps of one on-policy rollout (``n_steps x n_envs``; 1 for off-policy learners)."""
+    return int(hp.algo_kwargs.get("n_steps", 1)) * int(hp.n_envs) \
+        if "n_steps" in hp.algo_kwargs else 1
+
+
 def _finish(run: RunLoop, env_rec: dict[str, Any], run_cfg: dict[str, Any]) -> dict[str, Any]:
     """Last validation, final model, test on held-out roads, manifest."""
     t = int(run.model.num_timesteps)
@@ -297,6 +308,13 @@ def _finish(run: RunLoop, env_rec: dict[str, Any], run_cfg: dict[str, Any]) -> d
                              wrapper=run.hp.env_wrapper)
     man["results"]["test"] = test
     atomic_write_json(run.out / MANIFEST_FILE, jsonable(man), indent=1)
+    plot_learning_curve(run.curve, run.out / CURVE_FIGURE, title=man["name"],
+                        best_step=run.best_step, select_by=run.select_by)
+    if run.opt.progress and t > run.total:
+        print(f"[{run.tag}] {t - run.total:,} steps beyond the target of {run.total:,}: "
+              f"{run.hp.algo} collects whole rollouts ({_rollout_steps(run.hp):,} steps a "
+              "rollout), the last one finished past the target", file=run.stream,
+              flush=True)
     if run.opt.progress:
         print(f"[{run.tag}] done: {t:,} steps in {run.wall() / 60:.1f} min; best validation "
               f"{run.best:+.3f}/s at {run.best_step:,}; test ({len(run.test_seeds)} roads) "
