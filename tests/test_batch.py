@@ -365,3 +365,116 @@ def test_preview_beyond_the_road_terminates_with_the_reason():
 def test_vector_env_refuses_a_config_that_is_not_one():
     with pytest.raises(TypeError, match="config"):
         SemiActiveQuarterCarVectorEnv(2, config="dynamic")
+
+
+# ------------------------------------------------ issue 22.9: checked before any car
+def _car_state(vec):
+    """Everything a reset may change: states, generators, observations, roads."""
+    return (vec.system.y.copy(), [r.bit_generator.state for r in vec.rngs],
+            vec.batch.shell.obs.copy(), vec.system.roads.copy())
+
+
+def _assert_same_state(a, b):
+    np.testing.assert_array_equal(a[0], b[0])
+    assert a[1] == b[1]
+    np.testing.assert_array_equal(a[2], b[2])
+    np.testing.assert_array_equal(a[3], b[3])
+
+
+@pytest.mark.parametrize("seed", [
+    [0.5, 1.7, 2.0], ["0", "1", "2"], [True, False, True], b"\x00\x01\x02", True, 0.5, "7",
+    -1, [5, 6, -1], [1, 2], np.array([0.5, 1.0, 2.0]), np.array([[1, 2, 3]]), {0, 1, 2},
+])
+def test_batched_seeds_follow_the_single_env_rule_and_touch_no_car(seed):
+    """Issue 22.9: seeds are None or ints >= 0 (not bools, floats, strings, bytes), checked
+    for every car before the first is reset."""
+    vec = SemiActiveQuarterCarVectorEnv(3, fidelity="map", episode_duration_s=0.02)
+    vec.reset(seed=[1, 2, 3])
+    before = _car_state(vec)
+    with pytest.raises((TypeError, ValueError), match=r"^seed(\[\d\])? = ") as err:
+        vec.reset(seed=seed)
+    assert "allowed" in str(err.value)
+    _assert_same_state(_car_state(vec), before)
+
+
+def test_batched_seeds_that_are_accepted():
+    vec = SemiActiveQuarterCarVectorEnv(3, fidelity="map", episode_duration_s=0.02)
+    ref = vec.reset(seed=5)[0]
+    for seed in ([5, 6, 7], (5, 6, 7), np.array([5, 6, 7]), np.int64(5)):
+        np.testing.assert_array_equal(vec.reset(seed=seed)[0], ref)
+    runs = []
+    for _ in range(2):  # None continues that car's generator, an int reseeds it
+        vec.reset(seed=[None, 60, None])
+        runs.append([r.bit_generator.state for r in vec.rngs])
+    assert runs[0][1] == runs[1][1] and runs[0][0] != runs[1][0] and runs[0][2] != runs[1][2]
+
+
+def test_batched_reset_mask_and_options_are_checked_before_any_car():
+    vec = SemiActiveQuarterCarVectorEnv(3, fidelity="map", episode_duration_s=0.02)
+    # the first reset resets every car: a mask would leave cars never reset
+    with pytest.raises(ValueError, match=r"reset_mask .* \[1\] never reset.*first reset"):
+        vec.reset(seed=0, options={"reset_mask": [True, False, True]})
+    with pytest.raises(RuntimeError, match="reset"):
+        vec.step(np.zeros((3, 1), np.float32))
+    vec.reset(seed=0)
+    before = _car_state(vec)
+    for mask in ([1, 0, 1], np.array([1, 0, 1]), "TFT", [True, False], [[True, False]],
+                 np.ones((3, 1), bool)):
+        with pytest.raises((TypeError, ValueError), match="reset_mask"):
+            vec.reset(seed=4, options={"reset_mask": mask})
+        _assert_same_state(_car_state(vec), before)
+    with pytest.raises(TypeError, match="options"):
+        vec.reset(seed=4, options=[("current_a", 1.0)])
+    with pytest.raises(ValueError, match="current_a"):  # car 0 was reseeded before
+        vec.reset(seed=[7, 8, 9], options={"current_a": 5.0})
+    _assert_same_state(_car_state(vec), before)
+    # a later masked reset changes only the masked cars
+    vec.reset(seed=[None, 9, None], options={"reset_mask": np.array([False, True, False])})
+    after = _car_state(vec)
+    np.testing.assert_array_equal(after[0][[0, 2]], before[0][[0, 2]])
+    assert after[1][0] == before[1][0] and after[1][1] != before[1][1]
+
+
+@pytest.mark.parametrize("values, match", [
+    (["300", "400"], r"per_car\['car.sprung_mass_kg'\]\[0\] = '300' is not a real number"),
+    ([True, False], r"per_car\['car.sprung_mass_kg'\]\[0\] = True is not a real number"),
+    ("34", r"per_car\['car.sprung_mass_kg'\] = '34' must be a sequence"),
+    ([300.0, float("nan")], r"per_car\['car.sprung_mass_kg'\]\[1\] = nan must be finite"),
+    ([300.0], r"per_car\['car.sprung_mass_kg'\] = \[300.0\] must have 2 items"),
+    ([400.0, -5.0], r"per_car: car 1's .*sprung_mass_kg"),
+])
+def test_per_car_values_are_real_numbers_checked_at_construction(values, match):
+    with pytest.raises((TypeError, ValueError), match=match):
+        SemiActiveQuarterCarVectorEnv(2, fidelity="map", episode_duration_s=0.02,
+                                      per_car={"car.sprung_mass_kg": values})
+
+
+def test_per_car_values_accept_ints_and_arrays():
+    vec = SemiActiveQuarterCarVectorEnv(2, fidelity="map", episode_duration_s=0.02,
+                                        per_car={"car.sprung_mass_kg": np.array([300, 450])})
+    vec.reset(seed=0)
+    assert [p[0].sprung_mass_kg for p in vec.batch.car_params] == [300.0, 450.0]
+
+
+def test_sb3_adapter_checks_seeds_options_and_refuses_a_step_before_reset():
+    pytest.importorskip("stable_baselines3")
+    from ces_env.env.sb3 import make_sb3_vec_env
+
+    kw = dict(fidelity="map", episode_duration_s=0.02)
+    venv = make_sb3_vec_env(ENV_ID, num_envs=2, **kw)
+    with pytest.raises(RuntimeError, match="reset"):
+        venv.step(np.zeros((2, 1), np.float32))
+    for bad in (True, 0.5, "3", -1, [1, 2], b"\x01", np.float64(2.0)):
+        with pytest.raises((TypeError, ValueError), match=r"^seed = "):
+            venv.seed(bad)
+    with pytest.raises((TypeError, ValueError), match=r"^seed = "):
+        make_sb3_vec_env(ENV_ID, num_envs=2, seed=True, **kw)
+    venv.seed(np.int64(3))
+    venv.set_options([{}, {"current_a": 9.0}])
+    states = [r.bit_generator.state for r in venv.venv.rngs]
+    with pytest.raises(ValueError, match="current_a"):
+        venv.reset()
+    assert [r.bit_generator.state for r in venv.venv.rngs] == states  # car 0 not reset
+    venv.set_options({})
+    ref = make_sb3_vec_env(ENV_ID, num_envs=2, seed=3, **kw)
+    np.testing.assert_array_equal(venv.reset(), ref.reset())  # the pending seeds held

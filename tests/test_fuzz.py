@@ -13,8 +13,10 @@ that took a value of the wrong type (``"1e-3"`` for a period, ``True`` for a dur
 Strategies: overrides of every :class:`ces_env.env.config.EnvConfig` field and of the nested
 car, damper, road, sensor, reward and valve fields (plausible values around each default,
 and junk: numeric strings, bools, None, NaN/inf, complex, lists, dicts, numpy scalars and
-arrays); actions of every shape and dtype; reset seeds and options; road generators'
-arguments; ``ces-bench`` YAML files with a random token at a random key.  Kept fast:
+arrays); actions of every shape and dtype; reset seeds and options; the batched env's
+seeds, reset masks and ``per_car`` values (issue 22.9: a refused batched reset changes no
+car); road generators' arguments; ``ces-bench`` YAML files with a random token at a
+random key.  Kept fast:
 the stepping cases use the ``map`` fidelity (``dynamic`` for valve parameters), 10 ms
 episodes and one compiled environment where the configuration allows.
 """
@@ -34,6 +36,7 @@ from hypothesis import strategies as st
 from ces_env import roads
 from ces_env.env.config import SENSORS, EnvConfig, RewardConfig, RoadConfig, SensorConfig
 from ces_env.env.single import SemiActiveQuarterCarEnv
+from ces_env.env.vector import SemiActiveQuarterCarVectorEnv
 from ces_env.physics.car import QuarterCarParams
 from ces_env.physics.damper import DamperParams
 from ces_env.physics.layout import N_SC
@@ -517,3 +520,138 @@ def test_injected_nan_terminates_with_a_reason_not_nan_rewards(where):
     env.reset(seed=0)  # a reset starts afresh
     _, reward, term, _, _ = env.step(np.array([0.0], np.float32))
     assert math.isfinite(reward) and not term
+
+
+# ------------------------------------------------------------ the batched env (22.9)
+N_VEC = 3
+
+
+@pytest.fixture(scope="module")
+def vec():
+    """One compiled batched environment of three cars, reset once (so masks apply)."""
+    v = SemiActiveQuarterCarVectorEnv(N_VEC, fidelity="map", episode_duration_s=0.02)
+    v.reset(seed=0)
+    return v
+
+
+def _is_seed(s) -> bool:
+    """The single env's rule: None or an integer >= 0, not a bool."""
+    return s is None or (isinstance(s, numbers.Integral) and not isinstance(s, bool | np.bool_)
+                         and s >= 0)
+
+
+def _batch_seed_ok(seed) -> bool:
+    """None, one seed >= 0, or a list, tuple or 1-d array of N_VEC seeds (None allowed)."""
+    if isinstance(seed, list | tuple | np.ndarray):
+        items = list(seed) if not isinstance(seed, np.ndarray) or seed.ndim == 1 else None
+        return (items is not None and len(items) == N_VEC
+                and all(_is_seed(s) for s in items))
+    return _is_seed(seed)
+
+
+def _batch_state(v):
+    return (v.system.y.copy(), [r.bit_generator.state for r in v.rngs],
+            v.batch.shell.obs.copy())
+
+
+_SEED_ITEMS = st.one_of(st.none(), st.integers(-2, 2**40), st.booleans(), st.floats(-1, 5),
+                        st.text(max_size=2), st.binary(max_size=1))
+BATCH_SEEDS = st.one_of(
+    st.none(), st.integers(0, 10**6),  # valid ones often, so that resets are accepted too
+    st.lists(st.one_of(st.none(), st.integers(0, 99)), min_size=N_VEC, max_size=N_VEC),
+    SEEDS, st.lists(_SEED_ITEMS, min_size=2, max_size=4),
+    st.lists(_SEED_ITEMS, min_size=N_VEC, max_size=N_VEC).map(tuple), st.binary(max_size=4),
+    st.lists(st.integers(0, 99), min_size=N_VEC, max_size=N_VEC).map(np.array),
+    st.lists(st.floats(0, 9), min_size=N_VEC, max_size=N_VEC).map(np.array),
+)
+MASKS = st.one_of(
+    st.none(), st.lists(st.booleans(), min_size=N_VEC, max_size=N_VEC),
+    st.lists(st.booleans(), min_size=2, max_size=4),
+    st.lists(st.booleans(), min_size=N_VEC, max_size=N_VEC).map(np.array),
+    st.lists(st.integers(0, 1), min_size=N_VEC, max_size=N_VEC), JUNK,
+)
+
+
+def _mask_ok(mask) -> bool:
+    if mask is None:
+        return True
+    try:
+        arr = np.asarray(mask)
+    except (TypeError, ValueError):
+        return False
+    return arr.dtype == np.bool_ and arr.shape == (N_VEC,)
+
+
+@settings(FUZZ, max_examples=150)
+@given(BATCH_SEEDS, MASKS, OPTIONS)
+def test_batched_resets_are_all_or_nothing(vec, seed, mask, options):
+    """A batched reset is accepted with finite output, or refused by name with no car
+    touched (seeds first, then the mask, then the options)."""
+    opts = dict(options or {})
+    if mask is not None:
+        opts["reset_mask"] = mask
+    before = _batch_state(vec)
+    try:
+        obs, _ = vec.reset(seed=seed, options=opts)
+    except (TypeError, ValueError) as exc:
+        event(f"refused ({type(exc).__name__})")
+        msg = str(exc)
+        if not _batch_seed_ok(seed):
+            assert msg.startswith("seed"), msg
+        elif not _mask_ok(mask):
+            assert "reset_mask" in msg, msg
+        else:
+            assert options, msg
+            assert any(k in msg for k in options) or "RoadConfig." in msg, msg
+        after = _batch_state(vec)
+        np.testing.assert_array_equal(after[0], before[0])
+        assert after[1] == before[1], "a refused reset changed a car's generator"
+        np.testing.assert_array_equal(after[2], before[2])
+        return
+    event("accepted")
+    assert _batch_seed_ok(seed), f"seed {seed!r} was accepted"
+    assert _mask_ok(mask), f"reset_mask {mask!r} was accepted"
+    assert np.all(np.isfinite(obs))
+    obs, reward, *_ = vec.step(np.zeros((N_VEC, 1), np.float32))
+    assert np.all(np.isfinite(obs)) and np.all(np.isfinite(reward))
+
+
+PER_CAR_VALUES = st.one_of(
+    st.lists(st.one_of(st.floats(300.0, 500.0), st.integers(300, 500)), min_size=N_VEC,
+             max_size=N_VEC),
+    st.lists(st.one_of(st.floats(300.0, 500.0), st.integers(300, 500), st.booleans(),
+                       st.text(max_size=3), st.none(), st.just(math.nan), st.floats(-5, 0.5)),
+             min_size=1, max_size=4),
+    st.lists(st.floats(300.0, 500.0), min_size=N_VEC, max_size=N_VEC).map(np.array),
+    JUNK,
+)
+
+
+def _per_car_ok(values) -> bool:
+    """N_VEC real numbers (not bools or strings), each a valid sprung mass (>= 1 kg; the
+    strategy's values are either 300-500 kg or below 1 kg)."""
+    if isinstance(values, np.ndarray):
+        values = list(values) if values.ndim == 1 else None
+    if not isinstance(values, list | tuple) or len(values) != N_VEC:
+        return False
+    real = [isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_) for v in values]
+    return all(real) and all(math.isfinite(v) and v >= 1.0 for v in values)
+
+
+@settings(FUZZ, max_examples=60)
+@given(PER_CAR_VALUES)
+def test_per_car_values_are_n_real_numbers_or_refused_by_name(values):
+    try:
+        v = SemiActiveQuarterCarVectorEnv(N_VEC, fidelity="map", episode_duration_s=0.01,
+                                          per_car={"car.sprung_mass_kg": values})
+    except (TypeError, ValueError) as exc:
+        event(f"refused ({type(exc).__name__})")
+        assert not _per_car_ok(values), f"valid per_car values {values!r} refused: {exc}"
+        assert "per_car" in str(exc) and "sprung_mass_kg" in str(exc), str(exc)
+        return
+    event("accepted")
+    assert _per_car_ok(values), f"per_car values {values!r} were accepted"
+    obs, _ = v.reset(seed=0)
+    assert [p[0].sprung_mass_kg for p in v.batch.car_params] == [float(x) for x in values]
+    obs, reward, *_ = v.step(np.zeros((N_VEC, 1), np.float32))
+    assert np.all(np.isfinite(obs)) and np.all(np.isfinite(reward))

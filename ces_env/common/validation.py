@@ -50,7 +50,8 @@ import numpy as np
 __all__ = [
     "ValidationError", "ValidationTypeError", "unit_of", "real", "finite", "check_range",
     "in_range", "positive", "non_negative", "integer", "boolean", "choice", "lookup", "text",
-    "path_like", "real_sequence", "text_sequence", "mapping", "Real", "Int", "Bool",
+    "path_like", "sequence", "real_sequence", "text_sequence", "mapping", "Real", "Int",
+    "Bool",
     "Choice", "Text", "Reals", "check_fields", "replace_fields", "merge_dataclass",
 ]
 
@@ -623,6 +624,42 @@ def _as_sequence(name: str, value: Any, what: str) -> list[Any]:
     return list(value)
 
 
+def sequence(name: str, value: Any, what: str, length: int | None = None) -> list[Any]:
+    """``value``'s items if it is a list, tuple or 1-d array (of ``length`` items if given).
+
+    A string, bytes, a mapping, a set, a scalar and an array that is not 1-d are refused
+    (``b"ab"`` is not the sequence ``[97, 98]``); the items are not checked.
+
+    Parameters
+    ----------
+    name : str
+        Dotted path of the field, for the message.
+    value : Any
+        The candidate sequence.
+    what : str
+        What the items are, for the message (``"seeds"``).
+    length : int, optional
+        The number of items required; None: any.
+
+    Returns
+    -------
+    list
+        The items, in order.
+
+    Raises
+    ------
+    ValidationTypeError
+        Not a sequence.
+    ValidationError
+        Not ``length`` items.
+    """
+    items = _as_sequence(name, value, what)
+    if length is not None and len(items) != length:
+        raise ValidationError(name, value, f"must have {length} items ({what}), got "
+                              f"{len(items)}")
+    return items
+
+
 def real_sequence(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf, *,
                   unit: str | None = None, min_len: int = 0, max_len: int | None = None,
                   increasing: bool = False) -> tuple[float, ...]:
@@ -663,7 +700,8 @@ def real_sequence(name: str, value: Any, lo: float = -math.inf, hi: float = math
     unit = unit_of(name) if unit is None else unit
     items = _as_sequence(name, value, "real numbers")
     if len(items) < min_len or (max_len is not None and len(items) > max_len):
-        size = f"{min_len}" + ("+" if max_len is None else f"-{max_len}")
+        size = (f"{min_len}" if max_len == min_len else
+                f"{min_len}" + ("+" if max_len is None else f"-{max_len}"))
         raise ValidationError(name, value, f"must have {size} items, got {len(items)}")
     out = tuple(check_range(f"{name}[{k}]", v, lo, hi, unit=unit) for k, v in enumerate(items))
     if increasing and any(b <= a for a, b in zip(out, out[1:], strict=False)):

@@ -13,6 +13,7 @@ Nothing here is physics: the physics is :mod:`ces_env.physics.system`, the roads
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
 from collections.abc import Mapping, Sequence
@@ -22,7 +23,12 @@ from typing import Any
 import numpy as np
 
 from ces_env import roads as _roads
-from ces_env.common.validation import ValidationError, ValidationTypeError, check_range
+from ces_env.common.validation import (
+    ValidationError,
+    ValidationTypeError,
+    check_range,
+    mapping,
+)
 from ces_env.env.config import SENSORS, EnvConfig, RoadConfig
 from ces_env.env.randomization import apply, check_per_car, parse_distribution, resolve
 from ces_env.env.shell import (
@@ -279,7 +285,9 @@ class CarBatch:
         Batch size N.
     per_car : mapping, optional
         Fixed per-car parameters for studies: ``{dotted path: N values}`` (the paths of
-        :mod:`ces_env.env.randomization`), kept across resets.
+        :mod:`ces_env.env.randomization`; N real numbers each, not bools or strings), kept
+        across resets.  Every car's values are checked here, against the parameter's
+        range, before any car is built.
     parallel : bool, optional
         Passed to :class:`ces_env.physics.system.QuarterCarSystem` (``prange`` over cars).
 
@@ -333,13 +341,19 @@ class CarBatch:
         roots = dict(zip(("car", "damper", "valve"), self._nominal, strict=True))
         self._dist = {p: parse_distribution(p, spec) for p, spec in cfg.randomize.items()}
         self._nominal_values = {p: resolve(roots, p) for p in self._dist}
-        self._per_car = check_per_car(per_car or {}, self.n_cars)
+        self._per_car = check_per_car({} if per_car is None else per_car, self.n_cars)
         for p in self._per_car:
             resolve(roots, p)
             if p in self._dist:
                 raise ValueError(f"{p} is both randomised and fixed per car; choose one")
         for p in (*self._dist, *self._per_car):
             check_per_car_field(p, cfg.fidelity)
+        for j in range(self.n_cars if self._per_car else 0):  # every car's values, now
+            try:
+                apply({p: float(v[j]) for p, v in self._per_car.items()}, *self._nominal)
+            except ValueError as exc:
+                raise ValidationError(f"per_car: car {j}'s parameters are refused: {exc}"
+                                      ) from None
         self.car_params = [self._nominal] * self.n_cars
         for j in range(self.n_cars):
             self._set_weights(j, *self._nominal[:2])
@@ -363,25 +377,124 @@ class CarBatch:
         self.shell.set_car(j, weights, -damper.bump_clearance_m - STOP_CRUSH_M,
                            damper.rebound_clearance_m + STOP_CRUSH_M)
 
-    def _draw_params(self, j: int, rng: np.random.Generator) -> None:
-        """Car j's parameters for its next episode (fixed per-car values, then draws)."""
+    def _draw_params(self, j: int, rng: np.random.Generator) -> tuple | None:
+        """Car j's parameters for its next episode (fixed per-car values, then draws);
+        None: the nominal ones.  Touches no car."""
         if not (self._dist or self._per_car):
-            return
+            return None
         values = {p: float(v[j]) for p, v in self._per_car.items()}
         for p, dist in self._dist.items():
             values[p] = dist.sample(rng, self._nominal_values[p])
-        car, damper, valve = apply(values, *self._nominal)
-        self.system.set_car_params(j, car, damper, valve)
-        self.car_params[j] = (car, damper, valve)
-        self._set_weights(j, car, damper)
+        return apply(values, *self._nominal)
 
     # -- episodes -------------------------------------------------------------------
+    def reset_plan(self, options: Mapping[str, Any] | None = None) -> tuple:
+        """The checked reset ``options`` of :meth:`reset_car`; touches no car.
+
+        Parameters
+        ----------
+        options : mapping, optional
+            :data:`RESET_OPTIONS` (see :meth:`reset_car`).
+
+        Returns
+        -------
+        tuple
+            ``(road config, RoadProfile or None, initial current [A])``.
+
+        Raises
+        ------
+        ValueError
+            ``options`` is not a mapping, or holds an unknown option or a bad value.
+        """
+        road_cfg, road, current = self.config.road, None, self.config.initial_current_a
+        opts = {} if options is None else mapping("options", options, "option: value")
+        for key in opts:
+            if key not in RESET_OPTIONS:
+                raise ValueError(f"reset option {key!r} is not one of {RESET_OPTIONS}")
+        if "speed_m_s" in opts:
+            road_cfg = replace(road_cfg, speed_m_s=opts["speed_m_s"])
+        if "road_class" in opts:
+            road_cfg = replace(road_cfg, kind="iso8608", road_class=opts["road_class"])
+        if isinstance(opts.get("road"), _roads.RoadProfile):
+            road = opts["road"]
+        elif "road" in opts:
+            road_cfg = replace(road_cfg, kind=opts["road"])
+        current = opts.get("current_a", current)
+        lo, hi = self.current_range_a
+        current = 0.5 * (lo + hi) if current is None else check_range(
+            "reset option current_a", current, lo, hi, unit="A")
+        return road_cfg, road, current
+
+    def prepare_car(self, j: int, plan: tuple, rng: np.random.Generator) -> tuple:
+        """Car j's road and parameter draws for its next episode (from ``rng``); touches no
+        car.
+
+        Parameters
+        ----------
+        j : int
+            Car index, ``0 <= j < N``.
+        plan : tuple
+            :meth:`reset_plan`'s result.
+        rng : numpy.random.Generator
+            Car j's generator (the road first, then the parameter draws).
+
+        Returns
+        -------
+        tuple
+            ``(road profile, (car, damper, valve) or None)`` for :meth:`start_car`.
+        """
+        road_cfg, road, _ = plan
+        length = road_cfg.speed_m_s * self.config.episode_duration_s + self.preview_max_m + 5
+        road = build_road(road_cfg, length, rng) if road is None else road
+        return road, self._draw_params(j, rng)
+
+    def start_car(self, j: int, rng: np.random.Generator, plan: tuple, prepared: tuple
+                  ) -> _roads.RoadProfile:
+        """Start car j's episode on a prepared road and parameters; returns the road.
+
+        Parameters
+        ----------
+        j : int
+            Car index, ``0 <= j < N``.
+        rng : numpy.random.Generator
+            Car j's generator (its sensor noise).
+        plan : tuple
+            :meth:`reset_plan`'s result.
+        prepared : tuple
+            :meth:`prepare_car`'s result for car j.
+
+        Returns
+        -------
+        RoadProfile
+
+        Raises
+        ------
+        ValueError
+            A first observation not finite, or a preview beyond the road.
+        """
+        road_cfg, _, current = plan
+        road, params = prepared
+        sysm = self.system
+        if params is not None:
+            sysm.set_car_params(j, *params)
+            self.car_params[j] = params
+            self._set_weights(j, params[0], params[1])
+        sysm.set_road(j, road.heights_m, road.start_m, road.dx_m)
+        sysm.reset(j, current, road_cfg.speed_m_s, road.start_m)
+        sh = self.shell
+        sh.set_road_end(j, road.start_m + road.dx_m * (road.heights_m.size - 1))
+        sh.refill_noise(j, rng)
+        if shell_reset(j, *sh.args(sysm)) != FAIL_NONE:
+            raise ValueError("reset: the first observation is not finite or the road preview "
+                             f"({self.preview_max_m} m) reaches beyond the road")
+        return road
+
     def reset_car(self, j: int, rng: np.random.Generator,
                   options: Mapping[str, Any] | None = None) -> _roads.RoadProfile:
         """Start car j's episode; returns its road.  ``options``: :data:`RESET_OPTIONS`.
 
-        Every option is checked before the car is touched: a refused reset leaves the car
-        as it was.
+        Every option is checked, and the road and parameters drawn, before the car is
+        touched: a refused reset leaves the car as it was.
 
         Parameters
         ----------
@@ -406,45 +519,40 @@ class CarBatch:
             An unknown option, a current outside the solenoid's range, or a first
             observation that is not finite or whose preview reaches beyond the road.
         """
-        cfg = self.config
-        road_cfg = cfg.road
-        current = cfg.initial_current_a
-        road = None
-        opts = dict(options or {})
-        for key in opts:
-            if key not in RESET_OPTIONS:
-                raise ValueError(f"reset option {key!r} is not one of {RESET_OPTIONS}")
-        if "speed_m_s" in opts:
-            road_cfg = replace(road_cfg, speed_m_s=opts["speed_m_s"])
-        if "road_class" in opts:
-            road_cfg = replace(road_cfg, kind="iso8608", road_class=opts["road_class"])
-        if "road" in opts:
-            if isinstance(opts["road"], _roads.RoadProfile):
-                road = opts["road"]
-            else:
-                road_cfg = replace(road_cfg, kind=opts["road"])
-        if "current_a" in opts:
-            current = opts["current_a"]
-        speed = road_cfg.speed_m_s
-        lo, hi = self.current_range_a
-        # every option is checked before the car's state is touched: a refused reset
-        # leaves the car as it was
-        current = 0.5 * (lo + hi) if current is None else check_range(
-            "reset option current_a", current, lo, hi, unit="A")
-        length = speed * cfg.episode_duration_s + self.preview_max_m + 5.0
-        if road is None:
-            road = build_road(road_cfg, length, rng)
-        self._draw_params(j, rng)
-        sysm = self.system
-        sysm.set_road(j, road.heights_m, road.start_m, road.dx_m)
-        sysm.reset(j, current, speed, road.start_m)
-        sh = self.shell
-        sh.set_road_end(j, road.start_m + road.dx_m * (road.heights_m.size - 1))
-        sh.refill_noise(j, rng)
-        if shell_reset(j, *sh.args(sysm)) != FAIL_NONE:
-            raise ValueError("reset: the first observation is not finite or the road preview "
-                             f"({self.preview_max_m} m) reaches beyond the road")
-        return road
+        plan = self.reset_plan(options)
+        return self.start_car(j, rng, plan, self.prepare_car(j, plan, rng))
+
+    def reset_cars(self, cars: Sequence[int], rngs: Sequence[np.random.Generator],
+                   plans: Sequence[tuple]) -> list[np.random.Generator]:
+        """Reset several cars, all or none: every road and parameter draw is made before
+        the first car is touched.
+
+        Parameters
+        ----------
+        cars : sequence of int
+            The cars to reset.
+        rngs : sequence of numpy.random.Generator
+            Their generators (copied: the given ones are left as they are).
+        plans : sequence of tuple
+            Their :meth:`reset_plan` results.
+
+        Returns
+        -------
+        list of numpy.random.Generator
+            The generators the cars use from now on (the copies, advanced).
+
+        Raises
+        ------
+        ValueError
+            As for :meth:`reset_car` (only :meth:`start_car`'s refusal comes after a car
+            was touched).
+        """
+        work = [copy.deepcopy(r) for r in rngs]
+        prepared = [self.prepare_car(int(j), p, r)
+                    for j, p, r in zip(cars, plans, work, strict=True)]
+        for j, p, r, prep in zip(cars, plans, work, prepared, strict=True):
+            self.start_car(int(j), r, p, prep)
+        return work
 
     def set_commands(self, currents_a: np.ndarray | float, mask: np.ndarray | None = None
                      ) -> None:

@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from ces_env.common.validation import mapping, real_sequence, text
+
 KINDS = ("uniform", "loguniform", "normal", "scale")
 ROOTS = ("car", "damper", "valve")
 
@@ -196,6 +198,10 @@ def _set(obj: Any, parts: list[str], value: float) -> Any:
 def check_per_car(per_car: Mapping[str, Any], n_cars: int) -> dict[str, np.ndarray]:
     """Explicit per-car values ``{path: N values}`` as float arrays, checked.
 
+    Each path's values are a list, tuple or 1-d array of ``n_cars`` real numbers (ints or
+    floats, finite; not bools, strings or None), checked by
+    :func:`ces_env.common.validation.real_sequence` as ``per_car['<path>'][k]``.
+
     Parameters
     ----------
     per_car : mapping
@@ -209,14 +215,15 @@ def check_per_car(per_car: Mapping[str, Any], n_cars: int) -> dict[str, np.ndarr
 
     Raises
     ------
+    TypeError
+        (:class:`ces_env.common.validation.ValidationTypeError`, also a ValueError) Not a
+        mapping, a key that is not a string, or values that are not real numbers.
     ValueError
-        Not ``n_cars`` finite numbers.
+        Not ``n_cars`` values, or a value that is not finite.
     """
     out = {}
-    for path, vals in per_car.items():
-        arr = np.asarray(vals, dtype=float) if not isinstance(vals, str) else None
-        if arr is None or arr.shape != (n_cars,) or not np.all(np.isfinite(arr)):
-            raise ValueError(f"per_car[{path!r}] must be {n_cars} finite real numbers (one per "
-                             f"car), got {vals!r}")
-        out[path] = arr
+    for path, vals in mapping("per_car", per_car, "path: N values").items():
+        text("per_car key", path)
+        out[path] = np.array(real_sequence(f"per_car[{path!r}]", vals, min_len=n_cars,
+                                           max_len=n_cars), dtype=float)
     return out

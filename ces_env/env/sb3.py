@@ -24,6 +24,7 @@ from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from ces_env import ENV_ID, ENV_ID_PLAIN, TASK_IDS
+from ces_env.common.validation import integer
 from ces_env.env.batch import actions_to_currents
 from ces_env.env.config import EnvConfig
 from ces_env.env.presets import task_preset
@@ -55,6 +56,10 @@ class CesVecEnv(VecEnv):
     -----
     ``env_method``, ``get_attr`` and ``set_attr`` reach the batched environment itself
     (there are no N Python environments); ``get_attr`` returns its value once per car.
+    The rules of the batched environment hold: :meth:`seed` takes None or an int >= 0
+    (not a bool, float or string), :meth:`reset` checks every car's options and draws
+    every road before it touches a car (a refused reset changes nothing), and a step
+    before the first :meth:`reset` raises RuntimeError.
     """
 
     def __init__(self, num_envs: int = 1, config: EnvConfig | None = None, *,
@@ -76,13 +81,39 @@ class CesVecEnv(VecEnv):
         self._actions: np.ndarray | None = None
 
     # -- VecEnv API -------------------------------------------------------------------
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        """Seed car j with ``seed + j`` at the next :meth:`reset` (SB3's ``VecEnv.seed``).
+
+        Parameters
+        ----------
+        seed : int, optional
+            An int >= 0 (a Python or numpy integer, not a bool); None: a random one.
+
+        Returns
+        -------
+        list of int
+            The seed of each car.
+
+        Raises
+        ------
+        TypeError, ValueError
+            Not None nor an int >= 0 (the message starts ``seed = ``).
+        """
+        return super().seed(None if seed is None else integer("seed", seed, 0))
+
     def reset(self) -> np.ndarray:
-        """Reset every car (seeds of :meth:`seed` and options of ``set_options`` once)."""
+        """Reset every car (seeds of :meth:`seed` and options of ``set_options`` once).
+
+        Every car's options are checked and every road drawn before a car is touched: a
+        refused reset changes nothing (the seeds and options stay pending).
+        """
         venv = self.venv
-        for j in range(self.num_envs):
-            if self._seeds[j] is not None:
-                venv.rngs[j] = seeding.np_random(int(self._seeds[j]))[0]
-            venv.batch.reset_car(j, venv.rngs[j], self._options[j] or None)
+        n = self.num_envs
+        plans = [venv.batch.reset_plan(self._options[j] or None) for j in range(n)]
+        rngs = [venv.rngs[j] if self._seeds[j] is None
+                else seeding.np_random(int(self._seeds[j]))[0] for j in range(n)]
+        venv.rngs[:] = venv.batch.reset_cars(range(n), rngs, plans)
+        for j in range(n):
             self.reset_infos[j] = {}
         venv._autoreset[:] = False
         venv._was_reset = True
@@ -97,7 +128,14 @@ class CesVecEnv(VecEnv):
         ----------
         actions : ndarray
             One action per car.
+
+        Raises
+        ------
+        RuntimeError
+            Before the first :meth:`reset`.
         """
+        if not self.venv._was_reset:
+            raise RuntimeError("call reset() before step()")
         self._actions = np.asarray(actions)
 
     def step_wait(self):
@@ -219,7 +257,7 @@ def make_sb3_vec_env(env_id_or_config: str | EnvConfig | None = None, num_envs: 
     num_envs : int
         Cars in the batch.
     seed : int, optional
-        Car j is seeded ``seed + j`` at the first reset.
+        Car j is seeded ``seed + j`` at the first reset (an int >= 0, :meth:`CesVecEnv.seed`).
     **kwargs
         Config overrides and :class:`CesVecEnv` options.
 

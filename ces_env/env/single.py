@@ -212,8 +212,11 @@ class SemiActiveQuarterCarEnv(gym.Env):
         """
         if seed is not None:  # an int (not a bool: seed=True is not seed 1) or None
             seed = integer("seed", seed, 0)
+        plan = self.batch.reset_plan(options)  # refused options leave the generator too
         super().reset(seed=seed)
-        self._road = self.batch.reset_car(0, self.np_random, options)
+        batch = self.batch
+        self._road = batch.start_car(0, self.np_random, plan,
+                                     batch.prepare_car(0, plan, self.np_random))
         self._rngs = (self.np_random,)
         self._done = False
         self._history = []

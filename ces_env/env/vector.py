@@ -19,9 +19,103 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ces_env.common.validation import (
+    ValidationError,
+    ValidationTypeError,
+    integer,
+    mapping,
+    sequence,
+)
 from ces_env.env.batch import CarBatch, actions_to_currents
 from ces_env.env.config import EnvConfig
 from ces_env.env.shell import TERMINATED, TRUNCATED
+
+
+def _extended(exc: ValidationError, allowed: str) -> ValidationError:
+    """``exc`` with ``allowed`` appended to its problem (same type, path and value)."""
+    return type(exc)(exc.path, exc.value, f"{exc.problem}; {allowed}")
+
+
+def check_seeds(seed: Any, n_cars: int) -> list[int | None]:
+    """The seeds of a batched reset, one per car, checked by the single env's rule.
+
+    A seed is None or an int >= 0 (a Python or numpy integer; not a bool, a float, a
+    string or bytes), as for :meth:`ces_env.env.single.SemiActiveQuarterCarEnv.reset`.
+
+    Parameters
+    ----------
+    seed : int, sequence of (int or None), or None
+        None: no car is reseeded; an int ``s``: car j is seeded ``s + j``; a list, tuple
+        or 1-d array of ``n_cars`` seeds: one per car (None keeps that car's generator).
+    n_cars : int
+        Batch size N.
+
+    Returns
+    -------
+    list of (int or None)
+        ``n_cars`` seeds.
+
+    Raises
+    ------
+    TypeError
+        (:class:`ces_env.common.validation.ValidationTypeError`, also a ValueError) A seed
+        that is not an integer, or a ``seed`` that is neither an integer nor a sequence;
+        the message starts ``seed = `` or ``seed[k] = ``.
+    ValueError
+        A negative seed, or a sequence of the wrong length.
+    """
+    allowed = (f"allowed: None, an int >= 0 (car j is seeded seed + j) or a list of "
+               f"{n_cars} seeds (one per car), each an int >= 0 or None")
+    if seed is None:
+        return [None] * n_cars
+    try:
+        if not isinstance(seed, list | tuple | np.ndarray):
+            first = integer("seed", seed, 0)  # refuses bools, floats, strings, bytes
+            return [first + j for j in range(n_cars)]
+        items = sequence("seed", seed, "seeds, one per car", n_cars)
+        return [None if s is None else integer(f"seed[{k}]", s, 0)
+                for k, s in enumerate(items)]
+    except ValidationError as exc:
+        raise _extended(exc, allowed) from None
+
+
+def check_reset_mask(mask: Any, n_cars: int) -> np.ndarray:
+    """``options["reset_mask"]`` of a batched reset as a bool array, checked.
+
+    Parameters
+    ----------
+    mask : array_like or None
+        True for the cars to reset: a bool array or a list of True/False of shape
+        ``(n_cars,)`` (not 0/1); None: every car.
+    n_cars : int
+        Batch size N.
+
+    Returns
+    -------
+    ndarray of bool (N,)
+        A copy.
+
+    Raises
+    ------
+    TypeError
+        (:class:`ces_env.common.validation.ValidationTypeError`) Not an array of bools.
+    ValueError
+        A wrong shape.
+    """
+    name = "reset option reset_mask"
+    allowed = (f"allowed: a bool array (or a list of True/False) of shape ({n_cars},), one "
+               "per car")
+    if mask is None:
+        return np.ones(n_cars, bool)
+    try:
+        arr = np.asarray(mask)
+    except (TypeError, ValueError) as exc:  # ragged lists and other non-arrays
+        raise ValidationTypeError(name, mask, f"is not an array ({exc}); " + allowed) from None
+    if arr.dtype != np.bool_:
+        raise ValidationTypeError(name, mask, f"has dtype {arr.dtype} (not bool); " + allowed)
+    if arr.shape != (n_cars,):
+        raise ValidationError(name, mask, f"has shape {arr.shape}; " + allowed)
+    return arr.copy()
 
 
 class SemiActiveQuarterCarVectorEnv(VectorEnv):
@@ -49,7 +143,11 @@ class SemiActiveQuarterCarVectorEnv(VectorEnv):
     ended resets that car and returns its first observation with reward 0 (its action
     is ignored).  ``reset`` with an integer seed seeds car j with ``seed + j`` (so N
     single environments seeded ``seed + j`` give the same episodes);
-    ``options={"reset_mask": mask}`` resets only the masked cars.  ``infos`` holds the
+    ``options={"reset_mask": mask}`` resets only the masked cars (the first reset resets
+    them all).  A reset checks its seeds (:func:`check_seeds`: the single environment's
+    rule), its mask and its options, and draws every road, before it touches a car: a
+    refused reset changes nothing.  ``step`` before the first ``reset`` raises
+    RuntimeError.  ``infos`` holds the
     single environment's info entries as arrays (``rewards`` flattened to
     ``reward_<term>``, ``failure`` as strings, ``""`` for none).
     """
@@ -82,41 +180,43 @@ class SemiActiveQuarterCarVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | Sequence[int | None] | None = None,
               options: dict[str, Any] | None = None):
-        """Reset all cars, or those of ``options["reset_mask"]``.
+        """Reset all cars, or those of ``options["reset_mask"]``; all or none.
 
         Parameters
         ----------
         seed : int or sequence of int or None, optional
-            An int seeds car j with ``seed + j``; a sequence gives one seed per car.
+            An int >= 0 seeds car j with ``seed + j``; a list of N seeds (each an int
+            >= 0 or None) gives one per car (:func:`check_seeds`).
         options : dict, optional
-            ``reset_mask`` (bool per car) and the single environment's reset options.
+            ``reset_mask`` (bool per car, :func:`check_reset_mask`; the first reset must
+            reset every car) and the single environment's reset options.
 
         Returns
         -------
         observations : ndarray
         infos : dict
+
+        Raises
+        ------
+        TypeError, ValueError
+            A bad seed (the message starts ``seed = `` or ``seed[k] = ``), mask or
+            option; nothing was changed.
         """
-        opts = dict(options or {})
-        mask = opts.pop("reset_mask", None)
-        if mask is None:
-            mask = np.ones(self.num_envs, bool)
-        else:
-            mask = np.asarray(mask)
-            if mask.shape != (self.num_envs,) or mask.dtype != bool:
-                raise ValueError(f"options['reset_mask'] must be a bool array of shape "
-                                 f"({self.num_envs},), got {mask!r}")
-        if seed is None or isinstance(seed, int | np.integer):
-            if isinstance(seed, bool):
-                raise ValueError(f"seed = {seed!r} must be an int, a list of ints or None")
-            seeds = [None if seed is None else int(seed) + j for j in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"need {self.num_envs} seeds, got {len(seeds)}")
-        for j in np.flatnonzero(mask):
-            if seeds[j] is not None:
-                self.rngs[j] = seeding.np_random(int(seeds[j]))[0]
-            self.batch.reset_car(int(j), self.rngs[j], opts)
+        n = self.num_envs
+        seeds = check_seeds(seed, n)
+        opts = {} if options is None else mapping("options", options, "option: value")
+        mask = check_reset_mask(opts.pop("reset_mask", None), n)
+        if not self._was_reset and not mask.all():
+            raise ValidationError("reset option reset_mask", mask, (
+                f"leaves car(s) {np.flatnonzero(~mask).tolist()} never reset; the first "
+                "reset must reset every car (omit reset_mask or set it all True)"))
+        plan = self.batch.reset_plan(opts)
+        cars = np.flatnonzero(mask).tolist()
+        rngs = [self.rngs[j] if seeds[j] is None else seeding.np_random(seeds[j])[0]
+                for j in cars]
+        for j, rng in zip(cars, self.batch.reset_cars(cars, rngs, [plan] * len(cars)),
+                          strict=True):
+            self.rngs[j] = rng
         self._autoreset[mask] = False
         self._was_reset = True
         return self.batch.shell.obs.copy(), self.batch.info_arrays()
