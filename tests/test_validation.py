@@ -41,7 +41,7 @@ from ces_env.physics.integrator import (
     work_budget,
 )
 from ces_env.physics.system import QuarterCarSystem, SystemNumerics
-from ces_env.physics.system_kernel import EV_GAS_BOTTOMED, EVENT_NAMES
+from ces_env.physics.system_kernel import EV_FLOW_ABOVE_VALIDATED, EV_GAS_BOTTOMED, EVENT_NAMES
 from ces_env.physics.valve import LPM, ModelValidityWarning, ValveModel, ValveParams
 from ces_env.tools.flow_bench import sawtooth_bench
 
@@ -302,6 +302,70 @@ def test_a_bottomed_gas_spring_is_flagged():
     vec.system.y[1, 2] += 0.12
     infos = vec.step(np.zeros((2, 1), np.float32))[4]
     assert list(infos["gas_bottomed"]) == [False, True]
+
+
+def test_a_valve_flow_above_the_validated_range_is_flagged():
+    """Issue 22.10: info["flow_above_validated"] once the valve flow passes 50 L/min."""
+    assert EVENT_NAMES[EV_FLOW_ABOVE_VALIDATED] == "flow_above_validated" == [
+        k for k, v in EVENT_FLAGS.items() if v == EV_FLOW_ABOVE_VALIDATED][0]
+    env = SemiActiveQuarterCarEnv(fidelity="map", episode_duration_s=0.05)
+    _, info = env.reset(seed=0)
+    assert info["flow_above_validated"] is False
+    _, _, _, _, info = env.step(np.array([0.0], np.float32))
+    assert info["flow_above_validated"] is False
+    assert info["valve_flow_m3_s"] < valve_mod.VALID_FLOW_M3_S[1]
+    # the body moving up at 3 m/s: the damper extends at about 3 m/s, the valve sees
+    # the annulus flow A_ann v, about 127 L/min on the default damper
+    d = DamperParams()
+    a_ann = math.pi / 4 * (d.piston_diameter_m**2 - d.rod_diameter_m**2)
+    assert a_ann * 3.0 > 2 * valve_mod.VALID_FLOW_M3_S[1]
+    env.system.y[0, 1] += 3.0
+    _, reward, _, _, info = env.step(np.array([0.0], np.float32))
+    assert info["flow_above_validated"] is True and np.isfinite(reward)
+    vec = SemiActiveQuarterCarVectorEnv(2, fidelity="map", episode_duration_s=0.05)
+    vec.reset(seed=0)
+    vec.system.y[1, 1] += 3.0
+    infos = vec.step(np.zeros((2, 1), np.float32))[4]
+    assert list(infos["flow_above_validated"]) == [False, True]
+
+
+@pytest.mark.parametrize(("kw", "message"), [
+    ({"episode_duration_s": 0.0125},
+     r"EnvConfig.episode_duration_s = 0.0125 is not a whole number of control periods "
+     r"\(12.5 periods of EnvConfig.control_period_s = 0.001 s\); the nearest valid "
+     r"durations: 0.012 s and 0.013 s"),
+    ({"control_period_s": 5e-3, "episode_duration_s": 2.501},
+     r"EnvConfig.episode_duration_s = 2.501 .*nearest valid durations: 2.5 s and 2.505 s"),
+    ({"control_period_s": 0.02, "episode_duration_s": 10.01},
+     r"EnvConfig.episode_duration_s = 10.01 .*: 10 s and 10.02 s"),
+])
+def test_an_episode_is_a_whole_number_of_control_periods(kw, message):
+    """Issue 22.10: a duration that is not whole periods is refused, not rounded."""
+    with pytest.raises(ValueError, match=message):
+        EnvConfig(**kw)
+    with pytest.raises(ValueError, match=message):
+        gym.make(ces_env.ENV_ID, **kw)
+
+
+def test_whole_period_durations_and_the_presets_are_accepted():
+    from ces_env.env.config import whole_periods_s
+    from ces_env.env.presets import TASKS
+
+    for dt, dur in ((1e-3, 10.0), (1e-3, 0.3), (1e-3, 0.03), (5e-3, 5.0), (3e-3, 0.3),
+                    (1e-4, 1.2345), (0.02, 3600.0)):
+        cfg = EnvConfig(control_period_s=dt, episode_duration_s=dur)
+        assert cfg.episode_duration_s == dur
+    for task in TASKS.values():  # the shipped presets are whole periods
+        cfg = task.config()
+        assert cfg.episode_duration_s / cfg.control_period_s == pytest.approx(
+            round(cfg.episode_duration_s / cfg.control_period_s), rel=1e-12)
+    assert whole_periods_s(0.0125) == pytest.approx(0.013, rel=1e-12)
+    assert whole_periods_s(0.3) == pytest.approx(0.3, rel=1e-12)  # 299.99999999999994
+    assert whole_periods_s(2.501, 5e-3) == pytest.approx(2.505, rel=1e-12)
+    assert whole_periods_s(1e-6, 5e-3) == 5e-3
+    EnvConfig(control_period_s=5e-3, episode_duration_s=whole_periods_s(2.501, 5e-3))
+    with pytest.raises(ValueError, match="control_period_s"):
+        whole_periods_s(1.0, 0.0)
 
 
 def test_the_flow_bench_reports_flows_outside_the_validated_range():

@@ -49,6 +49,7 @@ from ces_env.physics.system import QuarterCarSystem, SystemNumerics, check_per_c
 from ces_env.physics.system_kernel import (
     EV_BUMP_STOP,
     EV_CAVITATION,
+    EV_FLOW_ABOVE_VALIDATED,
     EV_GAS_BOTTOMED,
     EV_LIFTOFF,
     EV_REBOUND_STOP,
@@ -70,7 +71,7 @@ SENSOR_SOURCE = {
 #: Event flags of ``info`` and their bits.
 EVENT_FLAGS = {"cavitation": EV_CAVITATION, "bump_stop": EV_BUMP_STOP,
                "rebound_stop": EV_REBOUND_STOP, "tyre_liftoff": EV_LIFTOFF,
-               "gas_bottomed": EV_GAS_BOTTOMED}
+               "gas_bottomed": EV_GAS_BOTTOMED, "flow_above_validated": EV_FLOW_ABOVE_VALIDATED}
 #: Every event bit of EVENT_FLAGS (they are 1, 2, 4, ...: one mask indexes _FLAGS).
 _EVENT_MASK = sum(EVENT_FLAGS.values())
 #: The flags of EVENT_FLAGS, in order, for each event mask.

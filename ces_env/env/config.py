@@ -7,6 +7,7 @@ unknown keys.  Mutable defaults are built per instance (``default_factory``).
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -327,8 +328,9 @@ class EnvConfig:
         ``Numerics.max_substep_s`` (1 ms) for ``dynamic``, 1 ms for ``map`` and
         ``linear``, each capped at the control period.
     episode_duration_s : float
-        Episode length [s], in [control_period_s, 3600]; the episode is truncated after
-        it.
+        Episode length [s], in [control_period_s, 3600], a whole number of control
+        periods (to 1e-9 relative; any other is refused with the nearest valid
+        durations, never rounded); the episode is truncated after it.
     action_mode : {"normalised", "amperes"}
         ``normalised``: Box(-1, 1) mapped linearly onto [i_min, i_max]; ``amperes``:
         Box(i_min, i_max) in A.  Out-of-range actions are clipped; NaN/inf raise.
@@ -405,6 +407,16 @@ class EnvConfig:
                 raise ValidationError(f"{c}.control_period_s", dt, (
                     f"is not a whole number of the default physics substep {sub!r} s "
                     f"({src}); set physics_substep_s to a divisor of the period"))
+        # an episode is a whole number of control periods: never rounded silently
+        dur = self.episode_duration_s
+        periods = dur / dt
+        if abs(periods - round(periods)) > 1e-9 * periods:
+            near = [f"{k * dt:.10g} s" for k in (math.floor(periods), math.ceil(periods))
+                    if k * dt <= 3600.0]
+            raise ValidationError(f"{c}.episode_duration_s", dur, (
+                f"is not a whole number of control periods ({periods:.6g} periods of "
+                f"{c}.control_period_s = {dt!r} s); the nearest valid durations: "
+                + " and ".join(near)))
         if self.map_cache_dir is not None:
             object.__setattr__(self, "map_cache_dir",
                                path_like(f"{c}.map_cache_dir", self.map_cache_dir))
@@ -486,3 +498,30 @@ class EnvConfig:
             An unknown key (named, with the known ones) or a bad value.
         """
         return merge_dataclass(self, changes)
+
+
+def whole_periods_s(duration_s: float, control_period_s: float | None = None) -> float:
+    """``duration_s`` rounded up to a whole number (>= 1) of control periods [s].
+
+    For code that derives an episode's length from something else (a number of road
+    periods, a settling time): :class:`EnvConfig` refuses a duration that is not a whole
+    number of control periods.
+
+    Parameters
+    ----------
+    duration_s : float
+        The least duration wanted [s], > 0.
+    control_period_s : float, optional
+        The control period [s], > 0; None: :class:`EnvConfig`'s default (1 ms).
+
+    Returns
+    -------
+    float
+        ``ceil(duration_s / control_period_s) * control_period_s`` [s] (a duration
+        already whole to 1e-9 relative is kept at its count).
+    """
+    dt = EnvConfig.control_period_s if control_period_s is None else check_range(
+        "control_period_s", control_period_s, 0.0, lo_open=True)
+    periods = check_range("duration_s", duration_s, 0.0, lo_open=True) / dt
+    return max(1, math.ceil(periods - 1e-9 * periods)) * dt
+

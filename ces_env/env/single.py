@@ -135,7 +135,12 @@ class SemiActiveQuarterCarEnv(gym.Env):
     ``dynamic`` only), ``weighted_body_acceleration_m_s2``, ``current_command_a``,
     ``time_s``, the flags ``cavitation``, ``bump_stop``, ``rebound_stop``,
     ``tyre_liftoff``, ``gas_bottomed`` (the stroke displaced the reservoir gas to its
-    floor: outside the gas spring's validity), ``rewards`` and ``failure``.
+    floor: outside the gas spring's validity), ``flow_above_validated`` (the valve flow
+    passed the 50 L/min the valve model is validated for,
+    :data:`ces_env.physics.valve.VALID_FLOW_M3_S`, about 1.2 m/s of rebound on the
+    default damper: the step is simulated, outside that validity), ``rewards`` and
+    ``failure``.  ``episode_duration_s`` is a whole number of control periods
+    (:class:`ces_env.env.config.EnvConfig` refuses any other).
 
     .. rubric:: Version history
 
@@ -143,8 +148,10 @@ class SemiActiveQuarterCarEnv(gym.Env):
     ``RewardConfig.per_second`` (default off) and the RL task presets registered beside
     it (issue 10); ``randomize`` (default none), the compiled sensor pipeline of every
     configuration, stepping an ended episode raising instead of returning frozen states,
-    the preview failing instead of clamping at the road's end (issue 11).  Pre-drawn
-    sensor noise (256 steps at a time) changed the noise stream of a seed.
+    the preview failing instead of clamping at the road's end (issue 11); the
+    ``flow_above_validated`` flag and the refusal of a duration that is not a whole
+    number of periods (issue 22).  Pre-drawn sensor noise (256 steps at a time) changed
+    the noise stream of a seed.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}

@@ -128,6 +128,7 @@ from ces_env.physics.valve.kernel import (
     valve_core,
     valve_core_jacobian,
 )
+from ces_env.physics.valve.model import VALID_FLOW_M3_S
 from ces_env.physics.valve.parameters import (
     EVENT_CAVITATION,
     S_I,
@@ -155,9 +156,15 @@ EV_LIFTOFF = 8
 #: 16: the reservoir gas volume reached its floor (ces_env.physics.damper.gas_pressure_abs holds it
 #: at GAS_MIN_VOLUME_FRACTION of V0): the stroke left the gas law's validity
 EV_GAS_BOTTOMED = 16
+#: 32: the valve flow passed the top of the range the valve model is validated for
+#: (:data:`ces_env.physics.valve.VALID_FLOW_M3_S`, 50 L/min; about 1.2 m/s of rebound on
+#: the default damper): the step is simulated, its valve forces are outside that validity
+EV_FLOW_ABOVE_VALIDATED = 32
+#: The validated flow's upper end [m^3/s] that :data:`EV_FLOW_ABOVE_VALIDATED` tests.
+Q_VALIDATED_MAX_M3_S = VALID_FLOW_M3_S[1]
 EVENT_NAMES = {EV_CAVITATION: "cavitation", EV_BUMP_STOP: "bump_stop",
                EV_REBOUND_STOP: "rebound_stop", EV_LIFTOFF: "tyre_liftoff",
-               EV_GAS_BOTTOMED: "gas_bottomed"}
+               EV_GAS_BOTTOMED: "gas_bottomed", EV_FLOW_ABOVE_VALIDATED: "flow_above_validated"}
 
 
 # ------------------------------------------------------------------------------------
@@ -533,6 +540,8 @@ def _flags(y, cp, aux):
         ev |= EV_CAVITATION
     if _d.gas_bottomed(defl, cp[C_VG0], cp[C_AR]):
         ev |= EV_GAS_BOTTOMED
+    if aux[O_Q] > Q_VALIDATED_MAX_M3_S:
+        ev |= EV_FLOW_ABOVE_VALIDATED
     return ev
 
 

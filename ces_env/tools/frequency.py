@@ -37,6 +37,7 @@ import numpy as np
 
 from ces_env import roads as _roads
 from ces_env.common.files import save_figure
+from ces_env.env.config import whole_periods_s
 from ces_env.env.single import SemiActiveQuarterCarEnv
 from ces_env.physics.car import QuarterCarParams, road_transmissibility
 from ces_env.physics.damper import DamperParams
@@ -410,9 +411,10 @@ def variance_gain(policy: Policy, freq_hz: Sequence[float] | np.ndarray, *,
     durations = t_lead + settle_s + periods / f
     if env is None:
         cfg = {"fidelity": fidelity, "control_period_s": control_period_s,
-               "action_mode": "amperes",
-               "episode_duration_s": float(durations.max() + 1.0)}
+               "action_mode": "amperes"}
         cfg.update(dict(env_overrides or {}))
+        cfg.setdefault("episode_duration_s", whole_periods_s(  # a whole number of periods
+            float(durations.max() + 1.0), cfg["control_period_s"]))
         env = SemiActiveQuarterCarEnv(**cfg)
     dt = env.dt
     preview = max(env.config.sensors.preview_distances_m, default=0.0)

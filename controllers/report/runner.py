@@ -27,6 +27,7 @@ from tqdm import tqdm
 
 from ces_env import roads as _roads
 from ces_env.common.provenance import git_revision, jsonable, package_versions
+from ces_env.env.config import whole_periods_s
 from ces_env.env.single import SemiActiveQuarterCarEnv
 from ces_env.physics.reduction import params_hash, steady_map
 from ces_env.tools.frequency import variance_gain
@@ -177,8 +178,9 @@ def _frequency_task(name: str, ctrl: Any, fspec: FrequencySpec,
     try:
         f = np.asarray(fspec.freq_hz, float)
         periods = np.maximum(1, np.round(fspec.measure_s * f))
-        dur = (_roads.DEFAULT_LEAD_IN_M / fspec.speed_m_s + fspec.settle_s
-               + float(np.max(periods / f)) + 1.0)
+        dur = whole_periods_s(_roads.DEFAULT_LEAD_IN_M / fspec.speed_m_s + fspec.settle_s
+                              + float(np.max(periods / f)) + 1.0,
+                              fspec.env.get("control_period_s"))
         env = SemiActiveQuarterCarEnv(fidelity=fspec.fidelity, action_mode="amperes",
                                       episode_duration_s=dur, **copy.deepcopy(fspec.env))
         ctrl.bind(env)
