@@ -1,16 +1,20 @@
 """Virtual damper dyno (issue 3 §1, §5): ordering, passivity, map vs dynamic, files, input."""
 
 import json
+import time
+import warnings
 
 import numpy as np
 import pytest
 
+from ces_env.physics.valve import ModelValidityWarning
 from ces_env.tools.cli import damper_main
 from ces_env.tools.dyno import (
     FV_COLUMNS,
     FV_CSV,
     LOOP_COLUMNS,
     LOOPS_CSV,
+    MAX_DYNO_STEPS,
     read_dyno_csv,
     run_dyno,
     write_dyno,
@@ -149,7 +153,16 @@ def test_csv_roundtrip_and_files(tmp_path):
     ({"velocities_m_s": (0.2, 0.2)}, r"velocities_m_s .* duplicate"),
     ({"currents_a": (0.3, 2.0)}, r"currents_a\[1\] = 2.0 A .*\[0.3, 1.6\] A"),
     ({"currents_a": (0.1,)}, r"currents_a\[0\] = 0.1 A .*\[0.3, 1.6\]"),
-    ({"amplitude_m": -0.01}, r"amplitude_m = -0.01 m .*\(0, 0.2\]"),
+    ({"amplitude_m": -0.01}, r"amplitude_m = -0.01 m .*\(0, 0.06\]"),
+    # issue 22.10: beyond the free travel to the end stops (60 mm bump clearance)
+    ({"amplitude_m": 0.2}, r"amplitude_m = 0.2 m .*\(0, 0.06\] m .*end stops"),
+    ({"amplitude_m": 0.065}, r"amplitude_m = 0.065 m .*\(0, 0.06\] m"),
+    # a cycle too slow for MAX_DYNO_STEPS control periods (it would allocate 18 TiB)
+    ({"velocities_m_s": (1e-9, 0.5)},
+     r"velocities_m_s\[0\] = 1e-09 m/s is outside the allowed range \[0.000628, 5\] m/s"
+     r".* control periods"),
+    ({"velocities_m_s": (0.1, 1e-4), "settle_cycles": 0},
+     r"velocities_m_s\[1\] = 0.0001 m/s is outside the allowed range \[0.000314, "),
     ({"settle_cycles": 1.5}, r"settle_cycles = 1.5"),
     ({"fidelity": "exact"}, r"fidelity = 'exact'"),
 ])
@@ -171,6 +184,37 @@ def test_cli(tmp_path, capsys):
     assert damper_main(args + ["--overwrite"]) == 0
     assert damper_main(["dyno", "--out", str(tmp_path / "x"), "--currents", "5"]) == 2
     assert "currents_a[0] = 5.0 A" in capsys.readouterr().err
+
+
+def test_cli_refuses_strokes_into_the_end_stops_and_endless_cycles(tmp_path, capsys):
+    """Issue 22.10: ``--amplitude-mm 200`` and ``--velocities 1e-9`` are refused at once."""
+    start = time.perf_counter()
+    assert damper_main(["dyno", "--out", str(tmp_path / "a"), "--amplitude-mm", "200"]) == 2
+    assert "amplitude_m = 0.2 m is outside the allowed range (0, 0.06] m" in \
+        capsys.readouterr().err
+    assert damper_main(["dyno", "--out", str(tmp_path / "v"), "--velocities", "1e-9"]) == 2
+    err = capsys.readouterr().err
+    assert "velocities_m_s[0] = 1e-09 m/s" in err and str(MAX_DYNO_STEPS) in err
+    assert time.perf_counter() - start < 5.0
+    assert not (tmp_path / "a").exists() and not (tmp_path / "v").exists()
+
+
+def test_flows_above_the_validated_valve_range_are_flagged(tmp_path, capsys):
+    """Issue 22.10: 2 m/s of rebound is about 84 L/min through the valve, above its
+    validated 50 L/min: run, kept, and flagged (warning, result, summary, CLI)."""
+    with pytest.warns(ModelValidityWarning, match=r"\[2.0\] m/s .*above the validated 50"):
+        r = run_dyno((0.5, 2.0), (0.3,), fidelity="linear", settle_cycles=0)
+    assert not r.valid and "velocities_m_s [2.0] m/s" in r.validity[0]
+    assert r.summary()["validity"] == list(r.validity)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # inside the range: no flag
+        ok = run_dyno((0.5, 1.0), (0.3,), fidelity="linear", settle_cycles=0)
+    assert ok.valid and ok.summary()["validity"] == []
+    out = tmp_path / "fast"
+    assert damper_main(["dyno", "--out", str(out), "--fidelity", "linear", "--currents",
+                        "0.3", "--velocities", "2.0", "--settle-cycles", "0"]) == 0
+    assert "ces-damper: warning: velocities_m_s [2.0] m/s" in capsys.readouterr().err
+    assert json.loads((out / "summary.json").read_text())["validity"]
 
 
 def test_equivalent_damping_of_the_linear_fidelity_is_its_c_of_i():

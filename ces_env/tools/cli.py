@@ -9,7 +9,9 @@ the tools (lazily, after the arguments are read) and :mod:`ces_env.common`.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+import warnings
 
 from ces_env.common.cli import exit_status
 
@@ -116,11 +118,13 @@ def damper_main(argv: list[str] | None = None) -> int:
                    help="replace the files of an existing output directory")
     args = parser.parse_args(argv)
 
+    from ces_env.physics.valve import ModelValidityWarning
     from ces_env.tools.dyno import run_default_dyno
 
     t0 = time.perf_counter()
     with exit_status("ces-damper", bad_input=(FileExistsError, ValueError),
-                     interrupted=_FILES_COMPLETE) as status:
+                     interrupted=_FILES_COMPLETE) as status, warnings.catch_warnings():
+        warnings.simplefilter("ignore", ModelValidityWarning)  # printed below, once
         res = run_default_dyno(args.out, overwrite=args.overwrite,
                                velocities_m_s=args.velocities, currents_a=args.currents,
                                fidelity=args.fidelity, amplitude_m=args.amplitude_mm * 1e-3,
@@ -132,6 +136,8 @@ def damper_main(argv: list[str] | None = None) -> int:
     print(res.table())
     print(f"force > 0 resists extension; gas force {res.gas_force_at_peak_n:.0f} N included;"
           f"  wall time {time.perf_counter() - t0:.1f} s")
+    for reason in res.validity:  # also in summary.json ("validity")
+        print(f"ces-damper: warning: {reason}", file=sys.stderr)
     return 0
 
 

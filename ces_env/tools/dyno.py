@@ -20,12 +20,23 @@ positive, compression forces negative) and *includes* the gas force ``-p_g A_r``
 is pushed out, so at mid-stroke every loop is shifted down by ``p_g A_r``, about 126 N on
 the default damper); the gas force is reported beside it so that it can be removed
 ("gas-force compensated" curves).
+
+What the rig refuses and what it flags: a stroke beyond the damper's free travel to its
+end stops and a velocity so slow that its cycles need more than :data:`MAX_DYNO_STEPS`
+control periods are refused (:func:`check_dyno_inputs`); a velocity that drives the valve
+flow above the 50 L/min its model is validated for is run but flagged
+(:attr:`DynoResult.validity`, a :class:`ces_env.physics.valve.ModelValidityWarning`,
+``summary.json``).
+
+Why it is over 700 lines: one rig, its two result types, its input checks, files and
+figures, of which about half is the numpydoc the API reference rests on.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,7 +53,7 @@ from ces_env.common.files import (
 from ces_env.physics.damper import DamperParams, check_fidelity
 from ces_env.physics.reduction import params_hash
 from ces_env.physics.system import QuarterCarSystem
-from ces_env.physics.valve import ValveParams
+from ces_env.physics.valve import VALID_FLOW_M3_S, ModelValidityWarning, ValveParams
 
 #: Peak stroke velocities of the default run [m/s] [std: damper dyno practice quotes
 #: forces at 0.05-1.0 m/s; 0.052/0.26/0.52 m/s are the customary 2/10/20 in/s points].
@@ -59,6 +70,11 @@ MAX_FREQUENCY_HZ: float = 100.0
 #: At most this many samples per recorded cycle are kept in the loops (files stay small;
 #: the peak forces are read from the full-rate record).
 MAX_SAMPLES_PER_CYCLE: int = 1000
+#: Most control periods one dyno run may take (the slowest case's settling and recorded
+#: cycles): 500 s of stroking at the default 0.5 ms, a record of 32 MB per case.  It
+#: bounds the lowest peak velocity, ``(settle_cycles + 1) 2 pi X / (MAX_DYNO_STEPS dt)``
+#: (0.63 mm/s at the default 25 mm and one settling cycle).
+MAX_DYNO_STEPS: int = 1_000_000
 
 LOOPS_CSV = "dyno_loops.csv"
 FV_CSV = "dyno_force_velocity.csv"
@@ -147,6 +163,12 @@ class DynoResult:
         Sampling period of the record [s].
     meta : dict
         Damper and valve parameters used (for ``summary.json``).
+    validity : tuple of str
+        Why the run left the range the valve model is validated for, one sentence per
+        reason (empty: it did not): a peak valve flow above
+        :data:`ces_env.physics.valve.VALID_FLOW_M3_S` (50 L/min).  Also issued as a
+        :class:`ces_env.physics.valve.ModelValidityWarning` and written to
+        ``summary.json``.
     """
 
     fidelity: str
@@ -160,6 +182,12 @@ class DynoResult:
     settle_cycles: int
     control_period_s: float
     meta: dict = field(default_factory=dict)
+    validity: tuple[str, ...] = ()
+
+    @property
+    def valid(self) -> bool:
+        """True when every case stayed inside the valve model's validated flow range."""
+        return not self.validity
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -208,6 +236,7 @@ class DynoResult:
             "compression_force_n": np.round(self.compression_force_n, 3).tolist(),
             "gas_force_at_peak_n": round(self.gas_force_at_peak_n, 3),
             "sign_convention": "force > 0 resists extension (rebound); gas force included",
+            "validity": list(self.validity),
             **self.meta,
         }
 
@@ -303,21 +332,32 @@ def _grid(name: str, values, lo: float, hi: float, unit: str, lo_open: bool) -> 
 
 
 def check_dyno_inputs(velocities_m_s, currents_a, amplitude_m: float, settle_cycles: int,
-                      current_range_a: tuple[float, float]) -> tuple[tuple, tuple]:
+                      current_range_a: tuple[float, float], *,
+                      free_travel_m: float = 0.2, control_period_s: float | None = None
+                      ) -> tuple[tuple, tuple]:
     """Validate a dyno grid; returns the sorted velocities and currents.
 
     Parameters
     ----------
     velocities_m_s : sequence of float
-        Peak stroke velocities [m/s], distinct, in ``(0, min(5, 2 pi X 100 Hz)]``.
+        Peak stroke velocities [m/s], distinct, in ``(0, min(5, 2 pi X 100 Hz)]``, and
+        no slower than a run of at most :data:`MAX_DYNO_STEPS` control periods allows.
     currents_a : sequence of float
         Solenoid currents [A], distinct, inside ``current_range_a``.
     amplitude_m : float
-        Stroke amplitude ``X`` [m], in ``(0, 0.2]``.
+        Stroke amplitude ``X`` [m], in ``(0, free_travel_m]``.
     settle_cycles : int
         Cycles run before the recorded one, in ``[0, 50]``.
     current_range_a : (float, float)
         ``(i_min, i_max)`` of the solenoid [A].
+    free_travel_m : float
+        The damper's free travel to its end stops [m], the smaller of
+        ``DamperParams.bump_clearance_m`` and ``rebound_clearance_m`` (at most 0.2 m):
+        a longer stroke drives the rod into the end-stop rubbers (mega-newton forces),
+        which is no damper measurement.
+    control_period_s : float, optional
+        Sampling period of the run [s]; None: the velocities' lower bound is not checked
+        against :data:`MAX_DYNO_STEPS`.
 
     Returns
     -------
@@ -328,21 +368,37 @@ def check_dyno_inputs(velocities_m_s, currents_a, amplitude_m: float, settle_cyc
     ------
     ValueError
         Naming the field, the value and the allowed range: velocities in
-        ``(0, min(5, 2 pi X 100 Hz)]`` m/s, currents inside the solenoid range,
-        ``amplitude_m`` in ``(0, 0.2]`` m, ``settle_cycles`` an integer in ``[0, 50]``.
+        ``[v_min, min(5, 2 pi X 100 Hz)]`` m/s (``v_min`` from :data:`MAX_DYNO_STEPS`),
+        currents inside the solenoid range, ``amplitude_m`` in ``(0, free_travel_m]``
+        m, ``settle_cycles`` an integer in ``[0, 50]``.
     """
+    travel = min(float(free_travel_m), 0.2)
     try:
         x = float(amplitude_m)
     except (TypeError, ValueError):
         raise ValueError(f"amplitude_m must be a number [m], got {amplitude_m!r}") from None
-    if not (math.isfinite(x) and 0.0 < x <= 0.2):
+    if not (math.isfinite(x) and 0.0 < x <= travel):
         raise ValueError(f"amplitude_m = {amplitude_m!r} m is outside the allowed range "
-                         "(0, 0.2] m")
+                         f"(0, {travel:g}] m (the damper's free travel to its end stops: "
+                         "beyond it the rod strokes into the end-stop rubbers)")
     if isinstance(settle_cycles, bool) or not isinstance(settle_cycles, int | np.integer) \
             or not 0 <= settle_cycles <= 50:
         raise ValueError(f"settle_cycles = {settle_cycles!r} must be an integer in [0, 50]")
     v_hi = min(MAX_VELOCITY_M_S, 2 * math.pi * x * MAX_FREQUENCY_HZ)
     vels = _grid("velocities_m_s", velocities_m_s, 0.0, v_hi, "m/s", lo_open=True)
+    if control_period_s is not None:  # the slowest case's cycles, in control periods
+        dt = float(control_period_s)
+        v_lo = (settle_cycles + 1) * 2 * math.pi * x / ((MAX_DYNO_STEPS - 2) * dt)
+        if vels[0] < v_lo:
+            k = [float(v) for v in np.atleast_1d(np.asarray(velocities_m_s, float))].index(
+                vels[0])
+            steps = (settle_cycles + 1) * 2 * math.pi * x / (vels[0] * dt)
+            raise ValueError(
+                f"velocities_m_s[{k}] = {vels[0]!r} m/s is outside the allowed range "
+                f"[{v_lo:.3g}, {v_hi:g}] m/s: at amplitude_m = {x:g} m its "
+                f"{settle_cycles + 1} cycle(s) need {steps:.3g} control periods of "
+                f"{dt:g} s, more than the {MAX_DYNO_STEPS} a run may take (raise the "
+                "velocity or control_period_s, or lower amplitude_m or settle_cycles)")
     lo, hi = current_range_a
     curs = _grid("currents_a", currents_a, lo, hi, "A", lo_open=False)
     return vels, curs
@@ -370,8 +426,9 @@ def run_dyno(velocities_m_s: Sequence[float] = DEFAULT_VELOCITIES_M_S,
     fidelity : {"dynamic", "map", "linear"}
         Valve representation (:mod:`ces_env.physics.system`).
     amplitude_m : float
-        Stroke amplitude ``X`` [m], in ``(0, 0.2]``; beyond the damper clearances the
-        end-stop rubbers join the force.
+        Stroke amplitude ``X`` [m], in ``(0, free travel]``, the free travel being the
+        smaller of the damper's ``bump_clearance_m`` and ``rebound_clearance_m`` (60 mm
+        by default): a longer stroke would run into the end-stop rubbers.
     settle_cycles : int
         Full cycles run before the recorded one (the valve starts at rest).
     damper, valve : DamperParams, ValveParams, optional
@@ -388,6 +445,14 @@ def run_dyno(velocities_m_s: Sequence[float] = DEFAULT_VELOCITIES_M_S,
     Returns
     -------
     DynoResult
+        ``validity`` says which velocities drove the valve flow above the validated
+        50 L/min (each also a :class:`ces_env.physics.valve.ModelValidityWarning`).
+
+    Raises
+    ------
+    ValueError
+        A bad grid (:func:`check_dyno_inputs`: an amplitude beyond the free travel, a
+        velocity too slow for :data:`MAX_DYNO_STEPS` periods, ...).
 
     Notes
     -----
@@ -401,8 +466,11 @@ def run_dyno(velocities_m_s: Sequence[float] = DEFAULT_VELOCITIES_M_S,
     damper = damper or DamperParams()
     valve = valve or ValveParams()
     sol = valve.solenoid
-    vels, curs = check_dyno_inputs(velocities_m_s, currents_a, amplitude_m, settle_cycles,
-                                   (sol.current_min_a, sol.current_max_a))
+    vels, curs = check_dyno_inputs(
+        velocities_m_s, currents_a, amplitude_m, settle_cycles,
+        (sol.current_min_a, sol.current_max_a),
+        free_travel_m=min(damper.bump_clearance_m, damper.rebound_clearance_m),
+        control_period_s=control_period_s)
     if max_samples_per_cycle is not None and not (
             isinstance(max_samples_per_cycle, int | np.integer) and max_samples_per_cycle >= 8):
         raise ValueError(f"max_samples_per_cycle = {max_samples_per_cycle!r} must be None or "
@@ -421,7 +489,8 @@ def run_dyno(velocities_m_s: Sequence[float] = DEFAULT_VELOCITIES_M_S,
         sysm.reset(j, i, 0.0)
     n_steps = int(math.ceil((settle_cycles + 1) * periods.max() / dt - 1e-9)) + 2
     cmd = np.array([i for i, _ in cases])
-    names = ("deflection_m", "deflection_rate_m_s", "damper_force_n", "gas_force_n")
+    names = ("deflection_m", "deflection_rate_m_s", "damper_force_n", "gas_force_n",
+             "valve_flow_m3_s")
     rec = np.empty((len(names), n_steps + 1, n))
     t = np.empty(n_steps + 1)
     t[0] = 0.0
@@ -442,7 +511,7 @@ def run_dyno(velocities_m_s: Sequence[float] = DEFAULT_VELOCITIES_M_S,
         k_end = int(math.floor(t[-1] / period + 1e-9))
         t1 = k_end * period
         t0 = t1 - period
-        defl, rate, force, gas = rec[:, :, j]
+        defl, rate, force, gas, _ = rec[:, :, j]
         f_reb = float(np.interp(t1, t, force))
         f_comp = float(np.interp(t1 - 0.5 * period, t, force))
         gas_peak.append(float(np.interp(t1, t, gas)))
@@ -459,12 +528,30 @@ def run_dyno(velocities_m_s: Sequence[float] = DEFAULT_VELOCITIES_M_S,
         reb[a, b] = f_reb
         comp[a, b] = f_comp
 
+    validity = _flow_validity(cases, rec[4].max(axis=0))
+    for reason in validity:
+        warnings.warn(reason, ModelValidityWarning, stacklevel=2)
     meta = {"valve_params_hash": params_hash(valve),
             "damper": {k: getattr(damper, k) for k in damper.__dataclass_fields__}}
     return DynoResult(fidelity=fidelity, amplitude_m=x_amp, currents_a=curs,
                       velocities_m_s=vels, loops=tuple(loops), rebound_force_n=reb,
                       compression_force_n=comp, gas_force_at_peak_n=float(np.mean(gas_peak)),
-                      settle_cycles=int(settle_cycles), control_period_s=dt, meta=meta)
+                      settle_cycles=int(settle_cycles), control_period_s=dt, meta=meta,
+                      validity=validity)
+
+
+def _flow_validity(cases: list[tuple[float, float]], peak_flow_m3_s: np.ndarray
+                   ) -> tuple[str, ...]:
+    """The sentence of :attr:`DynoResult.validity`: velocities whose valve flow passed
+    :data:`ces_env.physics.valve.VALID_FLOW_M3_S` (empty: none did)."""
+    hi = VALID_FLOW_M3_S[1]
+    over = sorted({v for (_, v), q in zip(cases, peak_flow_m3_s, strict=True) if q > hi})
+    if not over:
+        return ()
+    q_max = float(np.max(peak_flow_m3_s))
+    return (f"velocities_m_s {over} m/s drive the valve flow up to {q_max * 60000.0:.4g} "
+            f"L/min, above the validated {hi * 60000.0:g} L/min of the valve: their forces "
+            "are outside the model's validity",)
 
 
 # ------------------------------------------------------------------------------------
