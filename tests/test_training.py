@@ -141,6 +141,36 @@ def test_bad_config_names_the_key(tmp_path, capsys):
     assert rc == 2 and "road_clas" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(("setting", "message"), [
+    ("env_kwargs.control_period_s=true", "EnvConfig.control_period_s = True is not a real"),
+    ("env_kwargs.road.speed_m_s=fast", "EnvConfig.road.speed_m_s = 'fast' is not a real"),
+    ("env_kwargs.episode_duration_s=2.5001",
+     "EnvConfig.episode_duration_s = 2.5001 is not a whole number of control periods"),
+])
+def test_set_env_kwargs_refusals_name_the_field(setting, message):
+    """Issue 22.1: a ``--set env_kwargs...`` override that the env refuses gives the
+    field's message through the part of ces-train that builds the envs (no training)."""
+    pytest.importorskip("stable_baselines3")
+    from training.envs import make_vec_env
+    from training.hyperparams import load_hyperparams
+
+    hp = load_hyperparams("sac", COMFORT, overrides=[setting])
+    for vec_env in ("dummy", "batched"):
+        with pytest.raises(ValueError) as err:
+            make_vec_env(hp.env_id, hp.env_kwargs, 2, 0, None, 1, 0.99, vec_env=vec_env)
+        assert str(err.value).startswith(message), (vec_env, str(err.value))
+
+
+def test_ces_train_set_env_kwargs_type_error_names_the_field(tmp_path, capsys):
+    pytest.importorskip("stable_baselines3")
+    from training.cli import main
+
+    rc = main(["train", "--algo", "sac", "--set", "env_kwargs.control_period_s=true",
+               "--total-steps", "10", "--out", str(tmp_path / "r"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "EnvConfig.control_period_s = True is not a real number" in err, err
+
+
 def test_tensorboard_only_when_installed(tmp_path):
     import importlib.util
 

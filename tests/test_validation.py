@@ -136,6 +136,43 @@ def test_wrong_values_name_the_dotted_path_range_and_unit(overrides, message):
         gym.make("ces_env/SemiActiveQuarterCar-v0", **overrides)
 
 
+#: Refusals the vector entry points must pass through with the field named (issue 22.1).
+FRONT_DOOR = [
+    ({"control_period_s": "1e-3"}, TypeError, "EnvConfig.control_period_s = '1e-3'"),
+    ({"episode_duration_s": True}, TypeError, "EnvConfig.episode_duration_s = True"),
+    ({"road": {"speed_m_s": "fast"}}, TypeError, "EnvConfig.road.speed_m_s = 'fast'"),
+    ({"control_period_s": 1.0}, ValueError, "EnvConfig.control_period_s = 1.0 is outside"),
+    ({"road": {"speed": 10.0}}, ValueError, "EnvConfig.road has no field 'speed'"),
+]
+
+
+@pytest.mark.parametrize("env_id", [ces_env.ENV_ID, ces_env.TASK_IDS["Comfort"]])
+@pytest.mark.parametrize(("overrides", "error", "message"), FRONT_DOOR)
+def test_vector_entry_points_pass_refusals_through_with_the_field(env_id, overrides, error,
+                                                                   message):
+    """gym.make_vec (vector_entry_point) and the SB3 adapter keep the field's message."""
+    with pytest.raises(error) as err:
+        gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", **overrides)
+    assert str(err.value).startswith(message), str(err.value)
+    pytest.importorskip("stable_baselines3")
+    from ces_env.env.sb3 import make_sb3_vec_env
+
+    with pytest.raises(error) as err:
+        make_sb3_vec_env(env_id, 2, **overrides)
+    assert str(err.value).startswith(message), str(err.value)
+
+
+def test_vector_entry_points_name_config_and_unknown_ids():
+    with pytest.raises(TypeError, match=r"^config = 'dynamic' must be an EnvConfig"):
+        gym.make_vec(ces_env.ENV_ID, num_envs=2, vectorization_mode="vector_entry_point",
+                     config="dynamic")
+    pytest.importorskip("stable_baselines3")
+    from ces_env.env.sb3 import make_sb3_vec_env
+
+    with pytest.raises(ValueError, match=r"env id 'ces_env/Nope-v0' is not one of"):
+        make_sb3_vec_env("ces_env/Nope-v0", 2)
+
+
 def test_the_environment_constructor_names_config_and_rejects_bool_seeds(env):
     with pytest.raises(TypeError, match=r"^config = 'dynamic' must be an EnvConfig or None"):
         SemiActiveQuarterCarEnv(config="dynamic")

@@ -272,10 +272,11 @@ def make_sb3_vec_env(env_id_or_config: str | EnvConfig | None = None, num_envs: 
             config = EnvConfig().replace(**kwargs) if kwargs else EnvConfig()
         else:
             try:
-                config = task_preset(env_id).config(**kwargs)
+                preset = task_preset(env_id)
             except ValueError:
                 raise ValueError(f"env id {env_id!r} is not one of this package's: "
                                  f"{[ENV_ID, *TASK_IDS.values()]}") from None
+            config = preset.config(**kwargs)  # a bad override names its field
     else:
         config = env_id_or_config or EnvConfig()
         if kwargs:
