@@ -13,7 +13,6 @@ Nothing here is physics: the physics is :mod:`ces_env.physics.system`, the roads
 
 from __future__ import annotations
 
-import copy
 import functools
 import math
 from collections.abc import Mapping, Sequence
@@ -524,7 +523,7 @@ class CarBatch:
         return self.start_car(j, rng, plan, self.prepare_car(j, plan, rng))
 
     def reset_cars(self, cars: Sequence[int], rngs: Sequence[np.random.Generator],
-                   plans: Sequence[tuple]) -> list[np.random.Generator]:
+                   plans: Sequence[tuple]) -> None:
         """Reset several cars, all or none: every road and parameter draw is made before
         the first car is touched.
 
@@ -533,14 +532,9 @@ class CarBatch:
         cars : sequence of int
             The cars to reset.
         rngs : sequence of numpy.random.Generator
-            Their generators (copied: the given ones are left as they are).
+            Their generators, advanced in place (restored if a draw is refused).
         plans : sequence of tuple
             Their :meth:`reset_plan` results.
-
-        Returns
-        -------
-        list of numpy.random.Generator
-            The generators the cars use from now on (the copies, advanced).
 
         Raises
         ------
@@ -548,12 +542,16 @@ class CarBatch:
             As for :meth:`reset_car` (only :meth:`start_car`'s refusal comes after a car
             was touched).
         """
-        work = [copy.deepcopy(r) for r in rngs]
-        prepared = [self.prepare_car(int(j), p, r)
-                    for j, p, r in zip(cars, plans, work, strict=True)]
-        for j, p, r, prep in zip(cars, plans, work, prepared, strict=True):
+        states = [r.bit_generator.state for r in rngs]
+        try:
+            prepared = [self.prepare_car(int(j), p, r)
+                        for j, p, r in zip(cars, plans, rngs, strict=True)]
+        except BaseException:
+            for r, state in zip(rngs, states, strict=True):
+                r.bit_generator.state = state
+            raise
+        for j, p, r, prep in zip(cars, plans, rngs, prepared, strict=True):
             self.start_car(int(j), r, p, prep)
-        return work
 
     def set_commands(self, currents_a: np.ndarray | float, mask: np.ndarray | None = None
                      ) -> None:

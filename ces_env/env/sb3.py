@@ -112,7 +112,8 @@ class CesVecEnv(VecEnv):
         plans = [venv.batch.reset_plan(self._options[j] or None) for j in range(n)]
         rngs = [venv.rngs[j] if self._seeds[j] is None
                 else seeding.np_random(int(self._seeds[j]))[0] for j in range(n)]
-        venv.rngs[:] = venv.batch.reset_cars(range(n), rngs, plans)
+        venv.batch.reset_cars(range(n), rngs, plans)
+        venv.rngs[:] = rngs
         for j in range(n):
             self.reset_infos[j] = {}
         venv._autoreset[:] = False

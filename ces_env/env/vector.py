@@ -214,8 +214,8 @@ class SemiActiveQuarterCarVectorEnv(VectorEnv):
         cars = np.flatnonzero(mask).tolist()
         rngs = [self.rngs[j] if seeds[j] is None else seeding.np_random(seeds[j])[0]
                 for j in cars]
-        for j, rng in zip(cars, self.batch.reset_cars(cars, rngs, [plan] * len(cars)),
-                          strict=True):
+        self.batch.reset_cars(cars, rngs, [plan] * len(cars))
+        for j, rng in zip(cars, rngs, strict=True):
             self.rngs[j] = rng
         self._autoreset[mask] = False
         self._was_reset = True
