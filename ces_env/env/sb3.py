@@ -97,7 +97,7 @@ class CesVecEnv(VecEnv):
         Raises
         ------
         TypeError, ValueError
-            Not None nor an int >= 0 (the message starts ``seed = ``).
+            Not None nor an int >= 0 (the message starts "seed = ").
         """
         return super().seed(None if seed is None else integer("seed", seed, 0))
 

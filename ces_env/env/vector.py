@@ -60,7 +60,7 @@ def check_seeds(seed: Any, n_cars: int) -> list[int | None]:
     TypeError
         (:class:`ces_env.common.validation.ValidationTypeError`, also a ValueError) A seed
         that is not an integer, or a ``seed`` that is neither an integer nor a sequence;
-        the message starts ``seed = `` or ``seed[k] = ``.
+        the message starts "seed = " or "seed[k] = ".
     ValueError
         A negative seed, or a sequence of the wrong length.
     """
@@ -199,7 +199,7 @@ class SemiActiveQuarterCarVectorEnv(VectorEnv):
         Raises
         ------
         TypeError, ValueError
-            A bad seed (the message starts ``seed = `` or ``seed[k] = ``), mask or
+            A bad seed (the message starts "seed = " or "seed[k] = "), mask or
             option; nothing was changed.
         """
         n = self.num_envs
