@@ -6,11 +6,12 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import pytest
 
-from ces_env.common.yaml_io import YamlError, load_yaml, parse_yaml
+from ces_env.common.yaml_io import YamlError, YamlRefusal, load_yaml, parse_yaml
 from ces_env.physics import tables
 from controllers.report import ConfigError, ReportExistsError, check_out_dir, load_config
 from controllers.report.config import REPORT_KIND
@@ -125,6 +126,112 @@ def test_hyperparams_read_exponent_floats(tmp_path):
     path.write_text(f"{env_id}:\n  n_timesteps: [3e5\n")
     with pytest.raises(HyperparamError, match=r"sac\.yml: not valid YAML"):
         load_hyperparams("sac", env_id, path)
+
+
+# ---------------------------------------------------------------------------------------
+# YAML 1.1 forms and duplicate keys (issue 22.8)
+# ---------------------------------------------------------------------------------------
+@pytest.mark.parametrize("text, hint", [
+    ("yes", "write true or false"), ("No", "write true or false"),
+    ("on", "write true or false"), ("OFF", "write true or false"),
+    ("oFf", "write true or false"),
+    ("0100", "write 100 or 0o100"), ("-0100", "write -100 or -0o100"),
+    ("0_7", "write 7 or 0o7"), ("09", "write 9"), ("!!int 0100", "write 100 or 0o100"),
+    ("8:32", "base-60"), ("190:20:30.15", "base-60"), ("-1:30", "base-60"),
+    ("[1, yes]", "write true or false"), ("{a: 010}", "write 10 or 0o10"),
+])
+def test_yaml11_forms_are_refused_with_the_line(text, hint):
+    """YAML 1.1 read ``0100`` as 64, ``8:32`` as 512 and ``yes`` as True (PyYAML's
+    SafeLoader did too); YAML 1.2 reads 100, '8:32' and 'yes'.  Neither silently."""
+    with pytest.raises(YamlRefusal, match=rf"^f\.yaml: line 3: .*{re.escape(hint)}") as info:
+        parse_yaml(f"a: 1\nb: 2\nc: {text}\n", source="f.yaml")
+    assert info.value.line == 3
+    if text[0] not in "[{!":
+        with pytest.raises(YamlRefusal, match="line 2"):  # as a key too
+            parse_yaml(f"a: 1\n{text}: 2\n")
+
+
+@pytest.mark.parametrize("text, value", [
+    ("0o100", 64), ("-0o17", -15), ("0", 0), ("+0", 0), ("-0", 0), ("0.5", 0.5),
+    ("00.5", 0.5), ("0x1F", 31), ("true", True), ("False", False), ("'yes'", "yes"),
+    ('"0100"', "0100"), ("'8:32'", "8:32"), ("yess", "yess"), ("none", "none"),
+    ("n1", "n1"), ("y", "y"), ("N", "N"), ("!!bool true", True), ("!!str 0100", "0100"),
+])
+def test_yaml12_forms_and_quoted_text_are_read(text, value):
+    v = parse_yaml(f"x: {text}")["x"]
+    assert type(v) is type(value) and v == value
+
+
+def test_duplicate_keys_are_refused_with_both_lines(tmp_path):
+    """PyYAML kept the last of two equal keys without a word."""
+    with pytest.raises(YamlRefusal, match=r"line 4: duplicate key 'gamma' \(first at line 2\)"):
+        parse_yaml("e:\n  gamma: 0.9\n  tau: 0.1\n  gamma: 0.99\n")
+    with pytest.raises(YamlRefusal, match=r"line 3: duplicate key 1 \(first at line 1\)"):
+        parse_yaml("1: a\n2: b\n1: c\n")
+    with pytest.raises(YamlRefusal, match="duplicate key <<"):
+        parse_yaml("b: &b {x: 1}\nc: &c {y: 1}\nd:\n  <<: *b\n  <<: *c\n")
+    with pytest.raises(YamlRefusal, match="line 1: duplicate key 'a'"):
+        parse_yaml("[{a: 1, a: 2}]")
+    # a merge's keys may be overridden (what merges are for), in any order
+    d = parse_yaml("b: &b {x: 1, y: 2}\nc: {<<: *b, x: 5}\nd: {x: 6, <<: *b}\n"
+                   "e: &e {<<: *b, y: 7}\nf: {<<: *e, x: 8}\n")
+    assert d["c"] == {"x": 5, "y": 2} and d["d"] == {"x": 6, "y": 2}
+    assert d["f"] == {"x": 8, "y": 7}
+    # the same key in two mappings is no duplicate; an alias used twice neither
+    assert parse_yaml("a: {k: 1}\nb: {k: 2}\nc: &v [1]\nd: *v\ne: *v\n")["e"] == [1]
+
+
+def test_every_yaml_reader_refuses_duplicates_and_yaml11_forms(tmp_path):
+    """The ces-bench files and the hyperparameter files (duplicate env ids too) and the
+    ``--set`` values go through the one loader."""
+    pytest.importorskip("stable_baselines3")
+    from training.hyperparams import HyperparamError, load_hyperparams
+
+    bench = _bench_file(tmp_path, controller="{law: skyhook, c_sky_n_s_per_m: 4000.0, "
+                                             "c_sky_n_s_per_m: 1.0}")
+    with pytest.raises(ConfigError, match=rf"^{re.escape(str(bench))}: line 12: duplicate "
+                                          "key 'c_sky_n_s_per_m'"):
+        load_config(bench)
+    bench.write_text(bench.read_text().replace("enabled: false", "enabled: no"))
+    with pytest.raises(ConfigError, match=r"line 13: 'no' is a boolean in YAML 1\.1"):
+        load_config(bench)
+    env_id = "ces_env/SemiActiveQuarterCar-Comfort-v0"
+    hp = tmp_path / "sac.yml"
+    entry = "  n_timesteps: 1000\n  policy: MlpPolicy\n"
+    hp.write_text(f"{env_id}:\n{entry}{env_id}:\n{entry}  gamma: 0.5\n")
+    with pytest.raises(HyperparamError, match=rf"sac\.yml: line 4: duplicate key '{env_id}' "
+                                              r"\(first at line 1\)"):
+        load_hyperparams("sac", env_id, hp)
+    hp.write_text(f"{env_id}:\n{entry}  learning_starts: 0100\n")
+    with pytest.raises(HyperparamError, match="line 4: 0100 has a leading zero"):
+        load_hyperparams("sac", env_id, hp)
+    with pytest.raises(HyperparamError, match=r"--set 'normalize\.norm_obs=yes': 'yes' is a "
+                                              "boolean in YAML 1.1"):
+        load_hyperparams("sac", env_id, overrides=["normalize.norm_obs=yes"])
+    with pytest.raises(HyperparamError, match="--set 'batch_size=0256': 0256 has a leading"):
+        load_hyperparams("sac", env_id, overrides=["batch_size=0256"])
+
+
+def test_every_shipped_yaml_file_loads():
+    """The refusals break none of the package's own files (each read through its
+    reader, every entry validated)."""
+    pytest.importorskip("stable_baselines3")
+    from training.hyperparams import ALGOS, HYPERPARAMS_DIR, load_hyperparams
+
+    root = Path(__file__).resolve().parent.parent
+    files = sorted(p for d in ("ces_env", "controllers", "training")
+                   for ext in ("yml", "yaml") for p in (root / d).rglob(f"*.{ext}"))
+    assert len(files) >= 8
+    for path in files:
+        data = load_yaml(path)
+        assert isinstance(data, dict) and data, path
+        if path.is_relative_to(HYPERPARAMS_DIR):
+            algo = next(a for a in sorted(ALGOS, key=len, reverse=True)
+                        if path.stem.startswith(a))
+            for env_id in data:
+                load_hyperparams(algo, env_id, path)
+        else:
+            assert load_config(path).scenarios
 
 
 # ---------------------------------------------------------------------------------------

@@ -496,6 +496,83 @@ def test_bench_config_files_are_loaded_or_refused_by_key(tmp_path_factory, slot,
     assert cfg.scenarios and all(math.isfinite(s.scenario.duration_s) for s in cfg.scenarios)
 
 
+# ----------------------------------------------------------- YAML 1.1 forms (issue 22.8)
+def _any_case(word: str):
+    return st.tuples(*[st.sampled_from([c.lower(), c.upper()]) for c in word]).map("".join)
+
+
+#: Plain scalars YAML 1.1 and 1.2 read differently: boolean words, leading-zero integers,
+#: base-60 numbers.
+YAML11_FORMS = st.one_of(
+    st.sampled_from(["yes", "no", "on", "off"]).flatmap(_any_case),
+    st.tuples(st.sampled_from(["", "-", "+"]), st.integers(0, 10**7)).map(
+        lambda t: f"{t[0]}0{t[1]}"),
+    st.tuples(st.sampled_from(["", "-"]), st.integers(1, 999),
+              st.lists(st.integers(0, 59), min_size=1, max_size=3)).map(
+        lambda t: t[0] + ":".join(str(x) for x in (t[1], *t[2]))),
+)
+#: Plain scalars read alike by both versions, with their value.
+YAML12_FORMS = st.one_of(
+    st.integers(-10**9, 10**9).map(lambda n: (str(n), n)),
+    st.integers(0, 4095).map(lambda n: (f"0o{n:o}", n)),
+    st.floats(allow_nan=False, allow_infinity=False).map(lambda x: (repr(x), x)),
+    st.booleans().flatmap(lambda b: _any_case(str(b).lower()).filter(
+        lambda w: w in ("true", "True", "TRUE", "false", "False", "FALSE")).map(
+        lambda w: (w, w.lower() == "true"))),
+    YAML11_FORMS.map(lambda w: (f"'{w}'", w)),  # quoted: the text, in both versions
+)
+
+
+@settings(FUZZ, max_examples=150)
+@given(st.integers(1, 6), st.data(), YAML11_FORMS,
+       st.sampled_from(["value", "list", "flow", "key"]))
+def test_yaml11_forms_are_refused_with_their_line(n_lines, data, form, where):
+    from ces_env.common.yaml_io import YamlRefusal, parse_yaml
+
+    at = data.draw(st.integers(0, n_lines - 1))
+    lines = [f"k{i}: {i}" for i in range(n_lines)]
+    lines[at] = {"value": f"k{at}: {form}", "list": f"k{at}: [1, {form}]",
+                 "flow": f"k{at}: {{a: {form}}}", "key": f"{form}: 1"}[where]
+    with pytest.raises(YamlRefusal) as info:
+        parse_yaml("\n".join(lines) + "\n", source="fuzz.yaml")
+    assert str(info.value).startswith(f"fuzz.yaml: line {at + 1}: "), str(info.value)
+    assert info.value.line == at + 1 and ("write" in str(info.value)
+                                          or "quote" in str(info.value))
+
+
+@settings(FUZZ, max_examples=150)
+@given(st.lists(YAML12_FORMS, min_size=1, max_size=5))
+def test_yaml12_forms_read_as_both_versions_read_them(forms):
+    from ces_env.common.yaml_io import parse_yaml
+
+    doc = parse_yaml("".join(f"k{i}: {t}\n" for i, (t, _) in enumerate(forms)))
+    for i, (text, value) in enumerate(forms):
+        got = doc[f"k{i}"]
+        assert type(got) is type(value) and got == value, (text, got)
+
+
+@settings(FUZZ, max_examples=150)
+@given(st.lists(st.from_regex(r"[a-z][a-z0-9_/.-]{0,12}", fullmatch=True), min_size=1,
+                max_size=6, unique=True).filter(
+           lambda ks: not any(k.lower() in ("yes", "no", "on", "off", "null", "true", "false")
+                              for k in ks)),
+       st.data(), st.booleans())
+def test_duplicate_keys_are_refused_with_both_lines(keys, data, nested):
+    from ces_env.common.yaml_io import YamlRefusal, parse_yaml
+
+    dup = data.draw(st.sampled_from(keys))
+    at = data.draw(st.integers(keys.index(dup) + 1, len(keys)))
+    order = [*keys[:at], dup, *keys[at:]]
+    indent = "  " if nested else ""
+    text = ("top:\n" if nested else "") + "".join(f"{indent}{k}: {i}\n"
+                                                  for i, k in enumerate(order))
+    first, second = keys.index(dup) + 1 + nested, at + 1 + nested
+    with pytest.raises(YamlRefusal, match=rf"^f: line {second}: duplicate key '{dup}' "
+                                          rf"\(first at line {first}\)"):
+        parse_yaml(text, source="f")
+    assert parse_yaml(text.replace(f"{indent}{dup}: {at}\n", "", 1), source="f")
+
+
 # ------------------------------------------------------------------- NaN injection
 @pytest.mark.parametrize("where", ["wk_filter", "state"])
 def test_injected_nan_terminates_with_a_reason_not_nan_rewards(where):

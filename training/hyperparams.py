@@ -50,7 +50,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ces_env.common.yaml_io import YamlError, load_yaml, parse_yaml
+from ces_env.common.yaml_io import YamlError, YamlRefusal, load_yaml, parse_yaml
 from controllers.observers import OBSERVATION_WRAPPERS
 from training.envs import ROAD_RANDOMIZATION, road_randomization_spec
 from training.protocol import MAX_ENVS
@@ -389,9 +389,17 @@ def parse_value(text: str) -> Any:
     Any
         The YAML value; a string that reads as a float becomes one; text that is not
         valid YAML is returned unchanged.
+
+    Raises
+    ------
+    HyperparamError
+        A value that YAML 1.1 and 1.2 read differently (``yes``, ``0100``, ``8:32``:
+        :data:`ces_env.common.yaml_io.YAML11_AMBIGUOUS`), or a mapping with a key twice.
     """
     try:
         v = parse_yaml(text, source="--set")
+    except YamlRefusal as exc:
+        raise HyperparamError(f"--set value {text!r}: {exc.problem}") from None
     except YamlError:
         return text
     if isinstance(v, str):
@@ -423,7 +431,11 @@ def apply_overrides(entry: Mapping[str, Any], overrides: Sequence[str]) -> dict[
             raise HyperparamError(f"--set {item!r}: must be key=value")
         key, text = item.split("=", 1)
         path = key.strip().split(".")
-        value = parse_value(text)
+        try:
+            value = parse_value(text)
+        except HyperparamError as exc:  # an ambiguous YAML value: name the whole item
+            raise HyperparamError(str(exc).replace(f"--set value {text!r}", f"--set {item!r}",
+                                                   1)) from None
         node = out
         for k, part in enumerate(path[:-1]):
             cur = node.get(part)
