@@ -573,6 +573,90 @@ def test_duplicate_keys_are_refused_with_both_lines(keys, data, nested):
     assert parse_yaml(text.replace(f"{indent}{dup}: {at}\n", "", 1), source="f")
 
 
+# -------------------------------------------------- hyperparameter values (issue 22.7)
+def _finite_real(v) -> bool:
+    """A real number as the validation layer takes one (a 0-d real array too), finite."""
+    if isinstance(v, np.ndarray) and v.ndim == 0 and v.dtype.kind in "fiu":
+        v = v.item()
+    return (isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_)
+            and math.isfinite(float(v)))
+
+
+def _whole(v) -> bool:
+    return _finite_real(v) and float(v).is_integer()
+
+
+def _lin(v, ok) -> bool:
+    if not (isinstance(v, str) and v.startswith("lin_")):
+        return False
+    try:
+        return ok(float(v[4:]))
+    except ValueError:
+        return False
+
+
+#: (algo, key) -> what an accepted value must be (the documented ranges, restated).
+HYPERPARAM_RANGES = {
+    ("sac", "gamma"): lambda v: _finite_real(v) and 0 <= v <= 1,
+    ("ppo", "gae_lambda"): lambda v: _finite_real(v) and 0 <= v <= 1,
+    ("sac", "tau"): lambda v: _finite_real(v) and 0 < v <= 1,
+    ("sac", "learning_rate"): lambda v: (_finite_real(v) and v > 0)
+    or _lin(v, lambda x: 0 < x < math.inf),
+    ("ppo", "clip_range"): lambda v: (_finite_real(v) and v > 0)
+    or _lin(v, lambda x: 0 < x < math.inf),
+    ("sac", "buffer_size"): lambda v: _whole(v) and v >= 1,
+    ("sac", "learning_starts"): lambda v: _whole(v) and v >= 0,
+    ("sac", "batch_size"): lambda v: _whole(v) and v >= 1,
+    ("ppo", "batch_size"): lambda v: _whole(v) and 2 <= v <= 1024 * 4,
+    ("ppo", "n_epochs"): lambda v: _whole(v) and v >= 1,
+    ("ppo", "ent_coef"): lambda v: _finite_real(v) and v >= 0,
+    ("sac", "ent_coef"): lambda v: (_finite_real(v) and v >= 0) or v == "auto"
+    or (isinstance(v, str) and v.startswith("auto_") and _finite_real(float(v[5:]))
+        and float(v[5:]) > 0),
+    ("sac", "frame_stack"): lambda v: v is None or (_whole(v) and 1 <= v <= 1000),
+    ("ppo", "n_envs"): lambda v: _whole(v) and v >= 1,
+    ("td3", "noise_std"): lambda v: _finite_real(v) and v >= 0,
+}
+HYPERPARAM_VALUES = st.one_of(
+    JUNK, st.floats(-2.0, 2.0), st.integers(-5, 10**7),
+    st.sampled_from(["lin_0.1", "lin_-1", "lin_inf", "lin_x", "auto", "auto_0.1", "auto_0",
+                     "auto_-1", "auto_x", 0, 1, 1.0, 2.0, 4096, 4097, 1e6, 1e400]),
+)
+
+
+@settings(FUZZ, max_examples=300)
+@given(st.sampled_from(sorted(HYPERPARAM_RANGES)), HYPERPARAM_VALUES)
+def test_hyperparameter_values_are_accepted_in_range_or_refused_by_key(algo_key, value):
+    """Every value of a numeric hyperparameter is either accepted inside its documented
+    range (and stored as a plain int or float) or refused with a HyperparamError that
+    names the key; never accepted outside it (``gamma: 1.5``, ``buffer_size: 0``,
+    ``noise_std: true`` trained before issue 22.7), never another error."""
+    from ces_env.common.yaml_io import load_yaml
+    from training.hyperparams import HyperparamError, default_hyperparams_path, validate
+
+    algo, key = algo_key
+    env_id = "ces_env/SemiActiveQuarterCar-Comfort-v0"
+    entry = dict(load_yaml(default_hyperparams_path(algo))[env_id])
+    entry[key] = value
+    if key == "noise_std":
+        entry["noise_type"] = "normal"
+    try:
+        hp = validate(algo, env_id, entry)
+    except HyperparamError as exc:
+        event("refused")
+        assert str(exc).startswith(key), str(exc)
+        return
+    event("accepted")
+    assert HYPERPARAM_RANGES[algo_key](value), (key, value)
+    stored = {"frame_stack": hp.frame_stack, "n_envs": hp.n_envs,
+              "noise_std": hp.noise[1] if hp.noise else None}.get(key, hp.algo_kwargs.get(key))
+    if key == "frame_stack" and value is None:
+        assert stored == 1  # no stacking
+    elif type(stored) is not str:
+        plain = value.item() if isinstance(value, np.ndarray | np.generic) else value
+        assert type(stored) in (int, float) and stored in (plain, float(plain)), (stored, value)
+
+
 # ------------------------------------------------------------------- NaN injection
 @pytest.mark.parametrize("where", ["wk_filter", "state"])
 def test_injected_nan_terminates_with_a_reason_not_nan_rewards(where):

@@ -76,6 +76,36 @@ def parse_road_randomization(text: str) -> dict:
                          ) from None
 
 
+def count_arg(lo: int, hi: int | None = None):
+    """An argparse ``type``: an integer in ``[lo, hi]``, else a parse-time error that gives
+    the allowed range (``argument --seeds: 0 is outside the allowed range [1, inf]``).
+
+    Parameters
+    ----------
+    lo : int
+        The smallest value allowed.
+    hi : int, optional
+        The largest; None: unbounded.
+
+    Returns
+    -------
+    callable
+        ``text -> int``, raising ``argparse.ArgumentTypeError``.
+    """
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < lo or (hi is not None and value > hi):
+            raise argparse.ArgumentTypeError(
+                f"{value} is outside the allowed range [{lo}, {'inf' if hi is None else hi}]")
+        return value
+
+    parse.__name__ = "integer"
+    return parse
+
+
 def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from training.hyperparams import HyperparamError
     from training.run import RunOptions, resume_run, summarise_dir, train
@@ -128,7 +158,7 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
         road = (parse_road_randomization(args.road_randomization)
                 if args.road_randomization else None)
         train(algo, env_id, out, hyperparams=args.hyperparams, overrides=sets,
-              total_steps=args.total_steps, seeds=args.seeds or 1,
+              total_steps=args.total_steps, seeds=1 if args.seeds is None else args.seeds,
               first_seed=args.first_seed, options=RunOptions(**opts), command=command,
               overwrite=args.overwrite, stream=sys.stdout, executor=args.executor,
               address=args.address, road_randomization=road)
@@ -203,6 +233,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     from training.evaluate import DEFAULT_COMPARE
     from training.hyperparams import ALGOS
+    from training.protocol import MAX_RUN_SEED
     from training.run import RunOptions
 
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -219,10 +250,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     t.add_argument("--hyperparams", default=None, metavar="FILE",
                    help="rl-zoo3-format YAML keyed by env id (default "
                         "training/hyperparams/<algo>.yml)")
-    t.add_argument("--total-steps", type=int, default=None,
+    t.add_argument("--total-steps", type=count_arg(1), default=None,
                    help="training steps per run (default the file's n_timesteps)")
-    t.add_argument("--seeds", type=int, default=None, help="independent runs (default 1)")
-    t.add_argument("--first-seed", type=int, default=0, help="seed of the first run")
+    t.add_argument("--seeds", type=count_arg(1, MAX_RUN_SEED + 1), default=None,
+                   help="independent runs (default 1)")
+    t.add_argument("--first-seed", type=count_arg(0, MAX_RUN_SEED), default=0,
+                   help=f"seed of the first run, in [0, {MAX_RUN_SEED}]")
     t.add_argument("--out", default=None, help="output directory (default runs/<algo>-<task>)")
     t.add_argument("--set", nargs="+", action="append", metavar="KEY=VALUE",
                    help="override hyperparameters (YAML values; dotted keys into env_kwargs, "
@@ -236,15 +269,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     t.add_argument("--resume", default=None, metavar="RUN_DIR",
                    help="continue a run (OUT/seed_<s>) from its newest checkpoint")
     t.add_argument("--overwrite", action="store_true", help="replace existing run directories")
-    t.add_argument("--eval-freq", type=int, default=None,
-                   help=f"steps between validations (default {d.eval_freq})")
-    t.add_argument("--eval-episodes", type=int, default=None,
+    t.add_argument("--eval-freq", type=count_arg(0), default=None,
+                   help=f"steps between validations (default {d.eval_freq}; 0: only at the "
+                        "start and the end)")
+    t.add_argument("--eval-episodes", type=count_arg(1), default=None,
                    help=f"validation roads (default {d.n_eval_episodes})")
-    t.add_argument("--test-episodes", type=int, default=None,
+    t.add_argument("--test-episodes", type=count_arg(1), default=None,
                    help=f"test roads of the final evaluation (default {d.n_test_episodes})")
-    t.add_argument("--checkpoint-freq", type=int, default=None,
-                   help=f"steps between checkpoints (default {d.checkpoint_freq})")
-    t.add_argument("--torch-threads", type=int, default=None,
+    t.add_argument("--checkpoint-freq", type=count_arg(0), default=None,
+                   help=f"steps between checkpoints (default {d.checkpoint_freq}; 0: only "
+                        "the one written on Ctrl-C)")
+    t.add_argument("--torch-threads", type=count_arg(1), default=None,
                    help=f"torch threads (default {d.torch_threads})")
     tb = t.add_mutually_exclusive_group()
     tb.add_argument("--tensorboard", dest="tensorboard", action="store_true", default=None,

@@ -45,11 +45,13 @@ from __future__ import annotations
 import ast
 import copy
 import inspect
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ces_env.common.validation import Bool, Int, Real, ValidationError
 from ces_env.common.yaml_io import YamlError, YamlRefusal, load_yaml, parse_yaml
 from controllers.observers import OBSERVATION_WRAPPERS
 from training.envs import ROAD_RANDOMIZATION, road_randomization_spec
@@ -83,10 +85,68 @@ _OWN_ARGS = ("self", "policy", "env", "verbose", "seed", "device", "tensorboard_
 NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
 NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
 _SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
+_POSITIVE = Real(0.0, lo_open=True, hi_open=True)
+_NON_NEGATIVE = Real(0.0, hi_open=True)
+_UNIT = Real(0.0, 1.0)
+_FLAG = Bool()
+#: The allowed values of the algorithms' numeric and boolean arguments (the others are
+#: left to the algorithm, which is built before any training step): a
+#: :class:`~ces_env.common.validation.Real`, :class:`~ces_env.common.validation.Int` or
+#: :class:`~ces_env.common.validation.Bool` spec, or a name of a special form checked by
+#: :func:`_check_arg`.  Integers may be written as integral floats (``!!float 1e6``); their
+#: upper bounds keep a typo from allocating the machine's memory or training for ever.
+ARG_SPECS: dict[str, Any] = {
+    "learning_rate": "schedule>0", "gamma": _UNIT, "gae_lambda": _UNIT,
+    "clip_range": "schedule>0", "clip_range_vf": "optional schedule>0",
+    "ent_coef": "ent_coef", "vf_coef": _NON_NEGATIVE, "max_grad_norm": _POSITIVE,
+    "target_kl": Real(0.0, lo_open=True, hi_open=True, optional=True),
+    "n_epochs": Int(1, 10**4), "batch_size": Int(1, 10**7), "n_steps": Int(1, 10**7),
+    "buffer_size": Int(1, 10**8), "learning_starts": Int(0, 10**10),
+    "tau": Real(0.0, 1.0, lo_open=True), "train_freq": "train_freq",
+    "gradient_steps": "gradient_steps", "target_update_interval": Int(1, 10**10),
+    "target_entropy": "target_entropy", "policy_delay": Int(1, 10**6),
+    "target_policy_noise": _NON_NEGATIVE, "target_noise_clip": _NON_NEGATIVE,
+    "top_quantiles_to_drop_per_net": Int(0, 10**4), "sde_sample_freq": Int(-1, 10**10),
+    "stats_window_size": Int(1, 10**7), "use_sde": _FLAG, "use_sde_at_warmup": _FLAG,
+    "optimize_memory_usage": _FLAG, "normalize_advantage": _FLAG,
+}
+#: The allowed values of ``normalize``'s keys (``VecNormalize`` arguments).
+NORMALIZE_SPECS: dict[str, Any] = {"norm_obs": _FLAG, "norm_reward": _FLAG,
+                                   "clip_obs": _POSITIVE, "clip_reward": _POSITIVE,
+                                   "gamma": _UNIT, "epsilon": _POSITIVE}
+#: The allowed values of numeric ``policy_kwargs`` (``net_arch`` is checked apart: a list
+#: of layer sizes >= 1, or a mapping of such lists per network).
+POLICY_KWARGS_SPECS: dict[str, Any] = {
+    "log_std_init": Real(), "n_critics": Int(1, 100), "n_quantiles": Int(1, 10**4),
+    "lstm_hidden_size": Int(1, 2**16), "n_lstm_layers": Int(1, 100), "ortho_init": _FLAG,
+    "share_features_extractor": _FLAG, "enable_critic_lstm": _FLAG,
+    "shared_lstm": _FLAG, "squash_output": _FLAG, "full_std": _FLAG, "use_expln": _FLAG,
+}
 
 
 class HyperparamError(ValueError):
-    """A bad hyperparameter file or override: the message names the key."""
+    """A bad hyperparameter file or override: the message names the key.
+
+    Parameters
+    ----------
+    message : str
+        The message.
+    key : str, optional
+        The dotted key of the bad value (``gamma``, ``normalize.clip_obs``,
+        ``policy_kwargs.net_arch``), when one is to blame; :func:`load_hyperparams` names
+        the ``--set`` item that gave it.
+
+    Attributes
+    ----------
+    key : str or None
+    """
+
+    def __init__(self, message: str, key: str | None = None) -> None:
+        super().__init__(message)
+        self.key = key
+
+    def __reduce__(self):  # picklable across worker processes
+        return (type(self), (str(self), self.key))
 
 
 @dataclass(frozen=True)
@@ -369,11 +429,152 @@ def parse_normalize(value: Any, where: str = "normalize") -> dict[str, Any] | No
 
 
 def _int(where: str, value: Any, lo: int, hi: int) -> int:
+    """``value`` as an int in ``[lo, hi]`` (an integral float taken as one), or a
+    HyperparamError naming ``where`` and the allowed range."""
+    return _check_spec(where, Int(lo, hi), value)
+
+
+def _integral(value: Any) -> Any:
+    """An integral float (``1e6`` read from YAML) as an int; anything else unchanged."""
     if isinstance(value, float) and value.is_integer():
-        value = int(value)
-    if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
-        raise HyperparamError(f"{where} = {value!r}: must be an integer in [{lo}, {hi}]")
+        return int(value)
     return value
+
+
+def _check_spec(name: str, spec: Any, value: Any) -> Any:
+    """``spec.check`` of a Real / Int / Bool spec, integral floats taken as integers; a
+    HyperparamError naming ``name`` (the key) when refused."""
+    if isinstance(spec, Int):
+        value = _integral(value)
+    try:
+        return spec.check(name, value)
+    except ValidationError as exc:
+        raise HyperparamError(str(exc), key=name) from None
+
+
+def _check_arg(name: str, form: Any, value: Any) -> Any:
+    """One algorithm argument against its :data:`ARG_SPECS` entry (see there).
+
+    Parameters
+    ----------
+    name : str
+        The key.
+    form : spec or str
+        Its :data:`ARG_SPECS` entry.
+    value : Any
+        The value (schedules still as ``lin_<value>`` strings).
+
+    Returns
+    -------
+    Any
+        The value, integers as ``int`` and reals as ``float`` (strings unchanged).
+
+    Raises
+    ------
+    HyperparamError
+        A value of the wrong type or out of range, naming the key and the allowed range.
+    """
+    if not isinstance(form, str):
+        return _check_spec(name, form, value)
+    if form.startswith("optional ") and value is None:
+        return None
+    form = form.removeprefix("optional ")
+    if form == "schedule>0":
+        if isinstance(value, str):
+            sched, _, rest = value.partition("_")
+            try:
+                start = float(rest)
+            except ValueError:
+                sched = ""
+            if sched != "lin":
+                raise HyperparamError(f"{name} = {value!r}: a schedule must be 'lin_<value>'",
+                                      key=name)
+            _check_spec(f"{name} (the schedule's start)", _POSITIVE, start)
+            return value
+        return _check_spec(name, _POSITIVE, value)
+    if form == "ent_coef":
+        if isinstance(value, str):
+            rest = value[4:] if value.startswith("auto") else "?"
+            if rest == "":
+                return value
+            try:
+                start = float(rest[1:]) if rest[0] == "_" else math.nan
+            except ValueError:
+                start = math.nan
+            if math.isnan(start):
+                raise HyperparamError(f"{name} = {value!r}: must be a number >= 0, 'auto' or "
+                                      "'auto_<initial value>'", key=name)
+            _check_spec(f"{name} (the initial value of {value!r})", _POSITIVE, start)
+            return value
+        return _check_spec(name, _NON_NEGATIVE, value)
+    if form == "target_entropy":
+        return value if value == "auto" else _check_spec(name, Real(), value)
+    if form == "gradient_steps":
+        value = _integral(value)
+        if value == -1 and not isinstance(value, bool):
+            return -1  # as many gradient steps as environment steps
+        try:
+            return _check_spec(name, Int(1, 10**4), value)
+        except HyperparamError as exc:
+            raise HyperparamError(f"{exc} (or -1: as many as the environment steps)",
+                                  key=name) from None
+    if form == "train_freq":
+        if isinstance(value, list | tuple):
+            if len(value) != 2 or value[1] not in ("step", "episode"):
+                raise HyperparamError(f"{name} = {value!r}: must be an integer >= 1 or "
+                                      "[n, 'step' | 'episode']", key=name)
+            return (_check_spec(f"{name}[0]", Int(1, 10**10), value[0]), value[1])
+        return _check_spec(name, Int(1, 10**10), value)
+    raise AssertionError(form)  # pragma: no cover - every form is listed above
+
+
+def _check_net_arch(value: Any, where: str = "policy_kwargs.net_arch") -> Any:
+    """``net_arch``: a list of layer sizes (ints in [1, 65536]; ``[]``: no hidden layer) or
+    a mapping of such lists (``pi``, ``vf``, ``qf``)."""
+    if isinstance(value, Mapping):
+        return {k: _check_net_arch(v, f"{where}.{k}") for k, v in value.items()}
+    if not isinstance(value, list | tuple):
+        raise HyperparamError(f"{where} = {value!r}: must be a list of layer sizes (e.g. "
+                              "[64, 64]) or a mapping of such lists (pi, vf, qf)", key=where)
+    return [_check_spec(f"{where}[{k}]", Int(1, 2**16), n) for k, n in enumerate(value)]
+
+
+def _check_algo_kwargs(algo: str, kwargs: dict[str, Any], n_envs: int) -> dict[str, Any]:
+    """The algorithm's arguments checked against :data:`ARG_SPECS` and
+    :data:`POLICY_KWARGS_SPECS`, and PPO's batch against its rollout."""
+    out = dict(kwargs)
+    for key, value in kwargs.items():
+        if key == "ent_coef" and algo in ON_POLICY_ALGOS:
+            out[key] = _check_spec(key, _NON_NEGATIVE, value)  # no 'auto' on-policy
+        elif key in ARG_SPECS:
+            out[key] = _check_arg(key, ARG_SPECS[key], value)
+    pk = out.get("policy_kwargs")
+    if pk is not None:
+        pk = dict(pk)
+        for key, spec in POLICY_KWARGS_SPECS.items():
+            if key in pk:
+                pk[key] = _check_spec(f"policy_kwargs.{key}", spec, pk[key])
+        if "net_arch" in pk and pk["net_arch"] is not None:
+            pk["net_arch"] = _check_net_arch(pk["net_arch"])
+        out["policy_kwargs"] = pk
+    if algo in ON_POLICY_ALGOS:
+        cls_defaults = {"n_steps": 128 if algo == "ppo_lstm" else 2048,
+                        "batch_size": 128 if algo == "ppo_lstm" else 64}
+        n_steps = out.get("n_steps", cls_defaults["n_steps"])
+        batch = out.get("batch_size", cls_defaults["batch_size"])
+        rollout = n_steps * n_envs
+        lo = 2 if out.get("normalize_advantage", True) else 1
+        if rollout < lo:
+            raise HyperparamError(
+                f"n_steps = {n_steps}: the rollout, n_steps x n_envs = {n_steps} x {n_envs}, "
+                f"must hold at least 2 steps (advantages are normalised)", key="n_steps")
+        if not lo <= batch <= rollout:
+            why = (" (advantages are normalised per minibatch)" if lo == 2 else "")
+            raise HyperparamError(
+                f"batch_size = {batch} is outside the allowed range [{lo}, {rollout}]: at "
+                f"most the rollout, n_steps x n_envs = {n_steps} x {n_envs}, and at least "
+                f"{lo}{why}", key="batch_size")
+    return out
 
 
 def parse_value(text: str) -> Any:
@@ -499,7 +700,24 @@ def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None,
             source += " with --road-randomization"
         return validate(algo, env_id, entry, source)
     except HyperparamError as exc:
-        raise HyperparamError(f"{path} [{env_id}]: {exc}") from None
+        where = f"{path} [{env_id}]"
+        item = _override_of(exc.key, overrides)
+        if item is not None:
+            where += f" (--set {item})"
+        raise HyperparamError(f"{where}: {exc}", key=exc.key) from None
+
+
+def _override_of(key: str | None, overrides: Sequence[str]) -> str | None:
+    """The last ``--set`` item that set ``key`` (a dotted key; an item setting a mapping
+    above it or a key inside it counts), or None."""
+    if not key:
+        return None
+    key = key.split("[", 1)[0].split(" ", 1)[0]
+    for item in reversed(overrides):
+        k = item.split("=", 1)[0].strip()
+        if k == key or key.startswith(k + ".") or k.startswith(key + "."):
+            return item
+    return None
 
 
 def parse_env_wrappers(value: Any) -> tuple[str | None, dict[str, Any] | None]:
@@ -631,8 +849,13 @@ def validate(algo: str, env_id: str, entry: Mapping[str, Any], source: str = "<d
     ------
     HyperparamError
         An unknown or unsupported key (the message lists the allowed ones), a missing
-        ``n_timesteps``, or a bad value (naming the key; ``n_envs`` in [1,
-        :data:`training.protocol.MAX_ENVS`], ``frame_stack`` in [1, 1000]).
+        ``n_timesteps``, or a bad value (naming the key and the allowed range;
+        ``n_envs`` in [1, :data:`training.protocol.MAX_ENVS`], ``frame_stack`` in [1,
+        1000], the algorithm's arguments as :data:`ARG_SPECS` says, ``normalize`` as
+        :data:`NORMALIZE_SPECS`, ``policy_kwargs`` as :data:`POLICY_KWARGS_SPECS` and
+        ``net_arch`` layer sizes >= 1; ``noise_std`` >= 0 and only with a
+        ``noise_type``; for PPO and RecurrentPPO ``batch_size`` at most the rollout,
+        ``n_steps * n_envs``).
     """
     _check_algo(algo)
     entry = dict(entry)
@@ -652,8 +875,16 @@ def validate(algo: str, env_id: str, entry: Mapping[str, Any], source: str = "<d
         raise HyperparamError(f"policy = {policy!r}: {ALGOS[algo]} takes {POLICIES[algo]!r} "
                               "here (the observation is a vector)")
     n_envs = _int("n_envs", entry.get("n_envs", 1), 1, MAX_ENVS)
-    frame_stack = _int("frame_stack", entry.get("frame_stack", 1) or 1, 1, 1000)
+    fs = entry.get("frame_stack")
+    try:
+        frame_stack = 1 if fs is None else _int("frame_stack", fs, 1, 1000)
+    except HyperparamError as exc:
+        raise HyperparamError(f"{exc}; 1: no stacking", key="frame_stack") from None
     normalize = parse_normalize(entry.get("normalize", False))
+    if normalize is not None:
+        for key, spec in NORMALIZE_SPECS.items():
+            if key in normalize:
+                normalize[key] = _check_spec(f"normalize.{key}", spec, normalize[key])
     env_kwargs = entry.get("env_kwargs", {}) or {}
     if not isinstance(env_kwargs, Mapping):
         raise HyperparamError(f"env_kwargs = {env_kwargs!r}: must be a mapping of "
@@ -666,26 +897,17 @@ def validate(algo: str, env_id: str, entry: Mapping[str, Any], source: str = "<d
         nt = str(entry["noise_type"]).strip()
         if nt not in NOISE_TYPES:
             raise HyperparamError(f"noise_type = {nt!r} is not one of {NOISE_TYPES}")
-        std = entry.get("noise_std", 0.1)
-        if not isinstance(std, int | float) or not std >= 0:
-            raise HyperparamError(f"noise_std = {std!r}: must be a number >= 0")
-        noise = (nt, float(std))
+        std = _check_spec("noise_std", _NON_NEGATIVE, entry.get("noise_std", 0.1))
+        noise = (nt, std)
+    elif entry.get("noise_std") is not None:
+        raise HyperparamError(f"noise_std = {entry['noise_std']!r} without noise_type has no "
+                              f"effect: set noise_type ({' or '.join(NOISE_TYPES)})",
+                              key="noise_std")
     wrapper, road = parse_env_wrappers(entry.get("env_wrapper"))
     kwargs = {k: v for k, v in entry.items() if k not in ZOO_KEYS}
-    for key in _SCHEDULE_KEYS:
-        v = kwargs.get(key)
-        if isinstance(v, str):
-            sched, _, value = v.partition("_")
-            try:
-                float(value)
-            except ValueError:
-                sched = ""
-            if sched != "lin":
-                raise HyperparamError(f"{key} = {v!r}: a schedule must be 'lin_<value>'")
-    if "train_freq" in kwargs and isinstance(kwargs["train_freq"], list):
-        kwargs["train_freq"] = tuple(kwargs["train_freq"])
     if "policy_kwargs" in entry:
         kwargs["policy_kwargs"] = parse_policy_kwargs(entry["policy_kwargs"])
+    kwargs = _check_algo_kwargs(algo, kwargs, n_envs)
     return Hyperparams(algo, env_id, source, entry, n_timesteps, n_envs, normalize,
                        frame_stack, dict(env_kwargs), kwargs, noise, wrapper, road, policy)
 

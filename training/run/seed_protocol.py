@@ -111,6 +111,8 @@ def train(algo: str, env_id: str, out: str | Path, *, hyperparams: str | Path | 
     check_vec_env(hp, options)
     out = Path(out)
     seeds = integer("seeds", seeds, 1)
+    if total_steps is not None:  # refused before anything is written
+        integer("total_steps", total_steps, 1)
     last = first_seed + seeds - 1
     if first_seed < 0 or last > MAX_RUN_SEED:
         raise ValueError(f"run seeds {first_seed}..{last} must lie in [0, {MAX_RUN_SEED}]")
