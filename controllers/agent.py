@@ -31,6 +31,19 @@ observation the agent was trained on (same sensor names in the same order); othe
 
 Reading the manifest needs neither torch nor stable-baselines3; loading the model does
 (the ``rl`` extra), and they are imported only then.
+
+A damaged or foreign file is refused with a ``ValueError`` that names it and says what is
+wrong: a manifest that is not JSON, not UTF-8 or not of this shape (:func:`read_manifest`
+checks every field the loader reads), a ``model.zip`` that is not a complete zip or that
+stable-baselines3 cannot load, or whose observation or action space is not the
+manifest's, a ``vecnormalize.pkl`` that is truncated, not a pickle, not a
+``VecNormalize`` or of another observation size (:func:`load_bundle`).
+:func:`zip_problem` and :func:`pickle_problem` are the cheap integrity checks that
+:mod:`training.run` also uses on checkpoints.
+
+Why it is over 700 lines: the bundle's one reader (manifest, model, statistics, each
+checked) and the controller that plays it; about 340 lines are code and the rest the
+numpydoc docstrings of what each file must hold and how the agent is played.
 """
 
 from __future__ import annotations
@@ -39,6 +52,7 @@ import json
 import math
 import pickle
 import warnings
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,7 +60,17 @@ from typing import Any
 
 import numpy as np
 
-from ces_env.common.validation import choice
+from ces_env.common.validation import (
+    ValidationError,
+    boolean,
+    choice,
+    integer,
+    mapping,
+    positive,
+    real_sequence,
+    text,
+    text_sequence,
+)
 from ces_env.env.config import PRODUCTION_SENSORS
 from controllers.base import PolicyController, infer_action_mode
 from controllers.observers import WRAPPER_CLASSES, wrapper_class
@@ -85,8 +109,74 @@ def is_bundle(path: str | Path) -> bool:
     return (Path(path) / MANIFEST_FILE).is_file()
 
 
+def read_json_file(path: str | Path, what: str) -> dict[str, Any]:
+    """A JSON object from ``path``, or a ValueError that names the file and the problem.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    what : str
+        What the file should be, for the message (``"an agent bundle manifest"``).
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    ValueError
+        The file cannot be read, is not UTF-8, not JSON (truncated, garbage) or not a
+        JSON object.
+    """
+    p = Path(path)
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ValueError(f"{p}: cannot read {what}: {exc}") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{p}: not {what} (not UTF-8 text: a damaged or foreign file)"
+                         ) from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{p}: not {what} (not valid JSON: {exc}; truncated or damaged?)"
+                         ) from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{p}: not {what} (a JSON {type(data).__name__}, not an object)")
+    return data
+
+
+def _check_manifest(m: dict[str, Any], p: Path) -> None:
+    """Every field of a manifest that the loader and the controller read, checked."""
+    try:
+        integer("format_version", m.get("format_version", 0), 0)
+        text("name", m.get("name"), empty=False)
+        choice("algo", m.get("algo"), tuple(sorted(AGENT_CLASSES)))
+        mapping("model", m.get("model", {}))
+        env = mapping("env", m.get("env"))
+        text("env.id", env.get("id"), empty=False)
+        mapping("env.kwargs", env.get("kwargs"))
+        positive("env.control_period_s", env.get("control_period_s"))
+        text("env.action_mode", env.get("action_mode"), empty=False)
+        mapping("env.sensors", env.get("sensors"))
+        if env.get("road_randomization") is not None:
+            mapping("env.road_randomization", env["road_randomization"])
+        obs = mapping("observation", m.get("observation"))
+        text_sequence("observation.names", obs.get("names"))
+        text_sequence("observation.env_names", obs.get("env_names"))
+        if "policy_inputs" in obs:
+            text_sequence("observation.policy_inputs", obs["policy_inputs"])
+        real_sequence("observation.preview_distances_m", obs.get("preview_distances_m", ()))
+        integer("observation.frame_stack", obs.get("frame_stack", 1), 1)
+        boolean("observation.normalised", obs.get("normalised", False))
+        if obs.get("wrapper") is not None:
+            choice("observation.wrapper", obs["wrapper"], tuple(WRAPPER_CLASSES))
+    except ValidationError as exc:
+        raise ValueError(f"{p}: {exc} (not the manifest ces-train train writes: a damaged "
+                         "or foreign file)") from None
+
+
 def read_manifest(path: str | Path) -> dict[str, Any]:
-    """The manifest of a bundle (no torch needed).
+    """The manifest of a bundle (no torch needed), checked.
 
     Parameters
     ----------
@@ -101,22 +191,167 @@ def read_manifest(path: str | Path) -> dict[str, Any]:
     Raises
     ------
     ValueError
-        Not a bundle, or a manifest of another format or a newer version.
+        Not a bundle; a manifest that cannot be read, is not JSON (truncated, garbage),
+        of another format or a newer version, or lacks a field the loader reads or has
+        one of the wrong type (the message names the file and the field).
     """
     p = Path(path) / MANIFEST_FILE
     if not p.is_file():
         raise ValueError(f"{path}: not an agent bundle (no {MANIFEST_FILE}); a bundle is "
                          "the directory ces-train train writes")
-    try:
-        m = json.loads(p.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{p}: not valid JSON ({exc})") from None
+    m = read_json_file(p, "an agent bundle manifest")
     if m.get("format") != BUNDLE_FORMAT:
         raise ValueError(f"{p}: format {m.get('format')!r} is not {BUNDLE_FORMAT!r}")
+    _check_manifest(m, p)
     if int(m.get("format_version", 0)) > BUNDLE_VERSION:
         raise ValueError(f"{p}: format version {m['format_version']} is newer than this "
                          f"package reads ({BUNDLE_VERSION}); upgrade ces-env")
     return m
+
+
+def zip_problem(path: str | Path) -> str | None:
+    """What is wrong with a zip file (a stable-baselines3 model), or None when it is whole.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    str or None
+        ``"missing"``, ``"not a complete zip file (truncated or damaged)"``, ``"damaged
+        (bad CRC in 'policy.pth')"``, ``"not a stable-baselines3 model (no 'data'
+        member)"``; None: every member reads back with its checksum.
+    """
+    p = Path(path)
+    if not p.is_file():
+        return "missing"
+    try:
+        with zipfile.ZipFile(p) as z:
+            bad = z.testzip()
+            names = z.namelist()
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError):
+        return "not a complete zip file (truncated or damaged)"
+    if bad is not None:
+        return f"damaged (bad CRC in {bad!r})"
+    if "data" not in names:
+        return "not a stable-baselines3 model (no 'data' member)"
+    return None
+
+
+def pickle_problem(path: str | Path) -> str | None:
+    """What is wrong with a pickle file, cheaply (it is not loaded), or None.
+
+    A pickle ends with its STOP opcode (``.``); a truncated file does not.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    str or None
+        ``"missing"``, ``"empty"``, ``"not a pickle"`` or ``"truncated"``; None: it looks
+        whole.
+    """
+    p = Path(path)
+    if not p.is_file():
+        return "missing"
+    size = p.stat().st_size
+    if size == 0:
+        return "empty"
+    with open(p, "rb") as fh:
+        head = fh.read(2)
+        fh.seek(-1, 2)
+        last = fh.read(1)
+    if head[:1] != b"\x80":  # the PROTO opcode every pickle of protocol 2+ starts with
+        return "not a pickle"
+    return None if last == b"." else "truncated"
+
+
+def load_model_file(algo_class: Any, path: str | Path, *, env: Any = None, device: str = "cpu",
+                    tensorboard_log: str | None = None) -> Any:
+    """``algo_class.load(path, ...)``, or a ValueError that names the file and the problem.
+
+    Parameters
+    ----------
+    algo_class : type
+        A stable-baselines3 / sb3-contrib algorithm class.
+    path : str or Path
+        The ``model.zip``.
+    env : VecEnv, optional
+        The environment to attach (a resume); its spaces must be the model's.
+    device : str
+        The torch device.
+    tensorboard_log : str, optional
+        The TensorBoard directory of the resumed run.
+
+    Returns
+    -------
+    stable_baselines3.common.base_class.BaseAlgorithm
+
+    Raises
+    ------
+    ValueError
+        A truncated, damaged or foreign file, or one of another algorithm (or another
+        environment, with ``env``).
+    """
+    kwargs: dict[str, Any] = {"device": device}
+    if env is not None:
+        kwargs.update(env=env, tensorboard_log=tensorboard_log)
+    problem = zip_problem(path)
+    if problem is not None:
+        raise ValueError(f"{path}: {problem}; not a loadable {algo_class.__name__} model")
+    try:
+        return algo_class.load(path, **kwargs)
+    except Exception as exc:  # noqa: BLE001 - any failure of the loader, named
+        raise ValueError(f"{path}: not a loadable {algo_class.__name__} model "
+                         f"({type(exc).__name__}: {exc})") from None
+
+
+def load_normaliser_file(path: str | Path, obs_size: int | None = None) -> Any:
+    """A ``VecNormalize`` pickle (imports stable-baselines3), checked.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``vecnormalize.pkl``.
+    obs_size : int, optional
+        The observation size it must normalise (the model's, before frame stacking).
+
+    Returns
+    -------
+    stable_baselines3.common.vec_env.VecNormalize
+        Unpickled, with no environment attached.
+
+    Raises
+    ------
+    ValueError
+        Truncated, not a pickle, not a ``VecNormalize``, or of another observation size.
+    """
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    problem = pickle_problem(path)
+    if problem is not None:
+        raise ValueError(f"{path}: {problem}; not the VecNormalize statistics ces-train "
+                         "saves")
+    try:
+        with open(path, "rb") as fh:
+            vn = pickle.load(fh)  # noqa: S301 - the bundle's own statistics
+    except Exception as exc:  # noqa: BLE001 - any unpickling failure, named
+        raise ValueError(f"{path}: not the VecNormalize statistics ces-train saves "
+                         f"({type(exc).__name__}: {exc})") from None
+    if not isinstance(vn, VecNormalize):
+        raise ValueError(f"{path}: holds a {type(vn).__module__}.{type(vn).__name__}, not "
+                         "the VecNormalize statistics ces-train saves")
+    rms = getattr(vn, "obs_rms", None)
+    shape = tuple(getattr(getattr(rms, "mean", None), "shape", ()) or ())
+    if obs_size is not None and getattr(vn, "norm_obs", True) and shape != (obs_size,):
+        raise ValueError(f"{path}: statistics of observations of shape {shape}, the model "
+                         f"takes {obs_size} values per frame: the file of another agent?")
+    return vn
 
 
 def observation_label(names: Sequence[str], preview_m: Sequence[float] = (),
@@ -278,7 +513,10 @@ def load_bundle(path: str | Path, which: str = "best") -> AgentBundle:
     Raises
     ------
     ValueError
-        Not a bundle, or a file is missing.
+        Not a bundle, a file is missing, or a file is damaged or foreign (the message
+        names it: :func:`read_manifest`, :func:`load_model_file`,
+        :func:`load_normaliser_file`; a model whose observation size is not the
+        manifest's).
     """
     choice("which", which, ("best", "final"))
     root = Path(path)
@@ -287,15 +525,22 @@ def load_bundle(path: str | Path, which: str = "best") -> AgentBundle:
     model_path = where / MODEL_FILE
     if not model_path.is_file():
         raise ValueError(f"{root}: the bundle has no {model_path.relative_to(root)}")
-    model = _model_class(m["algo"]).load(model_path, device="cpu")
+    model = load_model_file(_model_class(m["algo"]), model_path, device="cpu")
+    obs = m["observation"]
+    frame_stack = int(obs.get("frame_stack", 1))
+    n_inputs = len(obs.get("policy_inputs", obs["env_names"]))
+    shape = tuple(getattr(model.observation_space, "shape", None) or ())
+    if shape != (n_inputs * frame_stack,):
+        raise ValueError(f"{model_path}: the model takes observations of shape {shape}, the "
+                         f"manifest {MANIFEST_FILE} says {n_inputs} inputs x frame stack "
+                         f"{frame_stack}: the model of another agent?")
     normaliser = None
-    if m["observation"].get("normalised", False):
+    if obs.get("normalised", False):
         vn_path = where / VECNORMALIZE_FILE
         if not vn_path.is_file():
             raise ValueError(f"{root}: the agent was trained with normalised observations "
                              f"but {vn_path.relative_to(root)} is missing")
-        with open(vn_path, "rb") as fh:
-            normaliser = pickle.load(fh)  # noqa: S301 - the bundle's own statistics
+        normaliser = load_normaliser_file(vn_path, n_inputs)
         normaliser.training = False
         normaliser.norm_reward = False
     return AgentBundle(root, m, model, normaliser, which)

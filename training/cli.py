@@ -132,13 +132,14 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
             options = None
             if opts:
                 import dataclasses
-                import json
 
-                from training.run import RUN_CONFIG_FILE, latest_checkpoint
+                from training.run import CHECKPOINT_DIR, STATE_FILE
+                from training.run.single import read_run_config
 
-                ck = latest_checkpoint(args.resume)
-                run_dir = ck.parent.parent if ck.parent.name == "checkpoints" else ck
-                base = json.loads((Path(run_dir) / RUN_CONFIG_FILE).read_text())["options"]
+                run_dir = Path(args.resume)
+                if (run_dir / STATE_FILE).is_file() and run_dir.parent.name == CHECKPOINT_DIR:
+                    run_dir = run_dir.parent.parent
+                base = read_run_config(run_dir)["options"]
                 options = dataclasses.replace(RunOptions(**base), **opts)
             m = resume_run(args.resume, args.total_steps, options)
             run_dir = Path(args.resume)

@@ -36,8 +36,14 @@ An unknown key is an error that lists the allowed ones; rl-zoo3 keys that
 ``policy_kwargs`` strings are read by a small safe evaluator (``dict(...)``, lists,
 numbers, strings and ``nn.<Module>`` names), not by ``eval``.
 
-Why it is over 700 lines: one reader of rl-zoo3-format hyperparameter files; about 390
-lines are code and the rest the documentation of every key and override rule.
+Every numeric and boolean value is checked against its allowed range before any training
+starts (:data:`ARG_SPECS`, :data:`NORMALIZE_SPECS`, :data:`POLICY_KWARGS_SPECS`): the
+message names the file, the env id, the ``--set`` item that gave the value, the key and
+the range (``sac.yml [ces_env/...-v0] (--set gamma=1.5): gamma = 1.5 is outside the
+allowed range [0.0, 1.0]``).
+
+Why it is over 700 lines: one reader of rl-zoo3-format hyperparameter files; about 490
+lines are code and the rest the documentation of every key, range and override rule.
 """
 
 from __future__ import annotations

@@ -9,7 +9,6 @@ best-validation figures, over runs their mean and 95 % bootstrap interval
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from collections.abc import Sequence
@@ -19,7 +18,7 @@ from typing import Any, TextIO
 from ces_env.common.files import atomic_write_json
 from ces_env.common.provenance import jsonable
 from ces_env.common.validation import integer
-from controllers.agent import MANIFEST_FILE
+from controllers.agent import MANIFEST_FILE, read_manifest
 from controllers.executors import RayExecutor, TaskFailure, make_executor
 from training.hyperparams import Hyperparams, load_hyperparams
 from training.protocol import MAX_RUN_SEED, bootstrap_ci
@@ -32,7 +31,7 @@ from training.run.options import (
     RunOptions,
     check_vec_env,
 )
-from training.run.single import resume_run, train_run
+from training.run.single import checkpoint_problem, read_run_config, resume_run, train_run
 
 
 def train(algo: str, env_id: str, out: str | Path, *, hyperparams: str | Path | None = None,
@@ -169,8 +168,12 @@ def _seed_run(hp: Hyperparams, run_dir: str | Path, s: int, total: int, options:
         if options.progress:
             print(f"[seed {s}] {run_dir} already trained with this configuration: kept",
                   file=stream_, flush=True)
-        return json.loads((run_dir / MANIFEST_FILE).read_text())
-    if same and any((run_dir / CHECKPOINT_DIR).glob("step_*")):
+        try:
+            return read_manifest(run_dir)
+        except ValueError as exc:
+            raise ValueError(f"{exc}; --overwrite trains the run again") from None
+    if same and any(checkpoint_problem(q, hp.normalize is not None) is None
+                    for q in (run_dir / CHECKPOINT_DIR).glob("step_*") if q.is_dir()):
         if options.progress:
             print(f"[seed {s}] {run_dir} was interrupted: resuming", file=stream_, flush=True)
         return resume_run(run_dir, total, options, stream=stream)
@@ -181,10 +184,12 @@ def _seed_run(hp: Hyperparams, run_dir: str | Path, s: int, total: int, options:
 def _same_run(run_dir: Path, hp: Hyperparams, seed: int, total: int) -> bool:
     """True when ``run_dir`` holds a run of this algorithm, env, hyperparameters, seed
     and total."""
-    p = run_dir / RUN_CONFIG_FILE
-    if not p.is_file():
+    if not (run_dir / RUN_CONFIG_FILE).is_file():
         return False
-    cfg = json.loads(p.read_text())
+    try:
+        cfg = read_run_config(run_dir)
+    except ValueError:  # damaged: not this run (train_run refuses to replace it blindly)
+        return False
     return (cfg.get("algo") == hp.algo and cfg.get("env_id") == hp.env_id
             and cfg.get("hyperparams") == jsonable(hp.raw) and cfg.get("seed") == seed
             and cfg.get("total_steps") == total)
@@ -215,7 +220,7 @@ def summarise_dir(out: str | Path, stream: TextIO | None = None) -> dict[str, An
                   key=lambda p: int(p.name.split("_")[1]))
     if not runs:
         raise FileNotFoundError(f"{out}: no finished run (seed_*/{MANIFEST_FILE})")
-    return summarise(out, [json.loads((p / MANIFEST_FILE).read_text()) for p in runs],
+    return summarise(out, [read_manifest(p) for p in runs],
                      stream=stream)
 
 
