@@ -499,6 +499,167 @@ def test_bench_config_files_are_loaded_or_refused_by_key(tmp_path_factory, slot,
     assert cfg.scenarios and all(math.isfinite(s.scenario.duration_s) for s in cfg.scenarios)
 
 
+# ----------------------------------------------------------- YAML 1.1 forms (issue 22.8)
+def _any_case(word: str):
+    return st.tuples(*[st.sampled_from([c.lower(), c.upper()]) for c in word]).map("".join)
+
+
+#: Plain scalars YAML 1.1 and 1.2 read differently: boolean words, leading-zero integers,
+#: base-60 numbers.
+YAML11_FORMS = st.one_of(
+    st.sampled_from(["yes", "no", "on", "off"]).flatmap(_any_case),
+    st.tuples(st.sampled_from(["", "-", "+"]), st.integers(0, 10**7)).map(
+        lambda t: f"{t[0]}0{t[1]}"),
+    st.tuples(st.sampled_from(["", "-"]), st.integers(1, 999),
+              st.lists(st.integers(0, 59), min_size=1, max_size=3)).map(
+        lambda t: t[0] + ":".join(str(x) for x in (t[1], *t[2]))),
+)
+#: Plain scalars read alike by both versions, with their value.
+YAML12_FORMS = st.one_of(
+    st.integers(-10**9, 10**9).map(lambda n: (str(n), n)),
+    st.integers(0, 4095).map(lambda n: (f"0o{n:o}", n)),
+    st.floats(allow_nan=False, allow_infinity=False).map(lambda x: (repr(x), x)),
+    st.booleans().flatmap(lambda b: _any_case(str(b).lower()).filter(
+        lambda w: w in ("true", "True", "TRUE", "false", "False", "FALSE")).map(
+        lambda w: (w, w.lower() == "true"))),
+    YAML11_FORMS.map(lambda w: (f"'{w}'", w)),  # quoted: the text, in both versions
+)
+
+
+@settings(FUZZ, max_examples=150)
+@given(st.integers(1, 6), st.data(), YAML11_FORMS,
+       st.sampled_from(["value", "list", "flow", "key"]))
+def test_yaml11_forms_are_refused_with_their_line(n_lines, data, form, where):
+    from ces_env.common.yaml_io import YamlRefusal, parse_yaml
+
+    at = data.draw(st.integers(0, n_lines - 1))
+    lines = [f"k{i}: {i}" for i in range(n_lines)]
+    lines[at] = {"value": f"k{at}: {form}", "list": f"k{at}: [1, {form}]",
+                 "flow": f"k{at}: {{a: {form}}}", "key": f"{form}: 1"}[where]
+    with pytest.raises(YamlRefusal) as info:
+        parse_yaml("\n".join(lines) + "\n", source="fuzz.yaml")
+    assert str(info.value).startswith(f"fuzz.yaml: line {at + 1}: "), str(info.value)
+    assert info.value.line == at + 1 and ("write" in str(info.value)
+                                          or "quote" in str(info.value))
+
+
+@settings(FUZZ, max_examples=150)
+@given(st.lists(YAML12_FORMS, min_size=1, max_size=5))
+def test_yaml12_forms_read_as_both_versions_read_them(forms):
+    from ces_env.common.yaml_io import parse_yaml
+
+    doc = parse_yaml("".join(f"k{i}: {t}\n" for i, (t, _) in enumerate(forms)))
+    for i, (text, value) in enumerate(forms):
+        got = doc[f"k{i}"]
+        assert type(got) is type(value) and got == value, (text, got)
+
+
+@settings(FUZZ, max_examples=150)
+@given(st.lists(st.from_regex(r"[a-z][a-z0-9_/.-]{0,12}", fullmatch=True), min_size=1,
+                max_size=6, unique=True).filter(
+           lambda ks: not any(k.lower() in ("yes", "no", "on", "off", "null", "true", "false")
+                              for k in ks)),
+       st.data(), st.booleans())
+def test_duplicate_keys_are_refused_with_both_lines(keys, data, nested):
+    from ces_env.common.yaml_io import YamlRefusal, parse_yaml
+
+    dup = data.draw(st.sampled_from(keys))
+    at = data.draw(st.integers(keys.index(dup) + 1, len(keys)))
+    order = [*keys[:at], dup, *keys[at:]]
+    indent = "  " if nested else ""
+    text = ("top:\n" if nested else "") + "".join(f"{indent}{k}: {i}\n"
+                                                  for i, k in enumerate(order))
+    first, second = keys.index(dup) + 1 + nested, at + 1 + nested
+    with pytest.raises(YamlRefusal, match=rf"^f: line {second}: duplicate key '{dup}' "
+                                          rf"\(first at line {first}\)"):
+        parse_yaml(text, source="f")
+    assert parse_yaml(text.replace(f"{indent}{dup}: {at}\n", "", 1), source="f")
+
+
+# -------------------------------------------------- hyperparameter values (issue 22.7)
+def _finite_real(v) -> bool:
+    """A real number as the validation layer takes one (a 0-d real array too), finite."""
+    if isinstance(v, np.ndarray) and v.ndim == 0 and v.dtype.kind in "fiu":
+        v = v.item()
+    return (isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_)
+            and math.isfinite(float(v)))
+
+
+def _whole(v) -> bool:
+    return _finite_real(v) and float(v).is_integer()
+
+
+def _lin(v, ok) -> bool:
+    if not (isinstance(v, str) and v.startswith("lin_")):
+        return False
+    try:
+        return ok(float(v[4:]))
+    except ValueError:
+        return False
+
+
+#: (algo, key) -> what an accepted value must be (the documented ranges, restated).
+HYPERPARAM_RANGES = {
+    ("sac", "gamma"): lambda v: _finite_real(v) and 0 <= v <= 1,
+    ("ppo", "gae_lambda"): lambda v: _finite_real(v) and 0 <= v <= 1,
+    ("sac", "tau"): lambda v: _finite_real(v) and 0 < v <= 1,
+    ("sac", "learning_rate"): lambda v: (_finite_real(v) and v > 0)
+    or _lin(v, lambda x: 0 < x < math.inf),
+    ("ppo", "clip_range"): lambda v: (_finite_real(v) and v > 0)
+    or _lin(v, lambda x: 0 < x < math.inf),
+    ("sac", "buffer_size"): lambda v: _whole(v) and v >= 1,
+    ("sac", "learning_starts"): lambda v: _whole(v) and v >= 0,
+    ("sac", "batch_size"): lambda v: _whole(v) and v >= 1,
+    ("ppo", "batch_size"): lambda v: _whole(v) and 2 <= v <= 1024 * 4,
+    ("ppo", "n_epochs"): lambda v: _whole(v) and v >= 1,
+    ("ppo", "ent_coef"): lambda v: _finite_real(v) and v >= 0,
+    ("sac", "ent_coef"): lambda v: (_finite_real(v) and v >= 0) or v == "auto"
+    or (isinstance(v, str) and v.startswith("auto_") and _finite_real(float(v[5:]))
+        and float(v[5:]) > 0),
+    ("sac", "frame_stack"): lambda v: v is None or (_whole(v) and 1 <= v <= 1000),
+    ("ppo", "n_envs"): lambda v: _whole(v) and v >= 1,
+    ("td3", "noise_std"): lambda v: _finite_real(v) and v >= 0,
+}
+HYPERPARAM_VALUES = st.one_of(
+    JUNK, st.floats(-2.0, 2.0), st.integers(-5, 10**7),
+    st.sampled_from(["lin_0.1", "lin_-1", "lin_inf", "lin_x", "auto", "auto_0.1", "auto_0",
+                     "auto_-1", "auto_x", 0, 1, 1.0, 2.0, 4096, 4097, 1e6, 1e400]),
+)
+
+
+@settings(FUZZ, max_examples=300)
+@given(st.sampled_from(sorted(HYPERPARAM_RANGES)), HYPERPARAM_VALUES)
+def test_hyperparameter_values_are_accepted_in_range_or_refused_by_key(algo_key, value):
+    """Every value of a numeric hyperparameter is either accepted inside its documented
+    range (and stored as a plain int or float) or refused with a HyperparamError that
+    names the key; never accepted outside it (``gamma: 1.5``, ``buffer_size: 0``,
+    ``noise_std: true`` trained before issue 22.7), never another error."""
+    from ces_env.common.yaml_io import load_yaml
+    from training.hyperparams import HyperparamError, default_hyperparams_path, validate
+
+    algo, key = algo_key
+    env_id = "ces_env/SemiActiveQuarterCar-Comfort-v0"
+    entry = dict(load_yaml(default_hyperparams_path(algo))[env_id])
+    entry[key] = value
+    if key == "noise_std":
+        entry["noise_type"] = "normal"
+    try:
+        hp = validate(algo, env_id, entry)
+    except HyperparamError as exc:
+        event("refused")
+        assert str(exc).startswith(key), str(exc)
+        return
+    event("accepted")
+    assert HYPERPARAM_RANGES[algo_key](value), (key, value)
+    stored = {"frame_stack": hp.frame_stack, "n_envs": hp.n_envs,
+              "noise_std": hp.noise[1] if hp.noise else None}.get(key, hp.algo_kwargs.get(key))
+    if key == "frame_stack" and value is None:
+        assert stored == 1  # no stacking
+    elif type(stored) is not str:
+        plain = value.item() if isinstance(value, np.ndarray | np.generic) else value
+        assert type(stored) in (int, float) and stored in (plain, float(plain)), (stored, value)
+
+
 # ------------------------------------------------------------------- NaN injection
 @pytest.mark.parametrize("where", ["wk_filter", "state"])
 def test_injected_nan_terminates_with_a_reason_not_nan_rewards(where):

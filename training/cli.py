@@ -78,6 +78,36 @@ def parse_road_randomization(text: str) -> dict:
                          ) from None
 
 
+def count_arg(lo: int, hi: int | None = None):
+    """An argparse ``type``: an integer in ``[lo, hi]``, else a parse-time error that gives
+    the allowed range (``argument --seeds: 0 is outside the allowed range [1, inf]``).
+
+    Parameters
+    ----------
+    lo : int
+        The smallest value allowed.
+    hi : int, optional
+        The largest; None: unbounded.
+
+    Returns
+    -------
+    callable
+        ``text -> int``, raising ``argparse.ArgumentTypeError``.
+    """
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < lo or (hi is not None and value > hi):
+            raise argparse.ArgumentTypeError(
+                f"{value} is outside the allowed range [{lo}, {'inf' if hi is None else hi}]")
+        return value
+
+    parse.__name__ = "integer"
+    return parse
+
+
 def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
     from controllers.executors import RayConnectionError
     from training.hyperparams import HyperparamError
@@ -106,13 +136,14 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
             options = None
             if opts:
                 import dataclasses
-                import json
 
-                from training.run import RUN_CONFIG_FILE, latest_checkpoint
+                from training.run import CHECKPOINT_DIR, STATE_FILE
+                from training.run.single import read_run_config
 
-                ck = latest_checkpoint(args.resume)
-                run_dir = ck.parent.parent if ck.parent.name == "checkpoints" else ck
-                base = json.loads((Path(run_dir) / RUN_CONFIG_FILE).read_text())["options"]
+                run_dir = Path(args.resume)
+                if (run_dir / STATE_FILE).is_file() and run_dir.parent.name == CHECKPOINT_DIR:
+                    run_dir = run_dir.parent.parent
+                base = read_run_config(run_dir)["options"]
                 options = dataclasses.replace(RunOptions(**base), **opts)
             m = resume_run(args.resume, args.total_steps, options)
             run_dir = Path(args.resume)
@@ -133,7 +164,7 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
                 if args.road_randomization else None)
         try:
             train(algo, env_id, out, hyperparams=args.hyperparams, overrides=sets,
-                  total_steps=args.total_steps, seeds=args.seeds or 1,
+                  total_steps=args.total_steps, seeds=1 if args.seeds is None else args.seeds,
                   first_seed=args.first_seed, options=RunOptions(**opts), command=command,
                   overwrite=args.overwrite, stream=sys.stdout, executor=args.executor,
                   address=args.address, road_randomization=road)
@@ -213,7 +244,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     from training.evaluate import DEFAULT_COMPARE
     from training.hyperparams import ALGOS
-    from training.protocol import DEFAULT_TEST_ROADS, RESERVED_TEST_SEED_BASE
+    from training.protocol import DEFAULT_TEST_ROADS, MAX_RUN_SEED, RESERVED_TEST_SEED_BASE
     from training.run import RunOptions
     from training.run.options import SELECTION_SCORES
 
@@ -231,10 +262,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     t.add_argument("--hyperparams", default=None, metavar="FILE",
                    help="rl-zoo3-format YAML keyed by env id (default "
                         "training/hyperparams/<algo>.yml)")
-    t.add_argument("--total-steps", type=int, default=None,
+    t.add_argument("--total-steps", type=count_arg(1), default=None,
                    help="training steps per run (default the file's n_timesteps)")
-    t.add_argument("--seeds", type=int, default=None, help="independent runs (default 1)")
-    t.add_argument("--first-seed", type=int, default=0, help="seed of the first run")
+    t.add_argument("--seeds", type=count_arg(1, MAX_RUN_SEED + 1), default=None,
+                   help="independent runs (default 1)")
+    t.add_argument("--first-seed", type=count_arg(0, MAX_RUN_SEED), default=0,
+                   help=f"seed of the first run, in [0, {MAX_RUN_SEED}]")
     t.add_argument("--out", default=None, help="output directory (default runs/<algo>-<task>)")
     t.add_argument("--set", nargs="+", action="append", metavar="KEY=VALUE",
                    help="override hyperparameters (YAML values; dotted keys into env_kwargs, "
@@ -248,21 +281,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     t.add_argument("--resume", default=None, metavar="RUN_DIR",
                    help="continue a run (OUT/seed_<s>) from its newest checkpoint")
     t.add_argument("--overwrite", action="store_true", help="replace existing run directories")
-    t.add_argument("--eval-freq", type=int, default=None,
-                   help=f"steps between validations (default {d.eval_freq})")
-    t.add_argument("--eval-episodes", type=int, default=None,
+    t.add_argument("--eval-freq", type=count_arg(0), default=None,
+                   help=f"steps between validations (default {d.eval_freq}; 0: only at the "
+                        "start and the end)")
+    t.add_argument("--eval-episodes", type=count_arg(1), default=None,
                    help=f"validation roads (default {d.n_eval_episodes})")
-    t.add_argument("--test-episodes", type=int, default=None,
+    t.add_argument("--test-episodes", type=count_arg(1), default=None,
                    help=f"test roads of the final evaluation (default {d.n_test_episodes})")
-    t.add_argument("--checkpoint-freq", type=int, default=None,
-                   help=f"steps between checkpoints (default {d.checkpoint_freq})")
+    t.add_argument("--checkpoint-freq", type=count_arg(0), default=None,
+                   help=f"steps between checkpoints (default {d.checkpoint_freq}; 0: only "
+                        "the one written on Ctrl-C)")
     t.add_argument("--select-by", choices=("auto", *SELECTION_SCORES), default=None,
                    help="what chooses the bundle's best model: validation_return (the env "
                         "id's return on its own road) or road_relative (the road-relative "
                         "return on every class of the road randomisation, goal-aligned); "
                         "default auto: road_relative when the run has a road-relative "
                         "reward")
-    t.add_argument("--torch-threads", type=int, default=None,
+    t.add_argument("--torch-threads", type=count_arg(1), default=None,
                    help=f"torch threads (default {d.torch_threads})")
     tb = t.add_mutually_exclusive_group()
     tb.add_argument("--tensorboard", dest="tensorboard", action="store_true", default=None,
