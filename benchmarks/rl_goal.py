@@ -17,6 +17,10 @@ goal is met.  Writes ``OUT/<bundle name>/evaluation.{json,txt}`` and
 
     python benchmarks/rl_goal.py BUNDLE [BUNDLE ...] --out results/rl-goal \\
         [--n-seeds 20] [--calibration-roads 20] [--processes 2] [--which best]
+        [--roads reserved|validation]
+
+``--roads validation`` plays validation roads 10100 on instead (beyond the ones training
+validates on), to choose between recipes without looking at the reserved test roads.
 
 About 1.5 minutes per scenario and controller-set of 20 roads on one core of the
 project's 2-core machine; the best-constant searches (14 currents, twice) dominate.
@@ -43,7 +47,12 @@ from training.evaluate import (
     goal_scenarios,
     write_evaluation,
 )
-from training.protocol import DEFAULT_TEST_ROADS, calibration_seeds, reserved_test_seeds
+from training.protocol import (
+    DEFAULT_TEST_ROADS,
+    VALIDATION_SEED_BASE,
+    calibration_seeds,
+    reserved_test_seeds,
+)
 
 
 def _load_baselines(path: Path, key: dict) -> dict | None:
@@ -117,10 +126,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--calibration-roads", type=int, default=DEFAULT_TEST_ROADS)
     p.add_argument("--processes", type=int, default=None)
     p.add_argument("--which", choices=("best", "final"), default="best")
+    p.add_argument("--roads", choices=("reserved", "validation"), default="reserved",
+                   help="reserved test roads (40000 on: claims) or validation roads (10100 "
+                        "on, beyond the ones training validates on: choosing a recipe "
+                        "without looking at the test roads)")
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    seeds = reserved_test_seeds(args.n_seeds)
+    seeds = (reserved_test_seeds(args.n_seeds) if args.roads == "reserved"
+             else [VALIDATION_SEED_BASE + 100 + j for j in range(args.n_seeds)])
     cal = calibration_seeds(args.calibration_roads) if args.calibration_roads else []
     env = {(m["env"]["id"], json.dumps(m["env"]["kwargs"], sort_keys=True))
            for m in (read_manifest(b) for b in args.bundles)}
