@@ -4,6 +4,7 @@
   modes) and :class:`PolicyController` for trained policies;
 * :mod:`controllers.laws`: passive, skyhook, groundhook, hybrid, ADD, mixed SH-ADD and
   force tracking; :mod:`controllers.lqr`: clipped-optimal LQR;
+  :mod:`controllers.preview`: clipped-optimal LQR with road preview;
 * :mod:`controllers.registry`: the one list of law names (:data:`LAWS`, name -> class
   and fixed arguments; :data:`DEFAULT_LAWS`, the set :func:`default_laws` builds);
 * :mod:`controllers.inverse_map`: desired force and deflection rate to current;
@@ -54,6 +55,7 @@ from controllers.laws import (
     SkyhookOnOff,
 )
 from controllers.lqr import ClippedLQR
+from controllers.preview import PreviewLQR
 from controllers.registry import make_default_laws
 from controllers.tune import tuned_default_laws
 
@@ -83,7 +85,8 @@ __all__ = [
     "EvaluationResult", "Executor", "LocalExecutor", "RayExecutor", "TaskFailure",
     "ForceLaw", "ForceTracking", "GroundhookContinuous", "GroundhookOnOff", "HybridSkyGround",
     "InverseValveMap", "MetricsTable", "MixedSHADD", "PassiveConstant", "PolicyController",
-    "QuarterCarKalmanFilter", "RunFailure", "Scenario", "SkyhookContinuous", "SkyhookOnOff",
+    "PreviewLQR", "QuarterCarKalmanFilter", "RunFailure", "Scenario", "SkyhookContinuous",
+    "SkyhookOnOff",
     "as_controller", "best_constant_current", "current_to_action", "default_laws", "evaluate",
     "load_agent", "make_executor", "run_episode",
 ]

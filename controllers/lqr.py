@@ -30,6 +30,47 @@ from ces_env.physics.car import QuarterCarParams, quarter_car_matrices, quarter_
 from controllers.laws import ForceLaw
 
 
+def lqr_cost_output(car: QuarterCarParams, *, comfort_weight: float, comfort_ref_m_s2: float,
+                    road_holding_weight: float, travel_weight: float, travel_ref_m: float,
+                    force_weight: float = 0.0, gas_stiffness_n_per_m: float = 0.0):
+    """The cost's outputs and weights: ``z = C_z x + D_z [z_r', F]``, ``W = diag(w)``.
+
+    The integrand of the module docstring's cost is ``z^T W z``, with ``z = [z_s'', F_t,
+    z_s - z_u, F]``.  :func:`lqr_weights` gives its force blocks; the preview LQR
+    (:mod:`controllers.preview`) also needs the road-velocity column (the tyre damping
+    ``c_t z_r'`` in ``F_t``).
+
+    Parameters
+    ----------
+    car : QuarterCarParams
+        The car.
+    comfort_weight, road_holding_weight, travel_weight, force_weight : float
+        Weights ``w_c``, ``w_rh``, ``w_t``, ``w_f`` (dimensionless).
+    comfort_ref_m_s2 : float
+        ``a_ref`` [m/s^2].
+    travel_ref_m : float
+        ``x_bump`` [m] (bump clearance).
+    gas_stiffness_n_per_m : float
+        Gas-spring rate in parallel with the main spring [N/m].
+
+    Returns
+    -------
+    cz : ndarray (4, 4)
+        ``C_z``.
+    dz : ndarray (4, 2)
+        ``D_z``, columns road velocity ``z_r'`` and damper force ``F``.
+    w : ndarray (4, 4)
+        ``W = diag(w_c / a_ref^2, w_rh / F_static^2, w_t / x_bump^2, w_f / F_static^2)``.
+    """
+    _, _, c, d = quarter_car_matrices(car, 0.0, gas_stiffness_n_per_m)
+    load = car.static_tyre_load_n
+    cz = np.vstack([c[0], c[1], c[2], np.zeros(4)])
+    dz = np.array([[d[0, 0], d[0, 1]], [d[1, 0], d[1, 1]], [d[2, 0], d[2, 1]], [0.0, 1.0]])
+    w = np.diag([comfort_weight / comfort_ref_m_s2**2, road_holding_weight / load**2,
+                 travel_weight / travel_ref_m**2, force_weight / load**2])
+    return cz, dz, w
+
+
 def lqr_weights(car: QuarterCarParams, *, comfort_weight: float, comfort_ref_m_s2: float,
                 road_holding_weight: float, travel_weight: float, travel_ref_m: float,
                 force_weight: float = 0.0, gas_stiffness_n_per_m: float = 0.0):
@@ -54,12 +95,12 @@ def lqr_weights(car: QuarterCarParams, *, comfort_weight: float, comfort_ref_m_s
     r : ndarray (1, 1)
     n : ndarray (4, 1)
     """
-    a, b, c, d = quarter_car_matrices(car, 0.0, gas_stiffness_n_per_m)
-    load = car.static_tyre_load_n
-    cz = np.vstack([c[0], c[1], c[2], np.zeros(4)])
-    dz = np.array([[d[0, 1]], [d[1, 1]], [d[2, 1]], [1.0]])
-    w = np.diag([comfort_weight / comfort_ref_m_s2**2, road_holding_weight / load**2,
-                 travel_weight / travel_ref_m**2, force_weight / load**2])
+    cz, dz2, w = lqr_cost_output(
+        car, comfort_weight=comfort_weight, comfort_ref_m_s2=comfort_ref_m_s2,
+        road_holding_weight=road_holding_weight, travel_weight=travel_weight,
+        travel_ref_m=travel_ref_m, force_weight=force_weight,
+        gas_stiffness_n_per_m=gas_stiffness_n_per_m)
+    dz = dz2[:, 1:2]
     q = cz.T @ w @ cz
     r = dz.T @ w @ dz
     n = cz.T @ w @ dz

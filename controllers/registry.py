@@ -7,7 +7,8 @@ and the ``ces-bench`` configuration (:mod:`controllers.report.config`).  The nam
 default law is also the name its instance gets in ``oracle`` mode (``skyhook``, ``lqr``,
 ``passive_softest``), so the tables of the harness, the tuned-gains file and the report
 use one vocabulary.  Imports only the law
-modules (:mod:`controllers.laws`, :mod:`controllers.lqr`).
+modules (:mod:`controllers.laws`, :mod:`controllers.lqr`, :mod:`controllers.preview`).
+``lqr_preview`` is not a default law: it needs preview sensors in the scenario.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from controllers.laws import (
     SkyhookOnOff,
 )
 from controllers.lqr import ClippedLQR
+from controllers.preview import PreviewLQR
 
 
 @dataclass(frozen=True)
@@ -93,6 +95,7 @@ LAWS: Mapping[str, Law] = MappingProxyType({law.name: law for law in (
     Law("add", ADD),
     Law("sh_add", MixedSHADD),
     Law("lqr", ClippedLQR),
+    Law("lqr_preview", PreviewLQR),
 )})
 
 #: The laws of :func:`controllers.default_laws`, in its order: every law with its
