@@ -192,3 +192,31 @@ def test_by_name_it_has_the_tuned_lqr_weights():
     given = LAWS["lqr_preview"].make(travel_weight=2.0).bind(
         _env(preview_distances_m=PREVIEW_M))
     assert given.weights["travel"] == 2.0
+
+
+def test_preview_noise_is_white_and_leaves_the_sensors_alone():
+    """``SensorConfig.preview_noise_std_m``: the preview readings get independent white
+    noise of that deviation; the other sensors (noise-free here) are unchanged."""
+    dist = [1.0, 2.0, 4.0]
+    clean, noisy = (_env(preview_distances_m=dist, preview_noise_std_m=s)
+                    for s in (0.0, 0.005))
+    n_s = len(clean.config.sensors.names)
+    diffs, sens = [], []
+    for env in (clean, noisy):
+        obs, _ = env.reset(seed=5)
+        rows = [obs]
+        for _ in range(400):
+            obs, *_ = env.step(np.array([0.8], np.float32))
+            rows.append(obs)
+        sens.append(np.array(rows))
+    np.testing.assert_array_equal(sens[0][:, :n_s], sens[1][:, :n_s])
+    diffs = (sens[1][:, n_s:] - sens[0][:, n_s:]).astype(float)
+    assert np.std(diffs) == pytest.approx(0.005, rel=0.1)
+    assert abs(np.corrcoef(diffs[:-1, 0], diffs[1:, 0])[0, 1]) < 0.15
+    assert abs(np.corrcoef(diffs[:, 0], diffs[:, 1])[0, 1]) < 0.15
+    law = PreviewLQR(preview_time_s=0.1, **WEIGHTS).bind(noisy)
+    obs, info = noisy.reset(seed=1)
+    law.reset(seed=1, obs=obs, info=info)
+    for _ in range(50):
+        obs, _, _, _, info = noisy.step(law.action(obs, info))
+    assert np.isfinite(law.last_force_request_n)

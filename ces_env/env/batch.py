@@ -331,7 +331,7 @@ class CarBatch:
             s.names.index("deflection_rate_estimate") if "deflection_rate_estimate" in s.names
             else -1, s.names.index("deflection") if "deflection" in s.names else -1,
             math.exp(-2 * math.pi * s.rate_cutoff_hz * self.dt), self.dt, self.n_steps,
-            s.delay_steps, EV_BUMP_STOP | EV_REBOUND_STOP)
+            s.delay_steps, EV_BUMP_STOP | EV_REBOUND_STOP, s.preview_noise_std_m)
         # the valve internals come last in OUTPUT_NAMES: only `dynamic` reports them
         self.n_truth = N_OUT if cfg.fidelity == "dynamic" else N_OUT_COMMON
         self.truth_names = OUTPUT_NAMES[:self.n_truth]

@@ -208,6 +208,10 @@ class SensorConfig:
     preview_distances_m : tuple of float
         Road heights ahead of the wheel added to the observation, relative to the height
         under the wheel [m] (e.g. a camera or a map; default none), each in [0, 100].
+        Observation entries ``preview_<d>m`` after the sensors; distance 0 reads 0.
+    preview_noise_std_m : float
+        White Gaussian noise of every preview reading [m], independent between
+        distances and steps (a height scanner's per-point error; default 0), in [0, 1].
 
     ``names`` and ``preview_distances_m`` are sequences (a single string or number is
     refused); the three per-sensor settings are mappings ``{sensor name: value}``.
@@ -220,6 +224,7 @@ class SensorConfig:
     quantisation: dict[str, float] = field(default_factory=dict)
     rate_cutoff_hz: float = 30.0
     preview_distances_m: tuple[float, ...] = ()
+    preview_noise_std_m: float = 0.0
 
     def __post_init__(self) -> None:
         c = "SensorConfig"
@@ -248,7 +253,8 @@ class SensorConfig:
                 out[k] = check_range(where, v, -span if signed else 0.0, span, unit=unit)
             object.__setattr__(self, attr, out)
         check_fields(self, {"delay_steps": Int(0, 1000),
-                            "rate_cutoff_hz": Real(0.1, 1000.0)})
+                            "rate_cutoff_hz": Real(0.1, 1000.0),
+                            "preview_noise_std_m": Real(0.0, 1.0)})
 
 
 @dataclass(frozen=True)

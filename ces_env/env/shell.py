@@ -170,7 +170,10 @@ def _observe(j, reset, out, envf, roads, sc, sk, cfg, icfg, noise, delay, obs):
             if sp > sc[j, SC_ROAD_END]:
                 return FAIL_PREVIEW
             h, _ = road_height_and_slope(sp, rs, rdx, roads[j])
-            buf[n_sens + p] = h - h0
+            x = h - h0
+            if imperfect and cfg[o_std + n_sens + p] > 0.0:
+                x += cfg[o_std + n_sens + p] * noise[j, pos, n_sens + p]
+            buf[n_sens + p] = x
     for k in range(m):
         x = buf[k]
         lo = cfg[o_low + k]
@@ -346,11 +349,14 @@ class ShellBuffers:
         Sensor delay [steps].
     stop_mask : int
         Event bits of an end stop in contact.
+    preview_noise_std_m : float
+        White noise of every preview reading [m] (0: none).
     """
 
     def __init__(self, n_cars: int, sos: np.ndarray, sources, low, high, noise_std, bias,
                  quantisation, preview_m, rate_pos: int, defl_pos: int, alpha: float,
-                 dt: float, n_steps: int, delay_steps: int, stop_mask: int) -> None:
+                 dt: float, n_steps: int, delay_steps: int, stop_mask: int,
+                 preview_noise_std_m: float = 0.0) -> None:
         sos5 = sos_coefficients(sos)
         k = sos5.shape[0]
         m = len(low)
@@ -359,7 +365,7 @@ class ShellBuffers:
         if m != n_sens + n_prev or len(high) != m:
             raise ValueError("ShellBuffers: ranges must cover the sensors and the preview")
         pad = [0.0] * n_prev
-        std = np.asarray(list(noise_std) + pad, float)
+        std = np.asarray(list(noise_std) + [float(preview_noise_std_m)] * n_prev, float)
         bia = np.asarray(list(bias) + pad, float)
         qua = np.asarray(list(quantisation) + pad, float)
         self.imperfect = bool(std.any() or bia.any() or qua.any())
@@ -383,7 +389,9 @@ class ShellBuffers:
         self.sc = np.zeros((self.n_cars, N_SC + 2 * k))
         self.sk = np.zeros((self.n_cars, N_SK), np.int64)
         rows = int(header[SN_NOISE_ROWS])
-        self.noise = np.zeros((self.n_cars, rows, max(n_sens, 1)))
+        # preview columns only when the preview is noisy (the sensors' draws unchanged)
+        cols = m if preview_noise_std_m > 0.0 else max(n_sens, 1)
+        self.noise = np.zeros((self.n_cars, rows, cols))
         self.delay = np.zeros((self.n_cars, delay_steps + 1, m), np.float32)
         self.obs = np.zeros((self.n_cars, m), np.float32)
         self._n_sens = n_sens

@@ -81,7 +81,8 @@ class SemiActiveQuarterCarEnv(gym.Env):
 
     Also available: ``deflection_rate``, ``body_velocity``, ``wheel_velocity``,
     ``tyre_force_dynamic`` (N, +-5e4), ``road_height`` (m, +-1), and preview heights ahead
-    relative to the wheel (m, +-1).  Noise, bias, delay and quantisation are configurable;
+    relative to the wheel (m, +-1; white noise ``SensorConfig.preview_noise_std_m``).
+    Noise, bias, delay and quantisation are configurable;
     readings saturate at the sensor range.  ``env.observation_names`` lists the order.
 
     .. rubric:: Rewards
