@@ -18,8 +18,9 @@ the same mode.
     python benchmarks/preview_gain.py [--n-seeds 10] [--processes 1] \\
         [--preview-times 0.1 0.3 0.5]
 
-About 15 minutes with 10 roads on one core of the project's 2-core machine (the
-best-constant search, 14 currents per scenario, takes half of it).
+About 8 minutes with 10 roads in one process on the project's 2-core machine (beside a
+training run); the best-constant search, 14 currents per scenario, takes half of it.  The
+table of a run is in docs/training.md, *Road preview*.
 """
 
 from __future__ import annotations
