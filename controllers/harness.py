@@ -24,6 +24,12 @@
   and a fresh worker runs the remaining groups.  A run the env terminates (physical
   failure) is a row with ``status = "terminated: ..."`` and metrics over what was
   simulated.
+* Time limit: every run has one (``run_timeout_s``; default :func:`run_time_limit_s`, far
+  above what any valid run needs), and a (scenario, seed) group the sum of its runs'.
+  A group still running at its limit has its worker killed: its rows read
+  ``error: TimeLimitExceeded: ...`` and the other groups are kept.  In this process
+  (``processes <= 1``) a run cannot be stopped safely: there the default limit does not
+  apply, and an explicit ``run_timeout_s`` runs the groups in one worker process.
 * ``progress=True`` prints one line per finished run to stderr; a callable
   ``progress(done, total, row)`` is called instead.
 """
@@ -40,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from ces_env.common.validation import positive
 from ces_env.env.single import SemiActiveQuarterCarEnv
 from ces_env.metrics import ride_metrics
 from ces_env.physics.reduction import reduced_valve
@@ -66,6 +73,33 @@ SERIES_KEYS: dict[str, str] = {
     "reward": "",
 }
 REWARD_TERMS = ("comfort", "road_holding", "travel", "end_stop", "effort")
+
+#: Default time limit of a run, the fixed part [s]: room for a first numba compilation in
+#: a worker (a minute or two on a cold cache) and a loaded machine.
+DEFAULT_RUN_TIMEOUT_S = 600.0
+#: Default time limit of a run, per simulated second [s/s].  A valid run costs about 0.02
+#: s per simulated second (map valve) to 0.5 s (dynamic valve, a rough road) on a 2-core
+#: machine; the integrator's work budget ends a run that would cost much more.
+RUN_TIMEOUT_S_PER_SIMULATED_S = 60.0
+
+
+def run_time_limit_s(duration_s: float) -> float:
+    """The default wall-time limit of one run of ``duration_s`` simulated seconds.
+
+    ``DEFAULT_RUN_TIMEOUT_S + RUN_TIMEOUT_S_PER_SIMULATED_S * duration_s``: 1200 s for a
+    10 s episode, a hundred to thousands of times what a valid run needs.
+
+    Parameters
+    ----------
+    duration_s : float
+        Simulated length of the run [s].
+
+    Returns
+    -------
+    float
+        The limit [s].
+    """
+    return DEFAULT_RUN_TIMEOUT_S + RUN_TIMEOUT_S_PER_SIMULATED_S * float(duration_s)
 
 
 # ---------------------------------------------------------------------------------------
@@ -504,14 +538,26 @@ def _group_task(ctrls: dict[str, Any], keep_series: bool, scenario: Scenario, se
     return _run_group(scenario, seed, ctrls, keep_series)
 
 
-def _failed_group(fail: TaskFailure, scenario: Scenario, seed: int, names: Iterable[str]
-                  ) -> list[tuple[dict, None, RunFailure]]:
-    """Error rows for every controller of a group whose task produced nothing."""
+def _failed_group(fail: TaskFailure, scenario: Scenario, seed: int, names: Iterable[str],
+                  per_run_s: float | None = None) -> list[tuple[dict, None, RunFailure]]:
+    """Error rows for every controller of a group whose task produced nothing.
+
+    ``per_run_s``: the time limit of each run [s], said in the error of a group that ran
+    over its limit.
+    """
+    names = list(names)
+    error = fail.error
+    if fail.kind == "timeout" and per_run_s is not None:
+        n = len(names)
+        killed = error.rsplit("; ", 1)[-1] if "; " in error else "its worker was killed"
+        error = (f"TimeLimitExceeded: exceeded the time limit of {per_run_s:g} s per run "
+                 f"({n} run{'s' if n != 1 else ''} of this scenario and seed, "
+                 f"{n * per_run_s:g} s in all; {killed})")
     out = []
     for name in names:
         row = {"controller": name, "scenario": scenario.name, "seed": int(seed),
-               "fidelity": scenario.fidelity, "status": f"error: {fail.error}"}
-        out.append((row, None, RunFailure(name, scenario.name, int(seed), fail.error,
+               "fidelity": scenario.fidelity, "status": f"error: {error}"}
+        out.append((row, None, RunFailure(name, scenario.name, int(seed), error,
                                           fail.traceback)))
     return out
 
@@ -533,7 +579,8 @@ def evaluate(controllers, scenarios: Scenario | Sequence[Scenario] = DEFAULT_SCE
              seeds: int | Sequence[int] = (0,), *, processes: int | None = None,
              executor: str | Executor | None = None,
              progress: bool | Callable[[int, int, dict], None] = False,
-             keep_series: bool = True) -> EvaluationResult:
+             keep_series: bool = True,
+             run_timeout_s: float | None = None) -> EvaluationResult:
     """Run every (controller, scenario, seed) episode and tabulate the metrics.
 
     Parameters
@@ -558,6 +605,13 @@ def evaluate(controllers, scenarios: Scenario | Sequence[Scenario] = DEFAULT_SCE
         True: a line per run on stderr; a callable gets ``(done, total, row)``.
     keep_series : bool
         Keep the time series of every run (about 1.4 MB per 10 s run at 1 kHz).
+    run_timeout_s : float, optional
+        Wall-time limit of each run [s]; a (scenario, seed) group gets the sum of its
+        runs' limits, and one still running then is killed (its rows ``error:
+        TimeLimitExceeded: ...``).  None: :func:`run_time_limit_s` of the scenario's
+        duration on worker processes and Ray, no limit in this process (a run there
+        cannot be stopped safely).  A number with ``processes <= 1``: the groups run in
+        one worker process, so the controllers must pickle.
 
     Returns
     -------
@@ -568,11 +622,14 @@ def evaluate(controllers, scenarios: Scenario | Sequence[Scenario] = DEFAULT_SCE
     Raises
     ------
     ValueError
-        Duplicate names, an unknown ``executor``, or ``processes`` beside an Executor.
+        Duplicate names, an unknown ``executor``, ``processes`` beside an Executor, or a
+        ``run_timeout_s`` that is not a number > 0.
     ImportError
         ``executor="ray"`` without Ray (``pip install "ces-env[scale]"``).
     """
     t0 = time.perf_counter()
+    if run_timeout_s is not None:
+        run_timeout_s = positive("run_timeout_s", run_timeout_s, "s")
     ctrls = _named(controllers)
     scens = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
     names = [s.name for s in scens]
@@ -586,10 +643,13 @@ def evaluate(controllers, scenarios: Scenario | Sequence[Scenario] = DEFAULT_SCE
     owned = ex is not executor
     per_group: list[list | None] = [None] * len(groups)
     done = [0]
+    per_run = [run_timeout_s if run_timeout_s is not None else run_time_limit_s(s.duration_s)
+               for s, _ in groups]
 
     def on_result(k: int, out: Any) -> None:
         s, seed = groups[k]
-        res = _failed_group(out, s, seed, ctrls) if isinstance(out, TaskFailure) else out
+        res = (_failed_group(out, s, seed, ctrls, per_run[k]) if isinstance(out, TaskFailure)
+               else out)
         per_group[k] = res
         if report:
             for row, _, _ in res:
@@ -597,7 +657,7 @@ def evaluate(controllers, scenarios: Scenario | Sequence[Scenario] = DEFAULT_SCE
                 report(done[0], total, row)
 
     try:
-        if ex.in_process:
+        if ex.in_process and run_timeout_s is None:  # no limit: a run here cannot be stopped
             envs: dict[int, Any] = {}
 
             def run_here(ctrls_, keep, s, seed):
@@ -611,7 +671,8 @@ def evaluate(controllers, scenarios: Scenario | Sequence[Scenario] = DEFAULT_SCE
             ex.map_groups(run_here, groups, shared=(ctrls, keep_series), on_result=on_result)
         else:
             ex.map_groups(_group_task, groups, shared=(ctrls, keep_series),
-                          on_result=on_result)
+                          on_result=on_result,
+                          timeout_s=[len(ctrls) * t for t in per_run])
     finally:
         if owned:
             ex.close()

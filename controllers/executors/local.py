@@ -13,6 +13,7 @@ import os
 import pickle
 import signal
 import sys
+import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from multiprocessing.connection import wait as _wait_ready
@@ -23,7 +24,10 @@ from controllers.executors.interface import (
     TaskFailure,
     call_in_process,
     failure_from,
+    limit_worker_threads,
+    task_limits,
     task_message,
+    timeout_failure,
 )
 
 
@@ -72,6 +76,7 @@ def _worker_main(conn, parent_pid: int | None) -> None:
     ``("err", i, error, traceback)`` or ``("interrupt", i)``.
     """
     _die_with_parent(parent_pid)
+    limit_worker_threads()  # one torch thread per worker (fork-safe, no oversubscription)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not a handler forked from the parent
     try:
@@ -100,6 +105,7 @@ class _Worker:
         self.conn = parent_conn
         self.task: int | None = None
         self.started = False
+        self.deadline: float | None = None  # time.monotonic() at which its task times out
         self.alive = True
         try:
             self.conn.send_bytes(payload)
@@ -186,8 +192,13 @@ class LocalExecutor(Executor):
 
     def map_groups(self, fn: Callable[..., Any], tasks: Sequence[Sequence[Any]], *,
                    shared: Sequence[Any] = (),
-                   on_result: Callable[[int, Any], None] | None = None) -> list[Any]:
+                   on_result: Callable[[int, Any], None] | None = None,
+                   timeout_s: float | Sequence[float | None] | None = None) -> list[Any]:
         """See :meth:`Executor.map_groups`; in this process with ``processes <= 1``.
+
+        A task in this process cannot be stopped safely, so with a time limit
+        (``timeout_s`` not None for some task) and ``processes <= 1`` the tasks run in
+        one worker process instead (``fn`` and the arguments must then pickle).
 
         Parameters
         ----------
@@ -199,15 +210,27 @@ class LocalExecutor(Executor):
             Positional arguments common to every task.
         on_result : callable, optional
             ``on_result(index, outcome)`` in this process as each task finishes.
+        timeout_s : float or sequence of (float or None), optional
+            Wall-time limit of each task [s] (:meth:`Executor.map_groups`): at the limit
+            its worker is killed (SIGKILL) and the task is a :class:`TaskFailure` of kind
+            ``timeout``; a fresh worker runs the next tasks.
 
         Returns
         -------
         list
             Per task, in task order: the function's return value, or a
             :class:`TaskFailure`.
+
+        Raises
+        ------
+        ValueError
+            A bad ``timeout_s`` (:func:`~controllers.executors.interface.task_limits`).
         """
         tasks = [tuple(t) for t in tasks]
         shared = tuple(shared)
+        limits = task_limits(timeout_s, len(tasks))
+        if self.in_process and any(t is not None for t in limits):
+            return self._map_pool(fn, tasks, shared, on_result, limits, 1)
         if self.in_process:
             out = []
             for i, t in enumerate(tasks):
@@ -215,9 +238,9 @@ class LocalExecutor(Executor):
                 if on_result is not None:
                     on_result(i, out[-1])
             return out
-        return self._map_pool(fn, tasks, shared, on_result)
+        return self._map_pool(fn, tasks, shared, on_result, limits, self.processes)
 
-    def _map_pool(self, fn, tasks, shared, on_result) -> list[Any]:
+    def _map_pool(self, fn, tasks, shared, on_result, limits, processes) -> list[Any]:
         n = len(tasks)
         results: list[Any] = [None] * n
         if n == 0:
@@ -248,7 +271,7 @@ class LocalExecutor(Executor):
             while not all(finished):
                 # workers for the queued and running tasks, at most `processes`
                 busy_n = sum(w.task is not None for w in workers)
-                while len(workers) < min(self.processes, len(queue) + busy_n):
+                while len(workers) < min(processes, len(queue) + busy_n):
                     workers.append(_Worker(ctx, payload))
                 for w in workers:
                     while w.task is None and w.alive and queue:
@@ -265,13 +288,23 @@ class LocalExecutor(Executor):
                                                   f"{f.error}", f.traceback, 0))
                         else:
                             w.task, w.started = i, False
+                            w.deadline = (None if limits[i] is None
+                                          else time.monotonic() + limits[i])
                 busy = [w for w in workers if w.task is not None]
                 if busy:
+                    deadlines = [w.deadline for w in busy if w.deadline is not None]
+                    wait_s = (max(0.0, min(deadlines) - time.monotonic()) if deadlines
+                              else None)
                     ready = _wait_ready([w.conn for w in busy]
-                                        + [w.proc.sentinel for w in busy])
+                                        + [w.proc.sentinel for w in busy], wait_s)
                     for w in busy:
                         if w.conn in ready or w.proc.sentinel in ready:
                             self._serve(w, attempts, queue, finish, lost)
+                    now = time.monotonic()
+                    for w in busy:  # still running at its limit: killed, a failed task
+                        if w.task is not None and w.deadline is not None \
+                                and now >= w.deadline:
+                            self._expire(w, limits[w.task], finish)
                 for w in [w for w in workers if not w.alive]:
                     w.stop()
                     workers.remove(w)
@@ -285,6 +318,17 @@ class LocalExecutor(Executor):
             for w in workers:  # an exception (Ctrl-C, SIGTERM turned into one): no grace
                 w.stop()
         return results
+
+    @staticmethod
+    def _expire(w: _Worker, limit_s: float, finish: Callable[[int, Any], None]) -> None:
+        """Kill a worker whose task ran over its time limit; the task is a failure."""
+        i = w.task
+        pid = w.proc.pid
+        w.proc.kill()  # SIGKILL: a hang in compiled code ignores anything gentler
+        w.proc.join(2.0)
+        w.alive = False
+        w.task, w.started, w.deadline = None, False, None
+        finish(i, timeout_failure(limit_s, f"worker process {pid}"))
 
     def _serve(self, w: _Worker, attempts: list[int], queue: deque,
                finish: Callable[[int, Any], None], lost: list[int]) -> None:

@@ -19,7 +19,15 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from controllers.executors.interface import Executor, TaskFailure, failure_from, task_message
+from controllers.executors.interface import (
+    Executor,
+    TaskFailure,
+    failure_from,
+    limit_worker_threads,
+    task_limits,
+    task_message,
+    timeout_failure,
+)
 
 #: How to install Ray (the ``scale`` extra).
 RAY_INSTALL_HINT = 'pip install "ces-env[scale]"'
@@ -137,8 +145,13 @@ def _import_ray():
     return ray
 
 
-def _ray_task(payload: bytes, task: bytes) -> bytes:
-    """Body of a Ray task: everything pickled by us, so results are plain objects."""
+def _ray_task(payload: bytes, task: bytes, threads: int = 1) -> bytes:
+    """Body of a Ray task: everything pickled by us, so results are plain objects.
+
+    ``threads``: the torch threads of the task (its ``cpus_per_task``).
+    """
+    limit_worker_threads(threads)
+
     def call() -> Any:
         fn, shared = pickle.loads(payload)
         args = pickle.loads(task)
@@ -267,8 +280,14 @@ class RayExecutor(Executor):
 
     def map_groups(self, fn: Callable[..., Any], tasks: Sequence[Sequence[Any]], *,
                    shared: Sequence[Any] = (),
-                   on_result: Callable[[int, Any], None] | None = None) -> list[Any]:
+                   on_result: Callable[[int, Any], None] | None = None,
+                   timeout_s: float | Sequence[float | None] | None = None) -> list[Any]:
         """See :meth:`Executor.map_groups`; a lost worker reruns its task (``max_retries``).
+
+        With a time limit, at most :attr:`workers` tasks are submitted at a time (so a
+        task starts when it is submitted, unless other work holds the cluster's CPUs) and
+        a task's time counts from its submission; a task over its limit is cancelled
+        with ``ray.cancel(force=True)``, which kills its worker process.
 
         Parameters
         ----------
@@ -280,35 +299,75 @@ class RayExecutor(Executor):
             Positional arguments common to every task (put in the object store once).
         on_result : callable, optional
             ``on_result(index, outcome)`` in this process as each task finishes.
+        timeout_s : float or sequence of (float or None), optional
+            Wall-time limit of each task [s], counted from its submission: over it, the
+            task is a :class:`TaskFailure` of kind ``timeout``.
 
         Returns
         -------
         list
             Per task, in task order: the function's return value, or a
             :class:`TaskFailure`.
+
+        Raises
+        ------
+        ValueError
+            A bad ``timeout_s`` (:func:`~controllers.executors.interface.task_limits`).
         """
+        tasks = [tuple(t) for t in tasks]
+        n = len(tasks)
+        limits = task_limits(timeout_s, n)
         ray = self._ray()
         from ray import cloudpickle
 
-        tasks = [tuple(t) for t in tasks]
-        n = len(tasks)
         results: list[Any] = [None] * n
         if n == 0:
             return results
         remote = ray.remote(max_retries=self.max_retries, retry_exceptions=False,
                             num_cpus=self.cpus_per_task)(_ray_task)
         payload = ray.put(cloudpickle.dumps((fn, tuple(shared))))
-        refs = [remote.remote(payload, cloudpickle.dumps(t)) for t in tasks]
-        index = {ref: i for i, ref in enumerate(refs)}
-        pending = list(refs)
+        threads = max(1, int(self.cpus_per_task))
+        timed = any(t is not None for t in limits)
+        window = max(1, self.workers) if timed else n  # in flight at once
+        index: dict[Any, int] = {}
+        deadline: dict[Any, float] = {}
+        pending: list[Any] = []
+        queued = iter(range(n))
+
+        def submit() -> None:
+            while len(pending) < window:
+                i = next(queued, None)
+                if i is None:
+                    return
+                ref = remote.remote(payload, cloudpickle.dumps(tasks[i]), threads)
+                index[ref] = i
+                if limits[i] is not None:
+                    deadline[ref] = time.monotonic() + limits[i]
+                pending.append(ref)
+
+        def finish(ref, outcome) -> None:
+            i = index[ref]
+            results[i] = outcome
+            if on_result is not None:
+                on_result(i, outcome)
+
         try:
+            submit()
             while pending:
-                ready, pending = ray.wait(pending, num_returns=1)
+                due = [deadline[r] for r in pending if r in deadline]
+                wait_s = max(0.0, min(due) - time.monotonic()) if due else None
+                ready, pending[:] = ray.wait(pending, num_returns=1, timeout=wait_s)
                 for ref in ready:
-                    i = index[ref]
-                    results[i] = self._outcome(ray, ref)
-                    if on_result is not None:
-                        on_result(i, results[i])
+                    finish(ref, self._outcome(ray, ref))
+                now = time.monotonic()
+                for ref in [r for r in pending if r in deadline and now >= deadline[r]]:
+                    pending.remove(ref)
+                    try:  # kills the worker process running it
+                        ray.cancel(ref, force=True)
+                    except Exception:  # noqa: BLE001, S110 - reported as a timeout anyway
+                        pass
+                    finish(ref, timeout_failure(limits[index[ref]], "its Ray worker process"))
+                submit()
         finally:
             for ref in pending:  # interrupted: stop what is still queued or running
                 try:
