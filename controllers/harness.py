@@ -694,7 +694,8 @@ def best_constant_current(scenario: Scenario = DEFAULT_SCENARIO,
                           objective: str = "awk_rms_m_s2",
                           currents_a: Sequence[float] | None = None,
                           processes: int | None = None,
-                          executor: str | Executor | None = None
+                          executor: str | Executor | None = None,
+                          run_timeout_s: float | None = None
                           ) -> tuple[float, MetricsTable]:
     """The constant current that minimises ``objective`` (mean over seeds).
 
@@ -714,6 +715,8 @@ def best_constant_current(scenario: Scenario = DEFAULT_SCENARIO,
         As :func:`evaluate`.
     executor : {"local", "ray"} or Executor, optional
         As :func:`evaluate`.
+    run_timeout_s : float, optional
+        Wall-time limit of each run [s], as :func:`evaluate`.
 
     Returns
     -------
@@ -726,7 +729,7 @@ def best_constant_current(scenario: Scenario = DEFAULT_SCENARIO,
         currents_a = reduced_valve(cfg.valve, cfg.damper, cfg.map_cache_dir).currents_a
     cands = [PassiveConstant(float(i)) for i in currents_a]
     res = evaluate(cands, scenario, seeds, processes=processes, executor=executor,
-                   keep_series=False)
+                   keep_series=False, run_timeout_s=run_timeout_s)
     means = [res.table.value(objective, controller=c.name) for c in cands]
     if all(math.isnan(m) for m in means):
         raise RuntimeError(f"no candidate produced {objective!r}: {res.failures}")

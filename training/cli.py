@@ -208,7 +208,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         cal = calibration_seeds(args.calibration_roads) if args.calibration_roads else []
         ev = evaluate_bundle(args.path, scen, seeds, compare=args.compare, which=args.which,
                              processes=args.processes, progress=args.progress,
-                             calibration=cal)
+                             calibration=cal, run_timeout_s=args.run_timeout)
     if status.code is not None:
         return status.code
     print(format_evaluation(ev))
@@ -337,7 +337,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                         f"searched (default {DEFAULT_TEST_ROADS}; 0: not run)")
     e.add_argument("--compare", nargs="*", default=list(DEFAULT_COMPARE),
                    help=f"laws beside the agent (default {' '.join(DEFAULT_COMPARE)})")
-    e.add_argument("--processes", type=int, default=None)
+    e.add_argument("--processes", type=int, default=None,
+                   help="worker processes for the laws and the agent (2 or more: a run "
+                        "that crashes costs only its own rows); default: this process")
+    e.add_argument("--run-timeout", type=float, default=None, metavar="S",
+                   help="wall-time limit of each run [s]; a run over it is killed and "
+                        "reported as a failed row (default: 600 s + 60 s per simulated "
+                        "second on worker processes; none in this process; a given limit "
+                        "runs in one worker process at least)")
     e.add_argument("--progress", action="store_true", help="a line per run")
     e.add_argument("--out", default=None, help="write evaluation.json, metrics.csv there")
 

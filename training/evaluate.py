@@ -26,6 +26,7 @@ from typing import Any
 
 from ces_env.common.files import atomic_write_json, atomic_write_records_csv, atomic_write_text
 from ces_env.common.provenance import jsonable
+from ces_env.common.validation import positive
 from controllers import PassiveConstant, best_constant_current, default_laws, evaluate
 from controllers.agent import load_agent, read_manifest
 from controllers.harness import Scenario
@@ -288,8 +289,8 @@ def goal_check(rows: Sequence[Mapping[str, Any]], scenario: str, agent: str,
 def evaluate_baselines(scenarios: Sequence[Scenario], seeds: Sequence[int],
                        calibration: Sequence[int] | None = None,
                        compare: Sequence[str] = DEFAULT_COMPARE,
-                       processes: int | None = None, progress: bool = False
-                       ) -> dict[str, Any]:
+                       processes: int | None = None, progress: bool = False,
+                       run_timeout_s: float | None = None) -> dict[str, Any]:
     """The comparison laws and the best constant currents on the test roads.
 
     Computed once and shared by every agent evaluated on the same scenarios and roads
@@ -310,6 +311,9 @@ def evaluate_baselines(scenarios: Sequence[Scenario], seeds: Sequence[int],
         Worker processes of the harness.
     progress : bool
         A line per run.
+    run_timeout_s : float, optional
+        Wall-time limit of each run [s] (:func:`controllers.evaluate`; None: its
+        default).
 
     Returns
     -------
@@ -332,15 +336,16 @@ def evaluate_baselines(scenarios: Sequence[Scenario], seeds: Sequence[int],
     for sc in scenarios:
         ctrls = dict(laws)
         if "best_constant" in compare:
-            best_a[sc.name], _ = best_constant_current(sc, seeds, processes=processes)
+            best_a[sc.name], _ = best_constant_current(sc, seeds, processes=processes,
+                                                       run_timeout_s=run_timeout_s)
             ctrls["best_constant"] = PassiveConstant(best_a[sc.name], name="best_constant")
             if calibration:
-                calibrated_a[sc.name], _ = best_constant_current(sc, calibration,
-                                                                 processes=processes)
+                calibrated_a[sc.name], _ = best_constant_current(
+                    sc, calibration, processes=processes, run_timeout_s=run_timeout_s)
                 ctrls[CALIBRATED_CONSTANT] = PassiveConstant(calibrated_a[sc.name],
                                                              name=CALIBRATED_CONSTANT)
         res = evaluate(ctrls, sc, seeds, processes=processes, keep_series=False,
-                       progress=progress)
+                       progress=progress, run_timeout_s=run_timeout_s)
         rows += res.table.rows
         failures += [dataclasses.asdict(f) for f in res.failures]
     return {"rows": rows, "failures": failures, "best_constant_a": best_a,
@@ -353,7 +358,8 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
                     compare: Sequence[str] = DEFAULT_COMPARE, which: str = "best",
                     processes: int | None = None, progress: bool = False,
                     calibration: Sequence[int] | None = None,
-                    baselines: Mapping[str, Any] | None = None) -> dict[str, Any]:
+                    baselines: Mapping[str, Any] | None = None,
+                    run_timeout_s: float | None = None) -> dict[str, Any]:
     """Evaluate a bundle through the harness beside the comparison laws.
 
     Parameters
@@ -369,7 +375,10 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
         :data:`DEFAULT_COMPARE` names.
     which : {"best", "final"}
     processes : int, optional
-        Worker processes for the laws (the agent runs in this process).
+        Worker processes of the harness, for the laws and the agent alike (2 or more:
+        an agent that crashes, exits or hangs costs only its own runs; the workers
+        rebuild it from ``path``, with one torch thread each); None or 1: in this
+        process.
     progress : bool
         A line per run (the harness's ``progress``).
     calibration : sequence of int, optional
@@ -377,6 +386,11 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
     baselines : mapping, optional
         :func:`evaluate_baselines` of the same scenarios and seeds, to share between
         agents; default computed here.
+    run_timeout_s : float, optional
+        Wall-time limit of each run [s] (:func:`controllers.evaluate`): a run over it is
+        a failed row ``TimeLimitExceeded``.  None: the harness's default on worker
+        processes, none in this process; a number with ``processes`` None or 1: the runs
+        go to one worker process.
 
     Returns
     -------
@@ -392,13 +406,16 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
         :data:`REFERENCE_LAW`: Wk and tyre-load changes, ``matched`` when neither is
         above; ``met`` overall), ``agent`` and ``failures``.
     """
+    if run_timeout_s is not None:  # refused before any run
+        run_timeout_s = positive("run_timeout_s", run_timeout_s, "s")
     m = read_manifest(path)
     if scenarios is None:
         scenarios = goal_scenarios(m["env"]["id"], m["env"]["kwargs"])
     seeds = [int(s) for s in seeds] if seeds is not None else reserved_test_seeds()
     if baselines is None:
         baselines = evaluate_baselines(scenarios, seeds, calibration, compare,
-                                       processes=processes, progress=progress)
+                                       processes=processes, progress=progress,
+                                       run_timeout_s=run_timeout_s)
     elif (list(baselines["seeds"]) != seeds
           or list(baselines["scenarios"]) != [s.name for s in scenarios]):
         raise ValueError("baselines were computed on other roads or scenarios")
@@ -406,7 +423,8 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
     rows: list[dict[str, Any]] = list(baselines["rows"])
     failures = list(baselines["failures"])
     for sc in scenarios:
-        res_a = evaluate({agent.name: agent}, sc, seeds, keep_series=False, progress=progress)
+        res_a = evaluate({agent.name: agent}, sc, seeds, processes=processes,
+                         keep_series=False, progress=progress, run_timeout_s=run_timeout_s)
         rows += res_a.table.rows
         failures += [dataclasses.asdict(f) for f in res_a.failures]
     present = {r["controller"] for r in rows}

@@ -15,7 +15,7 @@ from ces_env.common.cli import exit_status
 
 def main(argv: list[str] | None = None) -> int:
     """``ces-bench [--config FILE] [--out DIR] [--overwrite] [--agent PATH ...]
-    [--executor local|ray] [--address ADDRESS]``.
+    [--executor local|ray] [--address ADDRESS] [--run-timeout S]``.
 
     Runs a scenario set against controllers and seeds and writes the report directory
     (:mod:`controllers.report`): ``index.html``, ``report.md``, ``metrics.csv``,
@@ -24,7 +24,14 @@ def main(argv: list[str] | None = None) -> int:
     (``controllers/data/bench_default.yaml``).  ``--executor ray`` runs the groups as Ray
     tasks (:mod:`controllers.executors`) on a local Ray started here or, with
     ``--address``, on a running cluster; the rows are the same as a local run's.
+    Agents run in the worker processes (or Ray tasks) like the laws, each in runs of its
+    own: one that crashes, exits or hangs costs its own rows only.  ``--run-timeout S``
+    limits each run to S seconds of wall time (default
+    :func:`controllers.harness.run_time_limit_s`, far above any valid run; with
+    ``--processes 1`` no default limit, and a given one runs everything in one worker
+    process); a run over it is an error row ``TimeLimitExceeded``.
     Exit status 0 when the report is written, 1 when it is written but some runs raised,
+    crashed or ran over their time limit,
     2 on bad input, a non-empty output directory (without ``--overwrite``) or an
     ``--address`` where no cluster answers (within
     :data:`controllers.executors.ray_cluster.CONNECT_TIMEOUT_S`), 130 when
@@ -77,6 +84,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--agent-name", action="append", default=[], metavar="NAME",
                         help="label of the matching --agent (default: a bundle's "
                              "<name>[<mode>], a file's name)")
+    parser.add_argument("--run-timeout", type=float, default=None, metavar="S",
+                        help="wall-time limit of each run [s]; a run over it is killed "
+                             "and reported as a failed row (default: 600 s + 60 s per "
+                             "simulated second; none with --processes 1)")
     parser.add_argument("--no-frequency", action="store_true",
                         help="skip the variance-gain runs")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -97,6 +108,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.address is not None and args.executor != "ray":
         print(f"ces-bench: --address {args.address} needs --executor ray (got --executor "
               f"{args.executor})", file=sys.stderr)
+        return 2
+    if args.run_timeout is not None and not (args.run_timeout > 0
+                                             and args.run_timeout < float("inf")):
+        print(f"ces-bench: --run-timeout {args.run_timeout:g}: allowed: a number of "
+              "seconds > 0", file=sys.stderr)
         return 2
     if args.address is not None and args.processes is not None:
         print("ces-bench: --processes sets the CPUs of a Ray started here; a cluster at "
@@ -133,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
                 result = run_and_write(
                     cfg, args.out, overwrite=args.overwrite, progress=not args.no_progress,
                     argv=["ces-bench", *(sys.argv[1:] if argv is None else argv)],
-                    executor=executor)
+                    executor=executor, run_timeout_s=args.run_timeout)
         finally:
             if executor is not None:
                 executor.close()

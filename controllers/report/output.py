@@ -387,7 +387,7 @@ def apply_overrides(config: BenchConfig, *, seeds: Sequence[int] | None = None,
 
 def run_and_write(config: BenchConfig, out: str | os.PathLike, *, overwrite: bool = False,
                   progress: bool = True, argv: Sequence[str] | None = None,
-                  executor: Any = None) -> BenchResult:
+                  executor: Any = None, run_timeout_s: float | None = None) -> BenchResult:
     """Check ``out`` (before any run), run the benchmark, write the report atomically.
 
     Parameters
@@ -404,13 +404,17 @@ def run_and_write(config: BenchConfig, out: str | os.PathLike, *, overwrite: boo
     executor : str or Executor, optional
         Where the runs go (:func:`controllers.executors.make_executor`; default the
         config's local process pool).
+    run_timeout_s : float, optional
+        Wall-time limit of each run [s] (:func:`controllers.report.runner.run_bench`);
+        None: the default.
 
     Returns
     -------
     BenchResult
     """
     check_out_dir(out, overwrite)
-    result = run_bench(config, progress=progress, argv=argv, executor=executor)
+    result = run_bench(config, progress=progress, argv=argv, executor=executor,
+                       run_timeout_s=run_timeout_s)
     write_report(result, out, overwrite=overwrite)
     return result
 

@@ -33,7 +33,7 @@ from ces_env.physics.reduction import params_hash, steady_map
 from ces_env.tools.frequency import variance_gain
 from controllers import PassiveConstant
 from controllers.executors import LocalExecutor, TaskFailure, make_executor
-from controllers.harness import evaluate
+from controllers.harness import evaluate, run_time_limit_s
 from controllers.report.agents import load_agent, make_agent_controller
 from controllers.report.config import (
     REPORT_KIND,
@@ -172,15 +172,21 @@ def _controller_params(ctrl, env) -> dict[str, Any]:
     return out
 
 
+def _frequency_duration_s(fspec: FrequencySpec) -> float:
+    """Simulated length of each variance-gain episode [s] (one per frequency)."""
+    f = np.asarray(fspec.freq_hz, float)
+    periods = np.maximum(1, np.round(fspec.measure_s * f))
+    return whole_periods_s(_roads.DEFAULT_LEAD_IN_M / fspec.speed_m_s + fspec.settle_s
+                           + float(np.max(periods / f)) + 1.0,
+                           fspec.env.get("control_period_s"))
+
+
 def _frequency_task(name: str, ctrl: Any, fspec: FrequencySpec,
                     initial_current_a: float | None):
     """Variance gain of one controller (runs in a worker process)."""
     try:
         f = np.asarray(fspec.freq_hz, float)
-        periods = np.maximum(1, np.round(fspec.measure_s * f))
-        dur = whole_periods_s(_roads.DEFAULT_LEAD_IN_M / fspec.speed_m_s + fspec.settle_s
-                              + float(np.max(periods / f)) + 1.0,
-                              fspec.env.get("control_period_s"))
+        dur = _frequency_duration_s(fspec)
         env = SemiActiveQuarterCarEnv(fidelity=fspec.fidelity, action_mode="amperes",
                                       episode_duration_s=dur, **copy.deepcopy(fspec.env))
         ctrl.bind(env)
@@ -219,7 +225,8 @@ def _sweep_controllers(config: BenchConfig) -> dict[str, Any]:
 
 def run_bench(config: BenchConfig | None = None, *, progress: bool | tqdm = False,
               agent_models: Mapping[str, Any] | None = None,
-              argv: Sequence[str] | None = None, executor: Any = None) -> BenchResult:
+              argv: Sequence[str] | None = None, executor: Any = None,
+              run_timeout_s: float | None = None) -> BenchResult:
     """Run the benchmark: every controller and the passive sweep on every scenario and
     seed, and the variance gains.
 
@@ -240,23 +247,44 @@ def run_bench(config: BenchConfig | None = None, *, progress: bool | tqdm = Fals
         ``"local"``, ``config.processes`` local worker processes; ``"ray"``, Ray tasks on
         a local Ray started here (all CPUs) and stopped at the end, or on the Ray this
         process already runs; an Executor instance (e.g. ``RayExecutor(address="auto")``),
-        used and left open.  Trained agents always run in this process (torch is not
-        fork-safe).  The rows are the same, bit for bit, whatever the executor (the
+        used and left open.  Trained agents loaded from their paths run there too, each
+        agent in runs of its own (never in a group with a law or another agent), with
+        one torch thread per worker
+        (:data:`controllers.executors.interface.WORKER_TORCH_THREADS`); a worker
+        rebuilds an agent from its path.  Agents given in ``agent_models`` (objects in
+        memory, which need not pickle) run in this process, without crash isolation
+        or time limit.  The rows are the same, bit for bit, whatever the executor (the
         ``wall_s`` timings aside).
+    run_timeout_s : float, optional
+        Wall-time limit of each run [s] (:func:`controllers.harness.evaluate`); a
+        variance gain gets it once per frequency.  None: the default
+        (:func:`controllers.harness.run_time_limit_s`) on worker processes and Ray,
+        none in this process (``processes`` 1); a number with ``processes`` 1: the runs
+        go to one worker process.
 
     Returns
     -------
     BenchResult
-        A run that raises, or whose worker dies, is kept as a failure row; the others are
+        A run that raises, whose worker dies, or that runs over its time limit is kept
+        as a failure row (a variance gain: in ``frequency_errors``); the others are
         unaffected.
+
+    Raises
+    ------
+    ValueError
+        A ``run_timeout_s`` that is not a number > 0.
     """
+    if run_timeout_s is not None:
+        from ces_env.common.validation import positive
+
+        run_timeout_s = positive("run_timeout_s", run_timeout_s, "s")
     config = config or load_config()
     local = executor is None or executor == "local"
     ex = make_executor(executor, processes=config.processes if local else None)
     bar = progress if isinstance(progress, tqdm) else (
         progress_bar(_n_tasks(config)) if progress else None)
     try:
-        return _run_bench(config, bar, agent_models, argv, ex)
+        return _run_bench(config, bar, agent_models, argv, ex, run_timeout_s)
     finally:
         if bar is not None and bar is not progress:
             bar.close()
@@ -283,7 +311,7 @@ def _advance(bar: tqdm | None, label: str) -> None:
 
 def _run_bench(config: BenchConfig, bar: tqdm | None,
                agent_models: Mapping[str, Any] | None, argv: Sequence[str] | None,
-               ex: Any) -> BenchResult:
+               ex: Any, run_timeout_s: float | None = None) -> BenchResult:
     t_start = time.time()
     t0 = time.perf_counter()
     models = dict(agent_models or {})
@@ -306,17 +334,24 @@ def _run_bench(config: BenchConfig, bar: tqdm | None,
     series: dict[tuple[str, str, int], dict[str, np.ndarray]] = {}
     failures: list[Any] = []
     everyone = {**ctrls, **sweep}
-    # Trained agents (torch) run in this process: torch is not fork-safe, a forked worker
-    # that runs a policy can deadlock.  Everyone sees the same roads either way (seeds).
+    # Trained agents loaded from their paths run on the executor like the laws (a worker
+    # rebuilds one from its path, with one torch thread), each in runs of its own: an agent
+    # that crashes, exits or hangs costs its own runs only.  Agents handed over in memory
+    # (agent_models) need not pickle: they run in this process.  Everyone sees the same
+    # roads either way (seeds).
     agents = {a.name: ctrls[a.name] for a in config.agents}
+    in_memory = {n: c for n, c in agents.items() if n in (agent_models or {})}
     pooled = {n: c for n, c in everyone.items() if n not in agents}
     here = LocalExecutor(1)
+    batches = [(pooled, ex, run_timeout_s)]
+    batches += [({n: c}, ex, run_timeout_s) for n, c in agents.items() if n not in in_memory]
+    batches.append((in_memory, here, None))
     for (seeds, traces), scens in groups.items():
-        for subset, engine in ((pooled, ex), (agents, here)):
+        for subset, engine, limit in batches:
             if not subset:
                 continue
             res = evaluate(subset, [s.scenario for s in scens], list(seeds), executor=engine,
-                           progress=tick, keep_series=traces)
+                           progress=tick, keep_series=traces, run_timeout_s=limit)
             for r in res.table.rows:
                 group = "passive_sweep" if r["controller"] in sweep else "controller"
                 rows.append({"group": group, **r})
@@ -340,14 +375,19 @@ def _run_bench(config: BenchConfig, bar: tqdm | None,
         tasks = [(n, fresh[n], _initial_current(fresh[n])) for n in f_names]
         tasks.append((ref, _sweep_controllers(config)[ref], float(config.reference_current_a)))
         tasks = [(n, c, fspec, i0) for n, c, i0 in tasks]
-        serial = [t for t in tasks if t[0] in agents]  # torch: not in forked workers
-        pooled_tasks = [t for t in tasks if t[0] not in agents]
+        serial = [t for t in tasks if t[0] in in_memory]  # need not pickle: here
+        pooled_tasks = [t for t in tasks if t[0] not in in_memory]
+        # the time limit: one run's per frequency (none in this process unless asked)
+        n_f = len(fspec.freq_hz)
+        f_limit = (None if ex.in_process and run_timeout_s is None else n_f * (
+            run_timeout_s if run_timeout_s is not None
+            else run_time_limit_s(_frequency_duration_s(fspec))))
         results = []
-        for engine, batch in ((ex, pooled_tasks), (here, serial)):
+        for engine, batch, limit in ((ex, pooled_tasks, f_limit), (here, serial, None)):
             def done(k, out, batch=batch):
                 _advance(bar, f"variance gain {batch[k][0]}")
 
-            outs = engine.map_groups(_frequency_task, batch, on_result=done)
+            outs = engine.map_groups(_frequency_task, batch, on_result=done, timeout_s=limit)
             for (n, _, _, _), out in zip(batch, outs, strict=True):
                 if isinstance(out, TaskFailure):
                     out = (n, None, f"{out.error}\n{out.traceback}")
