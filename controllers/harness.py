@@ -32,6 +32,10 @@
   apply, and an explicit ``run_timeout_s`` runs the groups in one worker process.
 * ``progress=True`` prints one line per finished run to stderr; a callable
   ``progress(done, total, row)`` is called instead.
+
+Why it is over 700 lines: one idea, a run and its row (scenario, episode, metrics, the
+tidy table, failures, time limits and the dispatch to the executors); about half of it
+is docstrings.
 """
 
 from __future__ import annotations
