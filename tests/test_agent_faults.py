@@ -232,3 +232,74 @@ def test_local_executor_kills_a_task_over_its_limit():
     assert outs[0].kind == "timeout" and outs[1] == 0.0
     with pytest.raises(ValueError, match="timeout_s"):
         LocalExecutor(2).map_groups(_nap, [(0.0,)], timeout_s=[1.0, 2.0])
+
+
+# -- Ray -----------------------------------------------------------------------------------
+def _descendants(pid: int) -> set[int]:
+    """Every process under ``pid`` (from /proc), at this moment."""
+    children: dict[int, list[int]] = {}
+    for p in Path("/proc").iterdir():
+        if not p.name.isdigit():
+            continue
+        try:
+            ppid = int((p / "stat").read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, IndexError, ValueError):
+            continue
+        children.setdefault(ppid, []).append(int(p.name))
+    out, todo = set(), [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            if c not in out:
+                out.add(c)
+                todo.append(c)
+    return out
+
+
+def _running(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+@pytest.mark.slow  # a Ray start and fresh workers that import torch: 30-50 s here
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_bench_on_ray_an_agent_that_hangs_leaves_no_helper_running(bundles, tmp_path):
+    """On Ray the hung agent's task is cancelled (its worker killed) at the limit; the
+    report is written and the Ray that ces-bench started is stopped, every process of it.
+    (A dying agent on Ray is retried by Ray, 4 attempts in fresh workers that each import
+    torch: too slow for here; the crash path is the laws' of tests/test_scale.py.)"""
+    pytest.importorskip("ray")
+    cfg = tmp_path / "bench.yaml"
+    cfg.write_text(BENCH_YAML)
+    out = tmp_path / "report"
+    code = "import sys; from controllers.report.cli import main; sys.exit(main())"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, "--config", str(cfg), "--out", str(out), "--no-progress",
+         "--no-frequency", "--executor", "ray", "--processes", "2", "--run-timeout", "12",
+         "--agent", str(bundles["hang"]), "--agent", str(bundles["none"])],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
+        env=_env())
+    seen: set[int] = set()
+    t_end = time.monotonic() + 240
+    try:
+        while proc.poll() is None and time.monotonic() < t_end:
+            seen |= _descendants(proc.pid)
+            time.sleep(0.2)
+        text, _ = proc.communicate(timeout=max(1.0, t_end - time.monotonic()))
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 1, text
+    rows = _rows(out)
+    st = rows["fault-hang[sensors]"]["status"]
+    assert st.startswith("error: TimeLimitExceeded: exceeded the time limit of 12 s"), st
+    for name in ("passive_softest", "sweep_1.60A", "fault-none[sensors]"):
+        assert rows[name]["status"] == "ok", (name, rows[name]["status"])
+    assert len(seen) >= 3, "no Ray processes were seen"  # gcs, raylet, workers
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and any(_running(p) for p in seen):
+        time.sleep(0.2)
+    assert not [p for p in seen if _running(p)], "Ray helper processes left running"

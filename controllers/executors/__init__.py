@@ -15,16 +15,28 @@ one outcome per task, **in task order**, whatever the engine and the number of w
   ``max_retries``), and a fresh worker takes its place; the other tasks never notice.
   Workers ignore SIGINT (the parent handles Ctrl-C), die with their parent on Linux
   (``PR_SET_PDEATHSIG``), and are terminated when :meth:`~Executor.map_groups` leaves,
-  normally or by an exception, so no worker outlives a run.
+  normally or by an exception, so no worker outlives a run.  A task still running at
+  its time limit (``timeout_s``) has its worker killed (SIGKILL) and is a
+  :class:`TaskFailure` of kind ``timeout``; with a limit, ``processes <= 1`` runs the
+  tasks in one worker process (a task in this process cannot be stopped safely).
 * :class:`RayExecutor` (``"ray"``): the tasks are Ray remote tasks on ``ray.init(address)``
   (a new local Ray started on demand when no address is given and none is running in
   this process, never a cluster left running; or an existing cluster: ``ray start
   --head`` then ``address="auto"`` or ``"HOST:6379"``; an address where nothing answers
   raises :class:`RayConnectionError` within ``CONNECT_TIMEOUT_S``).
   A lost worker or node reruns its tasks (Ray's ``max_retries``, system failures only:
-  ``retry_exceptions=False``); a task still failing is a :class:`TaskFailure`.
+  ``retry_exceptions=False``); a task still failing is a :class:`TaskFailure`.  With a
+  time limit at most :attr:`~Executor.workers` tasks are in flight, each timed from its
+  submission (a fresh worker's imports and the retries included) and cancelled with
+  ``force=True`` (its worker killed) at the limit.
   Ray is imported only here, lazily: the core package imports without it
   (``pip install "ces-env[scale]"`` installs it).
+
+Every worker keeps torch to one thread
+(:data:`~controllers.executors.interface.WORKER_TORCH_THREADS`; a Ray task to its
+``cpus_per_task``): workers, one per core, do not oversubscribe the cores,
+and a worker forked from a process that used torch never enters an OpenMP parallel
+region (which would hang after a fork).
 
 With workers (local or Ray), the function and the ``shared`` arguments are pickled once
 per call and every task gets a fresh unpickled copy (a worker's copy never carries state

@@ -140,7 +140,8 @@ class LocalExecutor(Executor):
     ----------
     processes : int, optional
         Worker processes; None, 0 or 1: the tasks run in this process (a crash there
-        ends the program; use 2 or more to isolate crashes).
+        ends the program; use 2 or more to isolate crashes), or in one worker process
+        when :meth:`map_groups` is given a time limit.
     max_retries : int
         Times a task whose worker died is run again in a fresh worker before it becomes
         a :class:`TaskFailure` (default 0: a crash is reported at once; a deterministic
