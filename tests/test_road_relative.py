@@ -244,6 +244,52 @@ def test_best_model_is_chosen_by_the_road_relative_score_on_every_class(tmp_path
                 RunOptions(select_by="road_relative", progress=False), io.StringIO())
 
 
+def test_goal_score_of_a_dual_ascent_run_is_the_goal_in_its_own_terms(tmp_path):
+    """select_by='goal' (the default with a dual ascent): minus the mean over (class,
+    speed) of the Wk RMS over the yardstick's, minus 10 x the mean excess of the tyre-load
+    ratio over the target; re-measured with plain environments and the table."""
+    import io
+
+    from training.envs import make_vec_env
+    from training.hyperparams import load_hyperparams
+    from training.road_references import RoadReferences
+    from training.run import RunOptions
+    from training.run.loop import GOAL_PENALTY, RunLoop
+
+    rr = {"classes": ["C", "D"], "speeds_m_s": [15, 20],
+          "reward": {"tyre_price": 1.0, "price_rate": 2.0, "target_tyre_ratio": 0.9}}
+    hp = load_hyperparams("ppo", COMFORT, road_randomization=rr,
+                          overrides=["env_wrapper=null", "normalize=false", "n_envs=2",
+                                     "env_kwargs.episode_duration_s=1.0"])
+    run = RunLoop(hp, tmp_path, 0, 1000, RunOptions(n_eval_episodes=1, progress=False,
+                                                    tensorboard=False), io.StringIO())
+    assert run.select_by == "goal" and GOAL_PENALTY == 10.0
+    run.venv, run.vn = make_vec_env(hp.env_id, hp.env_kwargs, 2, 0, None, 1, 0.99,
+                                    road_randomization=hp.road_randomization)
+    run.model = _ConstantPolicy(-1.0)  # the softest current: a soft, tyre-heavy setting
+    got = run.goal_score(run.road_relative_validation())
+    refs = RoadReferences()
+    env = gym.make(COMFORT, episode_duration_s=1.0)
+    f_static = env.unwrapped.config.car_params.static_tyre_load_n
+    comfort, excess = [], []
+    for cls in ("C", "D"):
+        for speed in (15.0, 20.0):
+            env.reset(seed=run.val_seeds[0], options={"road_class": cls, "speed_m_s": speed})
+            a2, f2, done = [], [], False
+            while not done:
+                *_, term, trunc, info = env.step(np.array([-1.0], np.float32))
+                a2.append(info["weighted_body_acceleration_m_s2"] ** 2)
+                f2.append(info["tyre_force_dynamic_n"] ** 2)
+                done = term or trunc
+            ref = refs.lookup(cls, speed)
+            comfort.append(math.sqrt(np.mean(a2) / ref.awk_sq_mean_m2_s4))
+            excess.append(max(0.0, math.sqrt(np.mean(f2) / ref.tyre_force_sq_mean_n2)
+                              - 0.9))
+    want = -np.mean(comfort) - 10.0 * np.mean(excess)
+    assert got == pytest.approx(want, rel=1e-6)
+    assert np.mean(excess) > 0  # the softest setting is over a 0.9 target on class D
+
+
 def test_road_relative_reward_refuses_draws_without_a_yardstick():
     from training.envs import RoadRandomization
 

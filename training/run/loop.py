@@ -37,6 +37,12 @@ CURVE_COLUMNS = ("timesteps", "wall_s", "episodes", "train_return_per_s", "val_r
                  "val_road_relative_per_s", "val_score", "best_val_score")
 
 
+#: Weight of the tyre-load excess in :meth:`RunLoop.goal_score`: 1 % of tyre load above
+#: the target costs as much as 10 % of comfort (an exterior penalty that acts almost as
+#: the goal's hard limit, as the gain tuning's travel penalty does).
+GOAL_PENALTY = 10.0
+
+
 class RunLoop:
     """The state of one run while it trains (model, envs, curve, best, timing).
 
@@ -78,12 +84,14 @@ class RunLoop:
         self.val_seeds = validation_seeds(options.n_eval_episodes)
         self.test_seeds = held_out_seeds(options.n_test_episodes)
         self.gamma = float(hp.algo_kwargs.get("gamma", 0.99))
-        has_rr = bool((hp.road_randomization or {}).get("reward"))
+        rw = (hp.road_randomization or {}).get("reward")
+        has_rr = bool(rw)
         self.select_by = options.select_by if options.select_by != "auto" else (
-            "road_relative" if has_rr else "validation_return")
-        if self.select_by == "road_relative" and not has_rr:
-            raise ValueError("select_by = 'road_relative' needs a road-relative reward (a "
-                             "road randomisation with a 'reward' key); use "
+            ("goal" if rw["price_rate"] > 0 else "road_relative") if has_rr
+            else "validation_return")
+        if self.select_by in ("road_relative", "goal") and not has_rr:
+            raise ValueError(f"select_by = {self.select_by!r} needs a road-relative reward "
+                             "(a road randomisation with a 'reward' key); use "
                              "'validation_return'")
         #: The best selection score so far (``best`` keeps the best validation return).
         self.best_score = -math.inf
@@ -171,7 +179,8 @@ class RunLoop:
                                 wrapper=self.hp.env_wrapper)  # the id's road
         rel = (float(np.mean([r["return_per_s"] for r in per_road.values()]))
                if per_road else math.nan)
-        score = rel if self.select_by == "road_relative" else res["return_per_s"]
+        score = {"road_relative": rel, "goal": self.goal_score(per_road)}.get(
+            self.select_by, res["return_per_s"])
         if score > self.best_score:
             self.best_score, self.best, self.best_step = score, res["return_per_s"], t
             self.model.save(self.out / MODEL_FILE)
@@ -247,6 +256,42 @@ class RunLoop:
                     self.model, self.hp.env_id, self.hp.env_kwargs, self.val_seeds, self.vn,
                     self.hp.frame_stack, wrapper=self.hp.env_wrapper, road_randomization=one)
         return out
+
+    def goal_score(self, per_road: dict[tuple[str, float], dict[str, Any]]) -> float:
+        """The goal's own terms on :meth:`road_relative_validation`'s episodes.
+
+        ``-(mean_k a_k / A_k) - GOAL_PENALTY mean_k max(0, r_k - target)``, over the
+        (class, speed) pairs ``k``: ``a_k`` the policy's Wk RMS and ``A_k`` the best
+        constant current's (the yardstick, :class:`training.road_references.
+        RoadReferences`: ``sqrt(mean(a_w^2))``), ``r_k`` the RMS dynamic tyre force over
+        the best constant's, ``target`` the reward's ``target_tyre_ratio``.  The best
+        constant scores about -1; a policy 5 % better in comfort within the tyre target
+        about -0.95.
+
+        Parameters
+        ----------
+        per_road : dict
+            :meth:`road_relative_validation`'s result.
+
+        Returns
+        -------
+        float
+            The score (NaN without episodes).
+        """
+        if not per_road:
+            return math.nan
+        from training.road_references import RoadReferences
+
+        refs = RoadReferences()
+        target = self.hp.road_randomization["reward"]["target_tyre_ratio"]
+        f_static = self._static_tyre_load_n()
+        comfort, excess = [], []
+        for (cls, speed), res in per_road.items():
+            ref = refs.lookup(cls, speed)
+            comfort.append(res["awk_rms_m_s2"] / math.sqrt(ref.awk_sq_mean_m2_s4))
+            r = res["tyre_load_rms_ratio"] * f_static / math.sqrt(ref.tyre_force_sq_mean_n2)
+            excess.append(max(0.0, r - target))
+        return float(-np.mean(comfort) - GOAL_PENALTY * np.mean(excess))
 
     def update_tyre_prices(self, per_road: dict[tuple[str, float], dict[str, Any]] | None = None
                            ) -> dict[str, float] | None:
@@ -343,7 +388,12 @@ class RunLoop:
         val = ""
         if validated and self.curve:
             last = self.curve[-1]
-            if self.select_by == "road_relative":
+            if self.select_by == "goal":
+                val = (f"  val goal score {last['val_score']:+.3f} (best {self.best_score:+.3f} "
+                       f"at {self.best_step:,}; best constant about -1); road-relative "
+                       f"{last['val_road_relative_per_s']:+.3f}/s; own road "
+                       f"{last['val_return_per_s']:+.3f}/s{self.val_ref}")
+            elif self.select_by == "road_relative":
                 val = (f"  val road-relative {last['val_road_relative_per_s']:+.3f}/s (best "
                        f"{self.best_score:+.3f} at {self.best_step:,}; best constant about "
                        f"-1); own road {last['val_return_per_s']:+.3f}/s, a_wk "

@@ -67,7 +67,7 @@ class RunOptions:
         The training envs: SB3's ``DummyVecEnv`` over single envs (default; takes the
         observation wrappers) or the compiled batch (:class:`ces_env.env.sb3.CesVecEnv`,
         the same episodes in two compiled calls a step; :func:`training.envs.make_vec_env`).
-    select_by : {"auto", "validation_return", "road_relative"}
+    select_by : {"auto", "validation_return", "road_relative", "goal"}
         What chooses the best model (the bundle's ``model.zip``) at each validation:
         ``validation_return``, the env id's return per second on its own road (the
         preset's reward, e.g. the Comfort preset on class C at 20 m/s);
@@ -75,8 +75,14 @@ class RunOptions:
         road-relative return per second over every class of the road randomisation at
         its lowest and highest speed, on the validation roads, at the reward's
         starting tyre price: :meth:`training.run.loop.RunLoop.road_relative_validation`);
-        ``auto`` (default), ``road_relative`` when the run has a road-relative reward,
-        else ``validation_return``.
+        ``goal``, the goal's own terms on the same episodes: minus the mean over the
+        classes of the Wk RMS relative to each road's best constant current, minus
+        :data:`training.run.loop.GOAL_PENALTY` times the mean excess of the RMS tyre
+        load over ``target_tyre_ratio`` times the best constant's
+        (:meth:`training.run.loop.RunLoop.goal_score`);
+        ``auto`` (default), ``goal`` when the run has a road-relative reward with a
+        dual ascent (a tyre-load target), ``road_relative`` when it has one with a fixed
+        price, else ``validation_return``.
     """
 
     eval_freq: int = 20_000
