@@ -270,7 +270,6 @@ def test_goal_score_of_a_dual_ascent_run_is_the_goal_in_its_own_terms(tmp_path):
     got = run.goal_score(run.road_relative_validation())
     refs = RoadReferences()
     env = gym.make(COMFORT, episode_duration_s=1.0)
-    f_static = env.unwrapped.config.car_params.static_tyre_load_n
     comfort, excess = [], []
     for cls in ("C", "D"):
         for speed in (15.0, 20.0):
