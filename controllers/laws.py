@@ -10,8 +10,8 @@ desired force and go through the inverse valve map (:class:`ForceLaw`,
 :mod:`controllers.inverse_map`), which clips the request to what the valve can give at
 the current deflection rate: the reachable band ``[F(v, i_min), F(v, i_max)]`` replaces
 the viscous bounds ``[c_min v, c_max v]``, which on a pressure-control valve are far from
-the real limits (at 2 cm/s the softest setting already gives ~310 N, not
-``c_min v`` ~ 28 N).
+the real limits (at 2 cm/s the softest setting gives ~26 N, not ``c_min v`` ~ 8 N, and
+the hardest ~365 N, not ``c_max v`` ~ 129 N).
 
 Default parameters, all derived from the car and valve the law is bound to:
 
@@ -25,15 +25,15 @@ parameter           default                                      reason
                                                                  wheel-hop mode [std]
 ``alpha``           0.5                                          equal blend [std:
                                                                  Ahmadian's hybrid]
-``crossover``       ``sqrt(w_body w_hop)`` (22.6 rad/s)          geometric mean of the body
+``crossover``       ``sqrt(w_body w_hop)`` (22.4 rad/s)          geometric mean of the body
                                                                  and wheel-hop modes, where
                                                                  the SH and ADD responses
                                                                  cross [est]
 ``low_current_a``   ``i_min`` (on-off laws)                      physics.md §7 [std]
 ``high_current_a``  ``i_max`` (on-off laws)                      physics.md §7 [std]
 ``c_min, c_max``    ends of ``ReducedValve.damping_n_s_per_m``   LS viscous fit of the map
-                                                                 over +-0.5 m/s (1.4 and
-                                                                 6.9 kN s/m): reported, and
+                                                                 over +-0.5 m/s (0.42 and
+                                                                 6.4 kN s/m): reported, and
                                                                  used by the LQR clip
 ==================  ===========================================  ==========================
 """
