@@ -74,7 +74,13 @@ def test_add_rule(env, acc, v, expect):
 def test_sh_add_uses_add_above_crossover_and_sky_below(env):
     c = MixedSHADD().bind(env)
     a = c.crossover_rad_s
-    assert a == pytest.approx(sh_add_crossover(env.config.car_params))
+    # sqrt(w_body w_hop), written out (not the helper the default comes from)
+    car = env.config.car_params
+    ks, kt = car.spring_rate_n_per_m, car.tyre_rate_n_per_m
+    w_body = np.sqrt(ks * kt / (ks + kt) / car.sprung_mass_kg)
+    w_hop = np.sqrt((ks + kt) / car.unsprung_mass_kg)
+    assert a == pytest.approx(np.sqrt(w_body * w_hop), rel=1e-12)
+    assert a == pytest.approx(sh_add_crossover(car), rel=1e-12)
     # |acc| > a |vs|: the ADD rule decides (acc * v > 0 -> hard) even though vs * v < 0.
     m = _m(body_acceleration=2.0 * a * 0.1, body_velocity=-0.1, deflection_rate=0.2)
     assert c.command(m) == HI
@@ -84,13 +90,19 @@ def test_sh_add_uses_add_above_crossover_and_sky_below(env):
 
 
 def test_continuous_laws_request_the_clipped_forces(env, imap):
+    car = env.config.car_params
     sky = SkyhookContinuous().bind(env)
-    assert sky.c_sky_n_s_per_m == pytest.approx(body_critical_damping(env.config.car_params))
+    # 2 sqrt(k_s m_s) and 2 sqrt((k_s + k_t) m_u), written out (not the helpers)
+    assert sky.c_sky_n_s_per_m == pytest.approx(
+        2.0 * np.sqrt(car.spring_rate_n_per_m * car.sprung_mass_kg), rel=1e-12)
+    assert sky.c_sky_n_s_per_m == pytest.approx(body_critical_damping(car), rel=1e-12)
     assert sky.desired_force(_m(body_velocity=0.1, deflection_rate=-0.3)) == 0.0
     assert sky.desired_force(_m(body_velocity=-0.1, deflection_rate=-0.3)) == pytest.approx(
         -0.1 * sky.c_sky_n_s_per_m)
     gnd = GroundhookContinuous().bind(env)
-    assert gnd.c_gnd_n_s_per_m == pytest.approx(wheel_critical_damping(env.config.car_params))
+    assert gnd.c_gnd_n_s_per_m == pytest.approx(2.0 * np.sqrt(
+        (car.spring_rate_n_per_m + car.tyre_rate_n_per_m) * car.unsprung_mass_kg), rel=1e-12)
+    assert gnd.c_gnd_n_s_per_m == pytest.approx(wheel_critical_damping(car), rel=1e-12)
     assert gnd.desired_force(_m(wheel_velocity=0.1, deflection_rate=0.3)) == 0.0
     assert gnd.desired_force(_m(wheel_velocity=0.1, deflection_rate=-0.3)) == pytest.approx(
         -0.1 * gnd.c_gnd_n_s_per_m)
@@ -105,13 +117,16 @@ def test_continuous_laws_request_the_clipped_forces(env, imap):
 
 @pytest.mark.parametrize("alpha", [0.0, 0.3, 1.0])
 def test_hybrid_blends_sky_and_ground(env, alpha):
-    h = HybridSkyGround(alpha=alpha).bind(env)
-    s = SkyhookContinuous().bind(env)
-    g = GroundhookContinuous().bind(env)
-    for vs, vu, v in [(0.2, -0.1, 0.3), (0.2, 0.1, 0.1), (-0.2, 0.3, -0.5), (0.1, 0.4, -0.3)]:
+    """``alpha c_sky z_s' [z_s' v > 0] + (1 - alpha)(-c_gnd z_u') [-z_u' v > 0]``, written
+    out here (the expected value once came from the skyhook and groundhook laws, which
+    share their force helpers with the hybrid: a bug in one moved both sides)."""
+    h = HybridSkyGround(alpha=alpha, c_sky_n_s_per_m=3000.0, c_gnd_n_s_per_m=5000.0).bind(env)
+    cases = [(0.2, -0.1, 0.3, 600.0, 500.0), (0.2, 0.1, 0.1, 600.0, 0.0),
+             (-0.2, 0.3, -0.5, -600.0, -1500.0), (0.1, 0.4, -0.3, 0.0, -2000.0)]
+    for vs, vu, v, f_sky, f_gnd in cases:
         m = _m(body_velocity=vs, wheel_velocity=vu, deflection_rate=v)
-        expect = alpha * s.desired_force(m) + (1 - alpha) * g.desired_force(m)
-        assert h.desired_force(m) == pytest.approx(expect)
+        expect = alpha * f_sky + (1 - alpha) * f_gnd
+        assert h.desired_force(m) == pytest.approx(expect, rel=1e-12, abs=1e-9)
         assert h.desired_force(m) * v >= 0.0  # dissipative by construction
 
 
@@ -215,9 +230,12 @@ def test_inverse_map_saturation_and_passivity(env, imap):
     assert changed.mean() < 0.05  # a few points (the cracking hump, the dip at 1.6 A)
     monotone_rows = np.all(np.diff(raw, axis=1) >= 0, axis=1)
     np.testing.assert_array_equal(mono[monotone_rows], raw[monotone_rows])
-    # c_min, c_max are the valve's least-squares c(i) ends
-    assert imap.c_min_n_s_per_m == pytest.approx(red.damping_n_s_per_m[0])
-    assert imap.c_max_n_s_per_m == pytest.approx(red.damping_n_s_per_m[-1])
+    # c_min, c_max: the least-squares slope through the origin of the map force over
+    # +-0.5 m/s at the range ends, computed here (not the c(i) they are read from)
+    vfit = np.linspace(-0.5, 0.5, 41)
+    for c, cur in ((imap.c_min_n_s_per_m, LO), (imap.c_max_n_s_per_m, HI)):
+        ffit = map_damper_force(cfg.damper, red, vfit, cur)
+        assert c == pytest.approx(np.dot(ffit, vfit) / np.dot(vfit, vfit), rel=1e-9)
     assert imap.c_min_n_s_per_m < imap.c_max_n_s_per_m
 
 
