@@ -9,7 +9,32 @@ and the closed-loop results of README *Controllers* with a tolerance.
 Mutation check (small plausible bugs planted one at a time in a copy of the tree, this
 file run on each; "caught by" is the first test that failed):
 
-MUTATION_TABLE_PLACEHOLDER
+=====================================================  ===================================
+mutation                                               caught by (test_...)
+=====================================================  ===================================
+M1 oracle tyre deflection z_r - z_u (sign)             oracle_measurement_...[tyre_deflection]
+M2 c_sky = sqrt(k_s m_s) (factor 2 lost)               laws_docstring_table_is_its_formulas
+M3 on-off skyhook switching condition inverted         readme_controllers_table_row[skyhook on-off]
+M4 SH-ADD crossover w_body w_hop (sqrt lost)           laws_docstring_table_is_its_formulas
+M5 Kalman deflection rate z_u' - z_s' (sign)           sensors_measurement_...[deflection_rate]
+M6 bleed flow number b without its factor 2            valve_bleed_is_the_flow_number_law
+M7 check knee flow on the annulus, not A_p             orifice_and_check_valve_coefficients_...
+M8 body mode on k_s alone (series tyre lost)           laws_docstring_table_is_its_formulas
+M9 groundhook dissipativity condition inverted         readme_controllers_table_row[groundhook ...]
+M10 piston check drop with the base check's orifice    check_valves_in_the_damper_routing[-0.3],
+                                                       laws_docstring_c_min_c_max_...
+M11 piston leak flows backwards (abs, not max(., 0))   piston_leak_and_parallel_orifice
+M12 info deflection rate z_u' - z_s' (sign)            oracle_measurement_...[deflection_rate]
+M13 check valve cracked at once (knee tanh lost)       check_valve_law, check_valves_in_the_
+                                                       damper_routing[+-0.005]
+M14 main inner orifice without the edge stand-off      valve_main_orifices_law, c_min_c_max
+M15 pilot law exponent 0.5 + n/2 instead of n          valve_pilot_law, c_min_c_max
+=====================================================  ===================================
+
+15 of 15 caught, each by a test of the behaviour it breaks (no snapshot-only catch; M3
+and M9 by the README closed-loop rows, whose numbers are documented claims).  Numba
+mutations were run with a fresh ``NUMBA_CACHE_DIR`` and every physics mutation with a
+fresh ``CES_ENV_CACHE`` (a cached kernel or valve map would hide the bug).
 """
 
 from __future__ import annotations
