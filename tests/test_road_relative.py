@@ -414,3 +414,38 @@ def test_road_relative_hyperparameter_file_trains_and_records_its_reward(tmp_pat
     with open(tmp_path / "seed_0" / "learning_curve.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert rows and all(r["tyre_prices"] == "C:1 D:1" for r in rows)
+
+
+def test_a_resumed_dual_ascent_goes_on_from_its_checkpointed_prices(tmp_path):
+    """The tyre prices are in every checkpoint's state.json and a resume sets them in the
+    new training envs (it used to start again from tyre_price)."""
+    import json
+
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from training.hyperparams import load_hyperparams
+    from training.run import RunOptions, resume_run, train_run
+
+    rr = {"classes": ["C", "D"], "speeds_m_s": [15, 20],
+          "reward": {"tyre_price": 1.0, "price_rate": 2.0, "target_tyre_ratio": 0.98}}
+    hp = load_hyperparams("ppo", COMFORT, road_randomization=rr, overrides=[
+        "env_wrapper=null", "n_envs=2", "n_steps=64", "batch_size=64", "n_epochs=1",
+        "env_kwargs.episode_duration_s=1.0"])
+    out = tmp_path / "run"
+    opts = RunOptions(eval_freq=128, n_eval_episodes=1, n_test_episodes=1,
+                      checkpoint_freq=128, progress=False, tensorboard=False)
+    train_run(hp, out, 0, 256, opts)
+    (ck,) = sorted((out / "checkpoints").glob("step_*"))[-1:]
+    prices = json.loads((ck / "state.json").read_text())["tyre_prices"]
+    assert set(prices) == {"C", "D"} and prices != {"C": 1.0, "D": 1.0}
+
+    class Seen(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.prices = self.training_env.get_attr("tyre_prices")
+
+        def _on_step(self) -> bool:
+            return True
+
+    seen = Seen()
+    resume_run(out, total_steps=384, callbacks=[seen])
+    assert all(p == pytest.approx(prices) for p in seen.prices)

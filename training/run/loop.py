@@ -449,7 +449,11 @@ class RunLoop:
         if hasattr(self.model, "save_replay_buffer") and \
                 getattr(self.model, "replay_buffer", None) is not None:
             self.model.save_replay_buffer(tmp / REPLAY_FILE)
+        rr = self.hp.road_randomization
+        prices = (dict(self.venv.get_attr("tyre_prices")[0])
+                  if rr and rr.get("reward") and self.venv is not None else None)
         state = {"timesteps": t, "generation": self.generation, "curve": self.curve,
+                 "tyre_prices": prices,
                  "best": self.best, "best_step": self.best_step,
                  "best_score": self.best_score, "wall_s": self.wall(),
                  "eval_wall_s": self.eval_wall, "episodes": self.episodes()}

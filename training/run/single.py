@@ -502,6 +502,9 @@ def resume_run(path: str | Path, total_steps: int | None = None,
 
         venv = VecFrameStack(venv, hp.frame_stack)
     run.venv = venv
+    prices = state.get("tyre_prices")
+    if prices:  # the dual ascent goes on from the prices it had reached
+        venv.env_method("set_tyre_prices", prices)
     cls = algorithm_class(hp.algo)
     run.model = load_model_file(cls, ck / MODEL_FILE, env=venv, device="cpu",
                                 tensorboard_log=_tb_dir(out, opts))
