@@ -171,17 +171,19 @@ def test_ces_train_set_env_kwargs_type_error_names_the_field(tmp_path, capsys):
     assert rc == 2 and "EnvConfig.control_period_s = True is not a real number" in err, err
 
 
-def test_tensorboard_only_when_installed(tmp_path):
+def test_tensorboard_only_when_installed(tmp_path, monkeypatch):
     import importlib.util
 
+    import training.run.single as single
     from training.hyperparams import load_hyperparams
     from training.run import train_run
 
-    if importlib.util.find_spec("tensorboard") is not None:
-        pytest.skip("tensorboard is installed here")
+    # the rl extra installs tensorboard: its absence is simulated
+    monkeypatch.setattr(single, "_tensorboard_available", lambda: False)
     with pytest.raises(ValueError, match="tensorboard is not installed"):
         train_run(load_hyperparams("sac", COMFORT), tmp_path / "tb", 0, 10,
                   quick_options(tensorboard=True))
+    assert importlib.util.find_spec("tensorboard") is not None  # the rl extra has it
 
 
 def test_protocol_seeds_are_disjoint_and_bootstrap():

@@ -11,7 +11,7 @@
 #   ces-train train --algo ppo --hyperparams training/hyperparams/road_relative/ppo_residual_dual.yml \
 #       --eval-freq 100000 --checkpoint-freq 500000 --out runs/ppo-residual-dual
 ces_env/SemiActiveQuarterCar-Comfort-v0:
-  n_timesteps: !!float 1e6
+  n_timesteps: !!float 2.5e6
   policy: MlpPolicy
   env_wrapper:
     - training.envs.RoadRandomization:
