@@ -277,6 +277,32 @@ def test_env_config_is_accepted_with_finite_output_or_rejected_by_name(changes):
     _accepted_and_finite_or_rejected_by_name(BASE, changes)
 
 
+@settings(FUZZ, max_examples=150)
+@given(st.lists(ENV_CHANGE, min_size=1, max_size=2))
+def test_the_front_door_gives_the_same_answer_as_the_config(changes):
+    """Issue 22: ``gym.make`` re-raises a TypeError from the env as ``type(e)(message)``;
+    every refusal must reach the user through it with the field named, and every
+    configuration accepted by EnvConfig must build through it."""
+    import gymnasium as gym
+
+    kwargs = {"fidelity": "map", "episode_duration_s": 0.01, **_nest(changes)}
+    try:
+        BASE.replace(**_nest(changes))
+        direct = None
+    except (TypeError, ValueError) as exc:
+        direct = exc
+    try:
+        env = gym.make("ces_env/SemiActiveQuarterCar-v0", **kwargs)
+    except (TypeError, ValueError) as exc:
+        assert direct is not None, f"gym.make refused what EnvConfig accepts: {exc}"
+        assert isinstance(exc, type(direct)) or isinstance(direct, type(exc))
+        assert str(exc).startswith(str(direct)), (str(exc), str(direct))
+        _assert_names_a_field(exc, changes)
+        return
+    assert direct is None, f"gym.make accepted what EnvConfig refuses: {direct}"
+    env.close()
+
+
 @settings(FUZZ, max_examples=200)
 @given(st.lists(VALVE_CHANGE, min_size=1, max_size=2))
 def test_valve_parameters_are_accepted_with_finite_output_or_rejected_by_name(changes):
