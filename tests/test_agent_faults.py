@@ -51,6 +51,16 @@ SC = Scenario(name="C-map", fidelity="map", duration_s=2.0, discard_s=0.5,
 def bundles(tmp_path_factory):
     """One bundle per fault of :data:`fault_agents.FAULTS` (``none``: a healthy agent)."""
     root = tmp_path_factory.mktemp("fault_bundles")
+    # the subprocesses and their workers load the compiled map fidelity and the valve map
+    # from the caches: compile and make them here first, once, so that a cold cache (a
+    # fresh clone, where this file's tests run first) is not paid by every worker at once
+    # under the subprocess timeout and the runs' time limits
+    from ces_env.env.single import SemiActiveQuarterCarEnv
+
+    warm = SemiActiveQuarterCarEnv(fidelity="map", episode_duration_s=0.01)
+    warm.reset(seed=0)
+    warm.step(warm.action_space.sample())
+    warm.close()
     return {f: fault_agents.make_bundle(root / f, f) for f in fault_agents.FAULTS}
 
 
@@ -110,12 +120,15 @@ def test_bench_agent_that_dies_costs_only_its_own_rows(bundles, tmp_path, fault,
 
 def test_bench_agent_that_hangs_is_a_timed_out_row(bundles, tmp_path):
     t0 = time.monotonic()
+    # 20 s: far above a healthy 2 s map run even on a loaded machine (a worker's start,
+    # its imports and the cached kernels' load count against the limit)
     rc, text, out = _bench(tmp_path, [bundles["hang"]], "--no-frequency",
-                           "--run-timeout", "4")
+                           "--run-timeout", "20")
     assert rc == 1, text
     rows = _rows(out)
     st = rows["fault-hang[sensors]"]["status"]
-    assert st.startswith("error: TimeLimitExceeded: exceeded the time limit of 4 s per run"), st
+    assert st.startswith("error: TimeLimitExceeded: exceeded the time limit of 20 s per "
+                         "run"), st
     assert "was killed" in st
     assert rows["passive_softest"]["status"] == "ok"
     assert rows["sweep_1.60A"]["status"] == "ok"

@@ -658,7 +658,7 @@ def test_core_package_imports_without_torch():
     assert r.returncode == 0, r.stderr
 
 
-@pytest.mark.parametrize("bundle", ["ppo-comfort-s0", "ppo-road-relative-s0"])
+@pytest.mark.parametrize("bundle", ["ppo-comfort-s0", "ppo-road-relative-s0", "ppo-residual-s0"])
 def test_shipped_agent_bundle_plays_in_the_harness(bundle):
     """The agents shipped in training/agents (issue 10 §3) load and play on `dynamic`."""
     from pathlib import Path
