@@ -2,28 +2,28 @@
 statistics over independent runs.
 
 A road seed is a road realisation (``env.reset(seed=...)`` draws the ISO 8608 profile from
-it).  Three disjoint sets:
+it).  Disjoint sets:
 
-======================  ==========================================  =====================
-use                     road seeds                                  who
-======================  ==========================================  =====================
-training                the streams of ``1_000_000 (1 + g) +         the learner only
+======================  ============================================  ======================
+use                     road seeds                                    who
+======================  ============================================  ======================
+training                the streams of ``1_000_000 (1 + g) +           the learner only
                         1000 s + k`` (run seed s < 1000, env index
                         k < 1000, g resumes so far); every later
                         episode of env k continues that stream
-validation              :data:`VALIDATION_SEEDS` = 10 000 + j        periodic evaluation
-                                                                     and best-model choice
-training-time test      :data:`TEST_SEEDS` = 20 000 + j              the test figures
-                                                                     ``ces-train train``
-                                                                     prints at the end of
-                                                                     every run
-calibration             :data:`CALIBRATION_SEED_BASE` = 30 000 + j   the best constant
-                                                                     current of a
-                                                                     deployable yardstick
-reserved test           :data:`RESERVED_TEST_SEED_BASE` = 40 000 + j  the claims:
-                                                                     ``ces-train
-                                                                     evaluate``
-======================  ==========================================  =====================
+validation              :data:`VALIDATION_SEEDS` = 10 000 + j          periodic evaluation
+                                                                       and best-model choice
+training-time test      :data:`TEST_SEEDS` = 20 000 + j                the test figures
+                                                                       ``ces-train train``
+                                                                       prints at the end of
+                                                                       every run
+calibration             :data:`CALIBRATION_SEED_BASE` = 30 000 + j     the best constant
+                                                                       current of a
+                                                                       deployable yardstick
+reserved test           :data:`RESERVED_TEST_SEED_BASE` = 40 000 + j   the claims:
+                                                                       ``ces-train
+                                                                       evaluate``
+======================  ============================================  ======================
 
 The validation roads choose the model that is kept, so figures on them are optimistic.
 The training-time test roads are seen at the end of every run, by whoever trains, so
