@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -45,6 +44,7 @@ from training.evaluate import (
     evaluate_bundle,
     format_evaluation,
     goal_scenarios,
+    percent_text,
     write_evaluation,
 )
 from training.protocol import (
@@ -63,10 +63,6 @@ def _load_baselines(path: Path, key: dict) -> dict | None:
     except json.JSONDecodeError:
         return None
     return data["baselines"] if data.get("key") == key else None
-
-
-def _pct(x: float) -> str:
-    return f"{100 * x:+.1f}" if math.isfinite(x) else "nan"
 
 
 def summary_markdown(evals: list[dict]) -> str:
@@ -93,12 +89,13 @@ def summary_markdown(evals: list[dict]) -> str:
             x = g[sc["name"]]
             vs = g.get("vs_skyhook", {}).get(sc["name"])
             c = x["comfort"]
-            lines.append(
-                f"| {Path(ev['bundle']).name} | {sc['name']} | {_pct(x['comfort_gain'])} % "
-                f"[{_pct(-c['high'])}, {_pct(-c['low'])}] | {_pct(x['tyre_load_change'])} % | "
-                + (f"{_pct(vs['comfort']['change'])} % | {_pct(vs['tyre_load']['change'])} % | "
-                   if vs else "| | ")
-                + ("met" if x["met"] else "not met") + " |")
+            gain = (f"{percent_text(x['comfort_gain'])} % [{percent_text(-c['high'])}, "
+                    f"{percent_text(-c['low'])}]")
+            law = (f"{percent_text(vs['comfort']['change'])} % | "
+                   f"{percent_text(vs['tyre_load']['change'])} % | " if vs else "| | ")
+            lines.append(f"| {Path(ev['bundle']).name} | {sc['name']} | {gain} | "
+                         f"{percent_text(x['tyre_load_change'])} % | {law}"
+                         + ("met" if x["met"] else "not met") + " |")
         met += bool(g["met"])
     seeds = evals[0]["seeds"]
     lines += ["", f"goal met on {met} of {len(evals)} bundles; {len(seeds)} reserved test "

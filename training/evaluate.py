@@ -522,13 +522,25 @@ def trained_roads(manifest: Mapping[str, Any]) -> str:
     return f"{road.get('kind', 'its env id')} road at {road.get('speed_m_s', math.nan):g} m/s"
 
 
-def _pct(x: float) -> str:
+def percent_text(x: float) -> str:
+    """A relative change as a signed percentage with one decimal (``-0.051`` ->
+    ``"-5.1"``; ``"nan"`` when not finite), as the evaluation tables print it.
+
+    Parameters
+    ----------
+    x : float
+        The change (``-0.05``: 5 % below).
+
+    Returns
+    -------
+    str
+    """
     return f"{100 * x:+.1f}" if math.isfinite(x) else "nan"
 
 
 def _interval(c: Mapping[str, Any]) -> str:
     """``-5.1 % [-6.0, -4.2]`` of a :func:`paired_change` result."""
-    return f"{_pct(c['change'])} % [{_pct(c['low'])}, {_pct(c['high'])}]"
+    return f"{percent_text(c['change'])} % [{percent_text(c['low'])}, {percent_text(c['high'])}]"
 
 
 def format_evaluation(ev: Mapping[str, Any]) -> str:
@@ -594,9 +606,10 @@ def format_evaluation(ev: Mapping[str, Any]) -> str:
         for sc in ev["scenarios"]:
             x = block[sc["name"]]
             c = x["comfort"]
-            lines.append(f"  {sc['name']}: Wk gain {_pct(x['comfort_gain'])} % "
-                         f"[{_pct(-c['high'])}, {_pct(-c['low'])}], per road "
-                         f"{_pct(-c['per_road_max'])} to {_pct(-c['per_road_min'])} %; tyre "
+            lines.append(f"  {sc['name']}: Wk gain {percent_text(x['comfort_gain'])} % "
+                         f"[{percent_text(-c['high'])}, {percent_text(-c['low'])}], per road "
+                         f"{percent_text(-c['per_road_max'])} to "
+                         f"{percent_text(-c['per_road_min'])} %; tyre "
                          f"load {_interval(x['tyre_load'])}: "
                          f"{'met' if x['met'] else 'not met'} ({c['roads']} roads)")
         lines.append(f"  goal {'MET' if block['met'] else 'NOT MET'}")

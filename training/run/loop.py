@@ -179,8 +179,12 @@ class RunLoop:
                                 wrapper=self.hp.env_wrapper)  # the id's road
         rel = (float(np.mean([r["return_per_s"] for r in per_road.values()]))
                if per_road else math.nan)
-        score = {"road_relative": rel, "goal": self.goal_score(per_road)}.get(
-            self.select_by, res["return_per_s"])
+        if self.select_by == "goal":
+            score = self.goal_score(per_road)
+        elif self.select_by == "road_relative":
+            score = rel
+        else:
+            score = res["return_per_s"]
         if score > self.best_score:
             self.best_score, self.best, self.best_step = score, res["return_per_s"], t
             self.model.save(self.out / MODEL_FILE)
@@ -280,18 +284,39 @@ class RunLoop:
         """
         if not per_road:
             return math.nan
+        target = self.hp.road_randomization["reward"]["target_tyre_ratio"]
+        ratios = self.yardstick_ratios(per_road).values()
+        comfort = [c for c, _ in ratios]
+        excess = [max(0.0, r - target) for _, r in ratios]
+        return float(-np.mean(comfort) - GOAL_PENALTY * np.mean(excess))
+
+    def yardstick_ratios(self, per_road: dict[tuple[str, float], dict[str, Any]]
+                         ) -> dict[tuple[str, float], tuple[float, float]]:
+        """Each validation road set's Wk RMS and RMS dynamic tyre force over the best
+        constant current's (:class:`training.road_references.RoadReferences`).
+
+        Parameters
+        ----------
+        per_road : dict
+            :meth:`road_relative_validation`'s result.
+
+        Returns
+        -------
+        dict
+            ``(class, speed)`` -> (comfort ratio ``a / sqrt(mean(a_w^2))``, tyre ratio
+            ``F / sqrt(mean(F_dyn^2))``) of the yardstick at that class and speed.
+        """
         from training.road_references import RoadReferences
 
         refs = RoadReferences()
-        target = self.hp.road_randomization["reward"]["target_tyre_ratio"]
         f_static = self._static_tyre_load_n()
-        comfort, excess = [], []
+        out = {}
         for (cls, speed), res in per_road.items():
             ref = refs.lookup(cls, speed)
-            comfort.append(res["awk_rms_m_s2"] / math.sqrt(ref.awk_sq_mean_m2_s4))
-            r = res["tyre_load_rms_ratio"] * f_static / math.sqrt(ref.tyre_force_sq_mean_n2)
-            excess.append(max(0.0, r - target))
-        return float(-np.mean(comfort) - GOAL_PENALTY * np.mean(excess))
+            out[(cls, speed)] = (
+                res["awk_rms_m_s2"] / math.sqrt(ref.awk_sq_mean_m2_s4),
+                res["tyre_load_rms_ratio"] * f_static / math.sqrt(ref.tyre_force_sq_mean_n2))
+        return out
 
     def update_tyre_prices(self, per_road: dict[tuple[str, float], dict[str, Any]] | None = None
                            ) -> dict[str, float] | None:
@@ -322,20 +347,14 @@ class RunLoop:
         rw = (rr or {}).get("reward")
         if not rw or rw["price_rate"] <= 0.0 or self.venv is None or self.model is None:
             return None
-        from training.road_references import RoadReferences
-
         if per_road is None:
             per_road = self.road_relative_validation()
         price_lo, price_hi = ROAD_REWARD_RANGES["tyre_price"]
-        refs = RoadReferences()
-        f_static = self._static_tyre_load_n()
+        tyre = {k: r for k, (_, r) in self.yardstick_ratios(per_road).items()}
         current = self.venv.get_attr("tyre_prices")[0]
         new: dict[str, float] = {}
         for cls in rr["classes"]:
-            ratios = [res["tyre_load_rms_ratio"] * f_static
-                      / math.sqrt(refs.lookup(cls, speed).tyre_force_sq_mean_n2)
-                      for (c, speed), res in per_road.items() if c == cls]
-            r = float(np.mean(ratios))
+            r = float(np.mean([v for (c, _), v in tyre.items() if c == cls]))
             new[cls] = min(max(current[cls] + rw["price_rate"] * (
                 r * r - rw["target_tyre_ratio"] ** 2), price_lo), price_hi)
         self.venv.env_method("set_tyre_prices", new)

@@ -530,12 +530,6 @@ def resume_run(path: str | Path, total_steps: int | None = None,
     return _finish(run, env_rec, cfg)
 
 
-def _rollout_steps(hp: Hyperparams) -> int:
-    """Steps of one on-policy rollout (``n_steps x n_envs``; 1 for off-policy learners)."""
-    return int(hp.algo_kwargs.get("n_steps", 1)) * int(hp.n_envs) \
-        if "n_steps" in hp.algo_kwargs else 1
-
-
 def _finish(run: RunLoop, env_rec: dict[str, Any], run_cfg: dict[str, Any]) -> dict[str, Any]:
     """Last validation, final model, test on held-out roads, manifest."""
     t = int(run.model.num_timesteps)
@@ -559,10 +553,10 @@ def _finish(run: RunLoop, env_rec: dict[str, Any], run_cfg: dict[str, Any]) -> d
     plot_learning_curve(run.curve, run.out / CURVE_FIGURE, title=man["name"],
                         best_step=run.best_step, select_by=run.select_by)
     if run.opt.progress and t > run.total:
+        rollout = getattr(run.model, "n_steps", 1) * run.model.n_envs  # the model's own
         print(f"[{run.tag}] {t - run.total:,} steps beyond the target of {run.total:,}: "
-              f"{run.hp.algo} collects whole rollouts ({_rollout_steps(run.hp):,} steps a "
-              "rollout), the last one finished past the target", file=run.stream,
-              flush=True)
+              f"{run.hp.algo} collects whole rollouts ({rollout:,} steps a rollout), the "
+              "last one finished past the target", file=run.stream, flush=True)
     if run.opt.progress:
         print(f"[{run.tag}] done: {t:,} steps in {run.wall() / 60:.1f} min; best validation "
               f"{run.best:+.3f}/s at {run.best_step:,}; test ({len(run.test_seeds)} roads) "
