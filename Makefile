@@ -1,6 +1,7 @@
 # Two commands on a fresh machine:  `make report` (main job: the ces-bench report) and
-# `make test` (tests, lint and the API reference; `make docs` builds only the reference,
-# into build/docs/index.html).
+# `make test` (the fast tests on all cores, lint and the docs; `make docs` builds only the
+# docs, into build/docs/index.html).  `make test-slow` runs the long re-measurements and
+# multi-process fault tests (the `slow` marker); CI (.ci/run) runs both.
 # Both create the virtual environment .venv from this repo's own files when it is absent.
 PYTHON ?= python3
 VENV := .venv
@@ -12,7 +13,7 @@ $(BIN)/activate: pyproject.toml
 	$(BIN)/python -m pip install -q -e ".[dev]"
 	touch $(BIN)/activate
 
-.PHONY: venv report flow-bench test lint docs clean
+.PHONY: venv report flow-bench test test-slow lint docs clean
 venv: $(BIN)/activate
 
 report: venv
@@ -21,10 +22,17 @@ report: venv
 flow-bench: venv
 	$(BIN)/ces-valve bench --out results/valve-bench --overwrite
 
+# pytest-xdist: one worker per core, each test file on one worker (its compile-once
+# fixtures built once); a test over 120 s fails (the goal is none over 60 s).
 test: venv
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not slow" -n auto --dist loadfile --timeout 120 --durations 10
 	$(BIN)/ruff check .
 	$(MAKE) docs
+
+# The `slow` tests, one at a time (Ray clusters, killed workers and signal tests each use
+# several processes of their own); 300 s per test (pyproject.toml).
+test-slow: venv
+	$(BIN)/python -m pytest -q -m slow --durations 10
 
 # The API reference (docs/api) from the numpydoc docstrings; warnings are errors.
 docs: venv

@@ -98,6 +98,7 @@ def _rows(out: Path) -> dict[str, dict]:
 
 
 # -- ces-bench ---------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("fault, how", [("segfault", "signal SIGSEGV"),
                                         ("exit", "exit code 3")])
 def test_bench_agent_that_dies_costs_only_its_own_rows(bundles, tmp_path, fault, how):
@@ -118,6 +119,7 @@ def test_bench_agent_that_dies_costs_only_its_own_rows(bundles, tmp_path, fault,
         assert "fault-none[sensors]" in json.dumps(freq)
 
 
+@pytest.mark.slow
 def test_bench_agent_that_hangs_is_a_timed_out_row(bundles, tmp_path):
     t0 = time.monotonic()
     # 20 s: far above a healthy 2 s map run even on a loaded machine (a worker's start,
