@@ -1,11 +1,11 @@
 """State estimation for ``sensors`` mode: a Kalman filter designed with python-control.
 
 A production CES car measures the body and wheel accelerations and the suspension
-deflection (physics.md §7, :data:`ces_env.env.config.PRODUCTION_SENSORS`); the laws need the
+deflection (docs/model.md §11, :data:`ces_env.env.config.PRODUCTION_SENSORS`); the laws need the
 body and wheel *velocities*.  :class:`QuarterCarKalmanFilter` estimates the full linear
 quarter-car state from those three sensors.
 
-Model (physics.md §4, :func:`ces_env.physics.car.quarter_car_matrices`), augmented with the
+Model (docs/model.md §4, :func:`ces_env.physics.car.quarter_car_matrices`), augmented with the
 suspension force as a random-walk state::
 
     x = [z_s - z_u, z_s', z_u - z_r, z_u', F]            [m, m/s, m, m/s, N]
@@ -23,7 +23,7 @@ filter weighs against the sensor noise.
 Noise intensities (all derived, none tuned on the test):
 
 * road velocity: an ISO 8608 road with waviness 2 at speed V has a *white* road-velocity
-  spectrum, one-sided ``G_v = 4 pi^2 Gd(n0) n0^2 V`` [std: physics.md §5], i.e. the
+  spectrum, one-sided ``G_v = 4 pi^2 Gd(n0) n0^2 V`` [std: docs/model.md §5], i.e. the
   two-sided intensity ``W_r = G_v / 2`` [m^2/s];
 * suspension force: a random walk whose standard deviation reaches the full reachable
   force span ``dF`` of the valve (softest to hardest map force at 0.5 m/s) in one valve
@@ -86,7 +86,7 @@ def road_velocity_intensity(gd_n0_m3: float, speed_m_s: float, n0_cycles_per_m: 
     -------
     float
         ``W = 2 pi^2 Gd(n0) n0^2 V``: half the one-sided velocity PSD
-        ``4 pi^2 Gd(n0) n0^2 V`` of a waviness-2 road (physics.md §5).
+        ``4 pi^2 Gd(n0) n0^2 V`` of a waviness-2 road (docs/model.md §5).
     """
     return float(2.0 * np.pi**2 * gd_n0_m3 * n0_cycles_per_m**2 * speed_m_s)
 
@@ -218,7 +218,7 @@ class QuarterCarKalmanFilter:
         Design speed [m/s]; default 20.
     force_span_n : float
         Reachable damper-force span ``dF`` [N] (module docstring); default 4000 N
-        [est: physics.md §2.6, softest 200-400 N to hardest 3000-4000 N at 0.5 m/s], normally
+        [est: docs/model.md §2.6, softest 200-400 N to hardest 3000-4000 N at 0.5 m/s], normally
         given by :meth:`from_env` from the valve map.
     valve_time_constant_s : float
         Valve time constant ``tau`` [s]; default 8.2 ms (the default valve's t63).

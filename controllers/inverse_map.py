@@ -1,6 +1,6 @@
 """Inverse valve map: desired damper force and deflection rate to solenoid current.
 
-The CES valve is a *pressure-control* valve (physics.md §2): above a few cm/s its force is
+The CES valve is a *pressure-control* valve (docs/model.md §2): above a few cm/s its force is
 nearly flat in velocity (blow-off like) and set by the current.  A viscous coefficient
 ``c(i)`` therefore describes it badly, and the inverse map works on **force**: given a
 desired force ``F`` and the deflection rate ``v = z_s' - z_u'`` (positive in extension),
@@ -23,7 +23,7 @@ Lookup: the two velocity rows around ``|v|`` are blended linearly, the force is 
 into the reachable band ``[F(v, i_min), F(v, i_max)]`` (saturation), and the current is
 found by linear interpolation over the monotone row.  A request that the damper cannot
 give because it has the wrong sign (``F v <= 0``: it would need to push, not dissipate)
-maps to the softest current (passivity limit, physics.md §7).
+maps to the softest current (passivity limit, docs/model.md §7).
 """
 
 from __future__ import annotations

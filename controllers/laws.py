@@ -1,11 +1,11 @@
-"""The classical semi-active laws of physics.md §7 on the real CES valve.
+"""The classical semi-active laws of docs/model.md §7 on the real CES valve.
 
 Notation: body velocity ``z_s'``, wheel velocity ``z_u'``, deflection rate
 ``v = z_s' - z_u'`` (positive in extension), body acceleration ``z_s''``.  A damper force
 is positive when it resists extension, so a force is realisable only when ``F v > 0``.
 
 On-off laws choose between the softest and hardest currents (``c_min`` and ``c_max`` of
-physics.md §7 *are* ``i_min`` and ``i_max`` on this valve).  Continuous laws compute a
+docs/model.md §7 *are* ``i_min`` and ``i_max`` on this valve).  Continuous laws compute a
 desired force and go through the inverse valve map (:class:`ForceLaw`,
 :mod:`controllers.inverse_map`), which clips the request to what the valve can give at
 the current deflection rate: the reachable band ``[F(v, i_min), F(v, i_max)]`` replaces
@@ -29,8 +29,8 @@ parameter           default                                      reason
                                                                  and wheel-hop modes, where
                                                                  the SH and ADD responses
                                                                  cross [est]
-``low_current_a``   ``i_min`` (on-off laws)                      physics.md §7 [std]
-``high_current_a``  ``i_max`` (on-off laws)                      physics.md §7 [std]
+``low_current_a``   ``i_min`` (on-off laws)                      docs/model.md §7 [std]
+``high_current_a``  ``i_max`` (on-off laws)                      docs/model.md §7 [std]
 ``c_min, c_max``    ends of ``ReducedValve.damping_n_s_per_m``   LS viscous fit of the map
                                                                  over +-0.5 m/s (0.42 and
                                                                  6.4 kN s/m): reported, and
@@ -197,7 +197,7 @@ class _OnOff(Controller):
         Label in the harness tables; default the class's ``label``.
     low_current_a, high_current_a : float, optional
         The soft and hard currents [A]; default the ends ``i_min`` and ``i_max`` of the
-        bound env's current range (physics.md §7).  Given, they must lie in that range
+        bound env's current range (docs/model.md §7).  Given, they must lie in that range
         with ``low < high`` (checked at :meth:`bind`).  A hard current below ``i_max``
         gives up part of the valve's force range for smaller force steps at each switch
         (:mod:`controllers.tune` searches it for ADD and SH-ADD).
@@ -286,7 +286,7 @@ class ADD(_OnOff):
     """Acceleration-driven damping (Savaresi 2005): hardest if ``z_s'' v > 0``.
 
     ``z_s''`` is the measured acceleration of the previous sample (the observation or
-    ``info`` of the last step), which breaks the algebraic loop of physics.md §7.
+    ``info`` of the last step), which breaks the algebraic loop of docs/model.md §7.
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """Clipped-optimal control: an LQR force on the linear quarter car, through the valve.
 
-Plant (physics.md §4): :func:`ces_env.physics.car.quarter_car_ss` with no viscous damping and the
+Plant (docs/model.md §4): :func:`ces_env.physics.car.quarter_car_ss` with no viscous damping and the
 damper's gas spring in parallel with the main spring, states
 ``x = [z_s - z_u, z_s', z_u - z_r, z_u']`` and the damper force ``F`` as the control
 input (positive resists extension).  Cost, on the env's own reward terms
@@ -15,7 +15,7 @@ input (positive resists extension).  Cost, on the env's own reward terms
 term uses the unweighted acceleration (the Wk filter is not in the plant).  The default
 force weight ``w_f`` is 0: the comfort term alone already makes ``R > 0``.
 
-Clipping (clipped-optimal, physics.md §7): a request with ``F v <= 0`` maps to the
+Clipping (clipped-optimal, docs/model.md §7): a request with ``F v <= 0`` maps to the
 softest current; a dissipative one is saturated to the valve's reachable band at ``v``
 and tracked by the inverse valve map (:mod:`controllers.inverse_map`).
 """

@@ -29,7 +29,7 @@ Preview model.  ``Np = round(T_p / dt)`` road velocities ``w_k .. w_{k+Np-1}`` a
 (from the heights up to ``Np V dt`` ahead); the shift register ``xi = [x; w_k; ..;
 w_{k+Np-1}]`` moves by one sample per period and the sample entering it, ``w_{k+Np}``, is
 zero-mean white noise (no road model beyond the horizon).  White road velocity *is* an
-ISO 8608 road of waviness 2 (physics.md §5; the Kalman filter of
+ISO 8608 road of waviness 2 (docs/model.md §5; the Kalman filter of
 :mod:`controllers.estimator` uses the same model), so the design is the optimal one on
 those roads; and all coordinates are relative to the road under the wheel, so a road at
 any mean height gives the same force.  The discrete LQR of the augmented system

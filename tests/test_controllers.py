@@ -1,4 +1,4 @@
-"""Controller laws: switching rules on crafted inputs (physics.md §7), the command range,
+"""Controller laws: switching rules on crafted inputs (docs/model.md §7), the command range,
 the inverse valve map, the LQR gain, and the two closed-loop claims of issue 4 §6."""
 
 from __future__ import annotations
@@ -266,7 +266,7 @@ def test_lqr_gain_equals_control_lqr_and_riccati(env):
 def test_lqr_clips_non_dissipative_requests(env, imap):
     """F = -K x with the gain checked against control.lqr above; a request the damper can
     give (F v > 0) is tracked through the inverse map, the same request at a deflection
-    rate of the other sign is clipped to the softest current (physics.md §7)."""
+    rate of the other sign is clipped to the softest current (docs/model.md §7)."""
     c = ClippedLQR().bind(env)
     # a comfort LQR is skyhook-like: a rising body is pushed down (F > 0 resists extension)
     assert c.gain[0, 1] < 0.0
@@ -403,7 +403,7 @@ _VELOCITIES = [(vs, vu) for vs in (-0.4, -0.05, -0.0004, 0.0, 0.0004, 0.05, 0.4)
 
 
 def test_skyhook_onoff_rule_on_constructed_observations():
-    """Karnopp's on-off skyhook (physics.md §7): the hardest current when
+    """Karnopp's on-off skyhook (docs/model.md §7): the hardest current when
     ``v_s (v_s - v_u) > 0``, the softest otherwise (and inside the 1 mm/s dead band),
     from a true-state info dict (oracle) and from an observation (sensors mode with the
     body-velocity and deflection-rate sensors)."""

@@ -1,11 +1,11 @@
 """The uniflow damper's force on both strokes against an independent quasi-static
-calculation (physics.md §3), and the README's F-v table against the command it names.
+calculation (docs/model.md §3), and the README's F-v table against the command it names.
 
 The dyno, passivity and map-vs-dynamic tests share the routing code of
 ``ces_env.physics.system_kernel.damper_forces`` on both strokes, so an error in it (the
 compression-side check-valve drop with its sign flipped took the 0.3 A, 1 m/s compression force from
 -843 N to -61 N) moves every one of them together.  Here the force is computed again from
-the equations of physics.md §3 alone, with nothing of the simulation's routing:
+the equations of docs/model.md §3 alone, with nothing of the simulation's routing:
 
     rebound (v > 0):      F = dp_v (A_p - A_r) + dp_bc A_p - p_g A_r
     compression (v < 0):  F = -(dp_v A_r + dp_pc A_p) - p_g A_r
@@ -16,8 +16,8 @@ with
   reads its peak forces (x = 0), ``DamperParams.gas_pressure_pa``;
 * the check-valve drops ``dp = p_c tanh(q / (A_p v_knee)) + (q / K)^2``,
   ``K = Cd (pi/4) d^2 sqrt(2 / rho)`` (the documented law of
-  ``DamperParams.check_knee_velocity_m_s``; sharp-edged orifice of physics.md §3), at the
-  check flows of the physics.md table: the base check refills ``A_p v`` in rebound, the
+  ``DamperParams.check_knee_velocity_m_s``; sharp-edged orifice of docs/model.md §3), at the
+  check flows of the docs/model.md §3.1 table: the base check refills ``A_p v`` in rebound, the
   piston check passes ``A_p |v|`` in compression (the compression chamber's whole
   displacement);
 * the valve drop ``dp_v`` at its flow from the valve's own steady p-Q curve
@@ -50,7 +50,7 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 
 
 class QuasiStaticDamper:
-    """Steady uniflow damper force from physics.md §3 (module docstring).
+    """Steady uniflow damper force from docs/model.md §3 (module docstring).
 
     Parameters
     ----------

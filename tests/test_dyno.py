@@ -53,7 +53,7 @@ def test_curves_ordered_by_current(fixture, request):
 
 @pytest.mark.parametrize("fixture", ["dyn", "mapped"])
 def test_loops_passive(fixture, request):
-    """The damper returns no more energy than its oil spring stores (physics.md §3).
+    """The damper returns no more energy than its oil spring stores (docs/model.md §3).
 
     ``m = F v + p_gas A_r |v|`` (p_gas gauge, at the instantaneous stroke) is the power the
     damper absorbs beyond the gas spring.  The ``map`` damper is incompressible: ``m >= 0``
@@ -245,7 +245,7 @@ def test_soft_and_hard_ends_meet_the_ces_targets():
     force ratio at 0.05 m/s >= 15 (Tenneco CES literature: about 1:20 at low speed); no
     friction floor (force -> 0 with v: at 2 mm/s under 10 % of the 0.05 m/s force, and
     roughly viscous below the knee); rebound/compression 2-3 at 0.1 m/s at the soft end
-    (physics.md §3; Dixon, The Shock Absorber Handbook: compression about 1/3-1/2 of
+    (docs/model.md §3; Dixon, The Shock Absorber Handbook: compression about 1/3-1/2 of
     rebound).  Measured: soft LS 430, secant 720; hard LS 6495; ratio 27; 2 N at 2 mm/s.
     """
     vels = (0.002, 0.01, 0.02, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)

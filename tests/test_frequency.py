@@ -24,7 +24,7 @@ TEST_FREQS_HZ = (1.0, 3.0, 8.0, 12.0)
 
 
 def analytic_2dof(car: QuarterCarParams, c: float, k_extra: float, f_hz) -> dict:
-    """Closed-form quarter-car responses to road height (physics.md §4), per m of road.
+    """Closed-form quarter-car responses to road height (docs/model.md §4), per m of road.
 
     ``K = k_s + k_extra + c s``, ``T = k_t + c_t s``,
     ``Delta = (m_s s^2 + K)(m_u s^2 + K + T) - K^2``, ``Z_s = K T / Delta``,

@@ -35,7 +35,7 @@ def test_car_packer_reads_the_dataclass_fields():
     assert cp[layout.C_KT] == car.tyre_rate_n_per_m
     assert cp[layout.C_AANN] == damper.annulus_area_m2
     assert cp[layout.C_TAU_LAG] == 0.008
-    # an orifice Cd A sqrt(2 / rho), written here from physics.md §2.1
+    # an orifice Cd A sqrt(2 / rho), written here from docs/model.md §2.1
     expected = (damper.check_discharge_coefficient * math.pi / 4 * 0.011**2
                 * math.sqrt(2 / 870.0))
     assert cp[layout.C_K_BC] == pytest.approx(expected, rel=1e-14)

@@ -2,7 +2,7 @@
 
 Expected values come from outside the code under test: the published ISO 2631-1:1997
 Table 3, an independent python-control evaluation of the analog definition written out
-here from the physics.md §6 table, and closed-form integrals.
+here from the docs/model.md §6 table, and closed-form integrals.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ WF_TABLE3_X1000 = {
     2.0: 1.55, 2.5: 0.64, 3.15: 0.25, 4.0: 0.097,
 }  # fmt: skip
 
-#: physics.md §6 table (ISO 2631-1 Annex A / ISO 8041), written out again here so that
+#: docs/model.md §6 table (ISO 2631-1 Annex A / ISO 8041), written out again here so that
 #: the reference does not reuse the module's parameters: f1, f2, f3, f4, Q4, f5, Q5, f6, Q6.
 PHYSICS_MD_TABLE = {
     "Wk": (0.4, 100, 12.5, 12.5, 0.63, 2.37, 0.91, 3.35, 0.91),
@@ -75,7 +75,7 @@ STATED_BAND = {"Wk": (0.5, 80.0), "Wd": (0.5, 80.0), "Wf": (0.02, 4.0)}
 
 
 def control_tf(kind: str) -> control.TransferFunction:
-    """The analog weighting built with python-control from the physics.md §6 formulas."""
+    """The analog weighting built with python-control from the docs/model.md §6 formulas."""
     f1, f2, f3, f4, q4, f5, q5, f6, q6 = PHYSICS_MD_TABLE[kind]
     w1, w2, w4 = 2 * np.pi * f1, 2 * np.pi * f2, 2 * np.pi * f4
     s = control.tf("s")

@@ -110,7 +110,7 @@ def _printed(value: float, text: str) -> bool:
     return abs(value - float(text)) <= 0.5 * 10.0 ** -decimals + 1e-12
 
 
-# -- formulas written out here (physics.md §4, §7; controllers.laws docstring) ------------
+# -- formulas written out here (docs/model.md §4, §7; controllers.laws docstring) ------------
 def c_sky_formula(car: QuarterCarParams) -> float:
     """Critical damping of the body on the sky, ``2 sqrt(k_s m_s)`` [N s/m]."""
     return 2.0 * (car.spring_rate_n_per_m * car.sprung_mass_kg) ** 0.5
@@ -302,7 +302,7 @@ def measured(map_env):
     the oracle's and the sensors-mode controller's measurements and the truths.
 
     The truths are built from other info fields than the oracle reads, with the car's
-    equations (physics.md §4, ``ces_env.physics.car``)::
+    equations (docs/model.md §4, ``ces_env.physics.car``)::
 
         z_s', z_u', v = z_s' - z_u'        central differences of the positions
         z_s - z_u                          the positions
@@ -446,7 +446,7 @@ def test_check_valve_law(cp, w):
 
 @pytest.mark.parametrize("rate", [0.3, 0.005, -0.005, -0.3])
 def test_check_valves_in_the_damper_routing(cp, rate):
-    """The uniflow routing with its check valves (physics.md §3, module docstring of
+    """The uniflow routing with its check valves (docs/model.md §3, module docstring of
     :mod:`ces_env.physics.damper`): in rebound the base check refills ``A_p v`` and the
     compression chamber sits at ``p_res - dp_bc``; in compression the piston check passes
     ``A_p |v|`` and it sits at ``p_reb + dp_pc``; the rod force is
@@ -554,7 +554,7 @@ def _valve_state(i=1.0, xp=0.0, xm=0.0, p_in=1e5, p_tor=1e5, p_pc=1e5):
 
 @pytest.mark.parametrize("variant", ["coupled", "standard"])
 def test_valve_bleed_is_the_flow_number_law(valve, std_valve, variant):
-    """The fixed bleed (physics.md §2.1, ``MainStage.bleed_*``):
+    """The fixed bleed (docs/model.md §2.1, ``MainStage.bleed_*``):
     ``Q = Cq_max tanh(2 lambda / lambda_crit) (pi/4) d^2 sqrt(2 dp / rho)`` with
     ``lambda = (d / nu) sqrt(2 dp / rho)``, odd in dp; laminar ``Q ~ dp`` at small drops,
     turbulent ``Q ~ sqrt(dp)`` at large ones."""

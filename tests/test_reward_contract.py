@@ -55,7 +55,7 @@ def test_reward_terms_follow_the_documented_formula(per_second, dt):
     env, _, steps = _episode(per_second, dt)
     cfg = env.config
     car = cfg.car_params
-    f_static = (car.sprung_mass_kg + car.unsprung_mass_kg) * GRAVITY_M_S2  # physics.md §4
+    f_static = (car.sprung_mass_kg + car.unsprung_mass_kg) * GRAVITY_M_S2  # docs/model.md §4
     i_max = cfg.valve.solenoid.current_max_a
     x_bump = cfg.damper.bump_clearance_m
     assert (x_bump, cfg.reward.comfort_ref_m_s2) == (0.012, 0.5)  # the overrides arrived

@@ -1,6 +1,6 @@
 """Tests for ces_env.roads: ISO 8608 random roads, discrete events, CSV, numba lookup.
 
-Reference values are computed here from the formulas of physics.md §5 / ISO 8608:2016,
+Reference values are computed here from the formulas of docs/model.md §5 / ISO 8608:2016,
 independently of the module under test.
 """
 
@@ -17,7 +17,7 @@ from scipy import signal
 
 from ces_env import roads
 
-# ISO 8608 class geometric means written out by hand (physics.md §5), in m^3.
+# ISO 8608 class geometric means written out by hand (docs/model.md §5), in m^3.
 GD_N0 = {
     "A": 16e-6,
     "B": 64e-6,
@@ -40,7 +40,7 @@ WIDE_BAND = (0.005, 5.0)
 
 
 def gd_theory(n: np.ndarray, gd_n0: float, w: float = 2.0) -> np.ndarray:
-    """ISO 8608: Gd(n) = Gd(n0) (n / n0)^-w (physics.md §5)."""
+    """ISO 8608: Gd(n) = Gd(n0) (n / n0)^-w (docs/model.md §5)."""
     return gd_n0 * (n / N0) ** (-w)
 
 
@@ -176,7 +176,7 @@ def test_temporal_psd_and_speed_doubling(long_roads: dict) -> None:
         nper = round(seg_m / (v * dt))
         f, gz = signal.welch(z, fs=1 / dt, nperseg=nper)
         out[v] = (f, gz)
-        # Gz(f) = Gd(f / v) / v over the classification band mapped to time (physics.md §5).
+        # Gz(f) = Gd(f / v) / v over the classification band mapped to time (docs/model.md §5).
         sel = (f >= BAND[0] * v) & (f <= BAND[1] * v)
         theory = gd_theory(f[sel] / v, GD_N0["C"]) / v
         ratio = log_weighted_mean_ratio(f[sel], gz[sel], theory)

@@ -234,7 +234,7 @@ def _ride_height_change(current_a: float, fidelity: str = "map") -> float:
 def test_soft_end_does_not_pack_down():
     """Issue 9 §1: at the softest setting the ride height stays within 5 mm (measured
     -3 mm; -10 mm before the calibration); more current packs down more (rebound/compression
-    asymmetry rectified, physics.md §3)."""
+    asymmetry rectified, docs/model.md §3)."""
     soft, mid = _ride_height_change(0.3), _ride_height_change(1.0)
     assert abs(soft) < 5e-3
     assert mid < soft < 0.0

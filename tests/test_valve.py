@@ -83,9 +83,9 @@ def test_no_limit_cycle_after_flow_disturbances_in_the_cracking_region(valve, cu
 
 
 def test_default_valve_lands_in_ces_ranges(default_map):
-    """physics.md §2.6 and §3: the soft end is soft, the hard end 40-100 bar.
+    """docs/model.md §2.6 and §3: the soft end is soft, the hard end 40-100 bar.
 
-    The softest setting must damp below the car's comfort optimum (physics.md §2.6: about
+    The softest setting must damp below the car's comfort optimum (docs/model.md §2.6: about
     200-400 N at 0.5 m/s, i.e. 3-6 bar at the 21 L/min of a 36/20 mm damper's annulus)
     and have a low-speed bleed (no cracking floor: well under 2 bar at 2 L/min); the
     hardest reaches 40-100 bar at full flow; the control range spans at least 10x at

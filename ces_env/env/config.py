@@ -52,7 +52,7 @@ _MIN_ROAD_M = 20.0
 
 @dataclass(frozen=True)
 class RoadConfig:
-    """The road an episode is driven on (physics.md §5; :mod:`ces_env.roads`).
+    """The road an episode is driven on (docs/model.md §5; :mod:`ces_env.roads`).
 
     Attributes
     ----------
@@ -60,7 +60,7 @@ class RoadConfig:
         ``iso8608`` (random, a new realisation per seeded reset), ``bump``, ``pothole``,
         ``step``, ``sine``, ``chirp``, ``flat`` or ``csv`` (a measured profile).
     road_class : str
-        ISO 8608 class A-H by the geometric-mean Gd(n0) convention (physics.md §5).
+        ISO 8608 class A-H by the geometric-mean Gd(n0) convention (docs/model.md §5).
     gd_n0_m3 : float or None
         Custom Gd(n0) [m^3], in (0, 1]; overrides ``road_class`` when given.
     waviness : float
@@ -177,7 +177,7 @@ SENSORS: dict[str, tuple[str, float, float]] = {
     "tyre_force_dynamic": ("N", -5.0e4, 5.0e4),
     "road_height": ("m", -1.0, 1.0),
 }
-#: What a production CES car measures (physics.md §7): body and wheel accelerometers,
+#: What a production CES car measures (docs/model.md §11): body and wheel accelerometers,
 #: a ride-height (deflection) sensor, its differentiated rate, the delivered current.
 PRODUCTION_SENSORS = ("body_acceleration", "wheel_acceleration", "deflection",
                       "deflection_rate_estimate", "current")

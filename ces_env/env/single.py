@@ -1,9 +1,12 @@
 """Gymnasium environment: a quarter car whose CES damper valve current is the action.
 
-The environment is a thin stateful shell (style.md) over a :class:`ces_env.env.batch.CarBatch`
-of one car: the physics lives in :mod:`ces_env.physics.system` (one compiled kernel for single
-and batched environments), the sensors, reward and episode end in the compiled
-:mod:`ces_env.env.shell`, the road in :mod:`ces_env.roads`.
+The environment is a thin stateful shell (the pattern of Gymnasium's functional
+environments and of gymnax: pure physics over a state and a parameter object, the
+environment only holding the state and the randomness) over a
+:class:`ces_env.env.batch.CarBatch` of one car: the physics lives in
+:mod:`ces_env.physics.system` (one compiled kernel for single and batched environments),
+the sensors, reward and episode end in the compiled :mod:`ces_env.env.shell`, the road in
+:mod:`ces_env.roads`.
 """
 
 from __future__ import annotations
@@ -42,8 +45,8 @@ class SemiActiveQuarterCarEnv(gym.Env):
     -----
     .. rubric:: Description
 
-    A quarter car (physics.md §4) drives at constant speed over a road (ISO 8608 random,
-    discrete events, sines, chirps or a measured profile; physics.md §5).  Its uniflow
+    A quarter car (docs/model.md §4) drives at constant speed over a road (ISO 8608 random,
+    discrete events, sines, chirps or a measured profile; docs/model.md §5).  Its uniflow
     damper (§3) is throttled by a pilot-operated CES valve (§2) whose solenoid current is
     the action.  Three fidelities share the API: ``dynamic`` (the full valve ODE),
     ``map`` (steady valve map plus identified lag) and ``linear`` (viscous c(i)).

@@ -1,6 +1,6 @@
 """ISO 2631-1 evaluation of a weighted acceleration: r.m.s., VDV, MTVV, crest factor, comfort.
 
-What it holds: the comfort scalars of physics.md §6 (ISO 2631-1:1997 clauses 6.1 to 6.3 and
+What it holds: the comfort scalars of docs/model.md §6 (ISO 2631-1:1997 clauses 6.1 to 6.3 and
 Annex C): :func:`rms`, :func:`weighted_rms`, :func:`vdv`, :func:`running_rms`,
 :func:`mtvv`, :func:`crest_factor` and :func:`comfort_label` with its bands
 :data:`COMFORT_BANDS_M_S2`. The weighting itself is :mod:`ces_env.metrics.weighting`, which
@@ -128,7 +128,7 @@ def vdv(a_w: ArrayLike, fs_hz: float) -> float:
 
     Notes
     -----
-    ``VDV = (integral_0^T a_w^4 dt)^(1/4)`` (physics.md §6; ISO 2631-1:1997 clause
+    ``VDV = (integral_0^T a_w^4 dt)^(1/4)`` (docs/model.md §6; ISO 2631-1:1997 clause
     6.3.2), integral by the rectangle rule ``sum(a_w^4) / fs`` (exact for periodic
     signals over whole periods).
     """
@@ -148,7 +148,7 @@ def running_rms(a_w: ArrayLike, fs_hz: float, window_s: float = 1.0) -> FloatArr
         Sampling rate [Hz], > 0.
     window_s : float, default 1.0
         Integration time tau [s]. Default 1 s: the value ISO 2631-1:1997 clause 6.3.1
-        recommends (physics.md §6). Rounded to ``m = round(window_s fs)`` samples,
+        recommends (docs/model.md §6). Rounded to ``m = round(window_s fs)`` samples,
         1 <= m <= n.
 
     Returns
@@ -213,7 +213,7 @@ def crest_factor(a_w: ArrayLike) -> float:
     Returns
     -------
     float
-        ``max|a_w| / rms(a_w)`` [-] (ISO 2631-1:1997 clause 6.2.1; physics.md
+        ``max|a_w| / rms(a_w)`` [-] (ISO 2631-1:1997 clause 6.2.1; docs/model.md
         §6). sqrt(2) for a sine sampled at its peaks.
     """
     a = _array("a_w", a_w)
@@ -239,7 +239,7 @@ def comfort_label(a_w_rms: float) -> tuple[str, ...]:
 
     Notes
     -----
-    ISO 2631-1:1997 Annex C.2.3 (physics.md §6): < 0.315 not uncomfortable; 0.315-0.63 a
+    ISO 2631-1:1997 Annex C.2.3 (docs/model.md §6): < 0.315 not uncomfortable; 0.315-0.63 a
     little; 0.5-1 fairly; 0.8-1.6 uncomfortable; 1.25-2.5 very; > 2 extremely
     uncomfortable. The middle bands are closed intervals, so a value on a band edge
     belongs to both bands that meet there (0.63 -> a little and fairly uncomfortable);

@@ -1,6 +1,6 @@
 """Run metrics: road holding, working space and energy, and the summary of one run.
 
-What it holds: the road-holding, travel (working-space) and energy metrics of physics.md
+What it holds: the road-holding, travel (working-space) and energy metrics of docs/model.md
 §8, and :func:`ride_metrics`, which validates one run's time series and returns every
 metric of it, the ISO 2631-1 comfort scalars of :mod:`ces_env.metrics.comfort` included.
 Imports :mod:`ces_env.metrics.comfort`, :mod:`ces_env.metrics.weighting` and
@@ -55,7 +55,7 @@ __all__ = [
 ]
 
 # ---------------------------------------------------------------------------------------
-# Road holding, working space, energy (physics.md §8)
+# Road holding, working space, energy (docs/model.md §8)
 # ---------------------------------------------------------------------------------------
 
 
@@ -72,7 +72,7 @@ def dynamic_tyre_load_ratio_rms(f_tyre_dynamic: ArrayLike, static_load_n: float)
     Returns
     -------
     float
-        ``rms(F_dyn) / F_static`` [-] (physics.md §8, road holding).
+        ``rms(F_dyn) / F_static`` [-] (docs/model.md §8, road holding).
     """
     f = _array("f_tyre_dynamic", f_tyre_dynamic)
     return _rms(f) / _positive("static_load_n", static_load_n)
@@ -88,7 +88,7 @@ def time_share_below(f_tyre_total: ArrayLike, static_load_n: float, fraction: fl
     static_load_n : float
         Static wheel load [N], > 0.
     fraction : float, default 0.1
-        Threshold as a fraction of the static load, in (0, 1]. Default 0.1: physics.md
+        Threshold as a fraction of the static load, in (0, 1]. Default 0.1: docs/model.md
         §8 ("time share with tyre force below 10 % of static").
 
     Returns
@@ -121,7 +121,7 @@ def liftoff_events(f_tyre_total: ArrayLike) -> int:
     Returns
     -------
     int
-        Number of contiguous intervals with ``F <= 0`` (physics.md §8). An interval
+        Number of contiguous intervals with ``F <= 0`` (docs/model.md §8). An interval
         running at the first sample counts.
     """
     f = _array("f_tyre_total", f_tyre_total)
@@ -139,7 +139,7 @@ def deflection_rms_max(deflection: ArrayLike) -> tuple[float, float]:
     Returns
     -------
     rms_m, max_m : float
-        ``rms(x)`` and ``max|x|``, m (physics.md §8, working space). Both are measured
+        ``rms(x)`` and ``max|x|``, m (docs/model.md §8, working space). Both are measured
         from the static ride height, so they mix the dynamic travel with any mean
         ride-height change: ``rms(x)^2 = travel_dynamic_rms(x)^2 + ride_height_change(x)^2``.
         Use :func:`travel_dynamic_rms` and :func:`ride_height_change` to separate them.
@@ -255,7 +255,7 @@ def end_stop_hits(flag_array: ArrayLike) -> int:
     -------
     int
         Rising edges, with the state before the first sample taken as False, so a
-        contact that runs at the first sample counts (physics.md §8).
+        contact that runs at the first sample counts (docs/model.md §8).
     """
     a = np.asarray(flag_array)
     if a.dtype != np.bool_:
@@ -277,7 +277,7 @@ def dissipated_energy(force: ArrayLike, velocity: ArrayLike, dt: float) -> float
         Damper force [N], signed so that ``force * velocity > 0`` while it dissipates
         (e.g. ``F = c v`` for a linear damper).
     velocity : array_like, shape (n,)
-        Deflection rate ``z_s' - z_u'`` [m/s] (physics.md §7); n >= 2.
+        Deflection rate ``z_s' - z_u'`` [m/s] (docs/model.md §7); n >= 2.
     dt : float
         Sample interval [s], > 0.
 
@@ -285,7 +285,7 @@ def dissipated_energy(force: ArrayLike, velocity: ArrayLike, dt: float) -> float
     -------
     float
         ``integral F v dt``, J, trapezoidal rule. A passive or semi-active damper gives
-        a value >= 0 (physics.md §8: dissipated power is never negative); a negative
+        a value >= 0 (docs/model.md §8: dissipated power is never negative); a negative
         value means an active force or a sign-convention mismatch.
     """
     f = _array("force", force, min_size=2)
@@ -309,7 +309,7 @@ def solenoid_power(current: ArrayLike, resistance_ohm: float) -> FloatArray:
     Returns
     -------
     ndarray, shape (n,)
-        Instantaneous resistive power ``i^2 R`` [W] (physics.md §8).
+        Instantaneous resistive power ``i^2 R`` [W] (docs/model.md §8).
     """
     i = _array("current", current)
     return i * i * _positive("resistance_ohm", resistance_ohm)
@@ -433,7 +433,7 @@ def ride_metrics(
 
     Notes
     -----
-    physics.md §8 lists these metrics; equations and sources are in the functions
+    docs/model.md §8 lists these metrics; equations and sources are in the functions
     called here. Every metric is over the evaluated record ``x[i0:]``, after
     ``discard_s``; so is the mean that :func:`travel_dynamic_rms` removes.
     """

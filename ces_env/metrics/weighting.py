@@ -1,6 +1,6 @@
 """ISO 2631-1 frequency weightings: analog definition, digital design and filtering.
 
-What it holds: the weighting parameters (physics.md §6), the exact analog response
+What it holds: the weighting parameters (docs/model.md §6), the exact analog response
 (:func:`weighting_tf`, :func:`weighting_gain`), the digital design per sample rate
 (:func:`design_weighting`, :class:`WeightingDesign`) and its two users,
 :class:`WeightingFilter` (one sample per call, through the compiled
@@ -12,7 +12,7 @@ What it holds: the weighting parameters (physics.md §6), the exact analog respo
 Frequency weighting
 -------------------
 The ISO 2631-1 weightings Wk (vertical), Wd (horizontal) and Wf (motion sickness) are
-defined in the Laplace domain (physics.md §6; ISO 2631-1:1997 Annex A; ISO 8041) as the
+defined in the Laplace domain (docs/model.md §6; ISO 2631-1:1997 Annex A; ISO 8041) as the
 product of four second-order factors, with ``w_i = 2 pi f_i``::
 
     H(s)  = Hh(s) Hl(s) Ht(s) Hs(s)
@@ -82,7 +82,7 @@ MTVV. Over 50 Hz to 100 kHz (134 rates tried) the gain error stays below 0.4 % f
 table at 1000, 500, 200 and 100 Hz on its own frequency grid.
 
 :data:`FS_MIN_HZ` = 50 Hz is the lowest rate accepted: below it 0.4 fs < 20 Hz and the
-top of the Wk band (beyond the 12.5 Hz a-v transition) is lost. physics.md §6 notes
+top of the Wk band (beyond the 12.5 Hz a-v transition) is lost. docs/model.md §6 notes
 that a sampling rate of 1 kHz or more is the safe choice for signals with content up
 to 80 Hz: the filter is accurate at lower rates, the signal may not be (aliasing).
 
@@ -158,7 +158,7 @@ class WeightingParameters:
     q6: float | None = None
 
 
-#: Parameters of the weightings. Source: physics.md §6 table, which reproduces
+#: Parameters of the weightings. Source: docs/model.md §6 table, which reproduces
 #: ISO 2631-1:1997 Annex A and ISO 8041 (same values).
 WEIGHTING_PARAMETERS: dict[str, WeightingParameters] = {
     "Wk": WeightingParameters(0.4, 100.0, 12.5, 12.5, 0.63, 2.37, 0.91, 3.35, 0.91),
@@ -243,7 +243,7 @@ class _Section:
 
 
 def _analog_sections(kind: str) -> tuple[_Section, ...]:
-    """The factors Hh, Hl, Ht (and Hs) of physics.md §6, each with a monic denominator.
+    """The factors Hh, Hl, Ht (and Hs) of docs/model.md §6, each with a monic denominator.
 
     Ht = (1 + s/w3) / (1 + s/(Q4 w4) + s^2/w4^2) = (w4^2/w3 s + w4^2) / (s^2 + w4/Q4 s + w4^2)
     Hs = (w5/w6)^2 (1 + s/(Q5 w5) + s^2/w5^2) / (1 + s/(Q6 w6) + s^2/w6^2)
@@ -301,7 +301,7 @@ def weighting_tf(kind: str = "Wk") -> tuple[FloatArray, FloatArray]:
 
     Notes
     -----
-    ``H = Hh Hl Ht Hs`` (physics.md §6; ISO 2631-1:1997 Annex A; ISO 8041), the
+    ``H = Hh Hl Ht Hs`` (docs/model.md §6; ISO 2631-1:1997 Annex A; ISO 8041), the
     factors as in the module docstring, parameters :data:`WEIGHTING_PARAMETERS`.
     """
     num = np.array([1.0])
@@ -329,7 +329,7 @@ def weighting_gain(freq_hz: ArrayLike, kind: str = "Wk") -> Any:
 
     Notes
     -----
-    Evaluates the product of the factors of physics.md §6 (ISO 2631-1:1997 Annex A)
+    Evaluates the product of the factors of docs/model.md §6 (ISO 2631-1:1997 Annex A)
     directly at ``s = j 2 pi f``. At the nominal one-third-octave frequencies it
     reproduces ISO 2631-1:1997 Table 3 within the table's rounding.
     """

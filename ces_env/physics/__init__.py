@@ -7,6 +7,6 @@ In import order: ``layout`` (every packed vector of the compiled core, declared 
 damper + valve, three fidelities), ``reduction`` (the steady valve map, the step response
 and the reduced valve of the ``map`` and ``linear`` fidelities) and ``system`` (the
 Python front end for N cars, :class:`~ces_env.physics.system.QuarterCarSystem`).
-Equations cite ``shared/docs/physics.md``.  May import :mod:`ces_env.common` and
+Equations cite ``docs/model.md``.  May import :mod:`ces_env.common` and
 :mod:`ces_env.roads`; never the environment, the tools or Gymnasium.
 """

@@ -1,6 +1,6 @@
 """Quarter-car parameters, named presets and the linear model for python-control.
 
-Equations (physics.md §4), z up positive, deflection ``z_s - z_u`` positive in extension::
+Equations (docs/model.md §4), z up positive, deflection ``z_s - z_u`` positive in extension::
 
     m_s z_s'' = -k_s (z_s - z_u) - F_d
     m_u z_u'' =  k_s (z_s - z_u) + F_d - k_t (z_u - z_r) - c_t (z_u' - z_r')
@@ -39,12 +39,12 @@ GRAVITY_M_S2 = 9.80665  #: standard gravity [std: ISO 80000-3]
 
 @dataclass(frozen=True)
 class QuarterCarParams:
-    """Quarter-car masses, stiffnesses and tyre (physics.md §4).
+    """Quarter-car masses, stiffnesses and tyre (docs/model.md §4).
 
     Attributes
     ----------
     sprung_mass_kg : float
-        Body mass per corner [kg], 400 kg [std: the common benchmark set of physics.md §4].
+        Body mass per corner [kg], 400 kg [std: the common benchmark set of docs/model.md §4].
     unsprung_mass_kg : float
         Wheel, hub and brake [kg], 50 kg [std, same set].
     spring_rate_n_per_m : float
@@ -56,7 +56,7 @@ class QuarterCarParams:
         ``light`` preset].
     unilateral_tyre : bool
         True (default): the tyre cannot pull, the total load is clipped at zero and a
-        lift-off is flagged [std: physics.md §4 calls it the realistic option].  False:
+        lift-off is flagged [std: docs/model.md §4 calls it the realistic option].  False:
         the linear tyre of the textbook model.
 
     Allowed ranges (wide, to refuse only the unphysical): sprung mass [1, 1e5] kg,
@@ -116,7 +116,7 @@ class QuarterCarParams:
         return replace_fields(self, changes)
 
 
-#: Named parameter sets of physics.md §4.
+#: Named parameter sets of docs/model.md §4.
 CAR_PRESETS: dict[str, QuarterCarParams] = {
     "benchmark": QuarterCarParams(),
     "renault_megane": QuarterCarParams(sprung_mass_kg=315.0, unsprung_mass_kg=37.5,
@@ -152,13 +152,13 @@ LINEAR_OUTPUTS = ("body_acceleration_m_s2", "tyre_force_dynamic_n", "deflection_
 
 def quarter_car_matrices(car: QuarterCarParams, damping_n_s_per_m: float = 0.0,
                          extra_stiffness_n_per_m: float = 0.0):
-    """A, B, C, D of the linear quarter car (physics.md §4).
+    """A, B, C, D of the linear quarter car (docs/model.md §4).
 
     States ``x = [z_s - z_u, z_s', z_u - z_r, z_u']`` (:data:`LINEAR_STATES`); inputs
     ``u = [z_r', F_a]``: road vertical velocity [m/s] and an actuator force [N] acting
     like the damper force (positive resists extension: it pushes the body down and the
-    wheel up, physics.md §4); outputs :data:`LINEAR_OUTPUTS`.  ``tyre_force_dynamic_n``
-    is the change of tyre *load* (+ = more load), ``-F_t`` in physics.md §4's sign, the
+    wheel up, docs/model.md §4); outputs :data:`LINEAR_OUTPUTS`.  ``tyre_force_dynamic_n``
+    is the change of tyre *load* (+ = more load), ``-F_t`` in docs/model.md §4's sign, the
     same convention as the simulation's output of that name.  The damper is ``c v``
     plus ``extra_stiffness`` (e.g. the gas spring) in parallel with the main spring.
 

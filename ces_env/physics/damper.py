@@ -1,4 +1,4 @@
-"""Triple-tube (uniflow) damper around the CES valve (physics.md §3).
+"""Triple-tube (uniflow) damper around the CES valve (docs/model.md §3).
 
 Flow routing, for a piston velocity ``v`` (positive in extension / rebound):
 
@@ -13,11 +13,11 @@ The rebound chamber is joined to the valve inlet by the intermediate tube, so th
 rebound-chamber pressure *is* the valve inlet pressure.  The compression chamber is at the
 reservoir pressure less the base-check drop in rebound, and at the rebound-chamber pressure
 plus the piston-check drop in compression.  The rod force that resists extension is then
-(physics.md §3, gauge pressures against the atmosphere outside the rod seal)::
+(docs/model.md §3, gauge pressures against the atmosphere outside the rod seal)::
 
     F = (p_reb - p_atm)(A_p - A_r) - (p_comp - p_atm) A_p
 
-which gives the two lines of physics.md §3: ``dp_v (A_p - A_r) + dp_bc A_p - p_g A_r`` in
+which gives the two lines of docs/model.md §3: ``dp_v (A_p - A_r) + dp_bc A_p - p_g A_r`` in
 rebound and ``-(dp_v A_r + dp_pc A_p) - p_g A_r`` in compression.  The reservoir gas is a
 polytropic spring compressed by the rod volume.  The two regimes are blended by
 ``w = (1 + tanh(v / v_blend)) / 2`` so that one smooth right-hand side serves the stiff
@@ -70,7 +70,7 @@ GAS_CHECK_CRUSH_M = 0.04
 
 @dataclass(frozen=True)
 class DamperParams:
-    """Geometry and passive elements of the triple-tube damper (physics.md §3).
+    """Geometry and passive elements of the triple-tube damper (docs/model.md §3).
 
     Attributes
     ----------
@@ -101,7 +101,7 @@ class DamperParams:
         Piston velocity below which a check valve's bleed notch carries the flow and its
         drop is laminar [m/s], 0.02 m/s [est]: ``dp = p_c tanh(q / (A_p v_knee)) + (q/K)^2``
         (:func:`check_drop`), so the checks add no friction-like floor at low speed
-        (physics.md §3, *Low-speed bleed*).
+        (docs/model.md §3, *Low-speed bleed*).
     piston_leak_conductance_m3_s_pa : float
         Laminar leak past the piston, rebound chamber -> compression chamber,
         ``Q = G (p_reb - p_comp)`` [m^3/(s Pa)], 1.5e-11 m^3/(s Pa) [est: the annular clearance of a
@@ -110,18 +110,18 @@ class DamperParams:
         bypasses the valve and softens the hard settings at low speed, where the uniflow
         valve sees 2.2 times more flow in rebound than in compression (A_p - A_r against
         A_r) and would otherwise make the hard damper 10 times stiffer in rebound there,
-        rectifying the road's motion into pack-down (physics.md §3, *Low-speed bleed*).
+        rectifying the road's motion into pack-down (docs/model.md §3, *Low-speed bleed*).
         In compression the piston check is open and the leak only shares its flow (not
         modelled: the check's drop is well under 1 bar).  0 disables it.
     parallel_valve_diameter_m : float
         Optional passive orifice in parallel with the CES valve (inlet -> reservoir) [m];
-        0 = none (default).  Real units often add passive valving (physics.md §3).
+        0 = none (default).  Real units often add passive valving (docs/model.md §3).
     parallel_valve_discharge_coefficient : float
         0.7 [std].
     chamber_compressibility : bool
         False (default): the chambers are rigid and incompressible, the valve inlet sees
         exactly the kinematic flow.  True: the chamber oil volumes add to the valve inlet
-        capacitance (hydraulic stiffness ``beta A^2 / V`` of 1-10 MN/m, physics.md §3),
+        capacitance (hydraulic stiffness ``beta A^2 / V`` of 1-10 MN/m, docs/model.md §3),
         which adds lag and hysteresis; ``dynamic`` fidelity only.
     rebound_chamber_volume_m3, compression_chamber_volume_m3 : float
         Oil volumes at static ride height (with the intermediate tube in the first) [m^3],
@@ -292,7 +292,7 @@ def rebound_weight(v, v_blend):
 
 @numba.njit(cache=True, _nrt=False)
 def valve_flow(v, a_ann, a_rod, w):
-    """Kinematic flow through the CES valve (always one way, >= 0) [m^3/s], physics.md §3.
+    """Kinematic flow through the CES valve (always one way, >= 0) [m^3/s], docs/model.md §3.
 
     Parameters
     ----------
@@ -309,11 +309,11 @@ def valve_flow(v, a_ann, a_rod, w):
 
 @numba.njit(cache=True, _nrt=False)
 def check_drop(q, cracking, k_orifice, q_knee, w_open):
-    """Pressure drop of a check valve passing ``q >= 0`` [Pa] (physics.md §3).
+    """Pressure drop of a check valve passing ``q >= 0`` [Pa] (docs/model.md §3).
 
     ``dp = w_open p_c tanh(q / q_knee) + (q / K)^2``: below the knee flow ``q_knee`` the
     disc's bleed notch carries the flow and the drop is laminar (``p_c q / q_knee``, no
-    friction-like floor at low speed, physics.md §3 *Low-speed bleed*); above it the disc
+    friction-like floor at low speed, docs/model.md §3 *Low-speed bleed*); above it the disc
     is off its seat, held open at its cracking pressure ``p_c``, and the open port adds a
     sharp-edged orifice drop.
 

@@ -159,7 +159,7 @@ class _Namespace:
 
 
 def _orifice(d_m: float, cd: float, rho: float) -> float:
-    """``Cd A sqrt(2 / rho)`` of a round orifice [m^3/(s Pa^0.5)] (physics.md §2.1)."""
+    """``Cd A sqrt(2 / rho)`` of a round orifice [m^3/(s Pa^0.5)] (docs/model.md §2.1)."""
     return cd * math.pi / 4.0 * d_m * d_m * math.sqrt(2.0 / rho)
 
 
@@ -168,7 +168,7 @@ def _circle(d_m: float) -> float:
 
 
 # ------------------------------------------------------------------------------------
-# Car and damper (physics.md §3-4): ``pack(car=, damper=, lag_s=, density=, psat=,
+# Car and damper (docs/model.md §3-4): ``pack(car=, damper=, lag_s=, density=, psat=,
 # unilateral=)``.  C_FD0 and the dyno slots are written at reset / by set_dyno.
 # ------------------------------------------------------------------------------------
 CAR = Layout("car and damper parameters", "C_", [
@@ -235,7 +235,7 @@ CAR = Layout("car and damper parameters", "C_", [
 
 
 # ------------------------------------------------------------------------------------
-# Valve (physics.md §2): ``pack(valve=ValveParams, pilot_only=bool, dp_ref=float)``
+# Valve (docs/model.md §2): ``pack(valve=ValveParams, pilot_only=bool, dp_ref=float)``
 # ------------------------------------------------------------------------------------
 def _contact_damping(s: Any, mass_kg: float) -> float:
     nu = s.valve.numerics
@@ -311,7 +311,7 @@ VALVE = Layout("valve parameters", "P_", [
     Slot("P_PILOT_ONLY", "-", "ValveModel(pilot_only=...)",
          lambda s: 1.0 if s.pilot_only else 0.0),
     Slot("P_XI0", "m", "main.inner_edge_offset_m", lambda s: s.valve.main.inner_edge_offset_m),
-    # flow-number blend Cq = Cq_max tanh(2 lambda / lambda_crit) (physics.md §2.1): the
+    # flow-number blend Cq = Cq_max tanh(2 lambda / lambda_crit) (docs/model.md §2.1): the
     # factor b of ces_env.physics.valve.kernel.laminar_turbulent
     Slot("P_BLEED_B", "Pa^-0.5", "main.bleed_diameter_m, oil viscosity, "
          "main.bleed_critical_flow_number",

@@ -414,10 +414,10 @@ class ReducedValve:
         ``[-fit_velocity, +fit_velocity]``, per map current.
     fit_velocity_m_s : float
         Half-width of the fit's velocity range [m/s], 0.5 m/s [est: the velocity at
-        which physics.md §2.6 quotes damper forces].
+        which docs/model.md §2.6 quotes damper forces].
     damper_dp_pa : ndarray, shape (2 I, Q)
         What the ``map`` fidelity reads: the rebound-chamber pressure above the reservoir
-        [Pa] against the kinematic valve flow ``Q`` (physics.md §3), with the damper's passive
+        [Pa] against the kinematic valve flow ``Q`` (docs/model.md §3), with the damper's passive
         paths solved in (:func:`ces_env.physics.damper.parallel_split_drop`).  Rows ``0..I-1``:
         compression (the valve and the optional parallel orifice); rows ``I..2I-1``:
         rebound (also the laminar piston leak, which sees the valve drop plus the base
@@ -497,7 +497,7 @@ def damper_side_maps(damper: DamperParams, reduced: ReducedValve,
     At each node ``(i, Q)`` of the valve map, with ``Q`` the kinematic valve flow:
     compression ``dp`` solves ``Q_valve(dp) + K_par sqrt(dp) = Q``; rebound ``dp``
     solves ``Q_valve(dp) + K_par sqrt(dp) + G (dp + dp_bc) = Q`` with the base-check drop
-    ``dp_bc`` at its flow ``A_p Q / (A_p - A_r)`` (physics.md §3, docs/low-speed-and-
+    ``dp_bc`` at its flow ``A_p Q / (A_p - A_r)`` (docs/model.md §3, docs/low-speed-and-
     soft-end.md).
 
     Parameters

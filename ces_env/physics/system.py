@@ -1,6 +1,6 @@
 """The coupled quarter car, uniflow damper and CES valve: one physics for every env.
 
-State vector (deviations from static equilibrium on a flat road, physics.md §4)::
+State vector (deviations from static equilibrium on a flat road, docs/model.md §4)::
 
     y[0:4] = z_s, z_s', z_u, z_u'                         [m, m/s, m, m/s]
     dynamic:       y[4:12] = the 8 valve states of ces_env.physics.valve (i, x_p, v_p, x_m, v_m,

@@ -183,7 +183,7 @@ def _road(t, u, road):
 
 @numba.njit(cache=True, _nrt=False)
 def damper_forces(defl, rate, p_reb, w, f_lin, linear, cp, p_res):
-    """Uniflow routing of physics.md §3 at a deflection, rate and rebound pressure.
+    """Uniflow routing of docs/model.md §3 at a deflection, rate and rebound pressure.
 
     Parameters
     ----------
@@ -239,7 +239,7 @@ def damper_forces(defl, rate, p_reb, w, f_lin, linear, cp, p_res):
 
 @numba.njit(cache=True, _nrt=False)
 def _car(t, y, u, cp, road, p_reb, rate_w, f_lin, linear, dydt, aux, p_res):
-    """Car, tyre and damper routing shared by all fidelities (physics.md §3-4).
+    """Car, tyre and damper routing shared by all fidelities (docs/model.md §3-4).
 
     ``p_reb`` is the rebound-chamber pressure (valve inlet) for the hydraulic fidelities;
     for ``linear`` the viscous force ``f_lin`` replaces the hydraulic routing.  Writes the
@@ -316,7 +316,7 @@ def _kinematics(t, y, cp):
 @numba.njit(cache=True, _nrt=False)
 def _parallel_flow(p_reb, p_res, p_comp, w, cp):
     """Flow past the CES valve [m^3/s]: the parallel orifice to the reservoir and the
-    laminar piston leak, rebound only (physics.md §3;
+    laminar piston leak, rebound only (docs/model.md §3;
     ``DamperParams.piston_leak_conductance_m3_s_pa``)."""
     q_par = cp[C_K_PAR] * signed_sqrt(p_reb - p_res, 1.0e3)
     return q_par + w * cp[C_G_LEAK] * max(p_reb - p_comp, 0.0)
@@ -326,7 +326,7 @@ def _parallel_flow(p_reb, p_res, p_comp, w, cp):
 def _compress_factor(y, w, cp, vp):
     """Share of the inlet-pressure rate left when the damper chamber's oil is compressed
     with the valve's inlet volume, ``V_valve / (V_valve + V_chamber)`` [-], and its slope
-    in the main lift [1/m] (physics.md §3, ``DamperParams.chamber_compressibility``)."""
+    in the main lift [1/m] (docs/model.md §3, ``DamperParams.chamber_compressibility``)."""
     v_valve = vp[P_VIN] + vp[P_AI] * y[N_CAR + S_XM]
     v_ch = cp[C_VREB] + (1.0 - w) * cp[C_VCOMP]
     v_tot = v_valve + v_ch
@@ -335,7 +335,7 @@ def _compress_factor(y, w, cp, vp):
 
 @numba.njit(cache=True, _nrt=False)
 def rhs_dynamic(t, y, args, dydt):
-    """Car + damper + the full valve ODE (physics.md §2-4).
+    """Car + damper + the full valve ODE (docs/model.md §2-4).
 
     Parameters
     ----------

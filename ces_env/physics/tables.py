@@ -1,7 +1,7 @@
 """Lift-dependent flow tables of the CES valve, and their CSV / JSON files.
 
 The paper's *coupled* (1D-3D) valve model replaces constant coefficients by tables over
-poppet lift that a CFD campaign produces (physics.md §2.4; paper Fig. 10, 15, 18):
+poppet lift that a CFD campaign produces (docs/model.md §2.4; paper Fig. 10, 15, 18):
 
 * pilot stage, over pilot stroke ``x`` [m]: the flow law ``Q = Kq(x) |dp|^n(x)`` (paper
   eq. 3), stored as the flow at a reference pressure drop ``q_ref(x) = Kq(x) dp_ref^n(x)``
@@ -11,8 +11,8 @@ poppet lift that a CFD campaign produces (physics.md §2.4; paper Fig. 10, 15, 1
   ``Cq_inf(x)`` of the inner and outer annular orifices (paper eqs. 1-2, Fig. 10) and a
   dimensionless flow-force coefficient ``kf(x)`` per orifice: the closing jet force is
   ``kf(x) * A(x) * dp`` with A the orifice area, i.e. the difference between the nominal
-  and the effective pressure force (physics.md §2.3).  For the classic momentum result
-  ``kf = 2 Cq Cv cos(theta)`` (physics.md §2.4).
+  and the effective pressure force (docs/model.md §2.3).  For the classic momentum result
+  ``kf = 2 Cq Cv cos(theta)`` (docs/model.md §2.4).
 
 Users load their own tables (CFD or bench) with :func:`load_table` without touching code.
 A CSV file has one optional comment line starting with ``#`` and a header row whose
@@ -338,7 +338,7 @@ def pilot_table_from_geometry(
     """Coupled-variant pilot table from a laminar + turbulent series resistance.
 
     The gap is modelled as the radial Poiseuille resistance of the overlap (paper eq. 4)
-    in series with a sharp-edged turbulent entry (physics.md §2.2):
+    in series with a sharp-edged turbulent entry (docs/model.md §2.2):
     ``dp = R_lam Q + R_turb Q^2`` with ``R_lam = 6 mu ln(R2/R1) / (pi x^3)`` and
     ``R_turb = rho / (2 (Cd 2 pi R1 x)^2)``.  At each stroke ``Kq`` and ``n`` of paper
     eq. 3 are fitted (least squares in log-log) over ``dp_fit_range_pa``, which gives
@@ -435,7 +435,7 @@ def pilot_table_standard(
 
     ``Q = Cq A(x) sqrt(2 dp / rho)`` with ``A = 2 pi R1 x`` (paper eq. 1 with constant Cq),
     i.e. ``n = 0.5`` at every stroke, and the classic flow force
-    ``F = 2 Cq Cv A dp cos(theta)`` at a constant jet angle (physics.md §2.4), expressed as
+    ``F = 2 Cq Cv A dp cos(theta)`` at a constant jet angle (docs/model.md §2.4), expressed as
     an effective area ``A* = pi R1^2 - 2 Cq Cv A(x) cos(theta)``.
 
     Parameters
@@ -486,7 +486,7 @@ def main_table_standard(
 ) -> LiftTable:
     """Standard-variant main-stage table: constant Cq_inf and jet angle on both orifices.
 
-    Both flow-force coefficients are the classic ``kf = 2 Cq Cv cos(theta)`` (physics.md
+    Both flow-force coefficients are the classic ``kf = 2 Cq Cv cos(theta)`` (docs/model.md
     §2.4).
 
     Parameters

@@ -31,7 +31,7 @@ DEFAULT_LEAD_IN_M: float = 10.0
 
 #: Default total length (m) of a discrete-event road. [est] leaves about 50 m of flat
 #: road after the event: 2.5 s at 20 m/s, about three periods of the 1.1 Hz body mode
-#: of the benchmark quarter car (physics.md §4) to ring down.
+#: of the benchmark quarter car (docs/model.md §4) to ring down.
 DEFAULT_EVENT_TOTAL_M: float = 60.0
 
 
@@ -100,7 +100,7 @@ def cosine_bump(
     """Flat road with one raised-cosine bump.
 
     ``h(s) = H (1 - cos(2 pi (s - s_b) / L_b)) / 2`` for ``s_b <= s <= s_b + L_b``,
-    ``s_b = lead_in_m``; zero elsewhere (a standard smooth discrete event, physics.md §5
+    ``s_b = lead_in_m``; zero elsewhere (a standard smooth discrete event, docs/model.md §5
     companion test input).
 
     Parameters
@@ -223,7 +223,7 @@ def sine_road(
         Amplitude A [m], > 0. Default 0.01 m [est: a mild steady-state test input].
     wavelength_m : float, optional
         Wavelength lambda [m], > 0. Default 10 m [est: 1 Hz at 10 m/s, near the body
-        mode of the benchmark quarter car, physics.md §4].
+        mode of the benchmark quarter car, docs/model.md §4].
     lead_in_m : float, optional
         Flat distance before the sine [m], >= 0. Default 10 m [est].
     total_length_m : float, optional
@@ -279,7 +279,7 @@ def log_chirp(
         10 m/s].
     wavelength_end_m : float, optional
         Local wavelength at the end of the sweep [m], > 0 and != start. Default 0.5 m
-        [est: 20 Hz at 10 m/s, above the 11.7 Hz wheel hop of physics.md §4].
+        [est: 20 Hz at 10 m/s, above the 11.7 Hz wheel hop of docs/model.md §4].
     sweep_length_m : float, optional
         Length of the sweep [m], > 0. Default 500 m [est].
     lead_in_m : float, optional

@@ -1,6 +1,6 @@
 """ISO 8608 random roads: the displacement PSD, class resolution, generation and fit.
 
-Conventions (physics.md §5, ISO 8608:2016): spatial frequency ``n`` in cycles/m,
+Conventions (docs/model.md §5, ISO 8608:2016): spatial frequency ``n`` in cycles/m,
 displacement PSD ``Gd(n)`` one-sided in m^2/(cycles/m) = m^3, ``Gd(n) = Gd(n0)
 (n/n0)^-w`` with n0 = 0.1 cycles/m. ISO 8608 classes are identified by the **geometric
 mean** of ``Gd(n0)`` in each class (ISO 8608:2016 Table 1). Some public road generators
@@ -43,18 +43,18 @@ __all__ = [
     "spatial_psd",
 ]
 
-#: Reference spatial frequency n0 (cycles/m). Source: physics.md §5, ISO 8608:2016.
+#: Reference spatial frequency n0 (cycles/m). Source: docs/model.md §5, ISO 8608:2016.
 N0_CYCLES_PER_M: float = 0.1
 
 #: Spatial-frequency band (cycles/m) over which ISO 8608 classifies a road, i.e.
-#: wavelengths from about 91 m down to about 0.35 m. Source: physics.md §5, ISO 8608:2016.
+#: wavelengths from about 91 m down to about 0.35 m. Source: docs/model.md §5, ISO 8608:2016.
 ISO8608_BAND_CYCLES_PER_M: tuple[float, float] = (0.011, 2.83)
 
 #: Class letters, smoothest first.
 ISO8608_CLASSES: tuple[str, ...] = ("A", "B", "C", "D", "E", "F", "G", "H")
 
 #: Geometric-mean displacement PSD ``Gd(n0)`` at n0 = 0.1 cycles/m for each ISO 8608
-#: class, in m^3 (16e-6 for A, x4 per class up to 262144e-6 for H). Source: physics.md §5,
+#: class, in m^3 (16e-6 for A, x4 per class up to 262144e-6 for H). Source: docs/model.md §5,
 #: ISO 8608:2016 Table 1. These are the class *geometric means*; the class limits are
 #: half and double these values (A has no lower limit, H no upper limit). Some public
 #: generators use the upper limits (2x these values) instead: we do not.
@@ -62,7 +62,7 @@ ISO8608_GD_N0_M3: dict[str, float] = {
     letter: 16e-6 * 4.0**k for k, letter in enumerate(ISO8608_CLASSES)
 }
 
-#: Default waviness exponent w in Gd(n) = Gd(n0) (n/n0)^-w. Source: physics.md §5,
+#: Default waviness exponent w in Gd(n) = Gd(n0) (n/n0)^-w. Source: docs/model.md §5,
 #: ISO 8608:2016 (w = 2 for classification).
 DEFAULT_WAVINESS: float = 2.0
 
@@ -118,7 +118,7 @@ def iso8608_psd(
 
     Notes
     -----
-    physics.md §5; ISO 8608:2016.
+    docs/model.md §5; ISO 8608:2016.
     """
     g0 = _positive("gd_n0_m3", gd_n0_m3)
     w = _positive("waviness", waviness)
@@ -132,7 +132,7 @@ def iso8608_psd(
 def _psd_integral(
     n_lo: FloatArray, n_hi: FloatArray, gd_n0_m3: float, waviness: float
 ) -> FloatArray:
-    """Analytic integral of ``Gd(n0) (n/n0)^-w`` from ``n_lo`` to ``n_hi`` (physics.md §5)."""
+    """Analytic integral of ``Gd(n0) (n/n0)^-w`` from ``n_lo`` to ``n_hi`` (docs/model.md §5)."""
     n0 = N0_CYCLES_PER_M
     if abs(waviness - 1.0) < 1e-12:
         return gd_n0_m3 * n0 * np.log(n_hi / n_lo)
@@ -160,7 +160,7 @@ def iso8608_band_variance(
     -------
     float
         ``sigma^2 = integral of Gd(n) dn over the band``, m^2. For w = 2:
-        ``Gd(n0) n0^2 (1/n_low - 1/n_high)`` (physics.md §5, integrated analytically).
+        ``Gd(n0) n0^2 (1/n_low - 1/n_high)`` (docs/model.md §5, integrated analytically).
     """
     g0 = _positive("gd_n0_m3", gd_n0_m3)
     w = _positive("waviness", waviness)
@@ -221,7 +221,7 @@ def iso8608_road(
         Grid spacing [m], > 0. Default 0.01 m [est, see :data:`DEFAULT_DX_M`].
     band : (float, float), optional
         Generated spatial-frequency band ``(n_low, n_high)`` [cycles/m]. Default
-        (0.011, 2.83), the ISO 8608 classification band (physics.md §5): beyond
+        (0.011, 2.83), the ISO 8608 classification band (docs/model.md §5): beyond
         2.83 cycles/m (wavelengths under 0.35 m) a real tyre envelopes the road, and
         extending the ``n^-2`` law there would feed a point-contact tyre model an
         unrealistically rough road velocity (for w = 2 the road-velocity PSD is flat,
@@ -250,7 +250,7 @@ def iso8608_road(
 
     Notes
     -----
-    Method (physics.md §5, sum of sinusoids with random phases, evaluated by an inverse
+    Method (docs/model.md §5, sum of sinusoids with random phases, evaluated by an inverse
     real FFT). With ``M`` grid intervals the road period is ``L = M dx`` and the
     harmonics are ``n_k = k / L``, ``dn = 1 / L``, ``k = 1 .. M/2 - 1``:
 
@@ -353,7 +353,7 @@ def spatial_psd(profile: RoadProfile, nperseg: int | None = None) -> tuple[Float
     -----
     ``scipy.signal.welch`` with a Hann window, 50 % overlap, constant detrend per
     segment, ``fs = 1 / dx`` samples/m and density scaling, so the result is in
-    m^2/(cycles/m) as in ISO 8608 (physics.md §5). Frequency resolution is
+    m^2/(cycles/m) as in ISO 8608 (docs/model.md §5). Frequency resolution is
     ``1 / (nperseg dx)``.
     """
     if not isinstance(profile, RoadProfile):
@@ -417,7 +417,7 @@ def iso8608_fit(
 
     Notes
     -----
-    Least squares on ``log Gd`` versus ``log(n / n0)`` (physics.md §5: the law is a
+    Least squares on ``log Gd`` versus ``log(n / n0)`` (docs/model.md §5: the law is a
     straight line in log-log axes) over the Welch bins inside the band, each bin
     weighted by ``1 / n`` so that every logarithmic frequency interval counts equally,
     as ISO 8608:2016's octave-band averaging does; this per-bin weighting is our
@@ -470,7 +470,7 @@ def iso8608_classify(profile: RoadProfile, *, nperseg: int | None = None) -> str
     str
         The class whose limits contain the fitted ``Gd(n0)`` (w fixed at 2, band
         0.011-2.83 cycles/m): class X covers ``[Gd_X / 2, 2 Gd_X)`` around its geometric
-        mean ``Gd_X`` (physics.md §5; ISO 8608:2016 Table 1), with no lower limit for A
+        mean ``Gd_X`` (docs/model.md §5; ISO 8608:2016 Table 1), with no lower limit for A
         and no upper limit for H.
     """
     g0, _ = iso8608_fit(profile, waviness=DEFAULT_WAVINESS, nperseg=nperseg)

@@ -1,7 +1,7 @@
 """The road container and the one road interpolant: height and slope at a distance.
 
 A road is a function of **distance** ``s`` (m), never of time: the car samples it at its
-own speed (physics.md §5). Every road of :mod:`ces_env.roads` is rendered onto a uniform
+own speed (docs/model.md §5). Every road of :mod:`ces_env.roads` is rendered onto a uniform
 distance grid (:class:`RoadProfile`), and the road is the piecewise-linear interpolant of
 the grid samples. That interpolant is written once, compiled:
 :func:`road_height_and_slope`. The physics core and the environment's road preview call it
@@ -307,7 +307,7 @@ class RoadProfile:
         z_r : numpy.ndarray
             Road displacement ``h(s0 + v t)`` [m].
         zdot_r : numpy.ndarray
-            Road velocity ``v dh/ds`` [m/s] (physics.md §5: time follows from distance
+            Road velocity ``v dh/ds`` [m/s] (docs/model.md §5: time follows from distance
             at speed v). Piecewise constant, exactly the derivative of ``z_r`` between
             grid crossings.
 
@@ -319,7 +319,7 @@ class RoadProfile:
         Notes
         -----
         At constant speed the temporal PSD is ``Gz(f) = Gd(f / v) / v`` with
-        ``f = n v`` (physics.md §5).
+        ``f = n v`` (docs/model.md §5).
         """
         v = _non_negative("speed_m_s", speed_m_s)
         dt = _positive("dt_s", dt_s)

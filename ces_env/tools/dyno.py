@@ -1,4 +1,4 @@
-"""Virtual damper dyno: what a damper test rig prints (issue 3 §1, physics.md §3).
+"""Virtual damper dyno: what a damper test rig prints (issue 3 §1, docs/model.md §3).
 
 A rig strokes the damper sinusoidally, ``x(t) = X sin(2 pi f t)`` about its static
 length, at a fixed stroke amplitude ``X`` and a frequency chosen for each peak velocity,

@@ -6,7 +6,7 @@ What a valve test bench does, on the model:
   Fig. 21) gives the p-Q curve family of the full valve (Fig. 24) or, with
   ``pilot_only=True``, of the pilot stage alone (Fig. 22);
 * :func:`run_default_bench` -- the saw-tooth families, the current-step timing
-  (:func:`ces_env.physics.reduction.step_response`; physics.md §2.6: 63 % within about
+  (:func:`ces_env.physics.reduction.step_response`; docs/model.md §2.6: 63 % within about
   10 ms) and the steady map p(Q, i) (:func:`ces_env.physics.reduction.steady_map`, the one
   the fast damper fidelities and the controllers read) with CSV and PNG files and a
   one-screen summary (the ``ces-valve bench`` command).
@@ -29,7 +29,7 @@ from ces_env.common.validation import check_range
 from ces_env.physics.reduction import steady_map, step_response
 from ces_env.physics.valve import LPM, ValveModel, ValveParams, ValveRun
 
-#: Default currents of the bench [A] (spanning the 0.3-1.6 A range of physics.md §2.6).
+#: Default currents of the bench [A] (spanning the 0.3-1.6 A range of docs/model.md §2.6).
 BENCH_CURRENTS_A = (0.3, 0.6, 0.9, 1.2, 1.6)
 
 
@@ -121,7 +121,7 @@ def sawtooth_bench(
     currents_a : sequence of float
         Current of each tooth [A], inside the solenoid range.
     q_max_lpm : float
-        Peak flow of each tooth [L/min] (default 40, the range of physics.md §2.6; the
+        Peak flow of each tooth [L/min] (default 40, the range of docs/model.md §2.6; the
         pilot bench uses a few L/min).
     ramp_s : float
         Duration of each ramp [s]; 0.5 s keeps the ramp quasi-static for the valve.

@@ -1,9 +1,9 @@
-"""Frequency response: transmissibility, variance gain and band indices (physics.md §8).
+"""Frequency response: transmissibility, variance gain and band indices (docs/model.md §8).
 
 Two ways to see how a suspension passes road height ``z_r`` to an output ``y`` (body
 acceleration, dynamic tyre force, deflection, ...), both per metre of road height:
 
-* :func:`transmissibility` -- the linear passive quarter car (physics.md §4) with a
+* :func:`transmissibility` -- the linear passive quarter car (docs/model.md §4) with a
   viscous damper ``c`` (e.g. the ``c(i)`` the valve gives at a current) and the gas
   spring, from its python-control transfer functions: ``|H(j 2 pi f)|``;
 * :func:`variance_gain` -- for any closed loop, semi-active or not, the gain measured on
@@ -47,10 +47,10 @@ from ces_env.physics.valve import ValveParams
 #: Outputs measured by default (keys of ``info`` / :data:`ces_env.physics.system.OUTPUT_NAMES`).
 DEFAULT_OUTPUTS: tuple[str, ...] = ("body_acceleration_m_s2", "tyre_force_dynamic_n",
                                     "deflection_m")
-#: Comfort (body) band [Hz] [std: physics.md §8, "about 0-4 Hz"; starts at 0.5 Hz, the
+#: Comfort (body) band [Hz] [std: docs/model.md §8, "about 0-4 Hz"; starts at 0.5 Hz, the
 #: lower end of ISO 2631-1's Wk range, so that a sine road stays a few metres long].
 COMFORT_BAND_HZ: tuple[float, float] = (0.5, 4.0)
-#: Road-holding (wheel) band [Hz] [std: physics.md §8, "about 4-20 Hz"].
+#: Road-holding (wheel) band [Hz] [std: docs/model.md §8, "about 4-20 Hz"].
 ROAD_HOLDING_BAND_HZ: tuple[float, float] = (4.0, 20.0)
 #: A log-spaced grid covering both bands [Hz].
 DEFAULT_FREQUENCIES_HZ: tuple[float, ...] = tuple(
@@ -325,7 +325,7 @@ def variance_gain(policy: Policy, freq_hz: Sequence[float] | np.ndarray, *,
                   control_period_s: float = 1.0e-3, remove_mean: bool = True,
                   label: str | None = None, env_overrides: Mapping[str, Any] | None = None,
                   env: Any = None) -> FrequencyResponse:
-    """Variance gain of a closed loop per frequency, from sine-road runs (physics.md §8).
+    """Variance gain of a closed loop per frequency, from sine-road runs (docs/model.md §8).
 
     Parameters
     ----------
@@ -516,7 +516,7 @@ def band_indices(response: FrequencyResponse, reference: FrequencyResponse, *,
                  road_holding_output: str = "tyre_force_dynamic_n") -> dict[str, float]:
     """Comfort and road-holding indices normalised by a passive reference (lower = better).
 
-    ``J = integral_band G(f) df / integral_band G_ref(f) df`` (physics.md §8): comfort
+    ``J = integral_band G(f) df / integral_band G_ref(f) df`` (docs/model.md §8): comfort
     from the body acceleration gain over the body band, road holding from the dynamic
     tyre force gain over the wheel band.  The reference scores exactly 1.
 

@@ -47,7 +47,7 @@ passive_sweep:                # constant currents drawn as the passive curve of 
   currents_a: [0.3, 0.45, 0.6, 0.8, 1.0, 1.3, 1.6]
   reference_current_a: 0.3    # the passive reference of every index (scores 1)
 
-frequency:                    # variance gain on sine roads (physics.md section 8)
+frequency:                    # variance gain on sine roads (docs/model.md §8)
   enabled: true
   fidelity: map
   freq_hz: [0.5, 1.0, 1.5, 2.5, 4.0, 6.5, 10.0, 15.0, 20.0]

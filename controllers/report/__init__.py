@@ -35,7 +35,7 @@ What is computed
   about its own mean: the mean ride-height change ``ride_height_change_m``, which the
   per-scenario tables show, is left out); ``event_vdv``, for the VDV on the event scenarios
   (bump, pothole, step); ``J_comfort`` and ``J_road_holding``, the band indices of the
-  variance gain (:func:`ces_env.tools.frequency.band_indices`, physics.md §8);
+  variance gain (:func:`ces_env.tools.frequency.band_indices`, docs/model.md §8);
 * the variance gain of every controller on sine roads
   (:func:`ces_env.tools.frequency.variance_gain`).
 

@@ -1,8 +1,8 @@
 """The CES valve: a lumped-parameter two-stage, pilot-operated pressure-control valve.
 
-The chain of cause and effect is that of physics.md §1: solenoid current -> solenoid force
+The chain of cause and effect is that of docs/model.md §1: solenoid current -> solenoid force
 on the pilot poppet -> pilot shim opening -> pilot-chamber pressure -> main-poppet force
-balance -> main-stage metering -> valve inlet pressure.  Every state of physics.md §2.5 is
+balance -> main-stage metering -> valve inlet pressure.  Every state of docs/model.md §2.5 is
 integrated:
 
 =====  ==========  =========================================================  =====
@@ -18,7 +18,7 @@ index  name        meaning                                                    un
 7      p_pc        pilot chamber pressure behind the main poppet (absolute)    Pa
 =====  ==========  =========================================================  =====
 
-Flow paths (physics.md §2.1-2.2): inlet -> inner annular orifice -> toroid -> outer
+Flow paths (docs/model.md §2.1-2.2): inlet -> inner annular orifice -> toroid -> outer
 annular orifice -> outlet (paper eqs. 1-2); inlet -> feed orifice in the main poppet ->
 pilot chamber -> pilot shim gap -> outlet (paper eq. 3); an optional fixed bleed from the
 inlet to the outlet.  Inputs: current command [A], inflow into the inlet volume [m^3/s]

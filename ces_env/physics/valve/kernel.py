@@ -1,6 +1,6 @@
 """The compiled CES valve: its right-hand side, analytic Jacobian and flow-bench run.
 
-:func:`valve_core` is the valve ODE of physics.md §2 (8 states, written at an offset so
+:func:`valve_core` is the valve ODE of docs/model.md §2 (8 states, written at an offset so
 that the damper and the quarter car embed it); :func:`valve_core_jacobian` is its analytic
 Jacobian, with the slope helpers (:func:`interval_slope`, :func:`signed_sqrt_slope`,
 :func:`stop_force_slopes`, :func:`laminar_turbulent_slope`).  **The Jacobian is kept in
@@ -167,7 +167,7 @@ def interval(x, grid):
 def signed_sqrt(dp, dp_t):
     """``sign(dp) sqrt(|dp|)``, turned linear below ``dp_t`` (smooth, odd) [Pa^0.5].
 
-    Computed as ``dp / (dp^2 + dp_t^2)^(1/4)``: the orifice law of physics.md §2.1 with
+    Computed as ``dp / (dp^2 + dp_t^2)^(1/4)``: the orifice law of docs/model.md §2.1 with
     the laminar regularisation ``Numerics.pressure_regularisation_pa``.
 
     Parameters
@@ -190,7 +190,7 @@ def laminar_turbulent(dp, b):
     """``sign(dp) sqrt(|dp|) tanh(b sqrt(|dp|))`` [Pa^0.5]: the flow-number orifice law.
 
     Times ``Cq_max A sqrt(2 / rho)`` it is ``Q = Cq_max tanh(2 lambda / lambda_crit) A
-    sqrt(2 |dp| / rho)`` with ``lambda = (d / nu) sqrt(2 |dp| / rho)`` (physics.md §2.1
+    sqrt(2 |dp| / rho)`` with ``lambda = (d / nu) sqrt(2 |dp| / rho)`` (docs/model.md §2.1
     [std]) when ``b = 2 d sqrt(2 / rho) / (nu lambda_crit)``: laminar (``b dp``) at small
     drops, the turbulent ``sqrt(dp)`` at large ones; smooth and odd, no regularisation.
 
@@ -263,7 +263,7 @@ def signed_power(r, n, r_t):
 def stop_force(x, v, x_max, k_c, c_c, delta):
     """Force of the seat (x < 0) and stroke end (x > x_max) contacts, + = opening [N].
 
-    A one-sided penalty contact (physics.md §2.5): ``k_c pen`` plus damping ``c_c v``
+    A one-sided penalty contact (docs/model.md §2.5): ``k_c pen`` plus damping ``c_c v``
     ramped in over the first ``delta`` of penetration, never pulling.
 
     Parameters
@@ -309,7 +309,7 @@ def stop_force(x, v, x_max, k_c, c_c, delta):
 def valve_core(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, dydt, aux):
     """Valve derivatives for the 8 states at ``y[off:off+8]``, written to ``dydt``.
 
-    Equations (physics.md §2; paper eqs. 1-6):
+    Equations (docs/model.md §2; paper eqs. 1-6):
 
     * solenoid driver: ``di/dt = (i_cmd - i) / tau`` (§2.5);
     * pilot poppet: ``m_p x_p'' = (p_pc - p_out) A*(x_p) - F_sol(i, x_p)

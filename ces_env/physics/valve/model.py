@@ -39,13 +39,13 @@ from ces_env.physics.valve.parameters import (
 )
 
 #: Inflow range [m^3/s] over which the full valve model is validated: 0-50 L/min, the
-#: steady map's grid (:data:`ces_env.physics.reduction.DEFAULT_MAP_Q_LPM`; physics.md §2.6
+#: steady map's grid (:data:`ces_env.physics.reduction.DEFAULT_MAP_Q_LPM`; docs/model.md §2.6
 #: puts CES valves at 0-40 L/min).  The valve is uniflow: a negative inflow drives the inlet to the
 #: saturation pressure and the integration to millions of substeps.
 VALID_FLOW_M3_S = (0.0, 50.0 / 60000.0)
 #: Inflow range [m^3/s] of the pilot stage alone (``pilot_only``), 0-5 L/min [est: the
 #: paper's pilot bench and ``ces-valve bench`` run 0-3 L/min; at 20 L/min the shim is at
-#: its stroke end and the pilot pressure passes 170 bar, twice what physics.md §2.6
+#: its stroke end and the pilot pressure passes 170 bar, twice what docs/model.md §2.6
 #: expects of a pilot].
 VALID_PILOT_FLOW_M3_S = (0.0, 5.0 / 60000.0)
 

@@ -8,7 +8,7 @@ are loaded once per process).  Also the names and indices of the valve's states 
 diagnostic outputs, which the compiled kernel (:mod:`ces_env.physics.valve.kernel`) reads as
 globals: numba freezes them into the compiled code, and :mod:`ces_env.common.numba_cache`
 drops the on-disk cache whenever any source file changes, so a renumbering is never served
-stale.  Defaults land where physics.md §2.6 puts CES-class valves; each says where it comes
+stale.  Defaults land where docs/model.md §2.6 puts CES-class valves; each says where it comes
 from: [paper], [std] (standard or textbook value) or [est] (engineering estimate, a default
 to tune).  May import numpy, :mod:`ces_env.common.validation` and
 :mod:`ces_env.physics.tables`; no compiled code.
@@ -67,7 +67,7 @@ EVENT_CAVITATION = 1
 # ------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Oil:
-    """Damper oil (physics.md §2.6).
+    """Damper oil (docs/model.md §2.6).
 
     Attributes
     ----------
@@ -81,7 +81,7 @@ class Oil:
     saturation_pressure_pa : float
         Saturation pressure [Pa abs], 1.0e4 Pa [paper: the CFD's Zwart-Gerber saturation
         pressure]; in [0, 1e5].  A volume pressure that would fall below it is clamped there
-        after each substep and the run is flagged as cavitating (physics.md §2.5); the
+        after each substep and the run is flagged as cavitating (docs/model.md §2.5); the
         vapour volume is not tracked, so while a volume is clamped its liquid mass balance
         is not conserved. (A bulk modulus that falls towards zero near saturation was tried
         and rejected: it gives the Jacobian a large positive eigenvalue, on which a linearly
@@ -109,24 +109,24 @@ class Oil:
 
 #: Default solenoid force curve [est]: the magnetic force of a proportional solenoid grows
 #: about as i^2 at low current (unsaturated magnetic circuit) and about linearly towards
-#: full current; 22.6 N at 1.6 A sits in the 10-60 N of physics.md §2.6.  It works against
+#: full current; 22.6 N at 1.6 A sits in the 10-60 N of docs/model.md §2.6.  It works against
 #: the armature return spring (``PilotStage.return_spring_force_n``, 3.5 N), so the pilot
 #: is held open below about 0.55 A (the soft, bleed-like end) and pressure-controlling
 #: above; the curve was scaled by 22.6 / 18.5 from the previous calibration so that the
 #: hard end keeps its pressure (about 48 bar at 20 L/min, 3500 N of rebound force at
-#: 0.5 m/s on the default damper: physics.md §2.6 gives 3000-4000 N hardest).
+#: 0.5 m/s on the default damper: docs/model.md §2.6 gives 3000-4000 N hardest).
 _SOL_CURRENT_A = (0.0, 0.1, 0.2, 0.3, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0)
 _SOL_FORCE_N = (0.0, 0.06, 0.18, 0.43, 1.47, 4.15, 7.33, 10.87, 14.66, 18.57, 22.6, 26.27, 28.71)
 
 
 @dataclass(frozen=True)
 class Solenoid:
-    """Proportional solenoid with a current-controlled driver (physics.md §2.5).
+    """Proportional solenoid with a current-controlled driver (docs/model.md §2.5).
 
     Attributes
     ----------
     current_min_a, current_max_a : float
-        Control range [A], 0.3-1.6 A [est, physics.md §2.6; 0 A is a separate fail-safe
+        Control range [A], 0.3-1.6 A [est, docs/model.md §2.6; 0 A is a separate fail-safe
         state in real valves, not modelled]; each in [0, 5], ``current_max_a`` above
         ``current_min_a``.  Commands outside it raise ValueError.
     time_constant_s : float
@@ -204,7 +204,7 @@ class Solenoid:
 
 @dataclass(frozen=True)
 class PilotStage:
-    """Pilot poppet, shim spring and pilot gap (physics.md §2.2, 2.3, 2.6).
+    """Pilot poppet, shim spring and pilot gap (docs/model.md §2.2, 2.3, 2.6).
 
     The solenoid and the shim preload push the poppet closed; the pilot-chamber pressure
     on the effective shim area A*(x) pushes it open.
@@ -220,7 +220,7 @@ class PilotStage:
     max_stroke_m : float
         Stroke end [m], 0.3 mm [est: 0.05-0.5 mm]; in (1e-6, 5e-3].
     moving_mass_kg : float
-        Poppet + shim + armature [kg], 3 g [est: physics.md §2.6 gives 2-20 g; a light
+        Poppet + shim + armature [kg], 3 g [est: docs/model.md §2.6 gives 2-20 g; a light
         plunger armature]; in (1e-4, 0.2].  With the normally-open pilot the current step up
         ends with the pilot cracking open against a fast pressure rise, and its inertia sets
         part of the overshoot: 8 g (the previous default) with 100 N s/m gives 85-100 %, 3 g
@@ -242,7 +242,7 @@ class PilotStage:
         0.55 A, where the shim rests off its seat by ``-net / shim_rate`` (0.18 mm at 0.3 A)
         and the pilot path (feed orifice -> pilot chamber -> open pilot gap) keeps the pilot
         chamber near the outlet pressure, so the balanced main poppet opens at almost no
-        pressure: the low-speed bleed of physics.md §3 *Low-speed bleed*, set by the
+        pressure: the low-speed bleed of docs/model.md §3 *Low-speed bleed*, set by the
         current.  A larger value softens the soft end (4.5 N: about 0.5 bar at 2 L/min
         instead of 0.6) but lengthens the pilot's closing stroke and so the current step up
         (t63 20 ms at 4.5 N with 1000 N s/m of pilot damping).
@@ -312,7 +312,7 @@ class PilotStage:
 
 @dataclass(frozen=True)
 class MainStage:
-    """Main poppet with two annular orifices in series (physics.md §2.1, 2.6).
+    """Main poppet with two annular orifices in series (docs/model.md §2.1, 2.6).
 
     Attributes
     ----------
@@ -333,11 +333,11 @@ class MainStage:
     spring_rate_n_per_m, spring_preload_n : float
         Main spring rate [N/m] and preload [N], 20 N/mm with 0.2 N preload [est]; in
         [0, 1e6] and [0, 500].  The rate is above the 0.5-10 N/mm of a coil spring
-        (physics.md §2.6): it stands for a light clamped disc stack on the main poppet, as
+        (docs/model.md §2.6): it stands for a light clamped disc stack on the main poppet, as
         in damper valves.  With the pilot open (the soft end) the poppet is a spring-loaded
         blow-off whose lift grows with flow, about 0.5 mm at 20 L/min, so the softest force
         rises with velocity (3 bar at 21 L/min, about 290 N of rebound force at 0.5 m/s:
-        physics.md §2.6 gives 200-400 N); 25 N/mm gives about 3.4 bar, 100 N/mm (the
+        docs/model.md §2.6 gives 200-400 N); 25 N/mm gives about 3.4 bar, 100 N/mm (the
         previous calibration) 10 bar.  A softer spring lengthens the closing stroke on a
         current step up (20 N/mm: t63 about 9 ms). The small preload keeps the soft cracking
         pressure under 0.02 bar on the balanced poppet (see ``inner_edge_offset_m``).
@@ -360,7 +360,7 @@ class MainStage:
         [0.5, 1] and [0, 90].
     feed_orifice_diameter_m : float
         Diameter of the feed orifice from the inlet into the pilot chamber [m], 1.4 mm [est:
-        physics.md §2.6 gives 0.5-1.2 mm; this is above it]; in (1e-5, 5e-3].  The main
+        docs/model.md §2.6 gives 0.5-1.2 mm; this is above it]; in (1e-5, 5e-3].  The main
         poppet can close only as fast as the feed fills the pilot chamber behind it, and on
         a current step up from the soft end the inlet pressure is low, so the feed sets the
         closing time: 1.0 mm gives t63 about 14 ms, 1.4 mm 9 ms.  A larger feed passes more
@@ -380,7 +380,7 @@ class MainStage:
     bleed_discharge_coefficient : float
         Turbulent Cq_max of the bleed [-], 0.7 [std]; in [0.05, 1].
     bleed_critical_flow_number : float
-        lambda_crit of the bleed's laminar-turbulent blend [-], 1000 [std, physics.md §2.1],
+        lambda_crit of the bleed's laminar-turbulent blend [-], 1000 [std, docs/model.md §2.1],
         in [1, 1e5]:
         ``Q = Cq_max tanh(2 lambda / lambda_crit) A sqrt(2 dp / rho)`` with the flow
         number ``lambda = (d / nu) sqrt(2 dp / rho)``, so the bleed is laminar
@@ -454,7 +454,7 @@ class MainStage:
 
 @dataclass(frozen=True)
 class Volumes:
-    """Control volumes at zero lift (physics.md §2.5-2.6) [m^3].
+    """Control volumes at zero lift (docs/model.md §2.5-2.6) [m^3].
 
     Attributes
     ----------
@@ -488,7 +488,7 @@ class Numerics:
     contact_stiffness_n_per_m : float
         Penalty stiffness of seats and stroke ends [N/m], 1e8 N/m [est], in [1e4, 1e12]:
         under 1 um of penetration at the valve's largest seat forces.  The hard limits of
-        physics.md §2.5 are modelled as stiff, damped one-sided contacts so that one smooth
+        docs/model.md §2.5 are modelled as stiff, damped one-sided contacts so that one smooth
         right-hand side serves both the compiled integrator and the Radau reference.
     contact_damping_ratio : float
         Damping of the contact [-], 0.7 of critical [est]; in [0, 10].
@@ -605,7 +605,7 @@ class ValveParams:
     oil, solenoid, pilot, main, volumes, numerics : dataclasses
         See each class.
     variant : {"coupled", "standard"}
-        Flow model (physics.md §2.4): ``"coupled"`` uses lift-dependent tables (the
+        Flow model (docs/model.md §2.4): ``"coupled"`` uses lift-dependent tables (the
         paper's 1D-3D model); ``"standard"`` constant coefficients and jet angles (a 1D
         tool out of the box).
     friction : bool
