@@ -1,5 +1,5 @@
 # Two commands on a fresh machine:  `make report` (main job: the ces-bench report) and
-# `make test` (tests, lint and the API reference; `make docs` builds only the reference,
+# `make test` (tests, lint and the documentation site; `make docs` builds only the site,
 # into build/docs/index.html).
 # Both create the virtual environment .venv from this repo's own files when it is absent.
 PYTHON ?= python3
@@ -26,13 +26,15 @@ test: venv
 	$(BIN)/ruff check .
 	$(MAKE) docs
 
-# The API reference (docs/api) from the numpydoc docstrings; warnings are errors.
+# The documentation site (docs/: the pages, the examples gallery run from examples/, the
+# API reference generated from the numpydoc docstrings); warnings are errors.
 docs: venv
-	rm -rf docs/api/generated
-	$(BIN)/python -m sphinx -W --keep-going -q -b html docs/api build/docs
+	rm -rf docs/api/generated docs/auto_examples
+	$(BIN)/python -m sphinx -W --keep-going -q -b html docs build/docs
 
 lint: venv
 	$(BIN)/ruff check .
 
 clean:
-	rm -rf $(VENV) results .pytest_cache build docs/api/generated
+	rm -rf $(VENV) results .pytest_cache build docs/api/generated docs/auto_examples \
+		docs/sg_execution_times.rst
