@@ -46,7 +46,8 @@ CURRENTS = (0.3, 0.6, 1.0, 1.6)
 #: Stroke amplitude of the quasi-static dyno: 50 mm puts 1 m/s at 3.2 Hz and 0.1 m/s at
 #: 0.32 Hz, inside the 60/70 mm clearances (no end-stop force).
 AMPLITUDE_M = 0.05
-README = Path(__file__).resolve().parents[1] / "README.md"
+#: The page that holds the README's former dyno table (moved there by issue 23).
+README = Path(__file__).resolve().parents[1] / "docs" / "valve-and-damper.md"
 
 
 class QuasiStaticDamper:

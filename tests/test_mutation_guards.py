@@ -101,7 +101,12 @@ from controllers.harness import Scenario, evaluate
 from controllers.inverse_map import InverseValveMap
 from controllers.laws import body_critical_damping, sh_add_crossover, wheel_critical_damping
 
-README = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+#: The README and the documentation pages its tables moved to (issue 23: the environment,
+#: the valve and damper, the control laws), read as one text.
+README = "\n".join(
+    (Path(__file__).resolve().parents[1] / p).read_text(encoding="utf-8")
+    for p in ("README.md", "docs/environment.md", "docs/valve-and-damper.md",
+              "docs/controllers.md"))
 
 
 def _printed(value: float, text: str) -> bool:
