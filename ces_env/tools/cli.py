@@ -46,7 +46,10 @@ def valve_main(argv: list[str] | None = None) -> int:
     b.add_argument("--variant", choices=("coupled", "standard"), default="coupled")
     b.add_argument("--overwrite", action="store_true",
                    help="replace the files of an existing output directory")
+    _add_fit_parser(sub, "valve")
     args = parser.parse_args(argv)
+    if args.command == "fit":
+        return _valve_fit(args)
 
     from ces_env.physics.valve import ValveParams
     from ces_env.tools.flow_bench import run_default_bench
@@ -117,7 +120,10 @@ def damper_main(argv: list[str] | None = None) -> int:
                    help="cycles run before the recorded one")
     d.add_argument("--overwrite", action="store_true",
                    help="replace the files of an existing output directory")
+    _add_fit_parser(sub, "damper")
     args = parser.parse_args(argv)
+    if args.command == "fit":
+        return _damper_fit(args)
 
     from ces_env.physics.valve import ModelValidityWarning
     from ces_env.tools.dyno import run_default_dyno
@@ -139,6 +145,78 @@ def damper_main(argv: list[str] | None = None) -> int:
           f"  wall time {time.perf_counter() - t0:.1f} s")
     for reason in res.validity:  # also in summary.json ("validity")
         print(f"ces-damper: warning: {reason}", file=sys.stderr)
+    return 0
+
+
+def _add_fit_parser(sub, what: str) -> None:
+    """The ``fit`` subcommand of ``ces-valve`` and ``ces-damper`` (docs/calibration.md)."""
+    if what == "valve":
+        f = sub.add_parser("fit", help="fit valve parameters to measured p-Q data "
+                           "(docs/calibration.md)")
+        f.add_argument("data", nargs="?", default=None,
+                       help="p-Q CSV (current_a,flow_m3_s,pressure_drop_pa); default: the "
+                            "shipped SYNTHETIC data set")
+        f.add_argument("--variants", nargs="+", choices=("coupled", "standard"),
+                       default=["coupled", "standard"],
+                       help="flow-force variants fitted, the first one primary")
+        f.add_argument("--noise-pa", type=float, default=None,
+                       help="pressure noise [Pa] (default: the file's noise_pressure_pa)")
+        out = "results/valve-fit"
+    else:
+        f = sub.add_parser("fit", help="fit damper parameters to measured F-v data "
+                           "(docs/calibration.md)")
+        f.add_argument("data", nargs="?", default=None,
+                       help="F-v CSV (current_a,velocity_m_s,displacement_m,force_n); "
+                            "default: the shipped SYNTHETIC data set")
+        f.add_argument("--valve-params", default=None, metavar="JSON",
+                       help="valve parameter file (e.g. ces-valve fit's "
+                            "fitted_valve_params.json); default: the default valve")
+        f.add_argument("--noise-n", type=float, default=None,
+                       help="force noise [N] (default: the file's noise_force_n)")
+        out = "results/damper-fit"
+    f.add_argument("--params", nargs="+", default=None, metavar="PATH",
+                   help="parameters to fit, as dotted paths (default: the documented set)")
+    f.add_argument("--base", default=None, metavar="JSON",
+                   help="start parameter file (default: the package defaults)")
+    f.add_argument("--out", default=out, help="output directory")
+    f.add_argument("--overwrite", action="store_true",
+                   help="replace the files of an existing output directory")
+
+
+def _valve_fit(args: argparse.Namespace) -> int:
+    """Run ``ces-valve fit``: fit, write, print the estimates and the variant errors."""
+    from ces_env.tools import fit_valve as fv
+
+    t0 = time.perf_counter()
+    with exit_status("ces-valve", bad_input=(FileExistsError, ValueError), sigterm=True,
+                     interrupted=_FILES_COMPLETE) as status:
+        fit, paths = fv.run_valve_fit(args.data, args.out, names=args.params,
+                                      base_file=args.base, variants=args.variants,
+                                      noise_pa=args.noise_pa, overwrite=args.overwrite)
+    if status.code is not None:
+        return status.code
+    print(fv.fit_report(fit, args.out, time.perf_counter() - t0))
+    for vf in fit.fits.values():
+        for name, why in vf.result.fixed.items():
+            print(f"ces-valve: note ({vf.variant}): {name} {why}", file=sys.stderr)
+    return 0
+
+
+def _damper_fit(args: argparse.Namespace) -> int:
+    """Run ``ces-damper fit``: fit, write, print the estimates."""
+    from ces_env.tools import fit_damper as fd
+
+    t0 = time.perf_counter()
+    with exit_status("ces-damper", bad_input=(FileExistsError, ValueError), sigterm=True,
+                     interrupted=_FILES_COMPLETE) as status:
+        fit, paths = fd.run_damper_fit(args.data, args.out, names=args.params,
+                                       base_file=args.base, valve_file=args.valve_params,
+                                       noise_n=args.noise_n, overwrite=args.overwrite)
+    if status.code is not None:
+        return status.code
+    print(fd.fit_report(fit, args.out, time.perf_counter() - t0))
+    for name, why in fit.result.fixed.items():
+        print(f"ces-damper: note: {name} {why}", file=sys.stderr)
     return 0
 
 

@@ -1,0 +1,86 @@
+"""Coverage of the linearised 95 % intervals of ``ces-valve fit`` and ``ces-damper fit``.
+
+Run:  .venv/bin/python benchmarks/fit_coverage.py [--sets 20] [--what valve damper]
+
+For each of ``--sets`` held-out synthetic data sets (other perturbations than the shipped
+files: every default fit parameter drawn log-normally, 10 % spread, around its default;
+fresh noise), the fit starts from the defaults and the script records whether each true
+value lies in its interval, whether all of them do, the residual RMS over the noise
+level and the fit time.  A correct linearised interval covers its true value in about
+95 % of the sets; all six at once in about 0.95^6 = 74 % if they were independent
+(docs/calibration.md).  Not a timed test: a figure for the docs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from ces_env.physics.damper import DamperParams
+from ces_env.physics.valve import ValveParams
+from ces_env.tools import fit_damper as fd
+from ces_env.tools import fit_valve as fv
+from ces_env.tools.fit import get_path
+
+
+def draw(names, base, rng, specs, spread=0.10):
+    out = {}
+    for n in names:
+        v0 = get_path(base, n)
+        lo, hi = specs[n].lo, specs[n].hi
+        out[n] = float(np.clip(v0 * np.exp(rng.normal(0.0, spread)), lo, hi))
+    return out
+
+
+def run(what: str, sets: int) -> None:
+    rng = np.random.default_rng(12345)
+    inside: dict[str, list[bool]] = {}
+    all_in, rms_ratio, times = [], [], []
+    for k in range(sets):
+        if what == "valve":
+            truth = draw(fv.DEFAULT_VALVE_FIT, ValveParams(), rng, fv.VALVE_FIT_PARAMETERS)
+            data = fv.synthetic_valve_data(truth, seed=1000 + k)
+            fit = fv.fit_valve(data, variants=("coupled",))
+            res = fit.primary.result
+            noise = fit.noise_pa
+        else:
+            truth = draw(fd.DEFAULT_DAMPER_FIT, DamperParams(), rng, fd.DAMPER_FIT_PARAMETERS)
+            data = fd.synthetic_damper_data(truth, seed=2000 + k)
+            fit = fd.fit_damper(data)
+            res = fit.result
+            noise = fit.noise_n
+        ins = res.within_interval()
+        for n, ok in ins.items():
+            inside.setdefault(n, []).append(ok)
+        all_in.append(all(ins.values()))
+        rms_ratio.append(float(np.sqrt(np.mean(res.residuals ** 2)) / noise))
+        times.append(res.wall_s)
+        print(f"{what} set {k:2d}: all inside {all(ins.values())!s:5}  rms/noise "
+              f"{rms_ratio[-1]:.3f}  fit {res.wall_s:.2f} s  fixed {sorted(res.fixed)}",
+              flush=True)
+    print(f"\n{what}: coverage of the 95 % intervals over {sets} held-out synthetic sets")
+    for n, v in inside.items():
+        print(f"  {n:<40} {np.mean(v):6.0%}  ({sum(v)}/{len(v)})")
+    print(f"  {'all parameters at once':<40} {np.mean(all_in):6.0%}  "
+          f"({sum(all_in)}/{len(all_in)})")
+    print(f"  residual RMS / noise: median {np.median(rms_ratio):.3f}, max "
+          f"{np.max(rms_ratio):.3f};  fit time median {np.median(times):.2f} s, max "
+          f"{np.max(times):.2f} s\n")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sets", type=int, default=20)
+    ap.add_argument("--what", nargs="+", choices=("valve", "damper"),
+                    default=["valve", "damper"])
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    for what in args.what:
+        run(what, args.sets)
+    print(f"wall time {time.perf_counter() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,272 @@
+"""Calibration: ``ces-valve fit`` and ``ces-damper fit`` (docs/calibration.md).
+
+The held-out synthetic sets here use other perturbations and other noise seeds than the
+shipped files; the true values are the ones the sets were made with, never a copy of a
+fit's output.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ces_env.physics.damper import DamperParams
+from ces_env.physics.reduction import steady_map
+from ces_env.physics.valve import LPM, ValveParams
+from ces_env.tools import fit_damper as fd
+from ces_env.tools import fit_valve as fv
+from ces_env.tools.fit import (
+    DataFileError,
+    FitParameter,
+    fit_parameters,
+    format_data,
+    load_params_file,
+    read_data,
+    screen,
+    write_data,
+)
+
+#: A held-out valve: other perturbations than fit_valve.SHIPPED_TRUTH.
+VALVE_TRUTH = {"solenoid.force_gain": 0.93, "pilot.return_spring_force_n": 3.8,
+               "pilot.shim_rate_n_per_m": 1.45e4, "main.spring_rate_n_per_m": 1.75e4,
+               "main.feed_orifice_diameter_m": 1.5e-3, "main.bleed_diameter_m": 0.68e-3}
+DAMPER_TRUTH = {"gas_pressure_pa": 3.6e5, "gas_volume_m3": 1.7e-4,
+                "piston_leak_conductance_m3_s_pa": 1.2e-11,
+                "piston_check_diameter_m": 9.6e-3, "base_check_diameter_m": 11.0e-3,
+                "check_knee_velocity_m_s": 0.016}
+
+
+@pytest.fixture(scope="module")
+def valve_set():
+    """A small held-out p-Q set: 4 currents x 7 flows, 0.2 bar noise, seed 7."""
+    return fv.synthetic_valve_data(VALVE_TRUTH, currents_a=(0.3, 0.7, 1.1, 1.6),
+                                   flows_lpm=(1.0, 3.0, 6.0, 12.0, 20.0, 30.0, 40.0),
+                                   noise_pa=2.0e4, seed=7)
+
+
+# ------------------------------------------------------------------------------------
+# The steady solver
+# ------------------------------------------------------------------------------------
+def test_steady_state_is_the_limit_of_the_dynamic_model():
+    """Newton's steady state equals the dynamic model's settled pressure (no friction)."""
+    params = ValveParams(friction=False)
+    cur, q = (0.3, 0.9, 1.6), (0.0, 2.0, 10.0, 30.0)
+    smap = steady_map(params, currents_a=cur, q_lpm=q, hold_s=0.2, tol_pa=1.0,
+                      use_cache=False)
+    c, qq = np.meshgrid(cur, np.asarray(q) * LPM, indexing="ij")
+    dp = fv.steady_pressure_drop(params, c, qq)
+    assert np.max(np.abs(dp - smap.dp_pa)) < 500.0  # Pa, against up to 50 bar
+
+
+# ------------------------------------------------------------------------------------
+# Data files
+# ------------------------------------------------------------------------------------
+def test_data_file_round_trip(tmp_path, valve_set):
+    path = write_data(tmp_path / "pq.csv", valve_set, fv.VALVE_PQ)
+    back = fv.read_valve_pq(path)
+    assert back.synthetic and back.meta["noise_pressure_pa"] == 2.0e4
+    assert back.truth == valve_set.truth
+    for k, v in valve_set.columns.items():
+        np.testing.assert_allclose(back.columns[k], v, rtol=1e-9)
+    assert format_data(back, fv.VALVE_PQ) == path.read_text()
+
+
+def test_shipped_files_are_labelled_synthetic():
+    for path, reader in ((fv.SHIPPED_PQ_CSV, fv.read_valve_pq),
+                         (fd.SHIPPED_FV_CSV, fd.read_damper_fv)):
+        data = reader(path)
+        assert data.synthetic and "SYNTHETIC" in data.meta["source"]
+        assert data.truth  # the true values a fit is checked against
+
+
+GOOD = "# kind: valve-pq\ncurrent_a,flow_m3_s,pressure_drop_pa\n1.0,1e-4,2e6\n"
+
+
+@pytest.mark.parametrize("text, needle", [
+    (GOOD.replace("2e6", "abc"), "line 3: column 'pressure_drop_pa': value 'abc' is not"),
+    (GOOD.replace("1.0,", "9.0,"), "line 3: column 'current_a': value '9.0' is outside"),
+    (GOOD.replace("1e-4", "nan"), "column 'flow_m3_s': value 'nan' is outside"),
+    (GOOD.replace("flow_m3_s", "flow_lpm"), "line 2: unknown column(s) ['flow_lpm']"),
+    (GOOD.replace(",pressure_drop_pa", ""), "missing column(s) ['pressure_drop_pa']"),
+    (GOOD + "1.0,2e-4\n", "line 4: 2 values, the header has 3 columns"),
+    ("# noise_pa: 3\n" + GOOD, "line 1: unknown header key 'noise_pa'"),
+    ("# noise_pressure_pa: -1\n" + GOOD, "header key 'noise_pressure_pa': value '-1'"),
+    (GOOD.replace("valve-pq", "damper-fv"), "is not a valve-pq file"),
+    (GOOD.split("\n1.0")[0] + "\n", "no data rows"),
+    (GOOD + "# late\n", "line 4: a '#' line after the column names"),
+])
+def test_bad_files_name_file_line_column_value(tmp_path, text, needle):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(DataFileError) as err:
+        read_data(path, fv.VALVE_PQ)
+    assert str(path) in str(err.value) and needle in str(err.value)
+
+
+def test_missing_file_is_named(tmp_path):
+    with pytest.raises(DataFileError, match="nope.csv: cannot be read"):
+        fv.read_valve_pq(tmp_path / "nope.csv")
+
+
+# ------------------------------------------------------------------------------------
+# The estimator
+# ------------------------------------------------------------------------------------
+def test_screen_fixes_insensitive_and_collinear_parameters():
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=50) * 10
+    b = rng.normal(size=50) * 10
+    jac = np.column_stack([a, b, 2 * a, 1e-3 * b])  # col 2 collinear with 0, col 3 blind
+    ident = screen(jac, ["a", "b", "two_a", "blind"])
+    assert set(ident.fixed) == {"two_a", "blind"} or set(ident.fixed) == {"a", "blind"}
+    assert "not identifiable" in ident.fixed["blind"]
+    assert any("collinear" in v for v in ident.fixed.values())
+
+
+def test_linear_model_intervals_match_the_textbook():
+    """On a model linear in log space the intervals are the exact OLS t-intervals."""
+    x = np.linspace(0.0, 1.0, 30)
+    rng = np.random.default_rng(3)
+    y = 0.4 + 1.2 * x + rng.normal(0, 0.05, x.size)
+    specs = [FitParameter("a", "-", 1e-3, 1e3), FitParameter("b", "-", 1e-3, 1e3)]
+
+    def model(v):
+        return np.log(v["a"]) + np.log(v["b"]) * x
+
+    res, _ = fit_parameters(model, y, 0.05, specs, {"a": 1.0, "b": 1.0})
+    design = np.column_stack([np.ones_like(x), x])
+    coef, rss, *_ = np.linalg.lstsq(design, y, rcond=None)
+    from scipy.stats import t
+
+    se = np.sqrt(rss[0] / (x.size - 2) * np.diag(np.linalg.inv(design.T @ design)))
+    half = t.ppf(0.975, x.size - 2) * se
+    np.testing.assert_allclose(np.log(res.estimate), coef, atol=1e-6)
+    np.testing.assert_allclose(np.log(res.ci_high) - np.log(res.estimate), half, rtol=1e-3)
+
+
+# ------------------------------------------------------------------------------------
+# The valve fit
+# ------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def valve_fit(valve_set):
+    return fv.fit_valve(valve_set)
+
+
+def test_valve_fit_recovers_the_held_out_parameters(valve_fit):
+    res = valve_fit.fits["coupled"].result
+    assert set(res.names) == set(VALVE_TRUTH)
+    inside = res.within_interval()
+    assert all(inside.values()), res.table()
+    rms = float(np.sqrt(np.mean(res.residuals ** 2)))
+    assert rms < 1.5 * 2.0e4, rms
+    # and the fit moved: every estimate is nearer the truth than the start was
+    for n, est, s0 in zip(res.names, res.estimate, res.start, strict=True):
+        assert abs(np.log(est / VALVE_TRUTH[n])) < abs(np.log(s0 / VALVE_TRUTH[n])), n
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "known limitation (docs/calibration.md): a bleed smaller than the start puts the "
+    "hard-current, low-flow points past the main stage's cracking kink, where the "
+    "linearised interval of the bleed is far too narrow"))
+def test_valve_fit_interval_past_the_cracking_kink():
+    truth = {**VALVE_TRUTH, "main.bleed_diameter_m": 0.55e-3}
+    data = fv.synthetic_valve_data(truth, currents_a=(0.3, 0.7, 1.1, 1.6),
+                                   flows_lpm=(1.0, 3.0, 6.0, 12.0, 20.0, 30.0, 40.0),
+                                   noise_pa=2.0e4, seed=7)
+    res = fv.fit_valve(data, variants=("coupled",)).primary.result
+    assert all(res.within_interval().values()), res.table()
+
+
+def test_standard_variant_fits_worse(valve_fit):
+    """The paper's validation: the coupled model matches the (coupled) data better."""
+    rows = {r["current_a"]: r for r in valve_fit.error_table()}
+    assert rows["all"]["rms_bar_standard"] > 1.5 * rows["all"]["rms_bar_coupled"]
+    assert valve_fit.fits["standard"].result.s > valve_fit.fits["coupled"].result.s
+
+
+def test_net_preload_pair_is_refused_as_collinear(valve_set):
+    fit = fv.fit_valve(valve_set, ["pilot.return_spring_force_n", "pilot.shim_preload_n",
+                                   "solenoid.force_gain"], variants=("coupled",))
+    res = fit.primary.result
+    assert len(res.fixed) == 1
+    (name, why), = res.fixed.items()
+    assert name in ("pilot.return_spring_force_n", "pilot.shim_preload_n")
+    assert "collinear" in why
+
+
+def test_unknown_parameter_is_refused(valve_set):
+    with pytest.raises(ValueError, match="unknown valve fit parameter"):
+        fv.fit_valve(valve_set, ["pilot.nope"])
+
+
+def test_fitted_params_file_loads_to_the_fit(tmp_path, valve_fit):
+    paths = fv.write_valve_fit(valve_fit, tmp_path / "out")
+    loaded = load_params_file(paths["params"], ValveParams)
+    assert loaded == valve_fit.primary.params
+    std = load_params_file(paths["params_standard"], ValveParams)
+    assert std == valve_fit.fits["standard"].params and std.variant == "standard"
+
+
+# ------------------------------------------------------------------------------------
+# The damper fit
+# ------------------------------------------------------------------------------------
+def test_damper_fit_recovers_the_held_out_parameters():
+    data = fd.synthetic_damper_data(DAMPER_TRUTH, currents_a=(0.3, 1.0, 1.6),
+                                    velocities_m_s=(0.02, 0.05, 0.15, 0.4, 0.8),
+                                    loop=(0.025, 0.2, 12), noise_n=10.0, seed=11)
+    fit = fd.fit_damper(data)
+    res = fit.result
+    assert set(res.names) | set(res.fixed) == set(DAMPER_TRUTH)
+    # the knee is the one the screen may fix at these velocities (docs/calibration.md)
+    assert set(DAMPER_TRUTH) - {"check_knee_velocity_m_s"} <= set(res.names)
+    assert all(res.within_interval().values()), res.table()
+    assert float(np.sqrt(np.mean(res.residuals ** 2))) < 1.5 * 10.0
+    assert DamperParams().replace(**fit.overrides) == fit.damper
+
+
+def test_gas_volume_is_not_identifiable_without_displacement():
+    data = fd.synthetic_damper_data(DAMPER_TRUTH, currents_a=(0.3, 1.6),
+                                    velocities_m_s=(0.05, 0.3, 0.8), loop=None, seed=5)
+    fit = fd.fit_damper(data, ["gas_pressure_pa", "gas_volume_m3"])
+    assert list(fit.result.fixed) == ["gas_volume_m3"]
+    assert "not identifiable" in fit.result.fixed["gas_volume_m3"]
+
+
+# ------------------------------------------------------------------------------------
+# The commands
+# ------------------------------------------------------------------------------------
+def test_ces_valve_fit_writes_files_and_refuses_to_overwrite(tmp_path, valve_set, capsys):
+    from ces_env.tools.cli import valve_main
+
+    data = write_data(tmp_path / "pq.csv", valve_set, fv.VALVE_PQ)
+    out = tmp_path / "fit"
+    assert valve_main(["fit", str(data), "--out", str(out), "--variants", "coupled"]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"fitted_valve_params.json", "estimates.csv", "variant_errors.csv",
+            "residuals_pq.png", "fit_summary.json", "fitted_pq.csv"} <= names
+    summary = json.loads((out / "fit_summary.json").read_text())
+    assert summary["synthetic"] is True
+    assert "SYNTHETIC" in capsys.readouterr().out
+    before = (out / "estimates.csv").read_text()
+    assert valve_main(["fit", str(data), "--out", str(out)]) == 2
+    assert "pass --overwrite" in capsys.readouterr().err
+    assert (out / "estimates.csv").read_text() == before
+    bad = tmp_path / "bad.csv"
+    bad.write_text(GOOD.replace("2e6", "x"))
+    assert valve_main(["fit", str(bad), "--out", str(tmp_path / "b")]) == 2
+    assert "line 3: column 'pressure_drop_pa'" in capsys.readouterr().err
+
+
+def test_ces_damper_fit_writes_files(tmp_path, capsys):
+    from ces_env.tools.cli import damper_main
+
+    data = fd.synthetic_damper_data(DAMPER_TRUTH, currents_a=(0.3, 1.6),
+                                    velocities_m_s=(0.05, 0.3, 0.8), loop=None, seed=5)
+    path = write_data(tmp_path / "fv.csv", data, fd.DAMPER_FV)
+    out = tmp_path / "fit"
+    assert damper_main(["fit", str(path), "--out", str(out), "--params", "gas_pressure_pa",
+                        "piston_check_diameter_m"]) == 0
+    loaded = load_params_file(out / "fitted_damper_params.json", DamperParams)
+    assert loaded.gas_pressure_pa != DamperParams().gas_pressure_pa
+    assert damper_main(["fit", str(path), "--out", str(out)]) == 2
