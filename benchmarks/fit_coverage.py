@@ -37,7 +37,7 @@ def draw(names, base, rng, specs, spread=0.10):
 def run(what: str, sets: int) -> None:
     rng = np.random.default_rng(12345)
     inside: dict[str, list[bool]] = {}
-    all_in, rms_ratio, times = [], [], []
+    all_in, joint, rms_ratio, times = [], [], [], []
     for k in range(sets):
         if what == "valve":
             truth = draw(fv.DEFAULT_VALVE_FIT, ValveParams(), rng, fv.VALVE_FIT_PARAMETERS)
@@ -55,6 +55,7 @@ def run(what: str, sets: int) -> None:
         for n, ok in ins.items():
             inside.setdefault(n, []).append(ok)
         all_in.append(all(ins.values()))
+        joint.append(bool(res.joint_region and res.joint_region["truth_inside"]))
         rms_ratio.append(float(np.sqrt(np.mean(res.residuals ** 2)) / noise))
         times.append(res.wall_s)
         print(f"{what} set {k:2d}: all inside {all(ins.values())!s:5}  rms/noise "
@@ -65,6 +66,8 @@ def run(what: str, sets: int) -> None:
         print(f"  {n:<40} {np.mean(v):6.0%}  ({sum(v)}/{len(v)})")
     print(f"  {'all parameters at once':<40} {np.mean(all_in):6.0%}  "
           f"({sum(all_in)}/{len(all_in)})")
+    print(f"  {'joint likelihood-ratio region (Beale)':<40} {np.mean(joint):6.0%}  "
+          f"({sum(joint)}/{len(joint)})")
     print(f"  residual RMS / noise: median {np.median(rms_ratio):.3f}, max "
           f"{np.max(rms_ratio):.3f};  fit time median {np.median(times):.2f} s, max "
           f"{np.max(times):.2f} s\n")

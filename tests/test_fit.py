@@ -178,6 +178,14 @@ def test_valve_fit_interval_past_the_cracking_kink():
     assert all(res.within_interval().values()), res.table()
 
 
+def test_shipped_set_truth_lies_in_the_joint_region():
+    """The shipped set: its true values pass the likelihood-ratio test of the fit."""
+    data = fv.read_valve_pq(fv.SHIPPED_PQ_CSV)
+    res = fv.fit_valve(data, variants=("coupled",)).primary.result
+    assert res.joint_region is not None and res.joint_region["truth_inside"], res.joint_region
+    assert float(np.sqrt(np.mean(res.residuals ** 2))) < 2.0e4  # within the noise level
+
+
 def test_standard_variant_fits_worse(valve_fit):
     """The paper's validation: the coupled model matches the (coupled) data better."""
     rows = {r["current_a"]: r for r in valve_fit.error_table()}

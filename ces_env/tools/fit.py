@@ -23,6 +23,9 @@ This module holds what the two fits share:
 The valve model side is :mod:`ces_env.tools.fit_valve`, the damper's
 :mod:`ces_env.tools.fit_damper`.  May import numpy, scipy, :mod:`ces_env.common` and
 :mod:`ces_env.physics`.
+
+Why it is over 700 lines: the data-file format, the parameter paths and the estimator
+are the one calibration idea both fits share; about half is the numpydoc of the API.
 """
 
 from __future__ import annotations
@@ -585,6 +588,11 @@ class FitResult:
         :func:`scipy.optimize.least_squares`'s message.
     params : Any
         The fitted parameter dataclass.
+    joint_region : dict or None
+        Synthetic data only: whether the true values lie in the joint 95 %
+        likelihood-ratio region ``RSS <= RSS_min (1 + p/(n-p) F(p, n-p))`` (Beale 1960),
+        which needs no linearisation (``rss_truth``, ``rss_min``, ``rss_limit``,
+        ``truth_inside``).
     """
 
     names: list[str]
@@ -605,6 +613,7 @@ class FitResult:
     n_eval: int
     status: str
     params: Any = None
+    joint_region: dict[str, Any] | None = None
 
     def within_interval(self) -> dict[str, bool]:
         """Whether each true value (synthetic data) lies in its interval."""
@@ -649,6 +658,7 @@ class FitResult:
                                  if self.singular_values.size else float("nan")),
             "residual_std_noise_units": self.s, "dof": self.dof,
             "wall_s": round(self.wall_s, 3), "n_eval": self.n_eval, "status": self.status,
+            "joint_region_95": self.joint_region,
         }
 
 
@@ -772,6 +782,23 @@ def fit_parameters(
     sv = np.linalg.svd(jac / np.where(sens > 0, sens, 1.0), compute_uv=False)
     vals = values_of(z_hat, free)
     truth = dict(truth or {})
+    joint = None
+    if truth and all(specs[j].path in truth for j in free):
+        # Beale's likelihood-ratio region of non-linear least squares (no linearisation):
+        # RSS(theta) <= RSS_min (1 + p / (n - p) F_{0.95}(p, n - p))
+        from scipy.stats import f as f_dist
+
+        tv = {s.path: float(truth.get(s.path, start[s.path])) for s in specs}
+        r_t = (model(tv) - data) / sig
+        n_eval += 1
+        limit = float(r_w @ r_w) * (1.0 + p / dof * float(f_dist.ppf(CONFIDENCE, p, dof)))
+        from scipy.stats import chi2
+
+        known = float(r_w @ r_w) + float(chi2.ppf(CONFIDENCE, p))  # the stated noise
+        joint = {"rss_truth": float(r_t @ r_t), "rss_min": float(r_w @ r_w),
+                 "rss_limit": limit, "truth_inside": bool(r_t @ r_t <= limit),
+                 "rss_limit_known_noise": known,
+                 "truth_inside_known_noise": bool(r_t @ r_t <= known)}
     res = FitResult(
         names=[specs[j].path for j in free], units=[specs[j].unit for j in free],
         start=np.exp(z_start[free]), estimate=est,
@@ -781,5 +808,6 @@ def fit_parameters(
         singular_values=sv, s=math.sqrt(s2), dof=dof, residuals=r_w * sig,
         fixed=ident.fixed, truth={k: v for k, v in truth.items()
                                   if k in {specs[j].path for j in free}},
-        wall_s=time.perf_counter() - t0, n_eval=n_eval, status=str(sol.message))
+        wall_s=time.perf_counter() - t0, n_eval=n_eval, status=str(sol.message),
+        joint_region=joint)
     return res, vals

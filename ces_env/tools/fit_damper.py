@@ -523,9 +523,14 @@ def fit_report(fit: DamperFit, out_dir: str | os.PathLike, wall_s: float) -> str
              f"{', SYNTHETIC data' if fit.data.synthetic else ''}; noise {fit.noise_n:g} N)"
              f"  ->  {out_dir}",
              f"quasi-static model; residual std {r.s:.3g} x noise, {r.n_eval} model "
-             f"evaluations, {r.wall_s:.2f} s  (linearised 95 % intervals)", r.table(),
-             "\nRMS error [N] per current (fit - data):",
-             f"{'current [A]':<14}{'rebound':>12}{'compression':>14}"]
+             f"evaluations, {r.wall_s:.2f} s  (linearised 95 % intervals)", r.table()]
+    if r.joint_region is not None:
+        j = r.joint_region
+        lines.append(f"true values {'inside' if j['truth_inside'] else 'OUTSIDE'} the joint "
+                     f"95 % likelihood-ratio region (RSS at truth {j['rss_truth']:.1f}, "
+                     f"limit {j['rss_limit']:.1f})")
+    lines += ["\nRMS error [N] per current (fit - data):",
+              f"{'current [A]':<14}{'rebound':>12}{'compression':>14}"]
     for row in fit.error_table():
         cur = row["current_a"]
         label = f"{cur:g}" if isinstance(cur, float) else str(cur)

@@ -19,6 +19,9 @@ and reports the error of each per current (the paper's validation, Fig. 22 and 2
 perturbed parameters plus Gaussian noise); :func:`write_valve_fit` writes the files of
 ``ces-valve fit``.  May import numba, numpy, scipy, matplotlib (lazily), :mod:`ces_env.common`,
 :mod:`ces_env.physics` and :mod:`ces_env.tools.fit`.
+
+Why it is over 700 lines: the compiled steady solver, the valve's fit, its files and its
+command belong together (one forward model, one set of outputs); about half is numpydoc.
 """
 
 from __future__ import annotations
@@ -701,6 +704,11 @@ def fit_report(fit: ValveFit, out_dir: str | os.PathLike, wall_s: float) -> str:
         lines.append(f"\n{name} variant: residual std {r.s:.3g} x noise, {r.n_eval} model "
                      f"evaluations, {r.wall_s:.2f} s  (linearised 95 % intervals)")
         lines.append(r.table())
+        if r.joint_region is not None:
+            j = r.joint_region
+            lines.append(f"true values {'inside' if j['truth_inside'] else 'OUTSIDE'} the "
+                         f"joint 95 % likelihood-ratio region (RSS at truth {j['rss_truth']:.1f}"
+                         f", limit {j['rss_limit']:.1f})")
     err = fit.error_table()
     names = list(fit.fits)
     lines.append("\nRMS error [bar] per current (fit - data):")
