@@ -40,7 +40,7 @@ def main() -> None:
     parser.add_argument("--processes", type=int, default=2)
     parser.add_argument("--road", choices=("D-15mps", "C-20mps"), default="D-15mps")
     args = parser.parse_args()
-    scenario = [s for s in goal_scenarios("ces_env/SemiActiveQuarterCar-Comfort-v0")
+    scenario = [s for s in goal_scenarios("ces_env/SemiActiveQuarterCar-Comfort-v1")
                 if s.name == args.road]
     ref_a = 0.7 if args.road == "D-15mps" else 0.4  # the best constant on these roads
     laws = {f"constant {i:.1f} A": PassiveConstant(i) for i in (ref_a - 0.1, ref_a, ref_a + 0.1)}

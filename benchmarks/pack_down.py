@@ -25,7 +25,7 @@ DT_S = 1e-3
 def deflection_trace(fidelity: str, road: dict, current_a: float, duration_s: float,
                      seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Time [s] and deflection [m] of one constant-current episode."""
-    env = gym.make("ces_env/SemiActiveQuarterCar-v0", fidelity=fidelity, road=road,
+    env = gym.make("ces_env/SemiActiveQuarterCar-v1", fidelity=fidelity, road=road,
                    episode_duration_s=duration_s, control_period_s=DT_S,
                    action_mode="amperes")
     env.reset(seed=seed)

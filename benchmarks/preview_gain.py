@@ -34,7 +34,7 @@ from controllers.preview import DEFAULT_PREVIEW_TIME_S
 from training.evaluate import compare_controllers, goal_scenarios, paired_change
 from training.protocol import reserved_test_seeds
 
-ENV_ID = "ces_env/SemiActiveQuarterCar-Comfort-v0"
+ENV_ID = "ces_env/SemiActiveQuarterCar-Comfort-v1"
 #: Preview distances [m]: every 0.25 m up to 10 m (0.5 s at 20 m/s).
 PREVIEW_M = [round(0.25 * i, 2) for i in range(1, 41)]
 #: The metrics of the table: (harness column, heading).

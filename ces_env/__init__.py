@@ -1,12 +1,19 @@
 """CES semi-active suspension testbed.
 
-Importing the package registers the Gymnasium environment (idempotent):
+Importing the package registers the Gymnasium environments (idempotent), one namespaced
+id each:
 
-* ``gymnasium.make("ces_env/SemiActiveQuarterCar-v0")`` after ``import ces_env``;
-* ``gymnasium.make("ces_env:SemiActiveQuarterCar-v0")`` without a prior import;
-* the RL task presets ``ces_env/SemiActiveQuarterCar-{Comfort,RoadHolding,Balanced}-v0``
+* ``gymnasium.make("ces_env/SemiActiveQuarterCar-v1")`` after ``import ces_env``;
+* ``gymnasium.make("ces_env:ces_env/SemiActiveQuarterCar-v1")`` without a prior import
+  (Gymnasium imports the module named before the colon);
+* the RL task presets ``ces_env/SemiActiveQuarterCar-{Comfort,RoadHolding,Balanced}-v1``
   (:mod:`ces_env.env.presets`: ``map`` fidelity, 5 ms, 5 s, reward per second normalised so
   that passive softest scores about -1 per second).
+
+The version suffix is bumped whenever the behaviour (dynamics, reward, observation,
+defaults) changes (``docs/changelog.md``).  The ``-v0`` ids, namespaced and bare, are
+deprecated aliases (:data:`DEPRECATED_IDS`): they make the current environment and warn
+(``FutureWarning``) once per process, naming the id to use.
 
 Torch and stable-baselines3 are not needed to import it (the ``rl`` extra).
 """
@@ -17,32 +24,88 @@ from ces_env.common import numba_cache as _numba_cache
 
 _numba_cache.refresh()  # before any compiled module is imported
 
-__version__ = "0.1.0"
 
-ENV_ID = "ces_env/SemiActiveQuarterCar-v0"
-#: The same environment without the namespace, what ``"ces_env:SemiActiveQuarterCar-v0"``
-#: resolves to after Gymnasium imports the module.
-ENV_ID_PLAIN = "SemiActiveQuarterCar-v0"
+def _package_version() -> str:
+    """The installed distribution's version; a source checkout's ``pyproject.toml``
+    when ``ces-env`` is not installed; ``"0+unknown"`` when neither is there."""
+    import importlib.metadata
+    from pathlib import Path
+
+    try:
+        return importlib.metadata.version("ces-env")
+    except importlib.metadata.PackageNotFoundError:
+        pass
+    import tomllib
+
+    try:
+        with open(Path(__file__).resolve().parents[1] / "pyproject.toml", "rb") as f:
+            project = tomllib.load(f).get("project", {})
+        if project.get("name") == "ces-env":
+            return str(project["version"])
+    except (OSError, tomllib.TOMLDecodeError, KeyError):
+        pass
+    return "0+unknown"
+
+
+__version__ = _package_version()
+
+ENV_ID = "ces_env/SemiActiveQuarterCar-v1"
 
 #: The RL task presets (:mod:`ces_env.env.presets`): task name -> registered id.
-TASK_IDS: dict[str, str] = {t: f"ces_env/SemiActiveQuarterCar-{t}-v0"
+TASK_IDS: dict[str, str] = {t: f"ces_env/SemiActiveQuarterCar-{t}-v1"
                             for t in ("Comfort", "RoadHolding", "Balanced")}
 
-for _id in (ENV_ID, ENV_ID_PLAIN):
+#: Deprecated id -> the id to use.  The ``-v0`` ids (namespaced, and the bare duplicates
+#: that were registered beside them) name no behaviour of their own (it changed under
+#: them, docs/changelog.md): each makes the current environment, with a FutureWarning.
+DEPRECATED_IDS: dict[str, str] = {
+    old: new
+    for new in (ENV_ID, *TASK_IDS.values())
+    for old in (new.removesuffix("-v1") + "-v0",
+                new.split("/", 1)[1].removesuffix("-v1") + "-v0")
+}
+
+
+def current_id(env_id: str) -> str:
+    """The id to use for ``env_id``: itself, or what a deprecated id stands for.
+
+    Parameters
+    ----------
+    env_id : str
+        An env id, optionally ``ces_env:``-prefixed (Gymnasium's import form).
+
+    Returns
+    -------
+    str
+        ``env_id`` (without the prefix) when it is current or not this package's,
+        else its :data:`DEPRECATED_IDS` entry.  Warns nothing: the alias's ``make`` does.
+    """
+    bare = env_id.removeprefix("ces_env:")
+    return DEPRECATED_IDS.get(bare, bare)
+
+
+if ENV_ID not in registry:
+    register(
+        id=ENV_ID,
+        entry_point="ces_env.env.single:SemiActiveQuarterCarEnv",
+        vector_entry_point="ces_env.env.vector:SemiActiveQuarterCarVectorEnv",
+        disable_env_checker=False,
+    )
+for _task, _id in TASK_IDS.items():
     if _id not in registry:
         register(
             id=_id,
-            entry_point="ces_env.env.single:SemiActiveQuarterCarEnv",
-            vector_entry_point="ces_env.env.vector:SemiActiveQuarterCarVectorEnv",
+            entry_point="ces_env.env.presets:make_task_env",
+            vector_entry_point="ces_env.env.presets:make_task_vector_env",
+            kwargs={"task": _task},
             disable_env_checker=False,
         )
-for _task, _id in TASK_IDS.items():
-    for _tid in (_id, _id.split("/", 1)[1]):
-        if _tid not in registry:
-            register(
-                id=_tid,
-                entry_point="ces_env.env.presets:make_task_env",
-                vector_entry_point="ces_env.env.presets:make_task_vector_env",
-                kwargs={"task": _task},
-                disable_env_checker=False,
-            )
+for _old in DEPRECATED_IDS:
+    if _old not in registry:
+        register(
+            id=_old,
+            entry_point="ces_env.env.presets:make_deprecated_env",
+            vector_entry_point="ces_env.env.presets:make_deprecated_vector_env",
+            kwargs={"deprecated_id": _old},
+            disable_env_checker=False,
+        )

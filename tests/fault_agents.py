@@ -18,7 +18,7 @@ from pathlib import Path
 from stable_baselines3.common.policies import ActorCriticPolicy
 
 #: The task preset the bundles are made for (its sensors: the scenario's must match).
-COMFORT = "ces_env/SemiActiveQuarterCar-Comfort-v0"
+COMFORT = "ces_env/SemiActiveQuarterCar-Comfort-v1"
 #: What the policy can do when asked for an action.
 FAULTS = ("segfault", "exit", "hang", "none")
 

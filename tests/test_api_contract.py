@@ -130,7 +130,7 @@ def _table() -> MetricsTable:
     return MetricsTable([{"controller": "passive", "awk_rms_m_s2": 1.0}])
 
 
-_TASK = "ces_env/SemiActiveQuarterCar-Comfort-v0"
+_TASK = "ces_env/SemiActiveQuarterCar-Comfort-v1"
 
 #: How to call each override-taking callable with the unknown key ``k`` (like
 #: ``kwarg_unittest`` of python-control); each gets ``(k, tmp_path)``.

@@ -240,7 +240,7 @@ def test_sb3_trains_on_the_batched_env():
 
     from ces_env.env.sb3 import make_sb3_vec_env
 
-    venv = make_sb3_vec_env("ces_env/SemiActiveQuarterCar-Comfort-v0", num_envs=4, seed=0,
+    venv = make_sb3_vec_env("ces_env/SemiActiveQuarterCar-Comfort-v1", num_envs=4, seed=0,
                             episode_duration_s=0.1)
     model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu")
     model.learn(256)

@@ -16,7 +16,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-COMFORT = "ces_env/SemiActiveQuarterCar-Comfort-v0"
+COMFORT = "ces_env/SemiActiveQuarterCar-Comfort-v1"
 TINY = ["env_kwargs.episode_duration_s=2.5", "n_steps=64", "batch_size=32", "n_epochs=1",
         "n_envs=1", "env_wrapper=null", "policy_kwargs.net_arch=[8]"]
 

@@ -114,7 +114,7 @@ def test_hyperparams_read_exponent_floats(tmp_path):
     pytest.importorskip("stable_baselines3")
     from training.hyperparams import HyperparamError, load_hyperparams
 
-    env_id = "ces_env/SemiActiveQuarterCar-Comfort-v0"
+    env_id = "ces_env/SemiActiveQuarterCar-Comfort-v1"
     path = tmp_path / "sac.yml"
     path.write_text(f"{env_id}:\n  n_timesteps: 3e5\n  policy: MlpPolicy\n"
                     "  learning_rate: 3e-4\n  tau: 5e-3\n")
@@ -195,7 +195,7 @@ def test_every_yaml_reader_refuses_duplicates_and_yaml11_forms(tmp_path):
     bench.write_text(bench.read_text().replace("enabled: false", "enabled: no"))
     with pytest.raises(ConfigError, match=r"line 13: 'no' is a boolean in YAML 1\.1"):
         load_config(bench)
-    env_id = "ces_env/SemiActiveQuarterCar-Comfort-v0"
+    env_id = "ces_env/SemiActiveQuarterCar-Comfort-v1"
     hp = tmp_path / "sac.yml"
     entry = "  n_timesteps: 1000\n  policy: MlpPolicy\n"
     hp.write_text(f"{env_id}:\n{entry}{env_id}:\n{entry}  gamma: 0.5\n")

@@ -12,7 +12,7 @@ from ces_env.env.config import EnvConfig
 from ces_env.physics.layout import F_SPEED
 from ces_env.roads import cosine_bump
 
-ENV_ID = "ces_env/SemiActiveQuarterCar-v0"
+ENV_ID = "ces_env/SemiActiveQuarterCar-v1"
 
 
 def make(**kw):
@@ -26,7 +26,7 @@ def test_registered_under_both_ids_and_idempotent():
 
     importlib.reload(ces_env)  # registering twice must not raise or warn
     assert ENV_ID in gym.registry
-    env = gym.make("ces_env:SemiActiveQuarterCar-v0", fidelity="linear",
+    env = gym.make("ces_env:ces_env/SemiActiveQuarterCar-v1", fidelity="linear",
                    episode_duration_s=0.05)
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)

@@ -292,7 +292,7 @@ def test_the_front_door_gives_the_same_answer_as_the_config(changes):
     except (TypeError, ValueError) as exc:
         direct = exc
     try:
-        env = gym.make("ces_env/SemiActiveQuarterCar-v0", **kwargs)
+        env = gym.make("ces_env/SemiActiveQuarterCar-v1", **kwargs)
     except (TypeError, ValueError) as exc:
         assert direct is not None, f"gym.make refused what EnvConfig accepts: {exc}"
         assert isinstance(exc, type(direct)) or isinstance(direct, type(exc))
@@ -664,7 +664,7 @@ def test_hyperparameter_values_are_accepted_in_range_or_refused_by_key(algo_key,
     from training.hyperparams import HyperparamError, default_hyperparams_path, validate
 
     algo, key = algo_key
-    env_id = "ces_env/SemiActiveQuarterCar-Comfort-v0"
+    env_id = "ces_env/SemiActiveQuarterCar-Comfort-v1"
     entry = dict(load_yaml(default_hyperparams_path(algo))[env_id])
     entry[key] = value
     if key == "noise_std":

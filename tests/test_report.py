@@ -490,7 +490,7 @@ def test_one_name_one_law_the_tuned_gains_by_name_everywhere():
     from controllers.tune import TUNED_LAWS, load_tuned_gains
     from training.evaluate import compare_controllers
 
-    env = gym.make("ces_env/SemiActiveQuarterCar-v0", fidelity="map")
+    env = gym.make("ces_env/SemiActiveQuarterCar-v1", fidelity="map")
     tuned = load_tuned_gains()
     assert set(DERIVED_LAWS) == {f"{n}_derived" for n in TUNED_LAWS}
 

@@ -15,7 +15,7 @@ from controllers import evaluate
 from controllers.observers import OBSERVATION_WRAPPERS, RoughnessObservation, SkyhookResidual
 from training.evaluate import compare_controllers, goal_scenarios
 
-COMFORT = "ces_env/SemiActiveQuarterCar-Comfort-v0"
+COMFORT = "ces_env/SemiActiveQuarterCar-Comfort-v1"
 
 
 @pytest.fixture(scope="module")

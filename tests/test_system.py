@@ -221,7 +221,7 @@ def _ride_height_change(current_a: float, fidelity: str = "map") -> float:
     """Mean deflection after the first second, class C at 20 m/s, 10 s, seed 0 [m]."""
     import gymnasium as gym
 
-    env = gym.make("ces_env/SemiActiveQuarterCar-v0", fidelity=fidelity,
+    env = gym.make("ces_env/SemiActiveQuarterCar-v1", fidelity=fidelity,
                    road={"road_class": "C", "speed_m_s": 20.0}, episode_duration_s=10.0,
                    action_mode="amperes")
     env.reset(seed=0)

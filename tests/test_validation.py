@@ -85,7 +85,7 @@ def test_wrong_types_are_type_errors_naming_the_dotted_path(overrides, path):
     # the message must survive whole (issue 22: it used to end in "missing 2 required
     # positional arguments")
     with pytest.raises(TypeError) as err:
-        gym.make("ces_env/SemiActiveQuarterCar-v0", **overrides)
+        gym.make("ces_env/SemiActiveQuarterCar-v1", **overrides)
     assert isinstance(err.value, ValidationError)
     assert str(err.value).startswith(path + " = "), str(err.value)
     assert "was raised from the environment creator" in str(err.value)
@@ -133,7 +133,7 @@ def test_wrong_values_name_the_dotted_path_range_and_unit(overrides, message):
     with pytest.raises(ValueError, match=message):
         EnvConfig().replace(**overrides)
     with pytest.raises(ValueError, match=message):  # and through the front door
-        gym.make("ces_env/SemiActiveQuarterCar-v0", **overrides)
+        gym.make("ces_env/SemiActiveQuarterCar-v1", **overrides)
 
 
 #: Refusals the vector entry points must pass through with the field named (issue 22.1).
@@ -179,7 +179,7 @@ def test_the_environment_constructor_names_config_and_rejects_bool_seeds(env):
     with pytest.raises(TypeError, match=r"^config = "):
         SemiActiveQuarterCarEnv(config={"fidelity": "map"})
     with pytest.raises(TypeError, match=r"^config = 'dynamic' must be an EnvConfig or None"):
-        gym.make("ces_env/SemiActiveQuarterCar-v0", config="dynamic")
+        gym.make("ces_env/SemiActiveQuarterCar-v1", config="dynamic")
     for bad in (True, 1.0, "1", -1, [1]):
         with pytest.raises((TypeError, ValueError), match=r"^seed = "):
             env.reset(seed=bad)

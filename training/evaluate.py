@@ -78,7 +78,7 @@ def scenario_for(env_id: str, env_kwargs: Mapping[str, Any] | None = None, *,
     Parameters
     ----------
     env_id : str
-        e.g. ``ces_env/SemiActiveQuarterCar-Comfort-v0``.
+        e.g. ``ces_env/SemiActiveQuarterCar-Comfort-v1``.
     env_kwargs : mapping, optional
         The id's overrides (a bundle's ``env.kwargs``).
     name : str, optional

@@ -1,13 +1,13 @@
 """RL task presets: the environment configured for learning, registered beside the default.
 
-Importing :mod:`ces_env` registers, beside ``ces_env/SemiActiveQuarterCar-v0``:
+Importing :mod:`ces_env` registers, beside ``ces_env/SemiActiveQuarterCar-v1``:
 
 ===============================================  ==============================================
 id                                               objective (shares of the softest's cost)
 ===============================================  ==============================================
-``ces_env/SemiActiveQuarterCar-Comfort-v0``      comfort 0.80, road holding 0.15, travel 0.05
-``ces_env/SemiActiveQuarterCar-RoadHolding-v0``  comfort 0.15, road holding 0.80, travel 0.05
-``ces_env/SemiActiveQuarterCar-Balanced-v0``     comfort 0.475, road holding 0.475, travel 0.05
+``ces_env/SemiActiveQuarterCar-Comfort-v1``      comfort 0.80, road holding 0.15, travel 0.05
+``ces_env/SemiActiveQuarterCar-RoadHolding-v1``  comfort 0.15, road holding 0.80, travel 0.05
+``ces_env/SemiActiveQuarterCar-Balanced-v1``     comfort 0.475, road holding 0.475, travel 0.05
 ===============================================  ==============================================
 
 Every preset is the default environment (production sensors, Box(-1, 1) action) with:
@@ -43,7 +43,7 @@ returns of passive softest, the best constant current and skyhook on each preset
 ``docs/training.md`` (measured by ``python -m training.reference_returns``).
 
 Overrides merge recursively (:meth:`ces_env.env.config.EnvConfig.replace`):
-``gym.make("ces_env/SemiActiveQuarterCar-Comfort-v0", reward={"travel_weight": 0.2})``
+``gym.make("ces_env/SemiActiveQuarterCar-Comfort-v1", reward={"travel_weight": 0.2})``
 changes one weight and keeps the preset's others.  Gymnasium's own registration
 ``kwargs`` would be a shallow ``dict.update`` (the highway-env trap), so the presets are
 registered through :func:`make_task_env`, which does the merge.
@@ -52,10 +52,14 @@ registered through :func:`make_task_env`, which does the merge.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
-from ces_env import TASK_IDS
+import gymnasium as gym
+from gymnasium.envs.registration import load_env_creator
+
+from ces_env import DEPRECATED_IDS, TASK_IDS, current_id
 from ces_env.env.config import EnvConfig, RewardConfig
 from ces_env.env.single import SemiActiveQuarterCarEnv
 from ces_env.env.vector import SemiActiveQuarterCarVectorEnv
@@ -107,7 +111,7 @@ class TaskPreset:
     Attributes
     ----------
     name : str
-        The id's task part (``ces_env/SemiActiveQuarterCar-<name>-v0``).
+        The id's task part (``ces_env/SemiActiveQuarterCar-<name>-v1``).
     comfort_share, road_holding_share, travel_share : float
         Each term's share of the softest setting's cost rate (they sum to 1).
     description : str
@@ -181,7 +185,8 @@ def task_preset(name_or_id: str) -> TaskPreset:
     Parameters
     ----------
     name_or_id : str
-        A task name (``"Comfort"``) or its env id, with or without namespace.
+        A task name (``"Comfort"``) or its env id, optionally ``ces_env:``-prefixed; a
+        deprecated id (:data:`ces_env.DEPRECATED_IDS`) stands for its current one.
 
     Returns
     -------
@@ -192,9 +197,9 @@ def task_preset(name_or_id: str) -> TaskPreset:
     ValueError
         Not a task preset; the message lists them.
     """
+    key = current_id(name_or_id)
     for p in TASKS.values():
-        if name_or_id in (p.name, p.env_id, p.env_id.split("/", 1)[1],
-                          "ces_env:" + p.env_id.split("/", 1)[1]):
+        if key in (p.name, p.env_id):
             return p
     raise ValueError(f"{name_or_id!r} is not a task preset; known: "
                      f"{[p.env_id for p in TASKS.values()]}")
@@ -229,3 +234,72 @@ def make_task_vector_env(num_envs: int = 1, task: str = "Comfort", **overrides: 
         :class:`EnvConfig` fields, nested ones as dicts, merged into the preset.
     """
     return SemiActiveQuarterCarVectorEnv(num_envs, task_preset(task).config(**overrides))
+
+
+#: The deprecated ids already warned about in this process (one FutureWarning each).
+_WARNED: set[str] = set()
+
+
+def resolve_id(env_id: str) -> str:
+    """``env_id`` as the id to use, warning once per process when it is deprecated.
+
+    Parameters
+    ----------
+    env_id : str
+        An env id, optionally ``ces_env:``-prefixed.
+
+    Returns
+    -------
+    str
+        :func:`ces_env.current_id` of it; a deprecated id (:data:`ces_env.DEPRECATED_IDS`)
+        warns a ``FutureWarning`` naming the id to use, the first time in the process.
+    """
+    bare = env_id.removeprefix("ces_env:")
+    new = current_id(bare)
+    if bare in DEPRECATED_IDS and bare not in _WARNED:
+        _WARNED.add(bare)
+        warnings.warn(f"the env id {bare!r} is deprecated: use {new!r}, which makes the "
+                      "same environment (the -v0 ids name no behaviour of their own; "
+                      "docs/changelog.md)", FutureWarning, stacklevel=3)
+    return new
+
+
+def make_deprecated_env(deprecated_id: str, **kwargs: Any):
+    """The registered entry point of a deprecated id: its current id's environment.
+
+    Parameters
+    ----------
+    deprecated_id : str
+        A key of :data:`ces_env.DEPRECATED_IDS` (set by the registration).
+    **kwargs
+        What ``gymnasium.make`` passes on (``render_mode``, config overrides).
+
+    Returns
+    -------
+    SemiActiveQuarterCarEnv
+        What the current id's entry point makes with the same arguments (warns a
+        ``FutureWarning`` naming that id, once per process).
+    """
+    spec = gym.spec(resolve_id(deprecated_id))
+    return load_env_creator(spec.entry_point)(**{**spec.kwargs, **kwargs})
+
+
+def make_deprecated_vector_env(num_envs: int = 1, deprecated_id: str = "", **kwargs: Any):
+    """The registered vector entry point of a deprecated id (as :func:`make_deprecated_env`).
+
+    Parameters
+    ----------
+    num_envs : int
+        Cars in the batch.
+    deprecated_id : str
+        A key of :data:`ces_env.DEPRECATED_IDS`.
+    **kwargs
+        Config overrides.
+
+    Returns
+    -------
+    SemiActiveQuarterCarVectorEnv
+    """
+    spec = gym.spec(resolve_id(deprecated_id))
+    return load_env_creator(spec.vector_entry_point)(num_envs=num_envs,
+                                                     **{**spec.kwargs, **kwargs})

@@ -8,7 +8,9 @@ their episode (the final observation goes to ``infos[j]["terminal_observation"]`
 :class:`ces_env.env.batch.CarBatch`, so N cars step in two compiled calls instead of N
 Python environments.  Car j is seeded ``seed + j`` (``VecEnv.seed``), as ``DummyVecEnv``
 seeds its environments, so a run on :class:`CesVecEnv` and on ``DummyVecEnv`` over N
-single environments gives the same episodes.
+single environments gives the same episodes.  Its ``infos`` are SB3's list of one dict
+per car, as ``DummyVecEnv`` gives them: SB3 has no ``_key`` masks (those are the
+Gymnasium ``VectorEnv`` convention, which :mod:`ces_env.env.vector` follows).
 
 Importing this module needs stable-baselines3 (the ``rl`` extra); the rest of the
 package does not.
@@ -23,11 +25,11 @@ import numpy as np
 from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from ces_env import ENV_ID, ENV_ID_PLAIN, TASK_IDS
+from ces_env import ENV_ID, TASK_IDS
 from ces_env.common.validation import integer
 from ces_env.env.batch import actions_to_currents
 from ces_env.env.config import EnvConfig
-from ces_env.env.presets import task_preset
+from ces_env.env.presets import resolve_id, task_preset
 from ces_env.env.shell import TERMINATED, TRUNCATED
 from ces_env.env.vector import SemiActiveQuarterCarVectorEnv
 
@@ -268,8 +270,8 @@ def make_sb3_vec_env(env_id_or_config: str | EnvConfig | None = None, num_envs: 
     """
     options = {k: kwargs.pop(k) for k in ("info_keys", "per_car", "parallel") if k in kwargs}
     if isinstance(env_id_or_config, str):
-        env_id = env_id_or_config
-        if env_id in (ENV_ID, ENV_ID_PLAIN):
+        env_id = resolve_id(env_id_or_config)  # a deprecated id warns
+        if env_id == ENV_ID:
             config = EnvConfig().replace(**kwargs) if kwargs else EnvConfig()
         else:
             try:

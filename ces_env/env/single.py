@@ -94,7 +94,7 @@ class SemiActiveQuarterCarEnv(gym.Env):
     is in ``info["rewards"]``.  Weights in :class:`ces_env.env.config.RewardConfig`; with
     ``RewardConfig.per_second`` every term is also multiplied by the control period, so
     returns do not scale with ``1 / control_period_s`` (the RL task presets of
-    :mod:`ces_env.env.presets`, registered as ``ces_env/SemiActiveQuarterCar-<Task>-v0``).
+    :mod:`ces_env.env.presets`, registered as ``ces_env/SemiActiveQuarterCar-<Task>-v1``).
 
     The travel term takes the deflection from the static ride height (extension positive,
     as the ``deflection`` sensor; ``DamperParams.bump_clearance_m`` normalises both
@@ -145,14 +145,25 @@ class SemiActiveQuarterCarEnv(gym.Env):
 
     .. rubric:: Version history
 
-    v0: first release.  Later additions that leave v0's behaviour unchanged:
-    ``RewardConfig.per_second`` (default off) and the RL task presets registered beside
-    it (issue 10); ``randomize`` (default none), the compiled sensor pipeline of every
-    configuration, stepping an ended episode raising instead of returning frozen states,
-    the preview failing instead of clamping at the road's end (issue 11); the
-    ``flow_above_validated`` flag and the refusal of a duration that is not a whole
-    number of periods (issue 22).  Pre-drawn sensor noise (256 steps at a time) changed
-    the noise stream of a seed.
+    The rule (``docs/changelog.md``): the id's version is bumped whenever the
+    behaviour changes, that is the dynamics, the reward, the observation, the episode
+    end or a default; additions that leave every existing configuration's behaviour
+    unchanged (a new option whose default is the old behaviour) keep it.  The old ids
+    stay registered as deprecated aliases (a ``FutureWarning`` naming the new id).
+
+    v1 (issue 23): ``ces_env/SemiActiveQuarterCar-v1`` and the presets
+    ``ces_env/SemiActiveQuarterCar-<Task>-v1``, one namespaced id each.  The behaviour
+    is v0's as of this release; the bump marks that v0's behaviour changed across
+    releases without one: pre-drawn sensor noise (256 steps at a time) changed the noise
+    stream of a seed, stepping an ended episode raises instead of returning frozen
+    states, the preview fails instead of clamping at the road's end (issue 11), a
+    duration that is not a whole number of periods is refused (issue 22).
+
+    v0: first release (also registered without the namespace, ``SemiActiveQuarterCar-v0``;
+    both now deprecated aliases of v1).  Additions that left its behaviour unchanged:
+    ``RewardConfig.per_second`` (default off) and the RL task presets (issue 10);
+    ``randomize`` (default none) and the compiled sensor pipeline (issue 11); the
+    ``flow_above_validated`` flag (issue 22).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}

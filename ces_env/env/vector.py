@@ -4,7 +4,8 @@ The cars are one :class:`ces_env.env.batch.CarBatch` (the single environment is 
 one, so single and batched environments cannot drift apart): actions are mapped to
 currents by one vectorised call, the physics of all N cars is one kernel call (spread
 over numba's threads for large batches), observation, reward, termination and
-truncation one more; ``infos`` are arrays, never per-car dicts.  Python touches a car
+truncation one more; ``infos`` are arrays, never per-car dicts, each key with its
+Gymnasium ``_key`` mask (:func:`with_masks`).  Python touches a car
 only when it resets.  No process pool: a car-step costs about a microsecond.
 """
 
@@ -79,6 +80,32 @@ def check_seeds(seed: Any, n_cars: int) -> list[int | None]:
         raise _extended(exc, allowed) from None
 
 
+def with_masks(infos: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, np.ndarray]:
+    """``infos`` with Gymnasium's mask beside every key: ``infos["_key"]``, bool per car.
+
+    The convention of ``gymnasium.vector.VectorEnv._add_info`` (what
+    ``SyncVectorEnv`` returns): ``infos["_key"][j]`` says whether car j has an entry
+    ``key`` this call.  Here every car has every key at a step (``mask`` all True);
+    a reset with ``reset_mask`` marks only the cars it reset (the others' entries are
+    their current values, as in the arrays, but not this call's information).
+
+    Parameters
+    ----------
+    infos : dict
+        Key -> array with one row per car (:meth:`ces_env.env.batch.CarBatch.info_arrays`).
+    mask : ndarray of bool (N,)
+        The cars this call's infos belong to.
+
+    Returns
+    -------
+    dict
+        The same dict, a ``_key`` entry (a copy of ``mask``) added for every key.
+    """
+    for key in list(infos):
+        infos["_" + key] = mask.copy()
+    return infos
+
+
 def check_reset_mask(mask: Any, n_cars: int) -> np.ndarray:
     """``options["reset_mask"]`` of a batched reset as a bool array, checked.
 
@@ -149,7 +176,10 @@ class SemiActiveQuarterCarVectorEnv(VectorEnv):
     refused reset changes nothing.  ``step`` before the first ``reset`` raises
     RuntimeError.  ``infos`` holds the
     single environment's info entries as arrays (``rewards`` flattened to
-    ``reward_<term>``, ``failure`` as strings, ``""`` for none).
+    ``reward_<term>``, ``failure`` as strings, ``""`` for none), each with the boolean
+    ``_key`` mask of Gymnasium's vector convention (:func:`with_masks`; the keys the
+    single environment has are those of ``SyncVectorEnv`` over it, tested, except the
+    nested ``rewards`` dict, flat here so that every entry is one array).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -219,7 +249,7 @@ class SemiActiveQuarterCarVectorEnv(VectorEnv):
             self.rngs[j] = rng
         self._autoreset[mask] = False
         self._was_reset = True
-        return self.batch.shell.obs.copy(), self.batch.info_arrays()
+        return self.batch.shell.obs.copy(), with_masks(self.batch.info_arrays(), mask)
 
     def step(self, actions):
         """Advance every car one control period.
@@ -257,6 +287,6 @@ class SemiActiveQuarterCarVectorEnv(VectorEnv):
         rewards = sh.reward.copy()
         terminated = sh.done == TERMINATED
         truncated = sh.done == TRUNCATED
-        infos = batch.info_arrays()
+        infos = with_masks(batch.info_arrays(), np.ones(self.num_envs, dtype=bool))
         self._autoreset = terminated | truncated
         return sh.obs.copy(), rewards, terminated, truncated, infos

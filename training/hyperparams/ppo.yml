@@ -2,7 +2,7 @@
 # PPO needs many more steps than SAC but runs about 15x faster per step on the project's
 # 2-core CPU: 3.3k steps/s with 4 envs and the Kalman observation (3.9k without), so
 # n_timesteps 5e6 is about 26 minutes.
-ces_env/SemiActiveQuarterCar-Comfort-v0: &ppo
+ces_env/SemiActiveQuarterCar-Comfort-v1: &ppo
   n_timesteps: !!float 5e6
   policy: MlpPolicy
   # production sensors plus the Kalman filter's body and wheel velocity estimates (the
@@ -20,5 +20,5 @@ ces_env/SemiActiveQuarterCar-Comfort-v0: &ppo
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
-ces_env/SemiActiveQuarterCar-RoadHolding-v0: *ppo
-ces_env/SemiActiveQuarterCar-Balanced-v0: *ppo
+ces_env/SemiActiveQuarterCar-RoadHolding-v1: *ppo
+ces_env/SemiActiveQuarterCar-Balanced-v1: *ppo

@@ -1,7 +1,7 @@
 # RecurrentPPO (sb3-contrib; rl-zoo3 calls it ppo_lstm) on the ces_env RL task presets
 # (see sac.yml for the format and the presets).
 # rl-zoo3's format: `ces-train train --algo ppo_lstm` reads it, and so does
-#   python -m rl_zoo3.train --algo ppo_lstm --env ces_env/SemiActiveQuarterCar-Comfort-v0 \
+#   python -m rl_zoo3.train --algo ppo_lstm --env ces_env/SemiActiveQuarterCar-Comfort-v1 \
 #     --gym-packages ces_env --conf-file training/hyperparams/ppo_lstm.yml
 # Where it may help: partial observability.  The car senses accelerations and deflection,
 # not the road or the body velocity; the LSTM can integrate what one frame does not tell
@@ -12,7 +12,7 @@
 # n_timesteps: about 32 minutes on the project's 2-core CPU: RecurrentPPO trains at about
 # 520 steps/s there with 4 envs (one torch thread; PPO: 3 000-4 000), the LSTM's
 # backpropagation through each minibatch's sequences taking most of it.
-ces_env/SemiActiveQuarterCar-Comfort-v0: &ppo_lstm
+ces_env/SemiActiveQuarterCar-Comfort-v1: &ppo_lstm
   n_timesteps: !!float 1e6
   policy: MlpLstmPolicy         # rl-zoo3's ppo_lstm entries
   # the Kalman estimates as in ppo.yml (the observation that measurably works for PPO);
@@ -33,5 +33,5 @@ ces_env/SemiActiveQuarterCar-Comfort-v0: &ppo_lstm
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
-ces_env/SemiActiveQuarterCar-RoadHolding-v0: *ppo_lstm
-ces_env/SemiActiveQuarterCar-Balanced-v0: *ppo_lstm
+ces_env/SemiActiveQuarterCar-RoadHolding-v1: *ppo_lstm
+ces_env/SemiActiveQuarterCar-Balanced-v1: *ppo_lstm

@@ -1,5 +1,5 @@
 # TD3 on the ces_env RL task presets (see sac.yml for the format and the presets).
-ces_env/SemiActiveQuarterCar-Comfort-v0: &td3
+ces_env/SemiActiveQuarterCar-Comfort-v1: &td3
   n_timesteps: !!float 3e5
   policy: MlpPolicy
   # production sensors plus the Kalman filter's body and wheel velocity estimates (the
@@ -18,5 +18,5 @@ ces_env/SemiActiveQuarterCar-Comfort-v0: &td3
   gradient_steps: 1
   noise_type: normal
   noise_std: 0.2       # in the normalised action: 0.13 A
-ces_env/SemiActiveQuarterCar-RoadHolding-v0: *td3
-ces_env/SemiActiveQuarterCar-Balanced-v0: *td3
+ces_env/SemiActiveQuarterCar-RoadHolding-v1: *td3
+ces_env/SemiActiveQuarterCar-Balanced-v1: *td3

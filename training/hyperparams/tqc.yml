@@ -1,7 +1,7 @@
 # TQC (sb3-contrib: SAC with a distributional critic whose top quantiles are dropped) on
 # the ces_env RL task presets (see sac.yml for the format and the presets).
 # rl-zoo3's format: `ces-train train --algo tqc` reads it, and so does
-#   python -m rl_zoo3.train --algo tqc --env ces_env/SemiActiveQuarterCar-Comfort-v0 \
+#   python -m rl_zoo3.train --algo tqc --env ces_env/SemiActiveQuarterCar-Comfort-v1 \
 #     --gym-packages ces_env --conf-file training/hyperparams/tqc.yml
 # Where it may help: the car does not sense the road, so the return of a state is a wide
 # distribution; truncating its top quantiles curbs SAC's overestimation bias.  Unmeasured
@@ -11,7 +11,7 @@
 # quantiles, batch 256) makes a gradient step 4x SAC's here (51 against 206 per second,
 # one torch thread), so TQC learns at about 50 steps/s.  `--set
 # policy_kwargs.n_quantiles=10 top_quantiles_to_drop_per_net=1` is 2.5x faster.
-ces_env/SemiActiveQuarterCar-Comfort-v0: &tqc
+ces_env/SemiActiveQuarterCar-Comfort-v1: &tqc
   n_timesteps: !!float 1e5
   policy: MlpPolicy
   # production sensors plus the Kalman filter's body and wheel velocity estimates, as in
@@ -37,5 +37,5 @@ ces_env/SemiActiveQuarterCar-Comfort-v0: &tqc
   # TQC's default and the paper's for most tasks (2 of 25 per critic; rl-zoo3 uses 5
   # only for Hopper)
   top_quantiles_to_drop_per_net: 2
-ces_env/SemiActiveQuarterCar-RoadHolding-v0: *tqc
-ces_env/SemiActiveQuarterCar-Balanced-v0: *tqc
+ces_env/SemiActiveQuarterCar-RoadHolding-v1: *tqc
+ces_env/SemiActiveQuarterCar-Balanced-v1: *tqc

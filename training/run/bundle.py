@@ -37,7 +37,7 @@ if TYPE_CHECKING:
 
 
 def task_name(env_id: str) -> str:
-    """``Comfort`` for ``ces_env/SemiActiveQuarterCar-Comfort-v0``, else the id's name.
+    """``Comfort`` for ``ces_env/SemiActiveQuarterCar-Comfort-v1``, else the id's name.
 
     Parameters
     ----------

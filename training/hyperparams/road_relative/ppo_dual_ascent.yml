@@ -7,7 +7,7 @@
 #   ces-train train --algo ppo --hyperparams training/hyperparams/road_relative/ppo_dual_ascent.yml \
 #       --total-steps 3000000 --eval-freq 100000 --checkpoint-freq 1000000 \
 #       --out runs/ppo-dual-ascent
-ces_env/SemiActiveQuarterCar-Comfort-v0:
+ces_env/SemiActiveQuarterCar-Comfort-v1:
   n_timesteps: !!float 3e6
   policy: MlpPolicy
   env_wrapper:

@@ -6,7 +6,7 @@
 # road's best constant current, tyre price 1) on classes C and D at 15-20 m/s.
 #   ces-train train --algo ppo --hyperparams training/hyperparams/road_relative/ppo_residual.yml \
 #       --out runs/ppo-residual
-ces_env/SemiActiveQuarterCar-Comfort-v0:
+ces_env/SemiActiveQuarterCar-Comfort-v1:
   n_timesteps: !!float 2e6
   policy: MlpPolicy
   env_wrapper:

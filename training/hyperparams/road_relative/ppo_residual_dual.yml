@@ -10,7 +10,7 @@
 # constant, tyre load above 0.98 x the best constant's penalised).
 #   ces-train train --algo ppo --hyperparams training/hyperparams/road_relative/ppo_residual_dual.yml \
 #       --eval-freq 100000 --checkpoint-freq 500000 --out runs/ppo-residual-dual
-ces_env/SemiActiveQuarterCar-Comfort-v0:
+ces_env/SemiActiveQuarterCar-Comfort-v1:
   n_timesteps: !!float 2.5e6
   policy: MlpPolicy
   env_wrapper:
