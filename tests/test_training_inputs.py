@@ -16,7 +16,7 @@ from training.hyperparams import (  # noqa: E402
     load_hyperparams,
 )
 
-COMFORT = "ces_env/SemiActiveQuarterCar-Comfort-v0"
+COMFORT = "ces_env/SemiActiveQuarterCar-Comfort-v1"
 
 
 @pytest.mark.parametrize("algo, item, expected", [
@@ -75,13 +75,15 @@ COMFORT = "ces_env/SemiActiveQuarterCar-Comfort-v0"
 ])
 def test_bad_values_are_refused_with_the_set_item_and_the_range(algo, item, expected):
     """Today each of these trained (or failed deep in torch, or after the run directory
-    was written); now the message names the file, the env id, the ``--set`` item, the key
-    and the allowed range."""
+    was written); now the message names the ``--set`` item first (issue 23: the option is
+    to blame, not the default file it overrode), then the key, the allowed range and the
+    file and env id it overrode."""
     extra = ["noise_type=normal"] if item.startswith("noise_std=true") else []
     with pytest.raises(HyperparamError) as info:
         load_hyperparams(algo, COMFORT, overrides=[*extra, item])
     msg = str(info.value)
-    assert msg.startswith(f"{default_hyperparams_path(algo)} [{COMFORT}] (--set {item}): "), msg
+    assert msg.startswith(f"--set {item}: "), msg
+    assert msg.endswith(f" (overriding {default_hyperparams_path(algo)} [{COMFORT}])"), msg
     assert re.search(expected, msg), msg
 
 
@@ -144,5 +146,5 @@ def test_cli_refuses_bad_hyperparameters_before_writing_anything(tmp_path, capsy
     rc = main(["train", "--algo", "sac", "--set", "gamma=1.5", "--total-steps", "10",
                "--out", str(out), "--no-progress"])
     err = capsys.readouterr().err
-    assert rc == 2 and "(--set gamma=1.5): gamma = 1.5 is outside the allowed range" in err
+    assert rc == 2 and "ces-train: --set gamma=1.5: gamma = 1.5 is outside the allowed range" in err
     assert not out.exists()

@@ -27,7 +27,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from ces_env import TASK_IDS
+from ces_env import DEPRECATED_IDS, TASK_IDS, __version__, current_id
 from ces_env.common.cli import exit_status
 from ces_env.physics.damper import FIDELITIES
 from training.envs import VEC_ENVS
@@ -35,6 +35,33 @@ from training.envs import VEC_ENVS
 DEFAULT_ENV_ID = TASK_IDS["Comfort"]
 #: ``--road-randomization`` without a value.
 DEFAULT_ROAD_RANDOMIZATION = "B,C,D@10-30"
+#: How long a cold numba cache takes to compile before the first step [min] (``map``
+#: fidelity and the shell: a ``NUMBA_CACHE_DIR=$(mktemp -d)`` first step of the Comfort
+#: preset took 71 s on the shared 2-core development machine; ``dynamic``, 58 s).
+COMPILE_MINUTES = "1-2"
+
+
+def _fidelity(env_id: str, env_kwargs: dict) -> str:
+    """The valve fidelity ``gym.make(env_id, **env_kwargs)`` runs (nothing is built)."""
+    from ces_env.env.config import EnvConfig
+    from ces_env.env.presets import task_preset
+
+    if "fidelity" in env_kwargs:
+        return str(env_kwargs["fidelity"])
+    try:
+        return task_preset(env_id).config().fidelity
+    except ValueError:  # not a preset: the default environment (or another package's)
+        return EnvConfig().fidelity
+
+
+def _compile_notice(fidelity: str) -> None:
+    """Say once that the first step compiles, when the numba cache is cold."""
+    from ces_env.common.numba_cache import compile_notice
+    from ces_env.env.shell import shell_step
+    from ces_env.physics import system_kernel
+
+    compile_notice("ces-train", (getattr(system_kernel, f"step_{fidelity}", None),
+                                 shell_step), COMPILE_MINUTES)
 
 
 def parse_road_randomization(text: str) -> dict:
@@ -115,7 +142,7 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
 
     opts = dict(eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes,
                 n_test_episodes=args.test_episodes, checkpoint_freq=args.checkpoint_freq,
-                progress=not args.no_progress, tensorboard=args.tensorboard,
+                progress=args.progress, tensorboard=args.tensorboard,
                 torch_threads=args.torch_threads, vec_env=args.vec_env,
                 select_by=args.select_by)
     opts = {k: v for k, v in opts.items() if v is not None}
@@ -145,6 +172,7 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
                     run_dir = run_dir.parent.parent
                 base = read_run_config(run_dir)["options"]
                 options = dataclasses.replace(RunOptions(**base), **opts)
+            _compile_notice("map")
             m = resume_run(args.resume, args.total_steps, options)
             run_dir = Path(args.resume)
             if run_dir.name.startswith("step_"):
@@ -154,6 +182,11 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
             return 0
         algo = args.algo or "sac"
         env_id = args.env_id or DEFAULT_ENV_ID
+        if env_id.removeprefix("ces_env:") in DEPRECATED_IDS:
+            print(f"ces-train: --env-id {env_id} is deprecated: training "
+                  f"{current_id(env_id)}, the same environment (docs/changelog.md)",
+                  file=sys.stderr)
+            env_id = current_id(env_id)
         out = args.out or f"runs/{algo}-{env_id.split('/')[-1].split('-')[1]}"
         sets = [s for group in (args.set or []) for s in group]
         if args.address is not None and args.executor != "ray":
@@ -163,6 +196,14 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
         road = (parse_road_randomization(args.road_randomization)
                 if args.road_randomization else None)
         try:
+            from training.hyperparams import load_hyperparams
+            from training.run.options import check_vec_env
+
+            # checked here too (train checks again) so that a bad value is refused before
+            # the compile notice, and the notice names the fidelity that will compile
+            hp = load_hyperparams(algo, env_id, args.hyperparams, sets, road)
+            check_vec_env(hp, RunOptions(**opts))
+            _compile_notice(_fidelity(env_id, hp.env_kwargs))
             train(algo, env_id, out, hyperparams=args.hyperparams, overrides=sets,
                   total_steps=args.total_steps, seeds=1 if args.seeds is None else args.seeds,
                   first_seed=args.first_seed, options=RunOptions(**opts), command=command,
@@ -171,6 +212,10 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
         except RayConnectionError as exc:
             print(f"ces-train: --address {args.address}: {exc.reason}", file=sys.stderr)
             return 2
+        except HyperparamError as exc:
+            if args.env_id is not None and "no entry for env id" in str(exc):
+                raise HyperparamError(f"--env-id {args.env_id}: {exc}") from None
+            raise
     if status.code is not None:
         return status.code
     return 0
@@ -206,6 +251,7 @@ def _evaluate(args: argparse.Namespace) -> int:
                               discard_s=args.discard, roads=roads)
         seeds = args.seeds if args.seeds else reserved_test_seeds(args.n_seeds)
         cal = calibration_seeds(args.calibration_roads) if args.calibration_roads else []
+        _compile_notice(args.fidelity)
         ev = evaluate_bundle(args.path, scen, seeds, compare=args.compare, which=args.which,
                              processes=args.processes, progress=args.progress,
                              calibration=cal, run_timeout_s=args.run_timeout)
@@ -251,6 +297,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     d = RunOptions()
     p = argparse.ArgumentParser(prog="ces-train", description=__doc__.split("\n\n")[0])
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}",
+                   help="print the package version and exit")
     sub = p.add_subparsers(dest="command", required=True)
     t = sub.add_parser("train", help="train agents (the seed protocol) and write bundles",
                        description="Train --seeds N independent agents; each run writes a "
@@ -302,8 +350,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     tb = t.add_mutually_exclusive_group()
     tb.add_argument("--tensorboard", dest="tensorboard", action="store_true", default=None,
                     help="TensorBoard logs in RUN/tb (default: when tensorboard is installed)")
-    tb.add_argument("--no-tensorboard", dest="tensorboard", action="store_false")
-    t.add_argument("--no-progress", action="store_true", help="no progress lines")
+    tb.add_argument("--no-tensorboard", dest="tensorboard", action="store_false",
+                    help="no TensorBoard logs")
+    t.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
+                   help="progress lines while training (default: on)")
     t.add_argument("--vec-env", choices=VEC_ENVS, default=None,
                    help="training envs: dummy (SB3 DummyVecEnv over single envs, default; "
                         "takes env_wrapper) or batched (all cars in two compiled calls a "
@@ -319,12 +369,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     e = sub.add_parser("evaluate", help="a bundle through the harness vs the passive and "
                                         "tuned laws, on held-out roads")
     e.add_argument("path", help="the bundle directory (OUT/seed_<s>)")
-    e.add_argument("--which", choices=("best", "final"), default="best")
-    e.add_argument("--fidelity", choices=FIDELITIES, default="dynamic")
+    e.add_argument("--which", choices=("best", "final"), default="best",
+                   help="the bundle's model: best (chosen by validation) or final "
+                        "(default best)")
+    e.add_argument("--fidelity", choices=FIDELITIES, default="dynamic",
+                   help="valve model of the scenarios (default dynamic)")
     e.add_argument("--control-period", type=float, default=1e-3, metavar="S",
                    help="scenario control period [s] (default 0.001; must divide the agent's)")
-    e.add_argument("--duration", type=float, default=10.0, metavar="S")
-    e.add_argument("--discard", type=float, default=1.0, metavar="S")
+    e.add_argument("--duration", type=float, default=10.0, metavar="S",
+                   help="episode length [s] (default 10)")
+    e.add_argument("--discard", type=float, default=1.0, metavar="S",
+                   help="start of each episode left out of the metrics [s] (default 1)")
     e.add_argument("--road", nargs="+", default=None, metavar="CLASS@SPEED",
                    help="ISO 8608 roads, e.g. C@20 D@15 (default: the goal's)")
     e.add_argument("--seeds", type=int, nargs="+", default=None,
@@ -345,11 +400,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                         "reported as a failed row (default: 600 s + 60 s per simulated "
                         "second on worker processes; none in this process; a given limit "
                         "runs in one worker process at least)")
-    e.add_argument("--progress", action="store_true", help="a line per run")
+    e.add_argument("--progress", action=argparse.BooleanOptionalAction, default=False,
+                   help="a line per run (default: off)")
     e.add_argument("--out", default=None, help="write evaluation.json, metrics.csv there")
 
     k = sub.add_parser("keys", help="the hyperparameter keys of an algorithm")
-    k.add_argument("--algo", choices=sorted(ALGOS), default="sac")
+    k.add_argument("--algo", choices=sorted(ALGOS), default="sac",
+                   help="the algorithm (default sac)")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="ces-train: %(message)s")
     if args.command == "train":

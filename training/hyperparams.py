@@ -4,7 +4,7 @@ One YAML file per algorithm (``training/hyperparams/sac.yml``, ``td3.yml``, ``pp
 and sb3-contrib's ``tqc.yml`` and ``ppo_lstm.yml``, rl-zoo3's name of RecurrentPPO), keyed
 by environment id, each entry the keys rl-zoo3 reads::
 
-    ces_env/SemiActiveQuarterCar-Comfort-v0:
+    ces_env/SemiActiveQuarterCar-Comfort-v1:
       n_timesteps: !!float 3e5
       policy: MlpPolicy
       normalize: "{'norm_obs': True, 'norm_reward': True}"
@@ -13,7 +13,7 @@ by environment id, each entry the keys rl-zoo3 reads::
       ...
 
 so the same files work with ``python -m rl_zoo3.train --algo sac --env
-ces_env/SemiActiveQuarterCar-Comfort-v0 --gym-packages ces_env --conf-file
+ces_env/SemiActiveQuarterCar-Comfort-v1 --gym-packages ces_env --conf-file
 training/hyperparams/sac.yml``.  Keys: :data:`ZOO_KEYS` (``n_timesteps``, ``policy``,
 ``n_envs``, ``normalize``, ``policy_kwargs``, ``env_kwargs``, ``frame_stack``,
 ``env_wrapper``, ``noise_type``, ``noise_std``) and the algorithm's constructor
@@ -38,9 +38,10 @@ numbers, strings and ``nn.<Module>`` names), not by ``eval``.
 
 Every numeric and boolean value is checked against its allowed range before any training
 starts (:data:`ARG_SPECS`, :data:`NORMALIZE_SPECS`, :data:`POLICY_KWARGS_SPECS`): the
-message names the file, the env id, the ``--set`` item that gave the value, the key and
-the range (``sac.yml [ces_env/...-v0] (--set gamma=1.5): gamma = 1.5 is outside the
-allowed range [0.0, 1.0]``).
+message names the key and the range, and first what gave the value: the ``--set`` item
+(``--set gamma=1.5: gamma = 1.5 is outside the allowed range [0.0, 1.0] (overriding
+sac.yml [ces_env/...-v1])``) or else the file and the env id (``sac.yml
+[ces_env/...-v1]: gamma = 1.5 ...``).
 
 Why it is over 700 lines: one reader of rl-zoo3-format hyperparameter files; about 490
 lines are code and the rest the documentation of every key, range and override rule.
@@ -708,8 +709,9 @@ def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None,
     except HyperparamError as exc:
         where = f"{path} [{env_id}]"
         item = _override_of(exc.key, overrides)
-        if item is not None:
-            where += f" (--set {item})"
+        if item is not None:  # the --set item is to blame, not the file it overrode
+            raise HyperparamError(f"--set {item}: {exc} (overriding {where})",
+                                  key=exc.key) from None
         raise HyperparamError(f"{where}: {exc}", key=exc.key) from None
 
 

@@ -30,8 +30,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["check_out_dir", "make_out_dir", "atomic_write_text", "atomic_write_json",
-           "atomic_write_csv", "atomic_write_records_csv", "save_figure"]
+__all__ = ["check_out_dir", "out_dir_problem", "make_out_dir", "atomic_write_text",
+           "atomic_write_json", "atomic_write_csv", "atomic_write_records_csv", "save_figure"]
 
 
 def check_out_dir(out: str | os.PathLike, overwrite: bool, *,
@@ -67,6 +67,37 @@ def check_out_dir(out: str | os.PathLike, overwrite: bool, *,
         raise error(f"output directory {out} exists and is not empty; pass --overwrite "
                     "(overwrite=True) to replace its files, or choose another --out")
     return out
+
+
+def out_dir_problem(out: str | os.PathLike, overwrite: bool, option: str = "--out") -> str | None:
+    """What :func:`check_out_dir` refuses, in a command line's words only.
+
+    :func:`check_out_dir` speaks to both (``--overwrite (overwrite=True)``); a command
+    checks its ``--out`` with this first.
+
+    Parameters
+    ----------
+    out : path-like
+        The ``option``'s value.
+    overwrite : bool
+        ``--overwrite`` was given.
+    option : str
+        The option that named ``out``.
+
+    Returns
+    -------
+    str or None
+        ``"--out DIR exists and is not empty; pass --overwrite to replace its files, or
+        choose another --out"`` (or: is not a directory); None when ``out`` is fine.
+    """
+    try:
+        check_out_dir(out, overwrite)
+    except FileExistsError:
+        if Path(out).is_dir():
+            return (f"{option} {out} exists and is not empty; pass --overwrite to replace "
+                    f"its files, or choose another {option}")
+        return f"{option} {out} exists and is not a directory"
+    return None
 
 
 def make_out_dir(out: str | os.PathLike, overwrite: bool) -> Path:

@@ -3,6 +3,11 @@
 Exit statuses and messages come from :class:`ces_env.common.cli.exit_status`: 0 done,
 2 bad input or an existing output directory (without ``--overwrite``), 130 interrupted
 (Ctrl-C), 143 terminated (SIGTERM; handled as Ctrl-C is, finished files are complete).
+Messages speak the command line: a bad value names its option (``--currents[0] = 5.0 A
+...``, not the API's ``currents_a``), an existing output directory asks for
+``--overwrite``.  ``--version`` prints the package version.  A first run (a cold numba
+cache) says on stderr that it compiles, before it does
+(:func:`ces_env.common.numba_cache.compile_notice`).
 ``ces-bench`` (the controller report) lives in :mod:`controllers.report.cli`.  May import
 the tools (lazily, after the arguments are read) and :mod:`ces_env.common`.
 """
@@ -10,14 +15,58 @@ the tools (lazily, after the arguments are read) and :mod:`ces_env.common`.
 from __future__ import annotations
 
 import argparse
+import inspect
+import re
 import sys
 import time
 import warnings
 
+from ces_env import __version__
 from ces_env.common.cli import exit_status
+from ces_env.common.files import out_dir_problem
 
 #: What an interruption leaves behind (every file is written atomically).
 _FILES_COMPLETE = "; finished files are complete, none is half-written"
+#: How long a cold numba cache takes to compile, per command [min] (measured on the
+#: 2-core development machine, shared: ``NUMBA_CACHE_DIR=$(mktemp -d) ces-valve bench``
+#: 43 s against 4 s warm, ``... ces-damper dyno`` 92 s against 15 s warm).
+COMPILE_MINUTES = {"ces-valve": "1", "ces-damper": "1-2"}
+
+#: The dyno's API names in its messages -> the ``ces-damper dyno`` options.
+_DYNO_OPTIONS = (
+    (re.compile(r"\bcurrents_a\b"), "--currents"),
+    (re.compile(r"\bvelocities_m_s\b"), "--velocities"),
+    (re.compile(r"\bsettle_cycles\b"), "--settle-cycles"),
+    (re.compile(r"\bamplitude_m = ([-+0-9.eE]+) m\b"),
+     lambda m: f"--amplitude-mm {float(m.group(1)) * 1e3:g}"),
+    (re.compile(r"\bamplitude_m\b"), "--amplitude-mm"),
+    (re.compile(r"the velocity or control_period_s, or"), "a velocity, or"),
+)
+
+
+def cli_dyno_message(message: str) -> str:
+    """A dyno error message in ``ces-damper dyno``'s words (its options, not the API's).
+
+    Parameters
+    ----------
+    message : str
+        What :func:`ces_env.tools.dyno.check_dyno_inputs` raised.
+
+    Returns
+    -------
+    str
+        The message with ``currents_a``, ``velocities_m_s``, ``settle_cycles`` and
+        ``amplitude_m = X m`` (as ``--amplitude-mm``, in mm) named as the options that
+        set them.  (The amplitude's own range is checked by the command, in mm.)
+    """
+    for pattern, repl in _DYNO_OPTIONS:
+        message = pattern.sub(repl, message)
+    return message
+
+
+def _add_version(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}",
+                        help="print the package version and exit")
 
 
 def valve_main(argv: list[str] | None = None) -> int:
@@ -42,15 +91,27 @@ def valve_main(argv: list[str] | None = None) -> int:
     )
     sub = parser.add_subparsers(dest="command", required=True)
     b = sub.add_parser("bench", help="saw-tooth p-Q bench, pilot bench, step response, map")
-    b.add_argument("--out", default="results/valve-bench", help="output directory")
-    b.add_argument("--variant", choices=("coupled", "standard"), default="coupled")
+    _add_version(parser)
+    b.add_argument("--out", default="results/valve-bench",
+                   help="output directory (default %(default)s)")
+    b.add_argument("--variant", choices=("coupled", "standard"), default="coupled",
+                   help="flow model: coupled (the main stage's lift feeds back on the "
+                        "pilot) or standard (the textbook two-orifice valve); default "
+                        "%(default)s")
     b.add_argument("--overwrite", action="store_true",
                    help="replace the files of an existing output directory")
     args = parser.parse_args(argv)
+    problem = out_dir_problem(args.out, args.overwrite)
+    if problem:
+        print(f"ces-valve: {problem}", file=sys.stderr)
+        return 2
 
+    from ces_env.common.numba_cache import compile_notice
     from ces_env.physics.valve import ValveParams
+    from ces_env.physics.valve.kernel import valve_rhs, valve_run
     from ces_env.tools.flow_bench import run_default_bench
 
+    compile_notice("ces-valve", (valve_run, valve_rhs), COMPILE_MINUTES["ces-valve"])
     t0 = time.perf_counter()
     with exit_status("ces-valve", bad_input=(FileExistsError,), sigterm=True,
                      interrupted=_FILES_COMPLETE) as status:
@@ -104,32 +165,63 @@ def damper_main(argv: list[str] | None = None) -> int:
     )
     sub = parser.add_subparsers(dest="command", required=True)
     d = sub.add_parser("dyno", help="sinusoidal strokes: F-x and F-v loops, peak F-v curve")
-    d.add_argument("--out", default="results/damper-dyno", help="output directory")
-    d.add_argument("--fidelity", choices=("dynamic", "map", "linear"), default="dynamic")
+    _add_version(parser)
+    d.add_argument("--out", default="results/damper-dyno",
+                   help="output directory (default %(default)s)")
+    d.add_argument("--fidelity", choices=("dynamic", "map", "linear"), default="dynamic",
+                   help="valve model: dynamic (the valve ODE), map (steady map plus lag) "
+                        "or linear (viscous c(i)); default %(default)s")
     d.add_argument("--currents", type=float, nargs="+", default=list(DEFAULT_CURRENTS_A),
-                   metavar="A", help="solenoid currents [A]")
+                   metavar="A", help="solenoid currents [A] (default %(default)s)")
     d.add_argument("--velocities", type=float, nargs="+",
                    default=list(DEFAULT_VELOCITIES_M_S), metavar="M_S",
-                   help="peak stroke velocities [m/s]")
+                   help="peak stroke velocities [m/s] (default %(default)s)")
     d.add_argument("--amplitude-mm", type=float, default=DEFAULT_AMPLITUDE_M * 1e3,
-                   help="stroke amplitude [mm]")
+                   help="stroke amplitude [mm] (default %(default)g)")
     d.add_argument("--settle-cycles", type=int, default=1,
-                   help="cycles run before the recorded one")
+                   help="cycles run before the recorded one (default %(default)s)")
     d.add_argument("--overwrite", action="store_true",
                    help="replace the files of an existing output directory")
     args = parser.parse_args(argv)
+    problem = out_dir_problem(args.out, args.overwrite)
+    if problem:
+        print(f"ces-damper: {problem}", file=sys.stderr)
+        return 2
 
-    from ces_env.physics.valve import ModelValidityWarning
-    from ces_env.tools.dyno import run_default_dyno
+    from ces_env.common.numba_cache import compile_notice
+    from ces_env.common.validation import check_range
+    from ces_env.physics import system_kernel
+    from ces_env.physics.damper import DamperParams
+    from ces_env.physics.valve import ModelValidityWarning, ValveParams
+    from ces_env.tools.dyno import check_dyno_inputs, run_default_dyno, run_dyno
 
+    grid = dict(velocities_m_s=args.velocities, currents_a=args.currents,
+                amplitude_m=args.amplitude_mm * 1e-3, settle_cycles=args.settle_cycles)
+    damper, sol = DamperParams(), ValveParams().solenoid
+    travel_mm = min(damper.bump_clearance_m, damper.rebound_clearance_m, 0.2) * 1e3
+    try:  # what run_dyno checks first, checked here to be named as the options
+        check_range("--amplitude-mm", args.amplitude_mm, 0.0, travel_mm, unit="mm",
+                    lo_open=True)
+        check_dyno_inputs(**grid, current_range_a=(sol.current_min_a, sol.current_max_a),
+                          free_travel_m=min(damper.bump_clearance_m,
+                                            damper.rebound_clearance_m),
+                          control_period_s=inspect.signature(run_dyno).parameters[
+                              "control_period_s"].default)  # run_default_dyno's
+    except ValueError as exc:
+        print(f"ces-damper: {cli_dyno_message(str(exc))}", file=sys.stderr)
+        return 2
+    compile_notice("ces-damper", (getattr(system_kernel, f"step_{args.fidelity}"),),
+                   COMPILE_MINUTES["ces-damper"])
     t0 = time.perf_counter()
-    with exit_status("ces-damper", bad_input=(FileExistsError, ValueError), sigterm=True,
+    with exit_status("ces-damper", bad_input=(FileExistsError,), sigterm=True,
                      interrupted=_FILES_COMPLETE) as status, warnings.catch_warnings():
         warnings.simplefilter("ignore", ModelValidityWarning)  # printed below, once
-        res = run_default_dyno(args.out, overwrite=args.overwrite,
-                               velocities_m_s=args.velocities, currents_a=args.currents,
-                               fidelity=args.fidelity, amplitude_m=args.amplitude_mm * 1e-3,
-                               settle_cycles=args.settle_cycles)
+        try:
+            res = run_default_dyno(args.out, overwrite=args.overwrite,
+                                   fidelity=args.fidelity, **grid)
+        except ValueError as exc:  # checked above; in the command's words all the same
+            print(f"ces-damper: {cli_dyno_message(str(exc))}", file=sys.stderr)
+            return 2
     if status.code is not None:
         return status.code
     print(f"CES damper dyno ({res.fidelity} fidelity, stroke +-{res.amplitude_m * 1e3:g} mm, "

@@ -7,10 +7,44 @@ Exit statuses and messages come from :class:`ces_env.common.cli.exit_status`.  M
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
 
+from ces_env import __version__
 from ces_env.common.cli import exit_status
+from ces_env.common.files import out_dir_problem
+
+#: How long a cold numba cache takes to compile before the first run [min] (the dynamic
+#: and map fidelities and the shell: ``NUMBA_CACHE_DIR=$(mktemp -d)`` runs of their first
+#: step on the shared 2-core development machine, about 1 min each).
+COMPILE_MINUTES = "2"
+
+
+def blame_option(message: str, source: str, given: dict[str, str]) -> str:
+    """A configuration error caused by a command-line override, blamed on the option.
+
+    Parameters
+    ----------
+    message : str
+        The :class:`controllers.report.ConfigError` message, ``"<source>: <key>..."``.
+    source : str
+        The configuration file the message names first.
+    given : dict
+        Top-level configuration key -> the option text that replaced it
+        (``{"seeds": "--seeds -1"}``), for the options given only.
+
+    Returns
+    -------
+    str
+        ``"--seeds -1: seeds[0] = -1 is outside ..."`` when the key is one ``given``
+        replaced; else ``message`` unchanged (the file is to blame).
+    """
+    rest = message.removeprefix(f"{source}: ")
+    key = re.match(r"\w+", rest)
+    if rest != message and key and key.group(0) in given:
+        return f"{given[key.group(0)]}: {rest}"
+    return message
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -57,10 +91,13 @@ def main(argv: list[str] | None = None) -> int:
         description="Benchmark report: controllers x scenarios x seeds on the CES quarter car.",
         epilog=f"known controllers: {', '.join(known_controllers())}",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}",
+                        help="print the package version and exit")
     parser.add_argument("--config", default=None, metavar="FILE",
                         help="scenario set (.yaml, .toml or .json); default "
                              f"{DEFAULT_CONFIG_PATH.name} (shipped)")
-    parser.add_argument("--out", default=DEFAULT_OUT, help="report directory")
+    parser.add_argument("--out", default=DEFAULT_OUT,
+                        help="report directory (default %(default)s)")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace an existing report directory")
     parser.add_argument("--seeds", type=int, nargs="+", default=None, metavar="SEED",
@@ -90,7 +127,8 @@ def main(argv: list[str] | None = None) -> int:
                              "simulated second; none with --processes 1)")
     parser.add_argument("--no-frequency", action="store_true",
                         help="skip the variance-gain runs")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
+                        help="a progress bar on stderr (default: on)")
     args = parser.parse_args(argv)
 
     from controllers.report import (
@@ -102,6 +140,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     from controllers.report.directory import report_dir_lock
 
+    problem = out_dir_problem(args.out, args.overwrite)
+    if problem:
+        print(f"ces-bench: {problem}", file=sys.stderr)
+        return 2
     if len(args.agent_name) > len(args.agent):
         print("ces-bench: more --agent-name than --agent", file=sys.stderr)
         return 2
@@ -139,15 +181,29 @@ def main(argv: list[str] | None = None) -> int:
                                                f"written to {args.out}") as status:
         try:
             cfg = load_config(args.config)
-            if args.seeds or args.controllers or args.processes or args.agent or \
-                    args.no_frequency:
-                cfg = apply_overrides(cfg, seeds=args.seeds, controllers=args.controllers,
-                                      processes=args.processes,
-                                      agents=list(zip(args.agent, names, strict=True)),
-                                      no_frequency=args.no_frequency)
+            given = {k: f"{flag} {' '.join(map(str, v)) if isinstance(v, list) else v}"
+                     for k, flag, v in (("seeds", "--seeds", args.seeds),
+                                        ("controllers", "--controllers", args.controllers),
+                                        ("processes", "--processes", args.processes),
+                                        ("agents", "--agent", args.agent or None))
+                     if v is not None}
+            if given or args.no_frequency:
+                try:
+                    cfg = apply_overrides(cfg, seeds=args.seeds, controllers=args.controllers,
+                                          processes=args.processes,
+                                          agents=list(zip(args.agent, names, strict=True)),
+                                          no_frequency=args.no_frequency)
+                except ConfigError as exc:
+                    raise ConfigError(blame_option(str(exc), str(cfg.source), given)) from None
+            from ces_env.common.numba_cache import compile_notice
+            from ces_env.env.shell import shell_step
+            from ces_env.physics.system_kernel import step_dynamic, step_map
+
+            compile_notice("ces-bench", (step_dynamic, step_map, shell_step),
+                           COMPILE_MINUTES)
             with report_dir_lock(args.out):
                 result = run_and_write(
-                    cfg, args.out, overwrite=args.overwrite, progress=not args.no_progress,
+                    cfg, args.out, overwrite=args.overwrite, progress=args.progress,
                     argv=["ces-bench", *(sys.argv[1:] if argv is None else argv)],
                     executor=executor, run_timeout_s=args.run_timeout)
         finally:

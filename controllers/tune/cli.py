@@ -34,6 +34,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from ces_env import __version__
 from ces_env.common.cli import exit_status
 from ces_env.common.validation import ValidationError, check_range, integer, path_like
 from ces_env.physics.damper import FIDELITIES
@@ -72,6 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
                                 description="Gain tuning of the semi-active laws on the "
                                             "real valve: ``python -m controllers.tune``.",
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}",
+                   help="print the package version and exit")
     p.add_argument("--laws", nargs="+", default=list(TUNED_LAWS), choices=sorted(LAWS),
                    metavar="LAW", help=f"laws to tune, of {sorted(LAWS)}")
     p.add_argument("--objective", default=None, choices=OBJECTIVES,
@@ -85,16 +88,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--road-class", default="C", help="ISO 8608 class, A to H")
     p.add_argument("--speed-m-s", type=float, default=20.0,
                    help=f"[m/s]; speed x duration >= {MIN_ROAD_LENGTH_M:.4g} m (ISO 8608)")
-    p.add_argument("--fidelity", default="map", choices=FIDELITIES)
+    p.add_argument("--fidelity", default="map", choices=FIDELITIES,
+                   help="valve model the search runs on")
     p.add_argument("--check-fidelity", default="dynamic",
-                   choices=(*FIDELITIES, "none"))
-    p.add_argument("--mode", default="oracle", choices=MODES)
+                   choices=(*FIDELITIES, "none"),
+                   help="valve model the tuned gains are checked on (none: not checked)")
+    p.add_argument("--mode", default="oracle", choices=MODES,
+                   help="what the laws measure: oracle (the true states) or the sensors")
     p.add_argument("--grid-points", type=int, default=None,
                    help="grid points per variable, >= 3 (default by dimension, see --quick)")
-    p.add_argument("--max-refine-evals", type=int, default=None)
+    p.add_argument("--max-refine-evals", type=int, default=None,
+                   help="evaluations of the local refinement after the grid, >= 0 "
+                        "(default by dimension, see --quick)")
     p.add_argument("--quick", action="store_true", help="coarser grid, shorter refinement")
-    p.add_argument("--penalty-weight", type=float, default=10.0)
-    p.add_argument("--comfort-share", type=float, default=0.5)
+    p.add_argument("--penalty-weight", type=float, default=10.0,
+                   help="weight P of the travel penalty (travel beyond the passive "
+                        "reference), >= 0")
+    p.add_argument("--comfort-share", type=float, default=0.5,
+                   help="share w of comfort in the balanced objective, in [0, 1]")
     p.add_argument("--processes", type=int, default=1,
                    help="local worker processes; with --executor ray, the CPUs of the Ray "
                         "started here")
