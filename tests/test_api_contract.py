@@ -148,6 +148,11 @@ KWARG_CALLS: dict[str, Callable[[str, Path], Any]] = {
         lambda k, _: presets.make_task_env("Comfort", **{k: 1}),
     "ces_env.env.presets.make_task_vector_env":
         lambda k, _: presets.make_task_vector_env(num_envs=1, task="Comfort", **{k: 1}),
+    "ces_env.env.presets.make_deprecated_env":
+        lambda k, _: presets.make_deprecated_env("SemiActiveQuarterCar-v0", **{k: 1}),
+    "ces_env.env.presets.make_deprecated_vector_env":
+        lambda k, _: presets.make_deprecated_vector_env(
+            num_envs=1, deprecated_id="ces_env/SemiActiveQuarterCar-Comfort-v0", **{k: 1}),
     "ces_env.env.sb3.CesVecEnv": lambda k, _: sb3.CesVecEnv(1, **{k: 1}),
     "ces_env.env.sb3.CesVecEnv.env_method":
         lambda k, _: sb3.CesVecEnv(1, episode_duration_s=0.05).env_method("reset", **{k: 1}),

@@ -80,6 +80,10 @@ def check_seeds(seed: Any, n_cars: int) -> list[int | None]:
         raise _extended(exc, allowed) from None
 
 
+#: ``key -> "_key"``, built once per key (a step's infos have some 40 keys).
+_MASK_NAMES: dict[str, str] = {}
+
+
 def with_masks(infos: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, np.ndarray]:
     """``infos`` with Gymnasium's mask beside every key: ``infos["_key"]``, bool per car.
 
@@ -99,10 +103,20 @@ def with_masks(infos: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, np.n
     Returns
     -------
     dict
-        The same dict, a ``_key`` entry (a copy of ``mask``) added for every key.
+        The same dict, a ``_key`` entry added for every key: each its own writable
+        array (as ``SyncVectorEnv``'s, which wrappers may update in place), the rows
+        of one allocation (a copy of ``mask`` per key cost about 50 us a step, as much
+        as the physics of a few cars; this, about 20 us, on 40 keys).
     """
-    for key in list(infos):
-        infos["_" + key] = mask.copy()
+    keys = list(infos)
+    rows = np.empty((len(keys), len(mask)), dtype=bool)
+    rows[:] = mask
+    names = _MASK_NAMES
+    for key, row in zip(keys, rows, strict=True):
+        name = names.get(key)
+        if name is None:
+            name = names[key] = "_" + key
+        infos[name] = row
     return infos
 
 
