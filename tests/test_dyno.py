@@ -183,18 +183,18 @@ def test_cli(tmp_path, capsys):
     assert "overwrite" in capsys.readouterr().err
     assert damper_main(args + ["--overwrite"]) == 0
     assert damper_main(["dyno", "--out", str(tmp_path / "x"), "--currents", "5"]) == 2
-    assert "currents_a[0] = 5.0 A" in capsys.readouterr().err
+    assert "ces-damper: --currents[0] = 5.0 A" in capsys.readouterr().err  # issue 23
 
 
 def test_cli_refuses_strokes_into_the_end_stops_and_endless_cycles(tmp_path, capsys):
     """Issue 22.10: ``--amplitude-mm 200`` and ``--velocities 1e-9`` are refused at once."""
     start = time.perf_counter()
     assert damper_main(["dyno", "--out", str(tmp_path / "a"), "--amplitude-mm", "200"]) == 2
-    assert "amplitude_m = 0.2 m is outside the allowed range (0, 0.06] m" in \
-        capsys.readouterr().err
+    assert "--amplitude-mm = 200.0 is outside the allowed range (0.0, 60.0] mm" in \
+        capsys.readouterr().err  # issue 23: the option's name and unit
     assert damper_main(["dyno", "--out", str(tmp_path / "v"), "--velocities", "1e-9"]) == 2
     err = capsys.readouterr().err
-    assert "velocities_m_s[0] = 1e-09 m/s" in err and str(MAX_DYNO_STEPS) in err
+    assert "--velocities[0] = 1e-09 m/s" in err and str(MAX_DYNO_STEPS) in err
     assert time.perf_counter() - start < 5.0
     assert not (tmp_path / "a").exists() and not (tmp_path / "v").exists()
 
@@ -213,7 +213,7 @@ def test_flows_above_the_validated_valve_range_are_flagged(tmp_path, capsys):
     out = tmp_path / "fast"
     assert damper_main(["dyno", "--out", str(out), "--fidelity", "linear", "--currents",
                         "0.3", "--velocities", "2.0", "--settle-cycles", "0"]) == 0
-    assert "ces-damper: warning: velocities_m_s [2.0] m/s" in capsys.readouterr().err
+    assert "ces-damper: warning: --velocities [2.0] m/s" in capsys.readouterr().err
     assert json.loads((out / "summary.json").read_text())["validity"]
 
 

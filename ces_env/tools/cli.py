@@ -230,7 +230,7 @@ def damper_main(argv: list[str] | None = None) -> int:
     print(f"force > 0 resists extension; gas force {res.gas_force_at_peak_n:.0f} N included;"
           f"  wall time {time.perf_counter() - t0:.1f} s")
     for reason in res.validity:  # also in summary.json ("validity")
-        print(f"ces-damper: warning: {reason}", file=sys.stderr)
+        print(f"ces-damper: warning: {cli_dyno_message(reason)}", file=sys.stderr)
     return 0
 
 
