@@ -159,6 +159,7 @@ def no_bench_run(monkeypatch):
     (["--processes", "100000"], "ces-bench: --processes 100000: processes = 100000 is "),
     (["--controllers", "skyhook", "nosuch"],
      "ces-bench: --controllers skyhook nosuch: controllers[1]: unknown controller 'nosuch'"),
+    (["--agent", str(ROOT / "docs")], f"ces-bench: --agent {ROOT / 'docs'}: "),
 ])
 def test_ces_bench_blames_the_option_not_the_default_file(args, expected, tmp_path, capsys,
                                                           no_bench_run):

@@ -32,19 +32,22 @@ def blame_option(message: str, source: str, given: dict[str, str]) -> str:
         The configuration file the message names first.
     given : dict
         Top-level configuration key -> the option text that replaced it
-        (``{"seeds": "--seeds -1"}``), for the options given only.
+        (``{"seeds": "--seeds -1"}``), for the options given only; ``"agent"`` (a bad
+        bundle: ``"agent PATH: ..."``) -> ``"--agent"``.
 
     Returns
     -------
     str
-        ``"--seeds -1: seeds[0] = -1 is outside ..."`` when the key is one ``given``
-        replaced; else ``message`` unchanged (the file is to blame).
+        ``"--seeds -1: seeds[0] = -1 is outside ..."`` (``"--agent PATH: ..."``) when the
+        key is one ``given`` replaced; else ``message`` unchanged (the file is to blame).
     """
     rest = message.removeprefix(f"{source}: ")
     key = re.match(r"\w+", rest)
-    if rest != message and key and key.group(0) in given:
-        return f"{given[key.group(0)]}: {rest}"
-    return message
+    if rest == message or not key or key.group(0) not in given:
+        return message
+    if key.group(0) == "agent":  # "agent PATH: ...": the message names the value itself
+        return given["agent"] + rest[len("agent"):]
+    return f"{given[key.group(0)]}: {rest}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -184,9 +187,11 @@ def main(argv: list[str] | None = None) -> int:
             given = {k: f"{flag} {' '.join(map(str, v)) if isinstance(v, list) else v}"
                      for k, flag, v in (("seeds", "--seeds", args.seeds),
                                         ("controllers", "--controllers", args.controllers),
-                                        ("processes", "--processes", args.processes),
-                                        ("agents", "--agent", args.agent or None))
+                                        ("processes", "--processes", args.processes))
                      if v is not None}
+            if args.agent:  # "agent PATH: ..." (a bad bundle), "agents[k]..."
+                given["agent"] = "--agent"
+                given["agents"] = " ".join(f"--agent {a}" for a in args.agent)
             if given or args.no_frequency:
                 try:
                     cfg = apply_overrides(cfg, seeds=args.seeds, controllers=args.controllers,
