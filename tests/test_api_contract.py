@@ -194,6 +194,12 @@ KWARG_EXEMPT: dict[str, str] = {
     "training.hyperparams.apply_overrides": (
         "takes KEY=VALUE strings for the one entry point that checks them, "
         "load_hyperparams (in KWARG_CALLS), against the algorithm's allowed keys"),
+    "ces_env.tools.fit_damper.DamperFit": (
+        "a fit's result record: its `overrides` field is the fitted parameter file the fit "
+        "wrote (checked when loaded by DamperParams.replace), not a keyword-override input"),
+    "ces_env.tools.fit_valve.VariantFit": (
+        "a fit's result record: its `overrides` field is the fitted parameter file the fit "
+        "wrote (checked when loaded by ValveParams.replace), not a keyword-override input"),
 }
 
 

@@ -345,14 +345,36 @@ class FitParameter:
     note: str = ""
 
     def to_fit(self, value: float) -> float:
-        """``log(value)``, checked against the bounds."""
+        """``log(value)``, checked against the bounds.
+
+        Parameters
+        ----------
+        value : float
+            The parameter's value, in its unit (:attr:`unit`).
+
+        Returns
+        -------
+        float
+            The log-space coordinate the optimiser moves.
+        """
         if not self.lo <= value <= self.hi:
             raise ValueError(f"{self.path} = {value!r} {self.unit} is outside the fit's "
                              f"range [{self.lo:g}, {self.hi:g}] {self.unit}")
         return math.log(value)
 
     def from_fit(self, z: float) -> float:
-        """The value of a log-space coordinate."""
+        """The value of a log-space coordinate.
+
+        Parameters
+        ----------
+        z : float
+            The log-space coordinate.
+
+        Returns
+        -------
+        float
+            ``exp(z)``, in the parameter's unit (:attr:`unit`).
+        """
         return float(math.exp(z))
 
 
@@ -432,21 +454,22 @@ def overrides_for(obj: Any, values: Mapping[str, float]) -> Any:
     return obj.replace(**nested(values))
 
 
-def load_params_file(path: str | os.PathLike, cls: type) -> Any:
-    """Read a fitted parameter file: ``cls().replace(**json)``.
+def load_params_file(path: str | os.PathLike, params_class: type) -> Any:
+    """Read a fitted parameter file: ``params_class().replace(**json)``.
 
     Parameters
     ----------
     path : path-like
         A JSON object of field overrides (nested objects for nested dataclasses), as
         ``ces-valve fit`` and ``ces-damper fit`` write it.
-    cls : type
+    params_class : type
         :class:`~ces_env.physics.valve.ValveParams` or
         :class:`~ces_env.physics.damper.DamperParams`.
 
     Returns
     -------
-    An instance of ``cls``.
+    params : object
+        An instance of ``params_class``.
 
     Raises
     ------
@@ -462,7 +485,7 @@ def load_params_file(path: str | os.PathLike, cls: type) -> Any:
         raise ValueError(f"{path}: a parameter file is a JSON object of field overrides, "
                          f"got {type(doc).__name__}")
     try:
-        return cls().replace(**doc)
+        return params_class().replace(**doc)
     except (ValueError, TypeError) as exc:
         raise ValueError(f"{path}: {exc}") from None
 

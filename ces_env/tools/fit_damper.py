@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -119,8 +119,12 @@ class QuasiStaticDamper:
 
     Parameters
     ----------
-    currents_a, velocities_m_s, displacements_m : array_like
-        The points, shape (n,) each.
+    currents_a : array_like
+        Solenoid current of each point, shape (n,) [A].
+    velocities_m_s : array_like
+        Stroke velocity of each point, shape (n,) [m/s].
+    displacements_m : array_like
+        Stroke displacement of each point from mid-stroke, shape (n,) [m].
     """
 
     def __init__(self, currents_a, velocities_m_s, displacements_m) -> None:
@@ -188,6 +192,16 @@ def read_damper_fv(path: str | os.PathLike) -> DataSet:
     """Read an F-v data file (:data:`DAMPER_FV`; docs/calibration.md).
 
     A file without ``displacement_m`` holds peak-velocity points (``x = 0``).
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file.
+
+    Returns
+    -------
+    DataSet
+        Its columns (``displacement_m`` zero where the file has none) and header.
     """
     data = read_data(path, DAMPER_FV)
     data.columns.setdefault("displacement_m", np.zeros(data.n_rows))
@@ -294,7 +308,6 @@ class DamperFit:
     valve_overrides: dict[str, Any]
     predicted_n: np.ndarray
     noise_n: float
-    meta: dict[str, Any] = field(default_factory=dict)
 
     def error_table(self) -> list[dict[str, Any]]:
         """RMS and largest residual per current [N], rebound and compression apart."""
@@ -441,7 +454,19 @@ def write_damper_fit(fit: DamperFit, out_dir: str | os.PathLike, overwrite: bool
 
 
 def plot_damper_fit(fit: DamperFit, path: str | os.PathLike) -> Path:
-    """Force against velocity, data and fit (top), and the residuals (bottom)."""
+    """Force against velocity, data and fit (top), and the residuals (bottom).
+
+    Parameters
+    ----------
+    fit : DamperFit
+    path : path-like
+        The PNG file written.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -517,7 +542,20 @@ def run_damper_fit(data_path: str | os.PathLike | None, out_dir: str | os.PathLi
 
 
 def fit_report(fit: DamperFit, out_dir: str | os.PathLike, wall_s: float) -> str:
-    """The text ``ces-damper fit`` prints."""
+    """The text ``ces-damper fit`` prints.
+
+    Parameters
+    ----------
+    fit : DamperFit
+    out_dir : path-like
+        Where the files were written (named in the text).
+    wall_s : float
+        The fit's wall time [s].
+
+    Returns
+    -------
+    str
+    """
     r = fit.result
     lines = [f"CES damper fit on {fit.data.path} ({fit.data.n_rows} points"
              f"{', SYNTHETIC data' if fit.data.synthetic else ''}; noise {fit.noise_n:g} N)"

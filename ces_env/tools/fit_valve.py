@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -197,8 +197,10 @@ class SteadyValve:
 
     Parameters
     ----------
-    currents_a, flows_m3_s : array_like
-        The points, shape (n,) each.
+    currents_a : array_like
+        Solenoid current of each point, shape (n,) [A].
+    flows_m3_s : array_like
+        Flow through the valve at each point, shape (n,) [m^3/s].
     p_out_pa : float
         Outlet pressure [Pa abs].
     """
@@ -261,7 +263,18 @@ class SteadyValve:
         return out
 
     def pressure_drop(self, params: ValveParams) -> np.ndarray:
-        """Steady ``p_in - p_out`` at every point [Pa], shape (n,)."""
+        """Steady ``p_in - p_out`` at every point [Pa], shape (n,).
+
+        Parameters
+        ----------
+        params : ValveParams
+            The valve whose steady states are solved (warm-started from the last call).
+
+        Returns
+        -------
+        ndarray
+            Pressure drop at each point [Pa].
+        """
         return self.states(params)[:, S_PIN] - self.p_out
 
 
@@ -293,7 +306,18 @@ def steady_pressure_drop(params: ValveParams, currents_a, flows_m3_s,
 # Data
 # ------------------------------------------------------------------------------------
 def read_valve_pq(path: str | os.PathLike) -> DataSet:
-    """Read a p-Q data file (:data:`VALVE_PQ`; docs/calibration.md)."""
+    """Read a p-Q data file (:data:`VALVE_PQ`; docs/calibration.md).
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file.
+
+    Returns
+    -------
+    DataSet
+        Its columns and header.
+    """
     return read_data(path, VALVE_PQ)
 
 
@@ -395,7 +419,6 @@ class ValveFit:
     data: DataSet
     fits: dict[str, VariantFit]
     noise_pa: float
-    meta: dict[str, Any] = field(default_factory=dict)
 
     @property
     def primary(self) -> VariantFit:
@@ -502,7 +525,17 @@ def fit_valve(
 
 
 def base_overrides(base: ValveParams) -> dict[str, Any]:
-    """The fields of ``base`` that differ from ``ValveParams()``, as a nested mapping."""
+    """The fields of ``base`` that differ from ``ValveParams()``, as a nested mapping.
+
+    Parameters
+    ----------
+    base : ValveParams
+
+    Returns
+    -------
+    dict
+        Field name to value, nested dataclasses as nested mappings.
+    """
     from dataclasses import fields, is_dataclass
 
     ref = ValveParams()
@@ -695,7 +728,20 @@ def run_valve_fit(data_path: str | os.PathLike | None, out_dir: str | os.PathLik
 
 
 def fit_report(fit: ValveFit, out_dir: str | os.PathLike, wall_s: float) -> str:
-    """The text ``ces-valve fit`` prints: estimates per variant and the error table."""
+    """The text ``ces-valve fit`` prints: estimates per variant and the error table.
+
+    Parameters
+    ----------
+    fit : ValveFit
+    out_dir : path-like
+        Where the files were written (named in the text).
+    wall_s : float
+        The fit's wall time [s].
+
+    Returns
+    -------
+    str
+    """
     lines = [f"CES valve fit on {fit.data.path} ({fit.data.n_rows} p-Q points"
              f"{', SYNTHETIC data' if fit.data.synthetic else ''}; noise "
              f"{fit.noise_pa / 1e5:g} bar)  ->  {out_dir}"]
