@@ -12,8 +12,9 @@ and class D at 15 m/s.  Beside it: passive softest, the best constant current (s
 on the same roads for Wk comfort, :func:`controllers.best_constant_current`), and the
 tuned skyhook (oracle and production sensors), SH-ADD and clipped LQR.  The goal check:
 Wk RMS at least 5 % below the best constant's with RMS tyre load at most 2 % above it,
-on every scenario.  The report says what the agent trained on (:func:`trained_roads`:
-the env id's road, or its road randomisation).
+on every scenario.  The report says what the agent trained on
+(:func:`controllers.evaluation_text.trained_roads`: the env id's road, or its road
+randomisation); :mod:`controllers.evaluation_text` prints the result.
 
 :func:`scenario_for` turns an env id and its kwargs (a task preset) into a harness
 :class:`controllers.Scenario`, optionally on another fidelity, road or period.
@@ -24,12 +25,10 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ces_env.common.files import atomic_write_json, atomic_write_records_csv, atomic_write_text
-from ces_env.common.provenance import jsonable
 from ces_env.common.validation import positive
 from controllers import PassiveConstant, best_constant_current, default_laws, evaluate
 from controllers.agent import load_agent, read_manifest
@@ -290,11 +289,61 @@ def goal_check(rows: Sequence[Mapping[str, Any]], scenario: str, agent: str,
             "comfort_gain_low": gain_low, "tyre_load_change": t["change"], "met": met}
 
 
+#: The ``progress`` of :func:`evaluate_baselines` and :func:`evaluate_bundle`: a bool or a
+#: callable ``(done, total, row)`` (:func:`controllers.evaluate`).
+Progress = bool | Callable[[int, int, dict], None]
+
+
+def _search_done(progress: Progress, table: Any) -> None:
+    """Tell a callable ``progress`` about the runs of a best-constant search (made
+    without it), once the search has ended."""
+    if callable(progress):
+        rows = list(table.rows)
+        for k, r in enumerate(rows):
+            progress(k + 1, len(rows), r)
+
+
+def evaluation_runs(scenarios: Sequence[Scenario], n_seeds: int, n_calibration: int,
+                    compare: Sequence[str] = DEFAULT_COMPARE, n_agents: int = 1) -> int:
+    """The number of runs :func:`evaluate_baselines` and ``n_agents`` calls of
+    :func:`evaluate_bundle` with its result make (the length of a progress bar).
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+        The scenarios (each one's best-constant search plays its valve's steady-map
+        current grid, :func:`controllers.best_constant_current`).
+    n_seeds, n_calibration : int
+        Test and calibration roads per scenario.
+    compare : sequence of str
+        :data:`DEFAULT_COMPARE` names.
+    n_agents : int
+        Agents played on the same baselines.
+
+    Returns
+    -------
+    int
+    """
+    from ces_env.physics.reduction import reduced_valve
+
+    total = 0
+    laws = len([n for n in compare if n != "best_constant"])
+    for sc in scenarios:
+        runs = (laws + n_agents) * n_seeds
+        if "best_constant" in compare:
+            cfg = sc.make_env().config
+            n_cur = len(reduced_valve(cfg.valve, cfg.damper, cfg.map_cache_dir).currents_a)
+            runs += n_cur * (n_seeds + n_calibration) + n_seeds * (1 + (n_calibration > 0))
+        total += runs
+    return total
+
+
 def evaluate_baselines(scenarios: Sequence[Scenario], seeds: Sequence[int],
                        calibration: Sequence[int] | None = None,
                        compare: Sequence[str] = DEFAULT_COMPARE,
-                       processes: int | None = None, progress: bool = False,
-                       run_timeout_s: float | None = None) -> dict[str, Any]:
+                       processes: int | None = None, progress: Progress = False,
+                       run_timeout_s: float | None = None,
+                       executor: Any = None) -> dict[str, Any]:
     """The comparison laws and the best constant currents on the test roads.
 
     Computed once and shared by every agent evaluated on the same scenarios and roads
@@ -312,12 +361,16 @@ def evaluate_baselines(scenarios: Sequence[Scenario], seeds: Sequence[int],
     compare : sequence of str
         :data:`DEFAULT_COMPARE` names (``best_constant``: searched on the test roads).
     processes : int, optional
-        Worker processes of the harness.
-    progress : bool
-        A line per run.
+        Worker processes of the harness (not beside ``executor``).
+    progress : bool or callable
+        True: a line per run (the harness's); a callable ``(done, total, row)``: called
+        once per run, the runs of each best-constant search when the search ends.
     run_timeout_s : float, optional
         Wall-time limit of each run [s] (:func:`controllers.evaluate`; None: its
         default).
+    executor : {"local", "ray"} or controllers.executors.Executor, optional
+        Where the runs go (:func:`controllers.evaluate`); an Executor is used and left
+        open.
 
     Returns
     -------
@@ -340,16 +393,20 @@ def evaluate_baselines(scenarios: Sequence[Scenario], seeds: Sequence[int],
     for sc in scenarios:
         ctrls = dict(laws)
         if "best_constant" in compare:
-            best_a[sc.name], _ = best_constant_current(sc, seeds, processes=processes,
-                                                       run_timeout_s=run_timeout_s)
+            best_a[sc.name], table = best_constant_current(
+                sc, seeds, processes=processes, executor=executor,
+                run_timeout_s=run_timeout_s)
+            _search_done(progress, table)
             ctrls["best_constant"] = PassiveConstant(best_a[sc.name], name="best_constant")
             if calibration:
-                calibrated_a[sc.name], _ = best_constant_current(
-                    sc, calibration, processes=processes, run_timeout_s=run_timeout_s)
+                calibrated_a[sc.name], table = best_constant_current(
+                    sc, calibration, processes=processes, executor=executor,
+                    run_timeout_s=run_timeout_s)
+                _search_done(progress, table)
                 ctrls[CALIBRATED_CONSTANT] = PassiveConstant(calibrated_a[sc.name],
                                                              name=CALIBRATED_CONSTANT)
-        res = evaluate(ctrls, sc, seeds, processes=processes, keep_series=False,
-                       progress=progress, run_timeout_s=run_timeout_s)
+        res = evaluate(ctrls, sc, seeds, processes=processes, executor=executor,
+                       keep_series=False, progress=progress, run_timeout_s=run_timeout_s)
         rows += res.table.rows
         failures += [dataclasses.asdict(f) for f in res.failures]
     return {"rows": rows, "failures": failures, "best_constant_a": best_a,
@@ -360,10 +417,11 @@ def evaluate_baselines(scenarios: Sequence[Scenario], seeds: Sequence[int],
 def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = None,
                     seeds: Sequence[int] | None = None,
                     compare: Sequence[str] = DEFAULT_COMPARE, which: str = "best",
-                    processes: int | None = None, progress: bool = False,
+                    processes: int | None = None, progress: Progress = False,
                     calibration: Sequence[int] | None = None,
                     baselines: Mapping[str, Any] | None = None,
-                    run_timeout_s: float | None = None) -> dict[str, Any]:
+                    run_timeout_s: float | None = None,
+                    executor: Any = None) -> dict[str, Any]:
     """Evaluate a bundle through the harness beside the comparison laws.
 
     Parameters
@@ -383,8 +441,9 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
         an agent that crashes, exits or hangs costs only its own runs; the workers
         rebuild it from ``path``, with one torch thread each); None or 1: in this
         process.
-    progress : bool
-        A line per run (the harness's ``progress``).
+    progress : bool or callable
+        True: a line per run (the harness's ``progress``); a callable ``(done, total,
+        row)``: called once per run (:func:`evaluate_baselines`).
     calibration : sequence of int, optional
         Calibration roads of :data:`CALIBRATED_CONSTANT` (:func:`evaluate_baselines`).
     baselines : mapping, optional
@@ -395,6 +454,9 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
         a failed row ``TimeLimitExceeded``.  None: the harness's default on worker
         processes, none in this process; a number with ``processes`` None or 1: the runs
         go to one worker process.
+    executor : {"local", "ray"} or controllers.executors.Executor, optional
+        Where the runs go, instead of ``processes`` (:func:`controllers.evaluate`; the
+        agent runs there too, rebuilt from ``path``); an Executor is used and left open.
 
     Returns
     -------
@@ -419,7 +481,7 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
     if baselines is None:
         baselines = evaluate_baselines(scenarios, seeds, calibration, compare,
                                        processes=processes, progress=progress,
-                                       run_timeout_s=run_timeout_s)
+                                       run_timeout_s=run_timeout_s, executor=executor)
     elif (list(baselines["seeds"]) != seeds
           or list(baselines["scenarios"]) != [s.name for s in scenarios]):
         raise ValueError("baselines were computed on other roads or scenarios")
@@ -428,7 +490,8 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
     failures = list(baselines["failures"])
     for sc in scenarios:
         res_a = evaluate({agent.name: agent}, sc, seeds, processes=processes,
-                         keep_series=False, progress=progress, run_timeout_s=run_timeout_s)
+                         executor=executor, keep_series=False, progress=progress,
+                         run_timeout_s=run_timeout_s)
         rows += res_a.table.rows
         failures += [dataclasses.asdict(f) for f in res_a.failures]
     present = {r["controller"] for r in rows}
@@ -476,7 +539,7 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
             "calibration_seeds": list(baselines["calibration_seeds"]),
             "agent": {"name": agent.name, "observes": agent.observes, "mode": agent.mode,
                       "algo": agent.algo, "control_period_s": agent.control_period_s,
-                      "trained_on": trained_roads(m)},
+                      "trained_on": _trained_roads(m)},
             "scenarios": [{"name": s.name, "fidelity": s.fidelity, "duration_s": s.duration_s,
                            "discard_s": s.discard_s, "road": dict(s.road),
                            "control_period_s": s.make_env().dt} for s in scenarios],
@@ -486,165 +549,7 @@ def evaluate_bundle(path: str | Path, scenarios: Sequence[Scenario] | None = Non
             "failures": failures}
 
 
-def trained_roads(manifest: Mapping[str, Any]) -> str:
-    """The roads a bundle trained on, in words.
+def _trained_roads(manifest: Mapping[str, Any]) -> str:
+    from controllers.evaluation_text import trained_roads
 
-    From its env record's road and road randomisation, e.g.
-    ``"ISO 8608 class C at 20 m/s"`` or
-    ``"ISO 8608 class B, C or D (equally likely) at 10-30 m/s (uniform), drawn per episode"``.
-
-    Parameters
-    ----------
-    manifest : mapping
-        A bundle manifest (:func:`controllers.agent.read_manifest`), read for its
-        ``env`` record.
-
-    Returns
-    -------
-    str
-        The description.
-    """
-    env = manifest["env"]
-    rr = env.get("road_randomization")
-    if rr:
-        cls = list(rr["classes"])
-        cls_text = cls[0] if len(cls) == 1 else ", ".join(cls[:-1]) + f" or {cls[-1]} " \
-            "(equally likely)"
-        lo, hi = rr["speeds_m_s"]
-        speed = f"{lo:g} m/s" if lo == hi else f"{lo:g}-{hi:g} m/s (uniform)"
-        text = f"ISO 8608 class {cls_text} at {speed}, drawn per episode"
-        rw = rr.get("reward")
-        if rw:
-            text += (", reward relative to each road's best constant (tyre price "
-                     f"{rw['tyre_price']:g}" + (f", dual ascent at {rw['price_rate']:g} per "
-                     f"validation to {rw['target_tyre_ratio']:g} x its tyre load"
-                     if rw["price_rate"] > 0 else "") + ")")
-        return text
-    road = env.get("road") or {}
-    if road.get("kind") == "iso8608":
-        return f"ISO 8608 class {road.get('road_class')} at {road.get('speed_m_s'):g} m/s"
-    return f"{road.get('kind', 'its env id')} road at {road.get('speed_m_s', math.nan):g} m/s"
-
-
-def percent_text(x: float) -> str:
-    """A relative change as a signed percentage with one decimal (``-0.051`` ->
-    ``"-5.1"``; ``"nan"`` when not finite), as the evaluation tables print it.
-
-    Parameters
-    ----------
-    x : float
-        The change (``-0.05``: 5 % below).
-
-    Returns
-    -------
-    str
-    """
-    return f"{100 * x:+.1f}" if math.isfinite(x) else "nan"
-
-
-def _interval(c: Mapping[str, Any]) -> str:
-    """``-5.1 % [-6.0, -4.2]`` of a :func:`paired_change` result."""
-    return f"{percent_text(c['change'])} % [{percent_text(c['low'])}, {percent_text(c['high'])}]"
-
-
-def format_evaluation(ev: Mapping[str, Any]) -> str:
-    """A plain-text table of :func:`evaluate_bundle`'s means, intervals and goal check.
-
-    Parameters
-    ----------
-    ev : mapping
-        :func:`evaluate_bundle`'s result.
-
-    Returns
-    -------
-    str
-        Per scenario and controller: Wk RMS, tyre load, travel, return per second, and
-        the paired change of Wk RMS and tyre load against the best constant with its 95 %
-        interval; then the goal checks, the agent against the tuned skyhook, the roads
-        and failed runs.
-    """
-    a = ev["agent"]
-    seeds = list(ev["seeds"])
-    cal = list(ev.get("calibration_seeds") or [])
-    lines = [f"agent {a['name']} ({a['algo']}, decides every {a['control_period_s'] * 1e3:g} "
-             f"ms, observes {a['observes']})",
-             f"test roads: {len(seeds)} per scenario, seeds {seeds[0]}-{seeds[-1]}"
-             if seeds == list(range(seeds[0], seeds[0] + len(seeds)))
-             else f"test roads: {len(seeds)} per scenario, seeds {seeds}"]
-    if cal:
-        lines.append(f"calibration roads (best_constant[calibrated]): {len(cal)}, seeds "
-                     f"{cal[0]}-{cal[-1]}")
-    if a.get("trained_on"):
-        lines.append(f"trained on {a['trained_on']}")
-    lines.append("changes are paired (same roads) means, 95 % paired-bootstrap intervals "
-                 "in brackets")
-    for sc in ev["scenarios"]:
-        name = sc["name"]
-        bc = ev["best_constant_a"].get(name)
-        cc = (ev.get("calibrated_constant_a") or {}).get(name)
-        lines += ["", f"{name}: {sc['fidelity']}, {sc['control_period_s'] * 1e3:g} ms, "
-                      f"{sc['duration_s']:g} s (first {sc['discard_s']:g} s discarded)"
-                      + (f"; best constant {bc:.2f} A on these roads" if bc is not None
-                         else "")
-                      + (f", {cc:.2f} A on the calibration roads" if cc is not None else "")]
-        lines.append(f"  {'controller':28s} {'a_wk [m/s^2]':>12s} {'F_dyn/F_st':>11s} "
-                     f"{'travel [mm]':>11s} {'return/s':>9s}  {'Wk vs best const.':>24s}  "
-                     f"{'tyre load vs best const.':>24s}")
-        pair = (ev.get("paired") or {}).get(name, {})
-        for n, v in ev["means"][name].items():
-            p = pair.get(n)
-            rel = (f"  {_interval(p['awk_rms_m_s2']):>24s}  "
-                   f"{_interval(p['tyre_load_rms_ratio']):>24s}") if p else ""
-            lines.append(f"  {n:28s} {v['awk_rms_m_s2']:12.4f} {v['tyre_load_rms_ratio']:11.4f} "
-                         f"{1e3 * v['travel_dynamic_rms_m']:11.2f} {v['return_per_s']:9.3f}"
-                         + rel)
-    g = ev.get("goal") or {}
-    need = (f"need gain >= {100 * GOAL_COMFORT_GAIN:g} % with its lower bound >= "
-            f"{100 * GOAL_COMFORT_LOWER_BOUND:g} %, tyre load <= "
-            f"{100 * GOAL_TYRE_LOAD_INCREASE:+g} %")
-    for label, block in (("best constant on these roads", g),
-                         ("best constant on the calibration roads", g.get("calibrated"))):
-        if not block:
-            continue
-        lines += ["", f"goal against the {label} ({need}):"]
-        for sc in ev["scenarios"]:
-            x = block[sc["name"]]
-            c = x["comfort"]
-            lines.append(f"  {sc['name']}: Wk gain {percent_text(x['comfort_gain'])} % "
-                         f"[{percent_text(-c['high'])}, {percent_text(-c['low'])}], per road "
-                         f"{percent_text(-c['per_road_max'])} to "
-                         f"{percent_text(-c['per_road_min'])} %; tyre "
-                         f"load {_interval(x['tyre_load'])}: "
-                         f"{'met' if x['met'] else 'not met'} ({c['roads']} roads)")
-        lines.append(f"  goal {'MET' if block['met'] else 'NOT MET'}")
-    vs = g.get("vs_skyhook")
-    if vs:
-        lines += ["", f"agent against {REFERENCE_LAW} (match: Wk and tyre load not above):"]
-        for sc in ev["scenarios"]:
-            x = vs[sc["name"]]
-            lines.append(f"  {sc['name']}: Wk {_interval(x['comfort'])}, tyre load "
-                         f"{_interval(x['tyre_load'])}: "
-                         f"{'matched' if x['matched'] else 'not matched'}")
-    if ev["failures"]:
-        lines.append(f"{len(ev['failures'])} run(s) failed: " + "; ".join(
-            f"{f['controller']} | {f['scenario']} | seed {f['seed']}: {f['error']}"
-            for f in ev["failures"][:5]))
-    return "\n".join(lines)
-
-
-def write_evaluation(ev: Mapping[str, Any], out: str | Path) -> None:
-    """``evaluation.json``, ``metrics.csv`` (one row per run) and ``evaluation.txt`` in
-    ``out``, each written atomically (:mod:`ces_env.common.files`).
-
-    Parameters
-    ----------
-    ev : mapping
-        :func:`evaluate_bundle`'s result.
-    out : str or Path
-        Output directory (created if missing; the files are replaced).
-    """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out / "evaluation.json", jsonable(dict(ev)), indent=1)
-    atomic_write_records_csv(out / "metrics.csv", ev["rows"])
-    atomic_write_text(out / "evaluation.txt", format_evaluation(ev) + "\n")
+    return trained_roads(manifest)

@@ -86,9 +86,10 @@ def test_report_files_parse_back_and_agree(cli_report):
         assert (out / name).is_file(), name
     pngs = sorted(out.glob("*.png"))
     names = {p.name for p in pngs}
-    assert {"indices_table.png", "bars_indices.png", "bars_scenarios.png", "pareto.png",
+    assert {"bars_indices.png", "bars_scenarios.png", "pareto.png",
             "pareto_travel.png", "traces_C-25mps.png", "variance_gain.png",
             "valve_pq_map.png"} <= names
+    assert "indices_table.png" not in names  # the indices table is shown once, in HTML
     for p in pngs:
         assert p.read_bytes()[:8] == PNG_MAGIC, p
     # no temporary directory is left beside the report
@@ -178,7 +179,7 @@ def test_travel_index_is_the_dynamic_travel_ratio(cli_report, api_result):
         assert means["travel_bump_usage"] == pytest.approx(float(r["travel_bump_usage"]))
     # the tables and the legend say what travel is
     md = (out / "report.md").read_text()
-    for text in ("ride-height change [m]", "bump-travel usage [-]", "dyn. travel RMS [m]",
+    for text in ("ride-height change [mm]", "bump-travel usage [-]", "dyn. travel RMS [mm]",
                  "travel: dynamic travel, the RMS of the deflection about its own mean"):
         assert text in md, text
     assert "dynamic travel" in data["index_definitions"]["travel"]

@@ -570,7 +570,8 @@ def plot_frequency_responses(responses: Sequence[FrequencyResponse], path: str |
     """Overlay the gains of several controllers, one log-log panel per output.
 
     Transfer-function responses are drawn as lines, variance gains as lines with
-    markers; the comfort and road-holding bands are shaded.  The PNG is written under a
+    markers; the comfort and road-holding bands are shaded (named in the legend, which
+    sits right of the axes).  The PNG is written under a
     ``.part`` name and renamed when complete (matplotlib's Agg backend).
 
     Parameters
@@ -605,7 +606,7 @@ def plot_frequency_responses(responses: Sequence[FrequencyResponse], path: str |
     if not responses:
         raise ValueError("responses is empty: nothing to plot")
     outputs = tuple(outputs)
-    fig, axes = plt.subplots(len(outputs), 1, figsize=(7.0, 2.8 * len(outputs)),
+    fig, axes = plt.subplots(len(outputs), 1, figsize=(9.2, 2.8 * len(outputs)),
                              sharex=True, squeeze=False)
     for ax, name in zip(axes[:, 0], outputs, strict=True):
         for k, r in enumerate(responses):
@@ -614,11 +615,16 @@ def plot_frequency_responses(responses: Sequence[FrequencyResponse], path: str |
             style = "-" if r.method == "transfer_function" else "o-"
             ax.loglog(r.freq_hz, r.gain[name], style, color=f"C{k}", ms=3, label=r.label)
         if bands:
-            ax.axvspan(*COMFORT_BAND_HZ, color="tab:green", alpha=0.07)
-            ax.axvspan(*ROAD_HOLDING_BAND_HZ, color="tab:orange", alpha=0.07)
+            top = ax is axes[0, 0]  # the band names once, in the legend
+            ax.axvspan(*COMFORT_BAND_HZ, color="tab:green", alpha=0.07, label=(
+                "comfort band {:g}-{:g} Hz".format(*COMFORT_BAND_HZ) if top else None))
+            ax.axvspan(*ROAD_HOLDING_BAND_HZ, color="tab:orange", alpha=0.07, label=(
+                "road-holding band {:g}-{:g} Hz".format(*ROAD_HOLDING_BAND_HZ) if top
+                else None))
         ax.set_ylabel(_YLABELS.get(name, f"{name} / road"))
         ax.grid(True, which="both", alpha=0.3)
-    axes[0, 0].legend(fontsize=8)
+    # right of the axes, never over the curves
+    axes[0, 0].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     axes[-1, 0].set_xlabel("road frequency [Hz]")
     if title:
         axes[0, 0].set_title(title)

@@ -15,7 +15,7 @@ from ces_env.common.cli import exit_status
 
 def main(argv: list[str] | None = None) -> int:
     """``ces-bench [--config FILE] [--out DIR] [--overwrite] [--agent PATH ...]
-    [--executor local|ray] [--address ADDRESS] [--run-timeout S]``.
+    [--executor local|ray] [--address ADDRESS] [--run-timeout S] [--test-roads N]``.
 
     Runs a scenario set against controllers and seeds and writes the report directory
     (:mod:`controllers.report`): ``index.html``, ``report.md``, ``metrics.csv``,
@@ -30,6 +30,10 @@ def main(argv: list[str] | None = None) -> int:
     :func:`controllers.harness.run_time_limit_s`, far above any valid run; with
     ``--processes 1`` no default limit, and a given one runs everything in one worker
     process); a run over it is an error row ``TimeLimitExceeded``.
+    With agents, each agent bundle is also evaluated on ``--test-roads N`` reserved test
+    roads per scenario (default 20, the configuration's ``agent_evaluation``;
+    :mod:`controllers.report.agent_evaluation`), printed as ``ces-train evaluate`` prints
+    it; fewer than 20 roads are allowed and are said to be no claim.
     Exit status 0 when the report is written, 1 when it is written but some runs raised,
     crashed or ran over their time limit,
     2 on bad input, a non-empty output directory (without ``--overwrite``) or an
@@ -88,6 +92,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="wall-time limit of each run [s]; a run over it is killed "
                              "and reported as a failed row (default: 600 s + 60 s per "
                              "simulated second; none with --processes 1)")
+    parser.add_argument("--test-roads", type=int, default=None, metavar="N",
+                        help="reserved test roads per scenario of the agent evaluation "
+                             "(default 20; fewer is no claim)")
     parser.add_argument("--no-frequency", action="store_true",
                         help="skip the variance-gain runs")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -113,6 +120,10 @@ def main(argv: list[str] | None = None) -> int:
                                              and args.run_timeout < float("inf")):
         print(f"ces-bench: --run-timeout {args.run_timeout:g}: allowed: a number of "
               "seconds > 0", file=sys.stderr)
+        return 2
+    if args.test_roads is not None and args.test_roads < 1:
+        print(f"ces-bench: --test-roads {args.test_roads}: allowed: an integer >= 1 (20 by "
+              "default; fewer than 20 roads are no claim)", file=sys.stderr)
         return 2
     if args.address is not None and args.processes is not None:
         print("ces-bench: --processes sets the CPUs of a Ray started here; a cluster at "
@@ -140,11 +151,15 @@ def main(argv: list[str] | None = None) -> int:
         try:
             cfg = load_config(args.config)
             if args.seeds or args.controllers or args.processes or args.agent or \
-                    args.no_frequency:
+                    args.no_frequency or args.test_roads is not None:
                 cfg = apply_overrides(cfg, seeds=args.seeds, controllers=args.controllers,
                                       processes=args.processes,
                                       agents=list(zip(args.agent, names, strict=True)),
-                                      no_frequency=args.no_frequency)
+                                      no_frequency=args.no_frequency,
+                                      test_roads=args.test_roads)
+            if args.test_roads is not None and not cfg.agents:
+                raise ConfigError(f"--test-roads {args.test_roads}: no agent to evaluate "
+                                  "(give --agent BUNDLE or the configuration's agents)")
             with report_dir_lock(args.out):
                 result = run_and_write(
                     cfg, args.out, overwrite=args.overwrite, progress=not args.no_progress,
@@ -168,10 +183,24 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['status']}")
     for n, e in result.frequency_errors.items():
         print(f"  variance gain {n} failed: {e.splitlines()[0]}")
-    print(f"wall time {time.perf_counter() - t0:.1f} s (runs "
-          f"{result.meta['wall_s']['runs']:.1f} s, variance gain "
-          f"{result.meta['wall_s']['frequency']:.1f} s)")
-    return 1 if result.failures else 0
+    ev = result.agent_evaluation
+    if ev:
+        from controllers.evaluation_text import format_evaluation
+
+        for label, e in ev["agents"].items():
+            print(f"\nagent evaluation of {label} on reserved test roads"
+                  + ("" if ev["claim"] else f" (only {ev['test_roads']} per scenario, "
+                     f"fewer than {ev['claim_test_roads']}: no claim)") + ":")
+            print(format_evaluation(e) if "agent" in e else
+                  f"  {e.get('skipped') or 'not evaluated: ' + e['error']}")
+    for f in result.evaluation_failures:
+        print(f"  not ok (agent evaluation): {f['controller']} | {f['scenario']} | seed "
+              f"{f['seed']}: {str(f['error']).splitlines()[0]}")
+    w = result.meta["wall_s"]
+    print(f"wall time {time.perf_counter() - t0:.1f} s (runs {w['runs']:.1f} s, variance "
+          f"gain {w['frequency']:.1f} s"
+          + (f", agent evaluation {w['agent_evaluation']:.1f} s" if ev else "") + ")")
+    return 1 if result.failures or result.evaluation_failures else 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -42,6 +42,7 @@ from ces_env.common.validation import (
 )
 from ces_env.physics.damper import FIDELITIES
 from controllers.base import MODES
+from controllers.report.agent_evaluation import AgentEvaluationSpec
 from controllers.report.config_fields import (
     ConfigError,
     Keys,
@@ -294,6 +295,8 @@ class BenchFile:
         The ``passive_sweep`` section (:class:`PassiveSweep`).
     frequency : dict
         The ``frequency`` section (:class:`FrequencySpec`).
+    agent_evaluation : dict
+        The ``agent_evaluation`` section (:class:`AgentEvaluationSpec`).
     """
 
     title: str = DEFAULT_TITLE
@@ -306,6 +309,7 @@ class BenchFile:
     agents: Any = None
     passive_sweep: dict[str, Any] = field(default_factory=dict)
     frequency: dict[str, Any] = field(default_factory=dict)
+    agent_evaluation: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         check_fields(self, {
@@ -326,6 +330,7 @@ DEFAULT_KEYS = tuple(k for k in SCENARIO_KEYS if k not in ("name", "seeds", "tra
 SWEEP_KEYS = section_keys(PassiveSweep)
 FREQUENCY_KEYS = section_keys(FrequencySpec)
 AGENT_KEYS = section_keys(AgentSpec)
+AGENT_EVALUATION_KEYS = section_keys(AgentEvaluationSpec)
 
 @dataclass(frozen=True)
 class BenchConfig:
@@ -349,6 +354,8 @@ class BenchConfig:
         Where the configuration came from (a path or ``<dict>``).
     raw : dict
         The resolved configuration as a plain mapping (``config.json``).
+    agent_evaluation : AgentEvaluationSpec
+        How the agents are evaluated on reserved test roads.
     """
 
     title: str
@@ -363,6 +370,7 @@ class BenchConfig:
     frequency: FrequencySpec
     source: str
     raw: dict[str, Any]
+    agent_evaluation: AgentEvaluationSpec = field(default_factory=AgentEvaluationSpec)
 
     @property
     def sweep_names(self) -> list[str]:
@@ -519,6 +527,7 @@ def _parse_config(data: Mapping[str, Any], source: str) -> BenchConfig:
     sweep = read_section(PassiveSweep, "passive_sweep", top.passive_sweep)
     currents = sweep.all_currents_a
     freq = _parse_frequency(top.frequency)
+    evaluation = read_section(AgentEvaluationSpec, "agent_evaluation", top.agent_evaluation)
     if freq.controllers is not None:
         known = [c.name for c in ctrls] + [a.name for a in agents]
         for n in freq.controllers:
@@ -539,9 +548,12 @@ def _parse_config(data: Mapping[str, Any], source: str) -> BenchConfig:
                       "freq_hz": list(freq.freq_hz),
                       "controllers": "all" if freq.controllers is None
                       else list(freq.controllers)},
+        "agent_evaluation": {**dataclasses.asdict(evaluation),
+                             "roads": list(evaluation.roads),
+                             "compare": list(evaluation.compare)},
     }
     return BenchConfig(top.title, top.seeds, top.processes, top.mode, scenarios, ctrls, agents,
-                       currents, sweep.reference_current_a, freq, source, raw)
+                       currents, sweep.reference_current_a, freq, source, raw, evaluation)
 
 
 def _scenario_raw(s: ScenarioSpec) -> dict[str, Any]:

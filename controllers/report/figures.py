@@ -19,7 +19,7 @@ from ces_env.physics.valve import LPM
 from ces_env.tools.frequency import plot_frequency_responses
 from controllers.report.config import ScenarioSpec
 from controllers.report.runner import BenchResult
-from controllers.report.tables import INDEX_COLUMNS, index_table_rows
+from controllers.report.tables import INDEX_COLUMNS, index_spread
 
 
 # =======================================================================================
@@ -42,44 +42,6 @@ def _colors(n: int) -> list:
     plt = _plt()
     cmap = plt.get_cmap("tab10" if n <= 10 else "tab20")
     return [cmap(k % cmap.N) for k in range(n)]
-
-
-def plot_index_table(result: BenchResult, path: Path) -> Path:
-    """The indices table as a figure, best cells highlighted.
-
-    Parameters
-    ----------
-    result : BenchResult
-        The benchmark's result.
-    path : Path
-        The PNG written.
-
-    Returns
-    -------
-    Path
-        ``path``.
-    """
-    plt = _plt()
-    head, body, flags = index_table_rows(result)
-    fig, ax = plt.subplots(figsize=(13.0, 0.3 * (len(body) + 1) + 0.7))
-    ax.set_axis_off()
-    first = 0.2
-    widths = [first] + [(1.0 - first) / (len(head) - 1)] * (len(head) - 1)
-    tab = ax.table(cellText=body, colLabels=head, loc="upper center", cellLoc="center",
-                   colWidths=widths, bbox=(0.0, 0.0, 1.0, 1.0))
-    tab.auto_set_font_size(False)
-    tab.set_fontsize(8)
-    for (r, c), cell in tab.get_celld().items():
-        if r == 0:
-            cell.set_facecolor("#dde4ee")
-            cell.set_text_props(weight="bold")
-        elif flags[r - 1][c]:
-            cell.set_facecolor("#b9e3b0")
-            cell.set_text_props(weight="bold")
-    ax.set_title(f"Indices per controller (lower is better; passive "
-                 f"{result.config.reference_current_a:.2f} A = 1; best in green)", fontsize=10)
-    fig.tight_layout()
-    return _save(fig, path)
 
 
 def plot_index_bars(result: BenchResult, path: Path) -> Path:
@@ -108,17 +70,25 @@ def plot_index_bars(result: BenchResult, path: Path) -> Path:
                              sharey=True, squeeze=False)
     y = np.arange(len(names))
     cols = _colors(len(names))
+    spread = index_spread(result)
     for ax, k in zip(axes[0], keys, strict=False):
         v = np.array([idx[n][k] for n in names])
         ax.barh(y, np.nan_to_num(v, nan=0.0), color=cols)
+        lo = np.array([spread[n].get(k, (math.nan,) * 3)[0] for n in names])
+        hi = np.array([spread[n].get(k, (math.nan,) * 3)[1] for n in names])
+        ok = np.isfinite(lo) & np.isfinite(hi) & np.isfinite(v) & (hi > lo)
+        if ok.any():
+            ax.errorbar(v[ok], y[ok], xerr=np.vstack([v[ok] - np.minimum(lo[ok], v[ok]),
+                                                      np.maximum(hi[ok], v[ok]) - v[ok]]),
+                        fmt="none", ecolor="k", elinewidth=0.8, capsize=2)
         ax.axvline(1.0, color="k", lw=0.8, ls="--")
         ax.set_title(INDEX_COLUMNS[k][0], fontsize=9)
         ax.grid(True, axis="x", alpha=0.3)
         ax.tick_params(labelsize=8)
     axes[0, 0].set_yticks(y, names)
     axes[0, 0].invert_yaxis()
-    fig.suptitle("Indices relative to the passive reference (dashed = 1; lower is better)",
-                 fontsize=10)
+    fig.suptitle("Indices relative to the passive reference (dashed = 1; lower is better; "
+                 "whiskers: min-max of the index over the road seeds)", fontsize=10)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -164,10 +134,20 @@ def plot_scenario_bars(result: BenchResult, path: Path) -> Path:
         if m == "ride_height_change_m":
             ax.axhline(0.0, color="k", lw=0.6)
     np.atleast_1d(axes)[-1].set_xticks(x, scens, rotation=20, fontsize=8)
-    np.atleast_1d(axes)[0].legend(fontsize=7, ncol=min(6, len(names) + 1), loc="upper left")
+    handles, labels = np.atleast_1d(axes)[0].get_legend_handles_labels()
+    _legend_right(fig, handles, labels)
     fig.suptitle("Mean over seeds per scenario", fontsize=10)
-    fig.tight_layout()
     return _save(fig, path)
+
+
+def _legend_right(fig, handles, labels, width_in: float = 2.3, **kw) -> None:
+    """A figure legend in a column of its own right of the axes (never over the data):
+    the figure is widened by ``width_in`` [in] and the axes laid out left of it."""
+    w, h = fig.get_size_inches()
+    fig.set_size_inches(w + width_in, h)
+    fig.tight_layout(rect=(0.0, 0.0, w / (w + width_in), 0.97))
+    fig.legend(handles, labels, loc="center left", bbox_to_anchor=(w / (w + width_in), 0.5),
+               fontsize=kw.pop("fontsize", 7), frameon=False, **kw)
 
 
 #: The two Pareto plots: ``against`` -> (index key, per-scenario metric, index-axis label,
@@ -256,15 +236,18 @@ def plot_pareto(result: BenchResult, path: Path, against: str = "road_holding") 
 
 
 def plot_traces(result: BenchResult, scenario: ScenarioSpec, path: Path) -> Path:
-    """Time traces of an event scenario (first seed): body acceleration, dynamic tyre
-    load ratio, deflection, current, around the event.
+    """Time traces of a trace scenario (first seed) as small multiples: one row per
+    controller, one column per signal (body acceleration, dynamic tyre load ratio,
+    deflection, current), the passive reference in grey in every panel, the road on top;
+    the axes of a column are shared.
 
     Parameters
     ----------
     result : BenchResult
         The benchmark's result, with the scenario's kept time series.
     scenario : ScenarioSpec
-        The scenario; its event is taken at the road's lead-in distance over its speed.
+        The scenario; an event road is shown around its event (the road's lead-in
+        distance over its speed), another road from the end of the discarded start.
     path : Path
         The PNG written.
 
@@ -274,49 +257,73 @@ def plot_traces(result: BenchResult, scenario: ScenarioSpec, path: Path) -> Path
         ``path``.
     """
     plt = _plt()
+    cfg = result.config
     seed = scenario.seeds[0]
     road = scenario.scenario.road
-
     speed = float(road.get("speed_m_s", 20.0))
-    t_event = _roads.DEFAULT_LEAD_IN_M / speed
     load = result.env_configs[scenario.name]["car_params"]
     static = (load["sprung_mass_kg"] + load["unsprung_mass_kg"]) * 9.81
     panels = [("body_acceleration_m_s2", "body acc. [m/s^2]", 1.0),
               ("tyre_force_dynamic_n", "F_dyn / F_static [-]", 1.0 / static),
               ("deflection_m", "deflection [mm]", 1e3),
               ("current_a", "current [A]", 1.0)]
-    fig, axes = plt.subplots(len(panels) + 1, 1, figsize=(9.0, 10.0), sharex=True)
-    names = result.controller_names
-    cols = _colors(len(names))
-    lo, hi = t_event - 0.3, t_event + 1.5
+    names = [n for n in result.controller_names if (n, scenario.name, seed) in result.series]
+    ref = result.series.get((cfg.reference_name, scenario.name, seed))
+    if scenario.is_event:
+        t_event = _roads.DEFAULT_LEAD_IN_M / speed
+        lo, hi = t_event - 0.3, t_event + 1.5
+    else:
+        lo = scenario.scenario.discard_s
+        hi = min(scenario.scenario.duration_s, lo + 2.0)
+    ncol = len(panels)
+    nrow = len(names) + 1
+    fig = plt.figure(figsize=(2.9 * ncol + 1.0, 1.25 * nrow + 1.3))
+    gs = fig.add_gridspec(nrow, ncol, height_ratios=[0.8] + [1.0] * len(names))
+    road_ax = fig.add_subplot(gs[0, :])
+    cols = _colors(len(result.controller_names))
+    colour = dict(zip(result.controller_names, cols, strict=True))
+    first = [None] * ncol
     drawn_road = False
-    for k, n in enumerate(names):
-        ser = result.series.get((n, scenario.name, seed))
-        if ser is None:
-            continue
+    for i, n in enumerate(names, start=1):
+        ser = result.series[(n, scenario.name, seed)]
         t = ser["t_s"]
         m = (t >= lo) & (t <= hi)
         if not drawn_road:
-            axes[0].plot(t[m], 1e3 * ser["road_height_m"][m], "k-", lw=1.2)
+            road_ax.plot(t[m], 1e3 * ser["road_height_m"][m], "k-", lw=1.0)
             drawn_road = True
-        for ax, (key, _label, scale) in zip(axes[1:], panels, strict=True):
-            ax.plot(t[m], scale * ser[key][m], color=cols[k], lw=0.9, alpha=0.85, label=n)
-    axes[0].set_ylabel("road [mm]", fontsize=8)
-    for ax, (_key, label, _s) in zip(axes[1:], panels, strict=True):
-        ax.set_ylabel(label, fontsize=8)
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-        ax.tick_params(labelsize=7)
-    axes[-1].set_xlabel("time [s]", fontsize=8)
-    axes[1].legend(fontsize=6, ncol=min(5, len(names)), loc="upper right")
-    fig.suptitle(f"{scenario.name}: time traces (seed {seed}, "
-                 f"{scenario.scenario.fidelity} fidelity)", fontsize=10)
-    fig.tight_layout()
+        for j, (key, label, scale) in enumerate(panels):
+            ax = fig.add_subplot(gs[i, j], sharex=road_ax, sharey=first[j])
+            first[j] = first[j] or ax
+            if ref is not None:
+                tr = ref["t_s"]
+                mr = (tr >= lo) & (tr <= hi)
+                ax.plot(tr[mr], scale * ref[key][mr], color="0.65", lw=0.9)
+            ax.plot(t[m], scale * ser[key][m], color=colour[n], lw=0.9)
+            ax.grid(True, alpha=0.3)
+            ax.tick_params(labelsize=6)
+            if i == 1:
+                ax.set_title(label, fontsize=8)
+            if j == 0:
+                ax.set_ylabel(n, fontsize=7, rotation=0, ha="right", va="center")
+            if i < nrow - 1:
+                ax.tick_params(labelbottom=False)
+            else:
+                ax.set_xlabel("time [s]", fontsize=7)
+    road_ax.set_ylabel("road [mm]", fontsize=7, rotation=0, ha="right", va="center")
+    road_ax.tick_params(labelsize=6, labelbottom=False)
+    road_ax.grid(True, alpha=0.3)
+    grey = (f"grey: passive {cfg.reference_current_a:.2f} A (the reference)"
+            if ref is not None else "")
+    fig.suptitle(f"{scenario.name}: time traces (seed {seed}, {scenario.scenario.fidelity} "
+                 f"fidelity), one row per controller; {grey}; shared axes per column",
+                 fontsize=9)
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.98))
     return _save(fig, path)
 
 
 def plot_valve_map(smap, path: Path) -> Path:
-    """The steady p(Q, i) map used by the ``map`` fidelity and the inverse valve map.
+    """The steady p(Q, i) map used by the ``map`` fidelity and the inverse valve map: one
+    curve per current, coloured by the current (a colour bar, not a legend).
 
     Parameters
     ----------
@@ -331,16 +338,23 @@ def plot_valve_map(smap, path: Path) -> Path:
         ``path``.
     """
     plt = _plt()
+    import matplotlib as mpl
+
+    currents = np.asarray(smap.currents_a, float)
     fig, ax = plt.subplots(figsize=(7.6, 4.4))
-    cols = plt.get_cmap("viridis")(np.linspace(0, 0.95, smap.currents_a.size))
-    for k, i in enumerate(smap.currents_a):
-        ax.plot(smap.q_m3_s / LPM, smap.dp_pa[k] / 1e5, color=cols[k], lw=1.3,
-                label=f"{i:.1f} A")
+    norm = mpl.colors.Normalize(vmin=float(currents.min()), vmax=float(currents.max()))
+    cmap = plt.get_cmap("viridis")
+    for k, i in enumerate(currents):
+        ax.plot(smap.q_m3_s / LPM, smap.dp_pa[k] / 1e5, color=cmap(0.95 * norm(i)), lw=1.3)
     ax.set_xlabel("flow Q [L/min]")
     ax.set_ylabel("pressure drop [bar]")
-    ax.set_title(f"Steady valve map p(Q, i) used (hash {smap.params_hash})", fontsize=9)
+    ax.set_title(f"Steady valve map p(Q, i), {currents.size} currents (hash "
+                 f"{smap.params_hash})", fontsize=9)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    sm = mpl.cm.ScalarMappable(norm=norm, cmap=mpl.colors.ListedColormap(
+        cmap(np.linspace(0.0, 0.95, 256))))
+    bar = fig.colorbar(sm, ax=ax, pad=0.02)
+    bar.set_label("solenoid current i [A]")
     fig.tight_layout()
     return _save(fig, path)
 
@@ -361,7 +375,6 @@ def make_figures(result: BenchResult, out: Path) -> dict[str, Path]:
         Figure title -> file, in the order the report shows them.
     """
     figs: dict[str, Path] = {}
-    figs["Indices table (figure)"] = plot_index_table(result, out / "indices_table.png")
     figs["Indices, bar chart"] = plot_index_bars(result, out / "bars_indices.png")
     figs["Metrics per scenario"] = plot_scenario_bars(result, out / "bars_scenarios.png")
     figs["Comfort vs road holding (Pareto)"] = plot_pareto(result, out / "pareto.png")

@@ -34,6 +34,7 @@ from ces_env.tools.frequency import variance_gain
 from controllers import PassiveConstant
 from controllers.executors import LocalExecutor, TaskFailure, make_executor
 from controllers.harness import evaluate, run_time_limit_s
+from controllers.report.agent_evaluation import count_runs, run_agent_evaluation
 from controllers.report.agents import load_agent, make_agent_controller
 from controllers.report.config import (
     REPORT_KIND,
@@ -72,7 +73,8 @@ class BenchResult:
     rows : list of dict
         One per run; ``group`` is ``controller`` or ``passive_sweep``.
     series : dict
-        ``(controller, scenario, seed) -> {name: ndarray}`` of the trace scenarios.
+        ``(controller, scenario, seed) -> {name: ndarray}`` of the trace scenarios (the
+        controllers and the passive reference).
     frequency : dict
         ``name -> FrequencyResponse`` (the reference included).
     frequency_errors : dict
@@ -87,6 +89,10 @@ class BenchResult:
         The p-Q map of the first scenario's valve.
     meta : dict
         Versions, command, timing.
+    agent_evaluation : dict
+        The agents on the reserved test roads
+        (:func:`controllers.report.agent_evaluation.run_agent_evaluation`); empty without
+        agents.
     """
 
     config: BenchConfig
@@ -99,6 +105,7 @@ class BenchResult:
     env_configs: dict[str, dict[str, Any]]
     valve_map: Any
     meta: dict[str, Any]
+    agent_evaluation: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     # -- aggregates ----------------------------------------------------------------------
     @property
@@ -131,6 +138,11 @@ class BenchResult:
     def indices(self) -> dict[str, dict[str, float]]:
         """Indices per controller (module docstring); the sweep's reference is 1."""
         return compute_indices(self)
+
+    @property
+    def evaluation_failures(self) -> list[dict[str, Any]]:
+        """Failed runs of the agent evaluation section, and agents it could not evaluate."""
+        return list(self.agent_evaluation.get("failures", []))
 
     def summary_text(self) -> str:
         """The terminal summary table (indices, best marked with ``*``)."""
@@ -357,7 +369,7 @@ def _run_bench(config: BenchConfig, bar: tqdm | None,
                 rows.append({"group": group, **r})
             failures.extend(res.failures)
             for key, ser in res.series.items():
-                if key[0] in ctrls:
+                if key[0] in ctrls or key[0] == config.reference_name:  # + the grey ref.
                     series[key] = ser
     order = {s.name: k for k, s in enumerate(config.scenarios)}
     cidx = {n: k for k, n in enumerate(everyone)}
@@ -401,6 +413,23 @@ def _run_bench(config: BenchConfig, bar: tqdm | None,
         freq = {n: freq[n] for n in order_f if n in freq}
     t_freq = time.perf_counter() - t1
 
+    # The agents on the reserved test roads (issue 21), on the same executor.
+    evaluation: dict[str, Any] = {}
+    t2 = time.perf_counter()
+    if config.agents and config.agent_evaluation.enabled:
+        if bar is not None:
+            bar.total += count_runs(config.agent_evaluation, config.agents)
+            bar.refresh()
+
+        def tick_eval(done, total, row):
+            _advance(bar, f"agent evaluation | {row['controller']} | {row['scenario']} | "
+                          f"seed {row['seed']}")
+
+        evaluation = run_agent_evaluation(config.agent_evaluation, config.agents,
+                                          executor=ex, progress=tick_eval,
+                                          run_timeout_s=run_timeout_s)
+    t_eval = time.perf_counter() - t2
+
     # Parameters: the full EnvConfig of every scenario, controllers bound to the first.
     env_configs = {}
     first_env = None
@@ -438,12 +467,12 @@ def _run_bench(config: BenchConfig, bar: tqdm | None,
         "processes": config.processes,
         "executor": ex.describe(),
         "seeds": list(config.seeds),
-        "wall_s": {"runs": t_runs, "frequency": t_freq,
+        "wall_s": {"runs": t_runs, "frequency": t_freq, "agent_evaluation": t_eval,
                    "total": time.perf_counter() - t0},
         "n_runs": len(rows),
     }
     return BenchResult(config, rows, series, freq, ferr, failures, params, env_configs, vmap,
-                       meta)
+                       meta, evaluation)
 
 
 def _initial_current(ctrl) -> float | None:
