@@ -41,6 +41,7 @@ scenarios:
 controllers: [passive_softest]
 passive_sweep: {currents_a: [1.6], reference_current_a: 0.3}
 frequency: {fidelity: map, freq_hz: [0.5, 20.0], settle_s: 0.3, measure_s: 0.3}
+agent_evaluation: {enabled: false}   # the report's rows are tested here, not the 20 roads
 """
 #: The harness's scenario (as tests/test_sweep_faults.py).
 SC = Scenario(name="C-map", fidelity="map", duration_s=2.0, discard_s=0.5,

@@ -170,6 +170,8 @@ def test_test_roads_option(tmp_path, capsys):
     c = apply_overrides(parse_config(raw), test_roads=7)
     assert (c.agent_evaluation.test_roads, c.agent_evaluation.calibration_roads) == (7, 7)
     assert parse_config(tiny_raw()).agent_evaluation.calibration_roads == 1
+    assert apply_overrides(parse_config(tiny_raw()), no_agent_evaluation=True
+                           ).agent_evaluation.enabled is False
     # the default: the protocol's 20 roads, calibration as many, the goal's roads
     d = parse_config({"scenarios": tiny_raw()["scenarios"]}).agent_evaluation
     assert (d.test_roads, d.calibration_roads, d.roads) == (20, 20, ("C@20", "D@15"))

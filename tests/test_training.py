@@ -31,6 +31,7 @@ scenarios:
      road: {kind: iso8608, road_class: C, speed_m_s: 25.0}}
 controllers: [passive_softest]
 passive_sweep: {currents_a: [1.6], reference_current_a: 0.3}
+agent_evaluation: {enabled: false}   # the 20 reserved roads: tests/test_report_evaluation.py
 """
 
 

@@ -15,7 +15,8 @@ from ces_env.common.cli import exit_status
 
 def main(argv: list[str] | None = None) -> int:
     """``ces-bench [--config FILE] [--out DIR] [--overwrite] [--agent PATH ...]
-    [--executor local|ray] [--address ADDRESS] [--run-timeout S] [--test-roads N]``.
+    [--executor local|ray] [--address ADDRESS] [--run-timeout S] [--test-roads N]
+    [--no-agent-evaluation]``.
 
     Runs a scenario set against controllers and seeds and writes the report directory
     (:mod:`controllers.report`): ``index.html``, ``report.md``, ``metrics.csv``,
@@ -33,7 +34,8 @@ def main(argv: list[str] | None = None) -> int:
     With agents, each agent bundle is also evaluated on ``--test-roads N`` reserved test
     roads per scenario (default 20, the configuration's ``agent_evaluation``;
     :mod:`controllers.report.agent_evaluation`), printed as ``ces-train evaluate`` prints
-    it; fewer than 20 roads are allowed and are said to be no claim.
+    it; fewer than 20 roads are allowed and are said to be no claim;
+    ``--no-agent-evaluation`` skips it.
     Exit status 0 when the report is written, 1 when it is written but some runs raised,
     crashed or ran over their time limit,
     2 on bad input, a non-empty output directory (without ``--overwrite``) or an
@@ -95,6 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--test-roads", type=int, default=None, metavar="N",
                         help="reserved test roads per scenario of the agent evaluation "
                              "(default 20; fewer is no claim)")
+    parser.add_argument("--no-agent-evaluation", action="store_true",
+                        help="skip the agents' evaluation on reserved test roads")
     parser.add_argument("--no-frequency", action="store_true",
                         help="skip the variance-gain runs")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -151,12 +155,14 @@ def main(argv: list[str] | None = None) -> int:
         try:
             cfg = load_config(args.config)
             if args.seeds or args.controllers or args.processes or args.agent or \
-                    args.no_frequency or args.test_roads is not None:
+                    args.no_frequency or args.test_roads is not None or \
+                    args.no_agent_evaluation:
                 cfg = apply_overrides(cfg, seeds=args.seeds, controllers=args.controllers,
                                       processes=args.processes,
                                       agents=list(zip(args.agent, names, strict=True)),
                                       no_frequency=args.no_frequency,
-                                      test_roads=args.test_roads)
+                                      test_roads=args.test_roads,
+                                      no_agent_evaluation=args.no_agent_evaluation)
             if args.test_roads is not None and not cfg.agents:
                 raise ConfigError(f"--test-roads {args.test_roads}: no agent to evaluate "
                                   "(give --agent BUNDLE or the configuration's agents)")

@@ -526,7 +526,8 @@ def write_report(result: BenchResult, out: str | os.PathLike = DEFAULT_OUT, *,
 def apply_overrides(config: BenchConfig, *, seeds: Sequence[int] | None = None,
                     controllers: Sequence[str] | None = None, processes: int | None = None,
                     agents: Sequence[tuple[str, str | None]] = (),
-                    no_frequency: bool = False, test_roads: int | None = None) -> BenchConfig:
+                    no_frequency: bool = False, test_roads: int | None = None,
+                    no_agent_evaluation: bool = False) -> BenchConfig:
     """The configuration with command-line overrides applied (re-validated).
 
     Parameters
@@ -546,6 +547,8 @@ def apply_overrides(config: BenchConfig, *, seeds: Sequence[int] | None = None,
         Reserved test roads per scenario of the agent evaluation (``agent_evaluation.
         test_roads``; at least 1, and 20 for a claim); its calibration roads follow unless
         the configuration sets their number.
+    no_agent_evaluation : bool
+        Skip the agent evaluation on reserved test roads (``agent_evaluation.enabled``).
 
     Raises
     ------
@@ -575,6 +578,8 @@ def apply_overrides(config: BenchConfig, *, seeds: Sequence[int] | None = None,
         if ev.get("calibration_roads") == ev.get("test_roads"):  # followed the test roads
             ev["calibration_roads"] = None
         ev["test_roads"] = test_roads
+    if no_agent_evaluation:
+        raw.setdefault("agent_evaluation", {})["enabled"] = False
     return parse_config(raw, source=config.source)
 
 

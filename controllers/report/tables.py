@@ -260,14 +260,40 @@ def index_spread(result: BenchResult) -> dict[str, dict[str, tuple[float, float,
 
 
 def report_roads(result: BenchResult) -> int:
-    """Road seeds of the report's random-road scenarios (the agent rows' label)."""
+    """Road seeds of the report's random-road scenarios (the agent rows' label).
+
+    Parameters
+    ----------
+    result : BenchResult
+        The benchmark's result.
+
+    Returns
+    -------
+    int
+        Distinct seeds of the random-road scenarios (of all scenarios when none is).
+    """
     seeds = {sd for s in result.config.scenarios if not s.is_event for sd in s.seeds}
     return len(seeds or {sd for s in result.config.scenarios for sd in s.seeds})
 
 
 def agent_label(result: BenchResult, name: str, roads: int | None = None) -> str:
     """A controller's row label: an agent's says it played the report's own roads
-    (its claims are in the agent evaluation section on reserved test roads)."""
+    (its claims are in the agent evaluation section on reserved test roads).
+
+    Parameters
+    ----------
+    result : BenchResult
+        The benchmark's result.
+    name : str
+        The controller.
+    roads : int, optional
+        Roads it played (default :func:`report_roads`).
+
+    Returns
+    -------
+    str
+        ``name`` for a law; ``"<name> (<n> report roads)"`` for an agent.
+    """
     if name not in {a.name for a in result.config.agents}:
         return name
     n = report_roads(result) if roads is None else roads
