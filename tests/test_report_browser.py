@@ -46,6 +46,8 @@ OVERFLOW_JS = """() => {
   const out = [];
   for (const el of document.querySelectorAll(
       'table, img, pre, div.scroll, dl, p, ul, h1, h2, h3, h4, details')) {
+    const box = el.parentElement && el.parentElement.closest('div.scroll');
+    if (box) continue;  // inside a box that scrolls: clipped to it, the box is checked
     const r = el.getBoundingClientRect();
     if (r.width > 0 && (r.right > W + 0.5 || r.left < -0.5))
       out.push(`${el.tagName}.${el.className} ${Math.round(r.left)}-${Math.round(r.right)}`);

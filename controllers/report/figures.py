@@ -112,21 +112,22 @@ def plot_scenario_bars(result: BenchResult, path: Path) -> Path:
     plt = _plt()
     names = result.controller_names
     scens = [s.name for s in result.config.scenarios]
-    metrics = [("awk_rms_m_s2", "a_wk RMS [m/s^2]"),
-               ("tyre_load_rms_ratio", "RMS F_dyn / F_static [-]"),
-               ("travel_dynamic_rms_m", "dyn. travel RMS\n(about the mean) [m]"),
-               ("ride_height_change_m", "ride-height change\n(mean defl., - = down) [m]")]
+    metrics = [("awk_rms_m_s2", "a_wk RMS [m/s^2]", 1.0),
+               ("tyre_load_rms_ratio", "RMS F_dyn / F_static [-]", 1.0),
+               ("travel_dynamic_rms_m", "dyn. travel RMS\n(about the mean) [mm]", 1e3),
+               ("ride_height_change_m", "ride-height change\n(mean defl., - = down) [mm]",
+                1e3)]
     fig, axes = plt.subplots(len(metrics), 1, figsize=(max(8.0, 1.1 * len(scens) + 3), 10.5),
                              sharex=True)
     x = np.arange(len(scens))
     w = 0.8 / max(len(names), 1)
     cols = _colors(len(names))
-    for ax, (m, label) in zip(np.atleast_1d(axes), metrics, strict=True):
+    for ax, (m, label, scale) in zip(np.atleast_1d(axes), metrics, strict=True):
         for k, n in enumerate(names):
-            v = [result.mean(m, n, s) for s in scens]
+            v = [scale * result.mean(m, n, s) for s in scens]
             ax.bar(x - 0.4 + (k + 0.5) * w, np.nan_to_num(v, nan=0.0), w, color=cols[k],
                    label=n)
-        ref = [result.mean(m, result.config.reference_name, s) for s in scens]
+        ref = [scale * result.mean(m, result.config.reference_name, s) for s in scens]
         ax.hlines(ref, x - 0.42, x + 0.42, colors="k", lw=1.2,
                   label=f"passive {result.config.reference_current_a:g} A (reference)")
         ax.set_ylabel(label, fontsize=8)

@@ -121,14 +121,24 @@ def _numeric(cell: str) -> bool:
     return True
 
 
+def _html_cell(cell: str) -> str:
+    """A cell's HTML; a number with its spread in parentheses gets the spread on a second,
+    smaller line (the table stays narrow)."""
+    text = str(cell)
+    head, sep, rest = text.partition(" (")
+    if sep and rest.endswith(")") and _numeric(head):
+        return f"{html.escape(head)}<br><span class='spread'>{html.escape(rest[:-1])}</span>"
+    return html.escape(text)
+
+
 def _html_table(head: Sequence[str], body: Sequence[Sequence[str]],
                 flags: Sequence[Sequence[bool]] | None = None) -> str:
     flags = flags or [[False] * len(head)] * len(body)
     h = "".join(f"<th>{html.escape(str(c))}</th>" for c in head)
     rows = []
     for r, fl in zip(body, flags, strict=True):
-        tds = "".join(f'<td class="best">{html.escape(str(c))}</td>' if f
-                      else f"<td>{html.escape(str(c))}</td>" if _numeric(str(c))
+        tds = "".join(f'<td class="best">{_html_cell(c)}</td>' if f
+                      else f"<td>{_html_cell(c)}</td>" if _numeric(str(c))
                       else f"<td class='txt'>{html.escape(str(c))}</td>"
                       for c, f in zip(r, fl, strict=True))
         rows.append(f"<tr>{tds}</tr>")
@@ -396,7 +406,7 @@ tr>:first-child{border-left:1px solid #ccc}thead th{border-top:1px solid #ccc}
 th{background:#eef2f7}td:first-child,th:first-child,td.txt{text-align:left}
 .scroll{overflow-x:auto;max-width:100%;margin:0.8em 0}
 .scroll td:first-child,.scroll th:first-child{position:sticky;left:0;z-index:1}
-td.best{background:#c8ebc1;font-weight:bold}
+td.best{background:#c8ebc1;font-weight:bold}.spread{font-size:0.8em;color:#555}
 .groups{display:flex;flex-wrap:wrap;gap:0 1.5em;align-items:flex-start}
 .groups>div{max-width:100%}.groups h4{margin:0.6em 0 0}
 dl.facts{display:grid;grid-template-columns:max-content 1fr;gap:0.2em 1em;
