@@ -54,7 +54,8 @@ def softest_return_per_s(env_id: str, seeds, **kw) -> float:
 # -- task presets ---------------------------------------------------------------------------
 def test_presets_are_registered_beside_the_default():
     for task, env_id in TASK_IDS.items():
-        for eid in (env_id, env_id.split("/")[1], "ces_env:" + env_id.split("/")[1]):
+        # one namespaced id, also reachable without the import (docs/changelog.md)
+        for eid in (env_id, "ces_env:" + env_id):
             cfg = gym.make(eid).unwrapped.config
             assert (cfg.fidelity, cfg.control_period_s, cfg.episode_duration_s) == (
                 "map", TASK_CONTROL_PERIOD_S, 5.0)
