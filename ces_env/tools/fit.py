@@ -658,6 +658,23 @@ class FitResult:
             })
         return rows
 
+    def joint_region_text(self) -> str | None:
+        """One line on the joint 95 % likelihood-ratio region, or None without a truth.
+
+        Returns
+        -------
+        str or None
+            Whether the data file's true values lie inside the region, with the residual
+            sum of squares at the truth and the region's limit; None when the data name
+            no true values (measured data).
+        """
+        if self.joint_region is None:
+            return None
+        j = self.joint_region
+        return (f"true values {'inside' if j['truth_inside'] else 'OUTSIDE'} the joint 95 % "
+                f"likelihood-ratio region (RSS at truth {j['rss_truth']:.1f}, limit "
+                f"{j['rss_limit']:.1f})")
+
     def table(self) -> str:
         """The estimates as fixed-width text."""
         lines = [f"{'parameter':<36}{'estimate':>12}{'95 % interval':>28}{'true':>12}  unit"]

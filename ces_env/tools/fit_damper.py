@@ -562,11 +562,8 @@ def fit_report(fit: DamperFit, out_dir: str | os.PathLike, wall_s: float) -> str
              f"  ->  {out_dir}",
              f"quasi-static model; residual std {r.s:.3g} x noise, {r.n_eval} model "
              f"evaluations, {r.wall_s:.2f} s  (linearised 95 % intervals)", r.table()]
-    if r.joint_region is not None:
-        j = r.joint_region
-        lines.append(f"true values {'inside' if j['truth_inside'] else 'OUTSIDE'} the joint "
-                     f"95 % likelihood-ratio region (RSS at truth {j['rss_truth']:.1f}, "
-                     f"limit {j['rss_limit']:.1f})")
+    if r.joint_region_text() is not None:
+        lines.append(r.joint_region_text())
     lines += ["\nRMS error [N] per current (fit - data):",
               f"{'current [A]':<14}{'rebound':>12}{'compression':>14}"]
     for row in fit.error_table():

@@ -750,11 +750,8 @@ def fit_report(fit: ValveFit, out_dir: str | os.PathLike, wall_s: float) -> str:
         lines.append(f"\n{name} variant: residual std {r.s:.3g} x noise, {r.n_eval} model "
                      f"evaluations, {r.wall_s:.2f} s  (linearised 95 % intervals)")
         lines.append(r.table())
-        if r.joint_region is not None:
-            j = r.joint_region
-            lines.append(f"true values {'inside' if j['truth_inside'] else 'OUTSIDE'} the "
-                         f"joint 95 % likelihood-ratio region (RSS at truth {j['rss_truth']:.1f}"
-                         f", limit {j['rss_limit']:.1f})")
+        if r.joint_region_text() is not None:
+            lines.append(r.joint_region_text())
     err = fit.error_table()
     names = list(fit.fits)
     lines.append("\nRMS error [bar] per current (fit - data):")
