@@ -140,5 +140,8 @@ sphinx_gallery_conf = {
 # -- HTML ------------------------------------------------------------------------------
 html_theme = "furo"
 html_title = "ces-env"
-html_static_path: list[str] = []
+html_static_path: list[str] = ["_static"]
+# MathJax from the repository (docs/_static/mathjax/README.md), not a CDN: the math renders
+# offline, as the rest of the site does.
+mathjax_path = "mathjax/tex-svg.js"
 html_theme_options = {"navigation_with_keys": True}
