@@ -39,9 +39,13 @@ def _save(fig, path: Path) -> Path:
 
 
 def _colors(n: int) -> list:
+    """``n`` controller colours from tab10 (tab20 beyond nine), without its greys: grey is
+    the passive reference's colour in the traces and the sweep's in the Pareto plots."""
     plt = _plt()
-    cmap = plt.get_cmap("tab10" if n <= 10 else "tab20")
-    return [cmap(k % cmap.N) for k in range(n)]
+    cmap = plt.get_cmap("tab10" if n <= 9 else "tab20")
+    greys = {7} if cmap.N == 10 else {14, 15}
+    palette = [cmap(k) for k in range(cmap.N) if k not in greys]
+    return [palette[k % len(palette)] for k in range(n)]
 
 
 def plot_index_bars(result: BenchResult, path: Path) -> Path:
