@@ -319,6 +319,17 @@ VALVE = Layout("valve parameters", "P_", [
                     / (s.valve.oil.kinematic_viscosity_m2_s
                        * s.valve.main.bleed_critical_flow_number))),
     Slot("P_SOL_GAIN", "-", "solenoid.force_gain", lambda s: s.valve.solenoid.force_gain),
+    # current driver (docs/model.md §2.5): 0 first-order lag, 1 voltage-limited R-L coil
+    Slot("P_DRIVER", "-", "solenoid.driver (0 first_order, 1 voltage_limited)",
+         lambda s: 1.0 if s.valve.solenoid.driver == "voltage_limited" else 0.0),
+    Slot("P_COIL_R", "ohm", "solenoid.resistance_ohm", lambda s: s.valve.solenoid.resistance_ohm),
+    Slot("P_COIL_L", "H", "solenoid.inductance_h", lambda s: s.valve.solenoid.inductance_h),
+    Slot("P_COIL_KP", "V/A", "solenoid.current_loop_gain_ohm (2 pi f_c L - R)",
+         lambda s: s.valve.solenoid.current_loop_gain_ohm),
+    Slot("P_VSUP", "V", "solenoid.supply_voltage_v", lambda s: s.valve.solenoid.supply_voltage_v),
+    # width of the smooth voltage clip [numerical]: 1 % of the supply
+    Slot("P_VSMOOTH", "V", "0.01 * solenoid.supply_voltage_v",
+         lambda s: 0.01 * s.valve.solenoid.supply_voltage_v),
 ])
 
 # ------------------------------------------------------------------------------------

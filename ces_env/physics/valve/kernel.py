@@ -43,11 +43,15 @@ from ces_env.physics.layout import (
     P_BLEED_K,
     P_CC_MAIN,
     P_CC_PIL,
+    P_COIL_KP,
+    P_COIL_L,
+    P_COIL_R,
     P_DELTA_C,
     P_DI,
     P_DO,
     P_DPREF,
     P_DPT,
+    P_DRIVER,
     P_FEED_K,
     P_FRICTION,
     P_KC,
@@ -72,7 +76,9 @@ from ces_env.physics.layout import (
     P_TAU_I,
     P_VIN,
     P_VPC,
+    P_VSMOOTH,
     P_VSTRIBECK,
+    P_VSUP,
     P_VTOR,
     P_XCRIT,
     P_XI0,
@@ -260,6 +266,68 @@ def signed_power(r, n, r_t):
 
 
 @numba.njit(cache=True)
+def soft_clip(x, a, w):
+    """Smooth clip of ``x`` to ``[-a, a]`` and its slope (docs/model.md §2.5 [numerical]).
+
+    ``x - w sp((x - a)/w) + w sp((-a - x)/w)`` with the softplus
+    ``sp(z) = log(1 + e^z)``: infinitely differentiable, within ``w log 2`` of the hard
+    clip everywhere (exactly at ``x = +-a``) and within ``w e^{-(a - |x|)/w}`` of ``x``
+    inside, so a stiff integrator's Jacobian stays continuous.
+
+    Parameters
+    ----------
+    x : float
+        Value to clip.
+    a : float
+        Clip level, > 0.
+    w : float
+        Width of the rounded corners, > 0 (same unit as ``x``).
+
+    Returns
+    -------
+    tuple of float
+        The clipped value and its derivative with respect to ``x`` (in [0, 1]).
+    """
+    zu = (x - a) / w
+    zl = (-a - x) / w
+    sp_u = max(zu, 0.0) + math.log1p(math.exp(-abs(zu)))
+    sp_l = max(zl, 0.0) + math.log1p(math.exp(-abs(zl)))
+    # logistic sigmoids, evaluated without overflow
+    sg_u = 1.0 / (1.0 + math.exp(-zu)) if zu >= 0.0 else math.exp(zu) / (1.0 + math.exp(zu))
+    sg_l = 1.0 / (1.0 + math.exp(-zl)) if zl >= 0.0 else math.exp(zl) / (1.0 + math.exp(zl))
+    return x - w * sp_u + w * sp_l, 1.0 - sg_u - sg_l
+
+
+@numba.njit(cache=True)
+def coil_current_rate(i, i_cmd, p):
+    """Current rate of the solenoid driver and its slope ``d(di/dt)/di`` (§2.5).
+
+    ``first_order`` (``p[P_DRIVER] == 0``): ``(i_cmd - i) / tau``.  ``voltage_limited``:
+    the loop asks ``V* = R i_cmd + K_p (i_cmd - i)`` (P with resistive feedforward), the
+    full bridge applies ``V = soft_clip(V*, V_s)`` and the coil obeys
+    ``L di/dt = V - R i``.
+
+    Parameters
+    ----------
+    i, i_cmd : float
+        Delivered and commanded current [A].
+    p : ndarray
+        Valve parameters (``P_*``).
+
+    Returns
+    -------
+    tuple of float
+        ``di/dt`` [A/s] and its derivative with respect to ``i`` [1/s].
+    """
+    if p[P_DRIVER] == 0.0:
+        return (i_cmd - i) / p[P_TAU_I], -1.0 / p[P_TAU_I]
+    r = p[P_COIL_R]
+    v, dv = soft_clip(r * i_cmd + p[P_COIL_KP] * (i_cmd - i), p[P_VSUP], p[P_VSMOOTH])
+    inv_l = 1.0 / p[P_COIL_L]
+    return (v - r * i) * inv_l, -(p[P_COIL_KP] * dv + r) * inv_l
+
+
+@numba.njit(cache=True)
 def stop_force(x, v, x_max, k_c, c_c, delta):
     """Force of the seat (x < 0) and stroke end (x > x_max) contacts, + = opening [N].
 
@@ -311,7 +379,9 @@ def valve_core(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, dydt, 
 
     Equations (docs/model.md §2; paper eqs. 1-6):
 
-    * solenoid driver: ``di/dt = (i_cmd - i) / tau`` (§2.5);
+    * solenoid driver: ``di/dt = (i_cmd - i) / tau``, or with the voltage-limited
+      driver ``L di/dt = clip(R i_cmd + K_p (i_cmd - i), +-V_s) - R i`` (§2.5,
+      :func:`coil_current_rate`);
     * pilot poppet: ``m_p x_p'' = (p_pc - p_out) A*(x_p) - F_sol(i, x_p)
       - (F_pre + k_sh x_p) - c_p v_p - F_c tanh(v_p/v_s) + F_stops`` (§2.2-2.3, eq. 6);
     * main poppet: ``m_m x_m'' = (p_in - p_out) A_i + (p_tor - p_out)(A_o - A_i)
@@ -370,7 +440,10 @@ def valve_core(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, dydt, 
     k2r = math.sqrt(2.0 / rho)
 
     # --- solenoid
-    dydt[off + S_I] = (i_cmd - i) / p[P_TAU_I]
+    if p[P_DRIVER] == 0.0:
+        dydt[off + S_I] = (i_cmd - i) / p[P_TAU_I]
+    else:
+        dydt[off + S_I] = coil_current_rate(i, i_cmd, p)[0]
     xp_pos = min(max(xp, 0.0), p[P_PIL_XMAX])
     f_sol = p[P_SOL_GAIN] * interp1(i, si, sf) + p[P_SOL_GRAD] * xp_pos
 
@@ -587,7 +660,10 @@ def valve_core_jacobian(y, off, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, s
     rppc = off + S_PPC
 
     # --- solenoid
-    jac[ri, ri] = -1.0 / p[P_TAU_I]
+    if p[P_DRIVER] == 0.0:
+        jac[ri, ri] = -1.0 / p[P_TAU_I]
+    else:
+        jac[ri, ri] = coil_current_rate(i, i_cmd, p)[1]
     x_max_p = p[P_PIL_XMAX]
     xp_pos = min(max(xp, 0.0), x_max_p)
     dpos_p = 1.0 if 0.0 < xp < x_max_p else 0.0

@@ -129,12 +129,34 @@ class Solenoid:
         Control range [A], 0.3-1.6 A [est, docs/model.md §2.6; 0 A is a separate fail-safe
         state in real valves, not modelled]; each in [0, 5], ``current_max_a`` above
         ``current_min_a``.  Commands outside it raise ValueError.
+    driver : {"first_order", "voltage_limited"}
+        Model of the current driver (docs/model.md §2.5), ``"first_order"`` by default:
+        the delivered current follows the command through the lag ``time_constant_s``.
+        ``"voltage_limited"``: a full-bridge driver whose current loop (a P loop with
+        resistive feedforward, bandwidth ``current_loop_bandwidth_hz``) asks a voltage
+        clipped to +-``supply_voltage_v``, and the coil obeys ``L di/dt = V - R i``; not
+        the default because no driver data of the modelled valve validate it (issue 24).
     time_constant_s : float
         First-order lag of the delivered current behind the command [s], 2 ms [est: 1-5 ms];
-        in [1e-5, 0.1].
+        in [1e-5, 0.1].  Used by the ``first_order`` driver only.
     resistance_ohm : float
-        Coil resistance [ohm], 3.5 ohm [est], for the electrical power i^2 R; in
-        [0.01, 100].
+        Coil resistance [ohm], 3.5 ohm [est], for the electrical power i^2 R and, with the
+        ``voltage_limited`` driver, the coil's R; in [0.01, 100].
+    supply_voltage_v : float
+        Driver supply voltage V_s [V], 13.5 V [est: a 12-14 V automotive supply]; in
+        (0, 100].  The ``voltage_limited`` driver applies at most +-V_s (a full bridge, so
+        a step down is driven by -V_s); it must hold the full current with headroom for
+        the smooth clip: ``resistance_ohm * current_max_a <= 0.9 * supply_voltage_v``.
+    inductance_h : float
+        Coil inductance L [H], 10 mH [est: L/R = 2.9 ms with the 3.5 ohm coil; the
+        armature position and iron saturation change it, not modelled]; in [1e-5, 10].
+        ``voltage_limited`` driver only.
+    current_loop_bandwidth_hz : float
+        Closed-loop bandwidth f_c of the driver's current loop [Hz], 300 Hz [est: PWM
+        current drivers at 1-20 kHz switching]; in (0, 1e5].  The P gain is
+        ``K_p = 2 pi f_c L - R``, so the unsaturated loop has the time constant
+        ``L / (R + K_p) = 1 / (2 pi f_c)``; ``K_p >= 0`` needs ``f_c >= R / (2 pi L)``
+        (checked with the ``voltage_limited`` driver).
     current_grid_a, force_grid_n : tuple of float
         Force-current curve, currents [A] and forces [N], linearly interpolated [est]: the
         same number of points (two or more) in each, both strictly increasing, currents in
@@ -152,6 +174,10 @@ class Solenoid:
     current_max_a: float = 1.6
     time_constant_s: float = 2.0e-3
     resistance_ohm: float = 3.5
+    driver: Literal["first_order", "voltage_limited"] = "first_order"
+    supply_voltage_v: float = 13.5
+    inductance_h: float = 10.0e-3
+    current_loop_bandwidth_hz: float = 300.0
     current_grid_a: tuple[float, ...] = _SOL_CURRENT_A
     force_grid_n: tuple[float, ...] = _SOL_FORCE_N
     stroke_gradient_n_per_m: float = -2000.0
@@ -165,11 +191,29 @@ class Solenoid:
             "time_constant_s": (1.0e-5, 0.1, False),
             "resistance_ohm": (0.01, 100.0, False),
             "stroke_gradient_n_per_m": (-1.0e6, 1.0e6, False),
+            "driver": Choice(("first_order", "voltage_limited")),
+            "supply_voltage_v": (0.0, 100.0, True),
+            "inductance_h": (1.0e-5, 10.0, False),
+            "current_loop_bandwidth_hz": (0.0, 1.0e5, True),
         })
         if self.current_max_a <= self.current_min_a:
             raise ValidationError(
                 "Solenoid.current_max_a", self.current_max_a,
                 f"must exceed current_min_a = {self.current_min_a!r} A")
+        if self.driver == "voltage_limited":
+            v_hold = self.resistance_ohm * self.current_max_a
+            if v_hold > 0.9 * self.supply_voltage_v:
+                raise ValidationError(
+                    "Solenoid.supply_voltage_v", self.supply_voltage_v,
+                    f"must be at least resistance_ohm * current_max_a / 0.9 = "
+                    f"{v_hold / 0.9:.4g} V with the voltage_limited driver (it must hold "
+                    f"the full current with 10 % headroom)")
+            f_min = self.resistance_ohm / (2.0 * math.pi * self.inductance_h)
+            if self.current_loop_bandwidth_hz < f_min:
+                raise ValidationError(
+                    "Solenoid.current_loop_bandwidth_hz", self.current_loop_bandwidth_hz,
+                    f"must be at least R / (2 pi L) = {f_min:.4g} Hz with the "
+                    f"voltage_limited driver (below it the P gain would be negative)")
         # strictly increasing: a monotone force curve keeps the p-Q family ordered by current
         ig = real_sequence("Solenoid.current_grid_a", self.current_grid_a, 0.0, 100.0,
                            min_len=2, increasing=True)
@@ -185,6 +229,12 @@ class Solenoid:
                 "Solenoid.current_grid_a", self.current_grid_a,
                 f"must cover [{self.current_min_a!r}, {self.current_max_a!r}] A; it spans "
                 f"[{ig[0]!r}, {ig[-1]!r}] A")
+
+    @property
+    def current_loop_gain_ohm(self) -> float:
+        """P gain of the ``voltage_limited`` driver's current loop, 2 pi f_c L - R [V/A]."""
+        return 2.0 * math.pi * self.current_loop_bandwidth_hz * self.inductance_h \
+            - self.resistance_ohm
 
     def force(self, current_a: np.ndarray | float) -> np.ndarray:
         """Solenoid force at zero stroke [N] for a delivered current [A].
