@@ -278,8 +278,9 @@ def test_parallel_split_drop_solves_the_flow_balance():
 
 @pytest.mark.parametrize("damper", [
     DamperParams(),
-    DamperParams(chamber_compressibility=True, parallel_valve_diameter_m=0.8e-3)],
-    ids=["default", "compressible-parallel-orifice"])
+    DamperParams(chamber_compressibility=True, parallel_valve_diameter_m=0.8e-3),
+    DamperParams(seal_friction_n=50.0)],
+    ids=["default", "compressible-parallel-orifice", "seal-friction"])
 def test_dynamic_jacobian_matches_central_differences(class_c_road, damper):
     """`jacobian_dynamic` (analytic valve slopes, forward differences in the car states and
     the inlet pressure) against central differences of the right-hand side in every

@@ -139,6 +139,20 @@ class DamperParams:
         first millimetre of penetration so the force stays continuous.
     blend_velocity_m_s : float
         Rebound/compression blending velocity, 1 mm/s [numerical].
+    seal_friction_n : float
+        Coulomb level ``F_c`` of the rod-seal and piston-guide friction [N], in [0, 1000];
+        0 (default) switches it off.  The rod force gains
+        ``F_c tanh(v / seal_friction_velocity_m_s)`` (+ resists extension, so it opposes
+        the stroke velocity ``v``; docs/model.md §3.8).  Off by default: no measured
+        friction of the modelled damper validates a value.  To switch it on, 20-100 N
+        [est: a lip seal on the 20 mm rod under the 4 bar gas gives of the order of
+        10-30 N; the piston band and rod guide add to it with the strut's side load, so
+        tens of N on a straight damper and up to about 100 N on a side-loaded strut].
+    seal_friction_velocity_m_s : float
+        Regularisation velocity ``v_eps`` of that friction [m/s], 5 mm/s [numerical]: the
+        force reaches 96 % of ``F_c`` at 1 cm/s and 99.99 % at 2.5 cm/s, so it is
+        Coulomb at ride velocities, and its slope at rest ``F_c / v_eps`` (10 kN s/m at
+        50 N) stays smooth for the implicit integrator; in [1e-4, 0.1].
 
     Every field is checked against its allowed range on construction (the table in
     ``__post_init__``; the unit is the field's), the rod must be thinner than 0.9 x the
@@ -170,6 +184,8 @@ class DamperParams:
     stop_progression_m: float = 0.010
     stop_damping_n_s_per_m: float = 1000.0
     blend_velocity_m_s: float = 1.0e-3
+    seal_friction_n: float = 0.0
+    seal_friction_velocity_m_s: float = 5.0e-3
 
     def __post_init__(self) -> None:
         cls = "DamperParams"
@@ -189,6 +205,7 @@ class DamperParams:
             "bump_clearance_m": (1e-3, 0.5), "rebound_clearance_m": (1e-3, 0.5),
             "stop_rate_n_per_m": (1e3, 1e8), "stop_progression_m": (1e-4, 0.1),
             "stop_damping_n_s_per_m": (0.0, 1e6), "blend_velocity_m_s": (1e-6, 0.05),
+            "seal_friction_n": (0.0, 1000.0), "seal_friction_velocity_m_s": (1e-4, 0.1),
         }
         check_fields(self, {**ranges, "chamber_compressibility": Bool()})
         if self.rod_diameter_m >= 0.9 * self.piston_diameter_m:
@@ -288,6 +305,32 @@ def rebound_weight(v, v_blend):
         Blending velocity [m/s].
     """
     return 0.5 * (1.0 + math.tanh(v / v_blend))
+
+
+@numba.njit(cache=True, _nrt=False)
+def seal_friction_force(v, f_coulomb, v_eps):
+    """Rod-seal and piston-guide friction, smooth Coulomb (docs/model.md §3.8) [N].
+
+    ``F = F_c tanh(v / v_eps)``: + resists extension (the sign of the rod force), so the
+    friction power ``F v`` is never negative.
+
+    Parameters
+    ----------
+    v : float
+        Stroke velocity [m/s], positive in extension.
+    f_coulomb : float
+        Coulomb level ``F_c`` [N] (``DamperParams.seal_friction_n``); 0 gives exactly 0.
+    v_eps : float
+        Regularisation velocity [m/s] (``DamperParams.seal_friction_velocity_m_s``).
+
+    Returns
+    -------
+    float
+        The friction force [N].
+    """
+    if f_coulomb == 0.0:
+        return 0.0
+    return f_coulomb * math.tanh(v / v_eps)
 
 
 @numba.njit(cache=True, _nrt=False)

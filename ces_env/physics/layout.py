@@ -231,6 +231,9 @@ CAR = Layout("car and damper parameters", "C_", [
          lambda s: s.damper.piston_area_m2 * s.damper.check_knee_velocity_m_s),
     Slot("C_G_LEAK", "m^3/(s Pa)", "damper.piston_leak_conductance_m3_s_pa",
          lambda s: s.damper.piston_leak_conductance_m3_s_pa),
+    Slot("C_FRIC", "N", "damper.seal_friction_n", lambda s: s.damper.seal_friction_n),
+    Slot("C_FRIC_V", "m/s", "damper.seal_friction_velocity_m_s",
+         lambda s: s.damper.seal_friction_velocity_m_s),
 ])
 
 

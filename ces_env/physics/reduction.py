@@ -482,8 +482,11 @@ def reduced_valve(valve_params: ValveParams, damper: DamperParams,
     red.damper_dp_pa = damper_side_maps(damper, red, valve_params.oil.density_kg_m3)
     v = np.linspace(-red.fit_velocity_m_s, red.fit_velocity_m_s, 41)
     c = np.empty(red.currents_a.size)
+    # c(i) fits the hydraulic damper alone: the seal friction (docs/model.md §3.8) is added
+    # to the linear fidelity's force separately, so it must not be fitted in here too
+    hydraulic = damper.replace(seal_friction_n=0.0)
     for k, cur in enumerate(red.currents_a):
-        f = map_damper_force(damper, red, v, float(cur))
+        f = map_damper_force(hydraulic, red, v, float(cur))
         c[k] = float(np.dot(f, v) / np.dot(v, v))
     red.damping_n_s_per_m = c
     _REDUCED_CACHE[key] = red

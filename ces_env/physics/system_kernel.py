@@ -47,6 +47,8 @@ from ces_env.physics.layout import (  # the packed vectors: names, units and sou
     C_DYNO_AMP,
     C_DYNO_OMEGA,
     C_FD0,
+    C_FRIC,
+    C_FRIC_V,
     C_G_LEAK,
     C_K_BC,
     C_K_PAR,
@@ -209,7 +211,8 @@ def damper_forces(defl, rate, p_reb, w, f_lin, linear, cp, p_res):
     -------
     tuple of float
         ``(f_hyd, f_gas, f_stop, p_res, p_reb, p_comp)``: the hydraulic rod force (gas
-        included; + resists extension), the gas part of it, the end-stop force [N], the
+        and the seal friction of docs/model.md §3.8 included; + resists extension), the
+        gas part of it, the end-stop force [N], the
         reservoir, rebound- and compression-chamber pressures [Pa abs] (the compression
         chamber clamped at saturation).
     """
@@ -232,6 +235,9 @@ def damper_forces(defl, rate, p_reb, w, f_lin, linear, cp, p_res):
             p_comp = cp[C_PSAT]
         p_r = p_reb
         f_hyd = (p_r - _d.P_ATM_PA) * cp[C_AANN] - (p_comp - _d.P_ATM_PA) * ap
+    # the seal and guide friction of docs/model.md §3.8, all fidelities (0 N: off, skipped)
+    if cp[C_FRIC] != 0.0:
+        f_hyd += _d.seal_friction_force(rate, cp[C_FRIC], cp[C_FRIC_V])
     f_stop = _d.end_stop_force(defl, rate, cp[C_BUMP], cp[C_REB], cp[C_KSTOP], cp[C_PROG],
                                cp[C_CSTOP])
     return f_hyd, f_gas, f_stop, p_res, p_r, p_comp
