@@ -1,12 +1,13 @@
-"""Coverage of the linearised 95 % intervals of ``ces-valve fit`` and ``ces-damper fit``.
+"""Coverage of the 95 % intervals (profile and linearised) of ``ces-valve fit``/``ces-damper fit``.
 
 Run:  .venv/bin/python benchmarks/fit_coverage.py [--sets 20] [--what valve damper]
 
 For each of ``--sets`` held-out synthetic data sets (other perturbations than the shipped
 files: every default fit parameter drawn log-normally, 10 % spread, around its default;
 fresh noise), the fit starts from the defaults and the script records whether each true
-value lies in its interval, whether all of them do, the residual RMS over the noise
-level and the fit time.  A correct linearised interval covers its true value in about
+value lies in its profile-likelihood interval and in its linearised one, whether all of
+them do, the residual RMS over the noise level and the fit time.  A correct interval
+covers its true value in about
 95 % of the sets; all six at once in about 0.95^6 = 74 % if they were independent
 (docs/calibration.md).  Not a timed test: a figure for the docs.
 """
@@ -37,6 +38,8 @@ def draw(names, base, rng, specs, spread=0.10):
 def run(what: str, sets: int) -> None:
     rng = np.random.default_rng(12345)
     inside: dict[str, list[bool]] = {}
+    inside_lin: dict[str, list[bool]] = {}
+    n_open = 0
     all_in, joint, rms_ratio, times = [], [], [], []
     for k in range(sets):
         if what == "valve":
@@ -54,18 +57,26 @@ def run(what: str, sets: int) -> None:
         ins = res.within_interval()
         for n, ok in ins.items():
             inside.setdefault(n, []).append(ok)
+        for n, ok in res.within_linearised().items():
+            inside_lin.setdefault(n, []).append(ok)
+        n_open += len(res.profile_open)
         all_in.append(all(ins.values()))
         joint.append(bool(res.joint_region and res.joint_region["truth_inside"]))
         rms_ratio.append(float(np.sqrt(np.mean(res.residuals ** 2)) / noise))
         times.append(res.wall_s)
         print(f"{what} set {k:2d}: all inside {all(ins.values())!s:5}  rms/noise "
-              f"{rms_ratio[-1]:.3f}  fit {res.wall_s:.2f} s  fixed {sorted(res.fixed)}",
+              f"{rms_ratio[-1]:.3f}  fit {res.wall_s:.2f} s  fixed {sorted(res.fixed)}"
+              f"  open {res.profile_open or '-'}",
               flush=True)
-    print(f"\n{what}: coverage of the 95 % intervals over {sets} held-out synthetic sets")
+    print(f"\n{what}: coverage of the 95 % intervals over {sets} held-out synthetic sets"
+          "  (profile | linearised)")
     for n, v in inside.items():
-        print(f"  {n:<40} {np.mean(v):6.0%}  ({sum(v)}/{len(v)})")
+        w = inside_lin[n]
+        print(f"  {n:<40} {np.mean(v):6.0%}  ({sum(v)}/{len(v)})  |  {np.mean(w):6.0%}  "
+              f"({sum(w)}/{len(w)})")
     print(f"  {'all parameters at once':<40} {np.mean(all_in):6.0%}  "
-          f"({sum(all_in)}/{len(all_in)})")
+          f"({sum(all_in)}/{len(all_in)})  (profile)")
+    print(f"  {'parameters with an open profile end':<40} {n_open}")
     print(f"  {'joint likelihood-ratio region (Beale)':<40} {np.mean(joint):6.0%}  "
           f"({sum(joint)}/{len(joint)})")
     print(f"  residual RMS / noise: median {np.median(rms_ratio):.3f}, max "

@@ -142,7 +142,65 @@ def test_linear_model_intervals_match_the_textbook():
     se = np.sqrt(rss[0] / (x.size - 2) * np.diag(np.linalg.inv(design.T @ design)))
     half = t.ppf(0.975, x.size - 2) * se
     np.testing.assert_allclose(np.log(res.estimate), coef, atol=1e-6)
-    np.testing.assert_allclose(np.log(res.ci_high) - np.log(res.estimate), half, rtol=1e-3)
+    np.testing.assert_allclose(np.log(res.lin_high) - np.log(res.estimate), half, rtol=1e-3)
+    np.testing.assert_allclose(np.log(res.estimate) - np.log(res.lin_low), half, rtol=1e-3)
+
+
+@pytest.mark.parametrize("noise_known", [False, True])
+def test_profile_interval_of_a_linear_model_is_the_exact_interval(noise_known):
+    """For a model linear in log space the profile interval is the exact one.
+
+    Estimated noise: the t-interval ``t_{0.975,n-p} s sqrt((X^T X)^-1_kk)``; known noise
+    sigma: ``z_{0.975} sigma sqrt((X^T X)^-1_kk)``.  Both from the design matrix with
+    scipy.stats, not from the fit.
+    """
+    from scipy.stats import norm, t
+
+    x = np.linspace(0.0, 1.0, 25)
+    rng = np.random.default_rng(8)
+    sigma = 0.05
+    y = -0.3 + 0.8 * x + rng.normal(0, sigma, x.size)
+    specs = [FitParameter("a", "-", 1e-3, 1e3), FitParameter("b", "-", 1e-3, 1e3)]
+
+    def model(v):
+        return np.log(v["a"]) + np.log(v["b"]) * x
+
+    res, _ = fit_parameters(model, y, sigma, specs, {"a": 1.0, "b": 1.0},
+                            intervals="profile", noise_known=noise_known)
+    design = np.column_stack([np.ones_like(x), x])
+    coef, rss, *_ = np.linalg.lstsq(design, y, rcond=None)
+    c_kk = np.diag(np.linalg.inv(design.T @ design))
+    if noise_known:
+        half = norm.ppf(0.975) * sigma * np.sqrt(c_kk)
+    else:
+        half = t.ppf(0.975, x.size - 2) * np.sqrt(rss[0] / (x.size - 2) * c_kk)
+    assert res.interval_method == "profile" and not res.profile_open
+    np.testing.assert_allclose(np.log(res.ci_low), coef - half, atol=2e-3 * half.max())
+    np.testing.assert_allclose(np.log(res.ci_high), coef + half, atol=2e-3 * half.max())
+
+
+def test_profile_end_at_a_bound_is_reported_open():
+    """A parameter the data barely see runs into its bound: the end is named, not clipped."""
+    x = np.linspace(0.0, 1.0, 20)
+    rng = np.random.default_rng(2)
+    y = 1.0 + rng.normal(0, 0.05, x.size)
+    specs = [FitParameter("a", "-", 0.1, 10.0), FitParameter("b", "-", 0.5, 2.0)]
+
+    def model(v):
+        return v["a"] + 0.05 * np.log(v["b"]) * x  # at most 0.035: within the noise
+
+    res, _ = fit_parameters(model, y, 0.05, specs, {"a": 1.0, "b": 1.0})
+    assert "b" in res.profile_open and "open" in res.profile_open["b"]
+    k = res.names.index("b")
+    assert res.ci_high[k] == pytest.approx(2.0) or res.ci_low[k] == pytest.approx(0.5)
+    assert "(open)" in res.table()
+
+
+def test_unknown_interval_method_is_refused():
+    specs = [FitParameter("a", "-", 1e-3, 1e3)]
+    with pytest.raises(ValueError, match="intervals = 'wald' is not one of"):
+        fit_parameters(lambda v: np.full(3, v["a"]), np.ones(3), 1.0, specs, {"a": 1.0},
+                       intervals="wald")
 
 
 # ------------------------------------------------------------------------------------
@@ -165,17 +223,19 @@ def test_valve_fit_recovers_the_held_out_parameters(valve_fit):
         assert abs(np.log(est / VALVE_TRUTH[n])) < abs(np.log(s0 / VALVE_TRUTH[n])), n
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known limitation (docs/calibration.md): a bleed smaller than the start puts the "
-    "hard-current, low-flow points past the main stage's cracking kink, where the "
-    "linearised interval of the bleed is far too narrow"))
 def test_valve_fit_interval_past_the_cracking_kink():
+    """A bleed smaller than the start puts the hard-current, low-flow points past the
+    main stage's cracking kink: the linearised bleed interval misses the truth there
+    (docs/calibration.md), the profile-likelihood interval covers it."""
     truth = {**VALVE_TRUTH, "main.bleed_diameter_m": 0.55e-3}
     data = fv.synthetic_valve_data(truth, currents_a=(0.3, 0.7, 1.1, 1.6),
                                    flows_lpm=(1.0, 3.0, 6.0, 12.0, 20.0, 30.0, 40.0),
                                    noise_pa=2.0e4, seed=7)
     res = fv.fit_valve(data, variants=("coupled",)).primary.result
+    assert res.interval_method == "profile"
     assert all(res.within_interval().values()), res.table()
+    assert not res.within_linearised()["main.bleed_diameter_m"]  # the failure it fixes
+    assert float(np.sqrt(np.mean(res.residuals ** 2))) < 2.0e4  # within the noise level
 
 
 def test_shipped_set_truth_lies_in_the_joint_region():
@@ -255,6 +315,8 @@ def test_ces_valve_fit_writes_files_and_refuses_to_overwrite(tmp_path, valve_set
             "residuals_pq.png", "fit_summary.json", "fitted_pq.csv"} <= names
     summary = json.loads((out / "fit_summary.json").read_text())
     assert summary["synthetic"] is True
+    head = (out / "estimates.csv").read_text().splitlines()[0].split(",")
+    assert {"ci95_method", "ci95_profile_low", "ci95_linearised_high"} <= set(head)
     assert "SYNTHETIC" in capsys.readouterr().out
     before = (out / "estimates.csv").read_text()
     assert valve_main(["fit", str(data), "--out", str(out)]) == 2
@@ -274,7 +336,8 @@ def test_ces_damper_fit_writes_files(tmp_path, capsys):
     path = write_data(tmp_path / "fv.csv", data, fd.DAMPER_FV)
     out = tmp_path / "fit"
     assert damper_main(["fit", str(path), "--out", str(out), "--params", "gas_pressure_pa",
-                        "piston_check_diameter_m"]) == 0
+                        "piston_check_diameter_m", "--intervals", "linearised"]) == 0
+    assert "(linearised 95 % intervals)" in capsys.readouterr().out
     loaded = load_params_file(out / "fitted_damper_params.json", DamperParams)
     assert loaded.gas_pressure_pa != DamperParams().gas_pressure_pa
     assert damper_main(["fit", str(path), "--out", str(out)]) == 2

@@ -270,6 +270,9 @@ def _add_fit_parser(sub, what: str) -> None:
                    help="parameters to fit, as dotted paths (default: the documented set)")
     f.add_argument("--base", default=None, metavar="JSON",
                    help="start parameter file (default: the package defaults)")
+    f.add_argument("--intervals", choices=("profile", "linearised"), default="profile",
+                   help="reported 95 %% intervals: profile likelihood (default) or "
+                        "linearised; estimates.csv has both")
     f.add_argument("--out", default=out, help="output directory")
     f.add_argument("--overwrite", action="store_true",
                    help="replace the files of an existing output directory")
@@ -284,7 +287,8 @@ def _valve_fit(args: argparse.Namespace) -> int:
                      interrupted=_FILES_COMPLETE) as status:
         fit, paths = fv.run_valve_fit(args.data, args.out, names=args.params,
                                       base_file=args.base, variants=args.variants,
-                                      noise_pa=args.noise_pa, overwrite=args.overwrite)
+                                      noise_pa=args.noise_pa, overwrite=args.overwrite,
+                                      intervals=args.intervals)
     if status.code is not None:
         return status.code
     print(fv.fit_report(fit, args.out, time.perf_counter() - t0))
@@ -303,7 +307,8 @@ def _damper_fit(args: argparse.Namespace) -> int:
                      interrupted=_FILES_COMPLETE) as status:
         fit, paths = fd.run_damper_fit(args.data, args.out, names=args.params,
                                        base_file=args.base, valve_file=args.valve_params,
-                                       noise_n=args.noise_n, overwrite=args.overwrite)
+                                       noise_n=args.noise_n, overwrite=args.overwrite,
+                                       intervals=args.intervals)
     if status.code is not None:
         return status.code
     print(fd.fit_report(fit, args.out, time.perf_counter() - t0))

@@ -585,7 +585,8 @@ class FitResult:
     start, estimate : ndarray
         Start and fitted values (SI).
     ci_low, ci_high : ndarray
-        Linearised 95 % interval, ``exp(z_hat -+ t s sqrt(C_kk))`` in log space.
+        The reported 95 % interval (SI): the profile-likelihood one when
+        ``interval_method == "profile"``, else the linearised one.
     std_error : ndarray
         Linearised standard error of the value (delta method, SI).
     correlation : ndarray, shape (p, p)
@@ -616,6 +617,20 @@ class FitResult:
         likelihood-ratio region ``RSS <= RSS_min (1 + p/(n-p) F(p, n-p))`` (Beale 1960),
         which needs no linearisation (``rss_truth``, ``rss_min``, ``rss_limit``,
         ``truth_inside``).
+    lin_low, lin_high : ndarray or None
+        Linearised 95 % interval, ``exp(z_hat -+ t s sqrt(C_kk))`` (SI).
+    profile_low, profile_high : ndarray or None
+        Profile-likelihood 95 % interval (SI), NaN where not computed; an end that is
+        open (not bracketed inside the fit bounds) is the bound and is named in
+        ``profile_open``.
+    interval_method : str
+        ``"profile"`` or ``"linearised"``: which interval ``ci_low``/``ci_high`` are.
+    profile_open : dict of str to str
+        Per parameter, the open ends of its profile interval and why (empty when every
+        end was bracketed).
+    profile_info : dict
+        The profile's threshold and cost (``threshold``, ``rule``, ``n_fits``,
+        ``wall_s``, ``rss_min_profile``).
     """
 
     names: list[str]
@@ -637,22 +652,68 @@ class FitResult:
     status: str
     params: Any = None
     joint_region: dict[str, Any] | None = None
+    lin_low: np.ndarray | None = None
+    lin_high: np.ndarray | None = None
+    profile_low: np.ndarray | None = None
+    profile_high: np.ndarray | None = None
+    interval_method: str = "linearised"
+    profile_open: dict[str, str] = field(default_factory=dict)
+    profile_info: dict[str, Any] = field(default_factory=dict)
 
     def within_interval(self) -> dict[str, bool]:
-        """Whether each true value (synthetic data) lies in its interval."""
+        """Whether each true value (synthetic data) lies in its reported interval.
+
+        Returns
+        -------
+        dict of str to bool
+            By parameter path, for the parameters with a true value.
+        """
+        return self._inside(self.ci_low, self.ci_high)
+
+    def within_linearised(self) -> dict[str, bool]:
+        """Whether each true value lies in its linearised interval (synthetic data).
+
+        Returns
+        -------
+        dict of str to bool
+            By parameter path, for the parameters with a true value.
+        """
+        lo = self.ci_low if self.lin_low is None else self.lin_low
+        hi = self.ci_high if self.lin_high is None else self.lin_high
+        return self._inside(lo, hi)
+
+    def _inside(self, low: np.ndarray, high: np.ndarray) -> dict[str, bool]:
         return {n: bool(lo <= self.truth[n] <= hi)
-                for n, lo, hi in zip(self.names, self.ci_low, self.ci_high, strict=True)
+                for n, lo, hi in zip(self.names, low, high, strict=True)
                 if n in self.truth}
 
     def records(self) -> list[dict[str, Any]]:
-        """One row per fitted parameter (the ``estimates.csv`` table)."""
+        """One row per fitted parameter (the ``estimates.csv`` table).
+
+        Returns
+        -------
+        list of dict
+            ``ci95_low``/``ci95_high`` are the reported interval (``ci95_method``);
+            ``ci95_linearised_*`` and ``ci95_profile_*`` are both kinds (profile NaN when
+            not computed), ``profile_open`` names an open end, values in SI.
+        """
         inside = self.within_interval()
+        nan = np.full(len(self.names), np.nan)
+        lin_lo = self.ci_low if self.lin_low is None else self.lin_low
+        lin_hi = self.ci_high if self.lin_high is None else self.lin_high
+        pr_lo = nan if self.profile_low is None else self.profile_low
+        pr_hi = nan if self.profile_high is None else self.profile_high
         rows = []
         for k, name in enumerate(self.names):
             rows.append({
                 "parameter": name, "unit": self.units[k], "start": float(self.start[k]),
                 "estimate": float(self.estimate[k]), "std_error": float(self.std_error[k]),
                 "ci95_low": float(self.ci_low[k]), "ci95_high": float(self.ci_high[k]),
+                "ci95_method": self.interval_method,
+                "ci95_linearised_low": float(lin_lo[k]),
+                "ci95_linearised_high": float(lin_hi[k]),
+                "ci95_profile_low": float(pr_lo[k]), "ci95_profile_high": float(pr_hi[k]),
+                "profile_open": self.profile_open.get(name, ""),
                 "true": float(self.truth[name]) if name in self.truth else float("nan"),
                 "true_within_ci95": inside.get(name, ""),
             })
@@ -676,20 +737,40 @@ class FitResult:
                 f"{j['rss_limit']:.1f})")
 
     def table(self) -> str:
-        """The estimates as fixed-width text."""
-        lines = [f"{'parameter':<36}{'estimate':>12}{'95 % interval':>28}{'true':>12}  unit"]
+        """The estimates as fixed-width text: the reported and the other interval.
+
+        Returns
+        -------
+        str
+            One line per parameter; an open profile end is marked ``(open)``.
+        """
+        other = "linearised" if self.interval_method == "profile" else "profile"
+        lines = [f"{'parameter':<36}{'estimate':>12}{f'95 % {self.interval_method}':>28}"
+                 f"{f'({other})':>28}{'true':>12}  unit"]
         for r in self.records():
-            ci = f"[{r['ci95_low']:.4g}, {r['ci95_high']:.4g}]"
+            op = r["profile_open"]
+            lo_o = " (open)" if "low" in op else ""
+            hi_o = " (open)" if "high" in op else ""
+            pr = f"[{r['ci95_profile_low']:.4g}{lo_o}, {r['ci95_profile_high']:.4g}{hi_o}]"
+            lin = f"[{r['ci95_linearised_low']:.4g}, {r['ci95_linearised_high']:.4g}]"
+            if not math.isfinite(r["ci95_profile_low"]):
+                pr = "-"
+            ci, oth = (pr, lin) if self.interval_method == "profile" else (lin, pr)
             tv = f"{r['true']:.4g}" if math.isfinite(r["true"]) else "-"
             mark = {True: " in", False: " OUT"}.get(r["true_within_ci95"], "")
-            lines.append(f"{r['parameter']:<36}{r['estimate']:>12.4g}{ci:>28}{tv:>12}  "
-                         f"{r['unit']}{mark}")
+            lines.append(f"{r['parameter']:<36}{r['estimate']:>12.4g}{ci:>28}{oth:>28}"
+                         f"{tv:>12}  {r['unit']}{mark}")
         for name, why in self.fixed.items():
             lines.append(f"{name:<36}{'fixed':>12}  {why}")
         return "\n".join(lines)
 
     def summary(self) -> dict[str, Any]:
-        """JSON-ready diagnostics (``fit_summary.json``)."""
+        """JSON-ready diagnostics (``fit_summary.json``).
+
+        Returns
+        -------
+        dict
+        """
         return {
             "parameters": self.records(), "fixed": dict(self.fixed),
             "correlation": np.round(self.correlation, 4).tolist(),
@@ -699,6 +780,8 @@ class FitResult:
             "residual_std_noise_units": self.s, "dof": self.dof,
             "wall_s": round(self.wall_s, 3), "n_eval": self.n_eval, "status": self.status,
             "joint_region_95": self.joint_region,
+            "interval_method": self.interval_method, "profile_open": dict(self.profile_open),
+            "profile": dict(self.profile_info),
         }
 
 
@@ -713,8 +796,11 @@ def fit_parameters(
     diff_step: float = 1.0e-4,
     cov_step: float = 1.0e-2,
     max_nfev: int = 200,
+    intervals: str = "profile",
+    noise_known: bool = True,
+    profile_max_fits: int = 20,
 ) -> tuple[FitResult, dict[str, float]]:
-    """Bounded weighted least squares in log-parameter space, with linearised intervals.
+    """Bounded weighted least squares in log-parameter space, with 95 % intervals.
 
     Minimises ``sum(((model(theta) - data) / sigma)^2)`` over ``z = log(theta)`` with
     :func:`scipy.optimize.least_squares` (trust-region reflective, 2-point Jacobian,
@@ -722,6 +808,20 @@ def fit_parameters(
     the Jacobian at the start.  The covariance of ``z`` is ``s^2 (J^T J)^-1`` at the
     solution with ``s^2 = RSS_w / (n - p)``, and the intervals are
     ``z_hat +- t_{0.975, n-p} s sqrt(C_kk)``, mapped back by ``exp`` (docs/calibration.md).
+
+    With ``intervals="profile"`` (the default) the reported interval of each ``z_j`` is
+    the profile-likelihood one (Venzon & Moolgavkar 1988; Bates & Watts 1988, ch. 6):
+    the set where ``RSS_j(z_j) - RSS_min <= c``, ``RSS_j`` the weighted sum of squares
+    minimised over the other parameters with ``z_j`` fixed, and ``c = chi2_{0.95}(1)``
+    (3.84) with the stated noise taken as known (``noise_known``, the weights), else
+    ``c = s^2 F_{0.95}(1, n-p)``.  Each end is found by stepping out from ``z_hat``
+    (first step the linearised half-width, then doubling) until ``RSS_j`` exceeds the
+    limit, then :func:`scipy.optimize.brentq` on the profile; every profile point is a
+    :func:`~scipy.optimize.least_squares` warm-started at the nearest profile point
+    computed.  An end not bracketed inside the bounds (or within ``profile_max_fits``
+    profile fits) is open: it is reported at the last point tested and named in
+    :attr:`FitResult.profile_open`, never clipped silently.  The linearised interval is
+    always computed and reported beside it.
 
     Parameters
     ----------
@@ -745,6 +845,14 @@ def fit_parameters(
         covariance (0.01: a 1 % change of the value).
     max_nfev : int
         Most function evaluations of the solver.
+    intervals : {"profile", "linearised"}
+        Which interval is reported as ``ci_low``/``ci_high``; ``"linearised"`` skips the
+        profile (no extra cost).
+    noise_known : bool
+        Profile threshold: True, ``chi2_{0.95}(1)`` on the weighted RSS (the stated noise
+        ``sigma`` is the noise); False, ``s^2 F_{0.95}(1, n-p)`` (noise scale estimated).
+    profile_max_fits : int
+        Most profile fits per interval end (step-out and root-finding together).
 
     Returns
     -------
@@ -755,9 +863,14 @@ def fit_parameters(
     Raises
     ------
     ValueError
-        A start outside a parameter's bounds, fewer data than fitted parameters, or no
-        identifiable parameter.
+        A start outside a parameter's bounds, fewer data than fitted parameters, no
+        identifiable parameter, or an ``intervals`` that is not "profile"/"linearised".
     """
+    if intervals not in ("profile", "linearised"):
+        raise ValueError(f"intervals = {intervals!r} is not one of ['profile', "
+                         "'linearised']")
+    if profile_max_fits < 2:
+        raise ValueError(f"profile_max_fits = {profile_max_fits!r} must be >= 2")
     from scipy.optimize import least_squares
     from scipy.stats import t as t_dist
 
@@ -839,15 +952,136 @@ def fit_parameters(
                  "rss_limit": limit, "truth_inside": bool(r_t @ r_t <= limit),
                  "rss_limit_known_noise": known,
                  "truth_inside_known_noise": bool(r_t @ r_t <= known)}
+    lin_low = np.exp(np.maximum(z_hat - tq * se_z, -700.0))
+    lin_high = np.exp(np.minimum(z_hat + tq * se_z, 700.0))
+    prof_low = prof_high = None
+    prof_open: dict[str, str] = {}
+    prof_info: dict[str, Any] = {}
+    if intervals == "profile":
+        from scipy.stats import chi2 as chi2_dist
+        from scipy.stats import f as f_dist
+
+        if noise_known:
+            thr = float(chi2_dist.ppf(CONFIDENCE, 1))
+            rule = "RSS_w - RSS_min <= chi2_0.95(1) (stated noise taken as known)"
+        else:
+            thr = s2 * float(f_dist.ppf(CONFIDENCE, 1, dof))
+            rule = "RSS_w - RSS_min <= s^2 F_0.95(1, n-p) (noise scale estimated)"
+        tp = time.perf_counter()
+        prof = _Profile(lambda z: resid(z, free), z_hat, float(r_w @ r_w), lo, hi, thr,
+                        diff_step, profile_max_fits)
+        prof_low, prof_high = np.empty(p), np.empty(p)
+        for k in range(p):
+            # the linearised half-width at this threshold: the first step
+            half = math.sqrt(thr / max(s2, 1e-300)) * se_z[k]
+            for side in (-1, 1):
+                z_end, why = prof.end(k, side, half)
+                (prof_low if side < 0 else prof_high)[k] = math.exp(z_end)
+                if why:
+                    name = specs[free[k]].path
+                    end = "low" if side < 0 else "high"
+                    prev = prof_open.get(name, "")
+                    prof_open[name] = (prev + "; " if prev else "") + f"{end} end {why}"
+        prof_info = {"threshold": thr, "rule": rule, "n_fits": prof.n_fits,
+                     "wall_s": round(time.perf_counter() - tp, 3),
+                     "rss_min": float(r_w @ r_w), "rss_min_profile": prof.rss_low}
+    use_prof = prof_low is not None
     res = FitResult(
         names=[specs[j].path for j in free], units=[specs[j].unit for j in free],
         start=np.exp(z_start[free]), estimate=est,
-        ci_low=np.exp(np.maximum(z_hat - tq * se_z, -700.0)),
-        ci_high=np.exp(np.minimum(z_hat + tq * se_z, 700.0)), std_error=est * se_z,
+        ci_low=prof_low if use_prof else lin_low,
+        ci_high=prof_high if use_prof else lin_high, std_error=est * se_z,
         correlation=corr,
         singular_values=sv, s=math.sqrt(s2), dof=dof, residuals=r_w * sig,
         fixed=ident.fixed, truth={k: v for k, v in truth.items()
                                   if k in {specs[j].path for j in free}},
         wall_s=time.perf_counter() - t0, n_eval=n_eval, status=str(sol.message),
-        joint_region=joint)
+        joint_region=joint, lin_low=lin_low, lin_high=lin_high, profile_low=prof_low,
+        profile_high=prof_high, interval_method=intervals, profile_open=prof_open,
+        profile_info=prof_info)
     return res, vals
+
+
+class _Profile:
+    """Profile of the weighted sum of squares along one log-parameter at a time.
+
+    ``rss(k, zk)`` minimises the weighted RSS over the other coordinates with ``z_k``
+    fixed (warm-started at the nearest profile point already computed for ``k``);
+    ``end(k, side, h0)`` finds where ``rss - rss_min`` crosses the threshold.
+    """
+
+    def __init__(self, resid: Callable[[np.ndarray], np.ndarray], z_hat: np.ndarray,
+                 rss_min: float, lo: np.ndarray, hi: np.ndarray, thr: float,
+                 diff_step: float, max_fits: int) -> None:
+        self.resid, self.z_hat, self.rss_min = resid, z_hat, rss_min
+        self.lo, self.hi, self.thr = lo, hi, thr
+        self.diff_step, self.max_fits = diff_step, max_fits
+        self.n_fits = 0
+        self.rss_low = rss_min  # the lowest RSS any profile fit found
+        self._pts: dict[int, list[tuple[float, np.ndarray]]] = {}
+
+    def rss(self, k: int, zk: float) -> float:
+        from scipy.optimize import least_squares
+
+        self.n_fits += 1
+        others = [m for m in range(self.z_hat.size) if m != k]
+        pts = self._pts.setdefault(k, [(float(self.z_hat[k]), self.z_hat[others])])
+        x0 = min(pts, key=lambda t: abs(t[0] - zk))[1]
+
+        def full(x: np.ndarray) -> np.ndarray:
+            z = np.empty(self.z_hat.size)
+            z[k] = zk
+            z[others] = x
+            return z
+
+        if not others:
+            r = self.resid(full(np.zeros(0)))
+            val = float(r @ r)
+        else:
+            x0 = np.clip(x0, self.lo[others] + 1e-12, self.hi[others] - 1e-12)
+            sol = least_squares(lambda x: self.resid(full(x)), x0,
+                                bounds=(self.lo[others], self.hi[others]), method="trf",
+                                diff_step=self.diff_step, max_nfev=60, xtol=1e-8,
+                                ftol=1e-8, gtol=1e-8)
+            val = float(2.0 * sol.cost)
+            pts.append((zk, sol.x))
+        self.rss_low = min(self.rss_low, val)
+        return val
+
+    def end(self, k: int, side: int, h0: float) -> tuple[float, str]:
+        """One end of the interval of coordinate ``k``: (log value, why open or "")."""
+        from scipy.optimize import brentq
+
+        bound = float(self.hi[k] if side > 0 else self.lo[k])
+        z0 = float(self.z_hat[k])
+        start_fits = self.n_fits
+        z_in = z0
+        h = max(h0, 1e-3)
+        while True:
+            z = z0 + side * h
+            at_bound = (z - bound) * side >= 0.0
+            if at_bound:
+                z = bound
+            g = self.rss(k, z) - self.rss_min - self.thr
+            if g > 0.0:
+                break
+            z_in = z
+            if at_bound:
+                return bound, "open: the profile stays inside the limit up to the fit bound"
+            if self.n_fits - start_fits >= self.max_fits:
+                return z_in, (f"open: not bracketed within {self.max_fits} profile fits "
+                              "(reported at the last point inside)")
+            h *= 2.0
+        z_out = z
+        left = self.max_fits - (self.n_fits - start_fits)
+        if left < 1:
+            return z_in, (f"open: {self.max_fits} profile fits used before the root was "
+                          "located (reported at the last point inside)")
+        fun = lambda zz: self.rss(k, zz) - self.rss_min - self.thr  # noqa: E731
+        try:
+            root = brentq(fun, min(z_in, z_out), max(z_in, z_out), xtol=2e-3, rtol=1e-6,
+                          maxiter=left)
+        except RuntimeError:
+            return z_in, (f"open: root not converged within {self.max_fits} profile fits "
+                          "(reported at the last point inside)")
+        return float(root), ""

@@ -329,7 +329,7 @@ class DamperFit:
 
 def fit_damper(data: DataSet, names: Sequence[str] = DEFAULT_DAMPER_FIT, *,
                base: DamperParams | None = None, valve: ValveParams | None = None,
-               noise_n: float | None = None) -> DamperFit:
+               noise_n: float | None = None, intervals: str = "profile") -> DamperFit:
     """Fit damper (and ``valve.``) parameters to quasi-static F-v data.
 
     Parameters
@@ -346,6 +346,9 @@ def fit_damper(data: DataSet, names: Sequence[str] = DEFAULT_DAMPER_FIT, *,
     noise_n : float, optional
         Force noise [N]; default the file's ``noise_force_n``, else
         :data:`DEFAULT_NOISE_N`.
+    intervals : {"profile", "linearised"}
+        The reported 95 % intervals (:func:`ces_env.tools.fit.fit_parameters`); both
+        kinds are in the estimates table either way.
 
     Returns
     -------
@@ -383,7 +386,7 @@ def fit_damper(data: DataSet, names: Sequence[str] = DEFAULT_DAMPER_FIT, *,
         return model_q.force(*params_of(values))
 
     res, vals = fit_parameters(model, cols["force_n"], sigma, specs, start,
-                               truth=data.truth, diff_step=1.0e-3)
+                               truth=data.truth, diff_step=1.0e-3, intervals=intervals)
     fitted = {n: vals[n] for n in res.names}
     damper_f, valve_f = params_of(fitted)
     dv, vv = _split(fitted)
@@ -501,8 +504,8 @@ def run_damper_fit(data_path: str | os.PathLike | None, out_dir: str | os.PathLi
                    names: Sequence[str] | None = None,
                    base_file: str | os.PathLike | None = None,
                    valve_file: str | os.PathLike | None = None,
-                   noise_n: float | None = None, overwrite: bool = False
-                   ) -> tuple[DamperFit, dict[str, Path]]:
+                   noise_n: float | None = None, overwrite: bool = False,
+                   intervals: str = "profile") -> tuple[DamperFit, dict[str, Path]]:
     """``ces-damper fit``: read the data, fit, write the files.
 
     Parameters
@@ -517,6 +520,9 @@ def run_damper_fit(data_path: str | os.PathLike | None, out_dir: str | os.PathLi
     noise_n : float, optional
         Force noise [N]; default the file's.
     overwrite : bool
+    intervals : {"profile", "linearised"}
+        The reported 95 % intervals (:func:`ces_env.tools.fit.fit_parameters`); both
+        kinds are in the estimates table either way.
 
     Returns
     -------
@@ -537,7 +543,7 @@ def run_damper_fit(data_path: str | os.PathLike | None, out_dir: str | os.PathLi
     base = load_params_file(base_file, DamperParams) if base_file is not None else None
     valve = load_params_file(valve_file, ValveParams) if valve_file is not None else None
     fit = fit_damper(data, names or DEFAULT_DAMPER_FIT, base=base, valve=valve,
-                     noise_n=noise_n)
+                     noise_n=noise_n, intervals=intervals)
     return fit, write_damper_fit(fit, out_dir, overwrite=overwrite)
 
 
@@ -561,7 +567,7 @@ def fit_report(fit: DamperFit, out_dir: str | os.PathLike, wall_s: float) -> str
              f"{', SYNTHETIC data' if fit.data.synthetic else ''}; noise {fit.noise_n:g} N)"
              f"  ->  {out_dir}",
              f"quasi-static model; residual std {r.s:.3g} x noise, {r.n_eval} model "
-             f"evaluations, {r.wall_s:.2f} s  (linearised 95 % intervals)", r.table()]
+             f"evaluations, {r.wall_s:.2f} s  ({r.interval_method} 95 % intervals)", r.table()]
     if r.joint_region_text() is not None:
         lines.append(r.joint_region_text())
     lines += ["\nRMS error [N] per current (fit - data):",

@@ -460,6 +460,7 @@ def fit_valve(
     base: ValveParams | None = None,
     variants: Sequence[str] = ("coupled", "standard"),
     noise_pa: float | None = None,
+    intervals: str = "profile",
 ) -> ValveFit:
     """Fit valve parameters to steady p-Q data, once per flow-force variant.
 
@@ -478,6 +479,9 @@ def fit_valve(
     noise_pa : float, optional
         Noise standard deviation [Pa]: the weights; default the file's
         ``noise_pressure_pa``, else :data:`DEFAULT_NOISE_PA`.
+    intervals : {"profile", "linearised"}
+        The reported 95 % intervals (:func:`ces_env.tools.fit.fit_parameters`); both
+        kinds are in the estimates table either way.
 
     Returns
     -------
@@ -513,7 +517,8 @@ def fit_valve(
 
         res, vals = fit_parameters(model, cols["pressure_drop_pa"], sigma, specs, start,
                                    truth=data.truth if variant == data.meta.get(
-                                       "variant", "coupled") else None)
+                                       "variant", "coupled") else None,
+                                   intervals=intervals)
         fitted = overrides_for(start_params, {n: vals[n] for n in res.names})
         res.params = fitted
         overrides = merge_nested(base_overrides(base), nested({n: vals[n] for n in res.names}))
@@ -679,8 +684,8 @@ def plot_valve_fit(fit: ValveFit, path: str | os.PathLike) -> Path:
 def run_valve_fit(data_path: str | os.PathLike | None, out_dir: str | os.PathLike, *,
                   names: Sequence[str] | None = None, base_file: str | os.PathLike | None = None,
                   variants: Sequence[str] = ("coupled", "standard"),
-                  noise_pa: float | None = None, overwrite: bool = False
-                  ) -> tuple[ValveFit, dict[str, Path]]:
+                  noise_pa: float | None = None, overwrite: bool = False,
+                  intervals: str = "profile") -> tuple[ValveFit, dict[str, Path]]:
     """``ces-valve fit``: read the data, fit every variant, write the files.
 
     Parameters
@@ -699,6 +704,9 @@ def run_valve_fit(data_path: str | os.PathLike | None, out_dir: str | os.PathLik
         Noise level [Pa]; default the file's.
     overwrite : bool
         Replace the files of an existing output directory.
+    intervals : {"profile", "linearised"}
+        The reported 95 % intervals (:func:`ces_env.tools.fit.fit_parameters`); both
+        kinds are in the estimates table either way.
 
     Returns
     -------
@@ -723,7 +731,7 @@ def run_valve_fit(data_path: str | os.PathLike | None, out_dir: str | os.PathLik
     data = read_valve_pq(SHIPPED_PQ_CSV if data_path is None else data_path)
     base = load_params_file(base_file, ValveParams) if base_file is not None else None
     fit = fit_valve(data, names or DEFAULT_VALVE_FIT, base=base, variants=variants,
-                    noise_pa=noise_pa)
+                    noise_pa=noise_pa, intervals=intervals)
     return fit, write_valve_fit(fit, out_dir, overwrite=overwrite)
 
 
@@ -748,7 +756,7 @@ def fit_report(fit: ValveFit, out_dir: str | os.PathLike, wall_s: float) -> str:
     for name, vf in fit.fits.items():
         r = vf.result
         lines.append(f"\n{name} variant: residual std {r.s:.3g} x noise, {r.n_eval} model "
-                     f"evaluations, {r.wall_s:.2f} s  (linearised 95 % intervals)")
+                     f"evaluations, {r.wall_s:.2f} s  ({r.interval_method} 95 % intervals)")
         lines.append(r.table())
         if r.joint_region_text() is not None:
             lines.append(r.joint_region_text())
