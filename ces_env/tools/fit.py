@@ -2,7 +2,8 @@
 
 ``ces-valve fit`` and ``ces-damper fit`` (docs/calibration.md) fit a small set of
 uncertain parameters of the compiled model to bench data with
-:func:`scipy.optimize.least_squares` and report linearised 95 % confidence intervals.
+:func:`scipy.optimize.least_squares` and report profile-likelihood 95 % confidence
+intervals (the linearised ones beside them).
 This module holds what the two fits share:
 
 * the data files (:func:`read_data`, :func:`write_data`): CSV with ``# key: value``
