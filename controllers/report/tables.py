@@ -109,6 +109,20 @@ def best_names(values: Mapping[str, float], fmt: str = f".{INDEX_DECIMALS}f",
     return best
 
 
+#: Index keys computed from road runs (the others come from the variance gain on sine
+#: roads, which have no road seed) -> (metric, relative to the reference, event roads:
+#: True the events, False the random roads, None all scenarios); the one definition
+#: :func:`compute_indices` and :func:`index_spread` both read.
+_SEEDED_INDICES: dict[str, tuple[str, bool, bool | None]] = {
+    "comfort": ("awk_rms_m_s2", True, False),
+    "road_holding": ("tyre_load_rms_ratio", True, False),
+    "travel": ("travel_dynamic_rms_m", True, False),
+    "event_vdv": ("vdv_m_s175", True, True),
+    "awk_rms_m_s2": ("awk_rms_m_s2", False, False),
+    "current_rms_a": ("current_rms_a", False, None),
+}
+
+
 def compute_indices(result: BenchResult) -> dict[str, dict[str, float]]:
     """Indices per controller and for the sweep (see :mod:`controllers.report`).
 
@@ -124,8 +138,6 @@ def compute_indices(result: BenchResult) -> dict[str, dict[str, float]]:
     """
     cfg = result.config
     ref = cfg.reference_name
-    ride = [s.name for s in cfg.scenarios if not s.is_event]
-    events = [s.name for s in cfg.scenarios if s.is_event]
     names = result.controller_names + cfg.sweep_names
 
     def rel(metric, c, scens):
@@ -142,16 +154,15 @@ def compute_indices(result: BenchResult) -> dict[str, dict[str, float]]:
         vals = [v for v in vals if math.isfinite(v)]
         return float(np.mean(vals)) if vals else math.nan
 
+    scens = {on_events: [s.name for s in cfg.scenarios
+                         if on_events is None or s.is_event == on_events]
+             for on_events in (False, True, None)}
     out = {}
     fref = result.frequency.get(ref)
     for c in names:
-        d = {"comfort": rel("awk_rms_m_s2", c, ride),
-             "road_holding": rel("tyre_load_rms_ratio", c, ride),
-             "travel": rel("travel_dynamic_rms_m", c, ride),
-             "event_vdv": rel("vdv_m_s175", c, events),
-             "J_comfort": math.nan, "J_road_holding": math.nan,
-             "awk_rms_m_s2": absmean("awk_rms_m_s2", c, ride),
-             "current_rms_a": absmean("current_rms_a", c, [s.name for s in cfg.scenarios])}
+        d = {key: math.nan for key in INDEX_COLUMNS}  # J_*: from the variance gain below
+        for key, (metric, relative, on_events) in _SEEDED_INDICES.items():
+            d[key] = (rel if relative else absmean)(metric, c, scens[on_events])
         resp = result.frequency.get(c)
         if resp is not None and fref is not None:
             try:
@@ -192,18 +203,6 @@ def _fmt(x: float, digits: int = INDEX_DECIMALS) -> str:
     if not isinstance(x, int | float) or not math.isfinite(x):
         return "-"
     return f"{x:.{digits}f}"
-
-
-#: Index keys computed from road runs (the others come from the variance gain on sine
-#: roads, which have no road seed) -> (metric, relative to the reference, event roads).
-_SEEDED_INDICES: dict[str, tuple[str, bool, bool]] = {
-    "comfort": ("awk_rms_m_s2", True, False),
-    "road_holding": ("tyre_load_rms_ratio", True, False),
-    "travel": ("travel_dynamic_rms_m", True, False),
-    "event_vdv": ("vdv_m_s175", True, True),
-    "awk_rms_m_s2": ("awk_rms_m_s2", False, False),
-    "current_rms_a": ("current_rms_a", False, None),
-}
 
 
 def _values(result: BenchResult) -> dict[tuple[str, str, int], dict[str, Any]]:
