@@ -35,6 +35,7 @@ from ces_env.common.files import (
     make_out_dir,
     save_figure,
 )
+from ces_env.common.validation import positive
 from ces_env.physics.damper import P_ATM_PA, DamperParams
 from ces_env.physics.reduction import ReducedValve, damper_side_maps, map_damper_force
 from ces_env.physics.valve import ValveModel, ValveParams
@@ -537,8 +538,8 @@ def run_damper_fit(data_path: str | os.PathLike | None, out_dir: str | os.PathLi
         A bad data file, parameter name, parameter file or noise level.
     """
     check_out_dir(out_dir, overwrite)
-    if noise_n is not None and not (math.isfinite(noise_n) and noise_n > 0):
-        raise ValueError(f"--noise-n = {noise_n!r} must be a positive number of N")
+    if noise_n is not None:
+        positive("--noise-n", noise_n, "N")
     data = read_damper_fv(SHIPPED_FV_CSV if data_path is None else data_path)
     base = load_params_file(base_file, DamperParams) if base_file is not None else None
     valve = load_params_file(valve_file, ValveParams) if valve_file is not None else None

@@ -43,6 +43,7 @@ from ces_env.common.files import (
     make_out_dir,
     save_figure,
 )
+from ces_env.common.validation import positive
 from ces_env.physics.valve import LPM, ValveModel, ValveParams
 from ces_env.physics.valve.kernel import valve_core, valve_core_jacobian
 from ces_env.physics.valve.parameters import N_AUX, N_STATES, S_I, S_PIN, S_VM, S_VP
@@ -726,8 +727,8 @@ def run_valve_fit(data_path: str | os.PathLike | None, out_dir: str | os.PathLik
     from ces_env.tools.fit import load_params_file
 
     check_out_dir(out_dir, overwrite)
-    if noise_pa is not None and not (math.isfinite(noise_pa) and noise_pa > 0):
-        raise ValueError(f"--noise-pa = {noise_pa!r} must be a positive number of Pa")
+    if noise_pa is not None:
+        positive("--noise-pa", noise_pa, "Pa")
     data = read_valve_pq(SHIPPED_PQ_CSV if data_path is None else data_path)
     base = load_params_file(base_file, ValveParams) if base_file is not None else None
     fit = fit_valve(data, names or DEFAULT_VALVE_FIT, base=base, variants=variants,
