@@ -59,19 +59,9 @@ def tiny_raw() -> dict:
 
 
 @pytest.fixture(scope="module")
-def cli_report(tmp_path_factory):
+def cli_report(tmp_path_factory, bench_from_yaml):
     """``ces-bench --config tiny.yaml --out DIR`` run once; (dir, exit code, stdout)."""
-    root = tmp_path_factory.mktemp("bench")
-    cfg = root / "tiny.yaml"
-    cfg.write_text(TINY_YAML)
-    out = root / "report"
-    import contextlib
-    import io
-
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        rc = bench_main(["--config", str(cfg), "--out", str(out), "--no-progress"])
-    return out, rc, buf.getvalue()
+    return bench_from_yaml(tmp_path_factory.mktemp("bench"), TINY_YAML, "tiny.yaml")
 
 
 def read_csv(path: Path) -> list[dict]:

@@ -8,8 +8,6 @@ tables' rules (best cells, counts, one precision per quantity, the spread over r
 seeds) are checked on a hand-made result whose numbers are known.
 """
 
-import contextlib
-import io
 import json
 import math
 from html import unescape
@@ -60,16 +58,9 @@ def tiny_raw() -> dict:
 
 
 @pytest.fixture(scope="module")
-def eval_report(tmp_path_factory):
+def eval_report(tmp_path_factory, bench_from_yaml):
     """``ces-bench --config eval.yaml --out DIR`` once; (dir, exit code, stdout)."""
-    root = tmp_path_factory.mktemp("bench_eval")
-    cfg = root / "eval.yaml"
-    cfg.write_text(EVAL_YAML)
-    out = root / "report"
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        rc = bench_main(["--config", str(cfg), "--out", str(out), "--no-progress"])
-    return out, rc, buf.getvalue()
+    return bench_from_yaml(tmp_path_factory.mktemp("bench_eval"), EVAL_YAML, "eval.yaml")
 
 
 def _ok(rows, controller):
