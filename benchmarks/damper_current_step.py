@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ces_env.physics.damper import DamperParams
-from ces_env.physics.system import QuarterCarSystem
+from ces_env.tools.dyno import current_step_force
 
 DT_S = 1e-4
 STROKE_M = 0.15
@@ -27,18 +27,10 @@ WINDOW_S = 0.08
 def force_after(current_before_a: float, current_after_a: float, velocity_m_s: float,
                 compressible: bool) -> np.ndarray:
     """Damper force [N] over the window after the step, sampled every DT_S."""
-    sysm = QuarterCarSystem(None, DamperParams(chamber_compressibility=compressible), None,
-                            "dynamic", DT_S, 1)
-    sysm.set_roads([np.zeros(10)], 0.0, 1.0)
-    sysm.set_dyno(0, STROKE_M, velocity_m_s / STROKE_M / (2 * np.pi))
-    sysm.reset(0, current_before_a, 0.0)
-    for _ in range(int(round(T_STEP_S / DT_S))):
-        sysm.step(np.array([current_before_a]))
-    out = []
-    for _ in range(int(round(WINDOW_S / DT_S))):
-        sysm.step(np.array([current_after_a]))
-        out.append(sysm.output("damper_force_n")[0])
-    return np.asarray(out)
+    return current_step_force(current_before_a, current_after_a, velocity_m_s,
+                              damper=DamperParams(chamber_compressibility=compressible),
+                              stroke_m=STROKE_M, t_step_s=T_STEP_S, window_s=WINDOW_S,
+                              dt_s=DT_S)
 
 
 def step_figures(velocity_m_s: float, compressible: bool) -> tuple[float, float]:

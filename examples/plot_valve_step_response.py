@@ -8,14 +8,14 @@ build-up in the valve volumes (the ``dynamic`` fidelity).  This strokes the defa
 damper on a dyno at an almost constant rebound velocity of 0.1 m/s (a slow, long sine)
 and steps the current from the softest (0.3 A) to the hardest setting (1.6 A); the
 time to 63 % of the force change is the lag the ``map`` fidelity stands in for.  The
-same construction is ``benchmarks/damper_current_step.py``.
+run is :func:`ces_env.tools.dyno.current_step_force`, which
+``benchmarks/damper_current_step.py`` uses too.
 """
 
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ces_env.physics.damper import DamperParams
-from ces_env.physics.system import QuarterCarSystem
+from ces_env.tools.dyno import current_step_force
 
 DT_S = 1e-4  # integration period of this dyno run [s]
 STROKE_M = 0.15  # dyno stroke amplitude [m]: a slow sine is almost constant speed
@@ -26,17 +26,9 @@ WINDOW_S = 0.06  # what is recorded after the step [s]
 
 def damper_force(current_before_a: float, current_after_a: float) -> np.ndarray:
     """Damper force [N] over the window after the step, every DT_S."""
-    sysm = QuarterCarSystem(None, DamperParams(), None, "dynamic", DT_S, 1)
-    sysm.set_roads([np.zeros(10)], 0.0, 1.0)
-    sysm.set_dyno(0, STROKE_M, VELOCITY_M_S / STROKE_M / (2 * np.pi))
-    sysm.reset(0, current_before_a, 0.0)
-    for _ in range(int(round(T_STEP_S / DT_S))):
-        sysm.step(np.array([current_before_a]))
-    out = []
-    for _ in range(int(round(WINDOW_S / DT_S))):
-        sysm.step(np.array([current_after_a]))
-        out.append(sysm.output("damper_force_n")[0])
-    return np.asarray(out)
+    return current_step_force(current_before_a, current_after_a, VELOCITY_M_S,
+                              stroke_m=STROKE_M, t_step_s=T_STEP_S, window_s=WINDOW_S,
+                              dt_s=DT_S)
 
 
 step = damper_force(0.3, 1.6)

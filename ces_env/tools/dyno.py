@@ -733,3 +733,55 @@ def run_default_dyno(out_dir: str | os.PathLike, *, overwrite: bool = False,
     result = run_dyno(**kwargs)
     write_dyno(result, out_dir, overwrite=overwrite)
     return result
+
+
+def current_step_force(current_before_a: float, current_after_a: float,
+                       velocity_m_s: float, *, damper: DamperParams | None = None,
+                       stroke_m: float = 0.15, t_step_s: float = 0.15,
+                       window_s: float = 0.08, dt_s: float = 1e-4,
+                       fidelity: str = "dynamic") -> np.ndarray:
+    """Damper force after a current step at an almost constant rebound velocity.
+
+    The dyno strokes the damper on a slow, long sine (``x = X sin(2 pi f t)`` with
+    ``f = v / (2 pi X)``, so the velocity near mid-stroke is almost ``v``), holds
+    ``current_before_a`` for ``t_step_s`` and then ``current_after_a``; what the car
+    feels is this force (``benchmarks/damper_current_step.py``, the gallery's step
+    example).
+
+    Parameters
+    ----------
+    current_before_a, current_after_a : float
+        Solenoid current before and after the step [A].
+    velocity_m_s : float
+        Peak stroke velocity of the sine [m/s].
+    damper : DamperParams, optional
+        Default: the default damper.
+    stroke_m : float
+        Stroke amplitude ``X`` [m]; with the default 0.15 m and 0.15 s the stroke stays
+        inside the default clearances up to 0.2 m/s.
+    t_step_s : float
+        Time of the step after the start [s].
+    window_s : float
+        Length of the record after the step [s].
+    dt_s : float
+        Control period of the run [s].
+    fidelity : str
+        ``"dynamic"``, ``"map"`` or ``"linear"``.
+
+    Returns
+    -------
+    ndarray
+        Damper force [N] at ``dt_s, 2 dt_s, ...`` after the step, ``round(window_s /
+        dt_s)`` samples.
+    """
+    sysm = QuarterCarSystem(None, damper or DamperParams(), None, fidelity, dt_s, 1)
+    sysm.set_roads([np.zeros(10)], 0.0, 1.0)
+    sysm.set_dyno(0, stroke_m, velocity_m_s / stroke_m / (2 * np.pi))
+    sysm.reset(0, current_before_a, 0.0)
+    for _ in range(int(round(t_step_s / dt_s))):
+        sysm.step(np.array([current_before_a]))
+    out = []
+    for _ in range(int(round(window_s / dt_s))):
+        sysm.step(np.array([current_after_a]))
+        out.append(sysm.output("damper_force_n")[0])
+    return np.asarray(out)
