@@ -60,14 +60,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=3000, help="control periods per round")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--fidelities", default="dynamic,map,linear")
+    ap.add_argument("--couplings", default="partitioned",
+                    help="comma list of FullCarSystem couplings to compare side by side: "
+                         "partitioned (the default), monolithic")
     ap.add_argument("--linear-algebra", default="default",
                     help="comma list of SystemNumerics.linear_algebra settings to compare "
                          "side by side: default (the measured choice), dense, block")
     args = ap.parse_args(argv)
-    modes = args.linear_algebra.split(",")
-    for m in modes:
+    las = args.linear_algebra.split(",")
+    for m in las:
         if m not in ("default", "dense", "block"):
             ap.error(f"--linear-algebra: {m!r} is not one of default, dense, block")
+    couplings = args.couplings.split(",")
+    for c in couplings:
+        if c not in ("partitioned", "monolithic"):
+            ap.error(f"--couplings: {c!r} is not one of partitioned, monolithic")
+    modes = [(c, m) for c in couplings for m in las]
     rng = np.random.default_rng(25)
     length = max(20.0 * args.steps * 1e-3 + 10.0, 50.0)
     left = iso8608_road("C", length_m=length, rng=rng, fade_in_m=5.0)
@@ -76,15 +84,15 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for fid in args.fidelities.split(","):
         systems = []
-        for m in modes:
+        for c, m in modes:
             num = SystemNumerics(linear_algebra=None if m == "default" else m)
             q = QuarterCarSystem(fidelity=fid, control_period_s=1e-3, numerics=num)
             q.set_roads([left.heights_m], left.start_m, left.dx_m)
-            f = FullCarSystem(fidelity=fid, control_period_s=1e-3, numerics=num)
+            f = FullCarSystem(fidelity=fid, control_period_s=1e-3, numerics=num, coupling=c)
             f.set_road(0, left, right)
             _run_quarter(q, cmds[:200])  # compile / warm up
             _run_full(f, cmds[:200], f.car.wheelbase_m)
-            systems.append((m, q, f))
+            systems.append(((c, m), q, f))
         best = {m: [np.inf, np.inf] for m in modes}
         for _ in range(args.rounds):  # interleaved: the machine's load hits every mode alike
             for m, q, f in systems:
@@ -93,23 +101,26 @@ def main(argv: list[str] | None = None) -> int:
                 best[m][1] = min(best[m][1], _run_full(f, cmds, f.car.wheelbase_m))
         for m, q, f in systems:
             sub_q = q.substeps[0] / (args.rounds * args.steps + 200)
+            # substeps per corner (the partitioned scheme counts its four corners')
             sub_f = f.ints[0, 2] / (args.rounds * args.steps + 200)
+            if m[0] == "partitioned":
+                sub_f /= 4.0
             rows.append((fid, m, best[m][0], best[m][1], sub_q, sub_f))
     print(f"class C, 20 m/s, 1 ms period, current 0.3/1.2 A every 0.2 s; best of "
           f"{args.rounds} rounds of {args.steps} steps")
-    print(f"{'fidelity':<9}{'LU':>8}{'quarter us':>11}{'full us':>9}{'ratio':>7}{'goal':>6}"
-          f"{'substeps q/f':>14}")
-    for fid, m, uq, uf, sq, sf in rows:
+    print(f"{'fidelity':<9}{'coupling':>12}{'LU':>8}{'quarter us':>11}{'full us':>9}"
+          f"{'ratio':>7}{'goal':>6}{'substeps q/f':>14}")
+    for fid, (c, m), uq, uf, sq, sf in rows:
         goal = GOALS.get(fid)
         verdict = "" if goal is None else (f"{'<=' if uf / uq <= goal else '>'}{goal:g}x")
-        print(f"{fid:<9}{m:>8}{uq:>11.1f}{uf:>9.1f}{uf / uq:>7.2f}{verdict:>6}"
+        print(f"{fid:<9}{c:>12}{m:>8}{uq:>11.1f}{uf:>9.1f}{uf / uq:>7.2f}{verdict:>6}"
               f"{sq:>7.2f}/{sf:<6.2f}")
     if len(modes) > 1:
-        print("\nper step against the first setting (" + modes[0] + "):")
+        print("\nper step against the first setting (" + " ".join(modes[0]) + "):")
         base = {(fid, m): (uq, uf) for fid, m, uq, uf, _, _ in rows}
-        for fid, m, uq, uf, _, _ in rows:
+        for fid, (c, m), uq, uf, _, _ in rows:
             bq, bf = base[fid, modes[0]]
-            print(f"{fid:<9}{m:>8}  quarter {uq / bq:5.2f}x  full {uf / bf:5.2f}x")
+            print(f"{fid:<9}{c:>12}{m:>8}  quarter {uq / bq:5.2f}x  full {uf / bf:5.2f}x")
     return 0
 
 

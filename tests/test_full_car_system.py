@@ -90,10 +90,11 @@ def _smooth_track(seed: int, length_m: float = 100.0, dx: float = 0.01) -> RoadP
 # the linear fidelity is the 7-DOF state space
 # ---------------------------------------------------------------------------------------
 @pytest.mark.slow
-def test_linear_fidelity_matches_the_full_car_state_space():
+@pytest.mark.parametrize("coupling", ["partitioned", "monolithic"])
+def test_linear_fidelity_matches_the_full_car_state_space(coupling):
     car = FullCarParams()
     fc = FullCarSystem(car=car, fidelity="linear", unilateral_tyre=False,
-                       numerics=SystemNumerics(rtol=1e-7, atol=1e-7))
+                       numerics=SystemNumerics(rtol=1e-7, atol=1e-7), coupling=coupling)
     left, right = _smooth_track(1), _smooth_track(2)
     fc.set_road(0, left, right)
     wb = car.wheelbase_m
@@ -131,11 +132,51 @@ def test_linear_fidelity_matches_the_full_car_state_space():
 
 
 # ---------------------------------------------------------------------------------------
+# the partitioned scheme against the monolithic integration (docs/model.md §14.2)
+# ---------------------------------------------------------------------------------------
+def _drive_out_of_phase(coupling: str, numerics: SystemNumerics | None, roads, n: int):
+    """Body accelerations and corner damper forces and deflections over n periods of
+    class C at 20 m/s, each corner's current switched 0.3 <-> 1.2 A on its own schedule
+    (the corners out of phase, so the coupling between them carries load)."""
+    fc = FullCarSystem(fidelity="map", numerics=numerics, coupling=coupling)
+    fc.set_road(0, *roads)
+    fc.reset(0, 0.8, SPEED, distance_m=fc.car.wheelbase_m)
+    periods = np.array([70, 50, 90, 30])
+    rec = np.zeros((n, 3 + 8))
+    for k in range(n):
+        fc.step(np.where((k // periods) % 2 == 0, 1.2, 0.3))
+        rec[k, :3] = [fc.body_output(q)[0] for q in
+                      ("heave_acceleration_m_s2", "pitch_acceleration_rad_s2",
+                       "roll_acceleration_rad_s2")]
+        rec[k, 3:7] = fc.corner_output("damper_force_n")[0]
+        rec[k, 7:] = fc.corner_output("deflection_m")[0]
+    return rec
+
+
+def test_partitioned_coupling_error_is_below_the_integration_tolerance(roads):
+    """The coupling the partitioned scheme holds explicit over a period costs less than
+    the integration tolerance: at a tight tolerance (corners' own error negligible) it
+    stays within 1e-3 NRMSE of the tight monolithic integration on every signal, and at
+    the default tolerance within 1 % (the monolithic integration's own error there is
+    about 0.2 %, benchmarks/full_car_coupling.py)."""
+    tight = SystemNumerics(rtol=1e-6, atol=1e-6, physics_substep_s=1e-4)
+    n = 1200
+    ref = _drive_out_of_phase("monolithic", tight, roads, n)
+    scale = np.sqrt(np.mean(ref[100:] ** 2, axis=0))
+    for numerics, bound in ((tight, 1e-3), (None, 1e-2)):
+        got = _drive_out_of_phase("partitioned", numerics, roads, n)
+        nrmse = np.sqrt(np.mean((got[100:] - ref[100:]) ** 2, axis=0)) / scale
+        assert nrmse.max() < bound, (bound, nrmse)
+    assert scale[2] > 0.05  # the out-of-phase corners did roll the body [rad/s^2]
+
+
+# ---------------------------------------------------------------------------------------
 # the decoupled limit is four quarter cars
 # ---------------------------------------------------------------------------------------
-def _drive_decoupled(fidelity: str, road: RoadProfile, n: int, numerics: SystemNumerics):
+def _drive_decoupled(fidelity: str, road: RoadProfile, n: int, numerics: SystemNumerics,
+                     coupling: str = "partitioned"):
     car = _decoupled_car()
-    fc = FullCarSystem(car=car, fidelity=fidelity, numerics=numerics)
+    fc = FullCarSystem(car=car, fidelity=fidelity, numerics=numerics, coupling=coupling)
     fc.set_corner_roads(0, [road] * 4, (0.0, 0.0, 0.0, 0.0))
     qc = QuarterCarSystem(car=car.corner_quarter_car("FL"), fidelity=fidelity,
                           numerics=numerics)
@@ -154,15 +195,25 @@ def _drive_decoupled(fidelity: str, road: RoadProfile, n: int, numerics: SystemN
     return fc, got, want
 
 
+#: Largest pitch or roll [rad, rad/s] a road common to all wheels (or the same left and
+#: right) may move: monolithic, the corners compute alike to the last bit; partitioned,
+#: each corner's own step-size control may choose differently once a rounding-level
+#: difference (the static solve's) separates them, so they agree to the integration
+#: tolerance only (about 1e-12 rad of roll measured against 1e-2 rad of body motion).
+SYMMETRY_BOUND = {"monolithic": 1e-12, "partitioned": 1e-7}
+
+
+@pytest.mark.parametrize("coupling", ["partitioned", "monolithic"])
 @pytest.mark.parametrize("fidelity", ["map", pytest.param("linear", marks=pytest.mark.slow)])
-def test_decoupled_limit_is_four_quarter_cars(fidelity, roads):
+def test_decoupled_limit_is_four_quarter_cars(fidelity, coupling, roads):
     fc, got, want = _drive_decoupled(fidelity, roads[0], 1000,
-                                     SystemNumerics(rtol=1e-6, atol=1e-6))
+                                     SystemNumerics(rtol=1e-6, atol=1e-6), coupling)
     for k in range(4):
         for i in range(3):
             scale = np.sqrt(np.mean(want[:, i] ** 2))
             assert np.max(np.abs(got[:, k, i] - want[:, i])) < 1e-3 * scale, (k, i)
-    assert np.max(np.abs(fc.y[0, 2:6])) < 1e-12  # no pitch or roll on a common road
+    # no pitch or roll on a common road
+    assert np.max(np.abs(fc.y[0, 2:6])) < SYMMETRY_BOUND[coupling]
 
 
 @pytest.mark.slow
@@ -178,10 +229,11 @@ def test_decoupled_limit_is_four_quarter_cars_dynamic(roads):
 # ---------------------------------------------------------------------------------------
 # symmetry, statics, the Jacobian
 # ---------------------------------------------------------------------------------------
-def _symmetric_roll(fidelity: str, road: RoadProfile, n: int) -> tuple[float, float, float]:
+def _symmetric_roll(fidelity: str, road: RoadProfile, n: int,
+                    coupling: str = "partitioned") -> tuple[float, float, float]:
     """Largest |roll| [rad] and |roll rate| [rad/s] on a road the same left and right,
     and the largest |pitch rate| [rad/s] it caused."""
-    fc = FullCarSystem(fidelity=fidelity)
+    fc = FullCarSystem(fidelity=fidelity, coupling=coupling)
     fc.set_road(0, road, road)
     fc.reset(0, 0.8, SPEED, distance_m=fc.car.wheelbase_m)
     roll = rate = pitch = 0.0
@@ -194,11 +246,13 @@ def _symmetric_roll(fidelity: str, road: RoadProfile, n: int) -> tuple[float, fl
     return roll, rate, pitch
 
 
+@pytest.mark.parametrize("coupling", ["partitioned", "monolithic"])
 @pytest.mark.parametrize("fidelity", ["map", pytest.param("linear", marks=pytest.mark.slow)])
-def test_a_symmetric_road_moves_no_roll(fidelity, roads):
-    """The left and right corners compute alike: no roll, to rounding."""
-    roll, rate, _ = _symmetric_roll(fidelity, roads[0], 1000)
-    assert roll < 1e-12 and rate < 1e-12
+def test_a_symmetric_road_moves_no_roll(fidelity, coupling, roads):
+    """The left and right corners compute alike: no roll, to rounding (monolithic) or to
+    the integration tolerance (partitioned, :data:`SYMMETRY_BOUND`)."""
+    roll, rate, _ = _symmetric_roll(fidelity, roads[0], 1000, coupling)
+    assert roll < SYMMETRY_BOUND[coupling] and rate < SYMMETRY_BOUND[coupling]
 
 
 @pytest.mark.slow
@@ -284,6 +338,8 @@ def test_bad_input_names_the_field(roads):
     fc = FullCarSystem(fidelity="map")
     with pytest.raises(ValidationTypeError, match="car"):
         FullCarSystem(car="sedan", fidelity="map")
+    with pytest.raises(ValidationError, match="coupling.*'partitioned', 'monolithic'"):
+        FullCarSystem(fidelity="map", coupling="staggered")
     with pytest.raises(ValidationError, match="profiles"):
         fc.set_corner_roads(0, roads)
     with pytest.raises(ValidationTypeError, match=r"profiles\[1\]"):
@@ -334,7 +390,8 @@ def test_block_lu_on_the_full_cars_w_and_its_trajectory():
     assert FullCarSystem().work[0, WS_BLOCK_LEAD] == 14  # the default
     runs = {}
     for la in ("dense", "block"):
-        f = FullCarSystem(fidelity="dynamic", numerics=SystemNumerics(linear_algebra=la))
+        f = FullCarSystem(fidelity="dynamic", numerics=SystemNumerics(linear_algebra=la),
+                          coupling="monolithic")
         f.set_road(0, left, right)
         f.reset(0, 0.8, 20.0, distance_m=f.car.wheelbase_m)
         n = f.n_states

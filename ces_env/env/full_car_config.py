@@ -35,6 +35,7 @@ from ces_env.common.validation import (
 from ces_env.env.config import MAX_CONTROL_PERIOD_S, SENSORS, RewardConfig
 from ces_env.physics.damper import FIDELITIES, DamperParams
 from ces_env.physics.full_car import FullCarParams
+from ces_env.physics.full_car_system import COUPLINGS
 from ces_env.physics.valve import ValveParams
 
 #: Road kinds of a full-car episode.
@@ -195,6 +196,12 @@ class FullCarConfig:
     physics_substep_s : float or None
         Largest integrator substep [s], in [1e-6, control_period_s], dividing the period;
         None: the quarter car's default per fidelity.
+    coupling : {"partitioned", "monolithic"}
+        How the corners and the body are integrated
+        (:class:`ces_env.physics.full_car_system.FullCarSystem`, docs/model.md §14.2):
+        ``partitioned`` (default) the four corners as quarter cars on their own substeps,
+        coupled through the body once a control period by exact
+        impulses; ``monolithic`` one integration of the whole state (the reference).
     episode_duration_s : float
         Episode length [s], in [control_period_s, 3600], a whole number of control
         periods (never rounded); truncated after it.  10 s default.
@@ -233,6 +240,7 @@ class FullCarConfig:
     fidelity: str = "map"
     control_period_s: float = 5.0e-3
     physics_substep_s: float | None = None
+    coupling: str = "partitioned"
     episode_duration_s: float = 10.0
     action_mode: str = "normalised"
     initial_current_a: float | None = None
@@ -251,6 +259,7 @@ class FullCarConfig:
         c = "FullCarConfig"
         check_fields(self, {
             "fidelity": Choice(FIDELITIES), "action_mode": Choice(("normalised", "amperes")),
+            "coupling": Choice(COUPLINGS),
             "control_period_s": Real(1e-4, MAX_CONTROL_PERIOD_S),
         })
         dt = self.control_period_s

@@ -50,6 +50,9 @@ from ces_env.physics.full_car_kernel import (
     fc_step_dynamic,
     fc_step_linear,
     fc_step_map,
+    fcp_step_dynamic,
+    fcp_step_linear,
+    fcp_step_map,
     scratch_size,
 )
 from ces_env.physics.integrator import (
@@ -84,6 +87,10 @@ from ces_env.roads import RoadProfile
 #: Per-fidelity (step kernel, right-hand side) of the full car.
 _KERNELS = {"dynamic": (fc_step_dynamic, fc_rhs_dynamic), "map": (fc_step_map, fc_rhs_map),
             "linear": (fc_step_linear, fc_rhs_linear)}
+#: Per-fidelity step kernel of the partitioned full car (docs/model.md §14.2).
+_PARTITIONED = {"dynamic": fcp_step_dynamic, "map": fcp_step_map, "linear": fcp_step_linear}
+#: How the corners and the body are integrated (docs/model.md §14.1-14.2).
+COUPLINGS = ("partitioned", "monolithic")
 #: State scales of the body and the wheels (error norm, difference increments)
 #: [numerical]: 1 cm and 0.1 m/s as the quarter car's, 0.01 rad and 0.1 rad/s.
 _CAR_YSCALE = (0.01, 0.1, 0.01, 0.1, 0.01, 0.1) + (0.01, 0.1) * 4
@@ -113,6 +120,12 @@ class FullCarSystem:
     unilateral_tyre : bool
         True (default): a tyre cannot pull; its load is clipped at zero and a lift-off
         flagged, as the quarter car's (docs/model.md §4).  False: the linear tyre.
+    coupling : {"partitioned", "monolithic"}
+        ``"partitioned"`` (default): each control period integrates the four corners as
+        quarter cars on their own substeps, coupled through the body once a period by
+        exact impulses (docs/model.md §14.2; about 4 quarter cars' cost).
+        ``"monolithic"``: one ROS2 integration of the whole state (§14.1; the reference
+        the partitioned scheme is validated against, 2-2.5x its cost).
 
     Notes
     -----
@@ -128,12 +141,13 @@ class FullCarSystem:
                  valve: ValveParams | None = None, fidelity: str = "dynamic",
                  control_period_s: float = 1.0e-3, n_envs: int = 1,
                  numerics: SystemNumerics | None = None, map_cache_dir=None,
-                 unilateral_tyre: bool = True) -> None:
+                 unilateral_tyre: bool = True, coupling: str = "partitioned") -> None:
         self.car = FullCarParams() if car is None else car
         if not isinstance(self.car, FullCarParams):
             raise ValidationTypeError("car", car, "must be a FullCarParams or None")
         self.n_envs = integer("n_envs", n_envs, 1, 25000)
         self.unilateral_tyre = boolean("unilateral_tyre", unilateral_tyre)
+        self.coupling = choice("coupling", coupling, COUPLINGS)
         n = self.n_envs
         self._corner_cars = [self.car.corner_quarter_car(c).replace(
             unilateral_tyre=self.unilateral_tyre) for c in CORNERS]
@@ -167,6 +181,8 @@ class FullCarSystem:
         self._static = pack_static(qc._num, self.yscale, qc._vbuf, qc._vidx, qc._mbuf,
                                    qc._midx)
         self._kernel, self._rhs = _KERNELS[self.fidelity]
+        if self.coupling == "partitioned":
+            self._kernel = _PARTITIONED[self.fidelity]
         #: body parameters (FB_* columns of ces_env.physics.layout.FULL_BODY)
         self.fb = np.tile(FULL_BODY.pack(car=self.car), (n, 1))
         #: full-car floats (FI_* columns): body loads, time
@@ -215,6 +231,12 @@ class FullCarSystem:
 
     def _kernel_arguments(self) -> tuple:
         cenv, cp, vpar, roads, out = self._views()
+        if self.coupling == "partitioned":  # the corners' own scales and workspaces
+            qc = self.corners
+            n = self.n_envs
+            return (self.y, self.fenv, cenv, cp, self.fb, vpar, qc._static, roads, out,
+                    self.fout, self.ints, qc.work.reshape(n, 4, -1),
+                    qc.iwork.reshape(n, 4, -1))
         return (self.y, self.fenv, cenv, cp, self.fb, vpar, self._static, roads, out,
                 self.fout, self.ints, self.work, self.iwork)
 

@@ -246,6 +246,13 @@ CAR = Layout("car and damper parameters", "C_", [
          "viscosity, piston_bleed_critical_flow_number",
          lambda s: (2.0 * s.damper.piston_bleed_diameter_m * math.sqrt(2.0 / s.density)
                     / (s.viscosity * s.damper.piston_bleed_critical_flow_number))),
+    # an external acceleration a(t) = A + J t on the body and on the wheel (docs/model.md
+    # §14.2): the partitioned full car's coupling, written by its kernel into a corner's
+    # scratch row; 0 for a quarter car (its right-hand side then adds exactly 0.0)
+    Slot("C_AEXT_S", "m/s^2", "partitioned full-car coupling (full_car_kernel), else 0"),
+    Slot("C_JEXT_S", "m/s^3", "partitioned full-car coupling (full_car_kernel), else 0"),
+    Slot("C_AEXT_U", "m/s^2", "partitioned full-car coupling (full_car_kernel), else 0"),
+    Slot("C_JEXT_U", "m/s^3", "partitioned full-car coupling (full_car_kernel), else 0"),
 ])
 
 
@@ -545,6 +552,16 @@ FULL_INPUTS = Layout("full-car floats (each corner's command and road: its INPUT
     Slot("FI_MX", "N m", "roll moment of a manoeuvre (full_car.manoeuvre_body_loads)"),
     Slot("FI_T", "s", "time since reset (kernel)"),
     Slot("FI_TFAIL", "s", "time of an integration failure (kernel)"),
+    # the partitioned coupling's memory (docs/model.md §14.2): each corner's explicit
+    # body-point acceleration and bar force at the last period's start, for the slope
+    *(Slot(f"FI_CPREV_{c}", "m/s^2", "partitioned coupling: explicit body-point "
+           "acceleration at the last period's start (kernel)")
+      for c in ("FL", "FR", "RL", "RR")),
+    *(Slot(f"FI_RPREV_{c}", "N", "partitioned coupling: the other side's bar force at "
+           "the last period's start (kernel)")
+      for c in ("FL", "FR", "RL", "RR")),
+    Slot("FI_HAS_PREV", "-", "partitioned coupling: 1 once the memory holds a period "
+         "(kernel; 0 at reset)"),
 ])
 
 _FULL_OUT = [

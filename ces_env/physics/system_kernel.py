@@ -36,6 +36,8 @@ from ces_env.physics.damper import DamperParams
 from ces_env.physics.integrator import fd_columns, ros2_advance_ws
 from ces_env.physics.layout import (  # the packed vectors: names, units and sources there
     C_AANN,
+    C_AEXT_S,
+    C_AEXT_U,
     C_AP,
     C_AR,
     C_B_PBLEED,
@@ -51,6 +53,8 @@ from ces_env.physics.layout import (  # the packed vectors: names, units and sou
     C_FRIC,
     C_FRIC_V,
     C_G_LEAK,
+    C_JEXT_S,
+    C_JEXT_U,
     C_K_BC,
     C_K_PAR,
     C_K_PBLEED,
@@ -278,8 +282,10 @@ def _car(t, y, u, cp, road, p_reb, rate_w, f_lin, linear, dydt, aux, p_res):
     if cp[C_UNI] != 0.0 and f_t > load0:
         f_t = load0
         tyre_damp_power = 0.0
-    a_s = -f_susp / cp[C_MS]
-    a_u = (f_susp - f_t) / cp[C_MU]
+    # an external acceleration A + J t (the partitioned full car's coupling, docs/model.md
+    # §14.2; all four slots 0 for a quarter car, so exactly 0.0 is added)
+    a_s = -f_susp / cp[C_MS] + (cp[C_AEXT_S] + cp[C_JEXT_S] * t)
+    a_u = (f_susp - f_t) / cp[C_MU] + (cp[C_AEXT_U] + cp[C_JEXT_U] * t)
     if dyno:
         a_s = 0.0
         a_u = 0.0
