@@ -9,13 +9,14 @@ id each:
 * the RL task presets ``ces_env/SemiActiveQuarterCar-{Comfort,RoadHolding,Balanced}-v1``
   (:mod:`ces_env.env.presets`: ``map`` fidelity, 5 ms, 5 s, reward per second normalised so
   that passive softest scores about -1 per second);
-* the full car ``ces_env/SemiActiveFullCar-v0`` (:data:`FULL_CAR_ENV_ID`,
+* the full car ``ces_env/SemiActiveFullCar-v1`` (:data:`FULL_CAR_ENV_ID`,
   :mod:`ces_env.env.full_car`: four CES corners, one current each, production sensors).
 
 The version suffix is bumped whenever the behaviour (dynamics, reward, observation,
-defaults) changes (``docs/changelog.md``).  The ``-v0`` ids, namespaced and bare, are
-deprecated aliases (:data:`DEPRECATED_IDS`): they make the current environment and warn
-(``FutureWarning``) once per process, naming the id to use.
+defaults) changes (``docs/changelog.md``).  The quarter car's ``-v0`` ids, namespaced and
+bare, and the full car's ``-v0`` are deprecated aliases (:data:`DEPRECATED_IDS`): they
+make the current environment and warn (``FutureWarning``) once per process, naming the id
+to use.
 
 Torch and stable-baselines3 are not needed to import it (the ``rl`` extra).
 """
@@ -52,8 +53,9 @@ def _package_version() -> str:
 __version__ = _package_version()
 
 ENV_ID = "ces_env/SemiActiveQuarterCar-v1"
-#: The full car with four CES corners (issue 25), its own version line from v0.
-FULL_CAR_ENV_ID = "ces_env/SemiActiveFullCar-v0"
+#: The full car with four CES corners (issue 25), its own version line (v1: the
+#: partitioned coupling, docs/changelog.md).
+FULL_CAR_ENV_ID = "ces_env/SemiActiveFullCar-v1"
 
 #: The RL task presets (:mod:`ces_env.env.presets`): task name -> registered id.
 TASK_IDS: dict[str, str] = {t: f"ces_env/SemiActiveQuarterCar-{t}-v1"
@@ -68,6 +70,9 @@ DEPRECATED_IDS: dict[str, str] = {
     for old in (new.removesuffix("-v1") + "-v0",
                 new.split("/", 1)[1].removesuffix("-v1") + "-v0")
 }
+# the full car's v0 (monolithic integration by default: FullCarConfig(coupling=
+# "monolithic") gives its dynamics back)
+DEPRECATED_IDS[FULL_CAR_ENV_ID.removesuffix("-v1") + "-v0"] = FULL_CAR_ENV_ID
 
 
 def current_id(env_id: str) -> str:

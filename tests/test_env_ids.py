@@ -22,11 +22,15 @@ KW = {"fidelity": "linear", "episode_duration_s": 0.05}
 
 
 def test_one_namespaced_id_per_environment_and_deprecated_aliases_only_beside():
-    ours = {i for i in gym.registry if "QuarterCar" in i}
-    current = {ces_env.ENV_ID, *ces_env.TASK_IDS.values()}
+    ours = {i for i in gym.registry if "QuarterCar" in i or "FullCar" in i}
+    quarter = {ces_env.ENV_ID, *ces_env.TASK_IDS.values()}
+    current = quarter | {ces_env.FULL_CAR_ENV_ID}
     assert all(i.startswith("ces_env/") and i.endswith("-v1") for i in current)
     assert ours == current | set(ces_env.DEPRECATED_IDS)
-    assert len(ces_env.DEPRECATED_IDS) == 2 * len(current)  # namespaced and bare -v0
+    # the quarter car's namespaced and bare -v0, the full car's namespaced -v0 (it never
+    # had a bare id)
+    assert len(ces_env.DEPRECATED_IDS) == 2 * len(quarter) + 1
+    assert ces_env.DEPRECATED_IDS["ces_env/SemiActiveFullCar-v0"] == ces_env.FULL_CAR_ENV_ID
     for old, new in ces_env.DEPRECATED_IDS.items():
         assert old.endswith("-v0") and new in current
         assert new.split("/", 1)[1].removesuffix("-v1") == \

@@ -1,4 +1,4 @@
-"""Issue 25: the full-car environment ``ces_env/SemiActiveFullCar-v0`` and its vector form.
+"""Issue 25: the full-car environment ``ces_env/SemiActiveFullCar-v1`` and its vector form.
 
 Checks: both environment checkers pass (Gymnasium's, stable-baselines3's, warnings as
 errors); a seed reproduces an episode and another seed draws another road; the heave,
@@ -40,7 +40,7 @@ DOCS = Path(__file__).resolve().parents[1] / "docs" / "environment.md"
 
 
 def test_registered_with_a_vector_entry_point():
-    assert ID == "ces_env/SemiActiveFullCar-v0"
+    assert ID == "ces_env/SemiActiveFullCar-v1"
     env = gym.make(ID, **SHORT)
     assert env.action_space.shape == (4,)
     assert float(env.action_space.low[0]) == -1.0 and float(env.action_space.high[0]) == 1.0

@@ -256,12 +256,19 @@ def test_a_symmetric_road_moves_no_roll(fidelity, coupling, roads):
 
 
 @pytest.mark.slow
-def test_a_symmetric_road_moves_no_roll_dynamic(roads):
-    """With the stiff valves a rounding difference of the linear solves between the left
-    and right valves grows (about 1e-8 rad of roll at most against 0.1 rad/s of pitch
-    rate over 0.6 s) but stays far below the integration tolerance (3e-3)."""
-    roll, rate, pitch = _symmetric_roll("dynamic", roads[0], 600)
-    assert roll < 1e-6 and rate < 1e-4 * pitch
+@pytest.mark.parametrize("coupling", ["partitioned", "monolithic"])
+def test_a_symmetric_road_moves_no_roll_dynamic(coupling, roads):
+    """With the stiff valves a rounding difference between the left and right valves
+    grows.  Monolithic (one step size for all corners): about 1e-9 rad of roll at most
+    against 0.1 rad/s of pitch rate over 0.6 s.  Partitioned, each valve's own step-size
+    control then chooses its own substeps, and the left and right discretisation errors
+    differ by up to the tolerance: about 7e-6 rad of roll, a roll rate 1e-3 of the pitch
+    rate, below the integration tolerance (rtol 3e-3)."""
+    roll, rate, pitch = _symmetric_roll("dynamic", roads[0], 600, coupling)
+    if coupling == "monolithic":
+        assert roll < 1e-6 and rate < 1e-4 * pitch
+    else:
+        assert roll < 1e-4 and rate < 3e-3 * pitch
 
 
 @pytest.mark.parametrize("fidelity", ["map", pytest.param("linear", marks=pytest.mark.slow)])

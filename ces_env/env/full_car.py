@@ -1,6 +1,6 @@
 """The full-car Gymnasium environments: one car, and N cars as a vector environment.
 
-:class:`SemiActiveFullCarEnv` (``ces_env/SemiActiveFullCar-v0``) and
+:class:`SemiActiveFullCarEnv` (``ces_env/SemiActiveFullCar-v1``) and
 :class:`SemiActiveFullCarVectorEnv` (its ``vector_entry_point``) are a
 :class:`ces_env.env.full_car_batch.FullCarBatch` of one and of N, as the quarter car's
 single and vector environments are a :class:`ces_env.env.batch.CarBatch`: they cannot
@@ -148,6 +148,13 @@ class SemiActiveFullCarEnv(gym.Env):
     and ``current_a``.
 
     .. rubric:: Version history
+
+    v1 (issue 25): the corners are integrated apart and coupled through the body once a
+    control period (``FullCarConfig.coupling="partitioned"``, docs/model.md §14.2): about
+    half v0's cost per step, each corner as accurate as the quarter car at the same
+    tolerance; trajectories differ from v0's within the integration tolerance.
+    ``coupling="monolithic"`` gives v0's dynamics.  ``ces_env/SemiActiveFullCar-v0`` is
+    a deprecated alias of v1.
 
     v0 (issue 25): first release.  The versioning rule is the quarter car's
     (docs/changelog.md).
