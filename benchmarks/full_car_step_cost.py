@@ -83,29 +83,35 @@ def main(argv: list[str] | None = None) -> int:
     cmds = _commands(args.steps)
     rows = []
     for fid in args.fidelities.split(","):
+        quarters = {}  # one quarter car per linear algebra (the coupling is the full car's)
         systems = []
         for c, m in modes:
             num = SystemNumerics(linear_algebra=None if m == "default" else m)
-            q = QuarterCarSystem(fidelity=fid, control_period_s=1e-3, numerics=num)
-            q.set_roads([left.heights_m], left.start_m, left.dx_m)
+            if m not in quarters:
+                q = QuarterCarSystem(fidelity=fid, control_period_s=1e-3, numerics=num)
+                q.set_roads([left.heights_m], left.start_m, left.dx_m)
+                _run_quarter(q, cmds[:200])  # compile / warm up
+                quarters[m] = q
             f = FullCarSystem(fidelity=fid, control_period_s=1e-3, numerics=num, coupling=c)
             f.set_road(0, left, right)
-            _run_quarter(q, cmds[:200])  # compile / warm up
             _run_full(f, cmds[:200], f.car.wheelbase_m)
-            systems.append(((c, m), q, f))
-        best = {m: [np.inf, np.inf] for m in modes}
+            systems.append(((c, m), f))
+        best_q = {m: np.inf for m in quarters}
+        best = {cm: np.inf for cm in modes}
         for _ in range(args.rounds):  # interleaved: the machine's load hits every mode alike
-            for m, q, f in systems:
-                best[m][0] = min(best[m][0], _run_quarter(q, cmds))
+            for m, q in quarters.items():
+                best_q[m] = min(best_q[m], _run_quarter(q, cmds))
+            for cm, f in systems:
                 # the rear wheels start on the road's first sample
-                best[m][1] = min(best[m][1], _run_full(f, cmds, f.car.wheelbase_m))
-        for m, q, f in systems:
+                best[cm] = min(best[cm], _run_full(f, cmds, f.car.wheelbase_m))
+        for cm, f in systems:
+            q = quarters[cm[1]]
             sub_q = q.substeps[0] / (args.rounds * args.steps + 200)
             # substeps per corner (the partitioned scheme counts its four corners')
             sub_f = f.ints[0, 2] / (args.rounds * args.steps + 200)
-            if m[0] == "partitioned":
+            if cm[0] == "partitioned":
                 sub_f /= 4.0
-            rows.append((fid, m, best[m][0], best[m][1], sub_q, sub_f))
+            rows.append((fid, cm, best_q[cm[1]], best[cm], sub_q, sub_f))
     print(f"class C, 20 m/s, 1 ms period, current 0.3/1.2 A every 0.2 s; best of "
           f"{args.rounds} rounds of {args.steps} steps")
     print(f"{'fidelity':<9}{'coupling':>12}{'LU':>8}{'quarter us':>11}{'full us':>9}"

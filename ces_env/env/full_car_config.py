@@ -186,8 +186,8 @@ class FullCarConfig:
     fidelity : {"dynamic", "map", "linear"}
         Valve representation of each corner (docs/model.md §10, §14.1).  Default ``map``:
         the steady maps with the identified lag keep a full-car control period at about
-        5-7 times a quarter car's (docs/model.md §14.1, *Cost*), where ``dynamic`` costs
-        19 times (its four valve ODEs make a 46-state stiff system).
+        3.5-4 times a quarter car's, where ``dynamic`` (four 8-state valve ODEs) costs
+        about 4 times the quarter car's ``dynamic`` (docs/model.md §14.1, *Cost*).
     control_period_s : float
         Period each action is held for [s], in [1e-4, 0.02] (the online Wk and We comfort
         filters need 50 Hz), 5 ms default (the RL task presets' period of the quarter
