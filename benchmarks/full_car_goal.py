@@ -23,6 +23,12 @@ Beside the ride goal it prints what the comfort costs in road holding: the RMS d
 tyre load (mean of the four corners' ratios to their static loads) against the
 tyre-load-best constant and against the seat-comfort-best one (no goal of its own).
 
+3. The clipped LQR (``controllers.full_car_lqr.FullCarClippedLQR``, its default weights
+   tuned on training roads by ``benchmarks/full_car_lqr_tune.py``, none of them a test
+   road) on the same roads, no goal of its own: against the best constant per metric and
+   against the modal sky-hook (paired 95 % intervals), on seat and CG Wk heave, We roll
+   and the tyre load; and its row in the step-steer table.
+
 Prints the tables and whether each goal is met; ``--json`` writes the figures.
 """
 
@@ -42,6 +48,7 @@ from controllers.full_car_eval import (
     paired_change,
     run_law,
 )
+from controllers.full_car_lqr import FullCarClippedLQR
 from controllers.protocol import reserved_test_seeds
 
 RIDE_METRICS = {"wk_heave_seat_m_s2": "Wk heave at the driver's seat [m/s^2]",
@@ -73,10 +80,12 @@ def main(argv: list[str] | None = None) -> int:
                            discard_s=1.0, fidelity=args.fidelity)
     sweep = [round(0.3 + 0.1 * k, 2) for k in range(14)]
     law = ModalSkyhook()
-    rows, _ = evaluate_full_car([law], [ride], seeds, sweep_currents_a=sweep,
+    lqr = FullCarClippedLQR()
+    rows, _ = evaluate_full_car([law, lqr], [ride], seeds, sweep_currents_a=sweep,
                                 progress=lambda s: print("  " + s, flush=True))
     out: dict = {"fidelity": args.fidelity, "roads": seeds, "sweep_currents_a": sweep,
-                 "modal_skyhook_gains": law.describe(), "ride": {}}
+                 "modal_skyhook_gains": law.describe(), "lqr_weights": lqr.describe(),
+                 "ride": {}}
     print(f"\nclass C, 20 m/s, {len(seeds)} reserved test roads (seeds {seeds[0]}-"
           f"{seeds[-1]}), {args.fidelity} fidelity; modal sky-hook gains "
           f"c_h {law.gains[0]:.0f} N s/m, c_p {law.gains[1]:.0f}, c_r {law.gains[2]:.0f} "
@@ -102,6 +111,29 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{'RMS dynamic tyre load (mean of corners) vs ' + label:64s} "
               f"({ref[8:-1]} A) {100 * pc['change']:+6.1f} % [{100 * pc['low']:+.1f}, "
               f"{100 * pc['high']:+.1f}]  (reported, not a goal)")
+    # the tuned clipped LQR on the same roads (no goal of its own)
+    out["lqr"] = {}
+    w = lqr.weights
+    print(f"\nclipped LQR (weights w_c {w['comfort']:g}, w_rh {w['road_holding']:g}, "
+          f"w_t {w['travel']:g}, w_f {w['force']:g}; tuned on training roads), same roads:")
+    print(f"{'metric':48s} {'LQR':>9s} {'best const':>14s} {'vs best const [95 % CI]':>26s} "
+          f"{'vs modal SH [95 % CI]':>24s}")
+    for metric, label in {**RIDE_METRICS, "tyre_load_rms_ratio_mean":
+                          "RMS dynamic tyre load / static [-]"}.items():
+        best, _ = best_constant(rows, ride.name, metric)
+        pb = paired_change(rows, ride.name, lqr.name, best, metric)
+        ps = paired_change(rows, ride.name, lqr.name, law.name, metric)
+        out["lqr"][metric] = {"vs_best_constant": {**pb, "best_constant": best},
+                              "vs_modal_skyhook": ps}
+        print(f"{label:48s} {pb['law_mean']:9.4f} {pb['reference_mean']:7.4f} "
+              f"({best[8:-1]} A) {100 * pb['change']:+6.1f} % [{100 * pb['low']:+.1f}, "
+              f"{100 * pb['high']:+.1f}] {100 * ps['change']:+6.1f} % "
+              f"[{100 * ps['low']:+.1f}, {100 * ps['high']:+.1f}]")
+    pc = paired_change(rows, ride.name, lqr.name, comfort_best, "tyre_load_rms_ratio_mean")
+    out["lqr"]["tyre_load_vs_comfort_best"] = {**pc, "best_constant": comfort_best}
+    print(f"{'RMS dynamic tyre load vs the seat-comfort-best constant':48s} "
+          f"({comfort_best[8:-1]} A) {100 * pc['change']:+6.1f} % [{100 * pc['low']:+.1f}, "
+          f"{100 * pc['high']:+.1f}]")
     steer = FullCarScenario("step-steer", kind="manoeuvre", manoeuvre="step_steer",
                             fidelity=args.fidelity)
     soft = run_law(PassiveConstantFullCar(0.3), steer, keep_signals=False).metrics[0]
@@ -109,15 +141,17 @@ def main(argv: list[str] | None = None) -> int:
     hand_law = HandlingSkyhook()
     hand = run_law(hand_law, steer, keep_signals=False).metrics[0]
     sky = run_law(ModalSkyhook(), steer, keep_signals=False).metrics[0]
+    lqr_steer = run_law(FullCarClippedLQR(), steer, keep_signals=False).metrics[0]
     key = "roll_rate_rad_s_peak"
     met = hand[key] < soft[key]
     out["step_steer"] = {"softest_0.3A": soft, "hardest_1.6A": hard,
-                         "handling_skyhook": hand, "modal_skyhook": sky,
+                         "handling_skyhook": hand, "modal_skyhook": sky, "lqr": lqr_steer,
                          "handling_law": hand_law.describe(), "met": bool(met)}
     print("\nstep steer 4 m/s^2 at 80 km/h (flat road, deterministic):")
     print(f"{'law':22s} {'peak roll rate [deg/s]':>23s} {'peak roll [deg]':>16s}")
     for name, mt in (("softest 0.3 A", soft), ("hardest 1.6 A", hard),
-                     ("modal sky-hook", sky), ("handling sky-hook", hand)):
+                     ("modal sky-hook", sky), ("clipped LQR", lqr_steer),
+                     ("handling sky-hook", hand)):
         print(f"{name:22s} {np.degrees(mt[key]):23.2f} {np.degrees(mt['roll_rad_peak']):16.2f}")
     print(f"handling law vs softest: {100 * (hand[key] / soft[key] - 1):+.1f} % peak roll rate "
           f"({'met' if met else 'NOT met'})")

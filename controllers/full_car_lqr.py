@@ -6,6 +6,16 @@ coordinates (:func:`relative_full_car_model`), without the uncontrollable road w
 (:func:`warp_free_design`); the cost is the quarter car's of :mod:`controllers.lqr` per
 corner and body mode (:func:`full_car_lqr_weights`); :class:`FullCarClippedLQR` realises
 ``F = -K r`` through the inverse valve maps of :mod:`controllers.full_car`.
+
+The force weight is not a regulariser here.  The warp pattern of the four corner forces
+(``(t_r, -t_r, -t_f, t_f)``) moves no body coordinate, so the comfort term puts no price
+on it; ``w_f`` is its only price, and the warp gain grows without bound as ``w_f -> 0``
+(like ``1 / sqrt(w_f)`` in the cheap-control limit).  The first design's ``w_f = 0.01``
+(meant only to make ``R`` invertible) asked for forces of about 4 kN r.m.s. per corner on
+a class C road at 20 m/s (training road 1000000, 3 s), far outside the valve's band: the
+clipped law sat near the hardest current (0.86 A mean) and rode 20-58 % worse than the
+best constant.  The defaults (:data:`TUNED_WEIGHTS`) are tuned on training roads by
+``benchmarks/full_car_lqr_tune.py`` (record: ``controllers/data/full_car_lqr_weights.json``).
 """
 
 from __future__ import annotations
@@ -23,6 +33,18 @@ from controllers.full_car import FullCarForceLaw
 #: lengths that turn the LQR's pitch and roll accelerations into comfort terms.
 PITCH_COMFORT_LENGTH_M = 0.40
 ROLL_COMFORT_LENGTH_M = 0.63
+
+#: The law's default weights: ``comfort_weight`` 1 (only ratios matter) and the others
+#: tuned on 8 training roads (class C, 20 m/s, ``map`` corners, seeds 1000000-1000007, none
+#: of the reserved test roads) by
+#: ``PYTHONPATH=. nice -n 10 .venv/bin/python benchmarks/full_car_lqr_tune.py
+#: --out controllers/data/full_car_lqr_weights.json``; that file records the search and
+#: ``tests/test_full_car_laws.py`` checks that it and these values agree.
+TUNED_WEIGHTS: dict[str, float] = {
+    "comfort_weight": 1.0, "road_holding_weight": 0.31622776601683794, "travel_weight": 10.0,
+    "force_weight": 10.0}
+#: The record of the search that chose :data:`TUNED_WEIGHTS` (package data).
+TUNED_WEIGHTS_FILE = "data/full_car_lqr_weights.json"
 
 #: Relative-coordinate states of :func:`relative_full_car_model`, in order.
 RELATIVE_STATES: tuple[str, ...] = (
@@ -221,14 +243,21 @@ class FullCarClippedLQR(FullCarForceLaw):
     as ``K = K_s P`` to the 15 measured ones; each corner's request is then realised
     through the inverse valve map (softest where ``F_i v_i <= 0``, saturated elsewhere).
 
+    The law reads the tyre deflections and wheel velocities, which a production car does
+    not measure: on :class:`~controllers.full_car_measure.FullCarMeasurer` they are the
+    true values (oracle), as every full-car law's inputs are; a deployable version needs
+    an estimator (the quarter car's Kalman filter, :mod:`controllers.estimator`, has no
+    full-car counterpart yet).  The design ignores the road's spectrum and the
+    front-to-rear delay (state feedback on a white road velocity, as the quarter car's).
+
     Parameters
     ----------
     comfort_weight, road_holding_weight, travel_weight : float, optional
-        Default: :class:`ces_env.env.config.RewardConfig`'s, as the quarter car's
-        :class:`controllers.lqr.ClippedLQR`.
-    force_weight : float
-        ``w_f`` [-], > 0.  Default 0.01 [est: small beside the other terms; it only has to
-        make ``R`` invertible in the warp direction].
+        ``w_c`` > 0, ``w_rh`` and ``w_t`` >= 0 [-], finite.  Default
+        :data:`TUNED_WEIGHTS` (tuned on training roads, module docstring).
+    force_weight : float, optional
+        ``w_f`` [-], > 0: the only price of the warp pattern of the forces (module
+        docstring).  Default :data:`TUNED_WEIGHTS`.
     name : str, optional
         Label; default ``lqr``.
 
@@ -246,10 +275,18 @@ class FullCarClippedLQR(FullCarForceLaw):
 
     def __init__(self, comfort_weight: float | None = None,
                  road_holding_weight: float | None = None, travel_weight: float | None = None,
-                 force_weight: float = 0.01, name: str | None = None) -> None:
+                 force_weight: float | None = None, name: str | None = None) -> None:
         super().__init__(name)
-        self._w = (comfort_weight, road_holding_weight, travel_weight)
-        self.force_weight = float(force_weight)
+        given = {"comfort_weight": comfort_weight, "road_holding_weight": road_holding_weight,
+                 "travel_weight": travel_weight, "force_weight": force_weight}
+        w = {k: float(TUNED_WEIGHTS[k] if v is None else v) for k, v in given.items()}
+        for k, v in w.items():
+            positive = k in ("comfort_weight", "force_weight")
+            if not (math.isfinite(v) and (v > 0 if positive else v >= 0)):
+                raise ValueError(f"{k} = {given[k]!r} [-] must be finite and "
+                                 f"{'> 0' if positive else '>= 0'}")
+        self._w = (w["comfort_weight"], w["road_holding_weight"], w["travel_weight"])
+        self.force_weight = w["force_weight"]
         self.gain = np.full((4, 15), math.nan)
 
     def _setup_force(self, plant: Any) -> None:
@@ -257,10 +294,8 @@ class FullCarClippedLQR(FullCarForceLaw):
 
         from ces_env.env.config import RewardConfig
 
-        rw = RewardConfig()
-        wc, wrh, wt = (rw.comfort_weight if self._w[0] is None else float(self._w[0]),
-                       rw.road_holding_weight if self._w[1] is None else float(self._w[1]),
-                       rw.travel_weight if self._w[2] is None else float(self._w[2]))
+        rw = RewardConfig()  # a_ref only (the env's comfort reference, 1 m/s^2)
+        wc, wrh, wt = self._w
         self.weights = {"comfort": wc, "road_holding": wrh, "travel": wt,
                         "force": self.force_weight}
         self.q, self.r, self.n, self.model = full_car_lqr_weights(

@@ -182,7 +182,9 @@ def test_lqr_gain_matches_scipy_riccati_and_the_decoupled_quarter_car():
     from controllers.lqr import lqr_weights
 
     car = _decoupled_car()
-    law = FullCarClippedLQR(force_weight=0.05).bind(_plant(car))
+    rw0 = RewardConfig()
+    law = FullCarClippedLQR(rw0.comfort_weight, rw0.road_holding_weight, rw0.travel_weight,
+                            force_weight=0.05).bind(_plant(car))
     dmp = DamperParams()
     q, r, n, mod = full_car_lqr_weights(
         car, comfort_weight=1.0, comfort_ref_m_s2=1.0, road_holding_weight=1.0,
@@ -227,6 +229,97 @@ def test_lqr_gain_matches_scipy_riccati_and_the_decoupled_quarter_car():
         full_car_lqr_weights(car, comfort_weight=1.0, comfort_ref_m_s2=1.0,
                              road_holding_weight=1.0, travel_weight=0.1, travel_ref_m=0.06,
                              force_weight=0.0)
+
+
+def _tuned_record():
+    from importlib.resources import files
+
+    from controllers.full_car_lqr import TUNED_WEIGHTS_FILE
+
+    return json.loads(files("controllers").joinpath(TUNED_WEIGHTS_FILE).read_text())
+
+
+def test_tuned_weights_file_and_the_law_defaults_agree():
+    from controllers.full_car_lqr import TUNED_WEIGHTS
+    from controllers.protocol import RESERVED_TEST_SEED_BASE, SEED_RANGE_SIZE
+
+    rec = _tuned_record()
+    assert rec["weights"] == pytest.approx(TUNED_WEIGHTS, rel=1e-12)
+    law = FullCarClippedLQR().bind(_plant())
+    assert law.weights == pytest.approx(
+        {"comfort": TUNED_WEIGHTS["comfort_weight"],
+         "road_holding": TUNED_WEIGHTS["road_holding_weight"],
+         "travel": TUNED_WEIGHTS["travel_weight"], "force": TUNED_WEIGHTS["force_weight"]})
+    # the record is its own search's outcome: the chosen point is the lowest J it holds
+    best = min(rec["points"], key=lambda p: p["J"])
+    assert rec["weights"]["road_holding_weight"] == pytest.approx(
+        10.0 ** best["log10_road_holding"])
+    assert rec["weights"]["force_weight"] == pytest.approx(10.0 ** best["log10_force"])
+    assert rec["weights"]["travel_weight"] == pytest.approx(10.0 ** best["log10_travel"])
+    # tuned on training roads only: none of them a reserved test road
+    assert not [s for s in rec["roads"] if RESERVED_TEST_SEED_BASE <= s
+                < RESERVED_TEST_SEED_BASE + SEED_RANGE_SIZE]
+    with pytest.raises(ValueError, match="force_weight"):
+        FullCarClippedLQR(force_weight=0.0)
+    with pytest.raises(ValueError, match="road_holding_weight"):
+        FullCarClippedLQR(road_holding_weight=-1.0)
+
+
+def test_tuned_lqr_design_against_python_control():
+    """The default (tuned) design: ``control.lqr`` on the same matrices, stable poles."""
+    import control
+
+    law = FullCarClippedLQR().bind(_plant())
+    dmp = DamperParams()
+    w = _tuned_record()["weights"]
+    q, r, n, mod = full_car_lqr_weights(
+        SEDAN, comfort_weight=w["comfort_weight"], comfort_ref_m_s2=1.0,
+        road_holding_weight=w["road_holding_weight"], travel_weight=w["travel_weight"],
+        travel_ref_m=dmp.bump_clearance_m, force_weight=w["force_weight"],
+        gas_stiffness_n_per_m=dmp.gas_stiffness_n_per_m)
+    des = warp_free_design(mod, q, n, SEDAN)
+    k, _, poles = control.lqr(des["a"], des["b_force"], des["q"], r, des["n"])
+    np.testing.assert_allclose(law.reduced_gain, k, rtol=1e-8, atol=1e-8 * np.abs(k).max())
+    assert np.max(np.real(poles)) < 0  # the unclipped design is stable
+    # the same on all 15 relative states: 14 stable poles and the road warp's integrator
+    lam = np.linalg.eigvals(mod["a"] - mod["b_force"] @ law.gain)
+    lam = lam[np.argsort(np.abs(lam))]
+    assert abs(lam[0]) < 1e-6 * np.abs(lam).max()
+    assert np.max(lam[1:].real) < 0
+    np.testing.assert_allclose(np.sort_complex(lam[1:]), np.sort_complex(np.asarray(poles)),
+                               rtol=1e-6)
+    # independent solver: scipy's Riccati equation on the same matrices
+    p = scipy.linalg.solve_continuous_are(des["a"], des["b_force"], des["q"], r,
+                                          s=des["n"])
+    np.testing.assert_allclose(k, np.linalg.solve(r, des["b_force"].T @ p + des["n"].T),
+                               rtol=1e-6, atol=1e-6 * np.abs(k).max())
+
+
+def test_force_weight_prices_the_warp_forces():
+    """The warp pattern of the forces moves no body coordinate: ``w_f`` is its only price.
+
+    A pure warp of the tyre deflections (the body and the rest at rest) asks for a force
+    pattern that is mostly warp; a 100 times larger ``w_f`` shrinks that request at least
+    tenfold (the cheap-control limit of an LQR gain is ``~ 1/sqrt(r)``, and away from it
+    the gain falls faster), while a pure heave-rate request (priced by the comfort term)
+    changes far less.
+    """
+    tf, tr = SEDAN.track_front_m, SEDAN.track_rear_m
+    warp = np.array([tr, -tr, -tf, tf]) / np.hypot(np.hypot(tr, tr), np.hypot(tf, tf))
+    zero4 = np.zeros(4)
+    m_warp = {"deflection_m": zero4, "tyre_deflection_m": 1e-3 * warp,
+              "heave_rate_m_s": 0.0, "pitch_rate_rad_s": 0.0, "roll_rate_rad_s": 0.0,
+              "wheel_velocity_m_s": zero4}
+    m_heave = {**m_warp, "tyre_deflection_m": zero4, "heave_rate_m_s": 0.1}
+    f = {}
+    for wf in (0.1, 10.0):
+        law = FullCarClippedLQR(1.0, 1.0, 0.1, wf).bind(_plant())
+        f[wf] = (law.desired_forces(m_warp), law.desired_forces(m_heave))
+    ratio_warp = np.linalg.norm(f[0.1][0]) / np.linalg.norm(f[10.0][0])
+    ratio_heave = np.linalg.norm(f[0.1][1]) / np.linalg.norm(f[10.0][1])
+    assert abs(f[0.1][0] @ warp) > 0.9 * np.linalg.norm(f[0.1][0])
+    assert ratio_warp > 10.0, ratio_warp
+    assert ratio_heave < 2.0, ratio_heave
 
 
 # ---------------------------------------------------------------------------------------
