@@ -250,6 +250,14 @@ def test_tuned_weights_file_and_the_law_defaults_agree():
         {"comfort": TUNED_WEIGHTS["comfort_weight"],
          "road_holding": TUNED_WEIGHTS["road_holding_weight"],
          "travel": TUNED_WEIGHTS["travel_weight"], "force": TUNED_WEIGHTS["force_weight"]})
+    # ces-bench --full-car runs the law with these defaults
+    from controllers.report.full_car import REPORT_LAWS, default_full_car_config
+
+    assert "lqr" in default_full_car_config().laws
+    rep = REPORT_LAWS["lqr"]()
+    assert (*rep._w, rep.force_weight) == pytest.approx(
+        tuple(TUNED_WEIGHTS[k] for k in ("comfort_weight", "road_holding_weight",
+                                         "travel_weight", "force_weight")))
     # the record is its own search's outcome: the chosen point is the lowest J it holds
     best = min(rec["points"], key=lambda p: p["J"])
     assert rec["weights"]["road_holding_weight"] == pytest.approx(
