@@ -50,11 +50,9 @@ from ces_env.physics.full_car_kernel import (
     fc_step_dynamic,
     fc_step_linear,
     fc_step_map,
-    fcp_step_dynamic,
-    fcp_step_linear,
-    fcp_step_map,
     scratch_size,
 )
+from ces_env.physics.full_car_partitioned import fcp_step_dynamic, fcp_step_linear, fcp_step_map
 from ces_env.physics.integrator import (
     WS_H_LU,
     WS_H_NEXT,
