@@ -263,3 +263,25 @@ def test_analytic_jacobian_matches_central_differences(pilot_only, variant):
         scaled = np.outer(1 / sc, sc)  # compare in units of each state's typical size
         err = np.abs((jac - num) * scaled) / (np.abs(num * scaled).max(axis=1)[:, None] + 1e-30)
         assert err.max() < 1e-4, (k, np.unravel_index(np.argmax(err), err.shape))
+
+
+@pytest.mark.slow
+def test_natural_poppet_velocity_scale_keeps_the_radau_accuracy_in_fewer_substeps(valve):
+    """``Numerics.poppet_velocity_scale_m_s=None`` (each poppet's stroke times its natural
+    angular frequency) with rtol 2e-3: the current step within the 1 % NRMSE of the Radau
+    reference that the default must meet, in fewer accepted substeps than the default."""
+    from dataclasses import replace
+
+    p = valve.params
+    natural = ValveModel(replace(p, numerics=replace(p.numerics, poppet_velocity_scale_m_s=None,
+                                                     rtol=2e-3, atol=2e-3)))
+    ys = natural.yscale
+    assert ys[2] > 5 * valve.yscale[2] and ys[4] > 5 * valve.yscale[4]  # 0.69 and 2.0 m/s
+    n = 40
+    i_cmd = np.where(np.arange(n) < 10, 0.3, 1.6)
+    y0 = valve.simulate(np.full(200, 0.3), 10 * LPM).states[-1]
+    ref = valve.simulate_reference(i_cmd, 10 * LPM, y0=y0)
+    fast = natural.simulate(i_cmd, 10 * LPM, y0=y0)
+    assert nrmse(fast.state("p_in"), ref.state("p_in")) < 0.01
+    assert nrmse(fast.state("x_m"), ref.state("x_m")) < 0.01
+    assert fast.substeps < valve.simulate(i_cmd, 10 * LPM, y0=y0).substeps

@@ -200,9 +200,20 @@ class ValveModel:
 
     @property
     def yscale(self) -> np.ndarray:
-        """Typical magnitude of each state, for error control and Jacobian increments."""
+        """Typical magnitude of each state, for error control and Jacobian increments
+        (docs/model.md §12): 1 A, the strokes, the poppet velocity scale
+        (``Numerics.poppet_velocity_scale_m_s``), 1 MPa."""
+        p = self.params
+        vs = p.numerics.poppet_velocity_scale_m_s
+        if vs is None:  # a full-stroke oscillation at each poppet's natural frequency
+            v_pilot = p.pilot.max_stroke_m * math.sqrt(p.pilot.shim_rate_n_per_m
+                                                       / p.pilot.moving_mass_kg)
+            v_main = p.main.max_lift_m * math.sqrt(p.main.spring_rate_n_per_m
+                                                   / p.main.moving_mass_kg)
+        else:
+            v_pilot = v_main = vs
         return np.array([
-            1.0, self.params.pilot.max_stroke_m, 0.1, self.params.main.max_lift_m, 0.1,
+            1.0, p.pilot.max_stroke_m, v_pilot, p.main.max_lift_m, v_main,
             1.0e6, 1.0e6, 1.0e6,
         ])
 

@@ -31,6 +31,7 @@ from ces_env.common.validation import (
     Bool,
     Choice,
     Int,
+    Real,
     ValidationError,
     ValidationTypeError,
     check_fields,
@@ -674,6 +675,16 @@ class Numerics:
         :func:`ces_env.physics.integrator.ros2_advance_ws`, which carries the Jacobian from
         one control period to the next): a fresh one after each rejected substep and at
         least every 10 substeps.
+    poppet_velocity_scale_m_s : float or None
+        Scale of the pilot's and the main poppet's velocities in the error norm and the
+        Jacobian increments [m/s] (their ``yscale``, docs/model.md §12), 0.1 m/s [est], in
+        [1e-4, 100]; None: each poppet's own, its stroke times its undamped natural
+        angular frequency ``x_max sqrt(k / m)`` (0.69 m/s pilot, 2.0 m/s main with the
+        defaults), the velocity of a full-stroke oscillation, consistent with the
+        position scale ``x_max``.  The poppet velocities set most substeps
+        (``benchmarks/step_limiters.py``); their natural scale with ``rtol`` 2e-3 takes
+        25-30 % fewer substeps than the default at equal or better closed-loop accuracy
+        (docs/speed.md).
     """
 
     contact_stiffness_n_per_m: float = 1.0e8
@@ -685,9 +696,11 @@ class Numerics:
     rtol: float = 3.0e-3
     atol: float = 3.0e-3
     jacobian_max_age: int = 10
+    poppet_velocity_scale_m_s: float | None = 0.1
 
     def __post_init__(self) -> None:
-        check_fields(self, {"jacobian_max_age": Int(1, 1000)})
+        check_fields(self, {"jacobian_max_age": Int(1, 1000),
+                            "poppet_velocity_scale_m_s": Real(1.0e-4, 100.0, optional=True)})
         check_fields(self, {
             "contact_stiffness_n_per_m": (1.0e4, 1.0e12, False),
             "contact_damping_ratio": (0.0, 10.0, False),
