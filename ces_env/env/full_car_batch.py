@@ -293,7 +293,7 @@ class FullCarBatch:
         self.start_car(j, rng, plan, self.prepare_car(plan, rng))
 
     def reset_cars(self, cars: Sequence[int], rngs: Sequence[np.random.Generator],
-                   plan: tuple) -> None:
+                   plan: tuple | list[tuple]) -> None:
         """Reset several cars, all or none: every road is drawn before a car is touched.
 
         Parameters
@@ -301,18 +301,20 @@ class FullCarBatch:
         cars : sequence of int
         rngs : sequence of numpy.random.Generator
             Their generators (restored if a draw is refused).
-        plan : tuple
-            :meth:`reset_plan`'s result, shared.
+        plan : tuple or list of tuple
+            :meth:`reset_plan`'s result, shared; or a list of them, one per car (the SB3
+            adapter's per-car options, :class:`ces_env.env.sb3.FullCarVecEnv`).
         """
+        plans = plan if isinstance(plan, list) else [plan] * len(rngs)
         states = [r.bit_generator.state for r in rngs]
         try:
-            prepared = [self.prepare_car(plan, r) for r in rngs]
+            prepared = [self.prepare_car(p, r) for p, r in zip(plans, rngs, strict=True)]
         except BaseException:
             for r, state in zip(rngs, states, strict=True):
                 r.bit_generator.state = state
             raise
-        for j, r, road in zip(cars, rngs, prepared, strict=True):
-            self.start_car(int(j), r, plan, road)
+        for j, r, p, road in zip(cars, rngs, plans, prepared, strict=True):
+            self.start_car(int(j), r, p, road)
 
     # -- stepping -------------------------------------------------------------------
     def step(self, currents_a: np.ndarray, rngs: Sequence[np.random.Generator],
