@@ -1,7 +1,7 @@
 """Issue 25's full-car goals, measured on reserved test roads.
 
 Run:  PYTHONPATH=. nice -n 10 .venv/bin/python benchmarks/full_car_goal.py [--roads N]
-      [--fidelity map] [--json FILE]
+      [--fidelity map] [--json FILE] [--agent BUNDLE [--ride-only]]
 
 1. Ride: ISO 8608 class C two-track roads at 20 m/s, 10 s each (the first 1 s left out),
    on N reserved test roads (seeds 40000 + j, ``controllers.protocol.reserved_test_seeds``;
@@ -23,6 +23,13 @@ Beside the ride goal it prints what the comfort costs in road holding: the RMS d
 tyre load (mean of the four corners' ratios to their static loads) against the
 tyre-load-best constant and against the seat-comfort-best one (no goal of its own).
 
+With ``--agent BUNDLE`` (a ``ces-train`` bundle trained on ``ces_env/SemiActiveFullCar-v0``,
+played by ``controllers.full_car_agent.FullCarAgentLaw``: its own sensors read off the
+harness's cars, deciding every 5 ms and holding its currents over the 1 ms periods) the
+agent runs on the same roads beside the sky-hook, and a table gives it against the best
+constant (per metric) and against the modal sky-hook, each with its paired 95 % interval
+and the number of roads; ``--ride-only`` skips the step steer.
+
 Prints the tables and whether each goal is met; ``--json`` writes the figures.
 """
 
@@ -35,6 +42,7 @@ import time
 import numpy as np
 
 from controllers.full_car import HandlingSkyhook, ModalSkyhook, PassiveConstantFullCar
+from controllers.full_car_agent import load_full_car_agent
 from controllers.full_car_eval import (
     FullCarScenario,
     best_constant,
@@ -66,6 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--roads", type=int, default=20, help="reserved test roads (10-20)")
     ap.add_argument("--fidelity", default="map", choices=("dynamic", "map", "linear"))
     ap.add_argument("--json", default=None, help="write the figures here")
+    ap.add_argument("--agent", default=None, metavar="BUNDLE",
+                    help="also play this full-car agent bundle on the ride roads")
+    ap.add_argument("--ride-only", action="store_true", help="skip the step steer")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     seeds = reserved_test_seeds(args.roads)
@@ -73,7 +84,8 @@ def main(argv: list[str] | None = None) -> int:
                            discard_s=1.0, fidelity=args.fidelity)
     sweep = [round(0.3 + 0.1 * k, 2) for k in range(14)]
     law = ModalSkyhook()
-    rows, _ = evaluate_full_car([law], [ride], seeds, sweep_currents_a=sweep,
+    laws = [law] + ([load_full_car_agent(args.agent)] if args.agent else [])
+    rows, _ = evaluate_full_car(laws, [ride], seeds, sweep_currents_a=sweep,
                                 progress=lambda s: print("  " + s, flush=True))
     out: dict = {"fidelity": args.fidelity, "roads": seeds, "sweep_currents_a": sweep,
                  "modal_skyhook_gains": law.describe(), "ride": {}}
@@ -102,8 +114,78 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{'RMS dynamic tyre load (mean of corners) vs ' + label:64s} "
               f"({ref[8:-1]} A) {100 * pc['change']:+6.1f} % [{100 * pc['low']:+.1f}, "
               f"{100 * pc['high']:+.1f}]  (reported, not a goal)")
+    if args.agent:
+        out["agent"] = agent_table(rows, ride.name, laws[1], law.name)
+    if not args.ride_only:
+        out["step_steer"] = step_steer(args.fidelity)
+    out["wall_s"] = time.perf_counter() - t0
+    print(f"wall time {out['wall_s']:.0f} s")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=1, default=float)
+    return 0
+
+
+def agent_table(rows: list, scenario: str, agent, skyhook: str) -> dict:
+    """Print and return the agent against the best constant and the modal sky-hook.
+
+    Parameters
+    ----------
+    rows : list of dict
+        :func:`controllers.full_car_eval.evaluate_full_car`'s rows (the agent's among them).
+    scenario : str
+        The ride scenario's name.
+    agent : FullCarAgentLaw
+        The agent played.
+    skyhook : str
+        The modal sky-hook's name in ``rows``.
+
+    Returns
+    -------
+    dict
+        Per metric: ``vs_best_constant`` and ``vs_modal_skyhook``
+        (:func:`controllers.full_car_eval.paired_change`, with ``best_constant``), and the
+        agent's ``describe()``.
+    """
+    res: dict = {"agent": agent.describe(), "metrics": {}}
+    print(f"\nagent {agent.name} ({agent.bundle.path}), decides every "
+          f"{1e3 * agent.bundle.control_period_s:g} ms:")
+    print(f"{'metric':48s} {'agent':>9s} {'vs best constant [95 % CI]':>38s} "
+          f"{'vs modal sky-hook [95 % CI]':>30s} {'roads':>5s}")
+    for metric, label in {**RIDE_METRICS, "tyre_load_rms_ratio_mean":
+                          "RMS dynamic tyre load / F0 (mean of corners)"}.items():
+        best, _ = best_constant(rows, scenario, metric)
+        vb = paired_change(rows, scenario, agent.name, best, metric)
+        vs = paired_change(rows, scenario, agent.name, skyhook, metric)
+        res["metrics"][metric] = {"vs_best_constant": {**vb, "best_constant": best},
+                                  "vs_modal_skyhook": vs}
+        print(f"{label:48s} {vb['law_mean']:9.4f} {vb['reference_mean']:7.4f} "
+              f"({best[8:-1]} A) {100 * vb['change']:+6.1f} % [{100 * vb['low']:+.1f}, "
+              f"{100 * vb['high']:+.1f}] {vs['reference_mean']:7.4f} "
+              f"{100 * vs['change']:+6.1f} % [{100 * vs['low']:+.1f}, "
+              f"{100 * vs['high']:+.1f}] {vb['n_roads']:5d}")
+    mean_i = float(np.mean([r["current_mean_a"] for r in rows
+                            if r["scenario"] == scenario and r["law"] == agent.name]))
+    res["current_mean_a"] = mean_i
+    print(f"agent mean current {mean_i:.3f} A")
+    return res
+
+
+def step_steer(fidelity: str) -> dict:
+    """Print and return the handling goal (the step steer, module docstring).
+
+    Parameters
+    ----------
+    fidelity : str
+        Corner valve model.
+
+    Returns
+    -------
+    dict
+        The four laws' metrics, the handling law's parameters and ``met``.
+    """
     steer = FullCarScenario("step-steer", kind="manoeuvre", manoeuvre="step_steer",
-                            fidelity=args.fidelity)
+                            fidelity=fidelity)
     soft = run_law(PassiveConstantFullCar(0.3), steer, keep_signals=False).metrics[0]
     hard = run_law(PassiveConstantFullCar(1.6), steer, keep_signals=False).metrics[0]
     hand_law = HandlingSkyhook()
@@ -111,9 +193,8 @@ def main(argv: list[str] | None = None) -> int:
     sky = run_law(ModalSkyhook(), steer, keep_signals=False).metrics[0]
     key = "roll_rate_rad_s_peak"
     met = hand[key] < soft[key]
-    out["step_steer"] = {"softest_0.3A": soft, "hardest_1.6A": hard,
-                         "handling_skyhook": hand, "modal_skyhook": sky,
-                         "handling_law": hand_law.describe(), "met": bool(met)}
+    res = {"softest_0.3A": soft, "hardest_1.6A": hard, "handling_skyhook": hand,
+           "modal_skyhook": sky, "handling_law": hand_law.describe(), "met": bool(met)}
     print("\nstep steer 4 m/s^2 at 80 km/h (flat road, deterministic):")
     print(f"{'law':22s} {'peak roll rate [deg/s]':>23s} {'peak roll [deg]':>16s}")
     for name, mt in (("softest 0.3 A", soft), ("hardest 1.6 A", hard),
@@ -121,12 +202,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:22s} {np.degrees(mt[key]):23.2f} {np.degrees(mt['roll_rad_peak']):16.2f}")
     print(f"handling law vs softest: {100 * (hand[key] / soft[key] - 1):+.1f} % peak roll rate "
           f"({'met' if met else 'NOT met'})")
-    out["wall_s"] = time.perf_counter() - t0
-    print(f"wall time {out['wall_s']:.0f} s")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(out, fh, indent=1, default=float)
-    return 0
+    return res
 
 
 if __name__ == "__main__":

@@ -72,6 +72,7 @@ from ces_env.common.validation import (
     text_sequence,
 )
 from ces_env.env.config import PRODUCTION_SENSORS
+from ces_env.env.full_car_batch import OBSERVATION_NAMES as FULL_CAR_OBSERVATION_NAMES
 from controllers.base import PolicyController, infer_action_mode
 from controllers.observers import WRAPPER_CLASSES, wrapper_class
 
@@ -361,7 +362,9 @@ def observation_label(names: Sequence[str], preview_m: Sequence[float] = (),
     Parameters
     ----------
     names : sequence of str
-        Sensor names of the observation (:data:`ces_env.env.config.SENSORS` keys).
+        Sensor names of the observation (:data:`ces_env.env.config.SENSORS` keys), or the
+        full car's observation names
+        (:data:`ces_env.env.full_car_batch.OBSERVATION_NAMES`: its production sensors).
     preview_m : sequence of float
         Road preview distances [m].
     wrapper : str, optional
@@ -378,6 +381,8 @@ def observation_label(names: Sequence[str], preview_m: Sequence[float] = (),
         ``"true states: body_velocity, wheel_velocity"``,
         ``"production sensors + Kalman velocity estimates"``.
     """
+    if tuple(names) == FULL_CAR_OBSERVATION_NAMES:  # the full car's fixed sensor set
+        return "sensors", "production sensors (full car)"
     extra = [n for n in names if n not in PRODUCTION_SENSORS]
     if extra:
         return "oracle", "true states: " + ", ".join(extra)

@@ -157,8 +157,9 @@ KWARG_CALLS: dict[str, Callable[[str, Path], Any]] = {
         lambda k, _: presets.make_deprecated_vector_env(
             num_envs=1, deprecated_id="ces_env/SemiActiveQuarterCar-Comfort-v0", **{k: 1}),
     "ces_env.env.sb3.CesVecEnv": lambda k, _: sb3.CesVecEnv(1, **{k: 1}),
-    "ces_env.env.sb3.CesVecEnv.env_method":
+    "ces_env.env.sb3.BatchVecEnv.env_method":
         lambda k, _: sb3.CesVecEnv(1, episode_duration_s=0.05).env_method("reset", **{k: 1}),
+    "ces_env.env.sb3.FullCarVecEnv": lambda k, _: sb3.FullCarVecEnv(1, **{k: 1}),
     "ces_env.env.sb3.make_sb3_vec_env": lambda k, _: sb3.make_sb3_vec_env(None, 1, **{k: 1}),
     "ces_env.env.single.SemiActiveQuarterCarEnv":
         lambda k, _: SemiActiveQuarterCarEnv(**{k: 1}),

@@ -187,7 +187,12 @@ def _train(args: argparse.Namespace, argv: Sequence[str]) -> int:
                   f"{current_id(env_id)}, the same environment (docs/changelog.md)",
                   file=sys.stderr)
             env_id = current_id(env_id)
-        out = args.out or f"runs/{algo}-{env_id.split('/')[-1].split('-')[1]}"
+        from training.envs import is_full_car
+
+        if is_full_car(env_id) and args.vec_env is None:
+            opts["vec_env"] = "batched"  # N full cars in one compiled call, 4x DummyVecEnv
+        task = "fullcar" if is_full_car(env_id) else env_id.split("/")[-1].split("-")[1]
+        out = args.out or f"runs/{algo}-{task}"
         sets = [s for group in (args.set or []) for s in group]
         if args.address is not None and args.executor != "ray":
             print(f"ces-train: --address {args.address} needs --executor ray",

@@ -429,6 +429,29 @@ def make_env(env_id: str, env_kwargs: Mapping[str, Any], index: int = 0,
     return Monitor(env)
 
 
+#: ``info`` entries the full car's validation reads (:func:`evaluate_on_seeds`).
+FULL_CAR_EVAL_INFO = ("weighted_seat_acceleration_z_m_s2", "tyre_force_dynamic_n",
+                      "reward_comfort", "reward_road_holding", "reward_travel",
+                      "reward_end_stop", "reward_effort")
+
+
+def is_full_car(env_id: str) -> bool:
+    """Whether ``env_id`` is the full car (``ces_env/SemiActiveFullCar-v0``).
+
+    Parameters
+    ----------
+    env_id : str
+        A registered id, optionally ``ces_env:``-prefixed.
+
+    Returns
+    -------
+    bool
+    """
+    from ces_env import FULL_CAR_ENV_ID
+
+    return env_id.removeprefix("ces_env:") == FULL_CAR_ENV_ID
+
+
 #: Training vector envs: ``dummy`` (SB3's DummyVecEnv over single envs, each wrapped) or
 #: ``batched`` (:class:`ces_env.env.sb3.CesVecEnv`: all cars in two compiled calls a step).
 VEC_ENVS = ("dummy", "batched")
@@ -437,7 +460,8 @@ VEC_ENVS = ("dummy", "batched")
 def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, road_seed: int,
                  normalize: Mapping[str, Any] | None, frame_stack: int, gamma: float,
                  training: bool = True, wrapper: str | None = None, vec_env: str = "dummy",
-                 road_randomization: Mapping[str, Any] | None = None):
+                 road_randomization: Mapping[str, Any] | None = None,
+                 info_keys: Sequence[str] = ()):
     """``DummyVecEnv`` (or the batch) -> ``VecNormalize`` -> ``VecFrameStack`` (rl-zoo3's
     order).
 
@@ -469,6 +493,9 @@ def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, road_s
         instead of raising.
     road_randomization : mapping, optional
         :class:`RoadRandomization` of every env (``dummy`` only).
+    info_keys : sequence of str
+        ``info`` entries the batched adapter copies into each car's info (``batched``
+        only; ``dummy`` envs give all of theirs).
 
     Returns
     -------
@@ -500,7 +527,8 @@ def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, road_s
                              "step without per-episode options; use vec_env = 'dummy'")
         from ces_env.env.sb3 import make_sb3_vec_env
 
-        venv = VecMonitor(make_sb3_vec_env(env_id, n_envs, **copy.deepcopy(dict(env_kwargs))))
+        venv = VecMonitor(make_sb3_vec_env(env_id, n_envs, info_keys=tuple(info_keys),
+                                           **copy.deepcopy(dict(env_kwargs))))
     else:
         fns = [(lambda k=k: make_env(env_id, env_kwargs, k, skip_errors=training,
                                      wrapper=wrapper, road_randomization=road_randomization))
@@ -563,8 +591,10 @@ def evaluate_on_seeds(model: Any, env_id: str, env_kwargs: Mapping[str, Any],
         ``returns_per_s`` (each episode), ``terms_per_s`` (each reward term, mean),
         ``awk_rms_m_s2`` and ``tyre_load_rms_ratio`` (RMS over all steps of the env's
         online Wk-weighted body acceleration and of F_dyn / F_static, mean over
-        episodes), ``terminated`` (episodes ended by a physical failure), ``seeds`` and
-        ``duration_s`` (mean episode duration).
+        episodes; the full car: Wk at the driver's seat, and (F_dyn / F_static)^2
+        averaged over the four corners before the root), ``terminated`` (episodes
+        ended by a physical failure), ``seeds`` and ``duration_s`` (mean episode
+        duration).
 
     Raises
     ------
@@ -577,9 +607,13 @@ def evaluate_on_seeds(model: Any, env_id: str, env_kwargs: Mapping[str, Any],
     norm = None if normalizer is None else {
         "norm_obs": normalizer.norm_obs, "clip_obs": normalizer.clip_obs,
         "epsilon": normalizer.epsilon}
+    full_car = is_full_car(env_id)
+    # the full car plays as one batch (the same episodes as N single envs, 4x faster)
     venv, vn = make_vec_env(env_id, env_kwargs, n, 0, norm, frame_stack, 0.99,
                             training=False, wrapper=wrapper,
-                            road_randomization=road_randomization)
+                            road_randomization=road_randomization,
+                            vec_env="batched" if full_car else "dummy",
+                            info_keys=FULL_CAR_EVAL_INFO if full_car else ())
     if vn is not None:
         vn.obs_rms = copy.deepcopy(normalizer.obs_rms)
     base = venv.unwrapped
@@ -587,10 +621,11 @@ def evaluate_on_seeds(model: Any, env_id: str, env_kwargs: Mapping[str, Any],
     if seeds == list(range(seeds[0], seeds[0] + n)):
         base.seed(seeds[0])  # env j: seeds[0] + j at the next reset
     else:
-        base._seeds = seeds  # DummyVecEnv's per-env seeds of the next reset
-    env0 = base.envs[0].unwrapped
-    dt = float(env0.dt)
-    f_static = float(env0.config.car_params.static_tyre_load_n)
+        base._seeds = seeds  # the VecEnv's per-env seeds of the next reset
+    env0 = base.venv if full_car else base.envs[0].unwrapped
+    dt = float(env0.config.control_period_s)
+    f_static = np.asarray(env0.config.car.static_wheel_loads_n) if full_car else float(
+        env0.config.car_params.static_tyre_load_n)
     obs = venv.reset()
     done = np.zeros(n, bool)
     ret = np.zeros(n)
@@ -610,10 +645,14 @@ def evaluate_on_seeds(model: Any, env_id: str, env_kwargs: Mapping[str, Any],
             info = infos[j]
             ret[j] += float(rew[j])
             steps[j] += 1
-            for k, v in info.get("rewards", {}).items():
+            parts = info.get("rewards") or {k[len("reward_"):]: v for k, v in info.items()
+                                            if k.startswith("reward_")}
+            for k, v in parts.items():
                 terms.setdefault(k, np.zeros(n))[j] += v
-            awk2[j] += info["weighted_body_acceleration_m_s2"] ** 2
-            tyre2[j] += (info["tyre_force_dynamic_n"] / f_static) ** 2
+            # the full car: Wk at the driver's seat, the tyre loads' mean over the corners
+            awk2[j] += info["weighted_seat_acceleration_z_m_s2" if full_car
+                            else "weighted_body_acceleration_m_s2"] ** 2
+            tyre2[j] += np.mean((info["tyre_force_dynamic_n"] / f_static) ** 2)
             if dones[j]:
                 done[j] = True
                 term_fail[j] = not info.get("TimeLimit.truncated", False)

@@ -79,6 +79,115 @@ def _range(name: str) -> float:
     return SENSORS[name][2]
 
 
+class FullCarSensors:
+    """The production sensors of N full cars, read off any FullCarSystem's outputs.
+
+    The environment's observation (:data:`OBSERVATION_NAMES`, docs/environment.md) in one
+    place, so that :class:`FullCarBatch` and a trained agent played on another system
+    (:class:`controllers.full_car_agent.FullCarAgentLaw` in the full-car harness) read the
+    same sensors: three body accelerometers solved for heave, pitch and roll acceleration
+    (docs/model.md §6.1), wheel accelerometers, height sensors and their differentiated,
+    first-order filtered rates, the ESC cluster, the held commands; each noised (the
+    configured ``noise_std``) and saturated at the sensor's range.
+
+    Parameters
+    ----------
+    config : FullCarConfig
+        The car (corner positions), the sensors and the control period (the sample
+        period of the rate filter) [s].
+    n_cars : int
+        Cars read.
+    current_range_a : (float, float)
+        The solenoid's range [A] (the commands' bounds).
+    """
+
+    def __init__(self, config: FullCarConfig, n_cars: int,
+                 current_range_a: tuple[float, float]) -> None:
+        cfg = config
+        self.dt = cfg.control_period_s
+        # the body accelerometers: a_k = z'' - x_k theta'' + y_k phi'' (docs/model.md §6.1)
+        pos = dict(zip(CORNERS, cfg.car.corner_positions_m, strict=True))
+        geo = np.array([[1.0, -pos[c][0], pos[c][1]] for c in BODY_ACCELEROMETER_CORNERS])
+        self._derive = np.linalg.inv(geo)  # (heave, pitch, roll) accelerations from a_k
+        self._acc_cols = [CORNERS.index(c) for c in BODY_ACCELEROMETER_CORNERS]
+        body_hi = _range("body_acceleration")
+        derived_hi = np.abs(self._derive).sum(axis=1) * body_hi
+        lo, hi = current_range_a
+        self.high = np.concatenate((
+            derived_hi, [_range("wheel_acceleration")] * 4, [_range("deflection")] * 4,
+            [_range("deflection_rate_estimate")] * 4, [body_hi] * 2, [hi] * 4))
+        self.low = np.concatenate((-self.high[:-4], [lo] * 4))
+        s = cfg.sensors
+        self._noise_std = np.concatenate([[s.noise_std.get(k, 0.0)] * m
+                                          for k, m in _NOISE_COLUMNS])
+        self.noisy = bool(self._noise_std.any())
+        self._alpha = math.exp(-2.0 * math.pi * s.rate_cutoff_hz * self.dt)
+        self._rate = np.zeros((n_cars, 4))
+        self._prev_defl = np.zeros((n_cars, 4))
+
+    def observe(self, system: Any, rows: np.ndarray, rngs: Sequence[np.random.Generator],
+                inertial: np.ndarray, reset: bool, out: np.ndarray) -> np.ndarray:
+        """Read the sensors of cars ``rows`` into ``out[rows]``; returns which are finite.
+
+        Parameters
+        ----------
+        system : FullCarSystem
+            The cars (outputs of the last step or reset).
+        rows : ndarray of int
+            The cars read (their rows in ``system`` and in ``out``).
+        rngs : sequence of numpy.random.Generator
+            One per row (its sensor noise).
+        inertial : ndarray (len(rows), 2)
+            The lateral and longitudinal acceleration applied [m/s^2].
+        reset : bool
+            The first reading of an episode (the rate filter starts at zero).
+        out : ndarray float32 (N, 21)
+            Where the finite readings go (a non-finite one leaves its row).
+
+        Returns
+        -------
+        ndarray of bool
+            Per row: whether every reading is finite.
+        """
+        sysm = system
+        m = rows.size
+        acc = sysm.corner_output("body_acceleration_m_s2")[rows][:, self._acc_cols]
+        wheel = sysm.corner_output("wheel_acceleration_m_s2")[rows].copy()
+        defl = sysm.corner_output("deflection_m")[rows].copy()
+        pitch = sysm.body_output("pitch_rad")[rows]
+        roll = sysm.body_output("roll_rad")[rows]
+        ay, ax = inertial[:, 0], inertial[:, 1]
+        # the ESC cluster at the centre of gravity, tilted with the body (docs/model.md §6.1)
+        if np.all(np.isfinite(pitch) & np.isfinite(roll)):
+            esc_x, esc_y, _ = seat_accelerations(
+                np.zeros(m), np.zeros(m), np.zeros(m), 0.0, 0.0, long_acc_m_s2=ax,
+                lat_acc_m_s2=ay, pitch_rad=pitch, roll_rad=roll, gravity_m_s2=GRAVITY_M_S2)
+        else:
+            esc_x = esc_y = np.full(m, np.nan)
+        esc = np.column_stack((esc_y, esc_x))
+        if self.noisy:
+            noise = np.stack([r.standard_normal(self._noise_std.size) for r in rngs])
+            noise *= self._noise_std
+            acc = acc + noise[:, 0:3]
+            wheel += noise[:, 3:7]
+            defl += noise[:, 7:11]
+            esc = esc + noise[:, 11:13]
+        if reset:
+            self._rate[rows] = 0.0
+        else:
+            raw = (defl - self._prev_defl[rows]) / self.dt
+            self._rate[rows] = self._alpha * self._rate[rows] + (1.0 - self._alpha) * raw
+        self._prev_defl[rows] = defl
+        body_hi = _range("body_acceleration")
+        derived = np.clip(acc, -body_hi, body_hi) @ self._derive.T
+        vals = np.concatenate((derived, wheel, defl, self._rate[rows], esc,
+                               sysm.commands[rows]), axis=1)
+        finite = np.all(np.isfinite(vals), axis=1)
+        vals = np.clip(vals, self.low, self.high)  # sensor saturation at the range
+        out[rows[finite]] = vals[finite]
+        return finite
+
+
 class FullCarBatch:
     """N full cars of one :class:`ces_env.env.full_car_config.FullCarConfig`, stepped together.
 
@@ -116,24 +225,11 @@ class FullCarBatch:
         self.manoeuvre = man
         self._ax = np.zeros(1) if man is None else np.asarray(man.a_x_m_s2)
         self._ay = np.zeros(1) if man is None else np.asarray(man.a_y_m_s2)
-        # the body accelerometers: a_k = z'' - x_k theta'' + y_k phi'' (docs/model.md §6.1)
-        pos = dict(zip(CORNERS, cfg.car.corner_positions_m, strict=True))
-        geo = np.array([[1.0, -pos[c][0], pos[c][1]] for c in BODY_ACCELEROMETER_CORNERS])
-        self._derive = np.linalg.inv(geo)  # (heave, pitch, roll) accelerations from a_k
-        self._acc_cols = [CORNERS.index(c) for c in BODY_ACCELEROMETER_CORNERS]
-        body_hi = _range("body_acceleration")
-        derived_hi = np.abs(self._derive).sum(axis=1) * body_hi
-        lo, hi = self.current_range_a
-        self.high = np.concatenate((
-            derived_hi, [_range("wheel_acceleration")] * 4, [_range("deflection")] * 4,
-            [_range("deflection_rate_estimate")] * 4, [body_hi] * 2, [hi] * 4))
-        self.low = np.concatenate((-self.high[:-4], [lo] * 4))
+        self.sensors = FullCarSensors(cfg, n, self.current_range_a)
+        self.low, self.high = self.sensors.low, self.sensors.high
         self.observation_names = OBSERVATION_NAMES
-        s = cfg.sensors
-        self._noise_std = np.concatenate([[s.noise_std.get(k, 0.0)] * m
-                                          for k, m in _NOISE_COLUMNS])
-        self.noisy = bool(self._noise_std.any())
-        self._alpha = math.exp(-2.0 * math.pi * s.rate_cutoff_hz * self.dt)
+        self.noisy = self.sensors.noisy
+        lo, hi = self.current_range_a
         fs = 1.0 / self.dt
         # ISO 2631-1 Wk (vertical) and We (roll, pitch) at the driver's seat, per car
         self._filters = [(WeightingFilter("Wk", fs), WeightingFilter("We", fs),
@@ -159,8 +255,6 @@ class FullCarBatch:
         self.done = np.zeros(n, np.int64)
         self.failures: list[str | None] = [None] * n
         self.inertial = np.zeros((n, 2))  # applied a_y, a_x [m/s^2]
-        self._rate = np.zeros((n, 4))
-        self._prev_defl = np.zeros((n, 4))
         self.roads: list[Any] = [None] * n
 
     # -- episodes -------------------------------------------------------------------
@@ -414,43 +508,8 @@ class FullCarBatch:
     def _observe(self, rows: np.ndarray, rngs: Sequence[np.random.Generator],
                  reset: bool) -> np.ndarray:
         """The sensor readings of ``rows`` into :attr:`obs`; returns which are finite."""
-        sysm = self.system
-        m = rows.size
-        acc = sysm.corner_output("body_acceleration_m_s2")[rows][:, self._acc_cols]
-        wheel = sysm.corner_output("wheel_acceleration_m_s2")[rows].copy()
-        defl = sysm.corner_output("deflection_m")[rows].copy()
-        pitch = sysm.body_output("pitch_rad")[rows]
-        roll = sysm.body_output("roll_rad")[rows]
-        ay, ax = self.inertial[rows, 0], self.inertial[rows, 1]
-        # the ESC cluster at the centre of gravity, tilted with the body (docs/model.md §6.1)
-        if np.all(np.isfinite(pitch) & np.isfinite(roll)):
-            esc_x, esc_y, _ = seat_accelerations(
-                np.zeros(m), np.zeros(m), np.zeros(m), 0.0, 0.0, long_acc_m_s2=ax,
-                lat_acc_m_s2=ay, pitch_rad=pitch, roll_rad=roll, gravity_m_s2=GRAVITY_M_S2)
-        else:
-            esc_x = esc_y = np.full(m, np.nan)
-        esc = np.column_stack((esc_y, esc_x))
-        if self.noisy:
-            noise = np.stack([r.standard_normal(self._noise_std.size) for r in rngs])
-            noise *= self._noise_std
-            acc = acc + noise[:, 0:3]
-            wheel += noise[:, 3:7]
-            defl += noise[:, 7:11]
-            esc = esc + noise[:, 11:13]
-        if reset:
-            self._rate[rows] = 0.0
-        else:
-            raw = (defl - self._prev_defl[rows]) / self.dt
-            self._rate[rows] = self._alpha * self._rate[rows] + (1.0 - self._alpha) * raw
-        self._prev_defl[rows] = defl
-        body_hi = _range("body_acceleration")
-        derived = np.clip(acc, -body_hi, body_hi) @ self._derive.T
-        vals = np.concatenate((derived, wheel, defl, self._rate[rows], esc,
-                               sysm.commands[rows]), axis=1)
-        finite = np.all(np.isfinite(vals), axis=1)
-        vals = np.clip(vals, self.low, self.high)  # sensor saturation at the range
-        self.obs[rows[finite]] = vals[finite]
-        return finite
+        return self.sensors.observe(self.system, rows, rngs, self.inertial[rows], reset,
+                                    self.obs)
 
     # -- info -----------------------------------------------------------------------
     def info_row(self, j: int, with_rewards: bool = True) -> dict[str, Any]:

@@ -131,7 +131,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="a trained agent: a ces-train bundle directory (played "
                              "with its normalisation and control period; the row is "
                              "labelled with what it observes) or a bare stable-baselines3 "
-                             ".zip; repeatable")
+                             ".zip; repeatable; with --full-car: a bundle trained on "
+                             "ces_env/SemiActiveFullCar-v0, played beside the laws")
     parser.add_argument("--agent-name", action="append", default=[], metavar="NAME",
                         help="label of the matching --agent (default: a bundle's "
                              "<name>[<mode>], a file's name)")
@@ -187,7 +188,8 @@ def main(argv: list[str] | None = None) -> int:
         from controllers.report.full_car import main_full_car
 
         return main_full_car(args.out, args.overwrite, args.progress,
-                             ["ces-bench", *(sys.argv[1:] if argv is None else argv)])
+                             ["ces-bench", *(sys.argv[1:] if argv is None else argv)],
+                             agents=args.agent)
     if len(args.agent_name) > len(args.agent):
         print("ces-bench: more --agent-name than --agent", file=sys.stderr)
         return 2

@@ -91,6 +91,9 @@ class FullCarReportConfig:
         The passive sweep [A]; its first and last are the softest and hardest settings.
     laws : tuple of str
         Keys of :data:`REPORT_LAWS`.
+    agents : tuple of str
+        Full-car agent bundles (``ces-train`` on ``ces_env/SemiActiveFullCar-v0``), played
+        beside the laws (:class:`controllers.full_car_agent.FullCarAgentLaw`).
     """
 
     title: str = "Full car: semi-active laws on four CES corners"
@@ -98,6 +101,7 @@ class FullCarReportConfig:
     seeds: tuple[int, ...] = ()
     sweep_currents_a: tuple[float, ...] = (0.3, 0.5, 0.7, 0.9, 1.1, 1.3, 1.6)
     laws: tuple[str, ...] = ("modal_skyhook", "handling_skyhook", "corner_groundhook", "lqr")
+    agents: tuple[str, ...] = ()
 
 
 #: Laws the report can run, by name (default construction).
@@ -357,6 +361,10 @@ def run_full_car_report(out: str | Path, *, overwrite: bool = False,
     t0 = time.perf_counter()
     out = make_out_dir(out, overwrite)
     laws = [REPORT_LAWS[n]() for n in cfg.laws]
+    if cfg.agents:
+        from controllers.full_car_agent import load_full_car_agent
+
+        laws += [load_full_car_agent(path) for path in cfg.agents]
     law_names = [law.name for law in laws]
     rows, runs = evaluate_full_car(laws, cfg.scenarios, cfg.seeds,
                                    sweep_currents_a=cfg.sweep_currents_a, keep_signals=True,
@@ -489,7 +497,8 @@ def _write_html(path: Path, meta, laws_desc, blocks, figs) -> None:
 
 
 def main_full_car(out: str, overwrite: bool, progress: bool = True,
-                  argv: Sequence[str] = ("ces-bench", "--full-car")) -> int:
+                  argv: Sequence[str] = ("ces-bench", "--full-car"),
+                  agents: Sequence[str] = ()) -> int:
     """``ces-bench --full-car``: write the full-car report and print its summary.
 
     Parameters
@@ -502,11 +511,13 @@ def main_full_car(out: str, overwrite: bool, progress: bool = True,
         Print one line per finished run on stderr.
     argv : sequence of str
         The command line, recorded in the report.
+    agents : sequence of str
+        Full-car agent bundles to play beside the laws (``--agent PATH``).
 
     Returns
     -------
     int
-        0 when written; 2 when the output directory is refused.
+        0 when written; 2 when the output directory or an agent bundle is refused.
     """
     import sys
 
@@ -516,7 +527,20 @@ def main_full_car(out: str, overwrite: bool, progress: bool = True,
         print(f"ces-bench: {exc}", file=sys.stderr)
         return 2
     say = (lambda s: print("  " + s, file=sys.stderr, flush=True)) if progress else None
-    data = run_full_car_report(out, overwrite=True, progress=say, argv=argv)
+    cfg = default_full_car_config()
+    if agents:
+        from dataclasses import replace
+
+        from controllers.agent import read_manifest
+
+        try:
+            for path in agents:
+                read_manifest(path)  # a bad bundle is refused before any run
+        except ValueError as exc:
+            print(f"ces-bench: --agent {exc}", file=sys.stderr)
+            return 2
+        cfg = replace(cfg, agents=tuple(str(a) for a in agents))
+    data = run_full_car_report(out, overwrite=True, config=cfg, progress=say, argv=argv)
     print(f"{data['meta']['title']}  ->  {out}/index.html")
     for rec in data["paired_vs_best_constant"]:
         ci = ("" if math.isnan(rec["low"]) else

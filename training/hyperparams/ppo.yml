@@ -22,3 +22,25 @@ ces_env/SemiActiveQuarterCar-Comfort-v1: &ppo
   ent_coef: 0.0
 ces_env/SemiActiveQuarterCar-RoadHolding-v1: *ppo
 ces_env/SemiActiveQuarterCar-Balanced-v1: *ppo
+# The full car (issue 25; ces_env/SemiActiveFullCar-v0: four corners, one current each,
+# `map` fidelity, 5 ms, 10 s episodes on class C at 20 m/s, reward docs/model.md §9.1).
+# `ces-train train --algo ppo --env-id ces_env/SemiActiveFullCar-v0` trains it on the
+# batched adapter (ces_env.env.sb3.FullCarVecEnv, the default vec env for this id: no
+# observation wrapper; the Kalman observer is the quarter car's).  Throughput: about
+# 2 300 steps/s with 8 cars on one core of the project's 2-core CPU under nice -n 10
+# (/tmp-free measurement: PPO.learn over 3 rollouts after a warm-up), so n_timesteps 3e6
+# is about 22 minutes of training plus the validations (5 roads x 10 s each, batched).
+ces_env/SemiActiveFullCar-v0:
+  n_timesteps: !!float 3e6
+  policy: MlpPolicy
+  n_envs: 8                 # the batch: 2 300 steps/s (4 cars: about 1 700)
+  normalize: "{'norm_obs': True, 'norm_reward': True}"
+  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"  # ppo.yml's quarter car
+  n_steps: 512              # 4 096 steps a rollout with 8 cars (the quarter car's 4 x 1 024)
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0

@@ -147,8 +147,10 @@ def manifest(run: RunLoop, env_rec: dict[str, Any], run_cfg: dict[str, Any], t: 
 
     hp = run.hp
     sensors = env_rec["sensors"]
-    mode, text = observation_label(sensors["names"], sensors["preview_distances_m"],
-                                   hp.env_wrapper)
+    # the full car's sensor set is fixed (no names, no preview): its observation names
+    names = sensors.get("names", env_rec["observation_names"])
+    preview = sensors.get("preview_distances_m", [])
+    mode, text = observation_label(names, preview, hp.env_wrapper)
     train_wall = run.wall() - run.eval_wall
     errors = []
     base = run.venv.unwrapped
@@ -167,8 +169,7 @@ def manifest(run: RunLoop, env_rec: dict[str, Any], run_cfg: dict[str, Any], t: 
         "model": {"best": MODEL_FILE, "final": f"{FINAL_DIR}/{MODEL_FILE}",
                   "best_step": run.best_step, "final_step": t},
         "env": env_rec,
-        "observation": {"names": sensors["names"],
-                        "preview_distances_m": sensors["preview_distances_m"],
+        "observation": {"names": names, "preview_distances_m": preview,
                         "env_names": env_rec["observation_names"],
                         "wrapper": hp.env_wrapper,
                         "policy_inputs": env_rec["policy_inputs"],
