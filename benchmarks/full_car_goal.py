@@ -56,6 +56,12 @@ RIDE_METRICS = {"wk_heave_seat_m_s2": "Wk heave at the driver's seat [m/s^2]",
                 "wk_heave_cg_m_s2": "Wk heave at the CG [m/s^2]",
                 "we_roll_rad_s2": "roll comfort, We roll acceleration [rad/s^2]"}
 
+#: Further metrics of the agent's table: what its reward's comfort term scores (the
+#: vibration total value at the seat), pitch, and the road holding.
+AGENT_METRICS = {"vtv_seat_m_s2": "vibration total value at the seat [m/s^2]",
+                 "we_pitch_rad_s2": "We pitch acceleration [rad/s^2]",
+                 "tyre_load_rms_ratio_mean": "RMS dynamic tyre load / F0 (mean of corners)"}
+
 
 def main(argv: list[str] | None = None) -> int:
     """Measure and print the goals.
@@ -152,8 +158,7 @@ def agent_table(rows: list, scenario: str, agent, skyhook: str) -> dict:
           f"{1e3 * agent.bundle.control_period_s:g} ms:")
     print(f"{'metric':48s} {'agent':>9s} {'vs best constant [95 % CI]':>38s} "
           f"{'vs modal sky-hook [95 % CI]':>30s} {'roads':>5s}")
-    for metric, label in {**RIDE_METRICS, "tyre_load_rms_ratio_mean":
-                          "RMS dynamic tyre load / F0 (mean of corners)"}.items():
+    for metric, label in {**RIDE_METRICS, **AGENT_METRICS}.items():
         best, _ = best_constant(rows, scenario, metric)
         vb = paired_change(rows, scenario, agent.name, best, metric)
         vs = paired_change(rows, scenario, agent.name, skyhook, metric)

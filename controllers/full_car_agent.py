@@ -176,14 +176,11 @@ def load_full_car_agent(path: str | Path, name: str | None = None, which: str = 
 
     Parameters
     ----------
-    path : str or Path
-        The bundle directory (``ces-train train --env-id ces_env/SemiActiveFullCar-v0``).
-    name : str, optional
-        Label in the tables; default the bundle's name.
-    which : {"best", "final"}
-        The model chosen on validation roads, or the last one.
-    deterministic : bool
-        The policy's mean action (True) or a sample.
+    path, name, which, deterministic
+        As for :func:`controllers.agent.load_agent`: the bundle directory (of
+        ``ces-train train --env-id ces_env/SemiActiveFullCar-v0``), the table label
+        (default the bundle's name), ``"best"`` or ``"final"`` model, mean action or a
+        sample.
 
     Returns
     -------

@@ -8,7 +8,9 @@ finite; :class:`controllers.full_car_agent.FullCarAgentLaw` plays that bundle in
 own environment on the same road (to 1e-7 A: torch's float32 pass over a batch of cars
 and over one differ in the last bits) (the harness's system read by the env's sensor
 code: an independent path, the env's ``step``, as the reference), holds its decision
-for 5 harness steps of 1 ms, and refuses a harness period that does not divide its own.
+for 5 harness steps of 1 ms, and refuses a harness period that does not divide its own;
+``ces-bench --full-car --agent PATH`` plays it beside the laws and refuses a non-bundle;
+the shipped ``training/agents/ppo-fullcar-s0`` loads and plays in the harness.
 """
 
 from __future__ import annotations
@@ -91,3 +93,35 @@ def test_harness_plays_the_agent_as_its_env_does(bundle):
     with pytest.raises(ValueError, match="divide|multiple"):
         run_law(law, FullCarScenario("C-3ms", duration_s=0.1, discard_s=0.0,
                                      control_period_s=3e-3), seeds)
+
+
+def test_ces_bench_full_car_takes_an_agent(bundle, tmp_path, monkeypatch):
+    import json
+
+    from controllers.report import cli
+    from controllers.report import full_car as fc_report
+
+    out, man = bundle
+    tiny = fc_report._tiny_config(fidelity="map")
+    monkeypatch.setattr(fc_report, "default_full_car_config", lambda fidelity="map": tiny)
+    dest = tmp_path / "fc"
+    assert cli.main(["--full-car", "--agent", str(out), "--out", str(dest),
+                     "--no-progress"]) == 0
+    rows = json.loads((dest / "metrics.json").read_text())["rows"]
+    assert man["name"] in {r["law"] for r in rows}
+    assert cli.main(["--full-car", "--agent", str(tmp_path), "--out", str(tmp_path / "x"),
+                     "--no-progress"]) == 2  # not a bundle: refused before any run
+
+
+def test_shipped_full_car_agent_plays_in_the_harness():
+    from pathlib import Path
+
+    from controllers.full_car_agent import load_full_car_agent
+    from controllers.full_car_eval import FullCarScenario, run_law
+
+    path = Path(__file__).resolve().parents[1] / "training" / "agents" / "ppo-fullcar-s0"
+    law = load_full_car_agent(path)
+    run = run_law(law, FullCarScenario("C-short", duration_s=1.0, discard_s=0.2), [20000])
+    m = run.metrics[0]
+    assert np.isfinite(m["wk_heave_seat_m_s2"]) and 0.3 <= m["current_mean_a"] <= 1.6
+    assert (path / "evaluation.json").is_file() and (path / "README.md").is_file()

@@ -26,12 +26,14 @@ ces_env/SemiActiveQuarterCar-Balanced-v1: *ppo
 # `map` fidelity, 5 ms, 10 s episodes on class C at 20 m/s, reward docs/model.md §9.1).
 # `ces-train train --algo ppo --env-id ces_env/SemiActiveFullCar-v0` trains it on the
 # batched adapter (ces_env.env.sb3.FullCarVecEnv, the default vec env for this id: no
-# observation wrapper; the Kalman observer is the quarter car's).  Throughput: about
-# 2 300 steps/s with 8 cars on one core of the project's 2-core CPU under nice -n 10
-# (/tmp-free measurement: PPO.learn over 3 rollouts after a warm-up), so n_timesteps 3e6
-# is about 22 minutes of training plus the validations (5 roads x 10 s each, batched).
+# observation wrapper; the Kalman observer is the quarter car's).  Throughput: 2 300
+# steps/s with 8 cars on one core of the project's 2-core CPU under nice -n 10 with the
+# machine otherwise quiet (PPO.learn over 3 rollouts after a warm-up), 1 330 steps/s over
+# the shipped agent's run with other work on the machine (training/agents/
+# ppo-fullcar-s0: 1.95 M steps in 27 minutes, its validation flat from 1.5 M on), so
+# n_timesteps 2e6 is 15-27 minutes.
 ces_env/SemiActiveFullCar-v0:
-  n_timesteps: !!float 3e6
+  n_timesteps: !!float 2e6
   policy: MlpPolicy
   n_envs: 8                 # the batch: 2 300 steps/s (4 cars: about 1 700)
   normalize: "{'norm_obs': True, 'norm_reward': True}"
