@@ -60,10 +60,10 @@ class FullCarAgentLaw(FullCarLaw):
 
     def __init__(self, bundle: Any, name: str | None = None, deterministic: bool = True,
                  noise_seed: int = 0) -> None:
-        from ces_env import FULL_CAR_ENV_ID
+        from ces_env import FULL_CAR_ENV_ID, current_id
 
         env_id = str(bundle.manifest["env"]["id"]).removeprefix("ces_env:")
-        if env_id != FULL_CAR_ENV_ID:
+        if current_id(env_id) != FULL_CAR_ENV_ID:  # a v0 bundle plays on v1
             raise ValueError(f"{bundle.path}: trained on {env_id!r}, not the full car "
                              f"{FULL_CAR_ENV_ID!r}: play it with controllers.load_agent")
         super().__init__(name or bundle.name)

@@ -436,7 +436,7 @@ FULL_CAR_EVAL_INFO = ("weighted_seat_acceleration_z_m_s2", "tyre_force_dynamic_n
 
 
 def is_full_car(env_id: str) -> bool:
-    """Whether ``env_id`` is the full car (``ces_env/SemiActiveFullCar-v1``).
+    """Whether ``env_id`` is the full car (``ces_env/SemiActiveFullCar-v1`` or its v0 alias).
 
     Parameters
     ----------
@@ -447,9 +447,9 @@ def is_full_car(env_id: str) -> bool:
     -------
     bool
     """
-    from ces_env import FULL_CAR_ENV_ID
+    from ces_env import FULL_CAR_ENV_ID, current_id
 
-    return env_id.removeprefix("ces_env:") == FULL_CAR_ENV_ID
+    return current_id(env_id) == FULL_CAR_ENV_ID  # its deprecated v0 too
 
 
 #: Training vector envs: ``dummy`` (SB3's DummyVecEnv over single envs, each wrapped) or
