@@ -332,6 +332,54 @@ def _all_finite(v: np.ndarray) -> bool:
     return True
 
 
+@numba.njit(inline="always")
+def _form_jacobian(rhs, jacobian, t, y, args, f0, yscale, jac, ytmp, ftmp, stats) -> None:
+    """The Jacobian at ``(t, y)`` into ``jac``: the model's own, or forward differences
+    (``jacobian=None``); counted in ``stats[2]``."""
+    if jacobian is None:
+        _jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
+    else:
+        jacobian(t, y, args, f0, yscale, jac, ytmp, ftmp)
+    stats[2] += 1
+
+
+@numba.njit(inline="always")
+def _factor_w(w, jac, g, h, piv, na, nb, stats):
+    """``w <- LU(I - g h jac)``: the block LU when ``na > 0`` (the dense one if a block is
+    singular), else dense; counted in ``stats[5]`` when it exists.
+
+    Returns ``(ok, lu_dense)``: False if W is singular or not finite; whether the stored
+    factors are the dense LU.
+    """
+    n = w.shape[0]
+    for i in range(n):
+        for j in range(n):
+            w[i, j] = -g * h * jac[i, j]
+        w[i, i] += 1.0
+    if stats.shape[0] > 5:
+        stats[5] += 1
+    lu_dense = na <= 0
+    if not lu_dense and not _block_lu_factor(w, piv, na, nb):
+        # a singular diagonal block: W again, with the dense LU's pivoting
+        lu_dense = True
+        for i in range(n):
+            for j in range(n):
+                w[i, j] = -g * h * jac[i, j]
+            w[i, i] += 1.0
+    if lu_dense and not _lu_factor(w, piv):
+        return False, lu_dense
+    return True, lu_dense
+
+
+@numba.njit(inline="always")
+def _solve_w(w, piv, lu_dense, na, nb, b) -> None:
+    """Solve ``W x = b`` in place with the factors of :func:`_factor_w`."""
+    if lu_dense:
+        _lu_solve(w, piv, b)
+    else:
+        _block_lu_solve(w, piv, na, nb, b)
+
+
 #: Layout of the float workspace of :func:`ros2_advance_ws` (see :func:`ros2_workspace`).
 WS_H_NEXT = 0  # substep size to try first in the next call (0: start from h_max)
 WS_JAC_AGE = 1  # accepted substeps since the stored Jacobian was formed (>= max: stale)
@@ -598,11 +646,7 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
             work[WS_H_LU] = 0.0
             return STATUS_NONFINITE, t
         if jac_age >= jac_max_age:
-            if jacobian is None:
-                _jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
-            else:
-                jacobian(t, y, args, f0, yscale, jac, ytmp, ftmp)
-            stats[2] += 1
+            _form_jacobian(rhs, jacobian, t, y, args, f0, yscale, jac, ytmp, ftmp, stats)
             jac_age = 0
             h_lu = 0.0
         accepted = False
@@ -614,40 +658,21 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
                 return STATUS_WORK_BUDGET, t
             used += 1
             if h != h_lu:
-                for i in range(n):
-                    for j in range(n):
-                        w[i, j] = -GAMMA * h * jac[i, j]
-                    w[i, i] += 1.0
-                if stats.shape[0] > 5:
-                    stats[5] += 1
-                lu_dense = na <= 0
-                if not lu_dense and not _block_lu_factor(w, piv, na, nb):
-                    # a singular diagonal block: W again, with the dense LU's pivoting
-                    lu_dense = True
-                    for i in range(n):
-                        for j in range(n):
-                            w[i, j] = -GAMMA * h * jac[i, j]
-                        w[i, i] += 1.0
-                if lu_dense and not _lu_factor(w, piv):
+                ok, lu_dense = _factor_w(w, jac, GAMMA, h, piv, na, nb, stats)
+                if not ok:
                     work[WS_H_LU] = 0.0
                     return STATUS_NONFINITE, t
                 work[WS_LU_DENSE] = 1.0 if lu_dense and na > 0 else 0.0
                 h_lu = h
             for i in range(n):
                 k1[i] = f0[i]
-            if lu_dense:
-                _lu_solve(w, piv, k1)
-            else:
-                _block_lu_solve(w, piv, na, nb, k1)
+            _solve_w(w, piv, lu_dense, na, nb, k1)
             for i in range(n):
                 ytmp[i] = y[i] + h * k1[i]
             rhs(t + h, ytmp, args, ftmp)
             for i in range(n):
                 k2[i] = ftmp[i] - 2.0 * k1[i]
-            if lu_dense:
-                _lu_solve(w, piv, k2)
-            else:
-                _block_lu_solve(w, piv, na, nb, k2)
+            _solve_w(w, piv, lu_dense, na, nb, k2)
             err = 0.0
             for i in range(n):
                 ynew[i] = y[i] + 1.5 * h * k1[i] + 0.5 * h * k2[i]
@@ -683,11 +708,250 @@ def ros2_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale
                     work[WS_H_LU] = 0.0
                     return STATUS_STEP_TOO_SMALL, t
                 if jac_age > 0:  # retry with a Jacobian at this very point
-                    if jacobian is None:
-                        _jacobian(rhs, t, y, args, f0, yscale, jac, ytmp, ftmp)
-                    else:
-                        jacobian(t, y, args, f0, yscale, jac, ytmp, ftmp)
-                    stats[2] += 1
+                    _form_jacobian(rhs, jacobian, t, y, args, f0, yscale, jac, ytmp, ftmp,
+                                   stats)
+                    jac_age = 0
+                    h_lu = 0.0
+    work[WS_H_NEXT] = h
+    work[WS_JAC_AGE] = jac_age
+    work[WS_H_LU] = h_lu
+    if stats.shape[0] > 4 and used > stats[4]:
+        stats[4] = used
+    return STATUS_OK, t
+
+
+# ------------------------------------------------------------------------------------
+# ROS34PW2: a third-order Rosenbrock W-method (docs/model.md §12)
+# ------------------------------------------------------------------------------------
+#: Coefficients of ROS34PW2 as published (Rang and Angermann, "New Rosenbrock W-methods
+#: of order 3 for partial differential algebraic equations of index 1", BIT Numer. Math.
+#: 45, 761-787, 2005, Table 4.3; the same digits as PETSc's ``TSROSWRA34PW2``): the
+#: stage weights ``alpha_ij``, the stage couplings ``gamma_ij`` (diagonal gamma), the
+#: weights ``b`` of the third-order solution and ``b_hat`` of the embedded second-order
+#: one.  4 stages, order 3 for *any* matrix in place of the Jacobian (a W-method),
+#: stiffly accurate (``b_i = alpha_4i + gamma_4i``) and so L-stable with the exact
+#: Jacobian.  The integrator uses the transformed form (:data:`ROS3_A` ...) computed
+#: from these below; tests/test_integrator.py checks the order conditions on them.
+ROS3_GAMMA = 4.3586652150845900e-01
+ROS3_ALPHA_TABLE = np.array([
+    [0.0, 0.0, 0.0, 0.0],
+    [8.7173304301691801e-01, 0.0, 0.0, 0.0],
+    [8.4457060015369423e-01, -1.1299064236484185e-01, 0.0, 0.0],
+    [0.0, 0.0, 1.0, 0.0]])
+ROS3_GAMMA_TABLE = np.array([
+    [ROS3_GAMMA, 0.0, 0.0, 0.0],
+    [-8.7173304301691801e-01, ROS3_GAMMA, 0.0, 0.0],
+    [-9.0338057013044082e-01, 5.4180672388095326e-02, ROS3_GAMMA, 0.0],
+    [2.4212380706095346e-01, -1.2232505839045147e+00, 5.4526025533510214e-01, ROS3_GAMMA]])
+ROS3_B = np.array([2.4212380706095346e-01, -1.2232505839045147e+00,
+                   1.5452602553351020e+00, 4.3586652150845900e-01])
+ROS3_B_HAT = np.array([3.7810903145819369e-01, -9.6042292212423178e-02,
+                       0.5, 2.1793326075422950e-01])
+
+
+def _ros3_transformed() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The transformed tableau of ROS34PW2 (Hairer and Wanner, Solving ODEs II, 2nd ed.,
+    1996, §IV.7, eq. 7.25): ``A = alpha Gamma^-1``, ``C = diag(1/gamma) - Gamma^-1``,
+    ``m = b Gamma^-1``, ``e = (b - b_hat) Gamma^-1`` (the error estimate's weights)."""
+    g_inv = np.linalg.inv(ROS3_GAMMA_TABLE)
+    a = ROS3_ALPHA_TABLE @ g_inv
+    c = np.diag(1.0 / np.diag(ROS3_GAMMA_TABLE)) - g_inv
+    return a, c, ROS3_B @ g_inv, (ROS3_B - ROS3_B_HAT) @ g_inv
+
+
+ROS3_A, ROS3_C, ROS3_M, ROS3_E = _ros3_transformed()
+#: The stage times ``alpha_i = sum_j alpha_ij`` (fractions of the substep).
+ROS3_ALPHA = ROS3_ALPHA_TABLE.sum(axis=1)
+# scalars for the compiled code (numba freezes module globals as constants)
+_A21 = float(ROS3_A[1, 0])
+_A31, _A32 = float(ROS3_A[2, 0]), float(ROS3_A[2, 1])
+_A41, _A42, _A43 = float(ROS3_A[3, 0]), float(ROS3_A[3, 1]), float(ROS3_A[3, 2])
+_C21 = float(ROS3_C[1, 0])
+_C31, _C32 = float(ROS3_C[2, 0]), float(ROS3_C[2, 1])
+_C41, _C42, _C43 = float(ROS3_C[3, 0]), float(ROS3_C[3, 1]), float(ROS3_C[3, 2])
+_E1, _E2, _E3, _E4 = (float(v) for v in ROS3_E)
+_AL2, _AL3, _AL4 = float(ROS3_ALPHA[1]), float(ROS3_ALPHA[2]), float(ROS3_ALPHA[3])
+
+
+@numba.njit(inline="always")
+def ros3_advance_ws(rhs, project, jacobian, t0, y, duration, h_max, args, yscale, atol, rtol,
+                    jac_max_age, stats, work, iwork):
+    """:func:`ros2_advance_ws` with the third-order W-method ROS34PW2 (docs/model.md §12).
+
+    Same arguments, workspace (:func:`ros2_workspace`: its eight scratch vectors hold
+    the four stages), Jacobian reuse, work budget, statistics and return values as
+    :func:`ros2_advance_ws`; only the method and its step-size exponent differ.  Each
+    substep (Rang and Angermann 2005, in the transformed form of Hairer and Wanner
+    §IV.7)::
+
+        W = I - gamma h J,  gamma = 0.4358665215
+        W k_i = gamma (f(t + alpha_i h, y_n + h sum_{j<i} a_ij k_j) + sum_{j<i} c_ij k_j)
+        y_{n+1} = y_n + h sum_i m_i k_i      (= the fourth stage's point + h k_4)
+        err = h sum_i e_i k_i                 (against the embedded second order)
+
+    four right-hand sides (the first reused by a rejected retry), four solves and (when
+    h or J changed) one LU of W per substep, where ROS2 takes two and two.  ROS34PW2 is a
+    W-method: third order for any J, which is why the stale Jacobian of ``jac_max_age``
+    and the missing ``df/dt`` of an explicit time dependence keep its order.  The step
+    controller is :func:`ros2_advance_ws`'s with the exponent of a 3(2) pair, ``h_new =
+    h min(2, 0.8 err^-1/3)`` (hold band :data:`HOLD_FACTOR`), rejection ``h max(0.2, 0.8
+    err^-1/3)``; the error norm is the same, but it now estimates the error of the
+    embedded *second*-order solution (ROS2's estimated its first-order one), so one
+    tolerance means more accuracy here than there.  A workspace belongs to one method:
+    its stored LU factors are of ``I - gamma h J`` with that method's gamma.
+
+    Parameters
+    ----------
+    rhs, project : numba functions
+        ``rhs(t, y, args, dydt)`` and ``project(y, args) -> int`` (module docstring).
+    jacobian : numba function or None
+        As for :func:`ros2_advance_ws`.
+    t0 : float
+        Start time [s].
+    y : ndarray
+        State, overwritten with the state at ``t0 + duration``.
+    duration : float
+        Length of the interval [s] (one control period).
+    h_max : float
+        Largest substep [s].
+    args : tuple
+        Passed through to ``rhs``, ``project`` and ``jacobian``.
+    yscale : ndarray
+        Typical magnitude of each state (for the error norm and the Jacobian increments).
+    atol, rtol : float
+        Error tolerance: a substep is accepted when ``max_i |err_i| / (atol * yscale_i
+        + rtol * |y_i|) <= 1``.
+    jac_max_age : int
+        Accepted substeps after which the Jacobian is refreshed (and after every rejected
+        substep).
+    stats : ndarray of int64, shape (4,), (5,) or (6,)
+        Incremented in place, as for :func:`ros2_advance`.
+    work, iwork : ndarray
+        From :func:`ros2_workspace`, kept by the caller between consecutive calls on the
+        same trajectory (and the same method).
+
+    Returns
+    -------
+    status : int
+        A ``STATUS_*`` code, as for :func:`ros2_advance`.
+    t_fail : float
+        Time reached [s] (``t0 + duration`` on success).
+    """
+    n = y.shape[0]
+    o = WS_HEADER
+    jac = work[o:o + n * n].reshape((n, n))
+    o += n * n
+    w = work[o:o + n * n].reshape((n, n))
+    o += n * n
+    f0 = work[o:o + n]
+    k1 = work[o + n:o + 2 * n]
+    k2 = work[o + 2 * n:o + 3 * n]
+    k3 = work[o + 3 * n:o + 4 * n]
+    k4 = work[o + 4 * n:o + 5 * n]
+    ytmp = work[o + 5 * n:o + 6 * n]
+    ftmp = work[o + 6 * n:o + 7 * n]
+    piv = iwork
+    g = ROS3_GAMMA
+    t = t0
+    t_end = t0 + duration
+    h = work[WS_H_NEXT]
+    h = min(h_max, duration) if h <= 0.0 else min(h, h_max)
+    h_lu = work[WS_H_LU]
+    h_min = 1.0e-12 + 1.0e-9 * duration
+    jac_age = work[WS_JAC_AGE]
+    na = int(work[WS_BLOCK_LEAD])
+    nb = int(work[WS_BLOCK_SIZE])
+    lu_dense = na <= 0 or work[WS_LU_DENSE] != 0.0
+    budget = work[WS_MAX_SUBSTEPS]
+    if budget <= 0.0:
+        budget = _budget(duration, h_max, rtol, atol)
+    used = 0
+    while t < t_end - 1.0e-15 * (1.0 + abs(t_end)):
+        h_free = h  # the controller's proposal before it is cut to hit t_end
+        cut = t + h > t_end
+        if cut:
+            h = t_end - t
+        rhs(t, y, args, f0)
+        if not _all_finite(f0):
+            work[WS_H_LU] = 0.0
+            return STATUS_NONFINITE, t
+        if jac_age >= jac_max_age:
+            _form_jacobian(rhs, jacobian, t, y, args, f0, yscale, jac, ytmp, ftmp, stats)
+            jac_age = 0
+            h_lu = 0.0
+        accepted = False
+        while not accepted:
+            if used >= budget:
+                work[WS_H_LU] = 0.0
+                if stats.shape[0] > 4 and used > stats[4]:
+                    stats[4] = used
+                return STATUS_WORK_BUDGET, t
+            used += 1
+            if h != h_lu:
+                ok, lu_dense = _factor_w(w, jac, g, h, piv, na, nb, stats)
+                if not ok:
+                    work[WS_H_LU] = 0.0
+                    return STATUS_NONFINITE, t
+                work[WS_LU_DENSE] = 1.0 if lu_dense and na > 0 else 0.0
+                h_lu = h
+            for i in range(n):
+                k1[i] = g * f0[i]
+            _solve_w(w, piv, lu_dense, na, nb, k1)
+            for i in range(n):
+                ytmp[i] = y[i] + h * (_A21 * k1[i])
+            rhs(t + _AL2 * h, ytmp, args, ftmp)
+            for i in range(n):
+                k2[i] = g * (ftmp[i] + _C21 * k1[i])
+            _solve_w(w, piv, lu_dense, na, nb, k2)
+            for i in range(n):
+                ytmp[i] = y[i] + h * (_A31 * k1[i] + _A32 * k2[i])
+            rhs(t + _AL3 * h, ytmp, args, ftmp)
+            for i in range(n):
+                k3[i] = g * (ftmp[i] + _C31 * k1[i] + _C32 * k2[i])
+            _solve_w(w, piv, lu_dense, na, nb, k3)
+            for i in range(n):
+                ytmp[i] = y[i] + h * (_A41 * k1[i] + _A42 * k2[i] + _A43 * k3[i])
+            rhs(t + _AL4 * h, ytmp, args, ftmp)
+            for i in range(n):
+                k4[i] = g * (ftmp[i] + _C41 * k1[i] + _C42 * k2[i] + _C43 * k3[i])
+            _solve_w(w, piv, lu_dense, na, nb, k4)
+            err = 0.0
+            for i in range(n):
+                ytmp[i] += h * k4[i]  # stiffly accurate: y_{n+1} = stage 4's point + h k4
+                e = abs(h * (_E1 * k1[i] + _E2 * k2[i] + _E3 * k3[i] + _E4 * k4[i])) / (
+                    atol * yscale[i] + rtol * abs(ytmp[i]))
+                if e > err:
+                    err = e
+            if not math.isfinite(err):
+                err = 1.0e10
+            if err <= 1.0:
+                accepted = True
+                if not _all_finite(ytmp):
+                    work[WS_H_LU] = 0.0
+                    return STATUS_NONFINITE, t
+                for i in range(n):
+                    y[i] = ytmp[i]
+                t += h
+                stats[0] += 1
+                jac_age += 1
+                stats[3] |= project(y, args)
+                fac = 0.8 * max(err, 1.0e-6) ** (-1.0 / 3.0)
+                if 1.0 <= fac <= HOLD_FACTOR:
+                    fac = 1.0  # hold h: the LU factors of W stay valid
+                h_new = min(h_max, h * min(2.0, fac))
+                if cut and fac >= 1.0 and h_new < h_free:
+                    h_new = h_free  # a step cut short to hit t_end says nothing new
+                h = h_new
+            else:
+                stats[1] += 1
+                cut = False
+                h = h * max(0.2, 0.8 * err ** (-1.0 / 3.0))
+                if h < h_min:
+                    work[WS_H_LU] = 0.0
+                    return STATUS_STEP_TOO_SMALL, t
+                if jac_age > 0:  # retry with a Jacobian at this very point
+                    _form_jacobian(rhs, jacobian, t, y, args, f0, yscale, jac, ytmp, ftmp,
+                                   stats)
                     jac_age = 0
                     h_lu = 0.0
     work[WS_H_NEXT] = h

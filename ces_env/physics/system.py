@@ -95,10 +95,16 @@ from ces_env.physics.system_kernel import (
     rhs_map,
     step_dynamic,
     step_dynamic_parallel,
+    step_dynamic_ros3,
+    step_dynamic_ros3_parallel,
     step_linear,
     step_linear_parallel,
+    step_linear_ros3,
+    step_linear_ros3_parallel,
     step_map,
     step_map_parallel,
+    step_map_ros3,
+    step_map_ros3_parallel,
 )
 from ces_env.physics.thermal import (
     REFERENCE_TEMPERATURE_C,
@@ -216,9 +222,17 @@ class SystemNumerics:
         integer multiple.  None: the valve's ``Numerics.max_substep_s`` (1 ms) for
         ``dynamic`` and 1 ms for ``map`` and ``linear``, capped at the control period.
     rtol, atol : float or None
-        Error tolerances of the adaptive ROS2 (see
+        Error tolerances of the adaptive integrator (see
         :func:`ces_env.physics.integrator.ros2_advance_ws`), in [1e-12, 0.1]; None: the
         valve's (3e-3) for ``dynamic``, 1e-3 for ``map`` and ``linear``.
+    method : {None, "ros2", "ros3"}
+        The integrator (docs/model.md §12): ``"ros2"``, the second-order ROS2 W-method
+        (:func:`ces_env.physics.integrator.ros2_advance_ws`); ``"ros3"``, the third-order
+        ROS34PW2 W-method (:func:`ces_env.physics.integrator.ros3_advance_ws`), four
+        stages a substep where ROS2 takes two.  None: the one measured cheaper at equal
+        accuracy for each fidelity (:data:`METHOD_DEFAULT`, docs/speed.md).  The quarter
+        car only: :class:`ces_env.physics.full_car_system.FullCarSystem` integrates with
+        ROS2 whatever this says.
     linear_algebra : {None, "dense", "block"}
         How ``W = I - gamma h J`` is factored (docs/model.md §12): ``"dense"``, one LU
         with partial pivoting of the whole W; ``"block"``, the car states' block and the
@@ -232,12 +246,29 @@ class SystemNumerics:
     rtol: float | None = None
     atol: float | None = None
     linear_algebra: str | None = None
+    method: str | None = None
 
     def __post_init__(self) -> None:
         check_fields(self, {"physics_substep_s": Real(1e-6, 0.1, optional=True),
                             "rtol": Real(1e-12, 0.1, optional=True),
                             "atol": Real(1e-12, 0.1, optional=True),
-                            "linear_algebra": Choice((None, "dense", "block"))})
+                            "linear_algebra": Choice((None, "dense", "block")),
+                            "method": Choice((None, "ros2", "ros3"))})
+
+    def integrator(self, fidelity: str) -> str:
+        """The quarter car's integrator for ``fidelity`` with these settings.
+
+        Parameters
+        ----------
+        fidelity : {"dynamic", "map", "linear"}
+            The fidelity.
+
+        Returns
+        -------
+        str
+            ``"ros2"`` or ``"ros3"`` (:data:`METHOD_DEFAULT` when :attr:`method` is None).
+        """
+        return METHOD_DEFAULT[fidelity] if self.method is None else self.method
 
     def block_lu(self, model: str, fidelity: str) -> bool:
         """Whether ``model``'s ``fidelity`` factors W by blocks with these settings.
@@ -258,6 +289,11 @@ class SystemNumerics:
             return BLOCK_LU_DEFAULT[model, fidelity]
         return self.linear_algebra == "block"
 
+
+#: ``SystemNumerics.method=None``: the quarter car's integrator per fidelity, the cheaper at
+#: equal accuracy as measured by ``benchmarks/valve_step_cost.py --method ros2,ros3`` and
+#: ``benchmarks/batched_env_speed.py --method ros2,ros3`` (docs/speed.md).
+METHOD_DEFAULT = {"dynamic": "ros2", "map": "ros2", "linear": "ros2"}
 
 #: ``SystemNumerics.linear_algebra=None``: block LU (True) or dense (False) per model and
 #: fidelity, the faster as measured by ``benchmarks/full_car_step_cost.py
@@ -393,7 +429,8 @@ class QuarterCarSystem:
             mdp = np.zeros((4, 2))  # two stacked 2 x 2 maps (unused)
             lc = np.zeros(2)
             self._rhs = rhs_dynamic
-            kernels = (step_dynamic, step_dynamic_parallel)
+            kernels = {"ros2": (step_dynamic, step_dynamic_parallel),
+                       "ros3": (step_dynamic_ros3, step_dynamic_ros3_parallel)}
             self.n_states = N_DYNAMIC
             self.state_names = CAR_STATE_NAMES + VALVE_STATE_NAMES
             self.yscale = np.concatenate(([0.01, 0.1, 0.01, 0.1], vmodel.yscale))
@@ -410,10 +447,12 @@ class QuarterCarSystem:
                                red.damping_n_s_per_m)
             if self.fidelity == "map":
                 self._rhs = rhs_map
-                kernels = (step_map, step_map_parallel)
+                kernels = {"ros2": (step_map, step_map_parallel),
+                           "ros3": (step_map_ros3, step_map_ros3_parallel)}
             else:
                 self._rhs = rhs_linear
-                kernels = (step_linear, step_linear_parallel)
+                kernels = {"ros2": (step_linear, step_linear_parallel),
+                           "ros3": (step_linear_ros3, step_linear_ros3_parallel)}
             self.n_states = N_REDUCED
             self.state_names = CAR_STATE_NAMES + ("i_eff",)
             self.yscale = np.array([0.01, 0.1, 0.01, 0.1, 1.0])
@@ -429,7 +468,9 @@ class QuarterCarSystem:
         if parallel is None:
             parallel = self.n_envs >= PARALLEL_MIN_CARS and numba.get_num_threads() > 1
         self.parallel = bool(parallel)
-        self._kernel = kernels[1] if self.parallel else kernels[0]
+        #: the integrator, ``"ros2"`` or ``"ros3"`` (:meth:`SystemNumerics.integrator`)
+        self.method = self.numerics.integrator(self.fidelity)
+        self._kernel = kernels[self.method][1 if self.parallel else 0]
         oil = self.valve_params.oil
         row = pack_car_damper(self.car, self.damper, lag, oil.density_kg_m3,
                               oil.saturation_pressure_pa,

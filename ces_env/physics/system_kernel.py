@@ -33,7 +33,7 @@ import numpy as np
 from ces_env.physics import damper as _d
 from ces_env.physics.car import QuarterCarParams
 from ces_env.physics.damper import DamperParams
-from ces_env.physics.integrator import fd_columns, ros2_advance_ws
+from ces_env.physics.integrator import fd_columns, ros2_advance_ws, ros3_advance_ws
 from ces_env.physics.layout import (  # the packed vectors: names, units and sources there
     C_AANN,
     C_AP,
@@ -784,17 +784,20 @@ def unpack_static(static, n):
 
 
 @numba.njit(inline="always")
-def _advance_cars(rhs, project, jacobian, lo, hi, y, envf, cp, vpar, static, roads, out,
-                  ints, work, iwork):
+def _advance_cars(advance, rhs, project, jacobian, lo, hi, y, envf, cp, vpar, static, roads,
+                  out, ints, work, iwork):
     """Advance cars ``lo..hi-1`` by one control period ``dt`` (inputs held).
 
+    ``advance`` is the integrator (:func:`ces_env.physics.integrator.ros2_advance_ws` or
+    :func:`ces_env.physics.integrator.ros3_advance_ws`, docs/model.md §12);
     ``rhs``/``project`` are one fidelity's pair (:func:`rhs_dynamic` and
     :func:`project_dynamic`, ...).  This generic body is inlined into the cached kernels
-    (:func:`step_dynamic`, :func:`step_map`, :func:`step_linear` and their ``_parallel``
-    twins): a cached numba function must not take functions as arguments (its on-disk
-    index would hold references to dispatchers of a past process, and saving a new
-    signature then fails).  ``y`` (N, n) and ``envf`` (N, N_F: command, road position,
-    speed, time) are updated in place; ``out`` (N, N_OUT) receives the outputs at the
+    (:func:`step_dynamic`, :func:`step_map`, :func:`step_linear`, their ``_parallel``
+    twins and the ``_ros3`` kernels of each, one method per kernel so that a method not
+    used is never compiled): a cached numba function must not take functions as
+    arguments (its on-disk index would hold references to dispatchers of a past process,
+    and saving a new signature then fails).  ``y`` (N, n) and ``envf`` (N, N_F: command,
+    road position, speed, time) are updated in place; ``out`` (N, N_OUT) receives the outputs at the
     end of the period, ``ints`` (N, N_I) the event bits during it, the status (non-zero:
     car j failed, its state is the last finite one and ``out`` the outputs there; the
     other cars are still advanced) and running substep counts.  A car with
@@ -825,8 +828,8 @@ def _advance_cars(rhs, project, jacobian, lo, hi, y, envf, cp, vpar, static, roa
         for k in range(6):
             stats[k] = 0
         yj = y[j]
-        st, tf = ros2_advance_ws(rhs, project, jacobian, u[F_T], yj, dt, h_max, args, yscale,
-                                 atol, rtol, jac_age, stats, work[j], iwork[j])
+        st, tf = advance(rhs, project, jacobian, u[F_T], yj, dt, h_max, args, yscale, atol,
+                         rtol, jac_age, stats, work[j], iwork[j])
         ints[j, I_STATUS] = st
         u[F_TFAIL] = tf
         if st == 0:
@@ -846,23 +849,44 @@ def _advance_cars(rhs, project, jacobian, lo, hi, y, envf, cp, vpar, static, roa
 
 @numba.njit(cache=True)
 def _range_dynamic(lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork):
-    """Cars ``lo..hi-1`` of the ``dynamic`` fidelity (see :func:`_advance_cars`)."""
-    return _advance_cars(rhs_dynamic, project_dynamic, jacobian_dynamic, lo, hi, y, envf, cp,
-                         vpar, static, roads, out, ints, work, iwork)
+    """Cars ``lo..hi-1`` of the ``dynamic`` fidelity with ROS2 (see :func:`_advance_cars`)."""
+    return _advance_cars(ros2_advance_ws, rhs_dynamic, project_dynamic, jacobian_dynamic,
+                         lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork)
+
+
+@numba.njit(cache=True)
+def _range_dynamic_ros3(lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """Cars ``lo..hi-1`` of the ``dynamic`` fidelity with ROS34PW2 (see :func:`_advance_cars`)."""
+    return _advance_cars(ros3_advance_ws, rhs_dynamic, project_dynamic, jacobian_dynamic,
+                         lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork)
 
 
 @numba.njit(cache=True)
 def _range_map(lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork):
-    """Cars ``lo..hi-1`` of the ``map`` fidelity (see :func:`_advance_cars`)."""
-    return _advance_cars(rhs_map, project_reduced, None, lo, hi, y, envf, cp, vpar, static,
-                         roads, out, ints, work, iwork)
+    """Cars ``lo..hi-1`` of the ``map`` fidelity with ROS2 (see :func:`_advance_cars`)."""
+    return _advance_cars(ros2_advance_ws, rhs_map, project_reduced, None,
+                         lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork)
+
+
+@numba.njit(cache=True)
+def _range_map_ros3(lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """Cars ``lo..hi-1`` of the ``map`` fidelity with ROS34PW2 (see :func:`_advance_cars`)."""
+    return _advance_cars(ros3_advance_ws, rhs_map, project_reduced, None,
+                         lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork)
 
 
 @numba.njit(cache=True)
 def _range_linear(lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork):
-    """Cars ``lo..hi-1`` of the ``linear`` fidelity (see :func:`_advance_cars`)."""
-    return _advance_cars(rhs_linear, project_reduced, None, lo, hi, y, envf, cp, vpar, static,
-                         roads, out, ints, work, iwork)
+    """Cars ``lo..hi-1`` of the ``linear`` fidelity with ROS2 (see :func:`_advance_cars`)."""
+    return _advance_cars(ros2_advance_ws, rhs_linear, project_reduced, None,
+                         lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork)
+
+
+@numba.njit(cache=True)
+def _range_linear_ros3(lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """Cars ``lo..hi-1`` of the ``linear`` fidelity with ROS34PW2 (see :func:`_advance_cars`)."""
+    return _advance_cars(ros3_advance_ws, rhs_linear, project_reduced, None,
+                         lo, hi, y, envf, cp, vpar, static, roads, out, ints, work, iwork)
 
 
 @numba.njit(cache=True)
@@ -1023,3 +1047,130 @@ def step_linear_parallel(y, envf, cp, vpar, static, roads, out, ints, work, iwor
                                   cp, vpar, static, roads, out, ints, work, iwork)
     return n_failed
 
+
+
+# The ROS34PW2 twins of the six kernels above (SystemNumerics.method, docs/model.md §12):
+# separate cached kernels, so that each method is compiled only when a system uses it.
+@numba.njit(cache=True)
+def step_dynamic_ros3(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """:func:`step_dynamic` with the third-order ROS34PW2 integrator.
+
+    Parameters
+    ----------
+    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
+        As for :func:`step_dynamic`.
+
+    Returns
+    -------
+    int
+        Number of cars whose integration failed.
+    """
+    return _range_dynamic_ros3(0, y.shape[0], y, envf, cp, vpar, static, roads, out, ints,
+                               work, iwork)
+
+
+@numba.njit(cache=True)
+def step_map_ros3(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """:func:`step_map` with the third-order ROS34PW2 integrator.
+
+    Parameters
+    ----------
+    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
+        As for :func:`step_dynamic` (with this fidelity's states).
+
+    Returns
+    -------
+    int
+        Number of cars whose integration failed.
+    """
+    return _range_map_ros3(0, y.shape[0], y, envf, cp, vpar, static, roads, out, ints, work,
+                           iwork)
+
+
+@numba.njit(cache=True)
+def step_linear_ros3(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """:func:`step_linear` with the third-order ROS34PW2 integrator.
+
+    Parameters
+    ----------
+    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
+        As for :func:`step_dynamic` (with this fidelity's states).
+
+    Returns
+    -------
+    int
+        Number of cars whose integration failed.
+    """
+    return _range_linear_ros3(0, y.shape[0], y, envf, cp, vpar, static, roads, out, ints,
+                              work, iwork)
+
+
+@numba.njit(cache=True, parallel=True)
+def step_dynamic_ros3_parallel(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """:func:`step_dynamic_ros3` with the cars spread over numba's threads.
+
+    Parameters
+    ----------
+    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
+        As for :func:`step_dynamic`.
+
+    Returns
+    -------
+    int
+        Number of cars whose integration failed.
+    """
+    n_env = y.shape[0]
+    n_chunks = min(n_env, PARALLEL_CHUNKS)
+    n_failed = 0
+    for c in numba.prange(n_chunks):
+        n_failed += _range_dynamic_ros3(c * n_env // n_chunks, (c + 1) * n_env // n_chunks,
+                                        y, envf, cp, vpar, static, roads, out, ints, work,
+                                        iwork)
+    return n_failed
+
+
+@numba.njit(cache=True, parallel=True)
+def step_map_ros3_parallel(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """:func:`step_map_ros3` with the cars spread over numba's threads.
+
+    Parameters
+    ----------
+    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
+        As for :func:`step_dynamic` (with this fidelity's states).
+
+    Returns
+    -------
+    int
+        Number of cars whose integration failed.
+    """
+    n_env = y.shape[0]
+    n_chunks = min(n_env, PARALLEL_CHUNKS)
+    n_failed = 0
+    for c in numba.prange(n_chunks):
+        n_failed += _range_map_ros3(c * n_env // n_chunks, (c + 1) * n_env // n_chunks, y,
+                                    envf, cp, vpar, static, roads, out, ints, work, iwork)
+    return n_failed
+
+
+@numba.njit(cache=True, parallel=True)
+def step_linear_ros3_parallel(y, envf, cp, vpar, static, roads, out, ints, work, iwork):
+    """:func:`step_linear_ros3` with the cars spread over numba's threads.
+
+    Parameters
+    ----------
+    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
+        As for :func:`step_dynamic` (with this fidelity's states).
+
+    Returns
+    -------
+    int
+        Number of cars whose integration failed.
+    """
+    n_env = y.shape[0]
+    n_chunks = min(n_env, PARALLEL_CHUNKS)
+    n_failed = 0
+    for c in numba.prange(n_chunks):
+        n_failed += _range_linear_ros3(c * n_env // n_chunks, (c + 1) * n_env // n_chunks,
+                                       y, envf, cp, vpar, static, roads, out, ints, work,
+                                       iwork)
+    return n_failed
