@@ -18,6 +18,7 @@ from ces_env.physics.integrator import (
     ros2_advance,
     ros2_advance_ws,
     ros2_workspace,
+    ros3_advance_ws,
 )
 
 
@@ -38,6 +39,22 @@ def blowup_rhs(t, y, args, dydt):
 
 @numba.njit
 def no_projection(y, args):
+    return 0
+
+
+@numba.njit(cache=True)
+def linear_rhs_c(t, y, args, dydt):
+    """linear_rhs for the cached kernels below (a cached kernel calls cached globals)."""
+    a = args[0]
+    for i in range(y.shape[0]):
+        s = 0.0
+        for j in range(y.shape[0]):
+            s += a[i, j] * y[j]
+        dydt[i] = s
+
+
+@numba.njit(cache=True)
+def no_projection_c(y, args):
     return 0
 
 
@@ -261,3 +278,133 @@ def test_a_singular_valve_block_falls_back_to_the_dense_lu():
 def test_block_lu_settings_are_checked(block, match):
     with pytest.raises(ValueError, match=match):
         ros2_workspace(6, block=block)
+
+
+# ------------------------------------------------------------------------------------
+# ROS34PW2, the third-order W-method (docs/model.md §12)
+# ------------------------------------------------------------------------------------
+def test_ros34pw2_tableau_meets_the_w_method_order_conditions():
+    """The published tableau (Rang and Angermann 2005) against the order conditions of
+    Hairer and Wanner (Solving ODEs II, §IV.7): order 3 of the solution and 2 (not 3) of
+    the embedded one, with the Jacobian's and f's trees apart (a W-method: any matrix in
+    place of J), stiffly accurate and L-stable; and the transformed coefficients the
+    kernel uses reproduce the tableau."""
+    from ces_env.physics import integrator as ig
+    g = ig.ROS3_GAMMA
+    al, gam = ig.ROS3_ALPHA_TABLE, ig.ROS3_GAMMA_TABLE - g * np.eye(4)
+    a1, g1 = al.sum(axis=1), gam.sum(axis=1)
+    b, bh = ig.ROS3_B, ig.ROS3_B_HAT
+    conditions = [(b.sum(), 1.0), (b @ a1, 0.5), (b @ g1, -g), (b @ a1**2, 1 / 3),
+                  (b @ al @ a1, 1 / 6), (b @ al @ g1, -g / 2), (b @ gam @ a1, -g / 2),
+                  (b @ gam @ g1, g * g)]
+    for got, want in conditions:
+        assert got == pytest.approx(want, abs=1e-14)
+    # the embedded solution: second order ...
+    assert bh.sum() == pytest.approx(1.0, abs=1e-14)
+    assert bh @ a1 == pytest.approx(0.5, abs=1e-14) and bh @ g1 == pytest.approx(-g, abs=1e-14)
+    assert abs(bh @ a1**2 - 1 / 3) > 1e-2  # ... and not third
+    # stiffly accurate: the last stage's row is the solution's weights
+    np.testing.assert_allclose(al[3] + ig.ROS3_GAMMA_TABLE[3], b, atol=1e-15)
+    beta = ig.ROS3_ALPHA_TABLE + ig.ROS3_GAMMA_TABLE
+
+    def stability(z, w):
+        return 1.0 + z * w @ np.linalg.solve(np.eye(4) - z * beta, np.ones(4))
+
+    assert abs(stability(-1e12, b)) < 1e-7  # L-stable: R(-inf) = 0
+    assert all(abs(stability(1j * y, b)) <= 1.0 + 1e-12 for y in np.logspace(-3, 6, 50))
+    # the transformed form: A = alpha Gamma^-1 etc. give back alpha, Gamma and b
+    gi = np.linalg.inv(ig.ROS3_GAMMA_TABLE)
+    np.testing.assert_allclose(ig.ROS3_A @ ig.ROS3_GAMMA_TABLE, ig.ROS3_ALPHA_TABLE,
+                               atol=1e-14)
+    np.testing.assert_allclose(np.diag(1 / np.diag(ig.ROS3_GAMMA_TABLE)) - ig.ROS3_C, gi,
+                               atol=1e-14)
+    np.testing.assert_allclose(ig.ROS3_M @ ig.ROS3_GAMMA_TABLE, b, atol=1e-14)
+    # the kernel's y_{n+1} = stage 4's point + h k4 (a_4j = m_j, m_4 = 1)
+    np.testing.assert_allclose(ig.ROS3_A[3, :3], ig.ROS3_M[:3], atol=1e-13)
+    assert ig.ROS3_M[3] == pytest.approx(1.0, abs=1e-13)
+
+
+@numba.njit(cache=True)
+def _mode_jacobian(t, y, args, f0, yscale, jac, ytmp, ftmp):
+    """The exact Jacobian of linear_rhs (args[1][0] == 0) or only its diagonal (1): a
+    wrong J, which a W-method tolerates at full order."""
+    a = args[0]
+    diag_only = args[1][0] != 0.0
+    for i in range(y.shape[0]):
+        for j in range(y.shape[0]):
+            jac[i, j] = a[i, j] if (i == j or not diag_only) else 0.0
+
+
+@numba.njit(cache=True)
+def _linear_ros(method, y, a, diag_only, h_max, duration, tol, jac_age, stats):
+    """ROS2 (method 2) or ROS34PW2 (3) on y' = a y from t = 0 on a fresh workspace."""
+    n = y.shape[0]
+    work = np.zeros(7 + 2 * n * n + 8 * n)
+    work[1] = 1.0e18
+    iwork = np.zeros(n, dtype=np.int64)
+    args = (a, np.array([1.0 if diag_only else 0.0]))
+    if method == 3:
+        return ros3_advance_ws(linear_rhs_c, no_projection_c, _mode_jacobian, 0.0, y, duration,
+                               h_max, args, np.ones(n), tol, tol, jac_age, stats, work, iwork)
+    return ros2_advance_ws(linear_rhs_c, no_projection_c, _mode_jacobian, 0.0, y, duration,
+                           h_max, args, np.ones(n), tol, tol, jac_age, stats, work, iwork)
+
+
+def _fixed_step_errors(method, a, diag_only, steps):
+    """Max error at t = 1 with fixed substeps 1/steps (a tolerance so loose that every
+    substep is accepted and none grows past h_max)."""
+    y0 = np.ones(a.shape[0])
+    exact = expm(a) @ y0
+    errors = []
+    for m in steps:
+        y = y0.copy()
+        stats = np.zeros(6, dtype=np.int64)
+        status, _ = _linear_ros(method, y, a, diag_only, 1.0 / m, 1.0, 1.0e6, 1000000, stats)
+        assert status == 0 and stats[0] == m and stats[1] == 0
+        errors.append(np.abs(y - exact).max())
+    return np.array(errors)
+
+
+#: A stiff coupled linear system (eigenvalues -0.65 +- 0.9i and -1e4) and a non-stiff one.
+STIFF = np.array([[-1.0, 0.5, 0.0], [-2.0, -0.3, 0.2], [0.0, 0.0, -1.0e4]])
+COUPLED = np.array([[-1.0, 0.8], [-0.6, -2.0]])
+
+
+@pytest.mark.parametrize("a, diag_only", [(STIFF, False), (COUPLED, True)],
+                         ids=["stiff-exact-J", "wrong-J"])
+def test_ros34pw2_converges_at_third_order_ros2_at_second(a, diag_only):
+    """Log-log slope of the error at t = 1 against the substep: 3 for ROS34PW2 and 2 for
+    ROS2 (the test tells the orders apart), on a stiff system with the exact Jacobian
+    and, with only the Jacobian's diagonal (a wrong J), on a coupled one: a W-method
+    keeps its order for any J (what the Jacobian reuse of the kernels relies on)."""
+    steps = np.array([10, 20, 40, 80])
+    for method, order in ((3, 3.0), (2, 2.0)):
+        err = _fixed_step_errors(method, a, diag_only, steps)
+        slopes = -np.diff(np.log(err)) / np.diff(np.log(steps))
+        assert np.all(np.abs(slopes - order) < 0.3), (method, slopes)
+
+
+def test_ros34pw2_adaptive_matches_the_matrix_exponential_with_fewer_substeps():
+    """Adaptive, the Jacobian reused over 10 substeps, on the stiff system: within the
+    tolerance of expm, in fewer substeps than ROS2 at the same tolerance."""
+    exact = expm(STIFF) @ np.ones(3)
+    subs = {}
+    for method in (2, 3):
+        y = np.ones(3)
+        stats = np.zeros(6, dtype=np.int64)
+        status, t = _linear_ros(method, y, STIFF, False, 0.1, 1.0, 1e-6, 10, stats)
+        assert status == 0 and t == pytest.approx(1.0)
+        np.testing.assert_allclose(y, exact, rtol=1e-4, atol=1e-7)
+        subs[method] = stats[0] + stats[1]
+    assert subs[3] < subs[2] / 2, subs
+
+
+def test_the_integrator_method_is_validated_and_resolved():
+    from ces_env.common.validation import ValidationError
+    from ces_env.physics.system import METHOD_DEFAULT, SystemNumerics
+
+    with pytest.raises(ValidationError, match="method"):
+        SystemNumerics(method="ros4")
+    assert SystemNumerics(method="ros3").integrator("dynamic") == "ros3"
+    for fid in ("dynamic", "map", "linear"):
+        assert SystemNumerics().integrator(fid) == METHOD_DEFAULT[fid]

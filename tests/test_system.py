@@ -444,3 +444,61 @@ def test_linear_algebra_setting_is_checked():
         SystemNumerics(linear_algebra="sparse")
     assert not SystemNumerics().block_lu("quarter_car", "dynamic")
     assert SystemNumerics(linear_algebra="block").block_lu("quarter_car", "map")
+
+
+# ------------------------------------------------------------------------------------
+# The integrators (SystemNumerics.method, docs/model.md §12) in closed loop against Radau
+# ------------------------------------------------------------------------------------
+def _closed_loop(system, road, periods, radau):
+    """Car 0 under i = clip(0.95 + 8 v_s, 0.3, 1.6) [A] from 10 m on ``road``: the
+    period-end body acceleration, deflection and damper force, stepped by the system's
+    kernel or (``radau``) by solve_ivp Radau (rtol 1e-8) restarted every period on the
+    system's own right-hand side, the command computed from each run's own state."""
+    from scipy.integrate import solve_ivp
+
+    from ces_env.physics.layout import F_CMD, F_T
+    system.set_roads([road.heights_m], road.start_m, road.dx_m)
+    system.reset(0, 0.95, 20.0, distance_m=10.0)
+    cols = [COL["a_s"], COL["deflection"], COL["f_d"]]
+    rec = np.zeros((periods, 3))
+    y = system.y[0].copy()
+
+    def f(t, yy):
+        system.y[0] = yy
+        system.envf[0, F_T] = t
+        return system.derivatives(0)
+
+    for k in range(periods):
+        cmd = float(np.clip(0.95 + 8.0 * system.y[0, 1], 0.3, 1.6))
+        if radau:
+            system.envf[0, F_CMD] = cmd
+            sol = solve_ivp(f, (k * system.dt, (k + 1) * system.dt), y, method="Radau",
+                            rtol=1e-8, atol=1e-11 * system.yscale, max_step=1e-3)
+            assert sol.success
+            y = sol.y[:, -1].copy()
+            system.y[0] = y
+            system.envf[0, F_T] = (k + 1) * system.dt
+            system.derivatives(0)  # the outputs at the period end
+        else:
+            system.step(np.array([cmd]))
+        rec[k] = system.out[0, cols]
+    return rec
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fidelity, bound", [("dynamic", 0.01), ("map", 0.003)])
+def test_both_integrators_match_radau_in_closed_loop(fidelity, bound, class_c_road):
+    """ROS2 and ROS34PW2 at the default tolerances, each in closed loop (a body-velocity
+    law) on class C at 20 m/s over 0.2 s, against Radau of the same loop: the NRMSE of
+    body acceleration, deflection and damper force (relative to the reference's range)
+    within 1 % (``dynamic``) and 0.3 % (``map``).  Measured: ``dynamic`` 0.1-0.2 % (ROS2)
+    and 0.1-0.5 % (ROS34PW2; benchmarks/method_cost.py: it steps over a pilot opening at
+    its default tolerance), ``map`` 0.1 % (ROS2) and under 0.01 % (ROS34PW2)."""
+    periods = 200
+    ref = _closed_loop(QuarterCarSystem(fidelity=fidelity), class_c_road, periods, True)
+    for method in ("ros2", "ros3"):
+        system = QuarterCarSystem(fidelity=fidelity, numerics=SystemNumerics(method=method))
+        assert system.method == method
+        rec = _closed_loop(system, class_c_road, periods, False)
+        nrmse = np.sqrt(np.mean((rec - ref) ** 2, axis=0)) / np.ptp(ref, axis=0)
+        assert np.all(nrmse < bound), (method, nrmse)

@@ -108,23 +108,27 @@ def test_current_step_moves_pressure_63_percent_within_10_ms(i_from, i_to):
 
 
 @pytest.mark.slow
-def test_fast_path_matches_radau_reference_on_current_step(valve):
+@pytest.mark.parametrize("method", ["ros2", "ros3"])
+def test_fast_path_matches_radau_reference_on_current_step(valve, method):
+    """Either integrator (docs/model.md §12) at the default tolerance: measured 0.30 %
+    (ROS2) and 0.08 % (ROS34PW2) against Radau rtol 1e-10 (benchmarks/valve_step_cost.py)."""
     n = 40
     i_cmd = np.where(np.arange(n) < 10, 0.3, 1.6)
     y0 = valve.simulate(np.full(200, 0.3), 10 * LPM).states[-1]
-    fast = valve.simulate(i_cmd, 10 * LPM, y0=y0)
+    fast = valve.simulate(i_cmd, 10 * LPM, y0=y0, method=method)
     ref = valve.simulate_reference(i_cmd, 10 * LPM, y0=y0)
     assert nrmse(fast.state("p_in"), ref.state("p_in")) < 0.01
     assert nrmse(fast.state("x_m"), ref.state("x_m")) < 0.01
 
 
 @pytest.mark.slow
-def test_fast_path_matches_radau_reference_on_flow_bench_ramp(valve):
+@pytest.mark.parametrize("method", ["ros2", "ros3"])
+def test_fast_path_matches_radau_reference_on_flow_bench_ramp(valve, method):
     n = 60
     q = np.linspace(0.0, 30.0, n) * LPM  # a saw-tooth ramp of the flow bench, 0-30 L/min
     i_cmd = np.full(n, 1.0)
     y0 = valve.initial_state(1.0)
-    fast = valve.simulate(i_cmd, q, y0=y0)
+    fast = valve.simulate(i_cmd, q, y0=y0, method=method)
     ref = valve.simulate_reference(i_cmd, q, y0=y0)
     assert not ref.cavitation
     assert nrmse(fast.state("p_in"), ref.state("p_in")) < 0.01

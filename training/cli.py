@@ -58,10 +58,10 @@ def _compile_notice(fidelity: str) -> None:
     """Say once that the first step compiles, when the numba cache is cold."""
     from ces_env.common.numba_cache import compile_notice
     from ces_env.env.shell import shell_step
-    from ces_env.physics import system_kernel
+    from ces_env.physics.system import default_step_kernel
 
-    compile_notice("ces-train", (getattr(system_kernel, f"step_{fidelity}", None),
-                                 shell_step), COMPILE_MINUTES)
+    kernel = default_step_kernel(fidelity) if fidelity in ("dynamic", "map", "linear") else None
+    compile_notice("ces-train", (kernel, shell_step), COMPILE_MINUTES)
 
 
 def parse_road_randomization(text: str) -> dict:

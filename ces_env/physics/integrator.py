@@ -1,16 +1,18 @@
 """Compiled stiff integration shared by every model of the package.
 
 The valve volumes have time constants of tens of microseconds while the car lives at
-1-15 Hz, so the coupled system is stiff.  This module provides one L-stable, linearly
-implicit Rosenbrock method (ROS2 of Verwer et al., 1999), compiled with numba and written
-once for any right-hand side: the valve alone (flow bench,
-:func:`ces_env.physics.valve.kernel.valve_run`, with its analytic Jacobian) and the quarter
-car with its damper and valve (:mod:`ces_env.physics.system_kernel`: the valve's slopes
-analytic, forward differences in the car and its coupling to the valve, and forward
-differences for the reduced fidelities) both call :func:`ros2_advance_ws` with their own
-``rhs`` and a workspace kept
-from one control period to the next; :func:`ros2_advance` is the same method on a fresh
-workspace (the tests call it).
+1-15 Hz, so the coupled system is stiff.  This module provides two L-stable, linearly
+implicit Rosenbrock W-methods, compiled with numba and written once for any right-hand
+side: ROS2 of Verwer et al. (1999), below, and the third-order ROS34PW2 of Rang and
+Angermann (2005), :func:`ros3_advance_ws` (docs/model.md §12; same workspace, Jacobian
+reuse and error control, the quarter car's default for ``map`` and ``linear``).  The
+valve alone (flow bench, :func:`ces_env.physics.valve.kernel.valve_run`, with its
+analytic Jacobian) and the quarter car with its damper and valve
+(:mod:`ces_env.physics.system_kernel`: the valve's slopes analytic, forward differences
+in the car and its coupling to the valve, and forward differences for the reduced
+fidelities) call :func:`ros2_advance_ws` or :func:`ros3_advance_ws` with their own
+``rhs`` and a workspace kept from one control period to the next; :func:`ros2_advance`
+is ROS2 on a fresh workspace (the tests call it).
 
 The right-hand side is any ``@numba.njit`` function with the signature
 ``rhs(t, y, args, dydt) -> None`` (``args`` is a tuple of arrays and scalars that the rhs
@@ -52,10 +54,10 @@ block LU of ``W`` (:func:`_block_lu_factor`: the car states' block and the trail
 valve blocks apart, a Schur complement; docs/model.md §12), which pays for the full car's
 46 states.  May import numba, numpy and :mod:`ces_env.common.validation`; no model.
 
-Why it is over 700 lines: one integration loop with its workspace, its dense and block
-linear algebra, its work budget and its error reporting belong together (they share the
-workspace layout); about 330 lines are code and the rest the documentation of the
-method, the workspace and every argument.
+Why it is over 700 lines: two integration loops with their shared workspace, dense and
+block linear algebra, work budget and error reporting belong together (they share the
+workspace layout); about 450 lines are code and the rest the documentation of the
+methods, their coefficients, the workspace and every argument.
 """
 
 from __future__ import annotations

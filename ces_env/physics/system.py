@@ -11,7 +11,8 @@ State vector (deviations from static equilibrium on a flat road, docs/model.md ย
 The road height ``z_r(s)`` is read at the distance ``s = s0 + V t`` inside the
 right-hand side, so it is resolved within each control period.  Each fidelity is
 advanced by its own compiled kernel over a batch of N cars (N = 1 for the single
-environment), with the adaptive ROS2 integrator of :mod:`ces_env.physics.integrator`.
+environment), with an adaptive Rosenbrock W-method of :mod:`ces_env.physics.integrator`
+(ROS2, or the third-order ROS34PW2: ``SystemNumerics.method``).
 
 This module is the Python front end (:class:`QuarterCarSystem`, :class:`SystemNumerics`,
 the per-car field rules); the compiled right-hand sides, batch kernels, state layout and
@@ -20,13 +21,14 @@ event bits are in :mod:`ces_env.physics.system_kernel`, the reduced valve of ``m
 numpy, :mod:`ces_env.common.validation` and the physics modules below it; nothing here
 knows about Gymnasium.
 
-Why it is over 700 lines: one front end (QuarterCarSystem and its numerics); about 440
+Why it is over 700 lines: one front end (QuarterCarSystem and its numerics); about 480
 lines are code and the rest the documentation of each method's arguments, units and
 ranges.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -293,7 +295,40 @@ class SystemNumerics:
 #: ``SystemNumerics.method=None``: the quarter car's integrator per fidelity, the cheaper at
 #: equal accuracy as measured by ``benchmarks/valve_step_cost.py --method ros2,ros3`` and
 #: ``benchmarks/batched_env_speed.py --method ros2,ros3`` (docs/speed.md).
-METHOD_DEFAULT = {"dynamic": "ros2", "map": "ros2", "linear": "ros2"}
+#: Measured (docs/speed.md): ``map`` and ``linear`` take about one ROS34PW2 substep a
+#: period where ROS2 takes four, and are more accurate at the same tolerance; ``dynamic``
+#: needs a tighter ROS34PW2 tolerance to be as accurate as ROS2 at its default (it steps
+#: over a pilot opening otherwise) and then costs about 1.2x, so it keeps ROS2.
+METHOD_DEFAULT = {"dynamic": "ros2", "map": "ros3", "linear": "ros3"}
+
+#: The serial step kernel of each fidelity and method (the parallel twins: ``_PARALLEL``).
+_SERIAL = {("dynamic", "ros2"): step_dynamic, ("dynamic", "ros3"): step_dynamic_ros3,
+           ("map", "ros2"): step_map, ("map", "ros3"): step_map_ros3,
+           ("linear", "ros2"): step_linear, ("linear", "ros3"): step_linear_ros3}
+_PARALLEL = {("dynamic", "ros2"): step_dynamic_parallel,
+             ("dynamic", "ros3"): step_dynamic_ros3_parallel,
+             ("map", "ros2"): step_map_parallel, ("map", "ros3"): step_map_ros3_parallel,
+             ("linear", "ros2"): step_linear_parallel,
+             ("linear", "ros3"): step_linear_ros3_parallel}
+
+
+def default_step_kernel(fidelity: str):
+    """The serial step kernel a default :class:`QuarterCarSystem` of ``fidelity`` runs.
+
+    For the commands' cold-cache notices (:func:`ces_env.common.numba_cache.compile_notice`).
+
+    Parameters
+    ----------
+    fidelity : {"dynamic", "map", "linear"}
+        The fidelity.
+
+    Returns
+    -------
+    numba dispatcher
+        One of the ``step_*`` kernels of :mod:`ces_env.physics.system_kernel`.
+    """
+    fidelity = check_fidelity(fidelity)
+    return _SERIAL[fidelity, SystemNumerics().integrator(fidelity)]
 
 #: ``SystemNumerics.linear_algebra=None``: block LU (True) or dense (False) per model and
 #: fidelity, the faster as measured by ``benchmarks/full_car_step_cost.py
@@ -429,8 +464,6 @@ class QuarterCarSystem:
             mdp = np.zeros((4, 2))  # two stacked 2 x 2 maps (unused)
             lc = np.zeros(2)
             self._rhs = rhs_dynamic
-            kernels = {"ros2": (step_dynamic, step_dynamic_parallel),
-                       "ros3": (step_dynamic_ros3, step_dynamic_ros3_parallel)}
             self.n_states = N_DYNAMIC
             self.state_names = CAR_STATE_NAMES + VALVE_STATE_NAMES
             self.yscale = np.concatenate(([0.01, 0.1, 0.01, 0.1], vmodel.yscale))
@@ -447,12 +480,8 @@ class QuarterCarSystem:
                                red.damping_n_s_per_m)
             if self.fidelity == "map":
                 self._rhs = rhs_map
-                kernels = {"ros2": (step_map, step_map_parallel),
-                           "ros3": (step_map_ros3, step_map_ros3_parallel)}
             else:
                 self._rhs = rhs_linear
-                kernels = {"ros2": (step_linear, step_linear_parallel),
-                           "ros3": (step_linear_ros3, step_linear_ros3_parallel)}
             self.n_states = N_REDUCED
             self.state_names = CAR_STATE_NAMES + ("i_eff",)
             self.yscale = np.array([0.01, 0.1, 0.01, 0.1, 1.0])
@@ -470,7 +499,7 @@ class QuarterCarSystem:
         self.parallel = bool(parallel)
         #: the integrator, ``"ros2"`` or ``"ros3"`` (:meth:`SystemNumerics.integrator`)
         self.method = self.numerics.integrator(self.fidelity)
-        self._kernel = kernels[self.method][1 if self.parallel else 0]
+        self._kernel = (_PARALLEL if self.parallel else _SERIAL)[self.fidelity, self.method]
         oil = self.valve_params.oil
         row = pack_car_damper(self.car, self.damper, lag, oil.density_kg_m3,
                               oil.saturation_pressure_pa,
@@ -506,6 +535,24 @@ class QuarterCarSystem:
             self.thermal_state = ThermalState(
                 self.cp, self.vpar, self.valve_params, t_start, thermal_model,
                 dt, self.thermal_params, table_temps)
+
+    def set_method(self, method: str | None) -> None:
+        """Switch the integrator of every car (``SystemNumerics.method``, docs/model.md ยง12).
+
+        The stored LU factors are dropped (they belong to one method's W); the step size
+        and the Jacobian carry over.  A :meth:`bound_step` made before holds the old kernel:
+        bind it again.  For benchmarks that compare the methods on one environment.
+
+        Parameters
+        ----------
+        method : {None, "ros2", "ros3"}
+            As for :class:`SystemNumerics` (None: :data:`METHOD_DEFAULT`).
+        """
+        self.numerics = dataclasses.replace(self.numerics, method=method)
+        self.method = self.numerics.integrator(self.fidelity)
+        self._kernel = (_PARALLEL if self.parallel else _SERIAL)[self.fidelity, self.method]
+        self._entry = None
+        self.work[:, WS_H_LU] = 0.0
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()

@@ -5,11 +5,11 @@ One right-hand side per fidelity (:func:`rhs_dynamic`: car, damper and the full 
 lagged current; :func:`rhs_linear`: a viscous damper), their projections
 (:func:`project_dynamic`, :func:`project_reduced`), the Jacobian of the ``dynamic`` one
 (:func:`jacobian_dynamic`; the reduced fidelities take forward differences) and the
-batch kernels that advance N cars by one control period with the ROS2 integrator
-(:func:`_advance_cars`, inlined into the
-cached :func:`step_dynamic`, :func:`step_map`, :func:`step_linear` and their ``prange``
-twins).  Also the state layout and the event bits, and the ``pack_*`` helpers that lay out
-the read-only data the kernels unpack.  The Python front end is
+batch kernels that advance N cars by one control period with the ROS2 or the ROS34PW2
+integrator (:func:`_advance_cars`, inlined into the cached :func:`step_dynamic`,
+:func:`step_map`, :func:`step_linear`, their ``prange`` twins and the ``_ros3``
+kernels).  Also the state layout and the event bits, and the ``pack_*`` helpers that lay
+out the read-only data the kernels unpack.  The Python front end is
 :mod:`ces_env.physics.system`.  Every compiled function is ``@numba.njit(cache=True)``; a
 cached function must not take functions as arguments (see
 :mod:`ces_env.physics.integrator`), hence one small kernel per fidelity.  May import numba,
@@ -18,9 +18,9 @@ numpy, :mod:`ces_env.physics.damper` (its compiled pieces), :mod:`ces_env.physic
 :mod:`ces_env.roads`; no validation, no Gymnasium.
 
 Why it is over 700 lines: the compiled right-hand sides of the three fidelities, the
-Jacobian of the coupled one and the batch kernels that step them belong together (one
-integration loop, one packed layout); about 560 lines are code and the rest the
-documentation of every packed argument.
+Jacobian of the coupled one and the batch kernels that step them (with either integrator)
+belong together (one integration loop, one packed layout); about 620 lines are code and
+the rest the documentation of every packed argument.
 """
 
 from __future__ import annotations

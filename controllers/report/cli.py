@@ -259,9 +259,10 @@ def main(argv: list[str] | None = None) -> int:
                                   "(give --agent BUNDLE or the configuration's agents)")
             from ces_env.common.numba_cache import compile_notice
             from ces_env.env.shell import shell_step
-            from ces_env.physics.system_kernel import step_dynamic, step_map
+            from ces_env.physics.system import default_step_kernel
 
-            compile_notice("ces-bench", (step_dynamic, step_map, shell_step),
+            compile_notice("ces-bench", (default_step_kernel("dynamic"),
+                                         default_step_kernel("map"), shell_step),
                            COMPILE_MINUTES)
             with report_dir_lock(args.out):
                 result = run_and_write(
@@ -388,9 +389,10 @@ def suite_main(args: argparse.Namespace, argv: list[str] | None) -> int:
         suite = load_suite(args.suite)
         from ces_env.common.numba_cache import compile_notice
         from ces_env.env.shell import shell_step
-        from ces_env.physics.system_kernel import step_dynamic, step_map
+        from ces_env.physics.system import default_step_kernel
 
-        compile_notice("ces-bench", (step_dynamic, step_map, shell_step), COMPILE_MINUTES)
+        compile_notice("ces-bench", (default_step_kernel("dynamic"), default_step_kernel("map"),
+                                     shell_step), COMPILE_MINUTES)
         with report_dir_lock(out):
             from controllers.report.directory import check_out_dir
 

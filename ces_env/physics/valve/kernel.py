@@ -30,7 +30,12 @@ import math
 import numba
 import numpy as np
 
-from ces_env.physics.integrator import WS_HEADER, WS_JAC_AGE, ros2_advance_ws
+from ces_env.physics.integrator import (
+    WS_HEADER,
+    WS_JAC_AGE,
+    ros2_advance_ws,
+    ros3_advance_ws,
+)
 from ces_env.physics.layout import (
     B_ICMD,
     B_POUT,
@@ -1001,20 +1006,66 @@ def valve_run(y, t0, dt, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, ysca
     work = np.zeros(WS_HEADER + 2 * N_STATES * N_STATES + 8 * N_STATES)
     work[WS_JAC_AGE] = 1.0e18
     iwork = np.zeros(N_STATES, dtype=np.int64)
-    return _valve_run(valve_rhs, valve_project, valve_jacobian, y, t0, dt, i_cmd, q_in,
-                      p_out, p, px, ptab, mx, mtab, si, sf, yscale, h_max, atol, rtol,
-                      jac_max_age, out_states, out_aux, stats, work, iwork)
+    return _valve_run(ros2_advance_ws, valve_rhs, valve_project, valve_jacobian, y, t0, dt,
+                      i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, yscale, h_max, atol,
+                      rtol, jac_max_age, out_states, out_aux, stats, work, iwork)
+
+
+@numba.njit(cache=True)
+def valve_run_ros3(y, t0, dt, i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, yscale,
+                   h_max, atol, rtol, jac_max_age, out_states, out_aux, stats):
+    """:func:`valve_run` with the third-order ROS34PW2 integrator (docs/model.md §12).
+
+    Parameters
+    ----------
+    y : ndarray
+        The 8 initial valve states; overwritten with the last state reached.
+    t0, dt : float
+        Start time and control period [s].
+    i_cmd, q_in, p_out : ndarray
+        Per-period current command [A], inflow [m^3/s] and outlet pressure [Pa abs].
+    p, px, ptab, mx, mtab, si, sf : ndarray
+        Packed parameters and tables, as for :func:`valve_core`.
+    yscale : ndarray
+        Typical magnitude of each state, shape (8,).
+    h_max : float
+        Largest substep [s].
+    atol, rtol : float
+        Error tolerances (see :func:`ces_env.physics.integrator.ros3_advance_ws`).
+    jac_max_age : int
+        Accepted substeps between Jacobian refreshes.
+    out_states, out_aux, stats : ndarray
+        As for :func:`valve_run`.
+
+    Returns
+    -------
+    status : int
+        ``STATUS_OK`` (0) or the integrator's failure code.
+    t_fail : float
+        Time reached [s].
+    k : int
+        Number of periods completed.
+    """
+    work = np.zeros(WS_HEADER + 2 * N_STATES * N_STATES + 8 * N_STATES)
+    work[WS_JAC_AGE] = 1.0e18
+    iwork = np.zeros(N_STATES, dtype=np.int64)
+    return _valve_run(ros3_advance_ws, valve_rhs, valve_project, valve_jacobian, y, t0, dt,
+                      i_cmd, q_in, p_out, p, px, ptab, mx, mtab, si, sf, yscale, h_max, atol,
+                      rtol, jac_max_age, out_states, out_aux, stats, work, iwork)
 
 
 @numba.njit(inline="always")
-def _valve_run(rhs, project, jacobian, y, t0, dt, i_cmd, q_in, p_out, p, px, ptab, mx, mtab,
-               si, sf, yscale, h_max, atol, rtol, jac_max_age, out_states, out_aux, stats,
-               work, iwork):
+def _valve_run(advance, rhs, project, jacobian, y, t0, dt, i_cmd, q_in, p_out, p, px, ptab,
+               mx, mtab, si, sf, yscale, h_max, atol, rtol, jac_max_age, out_states, out_aux,
+               stats, work, iwork):
     """Advance the valve over ``len(i_cmd)`` control periods of ``dt`` (inputs held).
 
-    ``rhs``, ``project`` and ``jacobian`` are :func:`valve_rhs`, :func:`valve_project` and
+    ``advance`` is the integrator (:func:`ces_env.physics.integrator.ros2_advance_ws` or
+    :func:`ces_env.physics.integrator.ros3_advance_ws`); ``rhs``, ``project`` and
+    ``jacobian`` are :func:`valve_rhs`, :func:`valve_project` and
     the Jacobian routine of :func:`ces_env.physics.integrator.ros2_advance_ws` (None: finite
-    differences); this body is inlined into the cached :func:`valve_run` (a cached
+    differences); this body is inlined into the cached :func:`valve_run` and
+    :func:`valve_run_ros3` (a cached
     function must not take functions as arguments, see :mod:`ces_env.physics.integrator`).
     ``work, iwork`` (:func:`ces_env.physics.integrator.ros2_workspace`) carry the substep size
     and the Jacobian from one period to the next.  Writes the state and the diagnostics
@@ -1030,8 +1081,8 @@ def _valve_run(rhs, project, jacobian, y, t0, dt, i_cmd, q_in, p_out, p, px, pta
         u[0] = i_cmd[k]
         u[1] = q_in[k]
         u[2] = p_out[k]
-        status, t_end = ros2_advance_ws(rhs, project, jacobian, t, y, dt, h_max, args,
-                                        yscale, atol, rtol, jac_max_age, stats, work, iwork)
+        status, t_end = advance(rhs, project, jacobian, t, y, dt, h_max, args, yscale, atol,
+                                rtol, jac_max_age, stats, work, iwork)
         if status != 0:
             return status, t_end, k
         t = t0 + (k + 1) * dt

@@ -20,11 +20,11 @@ from functools import cached_property
 
 import numpy as np
 
-from ces_env.common.validation import ValidationTypeError, boolean, check_range
+from ces_env.common.validation import Choice, ValidationTypeError, boolean, check_range
 from ces_env.physics import tables as _tables
 from ces_env.physics.integrator import check_status, compiled_entry
 from ces_env.physics.layout import VALVE
-from ces_env.physics.valve.kernel import valve_rhs, valve_run
+from ces_env.physics.valve.kernel import valve_rhs, valve_run, valve_run_ros3
 from ces_env.physics.valve.parameters import (
     AUX_NAMES,
     EVENT_CAVITATION,
@@ -171,7 +171,7 @@ class ValveModel:
             raise ValidationTypeError("params", params, "must be a ValveParams or None")
         self.params = params or ValveParams()
         self.pilot_only = boolean("pilot_only", pilot_only)
-        self._run_entry = None  # compiled entry of valve_run, bound on the first simulate
+        self._run_entry = {}  # compiled entries of valve_run(_ros3), bound on first use
         pt, mt = self.params.tables()
         self.pilot_table = pt
         self.main_table = mt
@@ -302,7 +302,7 @@ class ValveModel:
         return np.array(y0, dtype=float)
 
     def simulate(self, i_cmd_a, q_in_m3_s, p_out_pa=1.0e5, dt_s: float = 1.0e-3,
-                 y0: np.ndarray | None = None) -> ValveRun:
+                 y0: np.ndarray | None = None, method: str = "ros2") -> ValveRun:
         """Integrate with the compiled ROS2 path; inputs are held over each period ``dt_s``.
 
         Parameters
@@ -317,7 +317,12 @@ class ValveModel:
             Control period [s].
         y0 : ndarray, optional
             Initial state; defaults to :meth:`initial_state` at the first command.
+        method : {"ros2", "ros3"}
+            The integrator (docs/model.md §12): ROS2 (the default) or the third-order
+            ROS34PW2 (:func:`ces_env.physics.integrator.ros3_advance_ws`), at the same
+            tolerances (``params.numerics``).
         """
+        method = Choice(("ros2", "ros3")).check("method", method)
         i_cmd, q_in, p_out = self._run_inputs(i_cmd_a, q_in_m3_s, p_out_pa)
         check_range("dt_s", dt_s, 1.0e-6, 1.0, lo_open=True)
         y = self._start_state(i_cmd, p_out, y0)
@@ -334,9 +339,11 @@ class ValveModel:
         args = (y, 0.0, float(dt_s), i_cmd, q_in, p_out, *self.arrays, self._yscale,
                 float(nu.max_substep_s), float(nu.atol), float(nu.rtol),
                 int(nu.jacobian_max_age), out_states, out_aux, stats)
-        if self._run_entry is None:
-            self._run_entry = compiled_entry(valve_run, args)
-        status, t_fail, k = self._run_entry(*args)
+        entry = self._run_entry.get(method)
+        if entry is None:
+            kernel = valve_run if method == "ros2" else valve_run_ros3
+            entry = self._run_entry[method] = compiled_entry(kernel, args)
+        status, t_fail, k = entry(*args)
         check_status(status, t_fail, y, STATE_NAMES, duration_s=float(dt_s),
                      h_max_s=float(nu.max_substep_s), rtol=float(nu.rtol),
                      atol=float(nu.atol))
