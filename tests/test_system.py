@@ -459,7 +459,7 @@ def _closed_loop(system, road, periods, radau):
     from ces_env.physics.layout import F_CMD, F_T
     system.set_roads([road.heights_m], road.start_m, road.dx_m)
     system.reset(0, 0.95, 20.0, distance_m=10.0)
-    cols = [COL["a_s"], COL["deflection"], COL["f_d"]]
+    cols = [COL["body_acceleration_m_s2"], COL["deflection_m"], COL["damper_force_n"]]
     rec = np.zeros((periods, 3))
     y = system.y[0].copy()
 
@@ -491,9 +491,10 @@ def test_both_integrators_match_radau_in_closed_loop(fidelity, bound, class_c_ro
     """ROS2 and ROS34PW2 at the default tolerances, each in closed loop (a body-velocity
     law) on class C at 20 m/s over 0.2 s, against Radau of the same loop: the NRMSE of
     body acceleration, deflection and damper force (relative to the reference's range)
-    within 1 % (``dynamic``) and 0.3 % (``map``).  Measured: ``dynamic`` 0.1-0.2 % (ROS2)
-    and 0.1-0.5 % (ROS34PW2; benchmarks/method_cost.py: it steps over a pilot opening at
-    its default tolerance), ``map`` 0.1 % (ROS2) and under 0.01 % (ROS34PW2)."""
+    within 1 % (``dynamic``) and 0.3 % (``map``).  Measured (largest of the three):
+    ``dynamic`` 0.14 % (ROS2) and 0.53 % (ROS34PW2, which steps over a pilot opening at
+    this tolerance: benchmarks/method_cost.py), ``map`` 0.09 % (ROS2) and 0.03 %
+    (ROS34PW2)."""
     periods = 200
     ref = _closed_loop(QuarterCarSystem(fidelity=fidelity), class_c_road, periods, True)
     for method in ("ros2", "ros3"):
