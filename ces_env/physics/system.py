@@ -296,9 +296,11 @@ class SystemNumerics:
 #: equal accuracy as measured by ``benchmarks/valve_step_cost.py --method ros2,ros3`` and
 #: ``benchmarks/batched_env_speed.py --method ros2,ros3`` (docs/speed.md).
 #: Measured (docs/speed.md): ``map`` and ``linear`` take about one ROS34PW2 substep a
-#: period where ROS2 takes four, and are more accurate at the same tolerance; ``dynamic``
-#: needs a tighter ROS34PW2 tolerance to be as accurate as ROS2 at its default (it steps
-#: over a pilot opening otherwise) and then costs about 1.2x, so it keeps ROS2.
+#: period where ROS2 takes four, at 0.5-0.6x the cost and more accurately at the same
+#: tolerance.  ``dynamic`` keeps ROS2: at its default tolerance ROS34PW2 is 4x less
+#: accurate (it steps over a pilot opening); as accurate it needs rtol 1e-3, where it
+#: cost 0.89x, next to an accuracy cliff (5e-3 at 2e-3), and the default environment and
+#: the frozen suite would change for that 11 %.
 METHOD_DEFAULT = {"dynamic": "ros2", "map": "ros3", "linear": "ros3"}
 
 #: The serial step kernel of each fidelity and method (the parallel twins: ``_PARALLEL``).
