@@ -219,3 +219,21 @@ def test_info_mode_is_checked():
         EnvConfig(info_mode="lean")
     with pytest.raises(ValueError, match="info_mode.*render_mode"):
         make(info_mode="minimal", render_mode="rgb_array")
+
+
+def test_integrator_option_reaches_the_physics_and_is_validated():
+    """``EnvConfig.integrator``: None keeps ROS2 (the id's behaviour), ``"ros3"`` runs the
+    third-order kernels, anything else is refused by name."""
+    import gymnasium as gym
+
+    import ces_env
+    from ces_env.common.validation import ValidationError
+
+    kw = {"fidelity": "linear", "episode_duration_s": 0.05}
+    assert gym.make(ces_env.ENV_ID, **kw).unwrapped.batch.system.method == "ros2"
+    env = gym.make(ces_env.ENV_ID, integrator="ros3", **kw)
+    assert env.unwrapped.batch.system.method == "ros3"
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    with pytest.raises(ValidationError, match="integrator"):
+        gym.make(ces_env.ENV_ID, integrator="rk4", **kw)

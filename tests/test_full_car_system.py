@@ -347,6 +347,8 @@ def test_bad_input_names_the_field(roads):
         FullCarSystem(car="sedan", fidelity="map")
     with pytest.raises(ValidationError, match="coupling.*'partitioned', 'monolithic'"):
         FullCarSystem(fidelity="map", coupling="staggered")
+    with pytest.raises(ValidationError, match="numerics.method"):
+        FullCarSystem(fidelity="map", numerics=SystemNumerics(method="ros3"))
     with pytest.raises(ValidationError, match="profiles"):
         fc.set_corner_roads(0, roads)
     with pytest.raises(ValidationTypeError, match=r"profiles\[1\]"):

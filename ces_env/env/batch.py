@@ -314,7 +314,8 @@ class CarBatch:
         self.config = cfg
         self.system = QuarterCarSystem(
             cfg.car_params, cfg.damper, cfg.valve, cfg.fidelity, cfg.control_period_s,
-            n_cars, SystemNumerics(physics_substep_s=cfg.physics_substep_s),
+            n_cars, SystemNumerics(physics_substep_s=cfg.physics_substep_s,
+                                   method=cfg.integrator),
             cfg.map_cache_dir, parallel=parallel, **cfg.thermal_options)
         self.n_cars = self.system.n_envs
         self.dt = cfg.control_period_s

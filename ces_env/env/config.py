@@ -346,6 +346,12 @@ class EnvConfig:
         must be an integer multiple of it.  None: the valve's
         ``Numerics.max_substep_s`` (1 ms) for ``dynamic``, 1 ms for ``map`` and
         ``linear``, each capped at the control period.
+    integrator : {None, "ros2", "ros3"}
+        The physics' integrator (``SystemNumerics.method``, docs/model.md §12): None
+        (default) ROS2 for every fidelity, the behaviour of this id; ``"ros3"`` the
+        third-order ROS34PW2, which takes about one substep a period with ``map`` and
+        ``linear`` where ROS2 takes four, at 0.5-0.6x the cost and more accurately
+        (docs/speed.md): the recommended choice for training on ``map``.
     episode_duration_s : float
         Episode length [s], in [control_period_s, 3600], a whole number of control
         periods (to 1e-9 relative; any other is refused with the nearest valid
@@ -401,6 +407,7 @@ class EnvConfig:
     fidelity: str = "dynamic"
     control_period_s: float = 1.0e-3
     physics_substep_s: float | None = None
+    integrator: str | None = None
     episode_duration_s: float = 10.0
     action_mode: str = "normalised"
     initial_current_a: float | None = None
@@ -422,7 +429,7 @@ class EnvConfig:
         check_fields(self, {
             "fidelity": Choice(FIDELITIES), "action_mode": Choice(("normalised", "amperes")),
             "control_period_s": Real(1e-4, MAX_CONTROL_PERIOD_S),
-            "info_mode": Choice(INFO_MODES),
+            "info_mode": Choice(INFO_MODES), "integrator": Choice((None, "ros2", "ros3")),
         })
         dt = self.control_period_s
         check_fields(self, {"physics_substep_s": Real(1e-6, dt, optional=True),

@@ -112,7 +112,8 @@ class FullCarSystem:
     n_envs : int
         Number of full cars, in [1, 25000].
     numerics : SystemNumerics, optional
-        Substep and tolerances (as the quarter car's: their defaults per fidelity).
+        Substep and tolerances (as the quarter car's: their defaults per fidelity); its
+        ``method`` must be None or ``"ros2"`` (the full car's kernels are ROS2's).
     map_cache_dir : path, optional
         Where the steady valve map is cached (``map`` and ``linear``).
     unilateral_tyre : bool
@@ -146,6 +147,9 @@ class FullCarSystem:
         self.n_envs = integer("n_envs", n_envs, 1, 25000)
         self.unilateral_tyre = boolean("unilateral_tyre", unilateral_tyre)
         self.coupling = choice("coupling", coupling, COUPLINGS)
+        if numerics is not None and numerics.method not in (None, "ros2"):
+            raise ValidationError("numerics.method", numerics.method,
+                                  "the full car integrates with ROS2 only: None or 'ros2'")
         n = self.n_envs
         self._corner_cars = [self.car.corner_quarter_car(c).replace(
             unilateral_tyre=self.unilateral_tyre) for c in CORNERS]

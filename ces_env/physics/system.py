@@ -11,7 +11,8 @@ State vector (deviations from static equilibrium on a flat road, docs/model.md �
 The road height ``z_r(s)`` is read at the distance ``s = s0 + V t`` inside the
 right-hand side, so it is resolved within each control period.  Each fidelity is
 advanced by its own compiled kernel over a batch of N cars (N = 1 for the single
-environment), with the adaptive ROS2 integrator of :mod:`ces_env.physics.integrator`.
+environment), with an adaptive Rosenbrock W-method of :mod:`ces_env.physics.integrator`
+(ROS2, or the third-order ROS34PW2: ``SystemNumerics.method``).
 
 This module is the Python front end (:class:`QuarterCarSystem`, :class:`SystemNumerics`,
 the per-car field rules); the compiled right-hand sides, batch kernels, state layout and
@@ -20,13 +21,14 @@ event bits are in :mod:`ces_env.physics.system_kernel`, the reduced valve of ``m
 numpy, :mod:`ces_env.common.validation` and the physics modules below it; nothing here
 knows about Gymnasium.
 
-Why it is over 700 lines: one front end (QuarterCarSystem and its numerics); about 440
+Why it is over 700 lines: one front end (QuarterCarSystem and its numerics); about 480
 lines are code and the rest the documentation of each method's arguments, units and
 ranges.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -95,10 +97,16 @@ from ces_env.physics.system_kernel import (
     rhs_map,
     step_dynamic,
     step_dynamic_parallel,
+    step_dynamic_ros3,
+    step_dynamic_ros3_parallel,
     step_linear,
     step_linear_parallel,
+    step_linear_ros3,
+    step_linear_ros3_parallel,
     step_map,
     step_map_parallel,
+    step_map_ros3,
+    step_map_ros3_parallel,
 )
 from ces_env.physics.thermal import (
     REFERENCE_TEMPERATURE_C,
@@ -216,9 +224,17 @@ class SystemNumerics:
         integer multiple.  None: the valve's ``Numerics.max_substep_s`` (1 ms) for
         ``dynamic`` and 1 ms for ``map`` and ``linear``, capped at the control period.
     rtol, atol : float or None
-        Error tolerances of the adaptive ROS2 (see
+        Error tolerances of the adaptive integrator (see
         :func:`ces_env.physics.integrator.ros2_advance_ws`), in [1e-12, 0.1]; None: the
         valve's (3e-3) for ``dynamic``, 1e-3 for ``map`` and ``linear``.
+    method : {None, "ros2", "ros3"}
+        The integrator (docs/model.md §12): ``"ros2"``, the second-order ROS2 W-method
+        (:func:`ces_env.physics.integrator.ros2_advance_ws`); ``"ros3"``, the third-order
+        ROS34PW2 W-method (:func:`ces_env.physics.integrator.ros3_advance_ws`), four
+        stages a substep where ROS2 takes two.  None: :data:`METHOD_DEFAULT` (ROS2 for
+        every fidelity; ROS34PW2 is measured cheaper and more accurate for ``map`` and
+        ``linear``, docs/speed.md).  The quarter car only:
+        :class:`ces_env.physics.full_car_system.FullCarSystem` refuses ``"ros3"``.
     linear_algebra : {None, "dense", "block"}
         How ``W = I - gamma h J`` is factored (docs/model.md §12): ``"dense"``, one LU
         with partial pivoting of the whole W; ``"block"``, the car states' block and the
@@ -232,12 +248,29 @@ class SystemNumerics:
     rtol: float | None = None
     atol: float | None = None
     linear_algebra: str | None = None
+    method: str | None = None
 
     def __post_init__(self) -> None:
         check_fields(self, {"physics_substep_s": Real(1e-6, 0.1, optional=True),
                             "rtol": Real(1e-12, 0.1, optional=True),
                             "atol": Real(1e-12, 0.1, optional=True),
-                            "linear_algebra": Choice((None, "dense", "block"))})
+                            "linear_algebra": Choice((None, "dense", "block")),
+                            "method": Choice((None, "ros2", "ros3"))})
+
+    def integrator(self, fidelity: str) -> str:
+        """The quarter car's integrator for ``fidelity`` with these settings.
+
+        Parameters
+        ----------
+        fidelity : {"dynamic", "map", "linear"}
+            The fidelity.
+
+        Returns
+        -------
+        str
+            ``"ros2"`` or ``"ros3"`` (:data:`METHOD_DEFAULT` when :attr:`method` is None).
+        """
+        return METHOD_DEFAULT[fidelity] if self.method is None else self.method
 
     def block_lu(self, model: str, fidelity: str) -> bool:
         """Whether ``model``'s ``fidelity`` factors W by blocks with these settings.
@@ -258,6 +291,47 @@ class SystemNumerics:
             return BLOCK_LU_DEFAULT[model, fidelity]
         return self.linear_algebra == "block"
 
+
+#: ``SystemNumerics.method=None``: the quarter car's integrator per fidelity.  ROS2
+#: everywhere, so that no environment id changes behaviour (docs/changelog.md's
+#: versioning rule).  Measured (docs/speed.md, ``benchmarks/method_cost.py``,
+#: ``benchmarks/valve_step_cost.py --method ros2,ros3``): ``map`` and ``linear`` take
+#: about one ROS34PW2 substep a period where ROS2 takes four, at 0.5-0.6x the cost and
+#: more accurately at the same tolerance, so ``"ros3"`` is the recommended choice there
+#: (``EnvConfig(integrator="ros3")``) and the planned default of the next id version.
+#: ``dynamic`` keeps ROS2: at its default tolerance ROS34PW2 is 4x less accurate (it
+#: steps over a pilot opening); as accurate it needs rtol 1e-3, where it costs 0.89x,
+#: next to an accuracy cliff (5e-3 at 2e-3).
+METHOD_DEFAULT = {"dynamic": "ros2", "map": "ros2", "linear": "ros2"}
+
+#: The serial step kernel of each fidelity and method (the parallel twins: ``_PARALLEL``).
+_SERIAL = {("dynamic", "ros2"): step_dynamic, ("dynamic", "ros3"): step_dynamic_ros3,
+           ("map", "ros2"): step_map, ("map", "ros3"): step_map_ros3,
+           ("linear", "ros2"): step_linear, ("linear", "ros3"): step_linear_ros3}
+_PARALLEL = {("dynamic", "ros2"): step_dynamic_parallel,
+             ("dynamic", "ros3"): step_dynamic_ros3_parallel,
+             ("map", "ros2"): step_map_parallel, ("map", "ros3"): step_map_ros3_parallel,
+             ("linear", "ros2"): step_linear_parallel,
+             ("linear", "ros3"): step_linear_ros3_parallel}
+
+
+def default_step_kernel(fidelity: str):
+    """The serial step kernel a default :class:`QuarterCarSystem` of ``fidelity`` runs.
+
+    For the commands' cold-cache notices (:func:`ces_env.common.numba_cache.compile_notice`).
+
+    Parameters
+    ----------
+    fidelity : {"dynamic", "map", "linear"}
+        The fidelity.
+
+    Returns
+    -------
+    numba dispatcher
+        One of the ``step_*`` kernels of :mod:`ces_env.physics.system_kernel`.
+    """
+    fidelity = check_fidelity(fidelity)
+    return _SERIAL[fidelity, SystemNumerics().integrator(fidelity)]
 
 #: ``SystemNumerics.linear_algebra=None``: block LU (True) or dense (False) per model and
 #: fidelity, the faster as measured by ``benchmarks/full_car_step_cost.py
@@ -393,7 +467,6 @@ class QuarterCarSystem:
             mdp = np.zeros((4, 2))  # two stacked 2 x 2 maps (unused)
             lc = np.zeros(2)
             self._rhs = rhs_dynamic
-            kernels = (step_dynamic, step_dynamic_parallel)
             self.n_states = N_DYNAMIC
             self.state_names = CAR_STATE_NAMES + VALVE_STATE_NAMES
             self.yscale = np.concatenate(([0.01, 0.1, 0.01, 0.1], vmodel.yscale))
@@ -410,10 +483,8 @@ class QuarterCarSystem:
                                red.damping_n_s_per_m)
             if self.fidelity == "map":
                 self._rhs = rhs_map
-                kernels = (step_map, step_map_parallel)
             else:
                 self._rhs = rhs_linear
-                kernels = (step_linear, step_linear_parallel)
             self.n_states = N_REDUCED
             self.state_names = CAR_STATE_NAMES + ("i_eff",)
             self.yscale = np.array([0.01, 0.1, 0.01, 0.1, 1.0])
@@ -429,7 +500,9 @@ class QuarterCarSystem:
         if parallel is None:
             parallel = self.n_envs >= PARALLEL_MIN_CARS and numba.get_num_threads() > 1
         self.parallel = bool(parallel)
-        self._kernel = kernels[1] if self.parallel else kernels[0]
+        #: the integrator, ``"ros2"`` or ``"ros3"`` (:meth:`SystemNumerics.integrator`)
+        self.method = self.numerics.integrator(self.fidelity)
+        self._kernel = (_PARALLEL if self.parallel else _SERIAL)[self.fidelity, self.method]
         oil = self.valve_params.oil
         row = pack_car_damper(self.car, self.damper, lag, oil.density_kg_m3,
                               oil.saturation_pressure_pa,
@@ -465,6 +538,24 @@ class QuarterCarSystem:
             self.thermal_state = ThermalState(
                 self.cp, self.vpar, self.valve_params, t_start, thermal_model,
                 dt, self.thermal_params, table_temps)
+
+    def set_method(self, method: str | None) -> None:
+        """Switch the integrator of every car (``SystemNumerics.method``, docs/model.md §12).
+
+        The stored LU factors are dropped (they belong to one method's W); the step size
+        and the Jacobian carry over.  A :meth:`bound_step` made before holds the old kernel:
+        bind it again.  For benchmarks that compare the methods on one environment.
+
+        Parameters
+        ----------
+        method : {None, "ros2", "ros3"}
+            As for :class:`SystemNumerics` (None: :data:`METHOD_DEFAULT`).
+        """
+        self.numerics = dataclasses.replace(self.numerics, method=method)
+        self.method = self.numerics.integrator(self.fidelity)
+        self._kernel = (_PARALLEL if self.parallel else _SERIAL)[self.fidelity, self.method]
+        self._entry = None
+        self.work[:, WS_H_LU] = 0.0
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
