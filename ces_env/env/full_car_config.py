@@ -186,8 +186,8 @@ class FullCarConfig:
     fidelity : {"dynamic", "map", "linear"}
         Valve representation of each corner (docs/model.md §10, §14.1).  Default ``map``:
         the steady maps with the identified lag keep a full-car control period at about
-        3.5-4 times a quarter car's, where ``dynamic`` (four 8-state valve ODEs) costs
-        about 4 times the quarter car's ``dynamic`` (docs/model.md §14.1, *Cost*).
+        3.4 times a quarter car's, where ``dynamic`` (four 8-state valve ODEs) costs
+        about 3.9 times the quarter car's ``dynamic`` (docs/model.md §14.1, *Cost*).
     control_period_s : float
         Period each action is held for [s], in [1e-4, 0.02] (the online Wk and We comfort
         filters need 50 Hz), 5 ms default (the RL task presets' period of the quarter
