@@ -1,7 +1,8 @@
 """Cost of one control period of the full car against the quarter car, per fidelity.
 
 Run:  PYTHONPATH=. .venv/bin/python benchmarks/full_car_step_cost.py [--steps N] [--rounds R]
-          [--linear-algebra dense,block]
+          [--linear-algebra dense,block] [--couplings partitioned,monolithic]
+          [--methods ros2,ros3]
 
 One :class:`ces_env.physics.full_car_system.FullCarSystem` (four CES corners on the
 default sedan) and one :class:`ces_env.physics.system.QuarterCarSystem` (the benchmark
@@ -13,7 +14,10 @@ round of each is reported, with the ratio full / quarter.  Goals (issue 25): ``d
 at most 4x the quarter car's cost per step (four corners), ``map`` at most 3x.  The
 ratio is the figure to read: the absolute microseconds depend on the machine and its
 load.  ``--linear-algebra dense,block`` times both factorisations of ``W``
-(``SystemNumerics.linear_algebra``, docs/model.md §12) side by side in the same rounds.
+(``SystemNumerics.linear_algebra``, docs/model.md §12) side by side in the same rounds;
+``--couplings`` the full car's partitioned and monolithic integrations (§14.1-14.2);
+``--methods ros2,ros3`` the integrators (``SystemNumerics.method``), the quarter car and
+the full car alike (ROS34PW2 with the partitioned coupling only).
 """
 
 from __future__ import annotations
@@ -63,6 +67,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--couplings", default="partitioned",
                     help="comma list of FullCarSystem couplings to compare side by side: "
                          "partitioned (the default), monolithic")
+    ap.add_argument("--methods", default="default",
+                    help="comma list of SystemNumerics.method settings to compare side by "
+                         "side, for the quarter car and the full car alike: default, ros2, "
+                         "ros3 (ros3: the partitioned coupling only)")
     ap.add_argument("--linear-algebra", default="default",
                     help="comma list of SystemNumerics.linear_algebra settings to compare "
                          "side by side: default (the measured choice), dense, block")
@@ -75,7 +83,13 @@ def main(argv: list[str] | None = None) -> int:
     for c in couplings:
         if c not in ("partitioned", "monolithic"):
             ap.error(f"--couplings: {c!r} is not one of partitioned, monolithic")
-    modes = [(c, m) for c in couplings for m in las]
+    methods = args.methods.split(",")
+    for me in methods:
+        if me not in ("default", "ros2", "ros3"):
+            ap.error(f"--methods: {me!r} is not one of default, ros2, ros3")
+    # (coupling, linear algebra, method); the monolithic full car has no ros3 kernels
+    modes = [(c, m, me) for c in couplings for m in las for me in methods
+             if not (c == "monolithic" and me == "ros3")]
     rng = np.random.default_rng(25)
     length = max(20.0 * args.steps * 1e-3 + 10.0, 50.0)
     left = iso8608_road("C", length_m=length, rng=rng, fade_in_m=5.0)
@@ -85,48 +99,50 @@ def main(argv: list[str] | None = None) -> int:
     for fid in args.fidelities.split(","):
         quarters = {}  # one quarter car per linear algebra (the coupling is the full car's)
         systems = []
-        for c, m in modes:
-            num = SystemNumerics(linear_algebra=None if m == "default" else m)
-            if m not in quarters:
+        for c, m, me in modes:
+            num = SystemNumerics(linear_algebra=None if m == "default" else m,
+                                 method=None if me == "default" else me)
+            if (m, me) not in quarters:
                 q = QuarterCarSystem(fidelity=fid, control_period_s=1e-3, numerics=num)
                 q.set_roads([left.heights_m], left.start_m, left.dx_m)
                 _run_quarter(q, cmds[:200])  # compile / warm up
-                quarters[m] = q
+                quarters[m, me] = q
             f = FullCarSystem(fidelity=fid, control_period_s=1e-3, numerics=num, coupling=c)
             f.set_road(0, left, right)
             _run_full(f, cmds[:200], f.car.wheelbase_m)
-            systems.append(((c, m), f))
-        best_q = {m: np.inf for m in quarters}
+            systems.append(((c, m, me), f))
+        best_q = {key: np.inf for key in quarters}
         best = {cm: np.inf for cm in modes}
         for _ in range(args.rounds):  # interleaved: the machine's load hits every mode alike
-            for m, q in quarters.items():
-                best_q[m] = min(best_q[m], _run_quarter(q, cmds))
+            for key, q in quarters.items():
+                best_q[key] = min(best_q[key], _run_quarter(q, cmds))
             for cm, f in systems:
                 # the rear wheels start on the road's first sample
                 best[cm] = min(best[cm], _run_full(f, cmds, f.car.wheelbase_m))
         for cm, f in systems:
-            q = quarters[cm[1]]
+            q = quarters[cm[1], cm[2]]
             sub_q = q.substeps[0] / (args.rounds * args.steps + 200)
             # substeps per corner (the partitioned scheme counts its four corners')
             sub_f = f.ints[0, 2] / (args.rounds * args.steps + 200)
             if cm[0] == "partitioned":
                 sub_f /= 4.0
-            rows.append((fid, cm, best_q[cm[1]], best[cm], sub_q, sub_f))
+            rows.append((fid, cm, best_q[cm[1], cm[2]], best[cm], sub_q, sub_f))
     print(f"class C, 20 m/s, 1 ms period, current 0.3/1.2 A every 0.2 s; best of "
           f"{args.rounds} rounds of {args.steps} steps")
-    print(f"{'fidelity':<9}{'coupling':>12}{'LU':>8}{'quarter us':>11}{'full us':>9}"
-          f"{'ratio':>7}{'goal':>6}{'substeps q/f':>14}")
-    for fid, (c, m), uq, uf, sq, sf in rows:
+    print(f"{'fidelity':<9}{'coupling':>12}{'LU':>8}{'method':>8}{'quarter us':>11}"
+          f"{'full us':>9}{'ratio':>7}{'goal':>6}{'substeps q/f':>14}")
+    for fid, (c, m, me), uq, uf, sq, sf in rows:
         goal = GOALS.get(fid)
         verdict = "" if goal is None else (f"{'<=' if uf / uq <= goal else '>'}{goal:g}x")
-        print(f"{fid:<9}{c:>12}{m:>8}{uq:>11.1f}{uf:>9.1f}{uf / uq:>7.2f}{verdict:>6}"
+        print(f"{fid:<9}{c:>12}{m:>8}{me:>8}{uq:>11.1f}{uf:>9.1f}{uf / uq:>7.2f}{verdict:>6}"
               f"{sq:>7.2f}/{sf:<6.2f}")
     if len(modes) > 1:
         print("\nper step against the first setting (" + " ".join(modes[0]) + "):")
         base = {(fid, m): (uq, uf) for fid, m, uq, uf, _, _ in rows}
-        for fid, (c, m), uq, uf, _, _ in rows:
+        for fid, (c, m, me), uq, uf, _, _ in rows:
             bq, bf = base[fid, modes[0]]
-            print(f"{fid:<9}{c:>12}{m:>8}  quarter {uq / bq:5.2f}x  full {uf / bf:5.2f}x")
+            print(f"{fid:<9}{c:>12}{m:>8}{me:>8}  quarter {uq / bq:5.2f}x  full "
+                  f"{uf / bf:5.2f}x")
     return 0
 
 

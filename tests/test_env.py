@@ -237,3 +237,16 @@ def test_integrator_option_reaches_the_physics_and_is_validated():
     env.step(env.action_space.sample())
     with pytest.raises(ValidationError, match="integrator"):
         gym.make(ces_env.ENV_ID, integrator="rk4", **kw)
+
+
+def test_full_car_integrator_option_is_validated():
+    """``FullCarConfig.integrator``: ``"ros3"`` needs the partitioned coupling; other
+    values are refused by name."""
+    from ces_env.common.validation import ValidationError
+    from ces_env.env.full_car_config import FullCarConfig
+
+    assert FullCarConfig(integrator="ros3").integrator == "ros3"
+    with pytest.raises(ValidationError, match="FullCarConfig.integrator.*partitioned"):
+        FullCarConfig(coupling="monolithic", integrator="ros3")
+    with pytest.raises(ValidationError, match="integrator"):
+        FullCarConfig(integrator="rk4")

@@ -158,12 +158,13 @@ def test_partitioned_coupling_error_is_below_the_integration_tolerance(roads):
     the integration tolerance: at a tight tolerance (corners' own error negligible) it
     stays within 1e-3 NRMSE of the tight monolithic integration on every signal, and at
     the default tolerance within 1 % (the monolithic integration's own error there is
-    about 0.2 %, benchmarks/full_car_coupling.py)."""
+    about 0.2 %, benchmarks/full_car_coupling.py), with ROS2 and with ROS34PW2 corners."""
     tight = SystemNumerics(rtol=1e-6, atol=1e-6, physics_substep_s=1e-4)
     n = 1200
     ref = _drive_out_of_phase("monolithic", tight, roads, n)
     scale = np.sqrt(np.mean(ref[100:] ** 2, axis=0))
-    for numerics, bound in ((tight, 1e-3), (None, 1e-2)):
+    ros3 = SystemNumerics(method="ros3")  # the corners by ROS34PW2 (more accurate)
+    for numerics, bound in ((tight, 1e-3), (None, 1e-2), (ros3, 1e-2)):
         got = _drive_out_of_phase("partitioned", numerics, roads, n)
         nrmse = np.sqrt(np.mean((got[100:] - ref[100:]) ** 2, axis=0)) / scale
         assert nrmse.max() < bound, (bound, nrmse)
@@ -348,7 +349,8 @@ def test_bad_input_names_the_field(roads):
     with pytest.raises(ValidationError, match="coupling.*'partitioned', 'monolithic'"):
         FullCarSystem(fidelity="map", coupling="staggered")
     with pytest.raises(ValidationError, match="numerics.method"):
-        FullCarSystem(fidelity="map", numerics=SystemNumerics(method="ros3"))
+        FullCarSystem(fidelity="map", numerics=SystemNumerics(method="ros3"),
+                      coupling="monolithic")
     with pytest.raises(ValidationError, match="profiles"):
         fc.set_corner_roads(0, roads)
     with pytest.raises(ValidationTypeError, match=r"profiles\[1\]"):

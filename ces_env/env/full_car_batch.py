@@ -215,7 +215,8 @@ class FullCarBatch:
         self.config = cfg
         self.system = FullCarSystem(
             cfg.car, cfg.damper, cfg.valve, cfg.fidelity, cfg.control_period_s, n_cars,
-            SystemNumerics(physics_substep_s=cfg.physics_substep_s), cfg.map_cache_dir,
+            SystemNumerics(physics_substep_s=cfg.physics_substep_s, method=cfg.integrator),
+            cfg.map_cache_dir,
             coupling=cfg.coupling)
         sysm = self.system
         n = self.n_cars = sysm.n_envs

@@ -202,6 +202,11 @@ class FullCarConfig:
         ``partitioned`` (default) the four corners as quarter cars on their own substeps,
         coupled through the body once a control period by exact
         impulses; ``monolithic`` one integration of the whole state (the reference).
+    integrator : {None, "ros2", "ros3"}
+        The corners' integrator (``SystemNumerics.method``, docs/model.md §12): None
+        (default) ROS2, the behaviour of this id; ``"ros3"`` the third-order ROS34PW2, with
+        the partitioned coupling only (about 0.6x a ``map`` period's cost, more
+        accurately; ``benchmarks/full_car_step_cost.py --methods ros2,ros3``).
     episode_duration_s : float
         Episode length [s], in [control_period_s, 3600], a whole number of control
         periods (never rounded); truncated after it.  10 s default.
@@ -241,6 +246,7 @@ class FullCarConfig:
     control_period_s: float = 5.0e-3
     physics_substep_s: float | None = None
     coupling: str = "partitioned"
+    integrator: str | None = None
     episode_duration_s: float = 10.0
     action_mode: str = "normalised"
     initial_current_a: float | None = None
@@ -259,12 +265,16 @@ class FullCarConfig:
         c = "FullCarConfig"
         check_fields(self, {
             "fidelity": Choice(FIDELITIES), "action_mode": Choice(("normalised", "amperes")),
-            "coupling": Choice(COUPLINGS),
+            "coupling": Choice(COUPLINGS), "integrator": Choice((None, "ros2", "ros3")),
             "control_period_s": Real(1e-4, MAX_CONTROL_PERIOD_S),
         })
         dt = self.control_period_s
         check_fields(self, {"physics_substep_s": Real(1e-6, dt, optional=True),
                             "episode_duration_s": Real(dt, 3600.0)})
+        if self.coupling == "monolithic" and self.integrator == "ros3":
+            raise ValidationError(f"{c}.integrator", self.integrator,
+                                  "None or 'ros2' with coupling='monolithic' (its kernels "
+                                  "are ROS2's; 'ros3' needs coupling='partitioned')")
         for name, cls in (("car", FullCarParams), ("damper", DamperParams),
                           ("valve", ValveParams), ("road", FullCarRoadConfig),
                           ("sensors", FullCarSensorConfig), ("reward", RewardConfig)):

@@ -36,7 +36,7 @@ from ces_env.physics.full_car_kernel import (
     fc_rhs_map,
     scratch_size,
 )
-from ces_env.physics.integrator import ros2_advance_ws
+from ces_env.physics.integrator import ros2_advance_ws, ros3_advance_ws
 from ces_env.physics.layout import (  # the packed vectors: names, units and sources there
     C_AEXT_S,
     C_AEXT_U,
@@ -132,7 +132,8 @@ def _coupling_now(fb, cp4, aux4, cnow, rnow):
 
 
 @numba.njit(inline="always")
-def _advance_partitioned(corner_rhs, corner_project, corner_jacobian, full_rhs, full_project,
+def _advance_partitioned(advance, corner_rhs, corner_project, corner_jacobian, full_rhs,
+                         full_project,
                          y, fenv, cenv, cp, fb, vpar, static_q, roads, out, fout, ints,
                          work_q, iwork_q):
     """Advance every full car by one control period, its corners as four quarter cars.
@@ -142,7 +143,9 @@ def _advance_partitioned(corner_rhs, corner_project, corner_jacobian, full_rhs, 
     with its body-point mass ``1 / G_kk``, its spring stiffened by its own side of the bar,
     and the explicit rest of the coupling as an external acceleration ``A + J t`` on its
     body point and on its wheel (the values at the period's start, the slope from the last
-    period's), integrated by ROS2 on its own substeps and error control (the workspaces
+    period's), integrated by ``advance`` (:func:`ces_env.physics.integrator.ros2_advance_ws`
+    or :func:`~ces_env.physics.integrator.ros3_advance_ws`, the corners' ``method``) on
+    its own substeps and error control (the workspaces
     ``work_q`` of the inner quarter-car system, one per corner).  The body then takes the
     corners' force impulses and their first moments, recovered exactly from each corner's
     body-point motion, so momentum is exchanged exactly.  The outputs at the period's end
@@ -218,9 +221,9 @@ def _advance_partitioned(corner_rhs, corner_project, corner_jacobian, full_rhs, 
                      roads[j, k], vaux, aux4[k])
             s3 = stats[3]
             stats[3] = 0
-            st_k, tf_k = ros2_advance_ws(corner_rhs, corner_project, corner_jacobian, t0, ycor,
-                                         dt, h_max, cargs, yscale_q, atol, rtol, jac_age, stats,
-                                         work_q[j, k], iwork_q[j, k])
+            st_k, tf_k = advance(corner_rhs, corner_project, corner_jacobian, t0, ycor, dt,
+                                 h_max, cargs, yscale_q, atol, rtol, jac_age, stats,
+                                 work_q[j, k], iwork_q[j, k])
             events |= stats[3] << (CORNER_EVENT_SHIFT * k)
             stats[3] = s3
             if st_k != 0:
@@ -311,7 +314,7 @@ def fcp_step_dynamic(y, fenv, cenv, cp, fb, vpar, static_q, roads, out, fout, in
     int
         Number of cars whose integration failed.
     """
-    return _advance_partitioned(rhs_dynamic, project_dynamic, jacobian_dynamic,
+    return _advance_partitioned(ros2_advance_ws, rhs_dynamic, project_dynamic, jacobian_dynamic,
                                 fc_rhs_dynamic, fc_project_dynamic, y, fenv, cenv, cp, fb,
                                 vpar, static_q, roads, out, fout, ints, work_q, iwork_q)
 
@@ -331,7 +334,7 @@ def fcp_step_map(y, fenv, cenv, cp, fb, vpar, static_q, roads, out, fout, ints,
     int
         Number of cars whose integration failed.
     """
-    return _advance_partitioned(rhs_map, project_reduced, None, fc_rhs_map,
+    return _advance_partitioned(ros2_advance_ws, rhs_map, project_reduced, None, fc_rhs_map,
                                 fc_project_reduced, y, fenv, cenv, cp, fb, vpar, static_q,
                                 roads, out, fout, ints, work_q, iwork_q)
 
@@ -351,6 +354,66 @@ def fcp_step_linear(y, fenv, cenv, cp, fb, vpar, static_q, roads, out, fout, int
     int
         Number of cars whose integration failed.
     """
-    return _advance_partitioned(rhs_linear, project_reduced, None, fc_rhs_linear,
+    return _advance_partitioned(ros2_advance_ws, rhs_linear, project_reduced, None, fc_rhs_linear,
                                 fc_project_reduced, y, fenv, cenv, cp, fb, vpar, static_q,
                                 roads, out, fout, ints, work_q, iwork_q)
+
+
+@numba.njit(cache=True)
+def fcp_step_dynamic_ros3(y, fenv, cenv, cp, fb, vpar, static_q, roads, out, fout, ints,
+                          work_q, iwork_q):
+    """:func:`fcp_step_dynamic` with the corners integrated by ROS34PW2 (docs/model.md §12).
+
+    Parameters
+    ----------
+    y, fenv, cenv, cp, fb, vpar, static_q, roads, out, fout, ints, work_q, iwork_q
+        As for :func:`fcp_step_dynamic`.
+
+    Returns
+    -------
+    int
+        Number of cars whose integration failed.
+    """
+    return _advance_partitioned(ros3_advance_ws, rhs_dynamic, project_dynamic, jacobian_dynamic,
+                                fc_rhs_dynamic, fc_project_dynamic, y, fenv, cenv, cp, fb,
+                                vpar, static_q, roads, out, fout, ints, work_q, iwork_q)
+
+
+@numba.njit(cache=True)
+def fcp_step_map_ros3(y, fenv, cenv, cp, fb, vpar, static_q, roads, out, fout, ints,
+                      work_q, iwork_q):
+    """:func:`fcp_step_map` with the corners integrated by ROS34PW2 (docs/model.md §12).
+
+    Parameters
+    ----------
+    y, fenv, cenv, cp, fb, vpar, static_q, roads, out, fout, ints, work_q, iwork_q
+        As for :func:`fcp_step_dynamic`.
+
+    Returns
+    -------
+    int
+        Number of cars whose integration failed.
+    """
+    return _advance_partitioned(ros3_advance_ws, rhs_map, project_reduced, None, fc_rhs_map,
+                                fc_project_reduced, y, fenv, cenv, cp, fb, vpar, static_q,
+                                roads, out, fout, ints, work_q, iwork_q)
+
+
+@numba.njit(cache=True)
+def fcp_step_linear_ros3(y, fenv, cenv, cp, fb, vpar, static_q, roads, out, fout, ints,
+                         work_q, iwork_q):
+    """:func:`fcp_step_linear` with the corners integrated by ROS34PW2 (docs/model.md §12).
+
+    Parameters
+    ----------
+    y, fenv, cenv, cp, fb, vpar, static_q, roads, out, fout, ints, work_q, iwork_q
+        As for :func:`fcp_step_dynamic`.
+
+    Returns
+    -------
+    int
+        Number of cars whose integration failed.
+    """
+    return _advance_partitioned(ros3_advance_ws, rhs_linear, project_reduced, None,
+                                fc_rhs_linear, fc_project_reduced, y, fenv, cenv, cp, fb,
+                                vpar, static_q, roads, out, fout, ints, work_q, iwork_q)

@@ -52,7 +52,14 @@ from ces_env.physics.full_car_kernel import (
     fc_step_map,
     scratch_size,
 )
-from ces_env.physics.full_car_partitioned import fcp_step_dynamic, fcp_step_linear, fcp_step_map
+from ces_env.physics.full_car_partitioned import (
+    fcp_step_dynamic,
+    fcp_step_dynamic_ros3,
+    fcp_step_linear,
+    fcp_step_linear_ros3,
+    fcp_step_map,
+    fcp_step_map_ros3,
+)
 from ces_env.physics.integrator import (
     WS_H_LU,
     WS_H_NEXT,
@@ -86,7 +93,9 @@ from ces_env.roads import RoadProfile
 _KERNELS = {"dynamic": (fc_step_dynamic, fc_rhs_dynamic), "map": (fc_step_map, fc_rhs_map),
             "linear": (fc_step_linear, fc_rhs_linear)}
 #: Per-fidelity step kernel of the partitioned full car (docs/model.md §14.2).
-_PARTITIONED = {"dynamic": fcp_step_dynamic, "map": fcp_step_map, "linear": fcp_step_linear}
+_PARTITIONED = {("dynamic", "ros2"): fcp_step_dynamic, ("map", "ros2"): fcp_step_map,
+                ("linear", "ros2"): fcp_step_linear, ("dynamic", "ros3"): fcp_step_dynamic_ros3,
+                ("map", "ros3"): fcp_step_map_ros3, ("linear", "ros3"): fcp_step_linear_ros3}
 #: How the corners and the body are integrated (docs/model.md §14.1-14.2).
 COUPLINGS = ("partitioned", "monolithic")
 #: State scales of the body and the wheels (error norm, difference increments)
@@ -112,8 +121,9 @@ class FullCarSystem:
     n_envs : int
         Number of full cars, in [1, 25000].
     numerics : SystemNumerics, optional
-        Substep and tolerances (as the quarter car's: their defaults per fidelity); its
-        ``method`` must be None or ``"ros2"`` (the full car's kernels are ROS2's).
+        Substep, tolerances and method (as the quarter car's: their defaults per
+        fidelity); ``method="ros3"`` (ROS34PW2) integrates the corners of the partitioned
+        coupling, and the monolithic coupling refuses it (its kernels are ROS2's).
     map_cache_dir : path, optional
         Where the steady valve map is cached (``map`` and ``linear``).
     unilateral_tyre : bool
@@ -147,9 +157,6 @@ class FullCarSystem:
         self.n_envs = integer("n_envs", n_envs, 1, 25000)
         self.unilateral_tyre = boolean("unilateral_tyre", unilateral_tyre)
         self.coupling = choice("coupling", coupling, COUPLINGS)
-        if numerics is not None and numerics.method not in (None, "ros2"):
-            raise ValidationError("numerics.method", numerics.method,
-                                  "the full car integrates with ROS2 only: None or 'ros2'")
         n = self.n_envs
         self._corner_cars = [self.car.corner_quarter_car(c).replace(
             unilateral_tyre=self.unilateral_tyre) for c in CORNERS]
@@ -183,8 +190,13 @@ class FullCarSystem:
         self._static = pack_static(qc._num, self.yscale, qc._vbuf, qc._vidx, qc._mbuf,
                                    qc._midx)
         self._kernel, self._rhs = _KERNELS[self.fidelity]
+        if self.coupling == "monolithic" and qc.method != "ros2":
+            raise ValidationError("numerics.method", qc.method,
+                                  "the monolithic full car integrates with ROS2 only: None "
+                                  "or 'ros2' (the partitioned one takes 'ros3' too)")
         if self.coupling == "partitioned":
-            self._kernel = _PARTITIONED[self.fidelity]
+            # the corners' method: the inner quarter-car system's (its workspaces fit both)
+            self._kernel = _PARTITIONED[self.fidelity, qc.method]
         #: body parameters (FB_* columns of ces_env.physics.layout.FULL_BODY)
         self.fb = np.tile(FULL_BODY.pack(car=self.car), (n, 1))
         #: full-car floats (FI_* columns): body loads, time

@@ -233,8 +233,8 @@ class SystemNumerics:
         ROS34PW2 W-method (:func:`ces_env.physics.integrator.ros3_advance_ws`), four
         stages a substep where ROS2 takes two.  None: :data:`METHOD_DEFAULT` (ROS2 for
         every fidelity; ROS34PW2 is measured cheaper and more accurate for ``map`` and
-        ``linear``, docs/speed.md).  The quarter car only:
-        :class:`ces_env.physics.full_car_system.FullCarSystem` refuses ``"ros3"``.
+        ``linear``, docs/speed.md).  :class:`ces_env.physics.full_car_system.FullCarSystem`
+        takes it for its partitioned corners and refuses ``"ros3"`` when monolithic.
     linear_algebra : {None, "dense", "block"}
         How ``W = I - gamma h J`` is factored (docs/model.md §12): ``"dense"``, one LU
         with partial pivoting of the whole W; ``"block"``, the car states' block and the
