@@ -150,9 +150,10 @@ class SemiActiveFullCarEnv(gym.Env):
     .. rubric:: Version history
 
     v1 (issue 25): the corners are integrated apart and coupled through the body once a
-    control period (``FullCarConfig.coupling="partitioned"``, docs/model.md §14.2): about
-    half v0's cost per step, each corner as accurate as the quarter car at the same
-    tolerance; trajectories differ from v0's within the integration tolerance.
+    control period (``FullCarConfig.coupling="partitioned"``, docs/model.md §14.2): 0.4x
+    v0's cost per step with ``dynamic`` corners, 0.7x with ``map``, each corner about as
+    accurate as the quarter car at the same tolerance; trajectories differ from v0's
+    within the integration tolerance.
     ``coupling="monolithic"`` gives v0's dynamics.  ``ces_env/SemiActiveFullCar-v0`` is
     a deprecated alias of v1.
 
