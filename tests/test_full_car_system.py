@@ -398,7 +398,10 @@ def test_block_lu_on_the_full_cars_w_and_its_trajectory():
     rng = np.random.default_rng(25)
     left = iso8608_road("C", length_m=50.0, rng=rng, fade_in_m=2.0)
     right = iso8608_road("C", length_m=50.0, rng=rng, fade_in_m=2.0)
-    assert FullCarSystem().work[0, WS_BLOCK_LEAD] == 14  # the default
+    # the default linear algebra of the monolithic integration (the partitioned one's
+    # corners use the quarter car's workspaces, dense)
+    assert FullCarSystem(coupling="monolithic").work[0, WS_BLOCK_LEAD] == 14
+    assert FullCarSystem().work is None
     runs = {}
     for la in ("dense", "block"):
         f = FullCarSystem(fidelity="dynamic", numerics=SystemNumerics(linear_algebra=la),

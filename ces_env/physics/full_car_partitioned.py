@@ -219,13 +219,11 @@ def _advance_partitioned(advance, corner_rhs, corner_project, corner_jacobian, f
             v_0 = ycor[1]
             cargs = (cenv[j, k], cpk, vpar[j, k], px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc,
                      roads[j, k], vaux, aux4[k])
-            s3 = stats[3]
-            stats[3] = 0
+            stats[3] = 0  # this corner's event bits only
             st_k, tf_k = advance(corner_rhs, corner_project, corner_jacobian, t0, ycor, dt,
                                  h_max, cargs, yscale_q, atol, rtol, jac_age, stats,
                                  work_q[j, k], iwork_q[j, k])
             events |= stats[3] << (CORNER_EVENT_SHIFT * k)
-            stats[3] = s3
             if st_k != 0:
                 if st == 0:
                     st = st_k

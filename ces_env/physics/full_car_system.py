@@ -185,10 +185,6 @@ class FullCarSystem:
             + tuple(f"{q}_{c}" for c in CORNERS for q in ("z_u", "v_u"))
             + tuple(f"{q}_{c}" for c in CORNERS for q in block_names))
         self.yscale = np.concatenate((_CAR_YSCALE, np.tile(qc.yscale[N_CAR:], 4)))
-        # the quarter car's packed valve tables and maps with the full car's state scales
-        # (the inner system's own buffers: one packing for both)
-        self._static = pack_static(qc._num, self.yscale, qc._vbuf, qc._vidx, qc._mbuf,
-                                   qc._midx)
         self._kernel, self._rhs = _KERNELS[self.fidelity]
         if self.coupling == "monolithic" and qc.method != "ros2":
             raise ValidationError("numerics.method", qc.method,
@@ -205,11 +201,19 @@ class FullCarSystem:
         self.ints = np.zeros((n, N_I), dtype=np.int64)
         self.y = np.zeros((n, self.n_states))
         self.numerics = qc.numerics
-        block = ((N_FULL_CAR, self.n_block)
-                 if self.numerics.block_lu("full_car", self.fidelity) else None)
-        work, iwork = ros2_workspace(self.n_states, block=block)
-        self.work = np.tile(work, (n, 1))
-        self.iwork = np.tile(iwork, (n, 1))
+        #: the monolithic integration's static buffer and per-car workspaces (None when
+        #: partitioned: its corners use the inner system's own, ``corners.work``)
+        self._static = self.work = self.iwork = None
+        if self.coupling == "monolithic":
+            # the quarter car's packed valve tables and maps with the full car's state
+            # scales (the inner system's own buffers: one packing for both)
+            self._static = pack_static(qc._num, self.yscale, qc._vbuf, qc._vidx, qc._mbuf,
+                                       qc._midx)
+            block = ((N_FULL_CAR, self.n_block)
+                     if self.numerics.block_lu("full_car", self.fidelity) else None)
+            work, iwork = ros2_workspace(self.n_states, block=block)
+            self.work = np.tile(work, (n, 1))
+            self.iwork = np.tile(iwork, (n, 1))
         self._delays = np.zeros((n, 4))
         #: the corners' commands, a (N, 4) view of their INPUTS rows
         self._commands = qc.envf.reshape(n, 4, -1)[:, :, F_CMD]
@@ -399,9 +403,10 @@ class FullCarSystem:
         self.fenv[j] = 0.0
         self.ints[j, I_EVENTS] = 0
         self.ints[j, I_STATUS] = 0
-        self.work[j, WS_H_NEXT] = 0.0
-        self.work[j, WS_H_LU] = 0.0
-        self.work[j, WS_JAC_AGE] = 1.0e18
+        if self.work is not None:  # monolithic (the corners' were reset by qc.reset)
+            self.work[j, WS_H_NEXT] = 0.0
+            self.work[j, WS_H_LU] = 0.0
+            self.work[j, WS_JAC_AGE] = 1.0e18
         self._evaluate(j)
 
     # -- stepping ---------------------------------------------------------------------
