@@ -89,17 +89,13 @@ from ces_env.physics.layout import (  # the packed vectors: names, units and sou
     I_REJECTED,
     I_SKIP,
     I_STATUS,
-    NUM_ATOL,
-    NUM_DT,
-    NUM_HMAX,
-    NUM_JAC_AGE,
-    NUM_RTOL,
     O_AS,
     O_AU,
     O_DEFL,
 )
 from ces_env.physics.system_kernel import (
     N_CAR,
+    integration_settings,
     jacobian_dynamic,
     project_dynamic,
     project_reduced,
@@ -534,11 +530,7 @@ def _advance_full_cars(rhs, project, jacobian, y, fenv, cenv, cp, fb, vpar, stat
     n = y.shape[1]
     nb = (n - N_FULL_CAR) // 4
     num, yscale, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc = unpack_static(static, n)
-    dt = num[NUM_DT]
-    h_max = num[NUM_HMAX]
-    atol = num[NUM_ATOL]
-    rtol = num[NUM_RTOL]
-    jac_age = int(num[NUM_JAC_AGE])
+    dt, h_max, atol, rtol, jac_age = integration_settings(num)
     dydt = np.zeros(n)
     vaux = np.zeros(16)
     scr = np.zeros(scratch_size(N_CAR + nb))

@@ -68,16 +68,12 @@ from ces_env.physics.layout import (  # the packed vectors: names, units and sou
     I_REJECTED,
     I_SKIP,
     I_STATUS,
-    NUM_ATOL,
-    NUM_DT,
-    NUM_HMAX,
-    NUM_JAC_AGE,
-    NUM_RTOL,
     O_DEFL,
     O_FD,
 )
 from ces_env.physics.system_kernel import (
     N_CAR,
+    integration_settings,
     jacobian_dynamic,
     project_dynamic,
     project_reduced,
@@ -157,11 +153,7 @@ def _advance_partitioned(advance, corner_rhs, corner_project, corner_jacobian, f
     nb = (n - N_FULL_CAR) // 4
     nc = N_CAR + nb
     num, yscale_q, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc = unpack_static(static_q, nc)
-    dt = num[NUM_DT]
-    h_max = num[NUM_HMAX]
-    atol = num[NUM_ATOL]
-    rtol = num[NUM_RTOL]
-    jac_age = int(num[NUM_JAC_AGE])
+    dt, h_max, atol, rtol, jac_age = integration_settings(num)
     dydt = np.zeros(n)
     vaux = np.zeros(16)
     scr = np.zeros(scratch_size(nc))

@@ -790,6 +790,24 @@ def unpack_static(static, n):
 
 
 @numba.njit(inline="always")
+def integration_settings(num):
+    """The batch's integration settings from the ``NUM_*`` slots of :func:`unpack_static`.
+
+    Parameters
+    ----------
+    num : ndarray
+        The ``NUM_*`` slots (:data:`ces_env.physics.layout.NUMERICS`).
+
+    Returns
+    -------
+    tuple
+        ``(dt, h_max, atol, rtol, jac_age)``: the control period [s], the largest substep
+        [s], the tolerances [-] and the Jacobian reuse [substeps, int].
+    """
+    return num[NUM_DT], num[NUM_HMAX], num[NUM_ATOL], num[NUM_RTOL], int(num[NUM_JAC_AGE])
+
+
+@numba.njit(inline="always")
 def _advance_cars(advance, rhs, project, jacobian, lo, hi, y, envf, cp, vpar, static, roads,
                   out, ints, work, iwork):
     """Advance cars ``lo..hi-1`` by one control period ``dt`` (inputs held).
@@ -815,11 +833,7 @@ def _advance_cars(advance, rhs, project, jacobian, lo, hi, y, envf, cp, vpar, st
     """
     n = y.shape[1]
     num, yscale, px, ptab, mx, mtab, si, sf, mi, mq, mdp, lc = unpack_static(static, n)
-    dt = num[NUM_DT]
-    h_max = num[NUM_HMAX]
-    atol = num[NUM_ATOL]
-    rtol = num[NUM_RTOL]
-    jac_age = int(num[NUM_JAC_AGE])
+    dt, h_max, atol, rtol, jac_age = integration_settings(num)
     dydt = np.zeros(n)
     vaux = np.zeros(16)
     stats = np.zeros(6, dtype=np.int64)
