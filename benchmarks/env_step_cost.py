@@ -7,8 +7,11 @@ up, and then stepped in interleaved rounds so that machine load affects them ali
 best round of each is reported.  Targets at a 1 ms control period (issue 3 §6):
 ``dynamic`` at most 2x a Pendulum-v1 step, ``map`` at most 1x.  Each fidelity is timed
 with the full ``info`` and with ``info_mode="minimal"`` (``min-info``: the few keys
-training reads, :data:`ces_env.env.config.MINIMAL_INFO_KEYS`).  Also prints the batched
-environment's cost per car.
+training reads, :data:`ces_env.env.config.MINIMAL_INFO_KEYS`).  ``--unfused`` also
+times each with the single env's fused kernel off (``unfused``: the action mapping, the
+physics and the shell as three calls from Python, ``CarBatch.set_fused(False)``; the same
+step bit for bit), in the same interleaved rounds.  Also prints the batched environment's
+cost per car.
 """
 
 from __future__ import annotations
@@ -36,14 +39,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=5000, help="steps per round")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--period", type=float, default=1e-3, help="control period [s]")
+    ap.add_argument("--unfused", action="store_true",
+                    help="also time the single envs with the fused kernel off")
+    ap.add_argument("--fidelity", default="dynamic,map,linear",
+                    help="comma-separated fidelities (default all three)")
+    ap.add_argument("--no-batched", action="store_true", help="skip the batched lines")
     args = ap.parse_args(argv)
     envs = {"Pendulum-v1": (gym.make("Pendulum-v1"), np.array([0.1], np.float32))}
-    for fid in ("dynamic", "map", "linear"):
+    fusions = (True, False) if args.unfused else (True,)
+    for fid in args.fidelity.split(","):
         for info_mode in ("full", "minimal"):
-            env = gym.make(ces_env.ENV_ID, fidelity=fid, control_period_s=args.period,
-                           episode_duration_s=60.0, info_mode=info_mode)
-            name = fid if info_mode == "full" else f"{fid} min-info"
-            envs[name] = (env, np.array([0.2], np.float32))
+            for fused in fusions:
+                env = gym.make(ces_env.ENV_ID, fidelity=fid, control_period_s=args.period,
+                               episode_duration_s=60.0, info_mode=info_mode)
+                env.unwrapped.batch.set_fused(fused)
+                name = (fid + ("" if info_mode == "full" else " min-info")
+                        + ("" if fused else " unfused"))
+                envs[name] = (env, np.array([0.2], np.float32))
     for env, a in envs.values():
         env.reset(seed=0)
         cost_us(env, a, 500)  # compile / warm up
@@ -54,11 +66,11 @@ def main(argv: list[str] | None = None) -> int:
     ref = best["Pendulum-v1"]
     print(f"control period {args.period * 1e3:g} ms; best of {args.rounds} rounds of "
           f"{args.steps} steps")
-    print(f"{'environment':<18}{'us/step':>10}{'steps/s':>12}{'x Pendulum':>12}")
+    print(f"{'environment':<26}{'us/step':>10}{'steps/s':>12}{'x Pendulum':>12}")
     for name, us in best.items():
-        print(f"{name:<18}{us:>10.1f}{1e6 / us:>12.0f}{us / ref:>12.2f}")
+        print(f"{name:<26}{us:>10.1f}{1e6 / us:>12.0f}{us / ref:>12.2f}")
     n = 64
-    for fid in ("dynamic", "map"):
+    for fid in () if args.no_batched else ("dynamic", "map"):
         vec = gym.make_vec(ces_env.ENV_ID, num_envs=n, vectorization_mode="vector_entry_point",
                            fidelity=fid, control_period_s=args.period, episode_duration_s=60.0)
         vec.reset(seed=0)

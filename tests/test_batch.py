@@ -61,6 +61,54 @@ def test_vector_env_equals_single_envs(fidelity, parallel):
     assert masses == [s.batch.car_params[0][0].sprung_mass_kg for s in singles]
 
 
+@pytest.mark.parametrize("kw", [
+    dict(fidelity="map", episode_duration_s=0.3,  # 300 steps: a noise refill (256 rows)
+         sensors={"noise_std": {"body_acceleration": 0.3}, "preview_distances_m": (1.0,),
+                  "preview_noise_std_m": 0.002}),
+    dict(fidelity="linear", action_mode="amperes", integrator="ros3",
+         episode_duration_s=0.05, info_mode="minimal"),
+    dict(fidelity="map", damper_temperature_c=60.0, episode_duration_s=0.05),
+])
+def test_fused_single_step_is_the_unfused_step(kw):
+    """``env.step`` (action, physics and shell in one compiled call, ces_env.env.fused)
+    gives, bit for bit, what the action mapping, the physics and the shell called one
+    after the other give, across episode ends, noise refills and out-of-box actions."""
+    fused, ref = make(**kw), make(**kw)
+    assert fused.batch._bind_fused() is not None  # these configurations do fuse
+    fused.reset(seed=5)
+    ref.reset(seed=5)
+    rng = np.random.default_rng(2)
+    lo, hi = fused.current_range_a
+    box = (-1.3, 1.3) if fused.config.action_mode == "normalised" else (lo - 0.2, hi + 0.2)
+    ends = 0
+    for k in range(330):
+        a = np.array([rng.uniform(*box)], np.float32)
+        o1, r1, te1, tr1, i1 = fused.step(a)
+        ref.batch.set_commands(ref.action_to_current(a))
+        ref.batch.step(ref._rngs)
+        done = int(ref.batch.shell.done[0])
+        np.testing.assert_array_equal(o1, ref.batch.shell.obs[0], err_msg=f"step {k}")
+        assert (r1, te1, tr1) == (float(ref.batch.shell.reward[0]), done == 1, done == 2)
+        assert i1 == ref._info_row(0), f"step {k}"
+        if done:
+            ends += 1
+            fused.reset()
+            ref.reset()
+            ref._done = False
+    assert ends >= 1
+
+
+def test_a_thermal_single_env_takes_the_unfused_step():
+    """An evolving damper temperature is advanced between compiled calls: no fused kernel
+    (and still the documented step)."""
+    env = make(fidelity="dynamic", thermal_model=True, episode_duration_s=0.01)
+    assert env.batch._bind_fused() is None
+    env.reset(seed=1)
+    for _ in range(5):
+        _, r, *_ , info = env.step(np.array([0.5], np.float32))
+        assert np.isfinite(r) and info["current_command_a"] == env.action_to_current(0.5)
+
+
 def test_parallel_and_serial_kernels_are_bit_identical():
     """prange over cars changes nothing: each car is integrated alone."""
     runs = []

@@ -214,6 +214,38 @@ def test_minimal_info_is_a_documented_subset_with_the_same_trajectory(fidelity):
     assert tr1  # the episode ran to its end
 
 
+@pytest.mark.parametrize("kw", [dict(fidelity="dynamic"), dict(damper_temperature_c=60.0)])
+def test_full_info_has_the_documented_keys_each_with_its_value(kw):
+    """The step's info, key by key (the class docstring's list, in its order): the truth
+    outputs, then the derived entries; a value shifted onto the wrong key shows here."""
+    from ces_env.env.shell import REWARD_TERMS
+    from ces_env.physics.system import OUTPUT_NAMES
+    from ces_env.physics.system_kernel import EVENT_NAMES
+    env = make(**kw).unwrapped
+    env.reset(seed=2)
+    for _ in range(3):
+        *_, info = env.step(np.array([0.4], np.float32))
+    keys = list(info)
+    n_truth = len(env.batch.truth_names)
+    assert keys[:n_truth] == list(env.batch.truth_names)
+    assert set(keys[:n_truth]) <= set(OUTPUT_NAMES)
+    assert keys[n_truth:n_truth + 3] == ["weighted_body_acceleration_m_s2",
+                                         "current_command_a", "time_s"]
+    flags = sorted(EVENT_NAMES.items())
+    assert keys[n_truth + 3:n_truth + 3 + len(flags)] == [n for _, n in flags]
+    rest = keys[n_truth + 3 + len(flags):]
+    thermal = "damper_temperature_c" in kw
+    assert rest == ["rewards", "failure"] + (["damper_temperature_c"] if thermal else [])
+    assert info["current_command_a"] == env.action_to_current(np.float32(0.4))
+    assert info["time_s"] == pytest.approx(3 * env.dt)
+    assert all(type(info[n]) is bool for _, n in flags)
+    assert tuple(info["rewards"]) == tuple(REWARD_TERMS)
+    assert info["failure"] is None
+    assert info["deflection_m"] == env.system.out[0, OUTPUT_NAMES.index("deflection_m")]
+    if thermal:
+        assert info["damper_temperature_c"] == pytest.approx(60.0)
+
+
 def test_info_mode_is_checked():
     with pytest.raises(ValueError, match="info_mode"):
         EnvConfig(info_mode="lean")

@@ -35,6 +35,7 @@ from ces_env.common.validation import (
     mapping,
 )
 from ces_env.env.config import SENSORS, EnvConfig, RoadConfig
+from ces_env.env.fused import FUSED_KERNELS
 from ces_env.env.randomization import apply, check_per_car, parse_distribution, resolve
 from ces_env.env.shell import (
     FAIL_CRUSH,
@@ -49,7 +50,16 @@ from ces_env.env.shell import (
 )
 from ces_env.metrics import WeightingFilter
 from ces_env.physics.integrator import IntegrationError, check_status, compiled_entry
-from ces_env.physics.layout import N_OUT, N_OUT_COMMON, O_DEFL, O_FTDYN, OUTPUT_NAMES
+from ces_env.physics.layout import (
+    F_CMD,
+    I_EVENTS,
+    N_OUT,
+    N_OUT_COMMON,
+    O_DEFL,
+    O_FTDYN,
+    OUTPUT_NAMES,
+    SK_NOISE_POS,
+)
 from ces_env.physics.system import QuarterCarSystem, SystemNumerics, check_per_car_field
 from ces_env.physics.system_kernel import (
     EV_BUMP_STOP,
@@ -174,6 +184,17 @@ def _action_value(action: Any) -> float:
     return float(arr.reshape(()))
 
 
+def _reward_terms(terms: list[float]) -> dict[str, float]:
+    """``info["rewards"]`` from :meth:`ShellBuffers.summary`'s floats (a dict display:
+    about 5x cheaper than ``dict(zip(...))``, a step's info is built every step)."""
+    return {"comfort": terms[1], "road_holding": terms[2], "travel": terms[3],
+            "end_stop": terms[4], "effort": terms[5]}
+
+
+assert tuple(_reward_terms(list(range(7)))) == tuple(REWARD_TERMS), \
+    "_reward_terms must list the terms of ces_env.env.shell.REWARD_TERMS, in order"
+
+
 def action_to_current(action: Any, action_mode: str, current_range_a: tuple[float, float]
                       ) -> float:
     """The solenoid current command [A] an action of ``action_mode`` maps to.
@@ -208,10 +229,37 @@ def action_to_current(action: Any, action_mode: str, current_range_a: tuple[floa
         The action has more or fewer than one element (shape (2,), (0,), (1, 2), ...),
         is NaN or infinite, or ``action_mode`` is unknown.
     """
+    return _clip_to_current(finite_action(action), action_mode, current_range_a)
+
+
+def finite_action(action: Any) -> float:
+    """The one finite real number of a single environment's action (not yet clipped).
+
+    Parameters
+    ----------
+    action : array_like or float
+        As for :func:`action_to_current`.
+
+    Returns
+    -------
+    float
+        The action's value.
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`action_to_current` (not real, not one element, not finite).
+    """
     a = _action_value(action)
     if not math.isfinite(a):
         raise ValidationError("action", action, "is not finite (NaN or inf); allowed: a "
                               "finite real number (out-of-box values are clipped)")
+    return a
+
+
+def _clip_to_current(a: float, action_mode: str, current_range_a: tuple[float, float]
+                     ) -> float:
+    """The current [A] of a finite action value ``a`` (:func:`action_to_current`)."""
     lo, hi = current_range_a
     if action_mode == "normalised":
         a = min(max(a, -1.0), 1.0)
@@ -366,10 +414,14 @@ class CarBatch:
         for j in range(self.n_cars):
             self._set_weights(j, *self._nominal[:2])
         self._bound: tuple | None = None  # the two compiled calls, bound (step)
+        self._fused: tuple | None = None  # the fused call of a batch of one (step_single)
+        #: step_single uses the fused kernel when there is one (:meth:`set_fused`)
+        self.fused = True
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_bound"] = None  # bound arrays would unpickle as copies
+        state["_fused"] = None
         return state
 
     # -- parameters -----------------------------------------------------------------
@@ -605,6 +657,66 @@ class CarBatch:
                 sh.refill_noise(int(j), rngs[int(j)])
         return int(bound[1]())
 
+    def step_single(self, action: float, rng: np.random.Generator) -> int:
+        """:meth:`step` of a batch of one, from a finite action, in one compiled call.
+
+        The action is mapped to the current as :func:`action_to_current` does (the
+        batch's ``action_mode``, clipped into the box), then physics and shell run in the
+        fused kernel of :mod:`ces_env.env.fused`: bit for bit what
+        ``set_commands(action_to_current(...))`` and :meth:`step` do.  A system without a
+        fused kernel (a parallel one, or one whose damper temperature evolves) takes
+        that unfused path.
+
+        Parameters
+        ----------
+        action : float
+            The action's value, finite (:func:`finite_action`).
+        rng : numpy.random.Generator
+            The car's generator (refills its sensor noise).
+
+        Returns
+        -------
+        int
+            1 when the episode ended this step, else 0.
+        """
+        sysm = self.system
+        sh = self.shell
+        fused = self._fused
+        if fused is None or fused[1] is not sysm.roads:  # set_road may grow the store
+            fused = self._fused = (self._bind_fused(), sysm.roads)
+        if fused[0] is None:
+            sysm.commands[0] = _clip_to_current(action, self.config.action_mode,
+                                                self.current_range_a)
+            return self.step((rng,))
+        if sh.noisy and sh.sk[0, SK_NOISE_POS] >= sh.noise.shape[1]:
+            sh.refill_noise(0, rng)  # the shell reads it; the physics does not touch it
+        return int(fused[0](action))
+
+    def set_fused(self, fused: bool) -> None:
+        """Whether :meth:`step_single` uses the fused kernel (default True) or the
+        unfused path (the same step, bit for bit; for benchmarks that compare the two).
+
+        Parameters
+        ----------
+        fused : bool
+            True: the fused kernel where the system has one.
+        """
+        self.fused = bool(fused)
+        self._fused = None
+
+    def _bind_fused(self):
+        """The fused kernel with the batch's arrays bound (None: none for this system)."""
+        sysm = self.system
+        ts = sysm.thermal_state
+        kernel = FUSED_KERNELS.get(sysm.step_kernel)
+        if (not self.fused or self.n_cars != 1 or kernel is None
+                or (ts is not None and ts.evolving)):
+            return None
+        lo, hi = self.current_range_a
+        args = (*sysm.kernel_arguments(), *self.shell.args(sysm)[4:],
+                self.config.action_mode == "normalised", float(lo), float(hi))
+        return functools.partial(compiled_entry(kernel, (*args, 0.0)), *args)
+
     def done(self, j: int) -> bool:
         """Whether car j's episode has ended (terminated or truncated).
 
@@ -668,13 +780,14 @@ class CarBatch:
         vals = sysm.out[j, :self.n_truth].tolist()
         terms, (steps, _, fail, _) = self.shell.summary(j)
         vals.append(terms[0])
-        vals.append(float(sysm.commands[j]))
+        vals.append(float(sysm.envf[j, F_CMD]))  # the command (sysm.commands[j], cheaper)
         vals.append(steps * self.dt)
-        vals.extend(_FLAGS[int(sysm.events[j]) & _EVENT_MASK])
-        vals.append(dict(zip(REWARD_TERMS, terms[1:6], strict=True)) if with_rewards else {})
+        vals.extend(_FLAGS[int(sysm.ints[j, I_EVENTS]) & _EVENT_MASK])
+        vals.append(_reward_terms(terms) if with_rewards else {})
         vals.append(self.failure(j) if fail else None)
         vals.extend([float(sysm.damper_temperature_c[j])] if sysm.thermal_on else [])
-        return dict(zip(self._info_keys, vals, strict=True))
+        # as many values as keys (tests/test_env.py); strict=True would cost 0.4 us a step
+        return dict(zip(self._info_keys, vals, strict=False))
 
     def info_row_minimal(self, j: int) -> dict[str, Any]:
         """Car j's minimal ``info`` after a step: the keys of
@@ -694,13 +807,13 @@ class CarBatch:
         """
         out = self.system.out[j]
         terms, (steps, _, fail, _) = self.shell.summary(j)
-        ev = int(self.system.events[j])
+        ev = int(self.system.ints[j, I_EVENTS])
         return {"weighted_body_acceleration_m_s2": terms[0],
                 "tyre_force_dynamic_n": float(out[O_FTDYN]),
                 "deflection_m": float(out[O_DEFL]),
                 "bump_stop": bool(ev & EV_BUMP_STOP), "rebound_stop": bool(ev & EV_REBOUND_STOP),
                 "time_s": steps * self.dt,
-                "rewards": dict(zip(REWARD_TERMS, terms[1:6], strict=True)),
+                "rewards": _reward_terms(terms),
                 "failure": self.failure(j) if fail else None}
 
     def info_arrays(self) -> dict[str, np.ndarray]:

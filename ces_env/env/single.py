@@ -22,6 +22,7 @@ from ces_env.env.batch import (  # noqa: F401  (build_road, action_to_current: p
     CarBatch,
     action_to_current,
     build_road,
+    finite_action,
 )
 from ces_env.env.config import EnvConfig
 from ces_env.env.render import render_frame
@@ -203,12 +204,10 @@ class SemiActiveQuarterCarEnv(gym.Env):
         self._road = None
         self._done = False
         self._history: list[tuple[float, ...]] = []
-        self._action_mode = cfg.action_mode
         self._bind_views()
 
     def _bind_views(self) -> None:
         """Views of the batch's buffers, bound once (a step is a few microseconds)."""
-        self._commands = self.system.commands
         self._done_view = self.batch.shell.done
         self._reward_view = self.batch.shell.reward
         self._info_row = (self.batch.info_row if self.config.info_mode == "full"
@@ -216,7 +215,7 @@ class SemiActiveQuarterCarEnv(gym.Env):
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for k in ("_commands", "_done_view", "_reward_view", "_rngs", "_info_row"):
+        for k in ("_done_view", "_reward_view", "_rngs", "_info_row"):
             state.pop(k, None)  # views do not survive pickling as views
         return state
 
@@ -302,8 +301,7 @@ class SemiActiveQuarterCarEnv(gym.Env):
         if self._done:
             raise RuntimeError("the episode has ended (terminated or truncated): call reset() "
                                "before step()")
-        self._commands[0] = action_to_current(action, self._action_mode, self.current_range_a)
-        batch.step(self._rngs)
+        batch.step_single(finite_action(action), self._rngs[0])  # one compiled call
         info = self._info_row(0)
         done = int(self._done_view[0])
         terminated = done == TERMINATED

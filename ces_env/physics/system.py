@@ -586,7 +586,7 @@ class QuarterCarSystem:
         valid while :attr:`roads` is the array it was bound to (:meth:`set_road` may
         re-allocate the store for a longer road).
         """
-        args = self._kernel_arguments()
+        args = self.kernel_arguments()
         if self._entry is None:
             self._entry = compiled_entry(self._kernel, args)
         bound = functools.partial(self._entry, *args)
@@ -602,8 +602,20 @@ class QuarterCarSystem:
 
         return step_and_heat
 
-    def _kernel_arguments(self) -> tuple:
-        """The arrays the step kernels take, in their order."""
+    @property
+    def step_kernel(self):
+        """The compiled step kernel this system runs (its fidelity, method, serial or
+        parallel: one of the ``step_*`` kernels of :mod:`ces_env.physics.system_kernel`)."""
+        return self._kernel
+
+    def kernel_arguments(self) -> tuple:
+        """The arrays the step kernels take, in their order.
+
+        Returns
+        -------
+        tuple of ndarray
+            ``(y, envf, cp, vpar, static, roads, out, ints, work, iwork)``.
+        """
         return (self.y, self.envf, self.cp, self.vpar, self._static, self._roads, self.out,
                 self.ints, self.work, self.iwork)
 
@@ -928,7 +940,7 @@ class QuarterCarSystem:
             self.envf[:, F_CMD] = current_cmd_a
         args = self._kernel_args
         if args is None or args[5] is not self._roads:  # set_road may grow the store
-            args = self._kernel_args = self._kernel_arguments()
+            args = self._kernel_args = self.kernel_arguments()
         if self._entry is None:
             self._entry = compiled_entry(self._kernel, args)
         n_failed = self._entry(*args)
