@@ -5,8 +5,9 @@ Run:  .venv/bin/python benchmarks/batched_env_speed.py [--cars 1024] [--steps 20
           [--no-single]
 
 Prints, for each fidelity at the default 1 ms control period: the batched env's cost per
-car-step at N = ``--cars`` and its ratio to one ``Pendulum-v1`` step measured in the
-same run; where the time goes (physics kernel, shell kernel, the rest: action mapping,
+car-step at N = ``--cars`` and its ratio to one ``Pendulum-v1`` step timed just before
+and just after it (the lesser of the two: a load spike then slows the reference no more
+than it slows the row); where the time goes (physics kernel, shell kernel, the rest: action mapping,
 info arrays, Python) and the integrator's substeps per period; then where the physics
 time goes (accepted and rejected substeps, Jacobians and right-hand sides per period, the
 CPU time per right-hand side, and how many right-hand sides the target would allow); the
@@ -248,23 +249,28 @@ def main(argv: list[str] | None = None) -> int:
         if f not in ("dynamic", "map", "linear"):
             ap.error(f"--fidelity: {f!r} is not one of dynamic, map, linear")
     ref = pendulum_us(20000)
-    print(f"numba threads: {numba.get_num_threads()}; Pendulum-v1 step {ref:.2f} us")
+    print(f"numba threads: {numba.get_num_threads()}; Pendulum-v1 step {ref:.2f} us (and "
+          "timed again just before and after each row: 'Pend', the lesser of the two, is "
+          "that row's reference)")
     targets = {f: t for f, t in {"map": 0.10, "dynamic": 0.35, "linear": None}.items()
                if f in fids}
     print(f"\nbatched, N = {args.cars}, per car-step [us] (x Pendulum):")
-    print(f"{'fidelity':<10}{'LU':>8}{'method':>8}{'total':>9}{'x Pend':>9}{'target':>9}"
-          f"{'physics':>10}{'shell':>9}{'rest':>9}{'car-steps/s':>14}{'substeps':>10}")
+    print(f"{'fidelity':<10}{'LU':>8}{'method':>8}{'total':>9}{'Pend':>7}{'x Pend':>9}"
+          f"{'target':>9}{'physics':>10}{'shell':>9}{'rest':>9}{'car-steps/s':>14}"
+          f"{'substeps':>10}")
     threads = numba.get_num_threads()
     budget_rows = []
     for fid, target in targets.items():
         for mode in modes:
             for method in methods:
+                p0 = pendulum_us(5000)
                 tot, phys, shell, counts = batched_us(fid, args.cars, args.steps, mode,
                                                       method)
+                ref = min(p0, pendulum_us(5000))  # the Pendulum step beside this row
                 used = (SystemNumerics(method=None if method == "default" else method)
                         .integrator(fid))
                 tgt = f"{target:.2f}" if target else "-"
-                print(f"{fid:<10}{mode:>8}{used:>8}{tot:>9.3f}{tot / ref:>9.3f}{tgt:>9}"
+                print(f"{fid:<10}{mode:>8}{used:>8}{tot:>9.3f}{ref:>7.2f}{tot / ref:>9.3f}{tgt:>9}"
                       f"{phys:>10.3f}{shell:>9.3f}{max(tot - phys - shell, 0.0):>9.3f}"
                       f"{1e6 / tot:>14,.0f}{counts[0]:>10.2f}")
                 n_states = N_DYNAMIC if fid == "dynamic" else N_REDUCED
@@ -295,14 +301,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.no_single:
         return 0
     print("\nsingle env per step [us] (x Pendulum):")
-    print(f"{'fidelity':<10}{'LU':>8}{'method':>8}{'full info':>11}{'x Pend':>8}"
+    print(f"{'fidelity':<10}{'LU':>8}{'method':>8}{'full info':>11}{'Pend':>7}{'x Pend':>8}"
           f"{'min info':>10}{'x Pend':>8}")
     for fid in fids:
         for mode in modes:
             for method in methods:
+                p0 = pendulum_us(5000)
                 us = single_us(fid, 3000, mode, method)
                 us_min = single_us(fid, 3000, mode, method, info_mode="minimal")
-                print(f"{fid:<10}{mode:>8}{method:>8}{us:>11.2f}{us / ref:>8.2f}"
+                ref = min(p0, pendulum_us(5000))
+                print(f"{fid:<10}{mode:>8}{method:>8}{us:>11.2f}{ref:>7.2f}{us / ref:>8.2f}"
                       f"{us_min:>10.2f}{us_min / ref:>8.2f}")
     sync_rate, batch_rate = sync_vs_batched(256, 20)
     print(f"\ndynamic, N = 256: SyncVectorEnv {sync_rate:,.0f} car-steps/s, batched "

@@ -1,8 +1,8 @@
 """ROS2 against ROS34PW2 on the quarter car in closed loop: accuracy, counts and cost.
 
 Run:  PYTHONPATH=. .venv/bin/python benchmarks/method_cost.py [--fidelity dynamic,map]
-          [--method ros2,ros3] [--cars 16] [--rounds 5] [--periods 300]
-          [--road-class C]
+          [--method ros2,ros3] [--velocity-scale 0.1,natural] [--cars 16] [--rounds 5]
+          [--periods 300] [--road-class C]
 
 For each fidelity, one closed-loop run of the benchmark quarter car on an ISO 8608 class
 C road at 20 m/s (seed 0, from 10 m, past the 5 m fade-in; 1 ms control period) under a
@@ -25,13 +25,17 @@ rounds in which every configuration runs once (interleaved, so that the machine'
 hits them alike).  Then
 the ratio at matched accuracy: for the default tolerance of ROS2 and a few tighter ones,
 the loosest ROS34PW2 tolerance of the grid that is at least as accurate, and its cost
-over ROS2's.  Figures, not assertions: compare ratios within one run.
+over ROS2's.  ``--velocity-scale 0.1,natural`` also runs every method with the
+poppet velocities' natural error scales (``Numerics.poppet_velocity_scale_m_s=None``,
+docs/speed.md; ``dynamic`` only, the others have no poppets) and matches each against
+ROS2 with the default 0.1 m/s.  Figures, not assertions: compare ratios within one run.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -48,6 +52,7 @@ from ces_env.physics.layout import (
     O_FD,
 )
 from ces_env.physics.system import QuarterCarSystem, SystemNumerics
+from ces_env.physics.valve import ValveParams
 from ces_env.roads import iso8608_road
 
 #: The tolerance grid (rtol = atol) of each method; ROS2's default is 3e-3 (``dynamic``)
@@ -70,10 +75,15 @@ def law(v_s: np.ndarray) -> np.ndarray:
 ROAD = {"class": "C"}
 
 
-def make(fid: str, n: int, method: str | None = None, tol: float | None = None
-         ) -> QuarterCarSystem:
+def make(fid: str, n: int, method: str | None = None, tol: float | None = None,
+         scale: str = "0.1") -> QuarterCarSystem:
     num = SystemNumerics(method=method, rtol=tol, atol=tol)
-    s = QuarterCarSystem(fidelity=fid, n_envs=n, numerics=num, parallel=False)
+    valve = ValveParams()
+    if scale != "0.1":  # the poppet velocities' error scale (natural: None)
+        valve = replace(valve, numerics=replace(
+            valve.numerics, poppet_velocity_scale_m_s=None if scale == "natural"
+            else float(scale)))
+    s = QuarterCarSystem(fidelity=fid, n_envs=n, numerics=num, valve=valve, parallel=False)
     road = iso8608_road(ROAD["class"], length_m=60.0, fade_in_m=5.0, rng=np.random.default_rng(0))
     s.set_roads([road.heights_m] * n, road.start_m, road.dx_m)
     for j in range(n):
@@ -138,12 +148,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--periods", type=int, default=300)
     ap.add_argument("--radau-rtol", type=float, default=1e-8)
     ap.add_argument("--road-class", default="C", help="ISO 8608 class of the road")
+    ap.add_argument("--velocity-scale", default="0.1",
+                    help="comma-separated poppet velocity scales [m/s] or 'natural' "
+                         "(dynamic; default 0.1, the package's)")
+    ap.add_argument("--tols", default=None,
+                    help="comma-separated tolerances (default: the whole grid TOLS)")
     args = ap.parse_args(argv)
     ROAD["class"] = args.road_class
     methods = args.method.split(",")
+    tols = TOLS if args.tols is None else tuple(float(t) for t in args.tols.split(","))
     for fid in args.fidelity.split(","):
         ref = truth(fid, args.periods, args.radau_rtol)
-        configs = [(m, t) for m in methods for t in TOLS]
+        scales = args.velocity_scale.split(",") if fid == "dynamic" else ["0.1"]
+        configs = [(m, t, v) for v in scales for m in methods for t in tols]
         res = {}
         for c in configs:
             out, _, cnt = run(make(fid, 1, *c), args.periods)
@@ -159,27 +176,33 @@ def main(argv: list[str] | None = None) -> int:
               f"NRMSE of {', '.join(OUTPUTS)} against Radau rtol "
               f"{args.radau_rtol:g}; per period: accepted / rejected substeps, Jacobians, LU; "
               f"kernel CPU time per car-step (N = {args.cars}, serial, best of {args.rounds})")
-        print(f"{'method':<7}{'tol':>8}{'accuracy':>10}{'accepted':>10}{'rejected':>10}"
-              f"{'J':>7}{'LU':>7}{'us':>8}")
-        for m, t in configs:
-            us, acc, cnt = res[m, t]
-            mark = " (default)" if t == default and m == probe.method else ""
-            print(f"{m:<7}{t:>8.0e}{acc:>10.2e}{cnt[0]:>10.2f}{cnt[1]:>10.2f}{cnt[2]:>7.2f}"
-                  f"{cnt[3]:>7.2f}{us * 1e6:>8.2f}{mark}")
-        if "ros2" in methods and "ros3" in methods:
-            print(f"matched accuracy ({fid}): the loosest ros3 tolerance at least as accurate")
-            for t in MATCH[fid]:
-                us2, acc2, cnt2 = res["ros2", t]
-                ok = [t3 for t3 in TOLS if res["ros3", t3][1] <= acc2]
+        print(f"{'method':<7}{'v scale':>8}{'tol':>8}{'accuracy':>10}{'accepted':>10}"
+              f"{'rejected':>10}{'J':>7}{'LU':>7}{'us':>8}")
+        for m, t, v in configs:
+            us, acc, cnt = res[m, t, v]
+            mark = (" (default)" if t == default and m == probe.method and v == "0.1"
+                    else "")
+            print(f"{m:<7}{v:>8}{t:>8.0e}{acc:>10.2e}{cnt[0]:>10.2f}{cnt[1]:>10.2f}"
+                  f"{cnt[2]:>7.2f}{cnt[3]:>7.2f}{us * 1e6:>8.2f}{mark}")
+        if ("ros2", "0.1") not in {(m, v) for m, _, v in configs}:
+            continue
+        print(f"matched accuracy ({fid}): the loosest tolerance of each other method and "
+              "scale at least as accurate as ros2 with the 0.1 m/s scale")
+        for t in (t for t in MATCH[fid] if ("ros2", t, "0.1") in res):
+            us2, acc2, cnt2 = res["ros2", t, "0.1"]
+            for m, v in dict.fromkeys((m, v) for m, _, v in configs):
+                if (m, v) == ("ros2", "0.1"):
+                    continue
+                ok = [t3 for t3 in tols if res[m, t3, v][1] <= acc2]
                 if not ok:
-                    print(f"  ros2 {t:.0e} ({acc2:.2e}): no ros3 tolerance as accurate")
+                    print(f"  ros2 {t:.0e} ({acc2:.2e}): no {m} {v} tolerance as accurate")
                     continue
                 t3 = max(ok)
-                us3, acc3, cnt3 = res["ros3", t3]
-                print(f"  ros2 {t:.0e}: {acc2:.2e}, {cnt2[0] + cnt2[1]:.2f} substeps, "
-                      f"{us2 * 1e6:.2f} us | ros3 {t3:.0e}: {acc3:.2e}, "
+                us3, acc3, cnt3 = res[m, t3, v]
+                print(f"  ros2 0.1 {t:.0e}: {acc2:.2e}, {cnt2[0] + cnt2[1]:.2f} substeps, "
+                      f"{us2 * 1e6:.2f} us | {m} {v} {t3:.0e}: {acc3:.2e}, "
                       f"{cnt3[0] + cnt3[1]:.2f} substeps, {us3 * 1e6:.2f} us | "
-                      f"ros3 / ros2 {us3 / us2:.2f}")
+                      f"ratio {us3 / us2:.2f}")
     return 0
 
 

@@ -78,7 +78,26 @@ def fused_step_dynamic(y, envf, cp, vpar, static, roads, out, ints, work, iwork,
 @numba.njit(cache=True)
 def fused_step_dynamic_ros3(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc,
                             sk, cfg, icfg, noise, delay, obs, normalised, lo, hi, action):
-    """:func:`fused_step_dynamic` with ROS34PW2 (``integrator="ros3"``)."""
+    """:func:`fused_step_dynamic` with ROS34PW2 (``integrator="ros3"``).
+
+    Parameters
+    ----------
+    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
+        The system's arrays (:func:`fused_step_dynamic`).
+    sc, sk, cfg, icfg, noise, delay, obs : ndarray
+        The shell's buffers (:func:`fused_step_dynamic`).
+    normalised : bool
+        The action is normalised to [-1, 1]; else amperes.
+    lo, hi : float
+        The solenoid's current range [A].
+    action : float
+        The action, finite; clipped into its box.
+
+    Returns
+    -------
+    int
+        1 when the episode ended this step, else 0.
+    """
     return _fused_body(step_dynamic_ros3, y, envf, cp, vpar, static, roads, out, ints,
                        work, iwork, sc, sk, cfg, icfg, noise, delay, obs, normalised, lo,
                        hi, action)
@@ -87,7 +106,26 @@ def fused_step_dynamic_ros3(y, envf, cp, vpar, static, roads, out, ints, work, i
 @numba.njit(cache=True)
 def fused_step_map(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc, sk, cfg,
                    icfg, noise, delay, obs, normalised, lo, hi, action):
-    """:func:`fused_step_dynamic` for the ``map`` fidelity (ROS2)."""
+    """:func:`fused_step_dynamic` for the ``map`` fidelity (ROS2).
+
+    Parameters
+    ----------
+    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
+        The system's arrays (:func:`fused_step_dynamic`).
+    sc, sk, cfg, icfg, noise, delay, obs : ndarray
+        The shell's buffers (:func:`fused_step_dynamic`).
+    normalised : bool
+        The action is normalised to [-1, 1]; else amperes.
+    lo, hi : float
+        The solenoid's current range [A].
+    action : float
+        The action, finite; clipped into its box.
+
+    Returns
+    -------
+    int
+        1 when the episode ended this step, else 0.
+    """
     return _fused_body(step_map, y, envf, cp, vpar, static, roads, out, ints, work, iwork,
                        sc, sk, cfg, icfg, noise, delay, obs, normalised, lo, hi, action)
 
@@ -95,7 +133,26 @@ def fused_step_map(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc,
 @numba.njit(cache=True)
 def fused_step_map_ros3(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc, sk,
                         cfg, icfg, noise, delay, obs, normalised, lo, hi, action):
-    """:func:`fused_step_dynamic` for the ``map`` fidelity with ROS34PW2."""
+    """:func:`fused_step_dynamic` for the ``map`` fidelity with ROS34PW2.
+
+    Parameters
+    ----------
+    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
+        The system's arrays (:func:`fused_step_dynamic`).
+    sc, sk, cfg, icfg, noise, delay, obs : ndarray
+        The shell's buffers (:func:`fused_step_dynamic`).
+    normalised : bool
+        The action is normalised to [-1, 1]; else amperes.
+    lo, hi : float
+        The solenoid's current range [A].
+    action : float
+        The action, finite; clipped into its box.
+
+    Returns
+    -------
+    int
+        1 when the episode ended this step, else 0.
+    """
     return _fused_body(step_map_ros3, y, envf, cp, vpar, static, roads, out, ints, work,
                        iwork, sc, sk, cfg, icfg, noise, delay, obs, normalised, lo, hi,
                        action)
@@ -104,7 +161,26 @@ def fused_step_map_ros3(y, envf, cp, vpar, static, roads, out, ints, work, iwork
 @numba.njit(cache=True)
 def fused_step_linear(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc, sk,
                       cfg, icfg, noise, delay, obs, normalised, lo, hi, action):
-    """:func:`fused_step_dynamic` for the ``linear`` fidelity (ROS2)."""
+    """:func:`fused_step_dynamic` for the ``linear`` fidelity (ROS2).
+
+    Parameters
+    ----------
+    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
+        The system's arrays (:func:`fused_step_dynamic`).
+    sc, sk, cfg, icfg, noise, delay, obs : ndarray
+        The shell's buffers (:func:`fused_step_dynamic`).
+    normalised : bool
+        The action is normalised to [-1, 1]; else amperes.
+    lo, hi : float
+        The solenoid's current range [A].
+    action : float
+        The action, finite; clipped into its box.
+
+    Returns
+    -------
+    int
+        1 when the episode ended this step, else 0.
+    """
     return _fused_body(step_linear, y, envf, cp, vpar, static, roads, out, ints, work,
                        iwork, sc, sk, cfg, icfg, noise, delay, obs, normalised, lo, hi,
                        action)
@@ -113,7 +189,26 @@ def fused_step_linear(y, envf, cp, vpar, static, roads, out, ints, work, iwork, 
 @numba.njit(cache=True)
 def fused_step_linear_ros3(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc,
                            sk, cfg, icfg, noise, delay, obs, normalised, lo, hi, action):
-    """:func:`fused_step_dynamic` for the ``linear`` fidelity with ROS34PW2."""
+    """:func:`fused_step_dynamic` for the ``linear`` fidelity with ROS34PW2.
+
+    Parameters
+    ----------
+    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
+        The system's arrays (:func:`fused_step_dynamic`).
+    sc, sk, cfg, icfg, noise, delay, obs : ndarray
+        The shell's buffers (:func:`fused_step_dynamic`).
+    normalised : bool
+        The action is normalised to [-1, 1]; else amperes.
+    lo, hi : float
+        The solenoid's current range [A].
+    action : float
+        The action, finite; clipped into its box.
+
+    Returns
+    -------
+    int
+        1 when the episode ended this step, else 0.
+    """
     return _fused_body(step_linear_ros3, y, envf, cp, vpar, static, roads, out, ints,
                        work, iwork, sc, sk, cfg, icfg, noise, delay, obs, normalised, lo,
                        hi, action)
