@@ -14,7 +14,7 @@ call saves, and what it cannot, is measured in docs/speed.md
 
 numba does not cache a function that takes another compiled function as an argument,
 hence one small cached kernel per physics kernel (:data:`FUSED_KERNELS`), all with the
-body of :func:`_fused_body`.
+body and the arguments of :func:`_fused_body`.
 """
 
 from __future__ import annotations
@@ -36,23 +36,14 @@ from ces_env.physics.system_kernel import (
 @numba.njit(inline="always")
 def _fused_body(physics, y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc, sk,
                 cfg, icfg, noise, delay, obs, normalised, lo, hi, action):
-    """Command from ``action``, one period of ``physics``, then the shell (car 0)."""
-    if normalised:  # the expressions of action_to_current, in its order (bit-identical)
-        a = min(max(action, -1.0), 1.0)
-        envf[0, F_CMD] = lo + 0.5 * (a + 1.0) * (hi - lo)
-    else:
-        envf[0, F_CMD] = min(max(action, lo), hi)
-    physics(y, envf, cp, vpar, static, roads, out, ints, work, iwork)
-    return shell_step(out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs)
+    """Command from ``action``, one period of ``physics``, then the shell (car 0).
 
-
-@numba.njit(cache=True)
-def fused_step_dynamic(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc, sk,
-                       cfg, icfg, noise, delay, obs, normalised, lo, hi, action):
-    """One step of a single ``dynamic`` environment (ROS2): action, physics, shell.
+    The signature of every kernel of :data:`FUSED_KERNELS`, less ``physics``.
 
     Parameters
     ----------
+    physics : numba dispatcher
+        The serial physics kernel (a ``step_*`` of :mod:`ces_env.physics.system_kernel`).
     y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
         The system's arrays, as for :func:`ces_env.physics.system_kernel.step_dynamic`
         (a batch of one car).
@@ -70,152 +61,72 @@ def fused_step_dynamic(y, envf, cp, vpar, static, roads, out, ints, work, iwork,
     int
         1 when the episode ended this step, else 0 (as :func:`shell_step`).
     """
+    if normalised:  # the expressions of action_to_current, in its order (bit-identical)
+        a = min(max(action, -1.0), 1.0)
+        envf[0, F_CMD] = lo + 0.5 * (a + 1.0) * (hi - lo)
+    else:
+        envf[0, F_CMD] = min(max(action, lo), hi)
+    physics(y, envf, cp, vpar, static, roads, out, ints, work, iwork)
+    return shell_step(out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs)
+
+
+# One cached kernel per physics kernel, each the body above (numba caches none that takes
+# a compiled function as an argument); arguments as for _fused_body, less `physics`.
+@numba.njit(cache=True)
+def _fused_dynamic(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc, sk, cfg,
+                   icfg, noise, delay, obs, normalised, lo, hi, action):
+    """``dynamic``, ROS2."""
     return _fused_body(step_dynamic, y, envf, cp, vpar, static, roads, out, ints, work,
                        iwork, sc, sk, cfg, icfg, noise, delay, obs, normalised, lo, hi,
                        action)
 
 
 @numba.njit(cache=True)
-def fused_step_dynamic_ros3(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc,
-                            sk, cfg, icfg, noise, delay, obs, normalised, lo, hi, action):
-    """:func:`fused_step_dynamic` with ROS34PW2 (``integrator="ros3"``).
-
-    Parameters
-    ----------
-    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
-        The system's arrays (:func:`fused_step_dynamic`).
-    sc, sk, cfg, icfg, noise, delay, obs : ndarray
-        The shell's buffers (:func:`fused_step_dynamic`).
-    normalised : bool
-        The action is normalised to [-1, 1]; else amperes.
-    lo, hi : float
-        The solenoid's current range [A].
-    action : float
-        The action, finite; clipped into its box.
-
-    Returns
-    -------
-    int
-        1 when the episode ended this step, else 0.
-    """
+def _fused_dynamic_ros3(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc, sk,
+                        cfg, icfg, noise, delay, obs, normalised, lo, hi, action):
+    """``dynamic``, ROS34PW2."""
     return _fused_body(step_dynamic_ros3, y, envf, cp, vpar, static, roads, out, ints,
                        work, iwork, sc, sk, cfg, icfg, noise, delay, obs, normalised, lo,
                        hi, action)
 
 
 @numba.njit(cache=True)
-def fused_step_map(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc, sk, cfg,
-                   icfg, noise, delay, obs, normalised, lo, hi, action):
-    """:func:`fused_step_dynamic` for the ``map`` fidelity (ROS2).
-
-    Parameters
-    ----------
-    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
-        The system's arrays (:func:`fused_step_dynamic`).
-    sc, sk, cfg, icfg, noise, delay, obs : ndarray
-        The shell's buffers (:func:`fused_step_dynamic`).
-    normalised : bool
-        The action is normalised to [-1, 1]; else amperes.
-    lo, hi : float
-        The solenoid's current range [A].
-    action : float
-        The action, finite; clipped into its box.
-
-    Returns
-    -------
-    int
-        1 when the episode ended this step, else 0.
-    """
+def _fused_map(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc, sk, cfg, icfg,
+               noise, delay, obs, normalised, lo, hi, action):
+    """``map``, ROS2."""
     return _fused_body(step_map, y, envf, cp, vpar, static, roads, out, ints, work, iwork,
                        sc, sk, cfg, icfg, noise, delay, obs, normalised, lo, hi, action)
 
 
 @numba.njit(cache=True)
-def fused_step_map_ros3(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc, sk,
-                        cfg, icfg, noise, delay, obs, normalised, lo, hi, action):
-    """:func:`fused_step_dynamic` for the ``map`` fidelity with ROS34PW2.
-
-    Parameters
-    ----------
-    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
-        The system's arrays (:func:`fused_step_dynamic`).
-    sc, sk, cfg, icfg, noise, delay, obs : ndarray
-        The shell's buffers (:func:`fused_step_dynamic`).
-    normalised : bool
-        The action is normalised to [-1, 1]; else amperes.
-    lo, hi : float
-        The solenoid's current range [A].
-    action : float
-        The action, finite; clipped into its box.
-
-    Returns
-    -------
-    int
-        1 when the episode ended this step, else 0.
-    """
+def _fused_map_ros3(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc, sk, cfg,
+                    icfg, noise, delay, obs, normalised, lo, hi, action):
+    """``map``, ROS34PW2."""
     return _fused_body(step_map_ros3, y, envf, cp, vpar, static, roads, out, ints, work,
                        iwork, sc, sk, cfg, icfg, noise, delay, obs, normalised, lo, hi,
                        action)
 
 
 @numba.njit(cache=True)
-def fused_step_linear(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc, sk,
-                      cfg, icfg, noise, delay, obs, normalised, lo, hi, action):
-    """:func:`fused_step_dynamic` for the ``linear`` fidelity (ROS2).
-
-    Parameters
-    ----------
-    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
-        The system's arrays (:func:`fused_step_dynamic`).
-    sc, sk, cfg, icfg, noise, delay, obs : ndarray
-        The shell's buffers (:func:`fused_step_dynamic`).
-    normalised : bool
-        The action is normalised to [-1, 1]; else amperes.
-    lo, hi : float
-        The solenoid's current range [A].
-    action : float
-        The action, finite; clipped into its box.
-
-    Returns
-    -------
-    int
-        1 when the episode ended this step, else 0.
-    """
+def _fused_linear(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc, sk, cfg,
+                  icfg, noise, delay, obs, normalised, lo, hi, action):
+    """``linear``, ROS2."""
     return _fused_body(step_linear, y, envf, cp, vpar, static, roads, out, ints, work,
                        iwork, sc, sk, cfg, icfg, noise, delay, obs, normalised, lo, hi,
                        action)
 
 
 @numba.njit(cache=True)
-def fused_step_linear_ros3(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc,
-                           sk, cfg, icfg, noise, delay, obs, normalised, lo, hi, action):
-    """:func:`fused_step_dynamic` for the ``linear`` fidelity with ROS34PW2.
-
-    Parameters
-    ----------
-    y, envf, cp, vpar, static, roads, out, ints, work, iwork : ndarray
-        The system's arrays (:func:`fused_step_dynamic`).
-    sc, sk, cfg, icfg, noise, delay, obs : ndarray
-        The shell's buffers (:func:`fused_step_dynamic`).
-    normalised : bool
-        The action is normalised to [-1, 1]; else amperes.
-    lo, hi : float
-        The solenoid's current range [A].
-    action : float
-        The action, finite; clipped into its box.
-
-    Returns
-    -------
-    int
-        1 when the episode ended this step, else 0.
-    """
+def _fused_linear_ros3(y, envf, cp, vpar, static, roads, out, ints, work, iwork, sc, sk,
+                       cfg, icfg, noise, delay, obs, normalised, lo, hi, action):
+    """``linear``, ROS34PW2."""
     return _fused_body(step_linear_ros3, y, envf, cp, vpar, static, roads, out, ints,
                        work, iwork, sc, sk, cfg, icfg, noise, delay, obs, normalised, lo,
                        hi, action)
 
 
-#: The fused kernel of each serial physics kernel (a parallel kernel has none: a batch of
-#: one is serial).
-FUSED_KERNELS = {step_dynamic: fused_step_dynamic, step_dynamic_ros3: fused_step_dynamic_ros3,
-                 step_map: fused_step_map, step_map_ros3: fused_step_map_ros3,
-                 step_linear: fused_step_linear, step_linear_ros3: fused_step_linear_ros3}
+#: The fused kernel of each serial physics kernel, called as :func:`_fused_body` is (less
+#: its ``physics``); a parallel kernel has none (a batch of one is serial).
+FUSED_KERNELS = {step_dynamic: _fused_dynamic, step_dynamic_ros3: _fused_dynamic_ros3,
+                 step_map: _fused_map, step_map_ros3: _fused_map_ros3,
+                 step_linear: _fused_linear, step_linear_ros3: _fused_linear_ros3}
