@@ -199,26 +199,30 @@ def single_us(fid: str, steps: int, mode: str = "default", method: str = "defaul
     return best
 
 
-def sync_vs_batched(n: int, steps: int) -> tuple[float, float]:
-    """Car-steps per second of SyncVectorEnv over n single envs and of the batch (dynamic)."""
+def sync_vs_batched(n: int, steps: int, rounds: int = 3) -> tuple[float, float]:
+    """Car-steps per second of SyncVectorEnv over n single envs and of the batch (dynamic).
+
+    Both warmed up past the fade-in (300 periods), then timed in ``rounds`` interleaved
+    rounds (``steps`` periods of SyncVectorEnv, four times as many of the batch), so that
+    the machine's load hits them alike; the best round of each.
+    """
+    acts = np.full((n, 1), ACTION, np.float32)
     sync = gym.make_vec(ces_env.ENV_ID, num_envs=n, vectorization_mode="sync",
                         fidelity="dynamic", episode_duration_s=60.0)
-    sync.reset(seed=0)
-    acts = np.full((n, 1), ACTION, np.float32)
-    for _ in range(300):
-        sync.step(acts)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        sync.step(acts)
-    sync_rate = steps * n / (time.perf_counter() - t0)
     vec = SemiActiveQuarterCarVectorEnv(n, fidelity="dynamic", episode_duration_s=60.0)
-    vec.reset(seed=0)
-    for _ in range(300):
-        vec.step(acts)
-    t0 = time.perf_counter()
-    for _ in range(steps * 4):
-        vec.step(acts)
-    return sync_rate, steps * 4 * n / (time.perf_counter() - t0)
+    runs = [(sync, steps), (vec, steps * 4)]
+    for env, _ in runs:
+        env.reset(seed=0)
+        for _ in range(300):
+            env.step(acts)
+    best = [np.inf, np.inf]
+    for _ in range(rounds):
+        for i, (env, k) in enumerate(runs):
+            t0 = time.perf_counter()
+            for _ in range(k):
+                env.step(acts)
+            best[i] = min(best[i], time.perf_counter() - t0)
+    return steps * n / best[0], steps * 4 * n / best[1]
 
 
 def main(argv: list[str] | None = None) -> int:
