@@ -71,3 +71,44 @@ def test_a_layout_edit_invalidates_the_numba_cache(tmp_path, monkeypatch):
     (tmp_path / "layout.py").write_text(text.replace('Slot("C_MU"', 'Slot("C_MU" ', 1))
     assert _numba_cache.refresh()
     assert not (tmp_path / "__pycache__" / "system.step_map-1.py311.nbi").exists()
+
+
+def test_a_source_edit_also_drops_the_caches_under_numba_cache_dir(tmp_path, monkeypatch):
+    """With NUMBA_CACHE_DIR set numba keeps the kernels there, one folder per source
+    folder: an edit of any source must drop those too (a stale kernel there would run
+    old physics silently), each location judged by its own stamp; numba's user-wide cache,
+    which numba has not created here, is not created."""
+    import shutil
+    from pathlib import Path
+
+    import numba
+
+    from ces_env.common import numba_cache as _numba_cache
+    pkg = tmp_path / "pkg"
+    (pkg / "sub").mkdir(parents=True)
+    src = Path(layout.__file__).resolve().parent
+    for f in src.glob("*.py"):
+        shutil.copy(f, pkg / f.name)
+    (pkg / "sub" / "mod.py").write_text("X = 1\n")
+    cache = tmp_path / "numba-cache"
+    monkeypatch.setattr(_numba_cache, "_PKG", pkg)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(cache))
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(cache))
+    names = [n for n, _, _ in _numba_cache.cache_locations()]
+    assert names == ["in-tree", "NUMBA_CACHE_DIR", "user-wide"]
+    (_, _, in_tree), (_, root, external), (_, wide_root, _) = _numba_cache.cache_locations()
+    assert len(external) == 2 and all(p.parent == cache for p in external)
+    assert {p.name.split("_")[0] for p in external} == {"pkg", "sub"}
+    assert not _numba_cache.refresh()  # first sight: stamps written, nothing to remove
+    assert (root / _numba_cache._STAMP).exists() and not wide_root.exists()
+    kept = []
+    for folder in (*external, *in_tree):
+        folder.mkdir(parents=True, exist_ok=True)
+        kept.append(folder / "system.step_map-1.py311.nbi")
+        kept[-1].write_text("cached")
+    assert not _numba_cache.refresh()  # nothing changed: every cache kept
+    assert all(f.exists() for f in kept)
+    (pkg / "sub" / "mod.py").write_text("X = 2\n")  # another file than the kernel's
+    assert _numba_cache.refresh()
+    assert not any(f.exists() for f in kept)
+    assert not wide_root.exists()

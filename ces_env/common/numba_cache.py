@@ -3,8 +3,12 @@
 numba invalidates a cached function only when *its own* source file changes, not when a
 function it calls in another file does (a compiled kernel in ``system.py`` keeps an old
 copy of ``damper.py`` code inlined).  At import, this module hashes every source file of
-the package; when the hash differs from the one stamped beside the cache, the package's
-cache files are removed so that everything is compiled afresh (once).
+the package; when the hash differs from the one stamped beside a cache, the package's
+cache files there are removed so that everything is compiled afresh (once).  That holds
+for each place numba may keep them (:func:`cache_locations`): the ``__pycache__``
+folders beside the sources, the folder ``NUMBA_CACHE_DIR`` names, and numba's user-wide
+cache (where it goes when ``__pycache__`` is not writable, e.g. a read-only install),
+each with its own stamp.
 
 :func:`compile_notice` tells the command lines whether their first compiled call will
 compile (the cache is cold: a first run, or the sources changed), so that they can say so
@@ -32,29 +36,83 @@ def sources_hash() -> str:
     return h.hexdigest()
 
 
+def _probe() -> None:
+    """A function for numba's cache locators to be built on (they read its line number)."""
+
+
+def cache_locations() -> list[tuple[str, Path, list[Path]]]:
+    """Where numba may keep the package's cache files: ``(name, stamp folder, folders)``.
+
+    The in-tree ``__pycache__`` folders (the stamp in the package's own), then, for
+    ``NUMBA_CACHE_DIR`` when set and for numba's user-wide cache, the folder numba's
+    locator (``numba.core.caching``) gives each source folder of the package there (the
+    stamp in the package's top folder's).
+
+    Returns
+    -------
+    list of (str, Path, list of Path)
+        One entry per location, named ``"in-tree"``, ``"NUMBA_CACHE_DIR"`` or
+        ``"user-wide"``; the external ones are left out when numba's caching internals
+        differ from those of numba 0.6x (nothing to compute them from).
+    """
+    folders = sorted({p.parent for p in _PKG.rglob("*.py")})
+    locations = [("in-tree", _PKG / "__pycache__", [f / "__pycache__" for f in folders])]
+    try:
+        from numba.core import caching, config
+
+        classes = ([("NUMBA_CACHE_DIR", caching.UserProvidedCacheLocator)]
+                   if config.CACHE_DIR else []) + [("user-wide", caching.UserWideCacheLocator)]
+        for name, cls in classes:
+            paths = [Path(cls(_probe, str(f / "__init__.py")).get_cache_path())
+                     for f in folders]  # one folder per source folder (its path hashed)
+            locations.append((name, paths[folders.index(_PKG)], paths))
+    except Exception:  # numba's internals differ: only the in-tree caches are refreshed
+        pass
+    return locations
+
+
 def refresh() -> bool:
-    """Remove stale numba cache files; returns True if it did."""
-    cache = _PKG / "__pycache__"  # the stamp lives beside the top-level cache
-    stamp = cache / _STAMP
+    """Remove stale numba cache files wherever numba keeps them; True if it did.
+
+    Each location of :func:`cache_locations` whose stamp folder exists is checked
+    against its own stamp; a location whose stamp is missing or differs loses its cache
+    files (``*.nbi``, ``*.nbc``) and gets the current stamp.  A location numba has not
+    created is left alone, except ``NUMBA_CACHE_DIR`` (the user asked for it: its folder
+    is created and stamped, so that its first caches are not taken for stale ones).
+
+    Returns
+    -------
+    bool
+        Whether any cache file was removed.
+    """
     digest = sources_hash()
-    try:
-        if stamp.read_text() == digest:
-            return False
-    except OSError:
-        pass
     removed = False
-    for sub in _PKG.rglob("__pycache__"):
-        for f in list(sub.glob("*.nbi")) + list(sub.glob("*.nbc")):
+    for name, root, folders in cache_locations():
+        stamp = root / _STAMP
+        try:
+            if stamp.read_text() == digest:
+                continue
+        except OSError:
+            pass
+        if name == "NUMBA_CACHE_DIR":
             try:
-                f.unlink()
-                removed = True
+                root.mkdir(parents=True, exist_ok=True)
             except OSError:
-                pass
-    try:
-        cache.mkdir(exist_ok=True)
-        stamp.write_text(digest)
-    except OSError:  # a read-only install: numba then falls back to its own rules
-        pass
+                continue
+        elif name != "in-tree" and not root.is_dir():
+            continue  # numba keeps nothing there
+        for sub in folders:
+            for f in list(sub.glob("*.nbi")) + list(sub.glob("*.nbc")):
+                try:
+                    f.unlink()
+                    removed = True
+                except OSError:
+                    pass
+        try:
+            root.mkdir(exist_ok=True)
+            stamp.write_text(digest)
+        except OSError:  # a read-only place: numba does not write there either
+            pass
     return removed
 
 
