@@ -535,3 +535,20 @@ def test_sb3_adapter_checks_seeds_options_and_refuses_a_step_before_reset():
     venv.set_options({})
     ref = make_sb3_vec_env(ENV_ID, num_envs=2, seed=3, **kw)
     np.testing.assert_array_equal(venv.reset(), ref.reset())  # the pending seeds held
+
+
+def test_howto_fastest_settings_run_as_written(capsys):
+    """The block of docs/howto/batched-and-ray.md, *The fastest settings*, executed as it
+    stands, prints what the page says it prints."""
+    import re
+    from pathlib import Path
+
+    from ces_env.env.config import MINIMAL_INFO_KEYS
+    text = (Path(__file__).resolve().parents[1] / "docs" / "howto"
+            / "batched-and-ray.md").read_text()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", text, re.S)
+                 if 'integrator="ros3"' in b)
+    exec(compile(block, "batched-and-ray.md", "exec"), {})
+    keys, venv = capsys.readouterr().out.strip().splitlines()
+    assert keys == str(sorted(MINIMAL_INFO_KEYS)) and len(MINIMAL_INFO_KEYS) == 8
+    assert venv == "CesVecEnv 16 (16, 5)" and f"`{venv}`" in text
