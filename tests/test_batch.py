@@ -98,6 +98,35 @@ def test_fused_single_step_is_the_unfused_step(kw):
     assert ends >= 1
 
 
+def test_switching_the_method_rebinds_the_single_and_the_batched_step():
+    """``QuarterCarSystem.set_method`` after steps: the next step runs the new method's
+    kernel (single env: the fused one; batch: the unfused one), as a fresh env with that
+    integrator does, not the kernel bound before."""
+    from ces_env.env.fused import FUSED_KERNELS
+    from ces_env.physics.system_kernel import step_linear_ros3
+    kw = dict(fidelity="linear", episode_duration_s=0.05)
+    single = make(**kw)
+    vec = SemiActiveQuarterCarVectorEnv(2, **kw)
+    for env in (single, vec):
+        env.reset(seed=4)
+        env.step(np.full((2, 1) if env is vec else (1,), 0.3, np.float32))
+        env.system.set_method("ros3")
+        env.step(np.full((2, 1) if env is vec else (1,), 0.3, np.float32))
+    assert single.batch._fused[0].func is compiled_entry_of(
+        FUSED_KERNELS[step_linear_ros3], single.batch)
+    assert vec.batch._bound[3] is step_linear_ros3
+
+
+def compiled_entry_of(kernel, batch):
+    """The compiled entry ``CarBatch._bind_fused`` takes for ``kernel`` on ``batch``."""
+    from ces_env.physics.integrator import compiled_entry
+    sysm = batch.system
+    lo, hi = batch.current_range_a
+    args = (*sysm.kernel_arguments(), *batch.shell.args(sysm)[4:], True, float(lo),
+            float(hi), 0.0)
+    return compiled_entry(kernel, args)
+
+
 def test_a_thermal_single_env_takes_the_unfused_step():
     """An evolving damper temperature is advanced between compiled calls: no fused kernel
     (and still the documented step)."""

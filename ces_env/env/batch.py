@@ -645,12 +645,14 @@ class CarBatch:
         sysm = self.system
         sh = self.shell
         bound = self._bound
-        if bound is None or bound[2] is not sysm.roads:  # set_road may grow the store
+        physics = sysm.step_kernel
+        if bound is None or bound[2] is not sysm.roads or bound[3] is not physics:
+            # set_road may grow the store, set_method switch the kernel: bind again
             args = sh.args(sysm)
             kernel = shell_step_parallel if sysm.parallel else shell_step
             bound = self._bound = (sysm.bound_step(),
                                    functools.partial(compiled_entry(kernel, args), *args),
-                                   sysm.roads)
+                                   sysm.roads, physics)
         bound[0]()
         if sh.noisy:
             for j in sh.noise_exhausted():
@@ -682,8 +684,10 @@ class CarBatch:
         sysm = self.system
         sh = self.shell
         fused = self._fused
-        if fused is None or fused[1] is not sysm.roads:  # set_road may grow the store
-            fused = self._fused = (self._bind_fused(), sysm.roads)
+        kernel = sysm.step_kernel
+        if fused is None or fused[1] is not sysm.roads or fused[2] is not kernel:
+            # set_road may grow the store, set_method switch the kernel: bind again
+            fused = self._fused = (self._bind_fused(), sysm.roads, kernel)
         if fused[0] is None:
             sysm.commands[0] = _clip_to_current(action, self.config.action_mode,
                                                 self.current_range_a)
