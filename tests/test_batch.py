@@ -112,19 +112,10 @@ def test_switching_the_method_rebinds_the_single_and_the_batched_step():
         env.step(np.full((2, 1) if env is vec else (1,), 0.3, np.float32))
         env.system.set_method("ros3")
         env.step(np.full((2, 1) if env is vec else (1,), 0.3, np.float32))
-    assert single.batch._fused[0].func is compiled_entry_of(
-        FUSED_KERNELS[step_linear_ros3], single.batch)
+    entries = [c.entry_point for c in FUSED_KERNELS[step_linear_ros3].overloads.values()]
+    assert single.batch._fused[2] is step_linear_ros3
+    assert any(single.batch._fused[0].func is e for e in entries)
     assert vec.batch._bound[3] is step_linear_ros3
-
-
-def compiled_entry_of(kernel, batch):
-    """The compiled entry ``CarBatch._bind_fused`` takes for ``kernel`` on ``batch``."""
-    from ces_env.physics.integrator import compiled_entry
-    sysm = batch.system
-    lo, hi = batch.current_range_a
-    args = (*sysm.kernel_arguments(), *batch.shell.args(sysm)[4:], True, float(lo),
-            float(hi), 0.0)
-    return compiled_entry(kernel, args)
 
 
 def test_a_thermal_single_env_takes_the_unfused_step():

@@ -58,7 +58,6 @@ from ces_env.physics.layout import (
     O_DEFL,
     O_FTDYN,
     OUTPUT_NAMES,
-    SK_NOISE_POS,
 )
 from ces_env.physics.system import QuarterCarSystem, SystemNumerics, check_per_car_field
 from ces_env.physics.system_kernel import (
@@ -692,7 +691,7 @@ class CarBatch:
             sysm.commands[0] = _clip_to_current(action, self.config.action_mode,
                                                 self.current_range_a)
             return self.step((rng,))
-        if sh.noisy and sh.sk[0, SK_NOISE_POS] >= sh.noise.shape[1]:
+        if sh.car_noise_exhausted(0):
             sh.refill_noise(0, rng)  # the shell reads it; the physics does not touch it
         return int(fused[0](action))
 
@@ -717,7 +716,7 @@ class CarBatch:
                 or (ts is not None and ts.evolving)):
             return None
         lo, hi = self.current_range_a
-        args = (*sysm.kernel_arguments(), *self.shell.args(sysm)[4:],
+        args = (*sysm.kernel_arguments(), *self.shell.buffers(),
                 self.config.action_mode == "normalised", float(lo), float(hi))
         return functools.partial(compiled_entry(kernel, (*args, 0.0)), *args)
 

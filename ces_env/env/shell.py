@@ -418,6 +418,21 @@ class ShellBuffers:
             return ()
         return np.flatnonzero(self.sk[:, SK_NOISE_POS] >= self.noise.shape[1])
 
+    def car_noise_exhausted(self, j: int) -> bool:
+        """Whether car j's pre-drawn noise will not last another step (the test of
+        :meth:`noise_exhausted` for one car, without an index array: a single env's step).
+
+        Parameters
+        ----------
+        j : int
+            Car index, ``0 <= j < N``.
+
+        Returns
+        -------
+        bool
+        """
+        return self.noisy and self.sk[j, SK_NOISE_POS] >= self.noise.shape[1]
+
     # -- per-car settings and named views (callers never index the buffers) ----------
     def set_car(self, j: int, weights: tuple[float, float, float, float, float],
                 crush_lo_m: float, crush_hi_m: float) -> None:
@@ -519,5 +534,15 @@ class ShellBuffers:
         tuple of ndarray
             ``(out, ints, envf, roads, sc, sk, cfg, icfg, noise, delay, obs)``.
         """
-        return (system.out, system.ints, system.envf, system.roads, self.sc, self.sk,
-                self.cfg, self.icfg, self.noise, self.delay, self.obs)
+        return (system.out, system.ints, system.envf, system.roads, *self.buffers())
+
+    def buffers(self) -> tuple:
+        """The shell's own arrays, in the order the compiled kernels take them (after the
+        system's, :meth:`args`).
+
+        Returns
+        -------
+        tuple of ndarray
+            ``(sc, sk, cfg, icfg, noise, delay, obs)``.
+        """
+        return self.sc, self.sk, self.cfg, self.icfg, self.noise, self.delay, self.obs
