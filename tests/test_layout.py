@@ -112,3 +112,18 @@ def test_a_source_edit_also_drops_the_caches_under_numba_cache_dir(tmp_path, mon
     assert _numba_cache.refresh()
     assert not any(f.exists() for f in kept)
     assert not wide_root.exists()
+    # numba itself, not the paths computed above: a cached kernel of the package writes
+    # its index where numba's locator puts it, and an edit elsewhere removes it
+    import importlib.util
+    (pkg / "sub" / "kern.py").write_text(
+        "import numba\n\n\n@numba.njit(cache=True)\ndef plus_one(x):\n    return x + 1\n")
+    _numba_cache.refresh()  # the sources changed (kern.py is new): stamped anew
+    spec = importlib.util.spec_from_file_location("pkg_sub_kern", pkg / "sub" / "kern.py")
+    kern = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(kern)
+    assert kern.plus_one(1) == 2  # compiles and writes its cache under NUMBA_CACHE_DIR
+    written = list(cache.rglob("kern.plus_one-*.nbi"))
+    assert len(written) == 1 and written[0].parent in external
+    assert not _numba_cache.refresh() and written[0].exists()  # nothing changed: kept
+    (pkg / "sub" / "mod.py").write_text("X = 3\n")
+    assert _numba_cache.refresh() and not written[0].exists()
